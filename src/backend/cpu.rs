@@ -1,0 +1,56 @@
+//! The CPU reference backend: each world runs `model::step` for a whole block while its
+//! weights are hot in cache; rayon spreads the worlds over the cores.
+
+use super::Backend;
+use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState};
+use crate::model::agent::Grids;
+use crate::model::step;
+use crate::Result;
+use rayon::prelude::*;
+
+pub struct CpuBackend {
+    grids: Grids,
+    params: Vec<Params>,
+    states: Vec<WorldState>,
+    weights: Vec<f32>,
+}
+
+impl CpuBackend {
+    pub fn new(grids: Grids, params: Vec<Params>) -> Self {
+        let n = grids.weights_per_world();
+        let mut weights = vec![0.0f32; n * params.len()];
+        for (p, w) in params.iter().zip(weights.chunks_mut(n)) {
+            step::init_weights(p, w);
+        }
+        let states = params.iter().map(step::init_world).collect();
+        CpuBackend { grids, params, states, weights }
+    }
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> String {
+        format!("cpu ({} threads)", rayon::current_num_threads())
+    }
+
+    fn run_block(&mut self, spec: BlockSpec) -> Result<Vec<BlockMetrics>> {
+        let g = self.grids;
+        let n = g.weights_per_world();
+        let mut metrics = vec![BlockMetrics::default(); self.params.len()];
+        self.params
+            .par_iter()
+            .zip(self.states.par_iter_mut())
+            .zip(self.weights.par_chunks_mut(n))
+            .zip(metrics.par_iter_mut())
+            .with_max_len(1)
+            .for_each(|(((p, s), w), m)| step::run_block(p, &g, &spec, s, w, m));
+        Ok(metrics)
+    }
+
+    fn states(&mut self) -> Result<Vec<WorldState>> {
+        Ok(self.states.clone())
+    }
+
+    fn weights(&mut self) -> Result<Vec<f32>> {
+        Ok(self.weights.clone())
+    }
+}

@@ -1,0 +1,35 @@
+//! The interface every backend implements: step a batch of worlds block by block.
+
+pub mod cpu;
+
+use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState};
+use crate::model::agent::Grids;
+use crate::Result;
+
+pub trait Backend {
+    /// What runs the worlds, for logs and benchmark tables.
+    fn name(&self) -> String;
+    /// Runs every world through one block; one entry per world, in batch order.
+    fn run_block(&mut self, spec: BlockSpec) -> Result<Vec<BlockMetrics>>;
+    /// Every world's state, in batch order.
+    fn states(&mut self) -> Result<Vec<WorldState>>;
+    /// Every world's weights, concatenated in batch order.
+    fn weights(&mut self) -> Result<Vec<f32>>;
+}
+
+/// Which backend a command asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendKind {
+    Cpu,
+    Gpu,
+    /// A GPU adapter when there is one, else the CPU.
+    Auto,
+}
+
+/// Builds the backend for a batch.
+pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Box<dyn Backend>> {
+    match kind {
+        BackendKind::Cpu | BackendKind::Auto => Ok(Box::new(cpu::CpuBackend::new(grids, params))),
+        BackendKind::Gpu => Err(crate::Error::Gpu("this build has no GPU backend yet; use --backend cpu".into())),
+    }
+}

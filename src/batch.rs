@@ -1,0 +1,107 @@
+//! A batch: the worlds of one run, each with its own condition, seed and parameters.
+//! A sweep is a batch whose worlds differ in more than condition and seed.
+
+use crate::config::{validate_params, Condition, Config, RunConfig};
+use crate::error::{Error, Result};
+use crate::layout::Params;
+use crate::model::agent::Grids;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct World {
+    pub condition: Condition,
+    pub seed: u32,
+    pub params: Params,
+}
+
+#[derive(Clone, Debug)]
+pub struct Batch {
+    pub grids: Grids,
+    pub run: RunConfig,
+    pub worlds: Vec<World>,
+    /// Sweep keys, in column order.
+    pub axes: Vec<String>,
+}
+
+impl Batch {
+    /// conditions × sweep grid × seeds, in that nesting order.
+    pub fn from_config(c: &Config) -> Result<Batch> {
+        let axes: Vec<String> = c.sweep.axes.keys().cloned().collect();
+        let base = c.params(0, 0);
+        for (key, values) in &c.sweep.axes {
+            if base.get(key).is_none() {
+                let known = Params::keys().collect::<Vec<_>>().join(", ");
+                return Err(Error::Sweep(format!("unknown axis `{key}`; sweepable keys are {known} (conditions and seeds: run.conditions, run.seeds)")));
+            }
+            if values.is_empty() {
+                return Err(Error::Sweep(format!("axis `{key}` has no values")));
+            }
+        }
+        let mut points = vec![base];
+        for (key, values) in &c.sweep.axes {
+            let mut next = Vec::with_capacity(points.len() * values.len());
+            for p in &points {
+                for &v in values {
+                    let mut q = *p;
+                    q.set(key, v).map_err(|expected| Error::Sweep(format!("axis `{key}`: {v} is not {expected}")))?;
+                    validate_params(&q)?;
+                    next.push(q);
+                }
+            }
+            points = next;
+        }
+        let mut worlds = Vec::new();
+        for &condition in &c.run.conditions {
+            for p in &points {
+                for k in 0..c.run.seeds {
+                    let seed = c.run.first_seed.wrapping_add(k);
+                    let params = Params { condition: condition.id(), seed, ..*p };
+                    worlds.push(World { condition, seed, params });
+                }
+            }
+        }
+        Ok(Batch { grids: c.grids, run: c.run.clone(), worlds, axes })
+    }
+
+    pub fn params(&self) -> Vec<Params> {
+        self.worlds.iter().map(|w| w.params).collect()
+    }
+
+    /// The values of the sweep axes for one world.
+    pub fn axis_values(&self, world: usize) -> Vec<f64> {
+        self.axes.iter().map(|k| self.worlds[world].params.get(k).expect("axis key")).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_batch_is_conditions_times_seeds() {
+        let b = Batch::from_config(&Config::paper()).unwrap();
+        assert_eq!(b.worlds.len(), 30);
+        assert_eq!(b.worlds[0].condition, Condition::Extrinsic);
+        assert_eq!(b.worlds[29].condition, Condition::Intrinsic);
+        assert_eq!(b.worlds[29].seed, 10);
+        assert!(b.axes.is_empty());
+    }
+
+    #[test]
+    fn sweep_axes_multiply_and_are_checked() {
+        let mut c = Config::paper();
+        c.run.seeds = 2;
+        c.sweep.axes.insert("learning.Re".into(), vec![5.0, 30.0]);
+        c.sweep.axes.insert("world.eat_radius".into(), vec![0.5, 1.0]);
+        let b = Batch::from_config(&c).unwrap();
+        assert_eq!(b.worlds.len(), 3 * 2 * 2 * 2);
+        assert_eq!(b.axes, vec!["learning.Re", "world.eat_radius"]);
+        assert_eq!(b.axis_values(0), vec![5.0, 0.5]);
+        assert_eq!(b.axis_values(2), vec![5.0, 1.0]);
+        assert_eq!(b.axis_values(4), vec![30.0, 0.5]);
+        c.sweep.axes.insert("learning.eta_p".into(), vec![-1.0]);
+        assert!(Batch::from_config(&c).unwrap_err().to_string().contains("learning.eta_p"));
+        c.sweep.axes.remove("learning.eta_p");
+        c.sweep.axes.insert("learning.nope".into(), vec![1.0]);
+        assert!(Batch::from_config(&c).unwrap_err().to_string().contains("learning.nope"));
+    }
+}

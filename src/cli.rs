@@ -1,0 +1,109 @@
+//! The command line, in one place (checked by a test).
+
+use crate::backend::BackendKind;
+use crate::config::Condition;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(name = "cumulearn", version, about = "Train the robot of 'Cumulative learning through intrinsic reinforcements' as batches of worlds")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run an experiment (default: the paper's, from the embedded configs/paper.toml).
+    Train(TrainArgs),
+    /// Measure world-steps per second of training.
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// A TOML config layered over the paper's (only the keys it changes are needed).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Run only these conditions (repeat or comma-separate).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub condition: Vec<Condition>,
+    /// Training trials per world (run.trials).
+    #[arg(long)]
+    pub trials: Option<u32>,
+    /// Replications per condition (run.seeds).
+    #[arg(long)]
+    pub seeds: Option<u32>,
+    /// Set any config key, e.g. `--set learning.Re=10` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Run directory (default: runs/train-<unix time>); must be empty or new.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write into a non-empty run directory, replacing its files.
+    #[arg(long)]
+    pub force: bool,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendKind,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl TrainArgs {
+    /// The flags as config overrides, after the user's `--set`s.
+    pub fn overrides(&self) -> Vec<String> {
+        let mut sets = self.set.clone();
+        if !self.condition.is_empty() {
+            let names: Vec<String> = self.condition.iter().map(|c| format!("\"{c}\"")).collect();
+            sets.push(format!("run.conditions=[{}]", names.join(",")));
+        }
+        if let Some(t) = self.trials {
+            sets.push(format!("run.trials={t}"));
+        }
+        if let Some(s) = self.seeds {
+            sets.push(format!("run.seeds={s}"));
+        }
+        sets
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: BackendKind,
+    /// Batch sizes to time (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 64, 1024])]
+    pub worlds: Vec<usize>,
+    /// World-steps per timed repeat.
+    #[arg(long, default_value_t = 2_000_000)]
+    pub steps: u64,
+    /// Timed repeats per batch size; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+    /// Also write the table as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Overwrite an existing --out file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn flags_become_overrides() {
+        let cli = Cli::try_parse_from(["cumulearn", "train", "--condition", "intrinsic,sub-tasks", "--trials", "100", "--set", "learning.Re=3"]).unwrap();
+        let Command::Train(t) = cli.command else { panic!("train") };
+        assert_eq!(t.overrides(), vec!["learning.Re=3", "run.conditions=[\"intrinsic\",\"sub-tasks\"]", "run.trials=100"]);
+        assert!(Cli::try_parse_from(["cumulearn", "train", "--condition", "lazy"]).is_err());
+    }
+}

@@ -1,0 +1,373 @@
+//! Configs: the embedded `configs/paper.toml` is the default; a user file and `--set`
+//! overrides are layered on it key by key (unknown keys and wrong types refused with the key
+//! named), then deserialized and validated before any work starts.
+
+use crate::error::{Error, Result};
+use crate::layout::{AgentParams, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
+use crate::model::agent::Grids;
+use crate::model::geometry;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The paper's experiment, embedded so `cumulearn train` needs no file.
+pub const PAPER_TOML: &str = include_str!("../configs/paper.toml");
+
+/// A composition of the reinforcement signal (paper §2.2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    Extrinsic,
+    SubTasks,
+    Intrinsic,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 3] = [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic];
+
+    pub fn id(self) -> u32 {
+        match self {
+            Condition::Extrinsic => CONDITION_EXTRINSIC,
+            Condition::SubTasks => CONDITION_SUB_TASKS,
+            Condition::Intrinsic => CONDITION_INTRINSIC,
+        }
+    }
+
+    pub fn from_id(id: u32) -> Condition {
+        Condition::ALL[id as usize]
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::Extrinsic => "extrinsic",
+            Condition::SubTasks => "sub-tasks",
+            Condition::Intrinsic => "intrinsic",
+        }
+    }
+}
+
+impl std::fmt::Display for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The protocol of a run (paper §3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Conditions to run; each gets `seeds` worlds.
+    pub conditions: Vec<Condition>,
+    /// Replications per condition.
+    pub seeds: u32,
+    /// Seeds are first_seed, first_seed + 1, ...
+    pub first_seed: u32,
+    /// Training trials per world.
+    pub trials: u32,
+    /// A test block after every this many training trials.
+    pub test_every: u32,
+    /// Test trials per block (learning off).
+    pub test_trials: u32,
+}
+
+/// A sweep: every point of the grid of `axes` (config key → values) is a world of one batch.
+/// `run.conditions` and `run.seeds` stay axes of their own.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepConfig {
+    #[serde(default)]
+    pub axes: std::collections::BTreeMap<String, Vec<f64>>,
+}
+
+/// A whole, resolved config.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub run: RunConfig,
+    pub grids: Grids,
+    pub world: WorldParams,
+    pub agent: AgentParams,
+    pub learning: LearningParams,
+    #[serde(default, skip_serializing_if = "sweep_is_empty")]
+    pub sweep: SweepConfig,
+}
+
+fn sweep_is_empty(s: &SweepConfig) -> bool {
+    s.axes.is_empty()
+}
+
+fn type_name(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a number",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
+
+/// Sets `new` at `key` over the default tree `base`, refusing keys the default lacks and
+/// values of another type (an integer is accepted where a number is expected).
+fn merge_value(base: &mut toml::Value, key: &str, new: toml::Value, origin: &str) -> Result<()> {
+    if key == "sweep" || key.starts_with("sweep.") {
+        // Sweep axes are free-form: their keys are checked when the batch is built.
+        let table = base.as_table_mut().expect("config root is a table");
+        let sweep = table.entry("sweep").or_insert_with(|| toml::Value::Table(Default::default()));
+        match key.strip_prefix("sweep.") {
+            None => *sweep = new,
+            Some(rest) => {
+                let mut t = toml::Table::new();
+                t.insert(rest.to_string(), new);
+                merge_tables(sweep, toml::Value::Table(t), origin, "sweep")?;
+            }
+        }
+        return Ok(());
+    }
+    let mut cur = base;
+    for part in key.split('.') {
+        cur = cur
+            .as_table_mut()
+            .and_then(|t| t.get_mut(part))
+            .ok_or_else(|| Error::UnknownKey { key: key.to_string(), origin: origin.to_string() })?;
+    }
+    let new = match (&*cur, new) {
+        (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+        (toml::Value::Table(_), toml::Value::Table(t)) => {
+            for (k, v) in t {
+                merge_value(cur, &k, v, origin).map_err(|e| rekey(e, key))?;
+            }
+            return Ok(());
+        }
+        (old, new) if std::mem::discriminant(old) == std::mem::discriminant(&new) => new,
+        (old, new) => {
+            return Err(Error::WrongType {
+                key: key.to_string(),
+                origin: origin.to_string(),
+                expected: type_name(old).to_string(),
+                got: format!("{} ({new})", type_name(&new)),
+            })
+        }
+    };
+    *cur = new;
+    Ok(())
+}
+
+fn merge_tables(base: &mut toml::Value, new: toml::Value, origin: &str, prefix: &str) -> Result<()> {
+    if let (Some(b), toml::Value::Table(n)) = (base.as_table_mut(), new) {
+        for (k, v) in n {
+            b.insert(k, v);
+        }
+        Ok(())
+    } else {
+        Err(Error::WrongType { key: prefix.to_string(), origin: origin.to_string(), expected: "a table".into(), got: "something else".into() })
+    }
+}
+
+fn rekey(e: Error, prefix: &str) -> Error {
+    match e {
+        Error::UnknownKey { key, origin } => Error::UnknownKey { key: format!("{prefix}.{key}"), origin },
+        Error::WrongType { key, origin, expected, got } => Error::WrongType { key: format!("{prefix}.{key}"), origin, expected, got },
+        e => e,
+    }
+}
+
+/// Parses one `--set KEY=VALUE`; a VALUE that is not TOML is taken as a string.
+pub fn parse_override(arg: &str) -> Result<(String, toml::Value)> {
+    let (k, v) = arg.split_once('=').ok_or_else(|| Error::BadOverride { arg: arg.to_string() })?;
+    let k = k.trim();
+    if k.is_empty() {
+        return Err(Error::BadOverride { arg: arg.to_string() });
+    }
+    let value = toml::from_str::<toml::Table>(&format!("v = {}", v.trim()))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(v.trim().to_string()));
+    Ok((k.to_string(), value))
+}
+
+fn parse_toml(text: &str, origin: &str) -> Result<toml::Value> {
+    text.parse::<toml::Table>()
+        .map(toml::Value::Table)
+        .map_err(|e| Error::Parse { origin: origin.to_string(), message: e.to_string() })
+}
+
+impl Config {
+    /// The embedded paper config.
+    pub fn paper() -> Config {
+        Config::load(None, &[]).expect("the embedded configs/paper.toml is valid")
+    }
+
+    /// Embedded defaults, then the file (if any), then the overrides; validated.
+    pub fn load(file: Option<&Path>, overrides: &[String]) -> Result<Config> {
+        let text = match file {
+            Some(path) => Some((std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?, path.display().to_string())),
+            None => None,
+        };
+        let sets = overrides.iter().map(|a| parse_override(a)).collect::<Result<Vec<_>>>()?;
+        Config::layered(text.as_ref().map(|(t, o)| (t.as_str(), o.as_str())), &sets)
+    }
+
+    /// `file`: (TOML text, where it came from).
+    pub fn layered(file: Option<(&str, &str)>, sets: &[(String, toml::Value)]) -> Result<Config> {
+        let mut tree = parse_toml(PAPER_TOML, "configs/paper.toml")?;
+        if let Some((text, origin)) = file {
+            if let toml::Value::Table(t) = parse_toml(text, origin)? {
+                for (k, v) in t {
+                    merge_value(&mut tree, &k, v, origin)?;
+                }
+            }
+        }
+        for (k, v) in sets {
+            merge_value(&mut tree, k, v.clone(), "--set")?;
+        }
+        let config: Config = tree.try_into().map_err(|e: toml::de::Error| Error::Parse { origin: "config".into(), message: e.to_string() })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The config as TOML, to store beside a run's results.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("config serializes")
+    }
+
+    /// The per-world record for a condition and seed.
+    pub fn params(&self, condition: u32, seed: u32) -> Params {
+        Params { condition, seed, world: self.world, agent: self.agent, learning: self.learning }
+    }
+
+    /// Checks the protocol, the grids and the defaults' per-world parameters.
+    pub fn validate(&self) -> Result<()> {
+        let r = &self.run;
+        let positive = |key: &str, v: u32| {
+            if v == 0 {
+                Err(Error::OutOfRange { key: key.into(), value: v.to_string(), why: "must be at least 1".into() })
+            } else {
+                Ok(())
+            }
+        };
+        positive("run.trials", r.trials)?;
+        positive("run.test_every", r.test_every)?;
+        positive("run.seeds", r.seeds)?;
+        if r.conditions.is_empty() {
+            return Err(Error::OutOfRange { key: "run.conditions".into(), value: "[]".into(), why: "name at least one condition".into() });
+        }
+        for (key, n) in [("grids.eye_grid", self.grids.eye_grid), ("grids.arm_grid", self.grids.arm_grid), ("grids.predictor_grid", self.grids.predictor_grid)] {
+            if !(2..=1024).contains(&n) {
+                return Err(Error::OutOfRange { key: key.into(), value: n.to_string(), why: "a grid needs 2 to 1024 preferred values per dimension".into() });
+            }
+        }
+        validate_params(&self.params(CONDITION_INTRINSIC, 0))
+    }
+}
+
+fn out_of_range(key: &str, v: f64, why: &str) -> Error {
+    Error::OutOfRange { key: key.into(), value: v.to_string(), why: why.into() }
+}
+
+/// Range checks of one world's parameters; a sweep runs them on every point.
+pub fn validate_params(p: &Params) -> Result<()> {
+    let get = |k: &str| p.get(k).expect("known key");
+    let nonneg = ["agent.eye_noise", "agent.arm_noise", "agent.grasp_noise", "agent.grasp_cost", "agent.init_weights", "agent.test_noise", "learning.eta_c_eye", "learning.eta_c_arm", "learning.eta_a_eye", "learning.eta_a_arm", "learning.eta_p"];
+    for k in nonneg {
+        if get(k) < 0.0 {
+            return Err(out_of_range(k, get(k), "must not be negative"));
+        }
+    }
+    for k in ["learning.gamma_eye", "learning.gamma_arm", "learning.gamma_p"] {
+        if !(0.0..=1.0).contains(&get(k)) {
+            return Err(out_of_range(k, get(k), "a discount factor lies in [0, 1]"));
+        }
+    }
+    let pos = ["world.distractor_diameter", "world.food_diameter", "world.hand_diameter", "world.upper_arm", "world.forearm", "world.retina", "world.fovea", "world.eat_radius", "world.eye_max_step", "world.joint_max_step", "world.max_steps", "agent.displacement_range"];
+    for k in pos {
+        if get(k) <= 0.0 {
+            return Err(out_of_range(k, get(k), "must be positive"));
+        }
+    }
+    let w = &p.world;
+    if w.table_x_min >= w.table_x_max {
+        return Err(out_of_range("world.table_x_max", w.table_x_max as f64, "must exceed world.table_x_min"));
+    }
+    if w.table_y_min >= w.table_y_max {
+        return Err(out_of_range("world.table_y_max", w.table_y_max as f64, "must exceed world.table_y_min"));
+    }
+    if w.joint_min >= w.joint_max {
+        return Err(out_of_range("world.joint_max", w.joint_max as f64, "must exceed world.joint_min"));
+    }
+    if w.fovea > w.retina {
+        return Err(out_of_range("world.fovea", w.fovea as f64, &format!("the fovea cannot be larger than the retina ({})", w.retina)));
+    }
+    if !geometry::on_table(w, [w.distractor_x, w.distractor_y]) {
+        return Err(out_of_range("world.distractor_x", w.distractor_x as f64, "the distractor must lie on the table"));
+    }
+    let reach = geometry::reachable_fraction(w);
+    if reach < 0.5 {
+        return Err(out_of_range(
+            "world.table_y_min",
+            w.table_y_min as f64,
+            &format!("only {:.0}% of the table is within the arm's reach from the shoulder ({}, {}); at least 50% must be", 100.0 * reach, w.shoulder_x, w.shoulder_y),
+        ));
+    }
+    let mouth_reachable = (0..16).any(|i| {
+        let a = i as f32 * std::f32::consts::TAU / 16.0;
+        let r = if i == 0 { 0.0 } else { 0.9 * w.eat_radius };
+        geometry::inverse_kinematics(w, [w.mouth_x + r * a.cos(), w.mouth_y + r * a.sin()]).is_some()
+    });
+    if !mouth_reachable {
+        return Err(out_of_range("world.mouth_x", w.mouth_x as f64, "the hand cannot bring food within world.eat_radius of the mouth"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(args: &[&str]) -> Result<Config> {
+        Config::load(None, &args.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn paper_defaults() {
+        let c = Config::paper();
+        assert_eq!(c.run.trials, 500_000);
+        assert_eq!(c.learning.Re, 15.0);
+        assert_eq!(c.learning.eta_p, 0.00008);
+        assert_eq!(c.run.conditions, Condition::ALL.to_vec());
+    }
+
+    #[test]
+    fn overrides_apply_and_integers_widen() {
+        let c = set(&["learning.Re=10", "run.trials=1000", "run.conditions=[\"intrinsic\"]"]).unwrap();
+        assert_eq!(c.learning.Re, 10.0);
+        assert_eq!(c.run.trials, 1000);
+        assert_eq!(c.run.conditions, vec![Condition::Intrinsic]);
+    }
+
+    #[test]
+    fn bad_input_names_the_key() {
+        let msg = |r: Result<Config>| r.unwrap_err().to_string();
+        assert!(msg(set(&["learning.Rx=1"])).contains("learning.Rx"));
+        assert!(msg(set(&["world.eat_radius=\"far\""])).contains("world.eat_radius"));
+        assert!(msg(set(&["learning.eta_p=-0.1"])).contains("learning.eta_p"));
+        assert!(msg(set(&["run.trials=0"])).contains("run.trials"));
+        assert!(msg(set(&["world.fovea=20"])).contains("world.fovea"));
+        assert!(msg(set(&["world.table_y_min=12", "world.table_y_max=14", "world.distractor_y=13"])).contains("reach"));
+        assert!(msg(set(&["run.trials=-5"])).contains("run.trials"));
+        assert!(msg(set(&["nonsense"])).contains("KEY=VALUE"));
+        let e = Config::layered(Some(("[world]\nfood_diameter = 0.3\nbogus = 1\n", "my.toml")), &[]).unwrap_err().to_string();
+        assert!(e.contains("world.bogus") && e.contains("my.toml"), "{e}");
+        let e = Config::layered(Some(("[world\n", "broken.toml")), &[]).unwrap_err().to_string();
+        assert!(e.contains("broken.toml"), "{e}");
+        let e = Config::load(Some(Path::new("/no/such/file.toml")), &[]).unwrap_err().to_string();
+        assert!(e.contains("/no/such/file.toml"), "{e}");
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let c = set(&["learning.Re=7.5"]).unwrap();
+        let again = Config::layered(Some((&c.to_toml(), "resolved")), &[]).unwrap();
+        assert_eq!(c, again);
+    }
+}

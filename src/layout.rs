@@ -1,0 +1,292 @@
+//! Every struct that crosses to the GPU, defined once: `#[repr(C)]`, bytemuck `Pod`, only
+//! 4-byte scalars (so WGSL's layout rules add no padding). `tests/layout.rs` checks the WGSL
+//! declarations in `shaders/` against these sizes and offsets.
+//!
+//! The parameter sections double as the config's TOML tables: a field's name is its config
+//! key, and `FIELDS`/`get`/`set` let overrides and sweeps address any of them by name.
+
+use bytemuck::{Pod, Zeroable};
+use serde::{Deserialize, Serialize};
+
+/// A per-world scalar parameter: f32 or u32.
+pub trait Scalar: Copy {
+    const TYPE: &'static str;
+    fn to_f64(self) -> f64;
+    fn from_f64(v: f64) -> Option<Self>;
+}
+
+impl Scalar for f32 {
+    const TYPE: &'static str = "a number";
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    fn from_f64(v: f64) -> Option<Self> {
+        v.is_finite().then_some(v as f32)
+    }
+}
+
+impl Scalar for u32 {
+    const TYPE: &'static str = "a non-negative integer";
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    fn from_f64(v: f64) -> Option<Self> {
+        (v >= 0.0 && v.fract() == 0.0 && v <= u32::MAX as f64).then_some(v as u32)
+    }
+}
+
+macro_rules! section {
+    ($(#[doc = $sdoc:literal])* $name:ident { $( $(#[doc = $doc:literal])* $field:ident : $ty:ty ),* $(,)? }) => {
+        $(#[doc = $sdoc])*
+        #[repr(C)]
+        #[allow(non_snake_case)]
+        #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name { $( $(#[doc = $doc])* pub $field: $ty, )* }
+
+        impl $name {
+            /// Field names, in declaration (and memory) order.
+            pub const FIELDS: &'static [&'static str] = &[$(stringify!($field)),*];
+
+            pub fn get(&self, field: &str) -> Option<f64> {
+                match field { $(stringify!($field) => Some(Scalar::to_f64(self.$field)),)* _ => None }
+            }
+
+            /// Sets a field by name; `Err` carries the expected type when the value does not fit.
+            pub fn set(&mut self, field: &str, v: f64) -> Result<bool, &'static str> {
+                match field {
+                    $(stringify!($field) => {
+                        self.$field = <$ty as Scalar>::from_f64(v).ok_or(<$ty as Scalar>::TYPE)?;
+                        Ok(true)
+                    })*
+                    _ => Ok(false),
+                }
+            }
+        }
+    };
+}
+
+section! {
+    /// The world: geometry, sensors and events (paper §2.1, model-spec §1 and §5). Lengths in
+    /// the paper's units, angles in degrees.
+    WorldParams {
+        /// Table rectangle, x range (7 wide, centred in front of the robot).
+        table_x_min: f32,
+        table_x_max: f32,
+        /// Table rectangle, y range (4 deep).
+        table_y_min: f32,
+        table_y_max: f32,
+        /// Distractor centre: fixed at the table's centre.
+        distractor_x: f32,
+        distractor_y: f32,
+        distractor_diameter: f32,
+        food_diameter: f32,
+        /// The hand is a disc; touch = hand disc overlaps food disc.
+        hand_diameter: f32,
+        mouth_x: f32,
+        mouth_y: f32,
+        shoulder_x: f32,
+        shoulder_y: f32,
+        /// Arm segment lengths.
+        upper_arm: f32,
+        forearm: f32,
+        /// Both joints move within [joint_min, joint_max] degrees.
+        joint_min: f32,
+        joint_max: f32,
+        /// Side of the square retina centred on the eye.
+        retina: f32,
+        /// Side of the square fovea centred on the eye.
+        fovea: f32,
+        /// The held food's centre within this distance of the mouth is eaten.
+        eat_radius: f32,
+        /// Largest eye displacement per axis and step.
+        eye_max_step: f32,
+        /// Largest joint change per step, degrees.
+        joint_max_step: f32,
+        /// Time-out: a trial ends after this many steps.
+        max_steps: u32,
+    }
+}
+
+section! {
+    /// The controllers and predictors (paper §2.2–2.3, model-spec §1–2).
+    AgentParams {
+        /// Half-width of the uniform noise on each eye command.
+        eye_noise: f32,
+        /// Half-width of the uniform noise on each joint command.
+        arm_noise: f32,
+        /// Half-width of the uniform noise on the grasp unit.
+        grasp_noise: f32,
+        /// Grasp is on when the noisy grasp unit exceeds this.
+        grasp_threshold: f32,
+        /// Reinforcement paid (as a negative) for every step with grasp on.
+        grasp_cost: f32,
+        /// Predictor grids encode displacements on [-displacement_range, displacement_range].
+        displacement_range: f32,
+        /// Initial weights drawn uniformly in [-init_weights, init_weights] (0: all zero).
+        init_weights: f32,
+        /// Scale of the action noise in test trials (1: as in training, 0: none).
+        test_noise: f32,
+    }
+}
+
+section! {
+    /// Learning (paper §2.2 and §2.4, model-spec §3).
+    LearningParams {
+        /// Extrinsic reinforcement for eating the food.
+        Re: f32,
+        /// Discount factors of the eye and arm critics.
+        gamma_eye: f32,
+        gamma_arm: f32,
+        /// Critic learning rates.
+        eta_c_eye: f32,
+        eta_c_arm: f32,
+        /// Actor learning rates.
+        eta_a_eye: f32,
+        eta_a_arm: f32,
+        /// Discount factor of the TD predictors.
+        gamma_p: f32,
+        /// Learning rate of the predictors.
+        eta_p: f32,
+    }
+}
+
+/// The three compositions of the reinforcement signal (paper §2.2).
+pub const CONDITION_EXTRINSIC: u32 = 0;
+pub const CONDITION_SUB_TASKS: u32 = 1;
+pub const CONDITION_INTRINSIC: u32 = 2;
+
+/// Everything one world needs: a sweep is a batch of these.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Params {
+    pub condition: u32,
+    pub seed: u32,
+    pub world: WorldParams,
+    pub agent: AgentParams,
+    pub learning: LearningParams,
+}
+
+impl Params {
+    /// Every sweepable parameter as `section.field`.
+    pub fn keys() -> impl Iterator<Item = String> {
+        let w = WorldParams::FIELDS.iter().map(|f| format!("world.{f}"));
+        let a = AgentParams::FIELDS.iter().map(|f| format!("agent.{f}"));
+        let l = LearningParams::FIELDS.iter().map(|f| format!("learning.{f}"));
+        w.chain(a).chain(l)
+    }
+
+    pub fn get(&self, key: &str) -> Option<f64> {
+        let (section, field) = key.split_once('.')?;
+        match section {
+            "world" => self.world.get(field),
+            "agent" => self.agent.get(field),
+            "learning" => self.learning.get(field),
+            _ => None,
+        }
+    }
+
+    /// `Ok(false)` when no such key exists.
+    pub fn set(&mut self, key: &str, v: f64) -> Result<bool, &'static str> {
+        let Some((section, field)) = key.split_once('.') else { return Ok(false) };
+        match section {
+            "world" => self.world.set(field, v),
+            "agent" => self.agent.set(field, v),
+            "learning" => self.learning.set(field, v),
+            _ => Ok(false),
+        }
+    }
+}
+
+/// Trial phases.
+pub const PHASE_TRAIN: u32 = 0;
+pub const PHASE_TEST: u32 = 1;
+
+/// How the last action ended the trial (0: it did not).
+pub const EVENT_NONE: u32 = 0;
+pub const EVENT_EATEN: u32 = 1;
+pub const EVENT_FELL: u32 = 2;
+pub const EVENT_TIMEOUT: u32 = 3;
+
+/// The dynamic state of one world and what its learning rules remember of the last step.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct WorldState {
+    pub eye: [f32; 2],
+    pub food: [f32; 2],
+    /// Joint angles alpha, beta, degrees.
+    pub joints: [f32; 2],
+    /// 1 while the food is held.
+    pub held: u32,
+    /// Actions taken in this trial.
+    pub step: u32,
+    /// Trials started so far, training and test: the random key.
+    pub trial: u32,
+    /// Training trials completed.
+    pub train_trials: u32,
+    /// Test trials completed in the current block.
+    pub test_done: u32,
+    pub phase: u32,
+    /// 1 once the world has finished the current block.
+    pub block_done: u32,
+    /// 1 when the fields below describe the previous step of this trial.
+    pub has_prev: u32,
+    /// EVENT_* of the last action.
+    pub event: u32,
+    /// Grasp command of the last action (pays the grasp cost).
+    pub grasp: u32,
+    /// Per test trial: food foveated, distractor foveated, food touched at some step.
+    pub saw_food: u32,
+    pub saw_distr: u32,
+    pub touched: u32,
+    /// Eye inputs at t-1: food and distractor positions on the retina (x, y, x, y).
+    pub eye_in: [f32; 4],
+    /// Arm inputs at t-1: alpha, beta, hand on the retina (x, y).
+    pub arm_in: [f32; 4],
+    /// Touch at t-1 (selects the grid half of both controllers).
+    pub touch_in: u32,
+    /// Predictor inputs at t-1: per predictor (food, distractor, touch) position x,
+    /// displacement x, position y, displacement y.
+    pub pred_in: [f32; 12],
+    /// Eye outputs at t-1 and the noisy commands taken.
+    pub eye_o: [f32; 2],
+    pub eye_on: [f32; 2],
+    /// Arm outputs at t-1 (joint alpha, joint beta, grasp) and the noisy commands taken.
+    pub arm_o: [f32; 3],
+    pub arm_on: [f32; 3],
+    /// Critic values V(s_{t-1}) of the eye and the arm.
+    pub value: [f32; 2],
+    /// Predictions O_p(t-1) (food fovea, distractor fovea, touch).
+    pub pred: [f32; 3],
+}
+
+/// What one world measured during one block (summed; turned into rates on the host).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BlockMetrics {
+    pub train_steps: u32,
+    pub train_trials: u32,
+    pub test_steps: u32,
+    pub test_trials: u32,
+    pub eaten: u32,
+    pub l_food: u32,
+    pub l_distr: u32,
+    pub touch: u32,
+    /// Sums over test steps of the reinforcement from each sensor source.
+    pub r_food: f32,
+    pub r_distr: f32,
+    pub r_touch: f32,
+    /// Training trials that ended by eating, and by falling.
+    pub train_eaten: u32,
+    pub train_fell: u32,
+}
+
+/// What one block asks of every world (a uniform on the GPU).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Pod, Zeroable)]
+pub struct BlockSpec {
+    /// Train until this many training trials are done in total...
+    pub train_target: u32,
+    /// ...then run this many test trials with learning off.
+    pub test_trials: u32,
+}

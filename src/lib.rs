@@ -1,0 +1,21 @@
+//! cumulearn: the robot of "Cumulative learning through intrinsic reinforcements", trained
+//! as batches of independent worlds on the CPU (reference) or a GPU (WGSL compute).
+//!
+//! Data flow: `config` → `batch` (one `layout::Params` per world) → `backend` steps every
+//! world through `model::step` (sense, reinforce, learn, act) → test blocks → `metrics` →
+//! `output` (curves.csv, summary.json).
+
+pub mod backend;
+pub mod batch;
+pub mod bench;
+pub mod cli;
+pub mod config;
+pub mod error;
+pub mod layout;
+pub mod metrics;
+pub mod model;
+pub mod output;
+pub mod rng;
+pub mod train;
+
+pub use error::{Error, Result};

@@ -1,0 +1,65 @@
+//! Thin entry point: parse, run, print errors with context and exit 1.
+
+use anyhow::Context;
+use clap::Parser;
+use cumulearn::bench::{bench_one, BenchRow};
+use cumulearn::cli::{BenchArgs, Cli, Command, TrainArgs};
+use cumulearn::config::Config;
+use cumulearn::output;
+use cumulearn::train::{train, TrainOptions};
+use std::path::PathBuf;
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Train(args) => run_train(args),
+        Command::Bench(args) => run_bench(args),
+    }
+}
+
+fn run_train(args: TrainArgs) -> anyhow::Result<()> {
+    let config = Config::load(args.config.as_deref(), &args.overrides())?;
+    let out = args.out.clone().unwrap_or_else(default_run_dir);
+    let opts = TrainOptions { out: out.clone(), force: args.force, backend: args.backend, progress: !args.quiet };
+    let summary = train(&config, &opts).with_context(|| format!("training into {}", out.display()))?;
+    eprintln!("{} worlds, {} trials each, on {} in {:.1} s", summary.worlds, summary.trials, summary.backend, summary.wall_seconds);
+    println!("condition\tfinal perf % (mean [95% CI])\tseeds reaching 50%");
+    for g in &summary.conditions {
+        let axes: String = g.axes.iter().map(|(k, v)| format!(" {k}={v}")).collect();
+        println!("{}{axes}\t{:.1} [{:.1}, {:.1}]\t{}/{}", g.condition, g.final_perf.mean, g.final_perf.lo, g.final_perf.hi, g.seeds_reaching_50, g.seeds);
+    }
+    println!("results in {}", out.display());
+    Ok(())
+}
+
+fn default_run_dir() -> PathBuf {
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    PathBuf::from(format!("runs/train-{t}"))
+}
+
+fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
+    if let Some(path) = &args.out {
+        output::check_new_file(path, args.force)?;
+    }
+    let mut rows: Vec<BenchRow> = Vec::new();
+    println!("{:<24} {:>9} {:>12} {:>9} {:>16}", "backend", "n_worlds", "steps", "seconds", "world_steps/s");
+    for &n in &args.worlds {
+        let r = bench_one(args.backend, n, args.steps, args.repeats)?;
+        println!("{:<24} {:>9} {:>12} {:>9.3} {:>16.0}", r.backend, r.n_worlds, r.steps, r.seconds, r.world_steps_per_s);
+        rows.push(r);
+    }
+    if let Some(path) = &args.out {
+        let mut w = csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
+        for r in &rows {
+            w.serialize(r)?;
+        }
+        w.flush()?;
+    }
+    Ok(())
+}

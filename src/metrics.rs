@@ -1,0 +1,112 @@
+//! From per-block counts to the paper's measures (§3): performance and behaviour per test
+//! block, final performance over the last 10 blocks, and its 95% interval over seeds.
+
+use crate::layout::BlockMetrics;
+use serde::Serialize;
+
+/// One test block of one world, as written to curves.csv (percentages in 0–100).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct BlockRow {
+    pub perf: f64,
+    pub l_food: f64,
+    pub l_distr: f64,
+    pub touch: f64,
+    pub r_food: f64,
+    pub r_distr: f64,
+    pub r_touch: f64,
+}
+
+impl BlockRow {
+    pub fn from_metrics(m: &BlockMetrics) -> BlockRow {
+        let pct = |x: u32| if m.test_trials == 0 { 0.0 } else { 100.0 * x as f64 / m.test_trials as f64 };
+        let per_step = |x: f32| if m.test_steps == 0 { 0.0 } else { x as f64 / m.test_steps as f64 };
+        BlockRow {
+            perf: pct(m.eaten),
+            l_food: pct(m.l_food),
+            l_distr: pct(m.l_distr),
+            touch: pct(m.touch),
+            r_food: per_step(m.r_food),
+            r_distr: per_step(m.r_distr),
+            r_touch: per_step(m.r_touch),
+        }
+    }
+}
+
+/// Blocks averaged for the final performance (the last 5,000 trials at test_every = 500).
+pub const FINAL_BLOCKS: usize = 10;
+
+/// Mean of the last `FINAL_BLOCKS` values (or all, if fewer).
+pub fn final_value(series: &[f64]) -> f64 {
+    let tail = &series[series.len().saturating_sub(FINAL_BLOCKS)..];
+    if tail.is_empty() {
+        return f64::NAN;
+    }
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+/// Training trials at the first block where the running mean of `FINAL_BLOCKS` blocks
+/// reaches `level`; `None` if it never does.
+pub fn trials_to(series: &[f64], trials: &[u32], level: f64) -> Option<u32> {
+    (0..series.len()).find_map(|i| {
+        let lo = (i + 1).saturating_sub(FINAL_BLOCKS);
+        let w = &series[lo..=i];
+        (w.len() == FINAL_BLOCKS.min(series.len()) && w.iter().sum::<f64>() / w.len() as f64 >= level).then(|| trials[i])
+    })
+}
+
+/// Two-sided 97.5% quantiles of Student's t for 1..=30 degrees of freedom.
+const T975: [f64; 30] = [
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+];
+
+/// Mean and 95% confidence interval of the mean (Student's t); one value has no interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Interval {
+    pub mean: f64,
+    pub lo: f64,
+    pub hi: f64,
+    pub n: usize,
+}
+
+pub fn interval(xs: &[f64]) -> Interval {
+    let n = xs.len();
+    let mean = xs.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return Interval { mean, lo: mean, hi: mean, n };
+    }
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let t = if n - 1 <= 30 { T975[n - 2] } else { 1.96 };
+    let h = t * (var / n as f64).sqrt();
+    Interval { mean, lo: mean - h, hi: mean + h, n }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_are_percentages_and_per_step_means() {
+        let m = BlockMetrics { test_trials: 50, test_steps: 400, eaten: 10, l_food: 25, l_distr: 50, touch: 5, r_food: 4.0, r_distr: 0.0, r_touch: 2.0, ..Default::default() };
+        let r = BlockRow::from_metrics(&m);
+        assert_eq!((r.perf, r.l_food, r.l_distr, r.touch), (20.0, 50.0, 100.0, 10.0));
+        assert_eq!((r.r_food, r.r_distr, r.r_touch), (0.01, 0.0, 0.005));
+    }
+
+    #[test]
+    fn final_value_and_trials_to_half() {
+        let s: Vec<f64> = (0..30).map(|i| i as f64 * 4.0).collect();
+        assert_eq!(final_value(&s), (20..30).map(|i| i as f64 * 4.0).sum::<f64>() / 10.0);
+        let trials: Vec<u32> = (1..=30).map(|i| i * 500).collect();
+        // Running mean of 10 blocks ending at i: 4 * (i - 4.5) >= 50 first at i = 17.
+        assert_eq!(trials_to(&s, &trials, 50.0), Some(18 * 500));
+        assert_eq!(trials_to(&s, &trials, 500.0), None);
+    }
+
+    #[test]
+    fn interval_known_answer() {
+        let i = interval(&[1.0, 2.0, 3.0, 4.0]);
+        // sd = 1.291, se = 0.6455, t(3) = 3.182.
+        assert!((i.mean - 2.5).abs() < 1e-12 && (i.hi - 2.5 - 3.182 * 0.645497).abs() < 1e-4);
+        assert_eq!(interval(&[7.0]).lo, 7.0);
+    }
+}

@@ -1,0 +1,149 @@
+//! The agent's networks (paper §2.2–2.4, model-spec §1–3): where each controller's and
+//! predictor's weights live, which input units a sensed state activates, and the TD rules.
+//! Mirrored in `shaders/agent.wgsl`.
+
+use super::rbf::{self, Window};
+use crate::layout::Params;
+use serde::{Deserialize, Serialize};
+
+/// Grid resolutions (paper §2.3). They fix buffer sizes, so they are the same for a whole
+/// batch and are injected into the WGSL as constants.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grids {
+    /// Preferred values per dimension of the eye controller's two grids (7).
+    pub eye_grid: u32,
+    /// Preferred values per dimension of the arm controller's grid (7).
+    pub arm_grid: u32,
+    /// Preferred values per dimension of each predictor's two grids (35).
+    pub predictor_grid: u32,
+}
+
+/// Outputs per unit: eye (x, y, critic); arm (alpha, beta, grasp, critic); predictor (1).
+pub const EYE_OUT: usize = 3;
+pub const ARM_OUT: usize = 4;
+pub const PRED_OUT: usize = 1;
+pub const N_PRED: usize = 3;
+/// Predictor indices: food fovea, distractor fovea, touch.
+pub const PRED_FOOD: usize = 0;
+pub const PRED_DISTR: usize = 1;
+pub const PRED_TOUCH: usize = 2;
+
+impl Grids {
+    /// Two grids (food, distractor) of n × n × 2 (touch).
+    pub fn eye_units(&self) -> usize {
+        let n = self.eye_grid as usize;
+        2 * n * n * 2
+    }
+    /// alpha × beta × hand x × hand y × touch.
+    pub fn arm_units(&self) -> usize {
+        (self.arm_grid as usize).pow(4) * 2
+    }
+    /// Two grids (x, y) of position × displacement.
+    pub fn pred_units(&self) -> usize {
+        let n = self.predictor_grid as usize;
+        2 * n * n
+    }
+    /// Each block holds its units' weights then one bias per output.
+    pub fn eye_len(&self) -> usize {
+        (self.eye_units() + 1) * EYE_OUT
+    }
+    pub fn arm_len(&self) -> usize {
+        (self.arm_units() + 1) * ARM_OUT
+    }
+    pub fn pred_len(&self) -> usize {
+        (self.pred_units() + 1) * PRED_OUT
+    }
+    pub fn arm_offset(&self) -> usize {
+        self.eye_len()
+    }
+    pub fn pred_offset(&self, p: usize) -> usize {
+        self.eye_len() + self.arm_len() + p * self.pred_len()
+    }
+    /// f32 weights of one world.
+    pub fn weights_per_world(&self) -> usize {
+        self.pred_offset(N_PRED)
+    }
+}
+
+/// The eye controller's active units: food and distractor grids, in the touch half.
+pub fn eye_windows(p: &Params, g: &Grids, eye_in: [f32; 4], touch: u32) -> [Window; 2] {
+    let n = g.eye_grid;
+    let r = 0.5 * p.world.retina;
+    let half = n * n;
+    let grid = |k: u32, x: f32, y: f32| {
+        Window::grid2(k * 2 * half + touch * half, n, rbf::dim(x, -r, r, n), rbf::dim(y, -r, r, n))
+    };
+    [grid(0, eye_in[0], eye_in[1]), grid(1, eye_in[2], eye_in[3])]
+}
+
+/// The arm controller's active units: alpha × beta × hand on the retina, in the touch half.
+pub fn arm_window(p: &Params, g: &Grids, arm_in: [f32; 4], touch: u32) -> Window {
+    let n = g.arm_grid;
+    let (jl, jh) = (p.world.joint_min, p.world.joint_max);
+    let r = 0.5 * p.world.retina;
+    let d = [
+        rbf::dim(arm_in[0], jl, jh, n),
+        rbf::dim(arm_in[1], jl, jh, n),
+        rbf::dim(arm_in[2], -r, r, n),
+        rbf::dim(arm_in[3], -r, r, n),
+    ];
+    Window::grid4(touch * n * n * n * n, n, d)
+}
+
+/// A predictor's active units: (position x × displacement x) and (position y × displacement y).
+pub fn pred_windows(p: &Params, g: &Grids, x: [f32; 4]) -> [Window; 2] {
+    let n = g.predictor_grid;
+    let r = 0.5 * p.world.retina;
+    let m = p.agent.displacement_range;
+    let grid = |k: u32, pos: f32, disp: f32| {
+        Window::grid2(k * n * n, n, rbf::dim(pos, -r, r, n), rbf::dim(disp, -m, m, n))
+    };
+    [grid(0, x[0], x[1]), grid(1, x[2], x[3])]
+}
+
+pub fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// The actor's part of the TD update of one output: `(o^n - o) o (1 - o)` (paper §2.4).
+pub fn actor_gradient(o: f32, on: f32) -> f32 {
+    (on - o) * o * (1.0 - o)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn paper_unit_counts() {
+        let g = Config::paper().grids;
+        assert_eq!(g.eye_units(), 196);
+        assert_eq!(g.arm_units(), 4802);
+        assert_eq!(g.pred_units(), 2450);
+        // About 27,000 weights per world: 197*3 + 4803*4 + 3*2451.
+        assert_eq!(g.weights_per_world(), 591 + 19212 + 7353);
+    }
+
+    #[test]
+    fn windows_stay_in_their_blocks() {
+        let c = Config::paper();
+        let p = c.params(crate::layout::CONDITION_INTRINSIC, 1);
+        let g = c.grids;
+        for &touch in &[0u32, 1] {
+            for w in eye_windows(&p, &g, [7.0, -7.0, 0.3, 6.9], touch) {
+                w.for_each(|u, _| {
+                    assert!(u < g.eye_units());
+                    assert_eq!((u / 49) % 2, touch as usize, "touch half");
+                });
+            }
+            arm_window(&p, &g, [180.0, 0.0, 7.0, -7.0], touch).for_each(|u, _| {
+                assert!(u < g.arm_units() && u / 2401 == touch as usize)
+            });
+        }
+        for w in pred_windows(&p, &g, [7.0, 25.0, -7.0, -25.0]) {
+            w.for_each(|u, _| assert!(u < g.pred_units()));
+        }
+    }
+}

@@ -1,0 +1,254 @@
+//! One step of one world: the model-spec §5 step order and the trial protocol of §4.
+//! Mirrored by `shaders/step.wgsl`; the CPU backend calls it in a loop per world.
+//!
+//! Each step t: sense s_t → R_t → TD updates for t-1 → actors choose a_t → predictors
+//! predict for a_t → apply a_t → eat / fall / time-out. A trial's end is terminal: its last
+//! transition is learned with value and prediction 0 after it, then the world is reset.
+//!
+//! Read-outs at s_t are computed once, before the update for t-1, and then corrected by the
+//! change that update makes at s_t (`rbf::overlap`): the actors act, and the critics and
+//! predictors remember, with the updated weights, as if evaluated after the update.
+
+use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
+use super::rbf::{self, eval, learn, overlap};
+use super::reinforcement::signal;
+use super::world::{self, Senses};
+use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN};
+use crate::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
+
+/// A world's weights, split into its networks.
+pub struct Nets<'a> {
+    pub eye: &'a mut [f32],
+    pub arm: &'a mut [f32],
+    pub pred: [&'a mut [f32]; N_PRED],
+}
+
+impl<'a> Nets<'a> {
+    pub fn split(g: &Grids, w: &'a mut [f32]) -> Self {
+        let (eye, rest) = w.split_at_mut(g.eye_len());
+        let (arm, rest) = rest.split_at_mut(g.arm_len());
+        let (p0, rest) = rest.split_at_mut(g.pred_len());
+        let (p1, p2) = rest.split_at_mut(g.pred_len());
+        Nets { eye, arm, pred: [p0, p1, p2] }
+    }
+}
+
+/// Initial weights (model-spec §2): zero, or uniform in ±`init_weights` from the world's seed.
+pub fn init_weights(p: &Params, w: &mut [f32]) {
+    let s = p.agent.init_weights;
+    for (i, x) in w.iter_mut().enumerate() {
+        *x = if s > 0.0 { uniform(draw(p.seed, u32::MAX, (i / 4) as u32, STREAM_INIT)[i % 4], -s, s) } else { 0.0 };
+    }
+}
+
+/// A fresh world at its first trial.
+pub fn init_world(p: &Params) -> WorldState {
+    let mut s: WorldState = bytemuck::Zeroable::zeroed();
+    world::reset(p, &mut s);
+    s
+}
+
+fn eye_inputs(sen: &Senses) -> [f32; 4] {
+    [sen.food[0], sen.food[1], sen.distr[0], sen.distr[1]]
+}
+
+/// Runs one world until it has done `spec`'s block (training up to `spec.train_target`
+/// trials, then `spec.test_trials` test trials), adding what it measured to `m`.
+pub fn run_block(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, w: &mut [f32], m: &mut BlockMetrics) {
+    s.block_done = 0;
+    let mut nets = Nets::split(g, w);
+    while s.block_done == 0 {
+        step(p, g, spec, s, &mut nets, m);
+    }
+}
+
+/// One step: learns from the transition into the sensed state, then acts.
+pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &mut Nets, m: &mut BlockMetrics) {
+    let wp = &p.world;
+    let lp = &p.learning;
+    let learning = s.phase == PHASE_TRAIN;
+    let mut sen = world::sense(wp, s);
+    let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
+    let mut r = 0.0;
+    if s.has_prev == 1 {
+        let parts = signal(p, active, s.pred, s.event == EVENT_EATEN, s.grasp == 1);
+        r = parts.total();
+        if !learning {
+            m.r_food += parts.sensors[PRED_FOOD];
+            m.r_distr += parts.sensors[PRED_DISTR];
+            m.r_touch += parts.sensors[PRED_TOUCH];
+        }
+    }
+    s.saw_food |= sen.fovea_food as u32;
+    s.saw_distr |= sen.fovea_distr as u32;
+    s.touched |= sen.touch as u32;
+
+    if s.has_prev == 1 && s.event != EVENT_NONE {
+        if learning {
+            // Terminal: V and O after the trial's end are 0.
+            learn_controllers(p, g, s, nets, [r - s.value[0], r - s.value[1]]);
+            for k in 0..N_PRED {
+                learn_predictor(p, g, s, nets, k, active[k] as u32 as f32 - s.pred[k]);
+            }
+        }
+        end_trial(p, spec, s, m);
+        if s.block_done == 1 {
+            return;
+        }
+        sen = world::sense(wp, s);
+    }
+
+    // Controllers at s_t: critics' values, actors' outputs.
+    let touch = sen.touch as u32;
+    let eye_in = eye_inputs(&sen);
+    let arm_in = [s.joints[0], s.joints[1], sen.hand_rel[0], sen.hand_rel[1]];
+    let ew = agent::eye_windows(p, g, eye_in, touch);
+    let aw = [agent::arm_window(p, g, arm_in, touch)];
+    let mut eo: [f32; EYE_OUT] = eval(nets.eye, g.eye_units(), &ew);
+    let mut ao: [f32; ARM_OUT] = eval(nets.arm, g.arm_units(), &aw);
+    if s.has_prev == 1 && learning {
+        let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
+        let (ce, ca, pe, pa) = learn_controllers(p, g, s, nets, delta);
+        let ke = overlap(&pe[0], &ew[0]) + overlap(&pe[1], &ew[1]) + 1.0;
+        let ka = overlap(&pa[0], &aw[0]) + 1.0;
+        for j in 0..EYE_OUT {
+            eo[j] += ce[j] * ke;
+        }
+        for j in 0..ARM_OUT {
+            ao[j] += ca[j] * ka;
+        }
+    }
+    s.value = [eo[2], ao[3]];
+
+    // Actors choose a_t.
+    let ap = &p.agent;
+    let scale = if learning { 1.0 } else { ap.test_noise };
+    let noise = draw(p.seed, s.trial, s.step, STREAM_ACTION);
+    let grasp_noise = draw(p.seed, s.trial, s.step, STREAM_GRASP)[0];
+    let eye_o = [sigmoid(eo[0]), sigmoid(eo[1])];
+    let arm_o = [sigmoid(ao[0]), sigmoid(ao[1]), sigmoid(ao[2])];
+    let eye_on = [
+        (eye_o[0] + scale * uniform(noise[0], -ap.eye_noise, ap.eye_noise)).clamp(0.0, 1.0),
+        (eye_o[1] + scale * uniform(noise[1], -ap.eye_noise, ap.eye_noise)).clamp(0.0, 1.0),
+    ];
+    let arm_on = [
+        (arm_o[0] + scale * uniform(noise[2], -ap.arm_noise, ap.arm_noise)).clamp(0.0, 1.0),
+        (arm_o[1] + scale * uniform(noise[3], -ap.arm_noise, ap.arm_noise)).clamp(0.0, 1.0),
+        arm_o[2] + scale * uniform(grasp_noise, -ap.grasp_noise, ap.grasp_noise),
+    ];
+    let grasp = arm_on[2] > ap.grasp_threshold;
+    let eye_move = [(2.0 * eye_on[0] - 1.0) * wp.eye_max_step, (2.0 * eye_on[1] - 1.0) * wp.eye_max_step];
+    let joint_move = [(2.0 * arm_on[0] - 1.0) * wp.joint_max_step, (2.0 * arm_on[1] - 1.0) * wp.joint_max_step];
+    let motion = world::plan(wp, s, &sen, eye_move, joint_move);
+
+    // Predictors predict the sensors after a_t.
+    let pin = predictor_inputs(p, &sen, s.food, &motion);
+    for k in 0..N_PRED {
+        let pw = agent::pred_windows(p, g, pin[k]);
+        let [mut z]: [f32; 1] = eval(nets.pred[k], g.pred_units(), &pw);
+        if s.has_prev == 1 && learning {
+            let delta = active[k] as u32 as f32 + lp.gamma_p * sigmoid(z) - s.pred[k];
+            let (c, prev) = learn_predictor(p, g, s, nets, k, delta);
+            z += c * (overlap(&prev[0], &pw[0]) + overlap(&prev[1], &pw[1]) + 1.0);
+        }
+        s.pred[k] = sigmoid(z);
+    }
+
+    // Remember what the updates at t+1 need, then act.
+    s.eye_in = eye_in;
+    s.arm_in = arm_in;
+    s.touch_in = touch;
+    for k in 0..N_PRED {
+        s.pred_in[4 * k..4 * k + 4].copy_from_slice(&pin[k]);
+    }
+    s.eye_o = eye_o;
+    s.eye_on = eye_on;
+    s.arm_o = arm_o;
+    s.arm_on = arm_on;
+    world::apply(wp, s, &sen, &motion, grasp);
+    s.has_prev = 1;
+    if learning {
+        m.train_steps += 1;
+    } else {
+        m.test_steps += 1;
+    }
+}
+
+/// Inputs of the three predictors for a planned motion: (position x, displacement x,
+/// position y, displacement y); the touch predictor sees the hand relative to the food.
+pub fn predictor_inputs(p: &Params, sen: &Senses, food: [f32; 2], m: &world::Motion) -> [[f32; 4]; N_PRED] {
+    let r = 0.5 * p.world.retina;
+    let d = p.agent.displacement_range;
+    let hx = (sen.hand[0] - food[0]).clamp(-r, r);
+    let hy = (sen.hand[1] - food[1]).clamp(-r, r);
+    [
+        [sen.food[0], m.eye[0], sen.food[1], m.eye[1]],
+        [sen.distr[0], m.eye[0], sen.distr[1], m.eye[1]],
+        [hx, m.hand[0].clamp(-d, d), hy, m.hand[1].clamp(-d, d)],
+    ]
+}
+
+fn pin_of(s: &WorldState, k: usize) -> [f32; 4] {
+    [s.pred_in[4 * k], s.pred_in[4 * k + 1], s.pred_in[4 * k + 2], s.pred_in[4 * k + 3]]
+}
+
+fn prev_controller_windows(p: &Params, g: &Grids, s: &WorldState) -> ([rbf::Window; 2], [rbf::Window; 1]) {
+    (agent::eye_windows(p, g, s.eye_in, s.touch_in), [agent::arm_window(p, g, s.arm_in, s.touch_in)])
+}
+
+type Learned = ([f32; EYE_OUT], [f32; ARM_OUT], [rbf::Window; 2], [rbf::Window; 1]);
+
+/// Actor-critic updates for the action taken at t-1 (paper §2.4); returns the per-output
+/// coefficients `c_j` (weight change = c_j a_i) of the eye and the arm, and the windows of
+/// s_{t-1} they were applied at.
+fn learn_controllers(p: &Params, g: &Grids, s: &WorldState, nets: &mut Nets, delta: [f32; 2]) -> Learned {
+    let lp = &p.learning;
+    let (pe, pa) = prev_controller_windows(p, g, s);
+    let ae = lp.eta_a_eye * delta[0];
+    let ce = [ae * actor_gradient(s.eye_o[0], s.eye_on[0]), ae * actor_gradient(s.eye_o[1], s.eye_on[1]), lp.eta_c_eye * delta[0]];
+    let aa = lp.eta_a_arm * delta[1];
+    let ca = [
+        aa * actor_gradient(s.arm_o[0], s.arm_on[0]),
+        aa * actor_gradient(s.arm_o[1], s.arm_on[1]),
+        aa * actor_gradient(s.arm_o[2], s.arm_on[2]),
+        lp.eta_c_arm * delta[1],
+    ];
+    learn(nets.eye, g.eye_units(), &pe, ce);
+    learn(nets.arm, g.arm_units(), &pa, ca);
+    (ce, ca, pe, pa)
+}
+
+/// TD update of predictor k at its inputs of t-1; returns the coefficient and the windows.
+fn learn_predictor(p: &Params, g: &Grids, s: &WorldState, nets: &mut Nets, k: usize, delta: f32) -> (f32, [rbf::Window; 2]) {
+    let c = p.learning.eta_p * delta;
+    let prev = agent::pred_windows(p, g, pin_of(s, k));
+    learn(nets.pred[k], g.pred_units(), &prev, [c]);
+    (c, prev)
+}
+
+/// Counts the finished trial, advances the protocol and resets the world.
+fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetrics) {
+    if s.phase == PHASE_TRAIN {
+        m.train_trials += 1;
+        m.train_eaten += (s.event == EVENT_EATEN) as u32;
+        m.train_fell += (s.event == EVENT_FELL) as u32;
+        s.train_trials += 1;
+        if s.train_trials >= spec.train_target {
+            s.phase = PHASE_TEST;
+            s.test_done = 0;
+        }
+    } else {
+        m.test_trials += 1;
+        m.eaten += (s.event == EVENT_EATEN) as u32;
+        m.l_food += s.saw_food;
+        m.l_distr += s.saw_distr;
+        m.touch += s.touched;
+        s.test_done += 1;
+    }
+    if s.phase == PHASE_TEST && s.test_done >= spec.test_trials {
+        s.phase = PHASE_TRAIN;
+        s.block_done = 1;
+    }
+    s.trial += 1;
+    world::reset(p, s);
+}

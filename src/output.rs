@@ -1,0 +1,74 @@
+//! What a run leaves in its directory: `config.toml` (resolved), `curves.csv` (one row per
+//! world per test block, flushed as it goes so a crash loses nothing written), `summary.json`.
+
+use crate::batch::Batch;
+use crate::error::{Error, Result};
+use crate::metrics::BlockRow;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// Creates `dir`, refusing one that already holds files unless `force`.
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
+    if let Ok(mut entries) = fs::read_dir(dir) {
+        if let Some(Ok(e)) = entries.next() {
+            if !force {
+                return Err(Error::OutputNotEmpty { path: dir.to_path_buf(), entry: e.file_name().to_string_lossy().into_owned() });
+            }
+        }
+    }
+    fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
+    // Fail now, not after hours of training, if the directory is not writable.
+    let probe = dir.join(".cumulearn-write-test");
+    fs::write(&probe, b"").map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
+    let _ = fs::remove_file(probe);
+    Ok(())
+}
+
+/// Refuses an existing file unless `force`.
+pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
+    if path.exists() && !force {
+        return Err(Error::OutputExists { path: path.to_path_buf() });
+    }
+    Ok(())
+}
+
+pub fn write_file(path: &Path, contents: &[u8]) -> Result<()> {
+    fs::write(path, contents).map_err(|source| Error::Write { path: path.to_path_buf(), source })
+}
+
+pub const CURVE_COLUMNS: [&str; 11] = ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"];
+
+pub struct CurvesWriter {
+    path: PathBuf,
+    out: csv::Writer<fs::File>,
+}
+
+impl CurvesWriter {
+    pub fn create(path: &Path, axes: &[String]) -> Result<CurvesWriter> {
+        let file = fs::File::create(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
+        let mut w = CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file) };
+        let header: Vec<&str> = CURVE_COLUMNS.iter().copied().chain(axes.iter().map(|s| s.as_str())).collect();
+        w.record(&header)?;
+        Ok(w)
+    }
+
+    fn record<I: IntoIterator<Item = T>, T: AsRef<[u8]>>(&mut self, rec: I) -> Result<()> {
+        self.out.write_record(rec).map_err(|e| Error::Write { path: self.path.clone(), source: e.into() })
+    }
+
+    /// One row per world for the block that ended after `trial` training trials.
+    pub fn write_block(&mut self, batch: &Batch, trial: u32, rows: &[BlockRow]) -> Result<()> {
+        for (i, (w, r)) in batch.worlds.iter().zip(rows).enumerate() {
+            let mut rec = vec![i.to_string(), w.condition.to_string(), w.seed.to_string(), trial.to_string()];
+            for v in [r.perf, r.l_food, r.l_distr, r.touch] {
+                rec.push(format!("{v:.2}"));
+            }
+            for v in [r.r_food, r.r_distr, r.r_touch] {
+                rec.push(format!("{v:.6}"));
+            }
+            rec.extend(batch.axis_values(i).iter().map(|v| v.to_string()));
+            self.record(&rec)?;
+        }
+        self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })
+    }
+}
