@@ -253,8 +253,8 @@ impl Config {
             return Err(Error::OutOfRange { key: "run.conditions".into(), value: "[]".into(), why: "name at least one condition".into() });
         }
         for (key, n) in [("grids.eye_grid", self.grids.eye_grid), ("grids.arm_grid", self.grids.arm_grid), ("grids.predictor_grid", self.grids.predictor_grid)] {
-            if !(2..=1024).contains(&n) {
-                return Err(Error::OutOfRange { key: key.into(), value: n.to_string(), why: "a grid needs 2 to 1024 preferred values per dimension".into() });
+            if !(crate::model::rbf::WIN as u32..=1024).contains(&n) {
+                return Err(Error::OutOfRange { key: key.into(), value: n.to_string(), why: format!("a grid needs {} to 1024 preferred values per dimension", crate::model::rbf::WIN) });
             }
         }
         validate_params(&self.params(CONDITION_INTRINSIC, 0))

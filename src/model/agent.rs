@@ -67,7 +67,7 @@ impl Grids {
 }
 
 /// The eye controller's active units: food and distractor grids, in the touch half.
-pub fn eye_windows(p: &Params, g: &Grids, eye_in: [f32; 4], touch: u32) -> [Window; 2] {
+pub fn eye_windows(p: &Params, g: &Grids, eye_in: [f32; 4], touch: u32) -> [Window<2>; 2] {
     let n = g.eye_grid;
     let r = 0.5 * p.world.retina;
     let half = n * n;
@@ -78,7 +78,7 @@ pub fn eye_windows(p: &Params, g: &Grids, eye_in: [f32; 4], touch: u32) -> [Wind
 }
 
 /// The arm controller's active units: alpha × beta × hand on the retina, in the touch half.
-pub fn arm_window(p: &Params, g: &Grids, arm_in: [f32; 4], touch: u32) -> Window {
+pub fn arm_window(p: &Params, g: &Grids, arm_in: [f32; 4], touch: u32) -> Window<4> {
     let n = g.arm_grid;
     let (jl, jh) = (p.world.joint_min, p.world.joint_max);
     let r = 0.5 * p.world.retina;
@@ -92,7 +92,7 @@ pub fn arm_window(p: &Params, g: &Grids, arm_in: [f32; 4], touch: u32) -> Window
 }
 
 /// A predictor's active units: (position x × displacement x) and (position y × displacement y).
-pub fn pred_windows(p: &Params, g: &Grids, x: [f32; 4]) -> [Window; 2] {
+pub fn pred_windows(p: &Params, g: &Grids, x: [f32; 4]) -> [Window<2>; 2] {
     let n = g.predictor_grid;
     let r = 0.5 * p.world.retina;
     let m = p.agent.displacement_range;

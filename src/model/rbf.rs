@@ -1,98 +1,134 @@
-//! Gaussian population codes over product grids (paper §2.3, model-spec §1), evaluated only
-//! where they are not zero in single precision. Mirrored in `shaders/agent.wgsl`.
+//! Gaussian population codes over product grids (paper §2.3, model-spec §1), evaluated where
+//! they are not zero in single precision. Mirrored in `shaders/agent.wgsl`.
 //!
 //! Per dimension the factor is `2^(-(2 d / h)^2)` (0.5 half-way between preferred values);
-//! a unit's activation is the product over its dimensions. A factor below 2^-24 (|d| beyond
-//! sqrt(6) spacings) is below f32 resolution next to the nearest unit's factor (>= 0.5) and is
-//! skipped, which leaves at most `WIN` preferred values per dimension.
+//! a unit's activation is the product over its dimensions. Each dimension keeps the `WIN`
+//! preferred values nearest the input (shifted inwards at the grid's edges): every other value
+//! is more than 2.5 spacings away, where the factor is below 2^-25, under f32 resolution next
+//! to the nearest value's factor (at least 0.5). A fixed window makes every loop a fixed
+//! length, which vectorizes on the CPU and does not diverge on the GPU.
 
-/// Most preferred values per dimension whose factor is at least 2^-24.
+/// Preferred values kept per dimension; grids need at least this many.
 pub const WIN: usize = 5;
-/// sqrt(6): at this many spacings the factor is exactly 2^-24.
-pub const REACH: f32 = 2.449_489_8;
 
-/// The nonzero part of one dimension's code: factors of preferred values start..start+len.
+/// One dimension's code: the factors of preferred values start .. start + WIN.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Dim {
     pub start: u32,
-    pub len: u32,
     pub f: [f32; WIN],
 }
 
-impl Dim {
-    /// A dimension that is not there (factor 1 at index 0): lets 2-D grids use the 4-D loops.
-    pub const UNIT: Dim = Dim { start: 0, len: 1, f: [1.0, 0.0, 0.0, 0.0, 0.0] };
+/// 2^x for |x| <= 126 (0 below -126): the exponent from the bits, the fraction from
+/// Cephes' degree-6 polynomial on [-0.5, 0.5] (relative error below 2.5e-7). The same
+/// operations run in `shaders/agent.wgsl`.
+pub fn exp2(x: f32) -> f32 {
+    if x < -126.0 {
+        return 0.0;
+    }
+    let t = x + 0.5;
+    let n = t as i32 - (t < (t as i32) as f32) as i32; // floor(x + 0.5): x rounded
+    let f = x - n as f32;
+    let p = ((((1.535_336_2e-4 * f + 1.339_887_4e-3) * f + 9.618_437_4e-3) * f + 5.550_332_5e-2) * f + 2.402_264_8e-1) * f + 6.931_472e-1;
+    (1.0 + f * p) * f32::from_bits(((n + 127) as u32) << 23)
 }
 
-/// The code of `x` on `n` preferred values spread uniformly over [lo, hi].
+/// The code of `x` on `n >= WIN` preferred values spread uniformly over [lo, hi]; inputs
+/// outside the range are coded as its nearest end.
 pub fn dim(x: f32, lo: f32, hi: f32, n: u32) -> Dim {
     let h = (hi - lo) / (n - 1) as f32;
-    let u = (x - lo) / h;
-    let k0 = (u - REACH).ceil().max(0.0);
-    let k1 = (u + REACH).floor().min((n - 1) as f32);
-    let mut d = Dim { start: k0 as u32, len: 0, f: [0.0; WIN] };
-    if k1 < k0 {
-        return d;
-    }
-    d.len = (k1 - k0) as u32 + 1;
-    for i in 0..d.len as usize {
-        let z = u - (k0 + i as f32);
-        d.f[i] = (-4.0 * z * z).exp2();
+    let u = ((x - lo) / h).clamp(0.0, (n - 1) as f32);
+    // Nearest preferred value minus 2, kept inside [0, n - WIN]; integer casts (truncation is
+    // floor for non-negative values) instead of libm calls.
+    let c = u + 0.5 - (WIN / 2) as f32;
+    let start = if c <= 0.0 { 0 } else { (c as u32).min(n - WIN as u32) };
+    // f_i = 2^(-4 z_i^2) with z_i = z_0 - i: each factor is the last times
+    // r_i = 2^(8 z_0 - 8 i + 4), and r_{i+1} = r_i / 256 exactly.
+    let z0 = u - start as f32;
+    let mut d = Dim { start, f: [0.0; WIN] };
+    d.f[0] = exp2(-4.0 * z0 * z0);
+    let mut r = exp2(8.0 * z0 - 4.0);
+    for i in 1..WIN {
+        d.f[i] = d.f[i - 1] * r;
+        r *= 1.0 / 256.0;
     }
     d
 }
 
-/// A product window: unit index = base + sum_d (d.start + i_d) * stride_d.
+/// A product window over a D-dimensional grid: the unit at window index (i_0, .., i_{D-1}) is
+/// `base + sum_d (d.start + i_d) * stride_d`, with the last stride 1.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Window {
+pub struct Window<const D: usize> {
     pub base: u32,
-    pub stride: [u32; 4],
-    pub d: [Dim; 4],
+    pub stride: [u32; D],
+    pub d: [Dim; D],
 }
 
-impl Window {
+impl Window<2> {
     /// A 2-D grid (n × n, row-major) at `base`.
     pub fn grid2(base: u32, n: u32, a: Dim, b: Dim) -> Self {
-        Window { base, stride: [0, 0, n, 1], d: [Dim::UNIT, Dim::UNIT, a, b] }
+        Window { base, stride: [n, 1], d: [a, b] }
     }
+}
 
+impl Window<4> {
     /// A 4-D grid (n^4, row-major) at `base`.
     pub fn grid4(base: u32, n: u32, d: [Dim; 4]) -> Self {
         Window { base, stride: [n * n * n, n * n, n, 1], d }
     }
+}
 
-    /// Calls `f(unit, activation)` for every unit in the window.
+impl<const D: usize> Window<D> {
+    /// Calls `f(first unit, a, factors)` for each row of `WIN` consecutive units along the
+    /// last dimension: their activations are `a * factors[i]`.
     #[inline(always)]
-    pub fn for_each(&self, mut f: impl FnMut(usize, f32)) {
-        let [d0, d1, d2, d3] = &self.d;
-        for i0 in 0..d0.len {
-            let a0 = d0.f[i0 as usize];
-            let u0 = self.base + (d0.start + i0) * self.stride[0];
-            for i1 in 0..d1.len {
-                let a1 = a0 * d1.f[i1 as usize];
-                let u1 = u0 + (d1.start + i1) * self.stride[1];
-                for i2 in 0..d2.len {
-                    let a2 = a1 * d2.f[i2 as usize];
-                    let u2 = u1 + (d2.start + i2) * self.stride[2];
-                    for i3 in 0..d3.len {
-                        f((u2 + d3.start + i3) as usize, a2 * d3.f[i3 as usize]);
+    fn for_each_row(&self, mut f: impl FnMut(usize, f32, &[f32; WIN])) {
+        let last = &self.d[D - 1];
+        let row = |u: u32| (u + last.start) as usize;
+        match D {
+            2 => {
+                let d0 = &self.d[0];
+                for i0 in 0..WIN as u32 {
+                    f(row(self.base + (d0.start + i0) * self.stride[0]), d0.f[i0 as usize], &last.f);
+                }
+            }
+            4 => {
+                let [d0, d1, d2] = [&self.d[0], &self.d[1], &self.d[2]];
+                for i0 in 0..WIN as u32 {
+                    let a0 = d0.f[i0 as usize];
+                    let u0 = self.base + (d0.start + i0) * self.stride[0];
+                    for i1 in 0..WIN as u32 {
+                        let a1 = a0 * d1.f[i1 as usize];
+                        let u1 = u0 + (d1.start + i1) * self.stride[1];
+                        for i2 in 0..WIN as u32 {
+                            f(row(u1 + (d2.start + i2) * self.stride[2]), a1 * d2.f[i2 as usize], &last.f);
+                        }
                     }
                 }
             }
+            _ => unreachable!("grids are 2-D or 4-D"),
         }
+    }
+
+    /// Calls `f(unit, activation)` for every unit in the window.
+    pub fn for_each(&self, mut f: impl FnMut(usize, f32)) {
+        self.for_each_row(|u, a, row| {
+            for (i, &x) in row.iter().enumerate() {
+                f(u + i, a * x);
+            }
+        });
     }
 }
 
 /// `sum_i a_i b_i` over the units two windows share: the change of a read-out at `b` after a
 /// learning step at `a`. The code is a product, so this is a product of 1-D dot products.
-pub fn overlap(a: &Window, b: &Window) -> f32 {
+pub fn overlap<const D: usize>(a: &Window<D>, b: &Window<D>) -> f32 {
     if a.base != b.base {
         return 0.0;
     }
     let mut k = 1.0f32;
     for (da, db) in a.d.iter().zip(&b.d) {
         let lo = da.start.max(db.start);
-        let hi = (da.start + da.len).min(db.start + db.len);
+        let hi = (da.start + WIN as u32).min(db.start + WIN as u32);
         let mut dot = 0.0f32;
         for i in lo..hi {
             dot += da.f[(i - da.start) as usize] * db.f[(i - db.start) as usize];
@@ -103,28 +139,47 @@ pub fn overlap(a: &Window, b: &Window) -> f32 {
 }
 
 /// `N` linear read-outs of the windows' units plus a bias (stored as unit `units`):
-/// weights are unit-major, `N` per unit.
-pub fn eval<const N: usize>(w: &[f32], units: usize, wins: &[Window]) -> [f32; N] {
-    let mut acc = [0.0f32; N];
-    acc.copy_from_slice(&w[units * N..units * N + N]);
+/// weights are unit-major, `N` per unit. The rows are summed first and the last dimension's
+/// factors applied once at the end: they are the same for every row.
+pub fn eval<const N: usize, const D: usize>(w: &[f32], units: usize, wins: &[Window<D>]) -> [f32; N] {
+    let mut out = [0.0f32; N];
+    out.copy_from_slice(&w[units * N..units * N + N]);
     for win in wins {
-        win.for_each(|u, a| {
-            let wu = &w[u * N..u * N + N];
-            for j in 0..N {
-                acc[j] += a * wu[j];
+        let mut acc = [[0.0f32; N]; WIN];
+        win.for_each_row(|u, a, _| {
+            let ws = &w[u * N..(u + WIN) * N];
+            for i in 0..WIN {
+                for j in 0..N {
+                    acc[i][j] += a * ws[i * N + j];
+                }
             }
         });
+        let last = &win.d[D - 1].f;
+        for i in 0..WIN {
+            for j in 0..N {
+                out[j] += last[i] * acc[i][j];
+            }
+        }
     }
-    acc
+    out
 }
 
 /// `w_ji += c_j * a_i` over the windows' units, and `b_j += c_j` for the bias.
-pub fn learn<const N: usize>(w: &mut [f32], units: usize, wins: &[Window], c: [f32; N]) {
+pub fn learn<const N: usize, const D: usize>(w: &mut [f32], units: usize, wins: &[Window<D>], c: [f32; N]) {
     for win in wins {
-        win.for_each(|u, a| {
-            let wu = &mut w[u * N..u * N + N];
+        let last = &win.d[D - 1].f;
+        let mut cf = [[0.0f32; N]; WIN];
+        for i in 0..WIN {
             for j in 0..N {
-                wu[j] += c[j] * a;
+                cf[i][j] = c[j] * last[i];
+            }
+        }
+        win.for_each_row(|u, a, _| {
+            let ws = &mut w[u * N..(u + WIN) * N];
+            for i in 0..WIN {
+                for j in 0..N {
+                    ws[i * N + j] += a * cf[i][j];
+                }
             }
         });
     }
@@ -139,6 +194,22 @@ mod tests {
     use super::*;
 
     #[test]
+    fn exp2_matches_libm() {
+        let mut worst = 0.0f64;
+        for k in 0..=200_000 {
+            let x = -60.0 + 100.0 * k as f32 / 200_000.0;
+            let want = (x as f64).exp2();
+            worst = worst.max(((exp2(x) as f64 - want) / want).abs());
+        }
+        assert!(worst < 2.5e-7, "worst relative error {worst}");
+        assert_eq!(exp2(0.0), 1.0);
+        assert_eq!(exp2(-1.0), 0.5);
+        assert_eq!(exp2(-24.0), 2f32.powi(-24));
+        assert_eq!(exp2(20.0), 2f32.powi(20));
+        assert_eq!(exp2(-200.0), 0.0);
+    }
+
+    #[test]
     fn half_way_between_preferred_values_gives_half() {
         // 7 values on [-7, 7]: spacing 14/6; half-way between the 3rd and 4th.
         let h = 14.0 / 6.0;
@@ -148,28 +219,36 @@ mod tests {
     }
 
     #[test]
-    fn on_a_preferred_value_gives_one_and_window_is_five() {
+    fn on_a_preferred_value_gives_one_and_window_is_centred() {
         let d = dim(90.0, 0.0, 180.0, 7);
-        assert_eq!((d.start, d.len), (1, 5));
+        assert_eq!(d.start, 1);
         assert_eq!(d.f[2], 1.0);
         assert!((d.f[1] - 2f32.powi(-4)).abs() < 1e-9 && (d.f[0] - 2f32.powi(-16)).abs() < 1e-12);
-        // At the range's edge only the inner side remains.
+        // At the range's edge the window shifts inwards.
         let e = dim(0.0, 0.0, 180.0, 7);
-        assert_eq!((e.start, e.len), (0, 3));
+        assert_eq!(e.start, 0);
+        assert_eq!(e.f[0], 1.0);
+        let e = dim(180.0, 0.0, 180.0, 7);
+        assert_eq!((e.start, e.f[4]), (2, 1.0));
     }
 
     #[test]
     fn skipped_factors_are_below_single_precision() {
-        // Every preferred value outside the window has a factor below 2^-24.
+        // Every preferred value outside the window has a factor below 2^-25; inside, the
+        // factors match the exact code (in f64) to single precision.
         for k in 0..1000 {
-            let x = -8.0 + 16.0 * k as f32 / 999.0;
+            let x = -7.0 + 14.0 * k as f32 / 999.0;
             let d = dim(x, -7.0, 7.0, 35);
             let h = 14.0 / 34.0;
             for j in 0..35u32 {
-                let z = (x - (-7.0 + j as f32 * h)) / h;
+                let z = (x as f64 - (-7.0 + j as f64 * h)) / h;
                 let full = (-4.0 * z * z).exp2();
-                if j < d.start || j >= d.start + d.len {
-                    assert!(full <= 2f32.powi(-24) * 1.0001, "x {x} j {j} f {full}");
+                if j < d.start || j >= d.start + WIN as u32 {
+                    assert!(full <= 2f64.powi(-25), "x {x} j {j} f {full}");
+                } else {
+                    let got = d.f[(j - d.start) as usize] as f64;
+                    // f32 rounding of the input alone moves a small factor by a few 1e-6 of itself.
+                    assert!((got - full).abs() <= 1e-5 * full && (got - full).abs() < 5e-7, "x {x} j {j}: {got} vs {full}");
                 }
             }
         }
@@ -182,9 +261,9 @@ mod tests {
         let b = Window::grid4(0, n, [dim(55.0, 0.0, 180.0, n), dim(90.0, 0.0, 180.0, n), dim(2.5, -7.0, 7.0, n), dim(-1.0, -7.0, 7.0, n)]);
         let units = 2 * 7usize.pow(4);
         let mut w = vec![0.0f32; (units + 1) * 2];
-        let before = eval::<2>(&w, units, &[b]);
-        learn::<2>(&mut w, units, &[a], [0.5, -2.0]);
-        let after = eval::<2>(&w, units, &[b]);
+        let before = eval::<2, 4>(&w, units, &[b]);
+        learn::<2, 4>(&mut w, units, &[a], [0.5, -2.0]);
+        let after = eval::<2, 4>(&w, units, &[b]);
         let k = overlap(&a, &b) + 1.0; // + 1 for the bias
         assert!(k > 1.01);
         for j in 0..2 {
@@ -192,7 +271,7 @@ mod tests {
             assert!((after[j] - before[j] - c * k).abs() < 1e-5, "{j}: {} vs {}", after[j] - before[j], c * k);
         }
         // Different touch halves share no unit.
-        let c = Window { base: 2401, ..a };
+        let c = Window::<4> { base: 2401, ..a };
         assert_eq!(overlap(&a, &c), 0.0);
     }
 
@@ -201,7 +280,7 @@ mod tests {
         let n = 7;
         let d = [dim(33.0, 0.0, 180.0, n), dim(121.0, 0.0, 180.0, n), dim(-2.2, -7.0, 7.0, n), dim(6.5, -7.0, 7.0, n)];
         let win = Window::grid4(n * n * n * n, n, d);
-        let mut dense = vec![0.0f32; 2 * (n * n * n * n) as usize];
+        let mut dense = vec![0.0f32; 2 * (n * n * n * n) as usize + 1];
         win.for_each(|u, a| dense[u] += a);
         let lo = [0.0, 0.0, -7.0, -7.0];
         let hi = [180.0, 180.0, 7.0, 7.0];

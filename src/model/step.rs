@@ -10,7 +10,7 @@
 //! predictors remember, with the updated weights, as if evaluated after the update.
 
 use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
-use super::rbf::{self, eval, learn, overlap};
+use super::rbf::{eval, learn, overlap, Window};
 use super::reinforcement::signal;
 use super::world::{self, Senses};
 use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN};
@@ -18,6 +18,9 @@ use crate::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
 
 /// A world's weights, split into its networks.
 pub struct Nets<'a> {
+    pub eye_units: usize,
+    pub arm_units: usize,
+    pub pred_units: usize,
     pub eye: &'a mut [f32],
     pub arm: &'a mut [f32],
     pub pred: [&'a mut [f32]; N_PRED],
@@ -29,7 +32,7 @@ impl<'a> Nets<'a> {
         let (arm, rest) = rest.split_at_mut(g.arm_len());
         let (p0, rest) = rest.split_at_mut(g.pred_len());
         let (p1, p2) = rest.split_at_mut(g.pred_len());
-        Nets { eye, arm, pred: [p0, p1, p2] }
+        Nets { eye_units: g.eye_units(), arm_units: g.arm_units(), pred_units: g.pred_units(), eye, arm, pred: [p0, p1, p2] }
     }
 }
 
@@ -52,18 +55,40 @@ fn eye_inputs(sen: &Senses) -> [f32; 4] {
     [sen.food[0], sen.food[1], sen.distr[0], sen.distr[1]]
 }
 
+/// The input windows of s_{t-1}. `WorldState` keeps the inputs they come from (the GPU
+/// recomputes them); the CPU keeps the windows of the last step instead, which gives the same
+/// values without evaluating the codes twice.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PrevWindows {
+    pub eye: [Window<2>; 2],
+    pub arm: [Window<4>; 1],
+    pub pred: [[Window<2>; 2]; N_PRED],
+}
+
+impl PrevWindows {
+    /// Recomputed from the inputs stored in the state.
+    pub fn of(p: &Params, g: &Grids, s: &WorldState) -> Self {
+        PrevWindows {
+            eye: agent::eye_windows(p, g, s.eye_in, s.touch_in),
+            arm: [agent::arm_window(p, g, s.arm_in, s.touch_in)],
+            pred: std::array::from_fn(|k| agent::pred_windows(p, g, pin_of(s, k))),
+        }
+    }
+}
+
 /// Runs one world until it has done `spec`'s block (training up to `spec.train_target`
 /// trials, then `spec.test_trials` test trials), adding what it measured to `m`.
 pub fn run_block(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, w: &mut [f32], m: &mut BlockMetrics) {
     s.block_done = 0;
     let mut nets = Nets::split(g, w);
+    let mut prev = PrevWindows::of(p, g, s);
     while s.block_done == 0 {
-        step(p, g, spec, s, &mut nets, m);
+        step(p, g, spec, s, &mut nets, &mut prev, m);
     }
 }
 
 /// One step: learns from the transition into the sensed state, then acts.
-pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &mut Nets, m: &mut BlockMetrics) {
+pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &mut Nets, prev: &mut PrevWindows, m: &mut BlockMetrics) {
     let wp = &p.world;
     let lp = &p.learning;
     let learning = s.phase == PHASE_TRAIN;
@@ -86,9 +111,9 @@ pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &
     if s.has_prev == 1 && s.event != EVENT_NONE {
         if learning {
             // Terminal: V and O after the trial's end are 0.
-            learn_controllers(p, g, s, nets, [r - s.value[0], r - s.value[1]]);
+            learn_controllers(p, s, nets, prev, [r - s.value[0], r - s.value[1]]);
             for k in 0..N_PRED {
-                learn_predictor(p, g, s, nets, k, active[k] as u32 as f32 - s.pred[k]);
+                learn_predictor(p, nets, &prev.pred[k], k, active[k] as u32 as f32 - s.pred[k]);
             }
         }
         end_trial(p, spec, s, m);
@@ -108,9 +133,9 @@ pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &
     let mut ao: [f32; ARM_OUT] = eval(nets.arm, g.arm_units(), &aw);
     if s.has_prev == 1 && learning {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
-        let (ce, ca, pe, pa) = learn_controllers(p, g, s, nets, delta);
-        let ke = overlap(&pe[0], &ew[0]) + overlap(&pe[1], &ew[1]) + 1.0;
-        let ka = overlap(&pa[0], &aw[0]) + 1.0;
+        let (ce, ca) = learn_controllers(p, s, nets, prev, delta);
+        let ke = overlap(&prev.eye[0], &ew[0]) + overlap(&prev.eye[1], &ew[1]) + 1.0;
+        let ka = overlap(&prev.arm[0], &aw[0]) + 1.0;
         for j in 0..EYE_OUT {
             eo[j] += ce[j] * ke;
         }
@@ -148,13 +173,17 @@ pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &
         let [mut z]: [f32; 1] = eval(nets.pred[k], g.pred_units(), &pw);
         if s.has_prev == 1 && learning {
             let delta = active[k] as u32 as f32 + lp.gamma_p * sigmoid(z) - s.pred[k];
-            let (c, prev) = learn_predictor(p, g, s, nets, k, delta);
-            z += c * (overlap(&prev[0], &pw[0]) + overlap(&prev[1], &pw[1]) + 1.0);
+            let pk = &prev.pred[k];
+            let c = learn_predictor(p, nets, pk, k, delta);
+            z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
         }
         s.pred[k] = sigmoid(z);
+        prev.pred[k] = pw;
     }
 
     // Remember what the updates at t+1 need, then act.
+    prev.eye = ew;
+    prev.arm = aw;
     s.eye_in = eye_in;
     s.arm_in = arm_in;
     s.touch_in = touch;
@@ -192,18 +221,10 @@ fn pin_of(s: &WorldState, k: usize) -> [f32; 4] {
     [s.pred_in[4 * k], s.pred_in[4 * k + 1], s.pred_in[4 * k + 2], s.pred_in[4 * k + 3]]
 }
 
-fn prev_controller_windows(p: &Params, g: &Grids, s: &WorldState) -> ([rbf::Window; 2], [rbf::Window; 1]) {
-    (agent::eye_windows(p, g, s.eye_in, s.touch_in), [agent::arm_window(p, g, s.arm_in, s.touch_in)])
-}
-
-type Learned = ([f32; EYE_OUT], [f32; ARM_OUT], [rbf::Window; 2], [rbf::Window; 1]);
-
-/// Actor-critic updates for the action taken at t-1 (paper §2.4); returns the per-output
-/// coefficients `c_j` (weight change = c_j a_i) of the eye and the arm, and the windows of
-/// s_{t-1} they were applied at.
-fn learn_controllers(p: &Params, g: &Grids, s: &WorldState, nets: &mut Nets, delta: [f32; 2]) -> Learned {
+/// Actor-critic updates for the action taken at t-1 (paper §2.4) at the windows of s_{t-1};
+/// returns the per-output coefficients `c_j` (weight change = c_j a_i) of the eye and the arm.
+fn learn_controllers(p: &Params, s: &WorldState, nets: &mut Nets, prev: &PrevWindows, delta: [f32; 2]) -> ([f32; EYE_OUT], [f32; ARM_OUT]) {
     let lp = &p.learning;
-    let (pe, pa) = prev_controller_windows(p, g, s);
     let ae = lp.eta_a_eye * delta[0];
     let ce = [ae * actor_gradient(s.eye_o[0], s.eye_on[0]), ae * actor_gradient(s.eye_o[1], s.eye_on[1]), lp.eta_c_eye * delta[0]];
     let aa = lp.eta_a_arm * delta[1];
@@ -213,17 +234,16 @@ fn learn_controllers(p: &Params, g: &Grids, s: &WorldState, nets: &mut Nets, del
         aa * actor_gradient(s.arm_o[2], s.arm_on[2]),
         lp.eta_c_arm * delta[1],
     ];
-    learn(nets.eye, g.eye_units(), &pe, ce);
-    learn(nets.arm, g.arm_units(), &pa, ca);
-    (ce, ca, pe, pa)
+    learn(nets.eye, nets.eye_units, &prev.eye, ce);
+    learn(nets.arm, nets.arm_units, &prev.arm, ca);
+    (ce, ca)
 }
 
-/// TD update of predictor k at its inputs of t-1; returns the coefficient and the windows.
-fn learn_predictor(p: &Params, g: &Grids, s: &WorldState, nets: &mut Nets, k: usize, delta: f32) -> (f32, [rbf::Window; 2]) {
+/// TD update of predictor k at its windows of t-1; returns the coefficient.
+fn learn_predictor(p: &Params, nets: &mut Nets, prev: &[Window<2>; 2], k: usize, delta: f32) -> f32 {
     let c = p.learning.eta_p * delta;
-    let prev = agent::pred_windows(p, g, pin_of(s, k));
-    learn(nets.pred[k], g.pred_units(), &prev, [c]);
-    (c, prev)
+    learn(nets.pred[k], nets.pred_units, prev, [c]);
+    c
 }
 
 /// Counts the finished trial, advances the protocol and resets the world.
