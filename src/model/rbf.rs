@@ -239,16 +239,16 @@ mod tests {
         for k in 0..1000 {
             let x = -7.0 + 14.0 * k as f32 / 999.0;
             let d = dim(x, -7.0, 7.0, 35);
-            let h = 14.0 / 34.0;
+            // The input as the code sees it: u = (x - lo) / h in f32.
+            let u = (x + 7.0) / (14.0f32 / 34.0);
             for j in 0..35u32 {
-                let z = (x as f64 - (-7.0 + j as f64 * h)) / h;
+                let z = u as f64 - j as f64;
                 let full = (-4.0 * z * z).exp2();
                 if j < d.start || j >= d.start + WIN as u32 {
                     assert!(full <= 2f64.powi(-25), "x {x} j {j} f {full}");
                 } else {
                     let got = d.f[(j - d.start) as usize] as f64;
-                    // f32 rounding of the input alone moves a small factor by a few 1e-6 of itself.
-                    assert!((got - full).abs() <= 1e-5 * full && (got - full).abs() < 5e-7, "x {x} j {j}: {got} vs {full}");
+                    assert!((got - full).abs() < 2e-6 * full + 1e-7, "x {x} j {j}: {got} vs {full}");
                 }
             }
         }
