@@ -272,3 +272,121 @@ fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetr
     s.trial += 1;
     world::reset(p, s);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::layout::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
+
+    /// A world one step into a trial whose last action left the eye on the distractor, with
+    /// every previous input on a preferred value (activation exactly 1 at one unit per grid).
+    fn setup(condition: u32) -> (Params, Grids, WorldState, Vec<f32>) {
+        let c = Config::paper();
+        let p = c.params(condition, 5);
+        let mut s = init_world(&p);
+        s.eye = [0.0, 4.0];
+        s.food = [3.0, 5.5];
+        s.joints = [90.0, 90.0];
+        s.has_prev = 1;
+        s.event = EVENT_NONE;
+        s.grasp = 0;
+        s.eye_in = [0.0, 0.0, 0.0, 0.0];
+        s.arm_in = [90.0, 90.0, 0.0, 0.0];
+        s.touch_in = 0;
+        s.pred_in = [0.0; 12];
+        s.eye_o = [0.5, 0.5];
+        s.eye_on = [0.6, 0.45];
+        s.arm_o = [0.5, 0.5, 0.5];
+        s.arm_on = [0.7, 0.3, 0.55];
+        s.value = [0.0, 0.0];
+        s.pred = [0.0, 0.3, 0.0];
+        let w = vec![0.0f32; c.grids.weights_per_world()];
+        (p, c.grids, s, w)
+    }
+
+    fn one_step(p: &Params, g: &Grids, s: &mut WorldState, w: &mut [f32]) {
+        let spec = BlockSpec { train_target: 1000, test_trials: 0 };
+        let mut nets = Nets::split(g, w);
+        let mut prev = PrevWindows::of(p, g, s);
+        let mut m = BlockMetrics::default();
+        step(p, g, &spec, s, &mut nets, &mut prev, &mut m);
+        assert_eq!(m.train_steps, 1);
+    }
+
+    fn near(a: f32, b: f32) -> bool {
+        (a - b).abs() <= 1e-6 * b.abs().max(1e-3)
+    }
+
+    /// The units at the preferred value nearest 0 (or 90 degrees): index 3 of 7, 17 of 35.
+    const EYE_UNIT: usize = 3 * 7 + 3;
+    const ARM_UNIT: usize = ((3 * 7 + 3) * 7 + 3) * 7 + 3;
+    const PRED_UNIT: usize = 17 * 35 + 17;
+
+    #[test]
+    fn hand_computed_td_updates_sub_tasks() {
+        let (p, g, mut s, mut w) = setup(CONDITION_SUB_TASKS);
+        one_step(&p, &g, &mut s, &mut w);
+        // R = A_fd = 1 (sub-tasks); V = 0 everywhere, so delta = 1 for both critics.
+        let eye = &w[..g.eye_len()];
+        assert!(near(eye[EYE_UNIT * 3 + 2], 0.02), "critic: eta_c * delta * a = 0.02, got {}", eye[EYE_UNIT * 3 + 2]);
+        assert!(near(eye[EYE_UNIT * 3], 0.2 * 0.1 * 0.25), "eye actor x: eta_a delta (on - o) o (1 - o)");
+        assert!(near(eye[EYE_UNIT * 3 + 1], 0.2 * -0.05 * 0.25), "eye actor y");
+        assert!(near(eye[g.eye_units() * 3 + 2], 0.02), "critic bias");
+        // The distractor grid (second eye grid) saw the same input: same change there.
+        assert!(near(eye[(98 + EYE_UNIT) * 3 + 2], 0.02));
+        let arm = &w[g.arm_offset()..g.arm_offset() + g.arm_len()];
+        assert!(near(arm[ARM_UNIT * 4], 0.2 * 0.2 * 0.25), "joint alpha");
+        assert!(near(arm[ARM_UNIT * 4 + 1], 0.2 * -0.2 * 0.25), "joint beta");
+        assert!(near(arm[ARM_UNIT * 4 + 2], 0.2 * 0.05 * 0.25), "grasp uses its noisy activation");
+        assert!(near(arm[ARM_UNIT * 4 + 3], 0.02), "arm critic");
+        // Distractor predictor: delta_p = A + gamma_p O(t) - O(t-1) = 1 + 0.7 * 0.5 - 0.3.
+        let pd = &w[g.pred_offset(PRED_DISTR)..g.pred_offset(PRED_DISTR) + g.pred_len()];
+        let want = 0.00008 * (1.0 + 0.7 * 0.5 - 0.3);
+        assert!(near(pd[PRED_UNIT], want) && near(pd[1225 + PRED_UNIT], want), "{} vs {want}", pd[PRED_UNIT]);
+        // Food predictor: nothing foveated, delta_p = 0 + 0.7 * 0.5 - 0.
+        let pf = &w[g.pred_offset(PRED_FOOD)..g.pred_offset(PRED_FOOD) + g.pred_len()];
+        assert!(near(pf[PRED_UNIT], 0.00008 * 0.35));
+        // Units far from every input were not touched.
+        assert_eq!(arm[0], 0.0);
+        assert_eq!(eye[0], 0.0);
+    }
+
+    #[test]
+    fn hand_computed_critic_update_intrinsic_and_extrinsic() {
+        // Intrinsic: R = max(0, 1 - 0.3) = 0.7 for the predicted-at-0.3 distractor.
+        let (p, g, mut s, mut w) = setup(CONDITION_INTRINSIC);
+        one_step(&p, &g, &mut s, &mut w);
+        assert!(near(w[EYE_UNIT * 3 + 2], 0.02 * 0.7), "{}", w[EYE_UNIT * 3 + 2]);
+        // Extrinsic: nothing was eaten, R = 0 and V = 0: the controllers do not change.
+        let (p, g, mut s, mut w) = setup(CONDITION_EXTRINSIC);
+        one_step(&p, &g, &mut s, &mut w);
+        assert!(w[..g.pred_offset(0)].iter().all(|&x| x == 0.0));
+        // The predictors learn in every condition.
+        assert!(w[g.pred_offset(PRED_DISTR) + PRED_UNIT] > 0.0);
+    }
+
+    #[test]
+    fn cached_windows_equal_recomputed_ones() {
+        let c = Config::paper();
+        let p = c.params(CONDITION_INTRINSIC, 9);
+        let g = c.grids;
+        let mut s = init_world(&p);
+        let mut w = vec![0.0f32; g.weights_per_world()];
+        let mut nets = Nets::split(&g, &mut w);
+        let mut prev = PrevWindows::of(&p, &g, &s);
+        let mut m = BlockMetrics::default();
+        let spec = BlockSpec { train_target: 50, test_trials: 5 };
+        for _ in 0..3000 {
+            step(&p, &g, &spec, &mut s, &mut nets, &mut prev, &mut m);
+            if s.has_prev == 1 {
+                assert_eq!(prev, PrevWindows::of(&p, &g, &s));
+            }
+            if s.block_done == 1 {
+                break;
+            }
+        }
+        assert_eq!((m.train_trials, m.test_trials), (50, 5));
+        assert!(m.train_steps > 50 && m.test_steps > 5);
+    }
+}
