@@ -1,0 +1,101 @@
+//! The binary end to end: a short run writes its files; bad input is refused before work
+//! starts, with the key or path named and a non-zero exit; results are never overwritten.
+
+use std::path::Path;
+use std::process::Command;
+
+fn cumulearn(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_cumulearn")).args(args).output().expect("runs")
+}
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn short_run_writes_curves_config_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "1000", "--seeds", "2", "--set", "run.test_every=500", "--set", "run.test_trials=5", "--out", out.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    let mut lines = curves.lines();
+    assert_eq!(lines.next().unwrap(), "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch");
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 2 * 6, "2 blocks × 3 conditions × 2 seeds");
+    assert!(rows[0].starts_with("0,extrinsic,1,500,"), "{}", rows[0]);
+    assert!(rows.last().unwrap().starts_with("5,intrinsic,2,1000,"));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["conditions"].as_array().unwrap().len(), 3);
+    assert_eq!(summary["per_world"].as_array().unwrap().len(), 6);
+    let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(config.contains("trials = 1000"));
+
+    // The run directory is now not empty: a second run is refused and changes nothing.
+    let before = std::fs::read(out.join("curves.csv")).unwrap();
+    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "500", "--out", out.to_str().unwrap(), "-q"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("not empty") && stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(out.join("curves.csv")).unwrap(), before);
+}
+
+#[test]
+fn sweep_axes_become_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("sweep.toml");
+    std::fs::write(&cfg, "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\ntrials = 100\ntest_every = 100\ntest_trials = 2\n[sweep.axes]\n\"learning.Re\" = [5.0, 30.0]\n").unwrap();
+    let out = dir.path().join("run");
+    let o = cumulearn(&["train", "--backend", "cpu", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    let lines: Vec<&str> = curves.lines().collect();
+    assert!(lines[0].ends_with(",r_touch,learning.Re"), "{}", lines[0]);
+    assert!(lines[1].ends_with(",5") && lines[2].ends_with(",30"), "{curves}");
+}
+
+#[test]
+fn bad_input_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("never");
+    let o_str = out.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--set", "learning.Rf=3"], "learning.Rf"),
+        (&["--set", "learning.eta_p=fast"], "learning.eta_p"),
+        (&["--set", "learning.eta_a_arm=-0.2"], "learning.eta_a_arm"),
+        (&["--trials", "0"], "run.trials"),
+        (&["--set", "world.fovea=15"], "world.fovea"),
+        (&["--set", "world.table_y_min=10", "--set", "world.table_y_max=12", "--set", "world.distractor_y=11"], "reach"),
+        (&["--config", "/nonexistent/config.toml"], "/nonexistent/config.toml"),
+    ];
+    for (args, needle) in cases {
+        let mut all = vec!["train", "--backend", "cpu", "--out", o_str, "-q"];
+        all.extend_from_slice(args);
+        let o = cumulearn(&all);
+        assert!(!o.status.success(), "{args:?} was accepted");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!out.exists(), "{args:?} created the output directory");
+    }
+}
+
+#[test]
+fn unwritable_output_is_refused() {
+    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "10", "--out", "/proc/cumulearn-run", "-q"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("/proc/cumulearn-run"), "{}", stderr(&o));
+}
+
+#[test]
+fn bench_writes_csv_and_keeps_existing_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("bench.csv");
+    let o = cumulearn(&["bench", "--backend", "cpu", "--worlds", "1,4", "--steps", "4000", "--repeats", "1", "--out", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "backend,n_worlds,steps,seconds,world_steps_per_s");
+    assert_eq!(lines.len(), 3);
+    assert!(lines[2].contains(",4,"));
+    let o = cumulearn(&["bench", "--backend", "cpu", "--worlds", "1", "--steps", "1000", "--out", csv.to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("exists"));
+    assert!(Path::new(&csv).exists());
+}
