@@ -16,6 +16,10 @@ pub struct Cli {
 pub enum Command {
     /// Run an experiment (default: the paper's, from the embedded configs/paper.toml).
     Train(TrainArgs),
+    /// Run a sweep: every point of the config's [sweep.axes] grid as worlds of one batch.
+    Sweep(TrainArgs),
+    /// Run one of the paper's experiments by name (see `--help` for the list).
+    Reproduce(ReproduceArgs),
     /// Measure world-steps per second of training.
     Bench(BenchArgs),
 }
@@ -66,6 +70,18 @@ impl TrainArgs {
         }
         sets
     }
+}
+
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Experiment: fig3 (Figs. 3–5), fig6, or a sensitivity study (sens-geometry,
+    /// sens-eat-radius, sens-hand, sens-fovea, sens-test-noise).
+    #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::NAMES))]
+    pub name: String,
+    /// Everything `train` takes, layered over the experiment's config (default --out:
+    /// results/<name>).
+    #[command(flatten)]
+    pub run: TrainArgs,
 }
 
 #[derive(Debug, Args)]

@@ -11,6 +11,7 @@ pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod experiments;
 pub mod layout;
 pub mod metrics;
 pub mod model;

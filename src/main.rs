@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
-use cumulearn::cli::{BenchArgs, Cli, Command, TrainArgs};
+use cumulearn::cli::{BenchArgs, Cli, Command, ReproduceArgs, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::output;
 use cumulearn::train::{train, TrainOptions};
@@ -18,14 +18,34 @@ fn main() {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Train(args) => run_train(args),
+        Command::Train(args) => {
+            let config = Config::load(args.config.as_deref(), &args.overrides())?;
+            run_train(config, &args, default_run_dir())
+        }
+        Command::Sweep(args) => {
+            let config = Config::load(args.config.as_deref(), &args.overrides())?;
+            if config.sweep.axes.is_empty() {
+                anyhow::bail!("sweep: the config has no [sweep.axes] table (e.g. \"learning.Re\" = [5.0, 15.0, 30.0])");
+            }
+            run_train(config, &args, default_run_dir())
+        }
+        Command::Reproduce(args) => run_reproduce(args),
         Command::Bench(args) => run_bench(args),
     }
 }
 
-fn run_train(args: TrainArgs) -> anyhow::Result<()> {
-    let config = Config::load(args.config.as_deref(), &args.overrides())?;
-    let out = args.out.clone().unwrap_or_else(default_run_dir);
+fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
+    if args.run.config.is_some() {
+        anyhow::bail!("reproduce takes no --config: it runs the experiment's own; use --set to change it");
+    }
+    let text = cumulearn::experiments::config_text(&args.name).expect("clap checked the name");
+    let sets = args.run.overrides().iter().map(|a| cumulearn::config::parse_override(a)).collect::<Result<Vec<_>, _>>()?;
+    let config = Config::layered(Some((text, &format!("configs/{}.toml", args.name))), &sets)?;
+    run_train(config, &args.run, PathBuf::from("results").join(&args.name))
+}
+
+fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<()> {
+    let out = args.out.clone().unwrap_or(default_out);
     let opts = TrainOptions { out: out.clone(), force: args.force, backend: args.backend, progress: !args.quiet };
     let summary = train(&config, &opts).with_context(|| format!("training into {}", out.display()))?;
     eprintln!("{} worlds, {} trials each, on {} in {:.1} s", summary.worlds, summary.trials, summary.backend, summary.wall_seconds);
