@@ -3,7 +3,7 @@
 //!
 //! Data flow: `config` → `batch` (one `layout::Params` per world) → `backend` steps every
 //! world through `model::step` (sense, reinforce, learn, act) → test blocks → `metrics` →
-//! `output` (curves.csv, summary.json).
+//! `output` (curves.csv, summary.json) → `plot` (the paper's figures).
 
 pub mod backend;
 pub mod batch;
@@ -16,6 +16,7 @@ pub mod layout;
 pub mod metrics;
 pub mod model;
 pub mod output;
+pub mod report;
 pub mod rng;
 pub mod train;
 

@@ -60,7 +60,7 @@ const T975: [f64; 30] = [
 ];
 
 /// Mean and 95% confidence interval of the mean (Student's t); one value has no interval.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Interval {
     pub mean: f64,
     pub lo: f64,

@@ -23,7 +23,7 @@ pub struct TrainOptions {
     pub progress: bool,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct WorldSummary {
     pub world: usize,
     pub condition: Condition,
@@ -35,7 +35,7 @@ pub struct WorldSummary {
     pub trials_to_50: Option<u32>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct GroupSummary {
     pub condition: Condition,
     pub axes: BTreeMap<String, f64>,
@@ -46,7 +46,7 @@ pub struct GroupSummary {
     pub seeds: usize,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct Summary {
     pub backend: String,
     pub trials: u32,

@@ -28,6 +28,10 @@ fn short_run_writes_curves_config_and_summary() {
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["conditions"].as_array().unwrap().len(), 3);
     assert_eq!(summary["per_world"].as_array().unwrap().len(), 6);
+    let table = cumulearn::report::markdown(&cumulearn::report::load(&out).unwrap());
+    let rows: Vec<&str> = table.lines().skip(2).collect();
+    assert_eq!(rows.len(), 3, "{table}");
+    assert!(rows[2].starts_with("| intrinsic |"), "{table}");
     let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
     assert!(config.contains("trials = 1000"));
 
