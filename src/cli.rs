@@ -22,6 +22,8 @@ pub enum Command {
     Reproduce(ReproduceArgs),
     /// Measure world-steps per second of training.
     Bench(BenchArgs),
+    /// Draw a run's figures (the paper's Figs. 3–6) from its curves.csv as SVG and PNG.
+    Plot(PlotArgs),
 }
 
 #[derive(Debug, Args)]
@@ -103,6 +105,19 @@ pub struct BenchArgs {
     /// Overwrite an existing --out file.
     #[arg(long)]
     pub force: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Run directory holding curves.csv (it may still be training).
+    #[arg(value_name = "RUN_DIR")]
+    pub run_dir: PathBuf,
+    /// Write the figures here instead of into RUN_DIR (replacing figures of the same name).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Running mean over this many test blocks per seed before averaging (1: none).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub smooth: u32,
 }
 
 #[cfg(test)]

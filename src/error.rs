@@ -20,6 +20,10 @@ pub enum Error {
     OutputNotEmpty { path: PathBuf, entry: String },
     #[error("output file {path} exists; choose another path or pass --force")]
     OutputExists { path: PathBuf },
+    #[error("{path}, line {line}: {message}")]
+    Curves { path: PathBuf, line: u64, message: String },
+    #[error("cannot draw {path}: {message}")]
+    Plot { path: PathBuf, message: String },
     #[error("cannot write {path}: {source}")]
     Write { path: PathBuf, source: std::io::Error },
     #[error("GPU: {0}")]

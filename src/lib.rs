@@ -16,6 +16,7 @@ pub mod layout;
 pub mod metrics;
 pub mod model;
 pub mod output;
+pub mod plot;
 pub mod report;
 pub mod rng;
 pub mod train;

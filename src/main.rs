@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
-use cumulearn::cli::{BenchArgs, Cli, Command, ReproduceArgs, TrainArgs};
+use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, ReproduceArgs, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::output;
 use cumulearn::train::{train, TrainOptions};
@@ -31,7 +31,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Reproduce(args) => run_reproduce(args),
         Command::Bench(args) => run_bench(args),
+        Command::Plot(args) => run_plot(args),
     }
+}
+
+fn run_plot(args: PlotArgs) -> anyhow::Result<()> {
+    let out = args.out.unwrap_or_else(|| args.run_dir.clone());
+    for path in cumulearn::plot::plot(&args.run_dir, &out, args.smooth as usize)? {
+        println!("{}", path.display());
+    }
+    Ok(())
 }
 
 fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
