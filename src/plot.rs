@@ -87,6 +87,9 @@ fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord) -> std::result
     }
     let condition = Condition::ALL.into_iter().find(|c| c.name() == &rec[1]).ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
     let v: Vec<f64> = (4..rec.len()).map(|i| num(rec, header, i)).collect::<std::result::Result<_, _>>()?;
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(format!("column `{}`: `{}` is not a finite number", &header[i + 4], &rec[i + 4]));
+    }
     let row = BlockRow { perf: v[0], l_food: v[1], l_distr: v[2], touch: v[3], r_food: v[4], r_distr: v[5], r_touch: v[6] };
     let world = WorldCurve { world: num(rec, header, 0)?, condition, seed: num(rec, header, 2)?, axes: v[7..].to_vec(), trials: vec![num(rec, header, 3)?], rows: vec![row] };
     Ok((world, row))
@@ -132,7 +135,7 @@ fn groups(curves: &Curves) -> Vec<Group<'_>> {
             None => groups.push(Group { condition: w.condition, axes: w.axes.clone(), worlds: vec![w] }),
         }
     }
-    groups.sort_by(|a, b| a.axes.partial_cmp(&b.axes).expect("axis values parse as numbers").then(a.condition.cmp(&b.condition)));
+    groups.sort_by(|a, b| a.axes.partial_cmp(&b.axes).expect("axis values are finite").then(a.condition.cmp(&b.condition)));
     groups
 }
 
@@ -516,6 +519,8 @@ mod tests {
         let err = |text: String| curves_from(&text).unwrap_err().to_string();
         let e = err(format!("{HEADER}\n{}0,intrinsic,1,1000,lots,1,2,3,0.1,0.2,0.3\n", row(0, "intrinsic", 1, 500, 0.0)));
         assert!(e.contains("curves.csv, line 3") && e.contains("column `perf`: `lots` is not a number"), "{e}");
+        let e = err(format!("{HEADER},learning.Re\n{},NaN\n", row(0, "intrinsic", 1, 500, 0.0).trim_end()));
+        assert!(e.contains("line 2") && e.contains("column `learning.Re`: `NaN` is not a finite number"), "{e}");
         let e = err(format!("{HEADER}\n{}", row(0, "lazy", 1, 500, 0.0)));
         assert!(e.contains("line 2") && e.contains("unknown condition `lazy`"), "{e}");
         let e = err(format!("{HEADER}\n0,intrinsic,1,500,3\n"));
