@@ -24,6 +24,13 @@ pub enum Command {
     Bench(BenchArgs),
     /// Draw a run's figures (the paper's Figs. 3–6) from its curves.csv as SVG and PNG.
     Plot(PlotArgs),
+    /// Print a run's summary as a markdown table: final performance per condition (and sweep
+    /// point) with its 95% interval, every seed's final performance and trials to 50%.
+    Report {
+        /// Run directories (each with a summary.json).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
 }
 
 #[derive(Debug, Args)]

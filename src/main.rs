@@ -32,6 +32,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reproduce(args) => run_reproduce(args),
         Command::Bench(args) => run_bench(args),
         Command::Plot(args) => run_plot(args),
+        Command::Report { dirs } => {
+            for dir in dirs {
+                let summary = cumulearn::report::load(&dir)?;
+                println!("{}: {} worlds, {} trials, {} ({:.0} s)\n", dir.display(), summary.worlds, summary.trials, summary.backend, summary.wall_seconds);
+                println!("{}", cumulearn::report::markdown(&summary));
+            }
+            Ok(())
+        }
     }
 }
 
