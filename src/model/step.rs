@@ -91,7 +91,7 @@ pub fn run_block(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, w:
 pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &mut Nets, prev: &mut PrevWindows, m: &mut BlockMetrics) {
     let wp = &p.world;
     let lp = &p.learning;
-    let learning = s.phase == PHASE_TRAIN;
+    let mut learning = s.phase == PHASE_TRAIN;
     let mut sen = world::sense(wp, s);
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     let mut r = 0.0;
@@ -121,6 +121,8 @@ pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &
             return;
         }
         sen = world::sense(wp, s);
+        // The new trial may be of the other phase (the first test trial of a block).
+        learning = s.phase == PHASE_TRAIN;
     }
 
     // Controllers at s_t: critics' values, actors' outputs.
@@ -278,6 +280,27 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::layout::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
+
+    #[test]
+    fn the_first_test_trial_is_a_test_from_its_first_action() {
+        // With test noise off, the first action of the block's first test trial is noise-free
+        // and counted as a test step, although the step began in the training phase.
+        let c = Config::paper();
+        let mut p = c.params(CONDITION_INTRINSIC, 2);
+        p.agent.test_noise = 0.0;
+        let spec = BlockSpec { train_target: 1, test_trials: 1 };
+        let mut s = init_world(&p);
+        let mut w = vec![0.0f32; c.grids.weights_per_world()];
+        let mut nets = Nets::split(&c.grids, &mut w);
+        let mut prev = PrevWindows::of(&p, &c.grids, &s);
+        let mut m = BlockMetrics::default();
+        while s.phase == PHASE_TRAIN {
+            step(&p, &c.grids, &spec, &mut s, &mut nets, &mut prev, &mut m);
+        }
+        assert_eq!((m.train_trials, m.test_steps, s.step), (1, 1, 1));
+        assert!(m.train_steps <= p.world.max_steps, "{m:?}");
+        assert_eq!((s.eye_on, [s.arm_on[0], s.arm_on[1]]), (s.eye_o, [s.arm_o[0], s.arm_o[1]]), "noise-free");
+    }
 
     /// A world one step into a trial whose last action left the eye on the distractor, with
     /// every previous input on a preferred value (activation exactly 1 at one unit per grid).
