@@ -11,12 +11,15 @@ use serde::{Deserialize, Serialize};
 /// A per-world scalar parameter: f32 or u32.
 pub trait Scalar: Copy {
     const TYPE: &'static str;
+    /// The WGSL type of the same bits.
+    const WGSL: &'static str;
     fn to_f64(self) -> f64;
     fn from_f64(v: f64) -> Option<Self>;
 }
 
 impl Scalar for f32 {
     const TYPE: &'static str = "a number";
+    const WGSL: &'static str = "f32";
     fn to_f64(self) -> f64 {
         self as f64
     }
@@ -27,6 +30,7 @@ impl Scalar for f32 {
 
 impl Scalar for u32 {
     const TYPE: &'static str = "a non-negative integer";
+    const WGSL: &'static str = "u32";
     fn to_f64(self) -> f64 {
         self as f64
     }
@@ -47,6 +51,9 @@ macro_rules! section {
         impl $name {
             /// Field names, in declaration (and memory) order.
             pub const FIELDS: &'static [&'static str] = &[$(stringify!($field)),*];
+            /// Byte offsets and WGSL types of the fields, for the layout test.
+            pub const OFFSETS: &'static [usize] = &[$(std::mem::offset_of!($name, $field)),*];
+            pub const WGSL_TYPES: &'static [&'static str] = &[$(<$ty as Scalar>::WGSL),*];
 
             pub fn get(&self, field: &str) -> Option<f64> {
                 match field { $(stringify!($field) => Some(Scalar::to_f64(self.$field)),)* _ => None }
@@ -289,4 +296,17 @@ pub struct BlockSpec {
     pub train_target: u32,
     /// ...then run this many test trials with learning off.
     pub test_trials: u32,
+}
+
+/// Which worlds one GPU dispatch steps and for how long: a uniform per chunk of worlds
+/// (`shaders/step.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Pod, Zeroable)]
+pub struct DispatchSpec {
+    /// Index in the batch of the chunk's first world.
+    pub first_world: u32,
+    /// Worlds in the chunk.
+    pub worlds: u32,
+    /// Most steps a world runs per dispatch.
+    pub steps: u32,
 }

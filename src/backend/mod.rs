@@ -1,6 +1,7 @@
 //! The interface every backend implements: step a batch of worlds block by block.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState};
 use crate::model::agent::Grids;
@@ -26,10 +27,22 @@ pub enum BackendKind {
     Auto,
 }
 
-/// Builds the backend for a batch.
+/// Builds the backend for a batch. `Auto` says on stderr which adapter it took, or why it
+/// fell back to the CPU.
 pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Box<dyn Backend>> {
     match kind {
-        BackendKind::Cpu | BackendKind::Auto => Ok(Box::new(cpu::CpuBackend::new(grids, params))),
-        BackendKind::Gpu => Err(crate::Error::Gpu("this build has no GPU backend yet; use --backend cpu".into())),
+        BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::new(grids, params))),
+        BackendKind::Gpu => Ok(Box::new(gpu::GpuBackend::new(grids, params)?)),
+        BackendKind::Auto => match gpu::GpuDevice::new() {
+            Ok(device) => {
+                eprintln!("backend auto: GPU adapter {}", device.describe());
+                let options = gpu::GpuOptions::for_adapter(&device.info);
+                Ok(Box::new(gpu::GpuBackend::on(device, grids, params, options)?))
+            }
+            Err(e) => {
+                eprintln!("backend auto: {e}; using the CPU backend");
+                Ok(Box::new(cpu::CpuBackend::new(grids, params)))
+            }
+        },
     }
 }

@@ -1,0 +1,157 @@
+//! The WGSL declarations of every shared struct (shaders/layout.wgsl) against the Rust
+//! `#[repr(C)]` definitions (src/layout.rs): same members in the same order, same types,
+//! offsets and sizes; and the constants injected into the WGSL equal the Rust ones.
+
+use cumulearn::backend::gpu::{self, Constant};
+use cumulearn::config::Config;
+use cumulearn::layout::{AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState};
+use naga::{ArraySize, Module, Scalar, TypeInner};
+use std::mem::{offset_of, size_of};
+
+/// How a member is declared in WGSL, written out by its Rust type.
+trait Wgsl {
+    fn wgsl() -> String;
+}
+
+impl Wgsl for f32 {
+    fn wgsl() -> String {
+        "f32".into()
+    }
+}
+
+impl Wgsl for u32 {
+    fn wgsl() -> String {
+        "u32".into()
+    }
+}
+
+impl<T: Wgsl, const N: usize> Wgsl for [T; N] {
+    fn wgsl() -> String {
+        format!("array<{}, {N}>", T::wgsl())
+    }
+}
+
+macro_rules! named {
+    ($($t:ident),*) => {$(
+        impl Wgsl for $t {
+            fn wgsl() -> String {
+                stringify!($t).into()
+            }
+        }
+    )*};
+}
+named!(WorldParams, AgentParams, LearningParams);
+
+fn wgsl_of<S, T: Wgsl>(_: fn(&S) -> &T) -> String {
+    T::wgsl()
+}
+
+/// (name, offset, WGSL type) of each member of a Rust struct, and its size.
+type Layout = (Vec<(String, usize, String)>, usize);
+
+macro_rules! rust_layout {
+    ($t:ident { $($f:ident),* $(,)? }) => {
+        (vec![$((stringify!($f).to_string(), offset_of!($t, $f), wgsl_of::<$t, _>(|s| &s.$f))),*], size_of::<$t>())
+    };
+}
+
+/// The parameter sections list their fields themselves.
+macro_rules! section_layout {
+    ($t:ident) => {{
+        let members = $t::FIELDS.iter().zip($t::OFFSETS).zip($t::WGSL_TYPES).map(|((n, o), t)| (n.to_string(), *o, t.to_string())).collect();
+        (members, size_of::<$t>())
+    }};
+}
+
+fn type_name(m: &Module, ty: naga::Handle<naga::Type>) -> String {
+    let t = &m.types[ty];
+    match &t.inner {
+        TypeInner::Scalar(Scalar::F32) => "f32".into(),
+        TypeInner::Scalar(Scalar::U32) => "u32".into(),
+        TypeInner::Array { base, size: ArraySize::Constant(n), stride } => {
+            assert_eq!(*stride, 4, "array stride of a {} array", type_name(m, *base));
+            format!("array<{}, {n}>", type_name(m, *base))
+        }
+        TypeInner::Struct { .. } => t.name.clone().expect("named struct"),
+        other => format!("{other:?}"),
+    }
+}
+
+fn wgsl_layout(m: &Module, name: &str) -> Layout {
+    let (_, ty) = m.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no struct {name} in the WGSL"));
+    let TypeInner::Struct { members, span } = &ty.inner else { panic!("{name} is not a struct") };
+    let members = members.iter().map(|mb| (mb.name.clone().expect("member name"), mb.offset as usize, type_name(m, mb.ty))).collect();
+    (members, *span as usize)
+}
+
+/// The backend's shader, parsed and validated as wgpu would (no adapter needed).
+fn module() -> Module {
+    let src = gpu::shader_source(&Config::paper().grids, gpu::WORKGROUP_SIZE);
+    let m = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
+        .validate(&m)
+        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+    m
+}
+
+#[test]
+fn shared_structs_have_the_rust_layout() {
+    let m = module();
+    let rust: Vec<(&str, Layout)> = vec![
+        ("WorldParams", section_layout!(WorldParams)),
+        ("AgentParams", section_layout!(AgentParams)),
+        ("LearningParams", section_layout!(LearningParams)),
+        ("Params", rust_layout!(Params { condition, seed, world, agent, learning })),
+        (
+            "WorldState",
+            rust_layout!(WorldState {
+                eye, food, joints, held, step, trial, train_trials, test_done, phase, block_done, has_prev, event, grasp, saw_food, saw_distr, touched, eye_in,
+                arm_in, touch_in, pred_in, eye_o, eye_on, arm_o, arm_on, value, pred,
+            }),
+        ),
+        (
+            "BlockMetrics",
+            rust_layout!(BlockMetrics { train_steps, train_trials, test_steps, test_trials, eaten, l_food, l_distr, touch, r_food, r_distr, r_touch, train_eaten, train_fell }),
+        ),
+        ("BlockSpec", rust_layout!(BlockSpec { train_target, test_trials })),
+        ("DispatchSpec", rust_layout!(DispatchSpec { first_world, worlds, steps })),
+    ];
+    for (name, (members, size)) in rust {
+        let (wgsl_members, wgsl_size) = wgsl_layout(&m, name);
+        assert_eq!(wgsl_members, members, "{name}: members (name, offset, type) differ between shaders/layout.wgsl and src/layout.rs");
+        assert_eq!(wgsl_size, size, "{name}: size");
+    }
+}
+
+#[test]
+fn injected_constants_equal_the_rust_ones() {
+    let m = module();
+    let g = Config::paper().grids;
+    let consts = gpu::constants(&g, gpu::WORKGROUP_SIZE);
+    assert!(consts.len() > 30);
+    for (name, want) in consts {
+        let (_, c) = m.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("constant {name} missing"));
+        let got = match m.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::U32(v)) => Constant::U32(v),
+            naga::Expression::Literal(naga::Literal::F32(v)) => Constant::F32(v),
+            ref e => panic!("{name} = {e:?}"),
+        };
+        // Bit equality: the f32 literals must round-trip exactly.
+        let bits = |c: Constant| match c {
+            Constant::U32(v) => v as u64,
+            Constant::F32(v) => v.to_bits() as u64 | 1 << 40,
+        };
+        assert_eq!(bits(got), bits(want), "{name}: WGSL {got:?}, Rust {want:?}");
+    }
+}
+
+#[test]
+fn every_stage_parses_with_the_prelude_alone_or_after_its_dependencies() {
+    // The RNG kernel of the tests needs only the prelude and rng.wgsl.
+    let g = Config::paper().grids;
+    let src = gpu::source(&g, gpu::WORKGROUP_SIZE, &["rng"]);
+    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+    for st in &gpu::STAGES {
+        assert!(st.source.starts_with(&format!("// {}.wgsl: ", st.name)), "shaders/{}.wgsl should open with a line naming itself and what it mirrors", st.name);
+    }
+}
