@@ -1,0 +1,309 @@
+//! Every backend against the block protocol and against the CPU reference. Each check is a
+//! function of `Backend`s written once and instantiated per backend; the tolerances and why
+//! they are what they are: docs/gpu.md.
+
+use cumulearn::backend::cpu::CpuBackend;
+use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuOptions};
+use cumulearn::backend::Backend;
+use cumulearn::batch::Batch;
+use cumulearn::bench::bench_batch;
+use cumulearn::config::Config;
+use cumulearn::metrics::BlockRow;
+use cumulearn::layout::{BlockMetrics, BlockSpec, WorldState, PHASE_TRAIN};
+use cumulearn::model::agent::{Grids, N_PRED};
+use std::sync::Mutex;
+
+/// llvmpipe spreads each dispatch over every core, so GPU tests run one at a time.
+static ONE_GPU_TEST: Mutex<()> = Mutex::new(());
+
+/// Weights: |a - b| <= RTOL max(|a|, |b|) + ATOL S, S the largest |w| of the same network in
+/// the same world (docs/gpu.md).
+const RTOL: f32 = 1e-3;
+const ATOL: f32 = 1e-4;
+/// Float state and metrics: |a - b| <= STATE_TOL max(1, |a|, |b|).
+const STATE_TOL: f32 = 1e-4;
+
+fn cpu(batch: &Batch) -> Box<dyn Backend> {
+    Box::new(CpuBackend::new(batch.grids, batch.params()))
+}
+
+fn gpu_with(batch: &Batch, options: impl FnOnce(GpuOptions) -> GpuOptions) -> Box<dyn Backend> {
+    let device = GpuDevice::new().expect("an adapter exists, so it opens");
+    let options = options(GpuOptions::for_adapter(&device.info));
+    Box::new(GpuBackend::on(device, batch.grids, batch.params(), options).expect("the batch fits"))
+}
+
+fn gpu(batch: &Batch) -> Box<dyn Backend> {
+    gpu_with(batch, |o| o)
+}
+
+/// `None` (after saying why) when there is no adapter; else the lock that serializes GPU tests.
+fn gpu_test(name: &str) -> Option<std::sync::MutexGuard<'static, ()>> {
+    gpu::adapter_or_skip(name).then(|| ONE_GPU_TEST.lock().unwrap_or_else(|e| e.into_inner()))
+}
+
+/// `n` worlds cycling through the three conditions, seeds 1..=n.
+fn worlds(n: usize) -> Batch {
+    bench_batch(n).expect("paper config")
+}
+
+// ---- the block protocol, for any backend ----
+
+fn follows_the_block_protocol(make: fn(&Batch) -> Box<dyn Backend>) {
+    let batch = worlds(6);
+    let mut b = make(&batch);
+    let m = b.run_block(BlockSpec { train_target: 3, test_trials: 2 }).unwrap();
+    let s = b.states().unwrap();
+    for (i, (m, s)) in m.iter().zip(&s).enumerate() {
+        assert_eq!((m.train_trials, m.test_trials), (3, 2), "world {i}: {m:?}");
+        assert!((3..=3 * 40).contains(&m.train_steps) && (2..=2 * 40).contains(&m.test_steps), "world {i}: {m:?}");
+        assert!(m.eaten <= 2 && m.l_food <= 2 && m.l_distr <= 2 && m.touch <= 2 && m.train_eaten + m.train_fell <= 3, "world {i}: {m:?}");
+        // The block ended at a trial's end: a fresh trial, training next.
+        assert_eq!((s.block_done, s.phase, s.train_trials, s.trial, s.step, s.has_prev), (1, PHASE_TRAIN, 3, 5, 0, 0), "world {i}");
+    }
+    // A target already reached: one more training trial, then the tests.
+    let m = b.run_block(BlockSpec { train_target: 3, test_trials: 1 }).unwrap();
+    let s = b.states().unwrap();
+    for (m, s) in m.iter().zip(&s) {
+        assert_eq!((m.train_trials, m.test_trials, s.train_trials, s.trial), (1, 1, 4, 7));
+    }
+    let w = b.weights().unwrap();
+    assert_eq!(w.len(), 6 * batch.grids.weights_per_world());
+    assert!(w.iter().all(|x| x.is_finite()) && w.iter().any(|&x| x != 0.0), "learning changed the weights");
+}
+
+#[test]
+fn cpu_follows_the_block_protocol() {
+    follows_the_block_protocol(cpu);
+}
+
+#[test]
+fn gpu_follows_the_block_protocol() {
+    let Some(_gpu) = gpu_test("gpu_follows_the_block_protocol") else { return };
+    follows_the_block_protocol(gpu);
+}
+
+// ---- determinism, for any backend ----
+
+/// Metrics, states and weights after one block.
+type Snapshot = (Vec<BlockMetrics>, Vec<WorldState>, Vec<f32>);
+
+fn snapshot(b: &mut dyn Backend, spec: BlockSpec) -> Snapshot {
+    let m = b.run_block(spec).unwrap();
+    (m, b.states().unwrap(), b.weights().unwrap())
+}
+
+fn is_deterministic(make: impl Fn(&Batch) -> Box<dyn Backend>) {
+    let batch = worlds(5);
+    let spec = BlockSpec { train_target: 4, test_trials: 2 };
+    let a = snapshot(make(&batch).as_mut(), spec);
+    let b = snapshot(make(&batch).as_mut(), spec);
+    assert!(a == b, "two runs of the same batch differ");
+}
+
+#[test]
+fn cpu_is_deterministic() {
+    is_deterministic(cpu);
+}
+
+#[test]
+fn gpu_is_deterministic() {
+    let Some(_gpu) = gpu_test("gpu_is_deterministic") else { return };
+    is_deterministic(gpu);
+}
+
+#[test]
+fn gpu_weights_split_over_buffers_give_the_same_bits() {
+    let Some(_gpu) = gpu_test("gpu_weights_split_over_buffers_give_the_same_bits") else { return };
+    let batch = worlds(7);
+    let three_worlds = 3 * batch.grids.weights_per_world() as u64 * 4;
+    let limits = GpuDevice::new().unwrap().limits;
+    let split = gpu::split(&batch.grids, 7, &limits, 8, Some(three_worlds)).unwrap();
+    assert_eq!((split.worlds_per_chunk, split.chunks), (3, 3));
+    let spec = BlockSpec { train_target: 3, test_trials: 1 };
+    let whole = snapshot(gpu(&batch).as_mut(), spec);
+    // Also fewer steps per dispatch: the same block in more submissions.
+    let parts = GpuOptions { max_binding_bytes: Some(three_worlds), steps_per_dispatch: 5, dispatches_per_submit: 3 };
+    let parts = snapshot(gpu_with(&batch, |_| parts).as_mut(), spec);
+    assert!(whole == parts, "splitting the weights over three buffers, or the dispatch size, changed the results");
+}
+
+#[test]
+fn gpu_refuses_a_batch_over_the_binding_limit() {
+    let Some(_gpu) = gpu_test("gpu_refuses_a_batch_over_the_binding_limit") else { return };
+    let batch = worlds(600);
+    let device = GpuDevice::new().unwrap();
+    let options = GpuOptions { max_binding_bytes: Some(120_000), ..GpuOptions::for_adapter(&device.info) };
+    let err = GpuBackend::on(device, batch.grids, batch.params(), options).err().expect("600 worlds' states need 134,400 bytes");
+    let msg = err.to_string();
+    let largest = 120_000 / std::mem::size_of::<WorldState>();
+    assert!(msg.contains("max_binding_bytes") && msg.contains(&format!("the largest batch that fits is {largest} worlds")), "{msg}");
+}
+
+// ---- the GPU against the CPU reference ----
+
+/// How two backends' runs of the same batch compare, world by world.
+#[derive(Debug, Default)]
+struct Comparison {
+    /// Worlds whose discrete events (metric counts, discrete state) differ.
+    diverged: Vec<usize>,
+    /// Among the others: worlds with a weight, float state or float metric out of tolerance.
+    out_of_tolerance: Vec<(usize, String)>,
+    /// Largest weight difference over S (the network's largest |w|), among the others.
+    worst_weight: f32,
+}
+
+fn counts(m: &BlockMetrics) -> [u32; 10] {
+    [m.train_steps, m.train_trials, m.test_steps, m.test_trials, m.eaten, m.l_food, m.l_distr, m.touch, m.train_eaten, m.train_fell]
+}
+
+fn discrete(s: &WorldState) -> [u32; 14] {
+    [s.held, s.step, s.trial, s.train_trials, s.test_done, s.phase, s.block_done, s.has_prev, s.event, s.grasp, s.saw_food, s.saw_distr, s.touched, s.touch_in]
+}
+
+fn floats(s: &WorldState) -> Vec<f32> {
+    [&s.eye[..], &s.food[..], &s.joints[..], &s.eye_in[..], &s.arm_in[..], &s.pred_in[..], &s.eye_o[..], &s.eye_on[..], &s.arm_o[..], &s.arm_on[..], &s.value[..], &s.pred[..]].concat()
+}
+
+fn close(a: f32, b: f32) -> bool {
+    (a - b).abs() <= STATE_TOL * a.abs().max(b.abs()).max(1.0)
+}
+
+/// The networks' ranges in one world's weights.
+fn networks(g: &Grids) -> Vec<std::ops::Range<usize>> {
+    let mut r = vec![0..g.arm_offset(), g.arm_offset()..g.pred_offset(0)];
+    r.extend((0..N_PRED).map(|k| g.pred_offset(k)..g.pred_offset(k + 1)));
+    r
+}
+
+/// Runs `blocks` on both backends and compares them after each block.
+fn compare(grids: &Grids, reference: &mut dyn Backend, other: &mut dyn Backend, blocks: &[BlockSpec]) -> (Comparison, Vec<Vec<BlockMetrics>>, Vec<Vec<BlockMetrics>>) {
+    let (mut ra, mut rb) = (Vec::new(), Vec::new());
+    for &spec in blocks {
+        ra.push(reference.run_block(spec).unwrap());
+        rb.push(other.run_block(spec).unwrap());
+    }
+    let (sa, sb) = (reference.states().unwrap(), other.states().unwrap());
+    let (wa, wb) = (reference.weights().unwrap(), other.weights().unwrap());
+    let per = grids.weights_per_world();
+    let mut c = Comparison::default();
+    for i in 0..sa.len() {
+        let events_a: Vec<_> = ra.iter().map(|m| counts(&m[i])).collect();
+        let events_b: Vec<_> = rb.iter().map(|m| counts(&m[i])).collect();
+        if events_a != events_b || discrete(&sa[i]) != discrete(&sb[i]) {
+            c.diverged.push(i);
+            continue;
+        }
+        let mut bad = Vec::new();
+        let (fa, fb) = (floats(&sa[i]), floats(&sb[i]));
+        if let Some(k) = (0..fa.len()).find(|&k| !close(fa[k], fb[k])) {
+            bad.push(format!("state float {k}: {} vs {}", fa[k], fb[k]));
+        }
+        for (ma, mb) in ra.iter().zip(&rb) {
+            let (x, y) = (&ma[i], &mb[i]);
+            if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
+                bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
+            }
+        }
+        for net in networks(grids) {
+            let (a, b) = (&wa[i * per..][net.clone()], &wb[i * per..][net.clone()]);
+            let scale = a.iter().fold(0f32, |m, x| m.max(x.abs()));
+            for (k, (&x, &y)) in a.iter().zip(b).enumerate() {
+                let d = (x - y).abs();
+                c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
+                if d > RTOL * x.abs().max(y.abs()) + ATOL * scale {
+                    bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
+                    break;
+                }
+            }
+        }
+        if !bad.is_empty() {
+            c.out_of_tolerance.push((i, bad.join("; ")));
+        }
+    }
+    (c, ra, rb)
+}
+
+#[test]
+fn gpu_matches_cpu_exactly_on_events_after_a_short_block() {
+    let Some(_gpu) = gpu_test("gpu_matches_cpu_exactly_on_events_after_a_short_block") else { return };
+    let batch = worlds(64);
+    let (c, _, _) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &[BlockSpec { train_target: 3, test_trials: 1 }]);
+    assert!(c.diverged.is_empty(), "worlds whose events differ: {:?}", c.diverged);
+    assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
+    eprintln!("64 worlds, 4 trials: events identical; worst weight difference {:e} S", c.worst_weight);
+}
+
+#[test]
+fn gpu_matches_cpu_after_2000_learning_steps() {
+    let Some(_gpu) = gpu_test("gpu_matches_cpu_after_2000_learning_steps") else { return };
+    let batch = worlds(64);
+    let (c, m, _) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &[BlockSpec { train_target: 60, test_trials: 5 }]);
+    let fewest = m[0].iter().map(|m| m.train_steps).min().unwrap();
+    assert!(fewest >= 2000, "every world learns for at least 2,000 steps (fewest {fewest})");
+    eprintln!("64 worlds, >= {fewest} learning steps: {} diverged {:?}; worst weight difference {:e} S", c.diverged.len(), c.diverged, c.worst_weight);
+    // A float difference can flip a threshold (docs/gpu.md); one world in 64 may diverge.
+    assert!(c.diverged.len() <= 1, "worlds whose events differ: {:?}", c.diverged);
+    assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
+}
+
+// ---- learning curves ----
+
+/// Per block, the seeds' mean and standard error of the mean of `f`, for one condition.
+fn curve(blocks: &[Vec<BlockMetrics>], worlds: &[usize], f: fn(&BlockMetrics) -> f64) -> Vec<(f64, f64)> {
+    blocks
+        .iter()
+        .map(|m| {
+            let xs: Vec<f64> = worlds.iter().map(|&i| f(&m[i])).collect();
+            let n = xs.len() as f64;
+            let mean = xs.iter().sum::<f64>() / n;
+            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            (mean, (var / n).sqrt())
+        })
+        .collect()
+}
+
+/// Trains `seeds` worlds per condition for `trials` trials with a test block of `test` trials
+/// every `every`, on the CPU and the GPU, and checks that each condition's curves of
+/// performance, L-Food and Touch agree within the spread between seeds: per block within
+/// four standard errors of the difference, and the mean over the last 10 blocks within three.
+fn curves_agree(seeds: u32, trials: u32, every: u32, test: u32) {
+    let mut config = Config::paper();
+    config.run.seeds = seeds;
+    let batch = Batch::from_config(&config).unwrap();
+    let blocks: Vec<BlockSpec> = (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
+    let (c, mc, mg) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &blocks);
+    eprintln!("{} worlds x {trials} trials: {} diverged {:?}", batch.worlds.len(), c.diverged.len(), c.diverged);
+    let measures: [(&str, fn(&BlockMetrics) -> f64); 3] =
+        [("perf", |m| BlockRow::from_metrics(m).perf), ("L-Food", |m| BlockRow::from_metrics(m).l_food), ("Touch", |m| BlockRow::from_metrics(m).touch)];
+    for cond in &config.run.conditions {
+        let members: Vec<usize> = (0..batch.worlds.len()).filter(|&i| batch.worlds[i].condition == *cond).collect();
+        for (name, f) in measures {
+            let (a, b) = (curve(&mc, &members, f), curve(&mg, &members, f));
+            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                let se = (x.1 * x.1 + y.1 * y.1).sqrt();
+                assert!((x.0 - y.0).abs() <= 4.0 * se + 1e-9, "{cond} {name}, block {k}: CPU {:.1} ± {:.1}, GPU {:.1} ± {:.1}", x.0, x.1, y.0, y.1);
+            }
+            let tail = a.len().saturating_sub(10);
+            let fin = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.0).sum::<f64>() / (c.len() - tail) as f64;
+            let se = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.1).sum::<f64>() / (c.len() - tail) as f64;
+            let (fa, fb) = (fin(&a), fin(&b));
+            eprintln!("{cond} {name}: final CPU {fa:.2}, GPU {fb:.2} (seed SE {:.2})", se(&a));
+            assert!((fa - fb).abs() <= 3.0 * (se(&a).powi(2) + se(&b).powi(2)).sqrt() + 1e-9, "{cond} {name}: final CPU {fa:.2} vs GPU {fb:.2}");
+        }
+    }
+}
+
+#[test]
+fn gpu_learning_curves_agree_with_cpu_over_1000_trials() {
+    let Some(_gpu) = gpu_test("gpu_learning_curves_agree_with_cpu_over_1000_trials") else { return };
+    // 15 worlds: two workgroups on llvmpipe, one per core.
+    curves_agree(5, 1000, 100, 20);
+}
+
+#[test]
+#[ignore = "about 15 million world-steps: minutes on a GPU, far too long on llvmpipe for CI; run with --ignored"]
+fn gpu_learning_curves_agree_with_cpu_over_20000_trials() {
+    let Some(_gpu) = gpu_test("gpu_learning_curves_agree_with_cpu_over_20000_trials") else { return };
+    curves_agree(6, 20_000, 500, 50);
+}
