@@ -58,7 +58,13 @@ fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
     let text = cumulearn::experiments::config_text(&args.name).expect("clap checked the name");
     let sets = args.run.overrides().iter().map(|a| cumulearn::config::parse_override(a)).collect::<Result<Vec<_>, _>>()?;
     let config = Config::layered(Some((text, &format!("configs/{}.toml", args.name))), &sets)?;
-    run_train(config, &args.run, PathBuf::from("results").join(&args.name))
+    let out = args.run.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&args.name));
+    run_train(config, &args.run, out.clone())?;
+    // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
+    for path in cumulearn::plot::plot(&out, &out, 5)? {
+        println!("{}", path.display());
+    }
+    Ok(())
 }
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<()> {
