@@ -129,6 +129,14 @@ fn gpu_weights_split_over_buffers_give_the_same_bits() {
 }
 
 #[test]
+fn gpu_runs_an_empty_batch() {
+    let Some(_gpu) = gpu_test("gpu_runs_an_empty_batch") else { return };
+    let mut b = gpu(&worlds(0));
+    assert!(b.run_block(BlockSpec { train_target: 1, test_trials: 1 }).unwrap().is_empty());
+    assert!(b.states().unwrap().is_empty() && b.weights().unwrap().is_empty());
+}
+
+#[test]
 fn gpu_refuses_a_batch_over_the_binding_limit() {
     let Some(_gpu) = gpu_test("gpu_refuses_a_batch_over_the_binding_limit") else { return };
     let batch = worlds(600);

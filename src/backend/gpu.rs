@@ -192,6 +192,9 @@ impl GpuDevice {
 
     /// Waits for the queue, then copies `size` bytes of `src` from `offset` back to the host.
     pub fn read(&self, src: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>> {
+        if size == 0 {
+            return Ok(Vec::new());
+        }
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("read-back"),
             size,
