@@ -113,4 +113,5 @@ struct DispatchSpec {
     first_world: u32,
     worlds: u32,
     steps: u32,
+    check: u32,
 }

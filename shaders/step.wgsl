@@ -11,8 +11,8 @@
 @group(0) @binding(3) var<storage, read_write> weights: array<f32>;
 @group(0) @binding(4) var<uniform> spec: BlockSpec;
 @group(0) @binding(5) var<uniform> chunk: DispatchSpec;
-// Worlds of this submission that have not finished the block: the host's only read-back
-// between submissions.
+// Worlds of this submission that have not finished the block (and the LOOPS_CUT bit): the
+// host's only read-back between submissions.
 @group(0) @binding(6) var<storage, read_write> running: atomic<u32>;
 
 // The invocation's world, as step.rs's arguments: parameters, state, what the block
@@ -276,6 +276,16 @@ fn run_steps(@builtin(global_invocation_id) id: vec3<u32>) {
     metrics[world] = m;
     if s.block_done == 0u {
         atomicAdd(&running, 1u);
+    }
+    // llvmpipe ends every loop of an invocation, silently, once it has taken 65,535 loop
+    // iterations in all; then this loop (its count is a uniform, so it is not unrolled) runs
+    // once instead of `chunk.check` times, and the host refuses the results.
+    var turns = 0u;
+    for (var i = 0u; i < chunk.check; i++) {
+        turns += 1u;
+    }
+    if turns != chunk.check {
+        atomicOr(&running, LOOPS_CUT);
     }
 }
 

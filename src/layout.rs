@@ -309,4 +309,6 @@ pub struct DispatchSpec {
     pub worlds: u32,
     /// Most steps a world runs per dispatch.
     pub steps: u32,
+    /// Turns of the loop that checks the device ran every loop to its end (`LOOPS_CUT`).
+    pub check: u32,
 }

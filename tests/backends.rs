@@ -129,6 +129,21 @@ fn gpu_weights_split_over_buffers_give_the_same_bits() {
 }
 
 #[test]
+fn gpu_refuses_results_when_the_device_cut_its_loops_short() {
+    let Some(_gpu) = gpu_test("gpu_refuses_results_when_the_device_cut_its_loops_short") else { return };
+    let batch = worlds(2);
+    let cpu_adapter = GpuDevice::new().unwrap().info.device_type == wgpu::DeviceType::Cpu;
+    let mut b = gpu_with(&batch, |o| GpuOptions { steps_per_dispatch: 1000, dispatches_per_submit: 1, ..o });
+    let r = b.run_block(BlockSpec { train_target: 30, test_trials: 0 });
+    if cpu_adapter {
+        let msg = r.err().expect("1,000 steps take more than llvmpipe's 65,535 loop iterations").to_string();
+        assert!(msg.contains("steps_per_dispatch"), "{msg}");
+    } else {
+        r.expect("a GPU runs every loop to its end");
+    }
+}
+
+#[test]
 fn gpu_runs_an_empty_batch() {
     let Some(_gpu) = gpu_test("gpu_runs_an_empty_batch") else { return };
     let mut b = gpu(&worlds(0));

@@ -114,7 +114,7 @@ fn shared_structs_have_the_rust_layout() {
             rust_layout!(BlockMetrics { train_steps, train_trials, test_steps, test_trials, eaten, l_food, l_distr, touch, r_food, r_distr, r_touch, train_eaten, train_fell }),
         ),
         ("BlockSpec", rust_layout!(BlockSpec { train_target, test_trials })),
-        ("DispatchSpec", rust_layout!(DispatchSpec { first_world, worlds, steps })),
+        ("DispatchSpec", rust_layout!(DispatchSpec { first_world, worlds, steps, check })),
     ];
     for (name, (members, size)) in rust {
         let (wgsl_members, wgsl_size) = wgsl_layout(&m, name);

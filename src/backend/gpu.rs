@@ -39,6 +39,9 @@ pub const STAGES: [Stage; 5] = [
 pub const WORKGROUP_SIZE: u32 = 64;
 pub const CPU_WORKGROUP_SIZE: u32 = 8;
 
+/// The bit of the `running` counter a world sets when the device ended its loops early.
+pub const LOOPS_CUT: u32 = 1 << 31;
+
 /// Set to 1 to make GPU tests fail instead of skipping when there is no adapter.
 pub const REQUIRE_GPU_ENV: &str = "CUMULEARN_REQUIRE_GPU";
 
@@ -89,6 +92,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("STREAM_RESET_ARM", U32(rng::STREAM_RESET_ARM)),
         ("STREAM_INIT", U32(rng::STREAM_INIT)),
         ("MAX_RESET_ATTEMPTS", U32(world::MAX_RESET_ATTEMPTS)),
+        ("LOOPS_CUT", U32(LOOPS_CUT)),
     ]
 }
 
@@ -269,8 +273,8 @@ pub struct GpuOptions {
 
 impl GpuOptions {
     /// llvmpipe ends every loop of an invocation once the invocation has taken 65,535 loop
-    /// back-edges in all (Mesa's LP_MAX_TGSI_LOOP_ITERATIONS), silently. A step takes a few
-    /// hundred (under 900 at a trial's end), so a CPU adapter runs 32 steps per dispatch.
+    /// iterations in all (Mesa's LP_MAX_TGSI_LOOP_ITERATIONS), silently. A step takes a few
+    /// hundred, so a CPU adapter runs 32 steps per dispatch; the shader checks (`LOOPS_CUT`).
     pub fn for_adapter(info: &wgpu::AdapterInfo) -> Self {
         if info.device_type == wgpu::DeviceType::Cpu {
             GpuOptions { steps_per_dispatch: 32, dispatches_per_submit: 16, max_binding_bytes: None }
@@ -418,7 +422,7 @@ impl GpuBackend {
                 let first = c * plan.worlds_per_chunk;
                 let worlds = plan.worlds_per_chunk.min(n - first) as u32;
                 let weights = d.create_buffer(&wgpu::BufferDescriptor { label: Some("weights"), size: worlds as u64 * per_world, usage: U::STORAGE | U::COPY_SRC, mapped_at_creation: false });
-                let ds = DispatchSpec { first_world: first as u32, worlds, steps: options.steps_per_dispatch };
+                let ds = DispatchSpec { first_world: first as u32, worlds, steps: options.steps_per_dispatch, check: 2 };
                 let dispatch = buffer("dispatch", bytemuck::bytes_of(&ds), U::UNIFORM);
                 let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some("chunk"),
@@ -492,6 +496,12 @@ impl Backend for GpuBackend {
             self.dispatch_all(&self.run, self.options.dispatches_per_submit);
             steps += per_submit;
             let running: u32 = bytemuck::pod_read_unaligned(&self.gpu.read(&self.running, 0, 4)?);
+            if running & LOOPS_CUT != 0 {
+                return Err(Error::Gpu(format!(
+                    "{} ended the step's loops early (llvmpipe stops an invocation's loops after 65,535 iterations in all): run fewer than {} steps per dispatch (GpuOptions::steps_per_dispatch)",
+                    self.gpu.info.name, self.options.steps_per_dispatch
+                )));
+            }
             if running == 0 {
                 break;
             }
