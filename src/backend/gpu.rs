@@ -279,7 +279,7 @@ impl GpuOptions {
         if info.device_type == wgpu::DeviceType::Cpu {
             GpuOptions { steps_per_dispatch: 32, dispatches_per_submit: 16, max_binding_bytes: None }
         } else {
-            GpuOptions { steps_per_dispatch: 256, dispatches_per_submit: 4, max_binding_bytes: None }
+            GpuOptions { steps_per_dispatch: 256, dispatches_per_submit: 8, max_binding_bytes: None }
         }
     }
 }
