@@ -47,6 +47,17 @@ fn worlds(n: usize) -> Batch {
     bench_batch(n).expect("paper config")
 }
 
+/// `worlds(n)`, with random initial weights in every other world and test noise off in every
+/// third, so that the device's weight initialisation and noise scaling are compared too.
+fn varied_worlds(n: usize) -> Batch {
+    let mut b = worlds(n);
+    for (i, w) in b.worlds.iter_mut().enumerate() {
+        w.params.agent.init_weights = if i % 2 == 1 { 0.05 } else { 0.0 };
+        w.params.agent.test_noise = if i % 3 == 2 { 0.0 } else { 1.0 };
+    }
+    b
+}
+
 // ---- the block protocol, for any backend ----
 
 fn follows_the_block_protocol(make: fn(&Batch) -> Box<dyn Backend>) {
@@ -172,8 +183,10 @@ struct Comparison {
     diverged: Vec<usize>,
     /// Among the others: worlds with a weight, float state or float metric out of tolerance.
     out_of_tolerance: Vec<(usize, String)>,
-    /// Largest weight difference over S (the network's largest |w|), among the others.
+    /// Largest weight difference over S (the network's largest |w|), and over the
+    /// tolerance, among the others.
     worst_weight: f32,
+    worst_vs_tolerance: f32,
 }
 
 fn counts(m: &BlockMetrics) -> [u32; 10] {
@@ -233,8 +246,10 @@ fn compare(grids: &Grids, reference: &mut dyn Backend, other: &mut dyn Backend, 
             let scale = a.iter().fold(0f32, |m, x| m.max(x.abs()));
             for (k, (&x, &y)) in a.iter().zip(b).enumerate() {
                 let d = (x - y).abs();
+                let tol = RTOL * x.abs().max(y.abs()) + ATOL * scale;
                 c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
-                if d > RTOL * x.abs().max(y.abs()) + ATOL * scale {
+                c.worst_vs_tolerance = c.worst_vs_tolerance.max(if tol > 0.0 { d / tol } else { d });
+                if d > tol {
                     bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
                     break;
                 }
@@ -250,21 +265,27 @@ fn compare(grids: &Grids, reference: &mut dyn Backend, other: &mut dyn Backend, 
 #[test]
 fn gpu_matches_cpu_exactly_on_events_after_a_short_block() {
     let Some(_gpu) = gpu_test("gpu_matches_cpu_exactly_on_events_after_a_short_block") else { return };
-    let batch = worlds(64);
+    let batch = varied_worlds(64);
     let (c, _, _) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &[BlockSpec { train_target: 3, test_trials: 1 }]);
     assert!(c.diverged.is_empty(), "worlds whose events differ: {:?}", c.diverged);
     assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
-    eprintln!("64 worlds, 4 trials: events identical; worst weight difference {:e} S", c.worst_weight);
+    eprintln!("64 worlds, 4 trials: events identical; worst weight difference {:e} S, {:.3} of the tolerance", c.worst_weight, c.worst_vs_tolerance);
 }
 
 #[test]
 fn gpu_matches_cpu_after_2000_learning_steps() {
     let Some(_gpu) = gpu_test("gpu_matches_cpu_after_2000_learning_steps") else { return };
-    let batch = worlds(64);
+    let batch = varied_worlds(64);
     let (c, m, _) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &[BlockSpec { train_target: 60, test_trials: 5 }]);
     let fewest = m[0].iter().map(|m| m.train_steps).min().unwrap();
     assert!(fewest >= 2000, "every world learns for at least 2,000 steps (fewest {fewest})");
-    eprintln!("64 worlds, >= {fewest} learning steps: {} diverged {:?}; worst weight difference {:e} S", c.diverged.len(), c.diverged, c.worst_weight);
+    eprintln!(
+        "64 worlds, >= {fewest} learning steps: {} diverged {:?}; worst weight difference {:e} S, {:.3} of the tolerance",
+        c.diverged.len(),
+        c.diverged,
+        c.worst_weight,
+        c.worst_vs_tolerance
+    );
     // A float difference can flip a threshold (docs/gpu.md); one world in 64 may diverge.
     assert!(c.diverged.len() <= 1, "worlds whose events differ: {:?}", c.diverged);
     assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
