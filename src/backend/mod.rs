@@ -23,7 +23,8 @@ pub trait Backend {
 pub enum BackendKind {
     Cpu,
     Gpu,
-    /// A GPU adapter when there is one, else the CPU.
+    /// A hardware GPU adapter when there is one, else the CPU backend (a software adapter
+    /// such as llvmpipe runs the shaders several times slower than the CPU backend).
     Auto,
 }
 
@@ -34,6 +35,10 @@ pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Bo
         BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::new(grids, params))),
         BackendKind::Gpu => Ok(Box::new(gpu::GpuBackend::new(grids, params)?)),
         BackendKind::Auto => match gpu::GpuDevice::new() {
+            Ok(device) if device.info.device_type == wgpu::DeviceType::Cpu => {
+                eprintln!("backend auto: only the software adapter {} (slower than the CPU backend); using the CPU backend, --backend gpu forces it", device.describe());
+                Ok(Box::new(cpu::CpuBackend::new(grids, params)))
+            }
             Ok(device) => {
                 eprintln!("backend auto: GPU adapter {}", device.describe());
                 let options = gpu::GpuOptions::for_adapter(&device.info);
