@@ -91,10 +91,10 @@ fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         output::check_new_file(path, args.force)?;
     }
     let mut rows: Vec<BenchRow> = Vec::new();
-    println!("{:<24} {:>9} {:>12} {:>9} {:>16}", "backend", "n_worlds", "steps", "seconds", "world_steps/s");
+    println!("{:<56} {:>9} {:>12} {:>9} {:>16}", "backend", "n_worlds", "steps", "seconds", "world_steps/s");
     for &n in &args.worlds {
         let r = bench_one(args.backend, n, args.steps, args.repeats)?;
-        println!("{:<24} {:>9} {:>12} {:>9.3} {:>16.0}", r.backend, r.n_worlds, r.steps, r.seconds, r.world_steps_per_s);
+        println!("{:<56} {:>9} {:>12} {:>9.3} {:>16.0}", r.backend, r.n_worlds, r.steps, r.seconds, r.world_steps_per_s);
         rows.push(r);
     }
     if let Some(path) = &args.out {
