@@ -20,7 +20,7 @@ fn rbf_exp2(x: f32) -> f32 {
     let t = x + 0.5;
     let n = i32(t) - i32(t < f32(i32(t)));
     let f = x - f32(n);
-    let p = ((((1.5353362e-4 * f + 1.3398874e-3) * f + 9.6184374e-3) * f + 5.5503325e-2) * f + 2.4022648e-1) * f + 6.931472e-1;
+    let p = ((((EXP2_C0 * f + EXP2_C1) * f + EXP2_C2) * f + EXP2_C3) * f + EXP2_C4) * f + EXP2_C5;
     return (1.0 + f * p) * bitcast<f32>(u32(n + 127) << 23u);
 }
 

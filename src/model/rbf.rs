@@ -18,17 +18,22 @@ pub struct Dim {
     pub f: [f32; WIN],
 }
 
+/// Cephes' coefficients of 2^f = 1 + f p(f) on [-0.5, 0.5], highest power first (also
+/// injected into the WGSL prelude as EXP2_C0..EXP2_C5).
+pub const EXP2_POLY: [f32; 6] = [1.535_336_2e-4, 1.339_887_4e-3, 9.618_437_4e-3, 5.550_332_5e-2, 2.402_264_8e-1, 6.931_472e-1];
+
 /// 2^x for |x| <= 126 (0 below -126): the exponent from the bits, the fraction from
 /// Cephes' degree-6 polynomial on [-0.5, 0.5] (relative error below 2.5e-7). The same
 /// operations run in `shaders/agent.wgsl`.
 pub fn exp2(x: f32) -> f32 {
+    let [c0, c1, c2, c3, c4, c5] = EXP2_POLY;
     if x < -126.0 {
         return 0.0;
     }
     let t = x + 0.5;
     let n = t as i32 - (t < (t as i32) as f32) as i32; // floor(x + 0.5): x rounded
     let f = x - n as f32;
-    let p = ((((1.535_336_2e-4 * f + 1.339_887_4e-3) * f + 9.618_437_4e-3) * f + 5.550_332_5e-2) * f + 2.402_264_8e-1) * f + 6.931_472e-1;
+    let p = ((((c0 * f + c1) * f + c2) * f + c3) * f + c4) * f + c5;
     (1.0 + f * p) * f32::from_bits(((n + 127) as u32) << 23)
 }
 
