@@ -92,7 +92,10 @@ impl Checkpoint {
         let mut h = Hashing { inner: w, hash: FNV_OFFSET };
         h.write_all(MAGIC)?;
         // A section: its byte length, then its items' little-endian bytes.
-        fn section<W: Write, const K: usize>(h: &mut Hashing<W>, items: impl ExactSizeIterator<Item = [u8; K]>) -> std::io::Result<()> {
+        fn section<W: Write, const K: usize>(
+            h: &mut Hashing<W>,
+            items: impl ExactSizeIterator<Item = [u8; K]>,
+        ) -> std::io::Result<()> {
             h.write_all(&((items.len() * K) as u64).to_le_bytes())?;
             let mut buf = Vec::with_capacity(K * 4096);
             for item in items {
@@ -106,7 +109,12 @@ impl Checkpoint {
         }
         section(&mut h, self.config.bytes().map(|b| [b]))?;
         section(&mut h, self.backend.bytes().map(|b| [b]))?;
-        let header = [self.curves_bytes.to_le_bytes(), self.wall_seconds.to_le_bytes(), (self.perf.len() as u64).to_le_bytes(), (self.block_trials.len() as u64).to_le_bytes()];
+        let header = [
+            self.curves_bytes.to_le_bytes(),
+            self.wall_seconds.to_le_bytes(),
+            (self.perf.len() as u64).to_le_bytes(),
+            (self.block_trials.len() as u64).to_le_bytes(),
+        ];
         section(&mut h, header.into_iter())?;
         section(&mut h, self.block_trials.iter().map(|t| t.to_le_bytes()))?;
         let perf: Vec<[u8; 8]> = self.perf.iter().flatten().map(|p| p.to_le_bytes()).collect();
@@ -121,7 +129,9 @@ impl Checkpoint {
     /// Parses a checkpoint; `Err(message)` says what is wrong with the bytes.
     pub fn from_bytes(bytes: &[u8]) -> std::result::Result<Checkpoint, String> {
         if bytes.len() >= 8 && &bytes[..8] == OLD_MAGIC {
-            return Err("written by an older cumulearn, whose checkpoints this one cannot read; rerun the experiment".into());
+            return Err(
+                "written by an older cumulearn, whose checkpoints this one cannot read; rerun the experiment".into()
+            );
         }
         if bytes.len() < 16 || &bytes[..8] != MAGIC {
             return Err("not a cumulearn checkpoint (bad magic)".into());
@@ -132,8 +142,15 @@ impl Checkpoint {
         }
         let mut rest = &body[8..];
         let mut section = |what: &str| -> std::result::Result<&[u8], String> {
-            let len = rest.get(..8).map(|b| u64::from_le_bytes(b.try_into().unwrap())).ok_or(format!("ends before the {what}"))?;
-            let end = usize::try_from(len).ok().and_then(|l| l.checked_add(8)).filter(|&e| e <= rest.len()).ok_or(format!("ends inside the {what}"))?;
+            let len = rest
+                .get(..8)
+                .map(|b| u64::from_le_bytes(b.try_into().unwrap()))
+                .ok_or(format!("ends before the {what}"))?;
+            let end = usize::try_from(len)
+                .ok()
+                .and_then(|l| l.checked_add(8))
+                .filter(|&e| e <= rest.len())
+                .ok_or(format!("ends inside the {what}"))?;
             let bytes = &rest[8..end];
             rest = &rest[end..];
             Ok(bytes)
@@ -146,21 +163,33 @@ impl Checkpoint {
             return Err(format!("header of {} bytes, expected 32", header.len()));
         }
         let word = |i: usize| u64::from_le_bytes(header[8 * i..8 * i + 8].try_into().unwrap());
-        let (curves_bytes, wall_seconds, worlds, blocks) = (word(0), f64::from_bits(word(1)), word(2) as usize, word(3) as usize);
-        let block_trials: Vec<u32> = section("block trials")?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().unwrap())).collect();
-        let flat: Vec<f64> = section("performance")?.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
-        let diverged: Vec<Option<u32>> = section("divergence")?.chunks_exact(4).map(|b| Some(u32::from_le_bytes(b.try_into().unwrap())).filter(|&t| t != u32::MAX)).collect();
+        let (curves_bytes, wall_seconds, worlds, blocks) =
+            (word(0), f64::from_bits(word(1)), word(2) as usize, word(3) as usize);
+        let block_trials: Vec<u32> =
+            section("block trials")?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().unwrap())).collect();
+        let flat: Vec<f64> =
+            section("performance")?.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
+        let diverged: Vec<Option<u32>> = section("divergence")?
+            .chunks_exact(4)
+            .map(|b| Some(u32::from_le_bytes(b.try_into().unwrap())).filter(|&t| t != u32::MAX))
+            .collect();
         let state_bytes = section("states")?;
-        let weights: Vec<f32> = section("weights")?.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+        let weights: Vec<f32> =
+            section("weights")?.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
         if !rest.is_empty() {
             return Err(format!("{} bytes after the last section", rest.len()));
         }
         let state_size = std::mem::size_of::<WorldState>();
-        if block_trials.len() != blocks || flat.len() != worlds * blocks || diverged.len() != worlds || state_bytes.len() != worlds * state_size {
+        if block_trials.len() != blocks
+            || flat.len() != worlds * blocks
+            || diverged.len() != worlds
+            || state_bytes.len() != worlds * state_size
+        {
             return Err(format!("sections disagree: {worlds} worlds and {blocks} blocks, but {} block trials, {} performance values, {} state bytes", block_trials.len(), flat.len(), state_bytes.len()));
         }
         let states = bytemuck::pod_collect_to_vec(state_bytes);
-        let perf = if blocks == 0 { vec![Vec::new(); worlds] } else { flat.chunks(blocks).map(|c| c.to_vec()).collect() };
+        let perf =
+            if blocks == 0 { vec![Vec::new(); worlds] } else { flat.chunks(blocks).map(|c| c.to_vec()).collect() };
         Ok(Checkpoint { config, backend, curves_bytes, wall_seconds, block_trials, perf, diverged, states, weights })
     }
 

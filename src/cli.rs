@@ -6,7 +6,11 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "cumulearn", version, about = "Train the robot of 'Cumulative learning through intrinsic reinforcements' as batches of worlds")]
+#[command(
+    name = "cumulearn",
+    version,
+    about = "Train the robot of 'Cumulative learning through intrinsic reinforcements' as batches of worlds"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -200,9 +204,22 @@ mod tests {
 
     #[test]
     fn flags_become_overrides() {
-        let cli = Cli::try_parse_from(["cumulearn", "train", "--condition", "intrinsic,sub-tasks", "--trials", "100", "--set", "learning.Re=3"]).unwrap();
+        let cli = Cli::try_parse_from([
+            "cumulearn",
+            "train",
+            "--condition",
+            "intrinsic,sub-tasks",
+            "--trials",
+            "100",
+            "--set",
+            "learning.Re=3",
+        ])
+        .unwrap();
         let Command::Train(t) = cli.command else { panic!("train") };
-        assert_eq!(t.overrides(), vec!["learning.Re=3", "run.conditions=[\"intrinsic\",\"sub-tasks\"]", "run.trials=100"]);
+        assert_eq!(
+            t.overrides(),
+            vec!["learning.Re=3", "run.conditions=[\"intrinsic\",\"sub-tasks\"]", "run.trials=100"]
+        );
         assert!(Cli::try_parse_from(["cumulearn", "train", "--condition", "lazy"]).is_err());
     }
 }

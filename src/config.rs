@@ -3,7 +3,9 @@
 //! named), then deserialized and validated before any work starts.
 
 use crate::error::{Error, Result};
-use crate::layout::{AgentParams, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
+use crate::layout::{
+    AgentParams, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS,
+};
 use crate::model::agent::Grids;
 use crate::model::geometry;
 use serde::{Deserialize, Serialize};
@@ -160,14 +162,21 @@ fn merge_tables(base: &mut toml::Value, new: toml::Value, origin: &str, prefix: 
         }
         Ok(())
     } else {
-        Err(Error::WrongType { key: prefix.to_string(), origin: origin.to_string(), expected: "a table".into(), got: "something else".into() })
+        Err(Error::WrongType {
+            key: prefix.to_string(),
+            origin: origin.to_string(),
+            expected: "a table".into(),
+            got: "something else".into(),
+        })
     }
 }
 
 fn rekey(e: Error, prefix: &str) -> Error {
     match e {
         Error::UnknownKey { key, origin } => Error::UnknownKey { key: format!("{prefix}.{key}"), origin },
-        Error::WrongType { key, origin, expected, got } => Error::WrongType { key: format!("{prefix}.{key}"), origin, expected, got },
+        Error::WrongType { key, origin, expected, got } => {
+            Error::WrongType { key: format!("{prefix}.{key}"), origin, expected, got }
+        }
         e => e,
     }
 }
@@ -201,7 +210,10 @@ impl Config {
     /// Embedded defaults, then the file (if any), then the overrides; validated.
     pub fn load(file: Option<&Path>, overrides: &[String]) -> Result<Config> {
         let text = match file {
-            Some(path) => Some((std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?, path.display().to_string())),
+            Some(path) => Some((
+                std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?,
+                path.display().to_string(),
+            )),
             None => None,
         };
         let sets = overrides.iter().map(|a| parse_override(a)).collect::<Result<Vec<_>>>()?;
@@ -263,14 +275,32 @@ impl Config {
         positive("run.test_every", r.test_every)?;
         positive("run.seeds", r.seeds)?;
         if r.conditions.is_empty() {
-            return Err(Error::OutOfRange { key: "run.conditions".into(), value: "[]".into(), why: "name at least one condition".into() });
+            return Err(Error::OutOfRange {
+                key: "run.conditions".into(),
+                value: "[]".into(),
+                why: "name at least one condition".into(),
+            });
         }
         if let Some(c) = r.conditions.iter().enumerate().find_map(|(i, c)| r.conditions[..i].contains(c).then_some(c)) {
-            return Err(Error::OutOfRange { key: "run.conditions".into(), value: format!("{:?}", r.conditions.iter().map(|c| c.name()).collect::<Vec<_>>()), why: format!("`{c}` is named twice; its copies would be identical worlds, not more seeds (use run.seeds)") });
+            return Err(Error::OutOfRange {
+                key: "run.conditions".into(),
+                value: format!("{:?}", r.conditions.iter().map(|c| c.name()).collect::<Vec<_>>()),
+                why: format!(
+                    "`{c}` is named twice; its copies would be identical worlds, not more seeds (use run.seeds)"
+                ),
+            });
         }
-        for (key, n) in [("grids.eye_grid", self.grids.eye_grid), ("grids.arm_grid", self.grids.arm_grid), ("grids.predictor_grid", self.grids.predictor_grid)] {
+        for (key, n) in [
+            ("grids.eye_grid", self.grids.eye_grid),
+            ("grids.arm_grid", self.grids.arm_grid),
+            ("grids.predictor_grid", self.grids.predictor_grid),
+        ] {
             if !(crate::model::rbf::WIN as u32..=1024).contains(&n) {
-                return Err(Error::OutOfRange { key: key.into(), value: n.to_string(), why: format!("a grid needs {} to 1024 preferred values per dimension", crate::model::rbf::WIN) });
+                return Err(Error::OutOfRange {
+                    key: key.into(),
+                    value: n.to_string(),
+                    why: format!("a grid needs {} to 1024 preferred values per dimension", crate::model::rbf::WIN),
+                });
             }
         }
         validate_params(&self.params(CONDITION_INTRINSIC, 0))
@@ -287,7 +317,19 @@ pub fn validate_params(p: &Params) -> Result<()> {
     if let Some(k) = Params::keys().find(|k| !get(k).is_finite()) {
         return Err(out_of_range(&k, get(&k), "must be a finite number"));
     }
-    let nonneg = ["agent.eye_noise", "agent.arm_noise", "agent.grasp_noise", "agent.grasp_cost", "agent.init_weights", "agent.test_noise", "learning.eta_c_eye", "learning.eta_c_arm", "learning.eta_a_eye", "learning.eta_a_arm", "learning.eta_p"];
+    let nonneg = [
+        "agent.eye_noise",
+        "agent.arm_noise",
+        "agent.grasp_noise",
+        "agent.grasp_cost",
+        "agent.init_weights",
+        "agent.test_noise",
+        "learning.eta_c_eye",
+        "learning.eta_c_arm",
+        "learning.eta_a_eye",
+        "learning.eta_a_arm",
+        "learning.eta_p",
+    ];
     for k in nonneg {
         if get(k) < 0.0 {
             return Err(out_of_range(k, get(k), "must not be negative"));
@@ -298,7 +340,20 @@ pub fn validate_params(p: &Params) -> Result<()> {
             return Err(out_of_range(k, get(k), "a discount factor lies in [0, 1]"));
         }
     }
-    let pos = ["world.distractor_diameter", "world.food_diameter", "world.hand_diameter", "world.upper_arm", "world.forearm", "world.retina", "world.fovea", "world.eat_radius", "world.eye_max_step", "world.joint_max_step", "world.max_steps", "agent.displacement_range"];
+    let pos = [
+        "world.distractor_diameter",
+        "world.food_diameter",
+        "world.hand_diameter",
+        "world.upper_arm",
+        "world.forearm",
+        "world.retina",
+        "world.fovea",
+        "world.eat_radius",
+        "world.eye_max_step",
+        "world.joint_max_step",
+        "world.max_steps",
+        "agent.displacement_range",
+    ];
     for k in pos {
         if get(k) <= 0.0 {
             return Err(out_of_range(k, get(k), "must be positive"));
@@ -315,7 +370,11 @@ pub fn validate_params(p: &Params) -> Result<()> {
         return Err(out_of_range("world.joint_max", w.joint_max as f64, "must exceed world.joint_min"));
     }
     if w.fovea > w.retina {
-        return Err(out_of_range("world.fovea", w.fovea as f64, &format!("the fovea cannot be larger than the retina ({})", w.retina)));
+        return Err(out_of_range(
+            "world.fovea",
+            w.fovea as f64,
+            &format!("the fovea cannot be larger than the retina ({})", w.retina),
+        ));
     }
     if !geometry::on_table(w, [w.distractor_x, w.distractor_y]) {
         return Err(out_of_range("world.distractor_x", w.distractor_x as f64, "the distractor must lie on the table"));
@@ -325,7 +384,12 @@ pub fn validate_params(p: &Params) -> Result<()> {
         return Err(out_of_range(
             "world.table_y_min",
             w.table_y_min as f64,
-            &format!("only {:.0}% of the table is within the arm's reach from the shoulder ({}, {}); at least 50% must be", 100.0 * reach, w.shoulder_x, w.shoulder_y),
+            &format!(
+                "only {:.0}% of the table is within the arm's reach from the shoulder ({}, {}); at least 50% must be",
+                100.0 * reach,
+                w.shoulder_x,
+                w.shoulder_y
+            ),
         ));
     }
     let mouth_reachable = (0..16).any(|i| {
@@ -334,7 +398,11 @@ pub fn validate_params(p: &Params) -> Result<()> {
         geometry::inverse_kinematics(w, [w.mouth_x + r * a.cos(), w.mouth_y + r * a.sin()]).is_some()
     });
     if !mouth_reachable {
-        return Err(out_of_range("world.mouth_x", w.mouth_x as f64, "the hand cannot bring food within world.eat_radius of the mouth"));
+        return Err(out_of_range(
+            "world.mouth_x",
+            w.mouth_x as f64,
+            "the hand cannot bring food within world.eat_radius of the mouth",
+        ));
     }
     Ok(())
 }
@@ -375,7 +443,9 @@ mod tests {
         assert!(msg(set(&["world.table_y_min=12", "world.table_y_max=14", "world.distractor_y=13"])).contains("reach"));
         assert!(msg(set(&["run.trials=-5"])).contains("run.trials"));
         assert!(msg(set(&["nonsense"])).contains("KEY=VALUE"));
-        let e = Config::layered(Some(("[world]\nfood_diameter = 0.3\nbogus = 1\n", "my.toml")), &[]).unwrap_err().to_string();
+        let e = Config::layered(Some(("[world]\nfood_diameter = 0.3\nbogus = 1\n", "my.toml")), &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("world.bogus") && e.contains("my.toml"), "{e}");
         let e = Config::layered(Some(("[world\n", "broken.toml")), &[]).unwrap_err().to_string();
         assert!(e.contains("broken.toml"), "{e}");
@@ -390,6 +460,11 @@ mod tests {
         assert_eq!(c, again);
         // f32 values are written as they read, not widened.
         let text = c.to_toml();
-        assert!(text.contains("gamma_eye = 0.9\n") && text.contains("eta_p = 0.00008\n") && text.contains("max_steps = 40\n"), "{text}");
+        assert!(
+            text.contains("gamma_eye = 0.9\n")
+                && text.contains("eta_p = 0.00008\n")
+                && text.contains("max_steps = 40\n"),
+            "{text}"
+        );
     }
 }

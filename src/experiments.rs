@@ -12,7 +12,8 @@ pub const EXPERIMENTS: [(&str, &str); 7] = [
     ("sens-test-noise", include_str!("../configs/sens-test-noise.toml")),
 ];
 
-pub const NAMES: [&str; 7] = ["fig3", "fig6", "sens-geometry", "sens-eat-radius", "sens-hand", "sens-fovea", "sens-test-noise"];
+pub const NAMES: [&str; 7] =
+    ["fig3", "fig6", "sens-geometry", "sens-eat-radius", "sens-hand", "sens-fovea", "sens-test-noise"];
 
 /// The config text of a named experiment.
 pub fn config_text(name: &str) -> Option<&'static str> {

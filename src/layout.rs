@@ -398,7 +398,17 @@ shared! {
 /// The WGSL declarations of every shared struct, in dependency order (part of the shader
 /// prelude).
 pub fn wgsl_structs() -> String {
-    [WorldParams::wgsl_struct(), AgentParams::wgsl_struct(), LearningParams::wgsl_struct(), Params::wgsl_struct(), WorldState::wgsl_struct(), BlockMetrics::wgsl_struct(), BlockSpec::wgsl_struct(), DispatchSpec::wgsl_struct()].join("\n")
+    [
+        WorldParams::wgsl_struct(),
+        AgentParams::wgsl_struct(),
+        LearningParams::wgsl_struct(),
+        Params::wgsl_struct(),
+        WorldState::wgsl_struct(),
+        BlockMetrics::wgsl_struct(),
+        BlockSpec::wgsl_struct(),
+        DispatchSpec::wgsl_struct(),
+    ]
+    .join("\n")
 }
 
 #[cfg(test)]

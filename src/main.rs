@@ -54,7 +54,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Bench(args) => run_bench(args),
         Command::Merge { dirs, out, force } => {
-            let summary = cumulearn::merge::merge(&dirs, &out, force, Some(&command_line())).with_context(|| format!("merging into {}", out.display()))?;
+            let summary = cumulearn::merge::merge(&dirs, &out, force, Some(&command_line()))
+                .with_context(|| format!("merging into {}", out.display()))?;
             eprintln!("{} worlds from {} runs", summary.worlds, dirs.len());
             println!("{}", cumulearn::report::markdown(&summary));
             println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
@@ -64,7 +65,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Report { dirs } => {
             for dir in dirs {
                 let summary = cumulearn::report::load(&dir)?;
-                println!("{}: {} worlds, {} trials, {} ({:.0} s)\n", dir.display(), summary.worlds, summary.trials, summary.backend, summary.wall_seconds);
+                println!(
+                    "{}: {} worlds, {} trials, {} ({:.0} s)\n",
+                    dir.display(),
+                    summary.worlds,
+                    summary.trials,
+                    summary.backend,
+                    summary.wall_seconds
+                );
                 println!("{}", cumulearn::report::markdown(&summary));
             }
             Ok(())
@@ -85,7 +93,8 @@ fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
         anyhow::bail!("reproduce takes no --config: it runs the experiment's own; use --set to change it");
     }
     let text = cumulearn::experiments::config_text(&args.name).expect("clap checked the name");
-    let sets = args.run.overrides().iter().map(|a| cumulearn::config::parse_override(a)).collect::<Result<Vec<_>, _>>()?;
+    let sets =
+        args.run.overrides().iter().map(|a| cumulearn::config::parse_override(a)).collect::<Result<Vec<_>, _>>()?;
     let config = Config::layered(Some((text, &format!("configs/{}.toml", args.name))), &sets)?;
     let out = args.run.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&args.name));
     if let Outcome::Stopped { .. } = run_train(config, &args.run, out.clone())? {
@@ -99,16 +108,29 @@ fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
 }
 
 fn options(out: PathBuf, s: &SessionArgs) -> TrainOptions {
-    TrainOptions { progress: !s.quiet, until: s.until, checkpoint_every: s.checkpoint_every, command: Some(command_line()), ..TrainOptions::new(out, s.backend) }
+    TrainOptions {
+        progress: !s.quiet,
+        until: s.until,
+        checkpoint_every: s.checkpoint_every,
+        command: Some(command_line()),
+        ..TrainOptions::new(out, s.backend)
+    }
 }
 
 /// This process's command line as a shell would take it back (program name `cumulearn`).
 fn command_line() -> String {
     let quote = |a: String| {
         let plain = !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:+@%".contains(c));
-        if plain { a } else { format!("'{}'", a.replace('\'', "'\\''")) }
+        if plain {
+            a
+        } else {
+            format!("'{}'", a.replace('\'', "'\\''"))
+        }
     };
-    std::iter::once("cumulearn".to_string()).chain(std::env::args_os().skip(1).map(|a| quote(a.to_string_lossy().into_owned()))).collect::<Vec<_>>().join(" ")
+    std::iter::once("cumulearn".to_string())
+        .chain(std::env::args_os().skip(1).map(|a| quote(a.to_string_lossy().into_owned())))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
@@ -127,7 +149,10 @@ fn print_outcome(outcome: &Outcome, out: &std::path::Path) {
         }
         Outcome::Finished(summary) => summary,
     };
-    eprintln!("{} worlds, {} trials each, on {} in {:.1} s", summary.worlds, summary.trials, summary.backend, summary.wall_seconds);
+    eprintln!(
+        "{} worlds, {} trials each, on {} in {:.1} s",
+        summary.worlds, summary.trials, summary.backend, summary.wall_seconds
+    );
     println!("condition\tfinal perf % (mean [95% CI])\tseeds reaching 50%");
     for g in &summary.conditions {
         let axes: String = g.axes.iter().map(|(k, v)| format!(" {k}={v}")).collect();
@@ -158,7 +183,10 @@ fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     println!("{:<56} {:>9} {:>12} {:>9} {:>16}", "backend", "n_worlds", "steps", "seconds", "world_steps/s");
     for &n in &args.worlds {
         let r = bench_one(args.backend, n, args.steps, args.repeats)?;
-        println!("{:<56} {:>9} {:>12} {:>9.3} {:>16.0}", r.backend, r.n_worlds, r.steps, r.seconds, r.world_steps_per_s);
+        println!(
+            "{:<56} {:>9} {:>12} {:>9.3} {:>16.0}",
+            r.backend, r.n_worlds, r.steps, r.seconds, r.world_steps_per_s
+        );
         rows.push(r);
     }
     if let Some(w) = &mut csv_out {

@@ -36,7 +36,11 @@ fn protocol(c: &Config) -> String {
 /// The training trials of the test blocks of a curves.csv's first world.
 fn block_trials(rows: &[String]) -> Vec<String> {
     let world = rows.first().and_then(|r| r.split(',').next()).unwrap_or_default().to_string();
-    rows.iter().map(|r| r.split(',').collect::<Vec<_>>()).filter(|f| f[0] == world).map(|f| f.get(3).copied().unwrap_or_default().to_string()).collect()
+    rows.iter()
+        .map(|r| r.split(',').collect::<Vec<_>>())
+        .filter(|f| f[0] == world)
+        .map(|f| f.get(3).copied().unwrap_or_default().to_string())
+        .collect()
 }
 
 struct Input {
@@ -50,7 +54,10 @@ fn read_input(dir: &Path) -> Result<(Input, Config)> {
     let summary = report::load(dir)?;
     let path = dir.join("config.toml");
     if !path.exists() {
-        return Err(merge_error(format!("{} has no config.toml (a merged directory? merge the runs it came from)", dir.display())));
+        return Err(merge_error(format!(
+            "{} has no config.toml (a merged directory? merge the runs it came from)",
+            dir.display()
+        )));
     }
     let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
     let config = Config::layered(Some((&text, &path.display().to_string())), &[])?;
@@ -59,7 +66,11 @@ fn read_input(dir: &Path) -> Result<(Input, Config)> {
     let mut lines = curves.lines().map(String::from);
     let header = lines.next().unwrap_or_default();
     if !header.starts_with(&CURVE_COLUMNS.join(",")) {
-        return Err(Error::Curves { path, line: 1, message: format!("the header must start with {}", CURVE_COLUMNS.join(",")) });
+        return Err(Error::Curves {
+            path,
+            line: 1,
+            message: format!("the header must start with {}", CURVE_COLUMNS.join(",")),
+        });
     }
     Ok((Input { dir: dir.to_path_buf(), summary, header, rows: lines.collect() }, config))
 }
@@ -85,7 +96,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
         let axes: Vec<String> = config.sweep.axes.keys().cloned().collect();
         if let Some((a0, d0)) = &first_axes {
             if *a0 != axes {
-                return Err(merge_error(format!("{} sweeps {a0:?} and {} sweeps {axes:?}: merged runs sweep the same keys (values may differ)", d0.display(), dir.display())));
+                return Err(merge_error(format!(
+                    "{} sweeps {a0:?} and {} sweeps {axes:?}: merged runs sweep the same keys (values may differ)",
+                    d0.display(),
+                    dir.display()
+                )));
             }
         } else {
             first_axes = Some((axes, dir.clone()));
@@ -103,10 +118,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
             Some(_) => {}
         }
         if let Some(i0) = inputs.first().filter(|i0: &&Input| i0.header != input.header) {
-            return Err(merge_error(format!("{} has other curves.csv columns than {}", dir.display(), i0.dir.display())));
+            return Err(merge_error(format!(
+                "{} has other curves.csv columns than {}",
+                dir.display(),
+                i0.dir.display()
+            )));
         }
         if let Some(i0) = inputs.first().filter(|i0: &&Input| block_trials(&i0.rows) != block_trials(&input.rows)) {
-            return Err(merge_error(format!("{} tested at other trials than {} (a run resumed off the test_every grid?)", dir.display(), i0.dir.display())));
+            return Err(merge_error(format!(
+                "{} tested at other trials than {} (a run resumed off the test_every grid?)",
+                dir.display(),
+                i0.dir.display()
+            )));
         }
         inputs.push(input);
     }
@@ -116,7 +139,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
             let key = (w.condition, w.seed, w.axes.values().map(|v| v.to_bits()).collect::<Vec<_>>());
             if !seen.insert(key) {
                 let axes: String = w.axes.iter().map(|(k, v)| format!(", {k} = {v}")).collect();
-                return Err(merge_error(format!("{} repeats a world of an earlier run ({}, seed {}{axes}): the same world twice is not two seeds", i.dir.display(), w.condition, w.seed)));
+                return Err(merge_error(format!(
+                    "{} repeats a world of an earlier run ({}, seed {}{axes}): the same world twice is not two seeds",
+                    i.dir.display(),
+                    w.condition,
+                    w.seed
+                )));
             }
         }
     }
@@ -132,8 +160,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
     let mut offset = 0;
     for i in &inputs {
         for row in &i.rows {
-            let (world, rest) = row.split_once(',').ok_or_else(|| merge_error(format!("{}: a curves.csv row without fields", i.dir.display())))?;
-            let world: usize = world.parse().map_err(|_| merge_error(format!("{}: world `{world}` is not a number", i.dir.display())))?;
+            let (world, rest) = row
+                .split_once(',')
+                .ok_or_else(|| merge_error(format!("{}: a curves.csv row without fields", i.dir.display())))?;
+            let world: usize = world
+                .parse()
+                .map_err(|_| merge_error(format!("{}: world `{world}` is not a number", i.dir.display())))?;
             curves.push_str(&format!("{},{rest}\n", world + offset));
         }
         per_world.extend(i.summary.per_world.iter().cloned().map(|mut w| {

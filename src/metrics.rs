@@ -50,13 +50,15 @@ pub fn trials_to(series: &[f64], trials: &[u32], level: f64) -> Option<u32> {
     (0..series.len()).find_map(|i| {
         let lo = (i + 1).saturating_sub(FINAL_BLOCKS);
         let w = &series[lo..=i];
-        (w.len() == FINAL_BLOCKS.min(series.len()) && w.iter().sum::<f64>() / w.len() as f64 >= level).then(|| trials[i])
+        (w.len() == FINAL_BLOCKS.min(series.len()) && w.iter().sum::<f64>() / w.len() as f64 >= level)
+            .then(|| trials[i])
     })
 }
 
 /// Two-sided 97.5% quantiles of Student's t for 1..=30 degrees of freedom.
 const T975: [f64; 30] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
+    2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
 ];
 
 /// Mean and 95% confidence interval of the mean (Student's t); one value has no interval.
@@ -97,7 +99,18 @@ mod tests {
 
     #[test]
     fn rows_are_percentages_and_per_step_means() {
-        let m = BlockMetrics { test_trials: 50, test_steps: 400, eaten: 10, l_food: 25, l_distr: 50, touch: 5, r_food: 4.0, r_distr: 0.0, r_touch: 2.0, ..Default::default() };
+        let m = BlockMetrics {
+            test_trials: 50,
+            test_steps: 400,
+            eaten: 10,
+            l_food: 25,
+            l_distr: 50,
+            touch: 5,
+            r_food: 4.0,
+            r_distr: 0.0,
+            r_touch: 2.0,
+            ..Default::default()
+        };
         let r = BlockRow::from_metrics(&m);
         assert_eq!((r.perf, r.l_food, r.l_distr, r.touch), (20.0, 50.0, 100.0, 10.0));
         assert_eq!((r.r_food, r.r_distr, r.r_touch), (0.01, 0.0, 0.005));

@@ -14,7 +14,10 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     if let Ok(entries) = fs::read_dir(dir) {
         if let Some(e) = entries.flatten().find(|e| e.file_name() != LOCK) {
             if !force {
-                return Err(Error::OutputNotEmpty { path: dir.to_path_buf(), entry: e.file_name().to_string_lossy().into_owned() });
+                return Err(Error::OutputNotEmpty {
+                    path: dir.to_path_buf(),
+                    entry: e.file_name().to_string_lossy().into_owned(),
+                });
             }
         }
     }
@@ -33,7 +36,12 @@ pub const LOCK: &str = ".cumulearn.lock";
 /// or not): two runs writing one directory would interleave their files.
 pub fn lock_dir(dir: &Path) -> Result<fs::File> {
     let path = dir.join(LOCK);
-    let file = fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|source| Error::Write { path: path.clone(), source })?;
+    let file = fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|source| Error::Write { path: path.clone(), source })?;
     match file.try_lock() {
         Ok(()) => Ok(file),
         Err(fs::TryLockError::WouldBlock) => Err(Error::Busy { dir: dir.to_path_buf(), lock: LOCK }),
@@ -46,7 +54,10 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
     let entries = fs::read_dir(dir).map_err(|source| Error::Read { path: dir.to_path_buf(), source })?;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let ours = ["COMMAND", "config.toml", "curves.csv", "summary.json", crate::checkpoint::FILE, crate::checkpoint::TMP].contains(&name.as_str()) || crate::plot::is_figure(&name);
+        let ours =
+            ["COMMAND", "config.toml", "curves.csv", "summary.json", crate::checkpoint::FILE, crate::checkpoint::TMP]
+                .contains(&name.as_str())
+                || crate::plot::is_figure(&name);
         if ours {
             remove_file(&e.path())?;
         }
@@ -68,7 +79,9 @@ pub fn write_file(path: &Path, contents: &[u8]) -> Result<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
-    fs::write(&tmp, contents).and_then(|_| fs::rename(&tmp, path)).map_err(|source| Error::Write { path: path.to_path_buf(), source })
+    fs::write(&tmp, contents)
+        .and_then(|_| fs::rename(&tmp, path))
+        .map_err(|source| Error::Write { path: path.to_path_buf(), source })
 }
 
 /// Removes a file if it is there.
@@ -79,7 +92,8 @@ pub fn remove_file(path: &Path) -> Result<()> {
     }
 }
 
-pub const CURVE_COLUMNS: [&str; 11] = ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"];
+pub const CURVE_COLUMNS: [&str; 11] =
+    ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"];
 
 pub struct CurvesWriter {
     path: PathBuf,
@@ -98,7 +112,10 @@ impl CurvesWriter {
     /// Reopens a run's curves.csv to append after its first `bytes` bytes (a checkpoint's
     /// count), dropping rows written after that checkpoint.
     pub fn append(path: &Path, bytes: u64) -> Result<CurvesWriter> {
-        let file = fs::OpenOptions::new().write(true).open(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+        let file = fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
         let len = file.metadata().map_err(|source| Error::Read { path: path.to_path_buf(), source })?.len();
         if len < bytes {
             return Err(Error::Checkpoint {
@@ -121,7 +138,9 @@ impl CurvesWriter {
         use std::io::Seek;
         self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })?;
         let mut file: &fs::File = self.out.get_ref();
-        file.sync_data().and_then(|_| file.stream_position()).map_err(|source| Error::Write { path: self.path.clone(), source })
+        file.sync_data()
+            .and_then(|_| file.stream_position())
+            .map_err(|source| Error::Write { path: self.path.clone(), source })
     }
 
     fn record<I: IntoIterator<Item = T>, T: AsRef<[u8]>>(&mut self, rec: I) -> Result<()> {
@@ -152,13 +171,24 @@ mod tests {
     #[test]
     fn remove_outputs_takes_a_runs_files_and_figures_only() {
         let dir = tempfile::tempdir().unwrap();
-        let ours = ["COMMAND", "config.toml", "curves.csv", "summary.json", "checkpoint.bin", "checkpoint.bin.tmp", "fig3_performance.png", "fig5_intrinsic_learning_Re_1.svg", "final_vs_learning_Re.png"];
+        let ours = [
+            "COMMAND",
+            "config.toml",
+            "curves.csv",
+            "summary.json",
+            "checkpoint.bin",
+            "checkpoint.bin.tmp",
+            "fig3_performance.png",
+            "fig5_intrinsic_learning_Re_1.svg",
+            "final_vs_learning_Re.png",
+        ];
         let theirs = ["notes.txt", "fig3_performance.txt", "my_plot.png"];
         for f in ours.iter().chain(&theirs) {
             fs::write(dir.path().join(f), b"x").unwrap();
         }
         remove_outputs(dir.path()).unwrap();
-        let mut left: Vec<String> = fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        let mut left: Vec<String> =
+            fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
         left.sort();
         assert_eq!(left, vec!["fig3_performance.txt", "my_plot.png", "notes.txt"]);
     }

@@ -78,26 +78,45 @@ pub fn read_curves(path: &Path) -> Result<Curves> {
 }
 
 /// One record as a world holding that one block.
-fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord) -> std::result::Result<(WorldCurve, BlockRow), String> {
+fn parse_row(
+    rec: &csv::StringRecord,
+    header: &csv::StringRecord,
+) -> std::result::Result<(WorldCurve, BlockRow), String> {
     if rec.len() != header.len() {
         return Err(format!("{} fields where the header has {}", rec.len(), header.len()));
     }
-    fn num<T: std::str::FromStr>(rec: &csv::StringRecord, header: &csv::StringRecord, i: usize) -> std::result::Result<T, String> {
+    fn num<T: std::str::FromStr>(
+        rec: &csv::StringRecord,
+        header: &csv::StringRecord,
+        i: usize,
+    ) -> std::result::Result<T, String> {
         rec[i].parse().map_err(|_| format!("column `{}`: `{}` is not a number", &header[i], &rec[i]))
     }
-    let condition = Condition::ALL.into_iter().find(|c| c.name() == &rec[1]).ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
+    let condition = Condition::ALL
+        .into_iter()
+        .find(|c| c.name() == &rec[1])
+        .ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
     let v: Vec<f64> = (4..rec.len()).map(|i| num(rec, header, i)).collect::<std::result::Result<_, _>>()?;
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
         return Err(format!("column `{}`: `{}` is not a finite number", &header[i + 4], &rec[i + 4]));
     }
-    let row = BlockRow { perf: v[0], l_food: v[1], l_distr: v[2], touch: v[3], r_food: v[4], r_distr: v[5], r_touch: v[6] };
-    let world = WorldCurve { world: num(rec, header, 0)?, condition, seed: num(rec, header, 2)?, axes: v[7..].to_vec(), trials: vec![num(rec, header, 3)?], rows: vec![row] };
+    let row =
+        BlockRow { perf: v[0], l_food: v[1], l_distr: v[2], touch: v[3], r_food: v[4], r_distr: v[5], r_touch: v[6] };
+    let world = WorldCurve {
+        world: num(rec, header, 0)?,
+        condition,
+        seed: num(rec, header, 2)?,
+        axes: v[7..].to_vec(),
+        trials: vec![num(rec, header, 3)?],
+        rows: vec![row],
+    };
     Ok((world, row))
 }
 
 /// Whether a file name is one of the figures `plot` writes.
 pub fn is_figure(name: &str) -> bool {
-    let figure = ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_"].iter().any(|p| name.starts_with(p));
+    let figure =
+        ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_"].iter().any(|p| name.starts_with(p));
     figure && (name.ends_with(".png") || name.ends_with(".svg"))
 }
 
@@ -112,15 +131,27 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
     for point in points {
         let at: Vec<&Group> = groups.iter().filter(|g| g.axes == point).collect();
         let place = Place::new(&curves.axes, point);
-        written.extend(save(&Performance { groups: &at, place: &place, smooth }, out, &format!("fig3_performance{}", place.suffix))?);
+        written.extend(save(
+            &Performance { groups: &at, place: &place, smooth },
+            out,
+            &format!("fig3_performance{}", place.suffix),
+        )?);
         for (fig, condition) in [(4, Condition::SubTasks), (5, Condition::Intrinsic)] {
             if let Some(group) = at.iter().find(|g| g.condition == condition) {
-                written.extend(save(&Behaviour { group, place: &place, smooth }, out, &format!("fig{fig}_{condition}{}", place.suffix))?);
+                written.extend(save(
+                    &Behaviour { group, place: &place, smooth },
+                    out,
+                    &format!("fig{fig}_{condition}{}", place.suffix),
+                )?);
             }
         }
     }
     for axis in 0..curves.axes.len() {
-        written.extend(save(&FinalVsAxis::new(&curves.axes, axis, &groups), out, &format!("final_vs_{}", file_safe(&curves.axes[axis])))?);
+        written.extend(save(
+            &FinalVsAxis::new(&curves.axes, axis, &groups),
+            out,
+            &format!("final_vs_{}", file_safe(&curves.axes[axis])),
+        )?);
     }
     Ok(written)
 }
@@ -141,7 +172,9 @@ fn groups(curves: &Curves) -> Vec<Group<'_>> {
             None => groups.push(Group { condition: w.condition, axes: w.axes.clone(), worlds: vec![w] }),
         }
     }
-    groups.sort_by(|a, b| a.axes.partial_cmp(&b.axes).expect("axis values are finite").then(a.condition.cmp(&b.condition)));
+    groups.sort_by(|a, b| {
+        a.axes.partial_cmp(&b.axes).expect("axis values are finite").then(a.condition.cmp(&b.condition))
+    });
     groups
 }
 
@@ -154,12 +187,17 @@ struct Place {
 impl Place {
     fn new(axes: &[String], values: &[f64]) -> Place {
         let pairs: Vec<String> = axes.iter().zip(values).map(|(k, v)| format!("{k} = {v}")).collect();
-        let suffix: String = axes.iter().zip(values).map(|(k, v)| format!("_{}_{}", file_safe(k), file_safe(&v.to_string()))).collect();
+        let suffix: String =
+            axes.iter().zip(values).map(|(k, v)| format!("_{}_{}", file_safe(k), file_safe(&v.to_string()))).collect();
         Place { caption: pairs.join(", "), suffix }
     }
 
     fn title(&self, what: &str) -> String {
-        if self.caption.is_empty() { what.to_string() } else { format!("{what} ({})", self.caption) }
+        if self.caption.is_empty() {
+            what.to_string()
+        } else {
+            format!("{what} ({})", self.caption)
+        }
     }
 }
 
@@ -182,10 +220,21 @@ struct Spread {
 
 fn spread(worlds: &[&WorldCurve], measure: fn(&BlockRow) -> f64, smooth: usize) -> Spread {
     let blocks = worlds.iter().map(|w| w.rows.len()).min().unwrap_or(0);
-    let series: Vec<Vec<f64>> = worlds.iter().map(|w| running_mean(&w.rows[..blocks].iter().map(measure).collect::<Vec<_>>(), smooth)).collect();
+    let series: Vec<Vec<f64>> = worlds
+        .iter()
+        .map(|w| running_mean(&w.rows[..blocks].iter().map(measure).collect::<Vec<_>>(), smooth))
+        .collect();
     let n = series.len() as f64;
     let mean: Vec<f64> = (0..blocks).map(|b| series.iter().map(|s| s[b]).sum::<f64>() / n).collect();
-    let sd = (0..blocks).map(|b| if n < 2.0 { 0.0 } else { (series.iter().map(|s| (s[b] - mean[b]).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() }).collect();
+    let sd = (0..blocks)
+        .map(|b| {
+            if n < 2.0 {
+                0.0
+            } else {
+                (series.iter().map(|s| (s[b] - mean[b]).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+            }
+        })
+        .collect();
     Spread { trials: worlds[0].trials[..blocks].iter().map(|&t| t as f64).collect(), mean, sd }
 }
 
@@ -247,12 +296,19 @@ fn save(fig: &impl Figure, dir: &Path, name: &str) -> Result<[PathBuf; 2]> {
         }
     });
     let (svg, png) = (dir.join(format!("{name}.svg")), dir.join(format!("{name}.png")));
-    let failed = |path: &Path, e: &dyn std::fmt::Display| Error::Plot { path: path.to_path_buf(), message: e.to_string() };
+    let failed =
+        |path: &Path, e: &dyn std::fmt::Display| Error::Plot { path: path.to_path_buf(), message: e.to_string() };
     {
         let root = SVGBackend::new(&svg, fig.size()).into_drawing_area();
-        root.fill(&WHITE).and_then(|()| fig.draw(&root.margin(8, 0, 0, 0))).and_then(|()| root.present()).map_err(|e| failed(&svg, &e))?;
+        root.fill(&WHITE)
+            .and_then(|()| fig.draw(&root.margin(8, 0, 0, 0)))
+            .and_then(|()| root.present())
+            .map_err(|e| failed(&svg, &e))?;
         let root = BitMapBackend::new(&png, fig.size()).into_drawing_area();
-        root.fill(&WHITE).and_then(|()| fig.draw(&root.margin(8, 0, 0, 0))).and_then(|()| root.present()).map_err(|e| failed(&png, &e))?;
+        root.fill(&WHITE)
+            .and_then(|()| fig.draw(&root.margin(8, 0, 0, 0)))
+            .and_then(|()| root.present())
+            .map_err(|e| failed(&png, &e))?;
     }
     Ok([svg, png])
 }
@@ -305,10 +361,26 @@ fn legend<DB: DrawingBackend>(area: &Area<DB>, entries: &[(String, RGBColor)]) -
 }
 
 /// Axes with their descriptions and a grid at the labelled values.
-fn axes<'a, DB: DrawingBackend>(area: &'a Area<DB>, x: XAxis, y: Range<f64>, desc: (&str, &str), x_fmt: &dyn Fn(&f64) -> String, y_fmt: Option<&dyn Fn(&f64) -> String>) -> Drawn<Chart<'a, DB>, DB> {
-    let mut chart = ChartBuilder::on(area).margin(12).margin_right(28).x_label_area_size(50).y_label_area_size(72).build_cartesian_2d(x, y)?;
+fn axes<'a, DB: DrawingBackend>(
+    area: &'a Area<DB>,
+    x: XAxis,
+    y: Range<f64>,
+    desc: (&str, &str),
+    x_fmt: &dyn Fn(&f64) -> String,
+    y_fmt: Option<&dyn Fn(&f64) -> String>,
+) -> Drawn<Chart<'a, DB>, DB> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .margin_right(28)
+        .x_label_area_size(50)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x, y)?;
     let mut mesh = chart.configure_mesh();
-    mesh.x_desc(desc.0).y_desc(desc.1).x_label_formatter(x_fmt).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18));
+    mesh.x_desc(desc.0)
+        .y_desc(desc.1)
+        .x_label_formatter(x_fmt)
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18));
     if let Some(y_fmt) = y_fmt {
         mesh.y_label_formatter(y_fmt);
     }
@@ -336,7 +408,11 @@ fn line<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>, s: &Spread, colo
 }
 
 fn smoothing_note(smooth: usize) -> String {
-    if smooth > 1 { format!(", running mean over {smooth} blocks") } else { String::new() }
+    if smooth > 1 {
+        format!(", running mean over {smooth} blocks")
+    } else {
+        String::new()
+    }
 }
 
 /// "1 seed", "10 seeds".
@@ -353,16 +429,27 @@ struct Performance<'a> {
 
 impl Figure for Performance<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB> {
-        let heading = self.place.title(&format!("Performance: mean over seeds, band ±1 SD clipped to 0–100{}", smoothing_note(self.smooth)));
-        let entries: Vec<(String, RGBColor)> = self.groups.iter().map(|g| (format!("{} ({})", g.condition, seeds(g.worlds.len())), condition_colour(g.condition))).collect();
+        let heading = self.place.title(&format!(
+            "Performance: mean over seeds, band ±1 SD clipped to 0–100{}",
+            smoothing_note(self.smooth)
+        ));
+        let entries: Vec<(String, RGBColor)> = self
+            .groups
+            .iter()
+            .map(|g| (format!("{} ({})", g.condition, seeds(g.worlds.len())), condition_colour(g.condition)))
+            .collect();
         let area = legend(&title(root, &heading)?, &entries)?;
-        let mut chart = axes(&area, trials_axis(self.groups), 0.0..100.0, ("Trials", "Performance (%)"), &whole, PERCENT)?;
+        let mut chart =
+            axes(&area, trials_axis(self.groups), 0.0..100.0, ("Trials", "Performance (%)"), &whole, PERCENT)?;
         for g in self.groups {
             let s = spread(&g.worlds, |r| r.perf, self.smooth);
             let colour = condition_colour(g.condition);
             let upper = s.trials.iter().zip(s.mean.iter().zip(&s.sd)).map(|(&t, (m, d))| (t, (m + d).min(100.0)));
             let lower = s.trials.iter().zip(s.mean.iter().zip(&s.sd)).map(|(&t, (m, d))| (t, (m - d).max(0.0))).rev();
-            chart.draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), colour.mix(0.18).filled())))?;
+            chart.draw_series(std::iter::once(Polygon::new(
+                upper.chain(lower).collect::<Vec<_>>(),
+                colour.mix(0.18).filled(),
+            )))?;
             line(&mut chart, &s, colour)?;
         }
         Ok(())
@@ -379,11 +466,28 @@ struct Behaviour<'a> {
 
 impl Behaviour<'_> {
     /// One panel: the measures' mean curves against trials.
-    fn panel<DB: DrawingBackend>(&self, area: &Area<DB>, measures: &[Measure; 3], y_desc: &str, percent: bool) -> Drawn<(), DB> {
+    fn panel<DB: DrawingBackend>(
+        &self,
+        area: &Area<DB>,
+        measures: &[Measure; 3],
+        y_desc: &str,
+        percent: bool,
+    ) -> Drawn<(), DB> {
         let curves: Vec<Spread> = measures.iter().map(|m| spread(&self.group.worlds, m.get, self.smooth)).collect();
-        let top = if percent { 100.0 } else { (1.1 * curves.iter().flat_map(|s| s.mean.iter().copied()).fold(0.0, f64::max)).max(1e-3) };
+        let top = if percent {
+            100.0
+        } else {
+            (1.1 * curves.iter().flat_map(|s| s.mean.iter().copied()).fold(0.0, f64::max)).max(1e-3)
+        };
         let area = legend(area, &measures.iter().map(|m| (m.label.to_string(), m.colour)).collect::<Vec<_>>())?;
-        let mut chart = axes(&area, trials_axis(&[self.group]), 0.0..top, ("Trials", y_desc), &whole, if percent { PERCENT } else { None })?;
+        let mut chart = axes(
+            &area,
+            trials_axis(&[self.group]),
+            0.0..top,
+            ("Trials", y_desc),
+            &whole,
+            if percent { PERCENT } else { None },
+        )?;
         for (m, s) in measures.iter().zip(&curves) {
             line(&mut chart, s, m.colour)?;
         }
@@ -398,7 +502,12 @@ impl Figure for Behaviour<'_> {
 
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB> {
         let g = self.group;
-        let heading = self.place.title(&format!("Behaviour in the {} condition: mean over {}{}", g.condition, seeds(g.worlds.len()), smoothing_note(self.smooth)));
+        let heading = self.place.title(&format!(
+            "Behaviour in the {} condition: mean over {}{}",
+            g.condition,
+            seeds(g.worlds.len()),
+            smoothing_note(self.smooth)
+        ));
         let area = title(root, &heading)?;
         let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 / 2);
         self.panel(&top, &PERCENTAGES, "Test trials (%)", true)?;
@@ -426,10 +535,13 @@ struct FinalLine {
 
 impl FinalVsAxis {
     fn new(axes: &[String], axis: usize, groups: &[Group]) -> FinalVsAxis {
-        let others = |g: &Group| -> Vec<f64> { g.axes.iter().enumerate().filter(|&(i, _)| i != axis).map(|(_, &v)| v).collect() };
+        let others = |g: &Group| -> Vec<f64> {
+            g.axes.iter().enumerate().filter(|&(i, _)| i != axis).map(|(_, &v)| v).collect()
+        };
         let mut lines: Vec<(Vec<f64>, FinalLine)> = Vec::new();
         for g in groups {
-            let finals: Vec<f64> = g.worlds.iter().map(|w| final_value(&w.rows.iter().map(|r| r.perf).collect::<Vec<_>>())).collect();
+            let finals: Vec<f64> =
+                g.worlds.iter().map(|w| final_value(&w.rows.iter().map(|r| r.perf).collect::<Vec<_>>())).collect();
             let point = (g.axes[axis], interval(&finals));
             let key = others(g);
             match lines.iter_mut().find(|(k, l)| l.condition == g.condition && *k == key) {
@@ -439,21 +551,34 @@ impl FinalVsAxis {
                 }
                 None => {
                     let names = axes.iter().enumerate().filter(|&(i, _)| i != axis).map(|(_, k)| short_name(k));
-                    let label = std::iter::once(g.condition.to_string()).chain(names.zip(&key).map(|(k, v)| format!("{k} = {v}"))).collect::<Vec<_>>().join(", ");
-                    lines.push((key, FinalLine { condition: g.condition, label, points: vec![point], seeds: vec![finals] }));
+                    let label = std::iter::once(g.condition.to_string())
+                        .chain(names.zip(&key).map(|(k, v)| format!("{k} = {v}")))
+                        .collect::<Vec<_>>()
+                        .join(", ");
+                    lines.push((
+                        key,
+                        FinalLine { condition: g.condition, label, points: vec![point], seeds: vec![finals] },
+                    ));
                 }
             }
         }
         let mut lines: Vec<FinalLine> = lines.into_iter().map(|(_, l)| l).collect();
         lines.sort_by_key(|l| l.condition);
         let values: Vec<f64> = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0)).collect();
-        let (lo, hi) = (values.iter().copied().fold(f64::INFINITY, f64::min), values.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        let (lo, hi) = (
+            values.iter().copied().fold(f64::INFINITY, f64::min),
+            values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        );
         FinalVsAxis { key: axes[axis].clone(), lines, log: lo > 0.0 && hi / lo >= 8.0 }
     }
 
     /// Axis value to horizontal plot position.
     fn x(&self, v: f64) -> f64 {
-        if self.log { v.log10() } else { v }
+        if self.log {
+            v.log10()
+        } else {
+            v
+        }
     }
 }
 
@@ -467,20 +592,46 @@ impl Figure for FinalVsAxis {
         let x = XAxis { range: (first - 0.08 * span)..(last + 0.08 * span), ticks: Some(ticks) };
         let value = |p: &f64| format!("{}", if self.log { 10f64.powf(*p) } else { *p } as f32);
         let scale = if self.log { ", log scale" } else { "" };
-        let heading = format!("Final performance (mean of the last {FINAL_BLOCKS} blocks) vs {}{scale}; bars: 95% CI, circles: seeds", self.key);
+        let heading = format!(
+            "Final performance (mean of the last {FINAL_BLOCKS} blocks) vs {}{scale}; bars: 95% CI, circles: seeds",
+            self.key
+        );
         // Lines of one condition (at other values of the other axes) get darker shades.
-        let colours: Vec<RGBColor> = self.lines.iter().enumerate().map(|(i, l)| shade(condition_colour(l.condition), self.lines[..i].iter().filter(|m| m.condition == l.condition).count())).collect();
-        let entries: Vec<(String, RGBColor)> = self.lines.iter().zip(&colours).map(|(l, &c)| (l.label.clone(), c)).collect();
+        let colours: Vec<RGBColor> = self
+            .lines
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                shade(
+                    condition_colour(l.condition),
+                    self.lines[..i].iter().filter(|m| m.condition == l.condition).count(),
+                )
+            })
+            .collect();
+        let entries: Vec<(String, RGBColor)> =
+            self.lines.iter().zip(&colours).map(|(l, &c)| (l.label.clone(), c)).collect();
         let area = legend(&title(root, &heading)?, &entries)?;
         let mut chart = axes(&area, x, 0.0..100.0, (short_name(&self.key), "Final performance (%)"), &value, PERCENT)?;
         for (i, (l, &colour)) in self.lines.iter().zip(&colours).enumerate() {
             // Lines side by side, so that their error bars do not hide each other.
             let dodge = (i as f64 - (self.lines.len() - 1) as f64 / 2.0) * 0.012 * span;
-            let at: Vec<(f64, crate::metrics::Interval)> = l.points.iter().map(|&(v, iv)| (self.x(v) + dodge, iv)).collect();
-            chart.draw_series(at.iter().map(|&(x, iv)| ErrorBar::new_vertical(x, iv.lo.max(0.0), iv.mean, iv.hi.min(100.0), colour.filled().stroke_width(2), 10)))?;
+            let at: Vec<(f64, crate::metrics::Interval)> =
+                l.points.iter().map(|&(v, iv)| (self.x(v) + dodge, iv)).collect();
+            chart.draw_series(at.iter().map(|&(x, iv)| {
+                ErrorBar::new_vertical(
+                    x,
+                    iv.lo.max(0.0),
+                    iv.mean,
+                    iv.hi.min(100.0),
+                    colour.filled().stroke_width(2),
+                    10,
+                )
+            }))?;
             chart.draw_series(LineSeries::new(at.iter().map(|&(x, iv)| (x, iv.mean)), colour.stroke_width(2)))?;
             let seeds = at.iter().zip(&l.seeds).flat_map(|(&(x, _), finals)| finals.iter().map(move |&f| (x, f)));
-            chart.draw_series(seeds.flat_map(|p| [Circle::new(p, 5, WHITE.filled()), Circle::new(p, 5, colour.stroke_width(2))]))?;
+            chart.draw_series(
+                seeds.flat_map(|p| [Circle::new(p, 5, WHITE.filled()), Circle::new(p, 5, colour.stroke_width(2))]),
+            )?;
         }
         Ok(())
     }
@@ -515,7 +666,14 @@ mod tests {
         assert_eq!(running_mean(&[0.0, 2.0, 4.0, 6.0], 2), vec![0.0, 1.0, 3.0, 5.0]);
         assert_eq!(running_mean(&[0.0, 2.0, 4.0], 1), vec![0.0, 2.0, 4.0]);
         // Seed 2 has one block fewer (the file is still being written): two blocks are kept.
-        let text = format!("{HEADER}\n{}{}{}{}{}", row(0, "intrinsic", 1, 500, 0.0), row(1, "intrinsic", 2, 500, 10.0), row(0, "intrinsic", 1, 1000, 10.0), row(1, "intrinsic", 2, 1000, 30.0), row(0, "intrinsic", 1, 1500, 50.0));
+        let text = format!(
+            "{HEADER}\n{}{}{}{}{}",
+            row(0, "intrinsic", 1, 500, 0.0),
+            row(1, "intrinsic", 2, 500, 10.0),
+            row(0, "intrinsic", 1, 1000, 10.0),
+            row(1, "intrinsic", 2, 1000, 30.0),
+            row(0, "intrinsic", 1, 1500, 50.0)
+        );
         let c = curves_from(&text).unwrap();
         let s = spread(&c.worlds.iter().collect::<Vec<_>>(), |r| r.perf, 1);
         assert_eq!((s.trials, s.mean), (vec![500.0, 1000.0], vec![5.0, 20.0]));
@@ -528,14 +686,18 @@ mod tests {
         let c = curves_from(&text).unwrap();
         assert_eq!(c.axes, vec!["learning.Re"]);
         let w = &c.worlds[0];
-        assert_eq!((w.condition, w.seed, w.axes.clone(), w.trials.clone()), (Condition::SubTasks, 3, vec![15.0], vec![500, 1000]));
+        assert_eq!(
+            (w.condition, w.seed, w.axes.clone(), w.trials.clone()),
+            (Condition::SubTasks, 3, vec![15.0], vec![500, 1000])
+        );
         assert_eq!((w.rows[1].perf, w.rows[1].r_touch), (14.0, 0.3));
     }
 
     #[test]
     fn bad_files_name_the_line_and_the_column() {
         let err = |text: String| curves_from(&text).unwrap_err().to_string();
-        let e = err(format!("{HEADER}\n{}0,intrinsic,1,1000,lots,1,2,3,0.1,0.2,0.3\n", row(0, "intrinsic", 1, 500, 0.0)));
+        let e =
+            err(format!("{HEADER}\n{}0,intrinsic,1,1000,lots,1,2,3,0.1,0.2,0.3\n", row(0, "intrinsic", 1, 500, 0.0)));
         assert!(e.contains("curves.csv, line 3") && e.contains("column `perf`: `lots` is not a number"), "{e}");
         let e = err(format!("{HEADER},learning.Re\n{},NaN\n", row(0, "intrinsic", 1, 500, 0.0).trim_end()));
         assert!(e.contains("line 2") && e.contains("column `learning.Re`: `NaN` is not a finite number"), "{e}");
@@ -556,15 +718,35 @@ mod tests {
         // Two seeds at each Re; perf is constant over 12 blocks so the final value is that constant.
         let mut text = format!("{HEADER},learning.Re\n");
         for block in 1..=12 {
-            for (world, (condition, seed, re, perf)) in [("intrinsic", 1, 5, 60.0), ("intrinsic", 2, 5, 80.0), ("intrinsic", 1, 45, 90.0), ("intrinsic", 2, 45, 90.0), ("extrinsic", 1, 5, 0.0), ("extrinsic", 2, 5, 2.0)].into_iter().enumerate() {
+            for (world, (condition, seed, re, perf)) in [
+                ("intrinsic", 1, 5, 60.0),
+                ("intrinsic", 2, 5, 80.0),
+                ("intrinsic", 1, 45, 90.0),
+                ("intrinsic", 2, 45, 90.0),
+                ("extrinsic", 1, 5, 0.0),
+                ("extrinsic", 2, 5, 2.0),
+            ]
+            .into_iter()
+            .enumerate()
+            {
                 text += &format!("{},{re}\n", row(world, condition, seed, 500 * block, perf).trim_end());
             }
         }
         let c = curves_from(&text).unwrap();
         let fig = FinalVsAxis::new(&c.axes, 0, &groups(&c));
         assert!(fig.log, "5 to 45 spans a factor 9");
-        let lines: Vec<(Condition, Vec<(f64, f64, usize)>)> = fig.lines.iter().map(|l| (l.condition, l.points.iter().map(|(v, i)| (*v, i.mean, i.n)).collect())).collect();
-        assert_eq!(lines, vec![(Condition::Extrinsic, vec![(5.0, 1.0, 2)]), (Condition::Intrinsic, vec![(5.0, 70.0, 2), (45.0, 90.0, 2)])]);
+        let lines: Vec<(Condition, Vec<(f64, f64, usize)>)> = fig
+            .lines
+            .iter()
+            .map(|l| (l.condition, l.points.iter().map(|(v, i)| (*v, i.mean, i.n)).collect()))
+            .collect();
+        assert_eq!(
+            lines,
+            vec![
+                (Condition::Extrinsic, vec![(5.0, 1.0, 2)]),
+                (Condition::Intrinsic, vec![(5.0, 70.0, 2), (45.0, 90.0, 2)])
+            ]
+        );
         let expected = interval(&[60.0, 80.0]);
         assert_eq!(fig.lines[1].points[0].1, expected);
         assert_eq!(fig.lines[1].label, "intrinsic");

@@ -3,8 +3,8 @@
 //! continues from it bit for bit), a summary at the end.
 
 use crate::backend::{self, Backend, BackendKind};
-use crate::checkpoint::{self, Checkpoint};
 use crate::batch::Batch;
+use crate::checkpoint::{self, Checkpoint};
 use crate::config::{Condition, Config};
 use crate::error::{Error, Result};
 use crate::layout::{BlockSpec, Field};
@@ -147,19 +147,31 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let _lock = if path.exists() { Some(output::lock_dir(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
     let origin = format!("the config in {}", path.display());
-    let sets: Vec<(String, toml::Value)> = trials.map(|t| ("run.trials".to_string(), toml::Value::Integer(t as i64))).into_iter().collect();
+    let sets: Vec<(String, toml::Value)> =
+        trials.map(|t| ("run.trials".to_string(), toml::Value::Integer(t as i64))).into_iter().collect();
     let config = Config::layered(Some((&ckpt.config, &origin)), &sets)?;
     let done = ckpt.trials();
     let was = Config::layered(Some((&ckpt.config, &origin)), &[])?.run.trials;
     if config.run.trials < done {
-        return Err(Error::OutOfRange { key: "run.trials".into(), value: config.run.trials.to_string(), why: format!("the run in {} already has {done} training trials", dir.display()) });
+        return Err(Error::OutOfRange {
+            key: "run.trials".into(),
+            value: config.run.trials.to_string(),
+            why: format!("the run in {} already has {done} training trials", dir.display()),
+        });
     }
     // (Complete but without a summary: killed between the last checkpoint and the summary.)
     if config.run.trials == done && dir.join("summary.json").exists() {
-        return Err(Error::Checkpoint { path, message: format!("the run is complete at {done} trials; pass --trials with more to train further") });
+        return Err(Error::Checkpoint {
+            path,
+            message: format!("the run is complete at {done} trials; pass --trials with more to train further"),
+        });
     }
     if let Some(u) = opts.until.filter(|&u| u <= done) {
-        return Err(Error::OutOfRange { key: "--until".into(), value: u.to_string(), why: format!("the run already has {done} training trials; nothing to do") });
+        return Err(Error::OutOfRange {
+            key: "--until".into(),
+            value: u.to_string(),
+            why: format!("the run already has {done} training trials; nothing to do"),
+        });
     }
     if done == was && done % config.run.test_every != 0 {
         eprintln!("note: the run ended off the test_every grid ({done} trials, test_every {}); its blocks from here on differ from a fresh run of {} trials", config.run.test_every, config.run.trials);
@@ -185,7 +197,13 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
 }
 
 /// The protocol from the blocks already in `at` to `run.trials` (or `opts.until`).
-fn run(batch: &Batch, mut backend: Box<dyn Backend>, mut curves: CurvesWriter, mut at: Checkpoint, opts: &TrainOptions) -> Result<Outcome> {
+fn run(
+    batch: &Batch,
+    mut backend: Box<dyn Backend>,
+    mut curves: CurvesWriter,
+    mut at: Checkpoint,
+    opts: &TrainOptions,
+) -> Result<Outcome> {
     let run = &batch.run;
     let stop = opts.until.map_or(run.trials, |u| u.min(run.trials));
     let mut progress = Progress::new(opts.progress, at.trials(), run.trials);
@@ -279,10 +297,14 @@ impl Progress {
         let bar = (enabled && terminal).then(|| {
             let bar = ProgressBar::new(total as u64).with_position(first as u64);
             bar.set_style(
-                ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} trials ({rate}, {eta} left) {msg}")
-                    .unwrap()
-                    .with_key("rate", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| write!(w, "{:.0} trials/s", s.per_sec()).unwrap())
-                    .progress_chars("=> "),
+                ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] {pos}/{len} trials ({rate}, {eta} left) {msg}",
+                )
+                .unwrap()
+                .with_key("rate", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                    write!(w, "{:.0} trials/s", s.per_sec()).unwrap()
+                })
+                .progress_chars("=> "),
             );
             bar.reset_eta();
             bar
@@ -298,7 +320,13 @@ impl Progress {
             let secs = self.start.elapsed().as_secs_f64();
             let rate = (done - self.first) as f64 / secs.max(1e-9);
             let eta = if rate > 0.0 { (self.total - done) as f64 / rate } else { f64::INFINITY };
-            eprintln!("{} {done}/{} trials ({:.0}%), {rate:.0} trials/s, {} left, mean perf {mean_perf:.1}%", clock(secs), self.total, 100.0 * done as f64 / self.total as f64, clock(eta));
+            eprintln!(
+                "{} {done}/{} trials ({:.0}%), {rate:.0} trials/s, {} left, mean perf {mean_perf:.1}%",
+                clock(secs),
+                self.total,
+                100.0 * done as f64 / self.total as f64,
+                clock(eta)
+            );
             self.last_line = Instant::now();
         }
     }

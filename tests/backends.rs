@@ -8,8 +8,8 @@ use cumulearn::backend::Backend;
 use cumulearn::batch::Batch;
 use cumulearn::bench::bench_batch;
 use cumulearn::config::Config;
-use cumulearn::metrics::BlockRow;
 use cumulearn::layout::{BlockMetrics, BlockSpec, WorldState, PHASE_TRAIN};
+use cumulearn::metrics::BlockRow;
 use cumulearn::model::agent::{Grids, N_PRED};
 use std::sync::Mutex;
 
@@ -68,9 +68,16 @@ fn follows_the_block_protocol(make: fn(&Batch) -> Box<dyn Backend>) {
     for (i, (m, s)) in m.iter().zip(&s).enumerate() {
         assert_eq!((m.train_trials, m.test_trials), (3, 2), "world {i}: {m:?}");
         assert!((3..=3 * 40).contains(&m.train_steps) && (2..=2 * 40).contains(&m.test_steps), "world {i}: {m:?}");
-        assert!(m.eaten <= 2 && m.l_food <= 2 && m.l_distr <= 2 && m.touch <= 2 && m.train_eaten + m.train_fell <= 3, "world {i}: {m:?}");
+        assert!(
+            m.eaten <= 2 && m.l_food <= 2 && m.l_distr <= 2 && m.touch <= 2 && m.train_eaten + m.train_fell <= 3,
+            "world {i}: {m:?}"
+        );
         // The block ended at a trial's end: a fresh trial, training next.
-        assert_eq!((s.block_done, s.phase, s.train_trials, s.trial, s.step, s.has_prev), (1, PHASE_TRAIN, 3, 5, 0, 0), "world {i}");
+        assert_eq!(
+            (s.block_done, s.phase, s.train_trials, s.trial, s.step, s.has_prev),
+            (1, PHASE_TRAIN, 3, 5, 0, 0),
+            "world {i}"
+        );
     }
     // A target already reached: one more training trial, then the tests.
     let m = b.run_block(BlockSpec { train_target: 3, test_trials: 1 }).unwrap();
@@ -125,7 +132,10 @@ fn gpu_is_deterministic() {
 
 /// A fresh backend loaded with another's state at a block end continues exactly as the
 /// original does; a snapshot of the wrong batch is refused.
-fn continues_from_a_loaded_snapshot(make: impl Fn(&Batch) -> Box<dyn Backend>, fresh: impl Fn(&Batch) -> Box<dyn Backend>) {
+fn continues_from_a_loaded_snapshot(
+    make: impl Fn(&Batch) -> Box<dyn Backend>,
+    fresh: impl Fn(&Batch) -> Box<dyn Backend>,
+) {
     let batch = varied_worlds(5);
     let mut a = make(&batch);
     let (_, states, weights) = snapshot(a.as_mut(), BlockSpec { train_target: 3, test_trials: 2 });
@@ -133,7 +143,10 @@ fn continues_from_a_loaded_snapshot(make: impl Fn(&Batch) -> Box<dyn Backend>, f
     let expected = snapshot(a.as_mut(), next);
     let mut b = fresh(&batch);
     b.load(&states, &weights).unwrap();
-    assert!(b.states().unwrap() == states && b.weights().unwrap() == weights, "load then read back changed the snapshot");
+    assert!(
+        b.states().unwrap() == states && b.weights().unwrap() == weights,
+        "load then read back changed the snapshot"
+    );
     assert!(snapshot(b.as_mut(), next) == expected, "the loaded backend continued differently");
 
     let err = b.load(&states[..4], &weights).unwrap_err().to_string();
@@ -153,7 +166,9 @@ fn gpu_continues_from_a_loaded_snapshot() {
     let Some(_gpu) = gpu_test("gpu_continues_from_a_loaded_snapshot") else { return };
     // Loaded into weights split over three buffers.
     let two_worlds = |b: &Batch| 2 * b.grids.weights_per_world() as u64 * 4;
-    continues_from_a_loaded_snapshot(gpu, |b| gpu_with(b, |o| GpuOptions { max_binding_bytes: Some(two_worlds(b)), ..o }));
+    continues_from_a_loaded_snapshot(gpu, |b| {
+        gpu_with(b, |o| GpuOptions { max_binding_bytes: Some(two_worlds(b)), ..o })
+    });
     // A CPU checkpoint goes on on the device (the state layout is shared).
     let batch = varied_worlds(5);
     let (_, states, weights) = snapshot(cpu(&batch).as_mut(), BlockSpec { train_target: 3, test_trials: 2 });
@@ -209,10 +224,15 @@ fn gpu_refuses_a_batch_over_the_binding_limit() {
     let batch = worlds(600);
     let device = GpuDevice::new().unwrap();
     let options = GpuOptions { max_binding_bytes: Some(120_000), ..GpuOptions::for_adapter(&device.info) };
-    let err = GpuBackend::on(device, batch.grids, batch.params(), options).err().expect("600 worlds' states need 134,400 bytes");
+    let err = GpuBackend::on(device, batch.grids, batch.params(), options)
+        .err()
+        .expect("600 worlds' states need 134,400 bytes");
     let msg = err.to_string();
     let largest = 120_000 / std::mem::size_of::<WorldState>();
-    assert!(msg.contains("max_binding_bytes") && msg.contains(&format!("the largest batch that fits is {largest} worlds")), "{msg}");
+    assert!(
+        msg.contains("max_binding_bytes") && msg.contains(&format!("the largest batch that fits is {largest} worlds")),
+        "{msg}"
+    );
 }
 
 // ---- the GPU against the CPU reference ----
@@ -231,15 +251,55 @@ struct Comparison {
 }
 
 fn counts(m: &BlockMetrics) -> [u32; 10] {
-    [m.train_steps, m.train_trials, m.test_steps, m.test_trials, m.eaten, m.l_food, m.l_distr, m.touch, m.train_eaten, m.train_fell]
+    [
+        m.train_steps,
+        m.train_trials,
+        m.test_steps,
+        m.test_trials,
+        m.eaten,
+        m.l_food,
+        m.l_distr,
+        m.touch,
+        m.train_eaten,
+        m.train_fell,
+    ]
 }
 
 fn discrete(s: &WorldState) -> [u32; 14] {
-    [s.held, s.step, s.trial, s.train_trials, s.test_done, s.phase, s.block_done, s.has_prev, s.event, s.grasp, s.saw_food, s.saw_distr, s.touched, s.touch_in]
+    [
+        s.held,
+        s.step,
+        s.trial,
+        s.train_trials,
+        s.test_done,
+        s.phase,
+        s.block_done,
+        s.has_prev,
+        s.event,
+        s.grasp,
+        s.saw_food,
+        s.saw_distr,
+        s.touched,
+        s.touch_in,
+    ]
 }
 
 fn floats(s: &WorldState) -> Vec<f32> {
-    [&s.eye[..], &s.food[..], &s.joints[..], &s.eye_in[..], &s.arm_in[..], &s.pred_in[..], &s.eye_o[..], &s.eye_on[..], &s.arm_o[..], &s.arm_on[..], &s.value[..], &s.pred[..]].concat()
+    [
+        &s.eye[..],
+        &s.food[..],
+        &s.joints[..],
+        &s.eye_in[..],
+        &s.arm_in[..],
+        &s.pred_in[..],
+        &s.eye_o[..],
+        &s.eye_on[..],
+        &s.arm_o[..],
+        &s.arm_on[..],
+        &s.value[..],
+        &s.pred[..],
+    ]
+    .concat()
 }
 
 fn close(a: f32, b: f32) -> bool {
@@ -254,7 +314,12 @@ fn networks(g: &Grids) -> Vec<std::ops::Range<usize>> {
 }
 
 /// Runs `blocks` on both backends and compares them after each block.
-fn compare(grids: &Grids, reference: &mut dyn Backend, other: &mut dyn Backend, blocks: &[BlockSpec]) -> (Comparison, Vec<Vec<BlockMetrics>>, Vec<Vec<BlockMetrics>>) {
+fn compare(
+    grids: &Grids,
+    reference: &mut dyn Backend,
+    other: &mut dyn Backend,
+    blocks: &[BlockSpec],
+) -> (Comparison, Vec<Vec<BlockMetrics>>, Vec<Vec<BlockMetrics>>) {
     let (mut ra, mut rb) = (Vec::new(), Vec::new());
     for &spec in blocks {
         ra.push(reference.run_block(spec).unwrap());
@@ -307,17 +372,30 @@ fn compare(grids: &Grids, reference: &mut dyn Backend, other: &mut dyn Backend, 
 fn gpu_matches_cpu_exactly_on_events_after_a_short_block() {
     let Some(_gpu) = gpu_test("gpu_matches_cpu_exactly_on_events_after_a_short_block") else { return };
     let batch = varied_worlds(64);
-    let (c, _, _) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &[BlockSpec { train_target: 3, test_trials: 1 }]);
+    let (c, _, _) = compare(
+        &batch.grids,
+        cpu(&batch).as_mut(),
+        gpu(&batch).as_mut(),
+        &[BlockSpec { train_target: 3, test_trials: 1 }],
+    );
     assert!(c.diverged.is_empty(), "worlds whose events differ: {:?}", c.diverged);
     assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
-    eprintln!("64 worlds, 4 trials: events identical; worst weight difference {:e} S, {:.3} of the tolerance", c.worst_weight, c.worst_vs_tolerance);
+    eprintln!(
+        "64 worlds, 4 trials: events identical; worst weight difference {:e} S, {:.3} of the tolerance",
+        c.worst_weight, c.worst_vs_tolerance
+    );
 }
 
 #[test]
 fn gpu_matches_cpu_after_2000_learning_steps() {
     let Some(_gpu) = gpu_test("gpu_matches_cpu_after_2000_learning_steps") else { return };
     let batch = varied_worlds(64);
-    let (c, m, _) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &[BlockSpec { train_target: 60, test_trials: 5 }]);
+    let (c, m, _) = compare(
+        &batch.grids,
+        cpu(&batch).as_mut(),
+        gpu(&batch).as_mut(),
+        &[BlockSpec { train_target: 60, test_trials: 5 }],
+    );
     let fewest = m[0].iter().map(|m| m.train_steps).min().unwrap();
     assert!(fewest >= 2000, "every world learns for at least 2,000 steps (fewest {fewest})");
     eprintln!(
@@ -356,25 +434,39 @@ fn curves_agree(seeds: u32, trials: u32, every: u32, test: u32) {
     let mut config = Config::paper();
     config.run.seeds = seeds;
     let batch = Batch::from_config(&config).unwrap();
-    let blocks: Vec<BlockSpec> = (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
+    let blocks: Vec<BlockSpec> =
+        (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
     let (c, mc, mg) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &blocks);
     eprintln!("{} worlds x {trials} trials: {} diverged {:?}", batch.worlds.len(), c.diverged.len(), c.diverged);
-    let measures: [(&str, fn(&BlockMetrics) -> f64); 3] =
-        [("perf", |m| BlockRow::from_metrics(m).perf), ("L-Food", |m| BlockRow::from_metrics(m).l_food), ("Touch", |m| BlockRow::from_metrics(m).touch)];
+    let measures: [(&str, fn(&BlockMetrics) -> f64); 3] = [
+        ("perf", |m| BlockRow::from_metrics(m).perf),
+        ("L-Food", |m| BlockRow::from_metrics(m).l_food),
+        ("Touch", |m| BlockRow::from_metrics(m).touch),
+    ];
     for cond in &config.run.conditions {
         let members: Vec<usize> = (0..batch.worlds.len()).filter(|&i| batch.worlds[i].condition == *cond).collect();
         for (name, f) in measures {
             let (a, b) = (curve(&mc, &members, f), curve(&mg, &members, f));
             for (k, (x, y)) in a.iter().zip(&b).enumerate() {
                 let se = (x.1 * x.1 + y.1 * y.1).sqrt();
-                assert!((x.0 - y.0).abs() <= 4.0 * se + 1e-9, "{cond} {name}, block {k}: CPU {:.1} ± {:.1}, GPU {:.1} ± {:.1}", x.0, x.1, y.0, y.1);
+                assert!(
+                    (x.0 - y.0).abs() <= 4.0 * se + 1e-9,
+                    "{cond} {name}, block {k}: CPU {:.1} ± {:.1}, GPU {:.1} ± {:.1}",
+                    x.0,
+                    x.1,
+                    y.0,
+                    y.1
+                );
             }
             let tail = a.len().saturating_sub(10);
             let fin = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.0).sum::<f64>() / (c.len() - tail) as f64;
             let se = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.1).sum::<f64>() / (c.len() - tail) as f64;
             let (fa, fb) = (fin(&a), fin(&b));
             eprintln!("{cond} {name}: final CPU {fa:.2}, GPU {fb:.2} (seed SE {:.2})", se(&a));
-            assert!((fa - fb).abs() <= 3.0 * (se(&a).powi(2) + se(&b).powi(2)).sqrt() + 1e-9, "{cond} {name}: final CPU {fa:.2} vs GPU {fb:.2}");
+            assert!(
+                (fa - fb).abs() <= 3.0 * (se(&a).powi(2) + se(&b).powi(2)).sqrt() + 1e-9,
+                "{cond} {name}: final CPU {fa:.2} vs GPU {fb:.2}"
+            );
         }
     }
 }

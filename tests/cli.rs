@@ -16,7 +16,22 @@ fn stderr(o: &std::process::Output) -> String {
 fn short_run_writes_curves_config_and_summary() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "1000", "--seeds", "2", "--set", "run.test_every=500", "--set", "run.test_trials=5", "--out", out.to_str().unwrap(), "-q"]);
+    let o = cumulearn(&[
+        "train",
+        "--backend",
+        "cpu",
+        "--trials",
+        "1000",
+        "--seeds",
+        "2",
+        "--set",
+        "run.test_every=500",
+        "--set",
+        "run.test_trials=5",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     let mut lines = curves.lines();
@@ -25,7 +40,8 @@ fn short_run_writes_curves_config_and_summary() {
     assert_eq!(rows.len(), 2 * 6, "2 blocks × 3 conditions × 2 seeds");
     assert!(rows[0].starts_with("0,extrinsic,1,500,"), "{}", rows[0]);
     assert!(rows.last().unwrap().starts_with("5,intrinsic,2,1000,"));
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["conditions"].as_array().unwrap().len(), 3);
     assert_eq!(summary["per_world"].as_array().unwrap().len(), 6);
     let table = cumulearn::report::markdown(&cumulearn::report::load(&out).unwrap());
@@ -47,9 +63,19 @@ fn short_run_writes_curves_config_and_summary() {
 /// sweep axis; the run directory and the output.
 fn one_axis(dir: &Path, command: &str, protocol: &str, axis: &str) -> (std::path::PathBuf, std::process::Output) {
     let cfg = dir.join("sweep.toml");
-    std::fs::write(&cfg, format!("[run]\nconditions = [\"intrinsic\"]\nseeds = 1\n{protocol}\n[sweep.axes]\n{axis}\n")).unwrap();
+    std::fs::write(&cfg, format!("[run]\nconditions = [\"intrinsic\"]\nseeds = 1\n{protocol}\n[sweep.axes]\n{axis}\n"))
+        .unwrap();
     let out = dir.join("run");
-    let o = cumulearn(&[command, "--backend", "cpu", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    let o = cumulearn(&[
+        command,
+        "--backend",
+        "cpu",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     (out, o)
 }
@@ -57,7 +83,12 @@ fn one_axis(dir: &Path, command: &str, protocol: &str, axis: &str) -> (std::path
 #[test]
 fn sweep_axes_become_columns() {
     let dir = tempfile::tempdir().unwrap();
-    let (out, _) = one_axis(dir.path(), "train", "trials = 100\ntest_every = 100\ntest_trials = 2", "\"learning.Re\" = [5.0, 30.0]");
+    let (out, _) = one_axis(
+        dir.path(),
+        "train",
+        "trials = 100\ntest_every = 100\ntest_trials = 2",
+        "\"learning.Re\" = [5.0, 30.0]",
+    );
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     let lines: Vec<&str> = curves.lines().collect();
     assert!(lines[0].ends_with(",r_touch,learning.Re"), "{}", lines[0]);
@@ -67,8 +98,17 @@ fn sweep_axes_become_columns() {
 #[test]
 fn worlds_whose_learning_diverges_are_flagged() {
     let dir = tempfile::tempdir().unwrap();
-    let (out, o) = one_axis(dir.path(), "sweep", "trials = 500\ntest_every = 250\ntest_trials = 5", "\"learning.eta_c_arm\" = [0.02, 50.0]");
-    assert!(stderr(&o).contains("non-finite values by 250 trials in world 1 (intrinsic, seed 1, learning.eta_c_arm = 50)"), "{}", stderr(&o));
+    let (out, o) = one_axis(
+        dir.path(),
+        "sweep",
+        "trials = 500\ntest_every = 250\ntest_trials = 5",
+        "\"learning.eta_c_arm\" = [0.02, 50.0]",
+    );
+    assert!(
+        stderr(&o).contains("non-finite values by 250 trials in world 1 (intrinsic, seed 1, learning.eta_c_arm = 50)"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!stderr(&o).contains("world 0"), "{}", stderr(&o));
     let s = cumulearn::report::load(&out).unwrap();
     assert_eq!(s.per_world.iter().map(|w| w.diverged_by).collect::<Vec<_>>(), vec![None, Some(250)]);
@@ -81,7 +121,21 @@ fn worlds_whose_learning_diverges_are_flagged() {
 fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let run = |out: &Path, extra: &[&str]| {
-        let mut args = vec!["train", "--backend", "cpu", "--trials", "2000", "--seeds", "1", "--set", "run.test_every=500", "--set", "run.test_trials=5", "--out", out.to_str().unwrap()];
+        let mut args = vec![
+            "train",
+            "--backend",
+            "cpu",
+            "--trials",
+            "2000",
+            "--seeds",
+            "1",
+            "--set",
+            "run.test_every=500",
+            "--set",
+            "run.test_trials=5",
+            "--out",
+            out.to_str().unwrap(),
+        ];
         args.extend_from_slice(extra);
         cumulearn(&args)
     };
@@ -103,7 +157,8 @@ fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
     assert!(stderr(&o).contains("2000/2000 trials (100%)"), "{}", stderr(&o));
     assert_eq!(std::fs::read(straight.join("curves.csv")).unwrap(), std::fs::read(&curves).unwrap());
     let summary = |d: &Path| {
-        let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
         v["wall_seconds"] = serde_json::Value::Null;
         v
     };
@@ -116,11 +171,31 @@ fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
     assert_eq!(std::fs::read(straight.join("curves.csv")).unwrap(), std::fs::read(&curves).unwrap());
     // Finished: refused unless trained further.
     let o = cumulearn(&["resume", stopped.to_str().unwrap(), "--backend", "cpu", "-q"]);
-    assert!(!o.status.success() && stderr(&o).contains("complete at 2000 trials") && stderr(&o).contains("--trials"), "{}", stderr(&o));
+    assert!(
+        !o.status.success() && stderr(&o).contains("complete at 2000 trials") && stderr(&o).contains("--trials"),
+        "{}",
+        stderr(&o)
+    );
     // --force over an old run leaves nothing of it to resume from.
     let o = run(&stopped, &["--force", "--until", "0"]);
     assert!(!o.status.success() && stderr(&o).contains("--until"), "{}", stderr(&o));
-    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "600", "--seeds", "1", "--set", "run.test_every=500", "--out", stopped.to_str().unwrap(), "--force", "--until", "500", "-q"]);
+    let o = cumulearn(&[
+        "train",
+        "--backend",
+        "cpu",
+        "--trials",
+        "600",
+        "--seeds",
+        "1",
+        "--set",
+        "run.test_every=500",
+        "--out",
+        stopped.to_str().unwrap(),
+        "--force",
+        "--until",
+        "500",
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = cumulearn(&["resume", stopped.to_str().unwrap(), "--backend", "cpu", "-q"]);
     assert!(o.status.success() && stderr(&o).contains("600 trials each"), "{}", stderr(&o));
@@ -142,7 +217,10 @@ fn bad_input_is_refused_before_any_work() {
         (&["--set", "learning.eta_a_arm=-0.2"], "learning.eta_a_arm"),
         (&["--trials", "0"], "run.trials"),
         (&["--set", "world.fovea=15"], "world.fovea"),
-        (&["--set", "world.table_y_min=10", "--set", "world.table_y_max=12", "--set", "world.distractor_y=11"], "reach"),
+        (
+            &["--set", "world.table_y_min=10", "--set", "world.table_y_max=12", "--set", "world.distractor_y=11"],
+            "reach",
+        ),
         (&["--config", "/nonexistent/config.toml"], "/nonexistent/config.toml"),
         (&["--set", "learning.Re=nan"], "`learning.Re` = NaN is out of range: must be a finite number"),
         (&["--set", "agent.test_noise=inf"], "agent.test_noise"),
@@ -164,10 +242,23 @@ fn bad_input_is_refused_before_any_work() {
 #[test]
 fn bad_sweeps_are_refused_naming_the_fix() {
     let dir = tempfile::tempdir().unwrap();
-    for (axes, needle) in [("learning.Re = [5.0, 15.0]", "must be quoted, `\"learning.Re\" = [...]`"), ("\"learning.Re\" = [5.0, 5.0]", "lists 5 twice"), ("\"run.seeds\" = [1.0, 2.0]", "conditions and seeds are not axes")] {
+    for (axes, needle) in [
+        ("learning.Re = [5.0, 15.0]", "must be quoted, `\"learning.Re\" = [...]`"),
+        ("\"learning.Re\" = [5.0, 5.0]", "lists 5 twice"),
+        ("\"run.seeds\" = [1.0, 2.0]", "conditions and seeds are not axes"),
+    ] {
         let cfg = dir.path().join("sweep.toml");
         std::fs::write(&cfg, format!("[sweep.axes]\n{axes}\n")).unwrap();
-        let o = cumulearn(&["sweep", "--backend", "cpu", "--config", cfg.to_str().unwrap(), "--out", dir.path().join("never").to_str().unwrap(), "-q"]);
+        let o = cumulearn(&[
+            "sweep",
+            "--backend",
+            "cpu",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.path().join("never").to_str().unwrap(),
+            "-q",
+        ]);
         assert!(!o.status.success() && stderr(&o).contains(needle), "{axes}: {}", stderr(&o));
     }
 }
@@ -176,30 +267,86 @@ fn bad_sweeps_are_refused_naming_the_fix() {
 fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "1000", "--seeds", "1", "--set", "run.test_every=500", "--until", "500", "--out", out.to_str().unwrap(), "-q"]);
+    let o = cumulearn(&[
+        "train",
+        "--backend",
+        "cpu",
+        "--trials",
+        "1000",
+        "--seeds",
+        "1",
+        "--set",
+        "run.test_every=500",
+        "--until",
+        "500",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(std::fs::read_to_string(out.join("COMMAND")).unwrap(), format!("cumulearn train --backend cpu --trials 1000 --seeds 1 --set run.test_every=500 --until 500 --out {} -q\n", out.display()));
+    assert_eq!(
+        std::fs::read_to_string(out.join("COMMAND")).unwrap(),
+        format!(
+            "cumulearn train --backend cpu --trials 1000 --seeds 1 --set run.test_every=500 --until 500 --out {} -q\n",
+            out.display()
+        )
+    );
     let o = cumulearn(&["report", out.to_str().unwrap()]);
-    assert!(!o.status.success() && stderr(&o).contains("has not finished") && stderr(&o).contains("cumulearn resume"), "{}", stderr(&o));
+    assert!(
+        !o.status.success() && stderr(&o).contains("has not finished") && stderr(&o).contains("cumulearn resume"),
+        "{}",
+        stderr(&o)
+    );
     // Another process holds the lock (as a run in progress does): no second writer.
     let lock = std::fs::File::open(out.join(".cumulearn.lock")).unwrap();
     lock.lock().unwrap();
-    for args in [vec!["resume", out.to_str().unwrap(), "-q"], vec!["train", "--backend", "cpu", "--trials", "10", "--out", out.to_str().unwrap(), "--force", "-q"]] {
+    for args in [
+        vec!["resume", out.to_str().unwrap(), "-q"],
+        vec!["train", "--backend", "cpu", "--trials", "10", "--out", out.to_str().unwrap(), "--force", "-q"],
+    ] {
         let o = cumulearn(&args);
-        assert!(!o.status.success() && stderr(&o).contains("being written by another cumulearn process"), "{args:?}: {}", stderr(&o));
+        assert!(
+            !o.status.success() && stderr(&o).contains("being written by another cumulearn process"),
+            "{args:?}: {}",
+            stderr(&o)
+        );
     }
     drop(lock);
     let o = cumulearn(&["resume", out.to_str().unwrap(), "--until", "500", "-q"]);
     assert!(!o.status.success() && stderr(&o).contains("nothing to do"), "{}", stderr(&o));
     let o = cumulearn(&["resume", out.to_str().unwrap(), "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(std::fs::read_to_string(out.join("COMMAND")).unwrap().ends_with(&format!("\ncumulearn resume {} -q\n", out.display())));
+    assert!(std::fs::read_to_string(out.join("COMMAND"))
+        .unwrap()
+        .ends_with(&format!("\ncumulearn resume {} -q\n", out.display())));
     // --force over a finished run: its figures and summary go with it.
     assert!(cumulearn(&["plot", out.to_str().unwrap()]).status.success());
-    let figures = |d: &Path| std::fs::read_dir(d).unwrap().flatten().filter(|e| cumulearn::plot::is_figure(&e.file_name().to_string_lossy())).count();
+    let figures = |d: &Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .flatten()
+            .filter(|e| cumulearn::plot::is_figure(&e.file_name().to_string_lossy()))
+            .count()
+    };
     assert!(figures(&out) > 0);
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
-    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "1000", "--seeds", "1", "--set", "run.test_every=500", "--out", out.to_str().unwrap(), "--force", "--until", "500", "-q"]);
+    let o = cumulearn(&[
+        "train",
+        "--backend",
+        "cpu",
+        "--trials",
+        "1000",
+        "--seeds",
+        "1",
+        "--set",
+        "run.test_every=500",
+        "--out",
+        out.to_str().unwrap(),
+        "--force",
+        "--until",
+        "500",
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(figures(&out), 0);
     assert!(!out.join("summary.json").exists() && out.join("notes.txt").exists());
@@ -216,14 +363,27 @@ fn unwritable_output_is_refused() {
 fn bench_writes_csv_and_keeps_existing_files() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("bench.csv");
-    let o = cumulearn(&["bench", "--backend", "cpu", "--worlds", "1,4", "--steps", "4000", "--repeats", "1", "--out", csv.to_str().unwrap()]);
+    let o = cumulearn(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--worlds",
+        "1,4",
+        "--steps",
+        "4000",
+        "--repeats",
+        "1",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines[0], "backend,n_worlds,steps,seconds,world_steps_per_s");
     assert_eq!(lines.len(), 3);
     assert!(lines[2].contains(",4,"));
-    let o = cumulearn(&["bench", "--backend", "cpu", "--worlds", "1", "--steps", "1000", "--out", csv.to_str().unwrap()]);
+    let o =
+        cumulearn(&["bench", "--backend", "cpu", "--worlds", "1", "--steps", "1000", "--out", csv.to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("exists"));
     assert!(Path::new(&csv).exists());
 }
@@ -233,7 +393,20 @@ fn runs_made_apart_merge_into_the_batch_they_split() {
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
-        let mut args = vec!["train", "--backend", "cpu", "--trials", "600", "--set", "run.test_every=200", "--set", "run.test_trials=10", "--out", out.to_str().unwrap(), "-q"];
+        let mut args = vec![
+            "train",
+            "--backend",
+            "cpu",
+            "--trials",
+            "600",
+            "--set",
+            "run.test_every=200",
+            "--set",
+            "run.test_trials=10",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ];
         args.extend_from_slice(extra);
         let o = cumulearn(&args);
         assert!(o.status.success(), "{}", stderr(&o));
@@ -257,20 +430,41 @@ fn runs_made_apart_merge_into_the_batch_they_split() {
     let (m, w) = (cumulearn::report::load(&merged).unwrap(), cumulearn::report::load(&whole).unwrap());
     assert_eq!(m.worlds, 9);
     let key = |s: &cumulearn::train::Summary| {
-        let mut v: Vec<_> = s.per_world.iter().map(|x| (x.condition, x.seed, x.final_perf.to_bits(), x.trials_to_50)).collect();
+        let mut v: Vec<_> =
+            s.per_world.iter().map(|x| (x.condition, x.seed, x.final_perf.to_bits(), x.trials_to_50)).collect();
         v.sort();
         v
     };
     assert_eq!(key(&m), key(&w));
-    assert_eq!(m.conditions.iter().map(|g| (g.condition, g.seeds)).collect::<Vec<_>>(), w.conditions.iter().map(|g| (g.condition, g.seeds)).collect::<Vec<_>>());
+    assert_eq!(
+        m.conditions.iter().map(|g| (g.condition, g.seeds)).collect::<Vec<_>>(),
+        w.conditions.iter().map(|g| (g.condition, g.seeds)).collect::<Vec<_>>()
+    );
     // Different experiments, or the same world twice, are refused.
     let c = run("c", &["--seeds", "1", "--set", "run.first_seed=9", "--set", "learning.Re=10"]);
     let never = dir.path().join("never");
-    let (swept, _) = one_axis(dir.path(), "sweep", "trials = 600\ntest_every = 200\ntest_trials = 10", "\"learning.Re\" = [5.0, 30.0]");
+    let (swept, _) = one_axis(
+        dir.path(),
+        "sweep",
+        "trials = 600\ntest_every = 200\ntest_trials = 10",
+        "\"learning.Re\" = [5.0, 30.0]",
+    );
     let o = cumulearn(&["merge", a.to_str().unwrap(), swept.to_str().unwrap(), "--out", never.to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("sweeps [\"learning.Re\"]"), "{}", stderr(&o));
-    for (dirs, out, needle) in [([&a, &c], &never, "different experiments"), ([&a, &a], &never, "repeats a world"), ([&a, &b], &a, "is one of the runs"), ([&merged, &c], &never, "no config.toml")] {
-        let o = cumulearn(&["merge", dirs[0].to_str().unwrap(), dirs[1].to_str().unwrap(), "--out", out.to_str().unwrap(), "--force"]);
+    for (dirs, out, needle) in [
+        ([&a, &c], &never, "different experiments"),
+        ([&a, &a], &never, "repeats a world"),
+        ([&a, &b], &a, "is one of the runs"),
+        ([&merged, &c], &never, "no config.toml"),
+    ] {
+        let o = cumulearn(&[
+            "merge",
+            dirs[0].to_str().unwrap(),
+            dirs[1].to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--force",
+        ]);
         assert!(!o.status.success() && stderr(&o).contains(needle), "{needle}: {}", stderr(&o));
     }
     assert!(a.join("config.toml").exists() && a.join("checkpoint.bin").exists());
@@ -280,8 +474,26 @@ fn runs_made_apart_merge_into_the_batch_they_split() {
 fn a_run_killed_before_its_first_timed_checkpoint_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let args = ["train", "--backend", "cpu", "--trials", "200000", "--seeds", "1", "--set", "run.test_every=500", "--set", "run.test_trials=5", "--checkpoint-every", "100000", "--out", out.to_str().unwrap(), "-q"];
-    let mut child = Command::new(env!("CARGO_BIN_EXE_cumulearn")).args(args).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let args = [
+        "train",
+        "--backend",
+        "cpu",
+        "--trials",
+        "200000",
+        "--seeds",
+        "1",
+        "--set",
+        "run.test_every=500",
+        "--set",
+        "run.test_trials=5",
+        "--checkpoint-every",
+        "100000",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ];
+    let mut child =
+        Command::new(env!("CARGO_BIN_EXE_cumulearn")).args(args).stderr(std::process::Stdio::null()).spawn().unwrap();
     // Only the first block's checkpoint can appear before the run ends (or 100,000 s pass).
     let t = std::time::Instant::now();
     while !out.join("checkpoint.bin").exists() {

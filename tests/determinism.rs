@@ -8,9 +8,13 @@ use cumulearn::layout::{BlockMetrics, BlockSpec, CONDITION_INTRINSIC, CONDITION_
 
 fn run(seeds: &[u32], blocks: u32) -> (Vec<Vec<BlockMetrics>>, Vec<f32>) {
     let c = Config::paper();
-    let params = seeds.iter().map(|&s| c.params(if s % 2 == 0 { CONDITION_SUB_TASKS } else { CONDITION_INTRINSIC }, s)).collect();
+    let params = seeds
+        .iter()
+        .map(|&s| c.params(if s % 2 == 0 { CONDITION_SUB_TASKS } else { CONDITION_INTRINSIC }, s))
+        .collect();
     let mut b = CpuBackend::new(c.grids, params);
-    let curves = (1..=blocks).map(|k| b.run_block(BlockSpec { train_target: 200 * k, test_trials: 10 }).unwrap()).collect();
+    let curves =
+        (1..=blocks).map(|k| b.run_block(BlockSpec { train_target: 200 * k, test_trials: 10 }).unwrap()).collect();
     (curves, b.weights().unwrap())
 }
 

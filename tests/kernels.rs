@@ -22,7 +22,13 @@ struct Input<'a> {
 }
 
 fn plain<T: bytemuck::Pod>(items: &[T], ty: &'static str) -> Input<'static> {
-    Input { bytes: bytemuck::cast_slice(items).to_vec(), n: items.len(), ty, len: "arrayLength(&input)", item: "input[i]" }
+    Input {
+        bytes: bytemuck::cast_slice(items).to_vec(),
+        n: items.len(),
+        ty,
+        len: "arrayLength(&input)",
+        item: "input[i]",
+    }
 }
 
 /// Runs `body` (WGSL statements reading `x`, the input's item `i`, and writing
@@ -36,7 +42,9 @@ fn kernel(d: &GpuDevice, stages: &[&str], input: &Input, body: &str) -> Vec<u32>
         input.len,
         input.item,
     );
-    let out = d.run_kernel(&src, "kernel", &input.bytes, input.n as u64 * 16, (input.n as u32).div_ceil(64)).unwrap_or_else(|e| panic!("{e}"));
+    let out = d
+        .run_kernel(&src, "kernel", &input.bytes, input.n as u64 * 16, (input.n as u32).div_ceil(64))
+        .unwrap_or_else(|e| panic!("{e}"));
     bytemuck::pod_collect_to_vec(&out)
 }
 
@@ -82,7 +90,12 @@ fn rng_uniform_floats_are_bit_identical() {
          out[4u * i + 2u] = bitcast<u32>(uniform_in(x.z, 0.0, 180.0)); out[4u * i + 3u] = bitcast<u32>(uniform_in(x.w, -0.2, 0.2));",
     );
     for (i, k) in keys.iter().enumerate() {
-        let want = [rng::unit(k[0]), rng::uniform(k[1], -3.5, 3.5), rng::uniform(k[2], 0.0, 180.0), rng::uniform(k[3], -0.2, 0.2)];
+        let want = [
+            rng::unit(k[0]),
+            rng::uniform(k[1], -3.5, 3.5),
+            rng::uniform(k[2], 0.0, 180.0),
+            rng::uniform(k[3], -0.2, 0.2),
+        ];
         assert_eq!(&got[4 * i..4 * i + 4], &want.map(f32::to_bits), "key {k:?}");
     }
 }
@@ -122,7 +135,12 @@ fn codes_and_activations_agree_to_a_few_ulps() {
     let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;");
     let want: Vec<[f32; 4]> = x.iter().map(|&x| [rbf::exp2(x), agent::sigmoid(x * 0.4 + 5.0), 0.0, 0.0]).collect();
     let (worst, differ) = compare(&got, &want);
-    eprintln!("rbf::exp2: worst {} ulp; sigmoid: worst {} ulp; {differ} of {} values differ", worst[0], worst[1], 2 * x.len());
+    eprintln!(
+        "rbf::exp2: worst {} ulp; sigmoid: worst {} ulp; {differ} of {} values differ",
+        worst[0],
+        worst[1],
+        2 * x.len()
+    );
     // rbf::exp2 is the same arithmetic on both sides; sigmoid uses each side's own exp.
     assert!(worst[0] <= 2 && worst[1] <= 32, "rbf::exp2 {} ulp, sigmoid {} ulp", worst[0], worst[1]);
 

@@ -5,7 +5,9 @@
 
 use cumulearn::backend::gpu::{self, Constant};
 use cumulearn::config::Config;
-use cumulearn::layout::{AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState};
+use cumulearn::layout::{
+    AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState,
+};
 use naga::{ArraySize, Module, Scalar, TypeInner};
 use std::mem::{offset_of, size_of};
 
@@ -34,7 +36,12 @@ macro_rules! rust_layout {
 /// The parameter sections list their fields themselves.
 macro_rules! section_layout {
     ($t:ident) => {{
-        let members = $t::FIELDS.iter().zip($t::OFFSETS).zip($t::TYPES).map(|((n, o), t)| (n.to_string(), *o, wgsl_name(t))).collect();
+        let members = $t::FIELDS
+            .iter()
+            .zip($t::OFFSETS)
+            .zip($t::TYPES)
+            .map(|((n, o), t)| (n.to_string(), *o, wgsl_name(t)))
+            .collect();
         (members, size_of::<$t>())
     }};
 }
@@ -54,9 +61,16 @@ fn type_name(m: &Module, ty: naga::Handle<naga::Type>) -> String {
 }
 
 fn wgsl_layout(m: &Module, name: &str) -> Layout {
-    let (_, ty) = m.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no struct {name} in the WGSL"));
+    let (_, ty) = m
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("no struct {name} in the WGSL"));
     let TypeInner::Struct { members, span } = &ty.inner else { panic!("{name} is not a struct") };
-    let members = members.iter().map(|mb| (mb.name.clone().expect("member name"), mb.offset as usize, type_name(m, mb.ty))).collect();
+    let members = members
+        .iter()
+        .map(|mb| (mb.name.clone().expect("member name"), mb.offset as usize, type_name(m, mb.ty)))
+        .collect();
     (members, *span as usize)
 }
 
@@ -81,20 +95,61 @@ fn shared_structs_have_the_rust_layout() {
         (
             "WorldState",
             rust_layout!(WorldState {
-                eye, food, joints, held, step, trial, train_trials, test_done, phase, block_done, has_prev, event, grasp, saw_food, saw_distr, touched, eye_in,
-                arm_in, touch_in, pred_in, eye_o, eye_on, arm_o, arm_on, value, pred,
+                eye,
+                food,
+                joints,
+                held,
+                step,
+                trial,
+                train_trials,
+                test_done,
+                phase,
+                block_done,
+                has_prev,
+                event,
+                grasp,
+                saw_food,
+                saw_distr,
+                touched,
+                eye_in,
+                arm_in,
+                touch_in,
+                pred_in,
+                eye_o,
+                eye_on,
+                arm_o,
+                arm_on,
+                value,
+                pred,
             }),
         ),
         (
             "BlockMetrics",
-            rust_layout!(BlockMetrics { train_steps, train_trials, test_steps, test_trials, eaten, l_food, l_distr, touch, r_food, r_distr, r_touch, train_eaten, train_fell }),
+            rust_layout!(BlockMetrics {
+                train_steps,
+                train_trials,
+                test_steps,
+                test_trials,
+                eaten,
+                l_food,
+                l_distr,
+                touch,
+                r_food,
+                r_distr,
+                r_touch,
+                train_eaten,
+                train_fell
+            }),
         ),
         ("BlockSpec", rust_layout!(BlockSpec { train_target, test_trials })),
         ("DispatchSpec", rust_layout!(DispatchSpec { first_world, worlds, steps, check })),
     ];
     for (name, (members, size)) in rust {
         let (wgsl_members, wgsl_size) = wgsl_layout(&m, name);
-        assert_eq!(wgsl_members, members, "{name}: members (name, offset, type) differ between the WGSL and src/layout.rs");
+        assert_eq!(
+            wgsl_members, members,
+            "{name}: members (name, offset, type) differ between the WGSL and src/layout.rs"
+        );
         assert_eq!(wgsl_size, size, "{name}: size");
     }
 }
@@ -106,7 +161,11 @@ fn injected_constants_equal_the_rust_ones() {
     let consts = gpu::constants(&g, gpu::WORKGROUP_SIZE);
     assert!(consts.len() > 30);
     for (name, want) in consts {
-        let (_, c) = m.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("constant {name} missing"));
+        let (_, c) = m
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("constant {name} missing"));
         let got = match m.global_expressions[c.init] {
             naga::Expression::Literal(naga::Literal::U32(v)) => Constant::U32(v),
             naga::Expression::Literal(naga::Literal::F32(v)) => Constant::F32(v),
@@ -128,6 +187,10 @@ fn every_stage_parses_with_the_prelude_alone_or_after_its_dependencies() {
     let src = gpu::source(&g, gpu::WORKGROUP_SIZE, &["rng"]);
     naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
     for st in &gpu::STAGES {
-        assert!(st.source.starts_with(&format!("// {}.wgsl: ", st.name)), "shaders/{}.wgsl should open with a line naming itself and what it mirrors", st.name);
+        assert!(
+            st.source.starts_with(&format!("// {}.wgsl: ", st.name)),
+            "shaders/{}.wgsl should open with a line naming itself and what it mirrors",
+            st.name
+        );
     }
 }

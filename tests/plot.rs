@@ -28,7 +28,14 @@ fn run_dir(conditions: &[(&str, f64)], seeds: u32, blocks: u32, axis: Option<(&s
             for &(condition, gain) in conditions {
                 for seed in 1..=seeds {
                     let perf = (gain * block as f64 + 2.0 * seed as f64).min(100.0);
-                    write!(text, "{world},{condition},{seed},{},{perf:.2},{:.2},50.00,{:.2},0.010000,0.020000,0.030000", 500 * block, perf / 2.0, perf / 3.0).unwrap();
+                    write!(
+                        text,
+                        "{world},{condition},{seed},{},{perf:.2},{:.2},50.00,{:.2},0.010000,0.020000,0.030000",
+                        500 * block,
+                        perf / 2.0,
+                        perf / 3.0
+                    )
+                    .unwrap();
                     text += &axis_name.map(|_| format!(",{v}")).unwrap_or_default();
                     text += "\n";
                     world += 1;
@@ -57,7 +64,10 @@ fn png_size_and_has(path: &Path, colours: &[[u8; 3]]) -> ((u32, u32), Vec<bool>)
 /// The texts of an SVG's `<text>` elements, trimmed.
 fn svg_texts(path: &Path) -> Vec<String> {
     let svg = std::fs::read_to_string(path).unwrap();
-    svg.split("<text").skip(1).map(|t| t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()].trim().to_string()).collect()
+    svg.split("<text")
+        .skip(1)
+        .map(|t| t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()].trim().to_string())
+        .collect()
 }
 
 fn assert_texts(path: &Path, labels: &[&str]) {
@@ -72,17 +82,44 @@ fn figures_of_a_run_without_sweep() {
     let run = run_dir(&[("extrinsic", 0.0), ("intrinsic", 5.0)], 2, 20, None);
     let written = plot(run.path(), run.path(), 1).unwrap();
     // No sub-tasks worlds, so no Fig. 4; no sweep, so no final_vs_* figure.
-    assert_eq!(names(&written), ["fig3_performance.svg", "fig3_performance.png", "fig5_intrinsic.svg", "fig5_intrinsic.png"]);
+    assert_eq!(
+        names(&written),
+        ["fig3_performance.svg", "fig3_performance.png", "fig5_intrinsic.svg", "fig5_intrinsic.png"]
+    );
     assert!(written.iter().all(|p| p.starts_with(run.path()) && std::fs::metadata(p).unwrap().len() > 1000));
 
     let (size, has) = png_size_and_has(&run.path().join("fig3_performance.png"), &[EXTRINSIC, SUB_TASKS, INTRINSIC]);
     assert_eq!(size, SIZE);
     assert_eq!(has, [true, false, true], "the two conditions' colours, not the absent one's");
-    assert_texts(&run.path().join("fig3_performance.svg"), &["extrinsic (2 seeds)", "intrinsic (2 seeds)", "Trials", "Performance (%)", "0", "100", "Performance: mean over seeds, band ±1 SD clipped to 0–100"]);
+    assert_texts(
+        &run.path().join("fig3_performance.svg"),
+        &[
+            "extrinsic (2 seeds)",
+            "intrinsic (2 seeds)",
+            "Trials",
+            "Performance (%)",
+            "0",
+            "100",
+            "Performance: mean over seeds, band ±1 SD clipped to 0–100",
+        ],
+    );
 
     let (size, _) = png_size_and_has(&run.path().join("fig5_intrinsic.png"), &[]);
     assert_eq!(size, STACKED_SIZE);
-    assert_texts(&run.path().join("fig5_intrinsic.svg"), &["L-Food", "L-Distr", "Touch", "R-Food", "R-Distr", "R-Touch", "Test trials (%)", "Reinforcement per step", "Behaviour in the intrinsic condition: mean over 2 seeds"]);
+    assert_texts(
+        &run.path().join("fig5_intrinsic.svg"),
+        &[
+            "L-Food",
+            "L-Distr",
+            "Touch",
+            "R-Food",
+            "R-Distr",
+            "R-Touch",
+            "Test trials (%)",
+            "Reinforcement per step",
+            "Behaviour in the intrinsic condition: mean over 2 seeds",
+        ],
+    );
 }
 
 #[test]
@@ -104,9 +141,16 @@ fn sweep_axis_gives_figures_per_point_and_final_performance_against_the_axis() {
     let (size, has) = png_size_and_has(&out.join("final_vs_learning_Re.png"), &[EXTRINSIC, SUB_TASKS, INTRINSIC]);
     assert_eq!((size, has), (SIZE, vec![false, true, true]));
     // Ticks at the swept values of Re.
-    assert_texts(&out.join("final_vs_learning_Re.svg"), &["sub-tasks", "intrinsic", "Re", "5", "15", "Final performance (%)"]);
+    assert_texts(
+        &out.join("final_vs_learning_Re.svg"),
+        &["sub-tasks", "intrinsic", "Re", "5", "15", "Final performance (%)"],
+    );
     let texts = svg_texts(&out.join("fig3_performance_learning_Re_15.svg"));
-    assert!(texts[0].contains("running mean over 3 blocks") && texts[0].ends_with("(learning.Re = 15)"), "{}", texts[0]);
+    assert!(
+        texts[0].contains("running mean over 3 blocks") && texts[0].ends_with("(learning.Re = 15)"),
+        "{}",
+        texts[0]
+    );
 }
 
 #[test]
@@ -126,7 +170,11 @@ fn missing_or_garbled_curves_are_refused_with_the_file_named() {
     let e = plot(dir.path(), dir.path(), 1).unwrap_err().to_string();
     assert!(e.contains("cannot read") && e.contains(&dir.path().join("curves.csv").display().to_string()), "{e}");
 
-    std::fs::write(dir.path().join("curves.csv"), format!("{HEADER}\n0,intrinsic,1,500,12.00,1,2,3,0.1,0.2,0.3\n1,intrinsic,2,500,1x,1,2,3,0.1,0.2,0.3\n")).unwrap();
+    std::fs::write(
+        dir.path().join("curves.csv"),
+        format!("{HEADER}\n0,intrinsic,1,500,12.00,1,2,3,0.1,0.2,0.3\n1,intrinsic,2,500,1x,1,2,3,0.1,0.2,0.3\n"),
+    )
+    .unwrap();
     let e = plot(dir.path(), dir.path(), 1).unwrap_err().to_string();
     assert!(e.contains("curves.csv, line 3: column `perf`: `1x` is not a number"), "{e}");
     assert!(std::fs::read_dir(dir.path()).unwrap().count() == 1, "nothing drawn");
@@ -135,11 +183,20 @@ fn missing_or_garbled_curves_are_refused_with_the_file_named() {
 #[test]
 fn the_binary_prints_the_paths_it_writes() {
     let run = run_dir(&[("sub-tasks", 1.0)], 1, 3, None);
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cumulearn")).args(["plot", run.path().to_str().unwrap(), "--smooth", "2"]).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cumulearn"))
+        .args(["plot", run.path().to_str().unwrap(), "--smooth", "2"])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let printed: Vec<PathBuf> = String::from_utf8(o.stdout).unwrap().lines().map(PathBuf::from).collect();
-    assert_eq!(names(&printed), ["fig3_performance.svg", "fig3_performance.png", "fig4_sub-tasks.svg", "fig4_sub-tasks.png"]);
+    assert_eq!(
+        names(&printed),
+        ["fig3_performance.svg", "fig3_performance.png", "fig4_sub-tasks.svg", "fig4_sub-tasks.png"]
+    );
     assert!(printed.iter().all(|p| p.exists()));
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cumulearn")).args(["plot", run.path().to_str().unwrap(), "--smooth", "0"]).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cumulearn"))
+        .args(["plot", run.path().to_str().unwrap(), "--smooth", "0"])
+        .output()
+        .unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--smooth"));
 }

@@ -25,7 +25,11 @@ pub struct Stage {
 /// The stages, in the order they are concatenated after the generated prelude.
 pub const STAGES: [Stage; 4] = [
     Stage { name: "rng", mirrors: "src/rng.rs", source: include_str!("../../shaders/rng.wgsl") },
-    Stage { name: "world", mirrors: "src/model/geometry.rs, src/model/world.rs", source: include_str!("../../shaders/world.wgsl") },
+    Stage {
+        name: "world",
+        mirrors: "src/model/geometry.rs, src/model/world.rs",
+        source: include_str!("../../shaders/world.wgsl"),
+    },
     Stage {
         name: "agent",
         mirrors: "src/model/rbf.rs, src/model/agent.rs, src/model/reinforcement.rs",
@@ -116,7 +120,8 @@ pub fn prelude(g: &Grids, workgroup_size: u32) -> String {
         }
         .expect("writing to a String");
     }
-    write!(s, "\n// Every struct shared with the host (src/layout.rs).\n{}", layout::wgsl_structs()).expect("writing to a String");
+    write!(s, "\n// Every struct shared with the host (src/layout.rs).\n{}", layout::wgsl_structs())
+        .expect("writing to a String");
     s
 }
 
@@ -124,7 +129,8 @@ pub fn prelude(g: &Grids, workgroup_size: u32) -> String {
 pub fn source(g: &Grids, workgroup_size: u32, stages: &[&str]) -> String {
     let mut s = prelude(g, workgroup_size);
     for st in STAGES.iter().filter(|st| stages.contains(&st.name)) {
-        write!(s, "\n// ---- shaders/{}.wgsl (mirrors {}) ----\n{}", st.name, st.mirrors, st.source).expect("writing to a String");
+        write!(s, "\n// ---- shaders/{}.wgsl (mirrors {}) ----\n{}", st.name, st.mirrors, st.source)
+            .expect("writing to a String");
     }
     s
 }
@@ -141,7 +147,8 @@ pub fn adapter() -> Result<wgpu::Adapter> {
         backends: wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY),
         ..wgpu::InstanceDescriptor::new_without_display_handle()
     });
-    let options = wgpu::RequestAdapterOptions { power_preference: wgpu::PowerPreference::HighPerformance, ..Default::default() };
+    let options =
+        wgpu::RequestAdapterOptions { power_preference: wgpu::PowerPreference::HighPerformance, ..Default::default() };
     pollster::block_on(instance.request_adapter(&options)).map_err(|e| {
         Error::Gpu(format!("no GPU adapter ({e}); on Linux without a GPU, Mesa's software Vulkan driver (package mesa-vulkan-drivers) provides one"))
     })
@@ -174,8 +181,10 @@ impl GpuDevice {
         let adapter = adapter()?;
         let info = adapter.get_info();
         let limits = adapter.limits();
-        let desc = wgpu::DeviceDescriptor { label: Some("cumulearn"), required_limits: limits.clone(), ..Default::default() };
-        let (device, queue) = pollster::block_on(adapter.request_device(&desc)).map_err(|e| Error::Gpu(format!("cannot open adapter {}: {e}", info.name)))?;
+        let desc =
+            wgpu::DeviceDescriptor { label: Some("cumulearn"), required_limits: limits.clone(), ..Default::default() };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
+            .map_err(|e| Error::Gpu(format!("cannot open adapter {}: {e}", info.name)))?;
         Ok(GpuDevice { device, queue, info, limits })
     }
 
@@ -223,8 +232,12 @@ impl GpuDevice {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
-        rx.recv().expect("map_async calls back during poll").map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?;
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        rx.recv()
+            .expect("map_async calls back during poll")
+            .map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?;
         let data = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?.to_vec();
         staging.unmap();
         Ok(data)
@@ -233,10 +246,20 @@ impl GpuDevice {
     /// Runs `entry` of a small compute shader over `workgroups` workgroups with `input` at
     /// binding 0 (read-only storage) and an output of `output_bytes` at binding 1; returns the
     /// output. For tests of single shader functions against their Rust mirror.
-    pub fn run_kernel(&self, source: &str, entry: &str, input: &[u8], output_bytes: u64, workgroups: u32) -> Result<Vec<u8>> {
+    pub fn run_kernel(
+        &self,
+        source: &str,
+        entry: &str,
+        input: &[u8],
+        output_bytes: u64,
+        workgroups: u32,
+    ) -> Result<Vec<u8>> {
         let d = &self.device;
         let pipeline = self.compile("the kernel", |d| {
-            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(entry), source: wgpu::ShaderSource::Wgsl(source.into()) });
+            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(entry),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
             d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
                 layout: None,
@@ -247,8 +270,14 @@ impl GpuDevice {
             })
         })?;
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
-        let input = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("input"), contents: input, usage });
-        let output = d.create_buffer(&wgpu::BufferDescriptor { label: Some("output"), size: output_bytes, usage, mapped_at_creation: false });
+        let input =
+            d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("input"), contents: input, usage });
+        let output = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("output"),
+            size: output_bytes,
+            usage,
+            mapped_at_creation: false,
+        });
         let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(entry),
             layout: &pipeline.get_bind_group_layout(0),
@@ -299,7 +328,9 @@ impl GpuOptions {
 /// included. With the paper's grids: 2,810 weights, 33,720 bytes; the roofline of docs/gpu.md.
 pub fn weight_bytes_per_step() -> u64 {
     let w = rbf::WIN as u64;
-    let touched = (2 * w * w + 1) * EYE_OUT as u64 + (w.pow(4) + 1) * ARM_OUT as u64 + N_PRED as u64 * (2 * w * w + 1) * PRED_OUT as u64;
+    let touched = (2 * w * w + 1) * EYE_OUT as u64
+        + (w.pow(4) + 1) * ARM_OUT as u64
+        + N_PRED as u64 * (2 * w * w + 1) * PRED_OUT as u64;
     (1 + 2) * touched * std::mem::size_of::<f32>() as u64
 }
 
@@ -313,8 +344,15 @@ pub struct Split {
 /// Splits `n` worlds' weights into chunks that each fit one storage binding and one buffer;
 /// refuses a batch whose batch-wide buffers (parameters, states, metrics) do not fit one
 /// binding, naming the limit and the largest batch that fits.
-pub fn split(g: &Grids, n: usize, limits: &wgpu::Limits, workgroup_size: u32, max_binding_bytes: Option<u64>) -> Result<Split> {
-    let (mut limit, mut name) = (limits.max_storage_buffer_binding_size, "the adapter's max_storage_buffer_binding_size");
+pub fn split(
+    g: &Grids,
+    n: usize,
+    limits: &wgpu::Limits,
+    workgroup_size: u32,
+    max_binding_bytes: Option<u64>,
+) -> Result<Split> {
+    let (mut limit, mut name) =
+        (limits.max_storage_buffer_binding_size, "the adapter's max_storage_buffer_binding_size");
     if limits.max_buffer_size < limit {
         (limit, name) = (limits.max_buffer_size, "the adapter's max_buffer_size");
     }
@@ -338,7 +376,9 @@ pub fn split(g: &Grids, n: usize, limits: &wgpu::Limits, workgroup_size: u32, ma
     let by_dispatch = limits.max_compute_workgroups_per_dimension as u64 * workgroup_size as u64;
     let per_chunk = (limit / per_world).min(by_index).min(by_dispatch) as usize;
     if per_chunk == 0 {
-        return Err(Error::Gpu(format!("one world's weights take {per_world} bytes, over {name} of {limit} bytes: no batch fits")));
+        return Err(Error::Gpu(format!(
+            "one world's weights take {per_world} bytes, over {name} of {limit} bytes: no batch fits"
+        )));
     }
     Ok(Split { worlds_per_chunk: per_chunk, chunks: n.div_ceil(per_chunk) })
 }
@@ -387,22 +427,45 @@ impl GpuBackend {
         let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Storage { read_only }, has_dynamic_offset: false, min_binding_size: None },
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
             count: None,
         };
         let uniform = |binding| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
             count: None,
         };
         let (layout, [begin, run, init_weights]) = gpu.compile("the step shader (shaders/*.wgsl)", |d| {
-            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("step"), source: wgpu::ShaderSource::Wgsl(source.into()) });
+            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("step"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
             let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("world"),
-                entries: &[storage(0, true), storage(1, false), storage(2, false), storage(3, false), uniform(4), uniform(5), storage(6, false)],
+                entries: &[
+                    storage(0, true),
+                    storage(1, false),
+                    storage(2, false),
+                    storage(3, false),
+                    uniform(4),
+                    uniform(5),
+                    storage(6, false),
+                ],
             });
-            let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("world"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+            let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("world"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
             let pipeline = |entry| {
                 d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(entry),
@@ -417,23 +480,41 @@ impl GpuBackend {
         })?;
 
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let buffer = |label, contents: &[u8], usage| d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage });
+        let buffer = |label, contents: &[u8], usage| {
+            d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+        };
         use wgpu::BufferUsages as U;
         // Zero-sized bindings are invalid; an empty batch gets one unused element.
         let states0: Vec<WorldState> = params.iter().map(step::init_world).collect();
         let pad = |b: &[u8], size: usize| if b.is_empty() { vec![0u8; size] } else { b.to_vec() };
-        let params_buf = buffer("params", &pad(bytemuck::cast_slice(&params), std::mem::size_of::<Params>()), U::STORAGE);
-        let states = buffer("states", &pad(bytemuck::cast_slice(&states0), std::mem::size_of::<WorldState>()), U::STORAGE | U::COPY_SRC | U::COPY_DST);
-        let metrics = buffer("metrics", &vec![0u8; n.max(1) * std::mem::size_of::<BlockMetrics>()], U::STORAGE | U::COPY_SRC);
-        let spec = buffer("spec", bytemuck::bytes_of(&BlockSpec { train_target: 0, test_trials: 0 }), U::UNIFORM | U::COPY_DST);
+        let params_buf =
+            buffer("params", &pad(bytemuck::cast_slice(&params), std::mem::size_of::<Params>()), U::STORAGE);
+        let states = buffer(
+            "states",
+            &pad(bytemuck::cast_slice(&states0), std::mem::size_of::<WorldState>()),
+            U::STORAGE | U::COPY_SRC | U::COPY_DST,
+        );
+        let metrics =
+            buffer("metrics", &vec![0u8; n.max(1) * std::mem::size_of::<BlockMetrics>()], U::STORAGE | U::COPY_SRC);
+        let spec = buffer(
+            "spec",
+            bytemuck::bytes_of(&BlockSpec { train_target: 0, test_trials: 0 }),
+            U::UNIFORM | U::COPY_DST,
+        );
         let running = buffer("running", &[0u8; 4], U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let per_world = grids.weights_per_world() as u64 * 4;
         let chunks: Vec<Chunk> = (0..plan.chunks)
             .map(|c| {
                 let first = c * plan.worlds_per_chunk;
                 let worlds = plan.worlds_per_chunk.min(n - first) as u32;
-                let weights = d.create_buffer(&wgpu::BufferDescriptor { label: Some("weights"), size: worlds as u64 * per_world, usage: U::STORAGE | U::COPY_SRC | U::COPY_DST, mapped_at_creation: false });
-                let ds = DispatchSpec { first_world: first as u32, worlds, steps: options.steps_per_dispatch, check: 2 };
+                let weights = d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("weights"),
+                    size: worlds as u64 * per_world,
+                    usage: U::STORAGE | U::COPY_SRC | U::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                let ds =
+                    DispatchSpec { first_world: first as u32, worlds, steps: options.steps_per_dispatch, check: 2 };
                 let dispatch = buffer("dispatch", bytemuck::bytes_of(&ds), U::UNIFORM);
                 let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some("chunk"),
@@ -459,7 +540,22 @@ impl GpuBackend {
             )));
         }
         let max_steps = params.iter().map(|p| p.world.max_steps).max().unwrap_or(0).max(1);
-        let backend = GpuBackend { gpu, n_worlds: n, weights_per_world: grids.weights_per_world(), workgroup_size: wg, options, max_steps, min_train_trials: 0, begin, run, states, metrics, spec, running, chunks };
+        let backend = GpuBackend {
+            gpu,
+            n_worlds: n,
+            weights_per_world: grids.weights_per_world(),
+            workgroup_size: wg,
+            options,
+            max_steps,
+            min_train_trials: 0,
+            begin,
+            run,
+            states,
+            metrics,
+            spec,
+            running,
+            chunks,
+        };
         backend.dispatch_all(&init_weights, 1);
         Ok(backend)
     }
@@ -572,7 +668,10 @@ mod tests {
         assert_eq!(s, Split { worlds_per_chunk: ((128u64 << 20) / per_world) as usize, chunks: 4 });
         // The smaller of the two limits counts, and so does an explicit cap.
         assert_eq!(split(&g, 10, &limits(1 << 30, 3 * per_world), 64, None).unwrap().worlds_per_chunk, 3);
-        assert_eq!(split(&g, 10, &limits(1 << 30, 1 << 30), 64, Some(2 * per_world + 5)).unwrap(), Split { worlds_per_chunk: 2, chunks: 5 });
+        assert_eq!(
+            split(&g, 10, &limits(1 << 30, 1 << 30), 64, Some(2 * per_world + 5)).unwrap(),
+            Split { worlds_per_chunk: 2, chunks: 5 }
+        );
         // A chunk's dispatch stays within max_compute_workgroups_per_dimension.
         let mut l = limits(u64::MAX, u64::MAX);
         l.max_compute_workgroups_per_dimension = 2;
@@ -585,7 +684,11 @@ mod tests {
         let states = std::mem::size_of::<WorldState>() as u64;
         let err = split(&g, 5000, &limits(1 << 20, 1 << 30), 64, None).unwrap_err().to_string();
         let largest = (1u64 << 20) / states;
-        assert!(err.contains("max_storage_buffer_binding_size") && err.contains(&format!("the largest batch that fits is {largest} worlds")), "{err}");
+        assert!(
+            err.contains("max_storage_buffer_binding_size")
+                && err.contains(&format!("the largest batch that fits is {largest} worlds")),
+            "{err}"
+        );
         assert!(split(&g, largest as usize, &limits(1 << 20, 1 << 30), 64, None).is_ok());
         let err = split(&g, 5000, &limits(1 << 30, 1 << 20), 64, None).unwrap_err().to_string();
         assert!(err.contains("max_buffer_size"), "{err}");
@@ -605,8 +708,14 @@ mod tests {
         let g = Config::paper().grids;
         let src = shader_source(&g, 8);
         assert!(src.starts_with("// Generated by src/backend/gpu.rs"));
-        assert!(src.contains("const WORKGROUP_SIZE: u32 = 8u;") && src.contains(&format!("const WEIGHTS_PER_WORLD: u32 = {}u;", g.weights_per_world())));
-        let at: Vec<usize> = STAGES.iter().map(|s| src.find(&format!("// ---- shaders/{}.wgsl", s.name)).expect("stage included")).collect();
+        assert!(
+            src.contains("const WORKGROUP_SIZE: u32 = 8u;")
+                && src.contains(&format!("const WEIGHTS_PER_WORLD: u32 = {}u;", g.weights_per_world()))
+        );
+        let at: Vec<usize> = STAGES
+            .iter()
+            .map(|s| src.find(&format!("// ---- shaders/{}.wgsl", s.name)).expect("stage included"))
+            .collect();
         assert!(at.windows(2).all(|w| w[0] < w[1]), "{at:?}");
         assert!(!source(&g, 8, &["rng"]).contains("shaders/step.wgsl"));
     }

@@ -96,9 +96,8 @@ pub fn pred_windows(p: &Params, g: &Grids, x: [f32; 4]) -> [Window<2>; 2] {
     let n = g.predictor_grid;
     let r = 0.5 * p.world.retina;
     let m = p.agent.displacement_range;
-    let grid = |k: u32, pos: f32, disp: f32| {
-        Window::grid2(k * n * n, n, rbf::dim(pos, -r, r, n), rbf::dim(disp, -m, m, n))
-    };
+    let grid =
+        |k: u32, pos: f32, disp: f32| Window::grid2(k * n * n, n, rbf::dim(pos, -r, r, n), rbf::dim(disp, -m, m, n));
     [grid(0, x[0], x[1]), grid(1, x[2], x[3])]
 }
 
@@ -138,9 +137,8 @@ mod tests {
                     assert_eq!((u / 49) % 2, touch as usize, "touch half");
                 });
             }
-            arm_window(&p, &g, [180.0, 0.0, 7.0, -7.0], touch).for_each(|u, _| {
-                assert!(u < g.arm_units() && u / 2401 == touch as usize)
-            });
+            arm_window(&p, &g, [180.0, 0.0, 7.0, -7.0], touch)
+                .for_each(|u, _| assert!(u < g.arm_units() && u / 2401 == touch as usize));
         }
         for w in pred_windows(&p, &g, [7.0, 25.0, -7.0, -25.0]) {
             w.for_each(|u, _| assert!(u < g.pred_units()));

@@ -20,7 +20,8 @@ pub struct Dim {
 
 /// Cephes' coefficients of 2^f = 1 + f p(f) on [-0.5, 0.5], highest power first (also
 /// injected into the WGSL prelude as EXP2_C0..EXP2_C5).
-pub const EXP2_POLY: [f32; 6] = [1.535_336_2e-4, 1.339_887_4e-3, 9.618_437_4e-3, 5.550_332_5e-2, 2.402_264_8e-1, 6.931_472e-1];
+pub const EXP2_POLY: [f32; 6] =
+    [1.535_336_2e-4, 1.339_887_4e-3, 9.618_437_4e-3, 5.550_332_5e-2, 2.402_264_8e-1, 6.931_472e-1];
 
 /// 2^x for |x| <= 126 (0 below -126): the exponent from the bits, the fraction from
 /// Cephes' degree-6 polynomial on [-0.5, 0.5] (relative error below 2.5e-7). The same
@@ -262,8 +263,16 @@ mod tests {
     #[test]
     fn overlap_is_the_change_a_learning_step_makes() {
         let n = 7;
-        let a = Window::grid4(0, n, [dim(40.0, 0.0, 180.0, n), dim(100.0, 0.0, 180.0, n), dim(1.0, -7.0, 7.0, n), dim(-3.0, -7.0, 7.0, n)]);
-        let b = Window::grid4(0, n, [dim(55.0, 0.0, 180.0, n), dim(90.0, 0.0, 180.0, n), dim(2.5, -7.0, 7.0, n), dim(-1.0, -7.0, 7.0, n)]);
+        let a = Window::grid4(
+            0,
+            n,
+            [dim(40.0, 0.0, 180.0, n), dim(100.0, 0.0, 180.0, n), dim(1.0, -7.0, 7.0, n), dim(-3.0, -7.0, 7.0, n)],
+        );
+        let b = Window::grid4(
+            0,
+            n,
+            [dim(55.0, 0.0, 180.0, n), dim(90.0, 0.0, 180.0, n), dim(2.5, -7.0, 7.0, n), dim(-1.0, -7.0, 7.0, n)],
+        );
         let units = 2 * 7usize.pow(4);
         let mut w = vec![0.0f32; (units + 1) * 2];
         let before = eval::<2, 4>(&w, units, &[b]);

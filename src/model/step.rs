@@ -13,7 +13,9 @@ use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRE
 use super::rbf::{eval, learn, overlap, Window};
 use super::reinforcement::signal;
 use super::world::{self, Senses};
-use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN};
+use crate::layout::{
+    BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
+};
 use crate::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
 
 /// A world's weights, split into its networks.
@@ -32,7 +34,14 @@ impl<'a> Nets<'a> {
         let (arm, rest) = rest.split_at_mut(g.arm_len());
         let (p0, rest) = rest.split_at_mut(g.pred_len());
         let (p1, p2) = rest.split_at_mut(g.pred_len());
-        Nets { eye_units: g.eye_units(), arm_units: g.arm_units(), pred_units: g.pred_units(), eye, arm, pred: [p0, p1, p2] }
+        Nets {
+            eye_units: g.eye_units(),
+            arm_units: g.arm_units(),
+            pred_units: g.pred_units(),
+            eye,
+            arm,
+            pred: [p0, p1, p2],
+        }
     }
 }
 
@@ -88,7 +97,15 @@ pub fn run_block(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, w:
 }
 
 /// One step: learns from the transition into the sensed state, then acts.
-pub fn step(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, nets: &mut Nets, prev: &mut PrevWindows, m: &mut BlockMetrics) {
+pub fn step(
+    p: &Params,
+    g: &Grids,
+    spec: &BlockSpec,
+    s: &mut WorldState,
+    nets: &mut Nets,
+    prev: &mut PrevWindows,
+    m: &mut BlockMetrics,
+) {
     let wp = &p.world;
     let lp = &p.learning;
     let mut learning = s.phase == PHASE_TRAIN;
@@ -225,10 +242,20 @@ fn pin_of(s: &WorldState, k: usize) -> [f32; 4] {
 
 /// Actor-critic updates for the action taken at t-1 (paper §2.4) at the windows of s_{t-1};
 /// returns the per-output coefficients `c_j` (weight change = c_j a_i) of the eye and the arm.
-fn learn_controllers(p: &Params, s: &WorldState, nets: &mut Nets, prev: &PrevWindows, delta: [f32; 2]) -> ([f32; EYE_OUT], [f32; ARM_OUT]) {
+fn learn_controllers(
+    p: &Params,
+    s: &WorldState,
+    nets: &mut Nets,
+    prev: &PrevWindows,
+    delta: [f32; 2],
+) -> ([f32; EYE_OUT], [f32; ARM_OUT]) {
     let lp = &p.learning;
     let ae = lp.eta_a_eye * delta[0];
-    let ce = [ae * actor_gradient(s.eye_o[0], s.eye_on[0]), ae * actor_gradient(s.eye_o[1], s.eye_on[1]), lp.eta_c_eye * delta[0]];
+    let ce = [
+        ae * actor_gradient(s.eye_o[0], s.eye_on[0]),
+        ae * actor_gradient(s.eye_o[1], s.eye_on[1]),
+        lp.eta_c_eye * delta[0],
+    ];
     let aa = lp.eta_a_arm * delta[1];
     let ca = [
         aa * actor_gradient(s.arm_o[0], s.arm_on[0]),

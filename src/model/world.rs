@@ -198,18 +198,21 @@ mod tests {
     fn grasp_holds_and_carries_then_release_drops() {
         let (p, mut s) = touching();
         let w = &p.world;
-                act(w, &mut s, [0.0, 0.0], [0.0, -10.0], true);
+        act(w, &mut s, [0.0, 0.0], [0.0, -10.0], true);
         assert_eq!(s.held, 1);
         let hand = hand_position(w, s.joints);
-        assert!((s.food[0] - hand[0]).abs() < 1e-5 && (s.food[1] - (hand[1] + 0.25)).abs() < 1e-5, "food moves with the hand");
+        assert!(
+            (s.food[0] - hand[0]).abs() < 1e-5 && (s.food[1] - (hand[1] + 0.25)).abs() < 1e-5,
+            "food moves with the hand"
+        );
         assert_eq!(s.event, EVENT_NONE);
         let before = s.food;
-                act(w, &mut s, [0.0, 0.0], [5.0, 5.0], false);
+        act(w, &mut s, [0.0, 0.0], [5.0, 5.0], false);
         assert_eq!(s.held, 0);
         assert_eq!(s.food, before, "released where it is");
         // Grasping without touch holds nothing.
         s.food = [3.0, 5.0];
-                act(w, &mut s, [0.0, 0.0], [0.0, 0.0], true);
+        act(w, &mut s, [0.0, 0.0], [0.0, 0.0], true);
         assert_eq!(s.held, 0);
     }
 
@@ -231,7 +234,7 @@ mod tests {
         let mut s = WorldState::zeroed();
         s.joints = [150.0, 150.0];
         s.food = hand_position(w, s.joints);
-                act(w, &mut s, [0.0, 0.0], [0.0, 0.0], false);
+        act(w, &mut s, [0.0, 0.0], [0.0, 0.0], false);
         assert_eq!(s.event, EVENT_FELL);
 
         // Nothing happens for max_steps steps: time-out on the last one.
@@ -240,7 +243,7 @@ mod tests {
         s.food = [2.0, 3.0];
         s.eye = [0.0, 3.0];
         for k in 1..=w.max_steps {
-                        act(w, &mut s, [0.0, 0.0], [0.0, 0.0], false);
+            act(w, &mut s, [0.0, 0.0], [0.0, 0.0], false);
             let want = if k == w.max_steps { EVENT_TIMEOUT } else { EVENT_NONE };
             assert_eq!(s.event, want, "step {k}");
         }
@@ -254,7 +257,7 @@ mod tests {
         s.eye = [0.0, 4.0];
         s.joints = [170.0, 10.0];
         s.food = [1.0, 3.0];
-                let sen = sense(w, &s);
+        let sen = sense(w, &s);
         let m = act(w, &mut s, [8.0, -8.0], [25.0, -25.0], false);
         assert_eq!(s.eye, [3.5, 2.0]);
         assert_eq!(s.joints, [180.0, 0.0]);
