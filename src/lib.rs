@@ -3,12 +3,13 @@
 //!
 //! Data flow: `config` → `batch` (one `layout::Params` per world) → `backend` steps every
 //! world through `model::step` (sense, reinforce, learn, act) → test blocks → `metrics` →
-//! `output` (curves.csv, summary.json) → `plot` (the paper's figures).
+//! `run_dir` (curves.csv, summary.json, checkpoint.bin) → `plot` (the paper's figures) and
+//! `report`; `train` (the protocol), `merge`, `plot`, `report` and `bench` sit side by side
+//! above `run_dir`.
 
 pub mod backend;
 pub mod batch;
 pub mod bench;
-pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod error;
@@ -17,10 +18,10 @@ pub mod layout;
 pub mod merge;
 pub mod metrics;
 pub mod model;
-pub mod output;
 pub mod plot;
 pub mod report;
 pub mod rng;
+pub mod run_dir;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -5,7 +5,8 @@ use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
 use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, ReproduceArgs, SessionArgs, TrainArgs};
 use cumulearn::config::Config;
-use cumulearn::output;
+use cumulearn::run_dir::files::{self, command_line};
+use cumulearn::run_dir::Summary;
 use cumulearn::train::{resume, train, Outcome, TrainOptions};
 use std::path::PathBuf;
 
@@ -64,7 +65,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Plot(args) => run_plot(args),
         Command::Report { dirs } => {
             for dir in dirs {
-                let summary = cumulearn::report::load(&dir)?;
+                let summary = Summary::load(&dir)?;
                 println!(
                     "{}: {} worlds, {} trials, {} ({:.0} s)\n",
                     dir.display(),
@@ -117,22 +118,6 @@ fn options(out: PathBuf, s: &SessionArgs) -> TrainOptions {
     }
 }
 
-/// This process's command line as a shell would take it back (program name `cumulearn`).
-fn command_line() -> String {
-    let quote = |a: String| {
-        let plain = !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:+@%".contains(c));
-        if plain {
-            a
-        } else {
-            format!("'{}'", a.replace('\'', "'\\''"))
-        }
-    };
-    std::iter::once("cumulearn".to_string())
-        .chain(std::env::args_os().skip(1).map(|a| quote(a.to_string_lossy().into_owned())))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
     let out = args.out.clone().unwrap_or(default_out);
     let opts = TrainOptions { force: args.force, ..options(out.clone(), &args.session) };
@@ -153,12 +138,7 @@ fn print_outcome(outcome: &Outcome, out: &std::path::Path) {
         "{} worlds, {} trials each, on {} in {:.1} s",
         summary.worlds, summary.trials, summary.backend, summary.wall_seconds
     );
-    println!("condition\tfinal perf % (mean [95% CI])\tseeds reaching 50%");
-    for g in &summary.conditions {
-        let axes: String = g.axes.iter().map(|(k, v)| format!(" {k}={v}")).collect();
-        let diverged = if g.seeds_diverged > 0 { format!("\t({} diverged)", g.seeds_diverged) } else { String::new() };
-        println!("{}{axes}\t{}\t{}/{}{diverged}", g.condition, g.final_perf, g.seeds_reaching_50, g.seeds);
-    }
+    print!("{}", cumulearn::report::outcome_table(summary));
     println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
 }
 
@@ -171,7 +151,7 @@ fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     // The CSV is opened before any timing, so a bad path fails at once.
     let mut csv_out = match &args.out {
         Some(path) => {
-            output::check_new_file(path, args.force)?;
+            files::check_new_file(path, args.force)?;
             if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
                 std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
             }

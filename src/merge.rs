@@ -6,9 +6,9 @@
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::output::{self, CURVE_COLUMNS};
-use crate::report;
-use crate::train::{groups, Summary};
+use crate::run_dir::files::{self, CURVES};
+use crate::run_dir::summary::groups;
+use crate::run_dir::{Curves, CurvesWriter, Row, Summary};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -33,46 +33,24 @@ fn protocol(c: &Config) -> String {
     c.to_toml()
 }
 
-/// The training trials of the test blocks of a curves.csv's first world.
-fn block_trials(rows: &[String]) -> Vec<String> {
-    let world = rows.first().and_then(|r| r.split(',').next()).unwrap_or_default().to_string();
-    rows.iter()
-        .map(|r| r.split(',').collect::<Vec<_>>())
-        .filter(|f| f[0] == world)
-        .map(|f| f.get(3).copied().unwrap_or_default().to_string())
-        .collect()
-}
-
 struct Input {
     dir: PathBuf,
     summary: Summary,
-    header: String,
-    rows: Vec<String>,
+    curves: Curves,
 }
 
 fn read_input(dir: &Path) -> Result<(Input, Config)> {
-    let summary = report::load(dir)?;
-    let path = dir.join("config.toml");
-    if !path.exists() {
-        return Err(merge_error(format!(
-            "{} has no config.toml (a merged directory? merge the runs it came from)",
-            dir.display()
-        )));
-    }
-    let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-    let config = Config::layered(Some((&text, &path.display().to_string())), &[])?;
-    let path = dir.join("curves.csv");
-    let curves = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-    let mut lines = curves.lines().map(String::from);
-    let header = lines.next().unwrap_or_default();
-    if !header.starts_with(&CURVE_COLUMNS.join(",")) {
-        return Err(Error::Curves {
-            path,
-            line: 1,
-            message: format!("the header must start with {}", CURVE_COLUMNS.join(",")),
-        });
-    }
-    Ok((Input { dir: dir.to_path_buf(), summary, header, rows: lines.collect() }, config))
+    let summary = Summary::load(dir)?;
+    let config = files::read_config(dir)?.ok_or_else(|| {
+        merge_error(format!("{} has no config.toml (a merged directory? merge the runs it came from)", dir.display()))
+    })?;
+    let curves = Curves::read(&dir.join(CURVES))?;
+    Ok((Input { dir: dir.to_path_buf(), summary, curves }, config))
+}
+
+/// The training trials of a run's test blocks (of its first world).
+fn block_trials(c: &Curves) -> &[u32] {
+    &c.worlds[0].trials
 }
 
 /// Merges finished runs into `out`; returns the merged summary.
@@ -117,18 +95,26 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
             }
             Some(_) => {}
         }
-        if let Some(i0) = inputs.first().filter(|i0: &&Input| i0.header != input.header) {
+        if let Some(i0) = inputs.first().filter(|i0: &&Input| i0.curves.axes != input.curves.axes) {
             return Err(merge_error(format!(
                 "{} has other curves.csv columns than {}",
                 dir.display(),
                 i0.dir.display()
             )));
         }
-        if let Some(i0) = inputs.first().filter(|i0: &&Input| block_trials(&i0.rows) != block_trials(&input.rows)) {
+        if let Some(i0) = inputs.first().filter(|i0: &&Input| block_trials(&i0.curves) != block_trials(&input.curves)) {
             return Err(merge_error(format!(
                 "{} tested at other trials than {} (a run resumed off the test_every grid?)",
                 dir.display(),
                 i0.dir.display()
+            )));
+        }
+        if let Some(w) = input.curves.worlds.iter().find(|w| w.trials != input.curves.worlds[0].trials) {
+            return Err(merge_error(format!(
+                "{}: world {} has other test blocks than world {} (an unfinished run?)",
+                dir.display(),
+                w.world,
+                input.curves.worlds[0].world
             )));
         }
         inputs.push(input);
@@ -149,25 +135,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
         }
     }
 
-    output::prepare_dir(out, force)?;
-    let _lock = output::lock_dir(out)?;
-    output::remove_outputs(out)?;
+    files::prepare_dir(out, force)?;
+    let _lock = files::lock_dir(out)?;
+    files::remove_outputs(out)?;
     if let Some(line) = command {
-        output::write_file(&out.join("COMMAND"), format!("{line}\n").as_bytes())?;
+        files::record_command(out, line, false)?;
     }
-    let mut curves = format!("{}\n", inputs[0].header);
+    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes)?;
     let mut per_world = Vec::new();
     let mut offset = 0;
     for i in &inputs {
-        for row in &i.rows {
-            let (world, rest) = row
-                .split_once(',')
-                .ok_or_else(|| merge_error(format!("{}: a curves.csv row without fields", i.dir.display())))?;
-            let world: usize = world
-                .parse()
-                .map_err(|_| merge_error(format!("{}: world `{world}` is not a number", i.dir.display())))?;
-            curves.push_str(&format!("{},{rest}\n", world + offset));
-        }
+        let rows: Vec<Row> = i.curves.rows().into_iter().map(|r| Row { world: r.world + offset, ..r }).collect();
+        curves.write_rows(&rows)?;
         per_world.extend(i.summary.per_world.iter().cloned().map(|mut w| {
             w.world += offset;
             w
@@ -189,8 +168,6 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
         conditions: groups(&per_world),
         per_world,
     };
-    output::write_file(&out.join("curves.csv"), curves.as_bytes())?;
-    let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
-    output::write_file(&out.join("summary.json"), json.as_bytes())?;
+    summary.write(out)?;
     Ok(summary)
 }

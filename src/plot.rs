@@ -5,7 +5,8 @@
 use crate::config::Condition;
 use crate::error::{Error, Result};
 use crate::metrics::{final_value, interval, BlockRow, FINAL_BLOCKS};
-use crate::output::CURVE_COLUMNS;
+use crate::run_dir::files::CURVES;
+use crate::run_dir::{Curves, WorldCurve};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -21,108 +22,9 @@ pub const STACKED_SIZE: (u32, u32) = (960, 860);
 /// The embedded font, registered as "sans-serif" (no system font library is needed).
 const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
-/// One world's test blocks, in the order they were written.
-#[derive(Clone, Debug, PartialEq)]
-pub struct WorldCurve {
-    pub world: usize,
-    pub condition: Condition,
-    pub seed: u32,
-    /// Values of the sweep axes, in the order of `Curves::axes`.
-    pub axes: Vec<f64>,
-    pub trials: Vec<u32>,
-    pub rows: Vec<BlockRow>,
-}
-
-/// The contents of a curves.csv.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Curves {
-    pub axes: Vec<String>,
-    pub worlds: Vec<WorldCurve>,
-}
-
-/// Reads a curves.csv, possibly one that training is still appending to.
-pub fn read_curves(path: &Path) -> Result<Curves> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
-    let bad = |line: u64, message: String| Error::Curves { path: path.to_path_buf(), line, message };
-    // Rows are appended as blocks end: text after the last newline is a row not yet complete.
-    let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
-    let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(complete.as_bytes());
-    let header = reader.headers().map_err(|e| bad(1, e.to_string()))?.clone();
-    if header.len() < CURVE_COLUMNS.len() || header.iter().zip(CURVE_COLUMNS).any(|(a, b)| a != b) {
-        return Err(bad(1, format!("the header must start with {}", CURVE_COLUMNS.join(","))));
-    }
-    let axes: Vec<String> = header.iter().skip(CURVE_COLUMNS.len()).map(String::from).collect();
-    let mut worlds: Vec<WorldCurve> = Vec::new();
-    for record in reader.records() {
-        let record = record.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
-        let line = record.position().map_or(0, |p| p.line());
-        let (world, row) = parse_row(&record, &header).map_err(|m| bad(line, m))?;
-        match worlds.iter_mut().find(|w| w.world == world.world) {
-            None => worlds.push(world),
-            Some(w) if (w.condition, w.seed, &w.axes) != (world.condition, world.seed, &world.axes) => {
-                return Err(bad(line, format!("world {} changes its condition, seed or sweep values", w.world)));
-            }
-            Some(w) if w.trials.last() >= world.trials.last() => {
-                return Err(bad(line, format!("world {} goes back to trial {}", w.world, world.trials[0])));
-            }
-            Some(w) => {
-                w.trials.push(world.trials[0]);
-                w.rows.push(row);
-            }
-        }
-    }
-    if worlds.is_empty() {
-        return Err(bad(1, "no test blocks yet".into()));
-    }
-    Ok(Curves { axes, worlds })
-}
-
-/// One record as a world holding that one block.
-fn parse_row(
-    rec: &csv::StringRecord,
-    header: &csv::StringRecord,
-) -> std::result::Result<(WorldCurve, BlockRow), String> {
-    if rec.len() != header.len() {
-        return Err(format!("{} fields where the header has {}", rec.len(), header.len()));
-    }
-    fn num<T: std::str::FromStr>(
-        rec: &csv::StringRecord,
-        header: &csv::StringRecord,
-        i: usize,
-    ) -> std::result::Result<T, String> {
-        rec[i].parse().map_err(|_| format!("column `{}`: `{}` is not a number", &header[i], &rec[i]))
-    }
-    let condition = Condition::ALL
-        .into_iter()
-        .find(|c| c.name() == &rec[1])
-        .ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
-    let v: Vec<f64> = (4..rec.len()).map(|i| num(rec, header, i)).collect::<std::result::Result<_, _>>()?;
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(format!("column `{}`: `{}` is not a finite number", &header[i + 4], &rec[i + 4]));
-    }
-    let row =
-        BlockRow { perf: v[0], l_food: v[1], l_distr: v[2], touch: v[3], r_food: v[4], r_distr: v[5], r_touch: v[6] };
-    let world = WorldCurve {
-        world: num(rec, header, 0)?,
-        condition,
-        seed: num(rec, header, 2)?,
-        axes: v[7..].to_vec(),
-        trials: vec![num(rec, header, 3)?],
-        rows: vec![row],
-    };
-    Ok((world, row))
-}
-
-/// Whether a file name is one of the figures `plot` writes.
-pub fn is_figure(name: &str) -> bool {
-    let figure =
-        ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_"].iter().any(|p| name.starts_with(p));
-    figure && (name.ends_with(".png") || name.ends_with(".svg"))
-}
-
 /// Draws every figure the run has data for into `out` and returns the files written.
 pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
-    let curves = read_curves(&run_dir.join("curves.csv"))?;
+    let curves = Curves::read(&run_dir.join(CURVES))?;
     std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
     let groups = groups(&curves);
     let mut points: Vec<&[f64]> = groups.iter().map(|g| g.axes.as_slice()).collect();
@@ -654,7 +556,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("curves.csv");
         std::fs::write(&path, text).unwrap();
-        read_curves(&path)
+        Curves::read(&path)
     }
 
     fn row(world: usize, condition: &str, seed: u32, trial: u32, perf: f64) -> String {
@@ -678,39 +580,6 @@ mod tests {
         let s = spread(&c.worlds.iter().collect::<Vec<_>>(), |r| r.perf, 1);
         assert_eq!((s.trials, s.mean), (vec![500.0, 1000.0], vec![5.0, 20.0]));
         assert!((s.sd[0] - 50f64.sqrt()).abs() < 1e-12 && (s.sd[1] - 200f64.sqrt()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn reads_worlds_axes_and_drops_an_unfinished_last_row() {
-        let text = format!("{HEADER},learning.Re\n0,sub-tasks,3,500,12.00,1.00,2.00,3.00,0.1,0.2,0.3,15\n0,sub-tasks,3,1000,14.00,1.00,2.00,3.00,0.1,0.2,0.3,15\n0,sub-tasks,3,1500,1");
-        let c = curves_from(&text).unwrap();
-        assert_eq!(c.axes, vec!["learning.Re"]);
-        let w = &c.worlds[0];
-        assert_eq!(
-            (w.condition, w.seed, w.axes.clone(), w.trials.clone()),
-            (Condition::SubTasks, 3, vec![15.0], vec![500, 1000])
-        );
-        assert_eq!((w.rows[1].perf, w.rows[1].r_touch), (14.0, 0.3));
-    }
-
-    #[test]
-    fn bad_files_name_the_line_and_the_column() {
-        let err = |text: String| curves_from(&text).unwrap_err().to_string();
-        let e =
-            err(format!("{HEADER}\n{}0,intrinsic,1,1000,lots,1,2,3,0.1,0.2,0.3\n", row(0, "intrinsic", 1, 500, 0.0)));
-        assert!(e.contains("curves.csv, line 3") && e.contains("column `perf`: `lots` is not a number"), "{e}");
-        let e = err(format!("{HEADER},learning.Re\n{},NaN\n", row(0, "intrinsic", 1, 500, 0.0).trim_end()));
-        assert!(e.contains("line 2") && e.contains("column `learning.Re`: `NaN` is not a finite number"), "{e}");
-        let e = err(format!("{HEADER}\n{}", row(0, "lazy", 1, 500, 0.0)));
-        assert!(e.contains("line 2") && e.contains("unknown condition `lazy`"), "{e}");
-        let e = err(format!("{HEADER}\n0,intrinsic,1,500,3\n"));
-        assert!(e.contains("line 2") && e.contains("5 fields where the header has 11"), "{e}");
-        let e = err(format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 1000, 0.0), row(0, "intrinsic", 1, 500, 0.0)));
-        assert!(e.contains("line 3") && e.contains("goes back to trial 500"), "{e}");
-        let e = err(format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 0.0), row(0, "extrinsic", 1, 1000, 0.0)));
-        assert!(e.contains("line 3") && e.contains("world 0 changes"), "{e}");
-        assert!(err("trial,perf\n1,2\n".into()).contains("line 1: the header must start with world,condition,seed"));
-        assert!(err(format!("{HEADER}\n")).contains("no test blocks yet"));
     }
 
     #[test]

@@ -2,19 +2,8 @@
 //! interval, every seed's final performance and trials to 50% (a mean hides a condition
 //! where some seeds learn and others never do).
 
-use crate::error::{Error, Result};
-use crate::train::Summary;
+use crate::run_dir::Summary;
 use std::fmt::Write;
-use std::path::Path;
-
-pub fn load(dir: &Path) -> Result<Summary> {
-    let path = dir.join("summary.json");
-    if !path.exists() && dir.join("curves.csv").exists() {
-        return Err(Error::Unfinished { dir: dir.to_path_buf() });
-    }
-    let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-    serde_json::from_str(&text).map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() })
-}
 
 fn thousands(t: Option<u32>) -> String {
     t.map_or("never".to_string(), |t| format!("{}k", t as f64 / 1000.0))
@@ -40,6 +29,18 @@ pub fn markdown(s: &Summary) -> String {
         let t50: Vec<String> = members.iter().map(|w| thousands(w.trials_to_50)).collect();
         let f = &g.final_perf;
         writeln!(out, "| {} |{vals} {f} | {} | {} |", g.condition, finals.join(" "), t50.join(" ")).unwrap();
+    }
+    out
+}
+
+/// The table `train` prints when a run ends: one line per group, tab-separated.
+pub fn outcome_table(s: &Summary) -> String {
+    let mut out = String::from("condition\tfinal perf % (mean [95% CI])\tseeds reaching 50%\n");
+    for g in &s.conditions {
+        let axes: String = g.axes.iter().map(|(k, v)| format!(" {k}={v}")).collect();
+        let diverged = if g.seeds_diverged > 0 { format!("\t({} diverged)", g.seeds_diverged) } else { String::new() };
+        writeln!(out, "{}{axes}\t{}\t{}/{}{diverged}", g.condition, g.final_perf, g.seeds_reaching_50, g.seeds)
+            .unwrap();
     }
     out
 }

@@ -4,16 +4,14 @@
 
 use crate::backend::{self, Backend, BackendKind};
 use crate::batch::Batch;
-use crate::checkpoint::{self, Checkpoint};
-use crate::config::{Condition, Config};
+use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::layout::{BlockSpec, Field};
-use crate::metrics::{final_value, interval, trials_to, BlockRow, Interval};
-use crate::model::geometry::reachable_fraction;
-use crate::output::{self, CurvesWriter};
+use crate::metrics::BlockRow;
+use crate::run_dir::files::{self, CHECKPOINT, CURVES, SUMMARY};
+use crate::run_dir::summary::{summarize, Summary};
+use crate::run_dir::{Checkpoint, CurvesWriter};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -42,10 +40,10 @@ impl TrainOptions {
     }
 
     fn record_command(&self, append: bool) -> Result<()> {
-        let Some(line) = &self.command else { return Ok(()) };
-        let path = self.out.join("COMMAND");
-        let before = if append { std::fs::read_to_string(&path).unwrap_or_default() } else { String::new() };
-        output::write_file(&path, format!("{before}{line}\n").as_bytes())
+        match &self.command {
+            Some(line) => files::record_command(&self.out, line, append),
+            None => Ok(()),
+        }
     }
 }
 
@@ -58,63 +56,21 @@ pub enum Outcome {
     Stopped { trials: u32 },
 }
 
-#[derive(Clone, Debug, Serialize, serde::Deserialize)]
-pub struct WorldSummary {
-    pub world: usize,
-    pub condition: Condition,
-    pub seed: u32,
-    pub axes: BTreeMap<String, f64>,
-    /// Mean performance (%) over the last 10 test blocks.
-    pub final_perf: f64,
-    /// Training trials until the 10-block running mean of performance first reaches 50%.
-    pub trials_to_50: Option<u32>,
-    /// Training trials at the first test block whose state was non-finite (or the run's end,
-    /// for a non-finite weight the world no longer read).
-    #[serde(default)]
-    pub diverged_by: Option<u32>,
-}
-
-#[derive(Clone, Debug, Serialize, serde::Deserialize)]
-pub struct GroupSummary {
-    pub condition: Condition,
-    pub axes: BTreeMap<String, f64>,
-    /// Final performance (%): mean over seeds and its 95% interval.
-    pub final_perf: Interval,
-    /// Seeds whose running mean reached 50%.
-    pub seeds_reaching_50: usize,
-    /// Seeds whose weights turned non-finite.
-    #[serde(default)]
-    pub seeds_diverged: usize,
-    pub seeds: usize,
-}
-
-#[derive(Clone, Debug, Serialize, serde::Deserialize)]
-pub struct Summary {
-    pub backend: String,
-    pub trials: u32,
-    pub worlds: usize,
-    pub wall_seconds: f64,
-    /// Fraction of the table the hand can reach (caps performance).
-    pub reachable_fraction: f64,
-    pub conditions: Vec<GroupSummary>,
-    pub per_world: Vec<WorldSummary>,
-}
-
 /// Runs the config's batch from the start into a new run directory.
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     let batch = Batch::from_config(config)?;
-    output::prepare_dir(&opts.out, opts.force)?;
-    let _lock = output::lock_dir(&opts.out)?;
+    files::prepare_dir(&opts.out, opts.force)?;
+    let _lock = files::lock_dir(&opts.out)?;
     // Checked again under the lock: a run may have filled the directory in between.
-    output::prepare_dir(&opts.out, opts.force)?;
+    files::prepare_dir(&opts.out, opts.force)?;
     // The backend first: a run that cannot start leaves an earlier run's files alone.
     let backend = backend::create(opts.backend.unwrap_or(BackendKind::Auto), batch.grids, batch.params())?;
     // Under --force, nothing of an earlier run may be taken for this one's: its checkpoint,
     // summary and figures go (other files in the directory stay).
-    output::remove_outputs(&opts.out)?;
+    files::remove_outputs(&opts.out)?;
     opts.record_command(false)?;
-    output::write_file(&opts.out.join("config.toml"), config.to_toml().as_bytes())?;
-    let curves = CurvesWriter::create(&opts.out.join("curves.csv"), &batch.axes)?;
+    files::write_config(&opts.out, config)?;
+    let curves = CurvesWriter::create(&opts.out.join(CURVES), &batch.axes)?;
     let start = Checkpoint {
         config: config.to_toml(),
         backend: backend.name(),
@@ -139,12 +95,12 @@ fn same_bits(a: &str, b: &str) -> bool {
 /// if given: curves.csv is cut back to the checkpoint and the run goes on as if never stopped.
 pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let dir = &opts.out;
-    let path = dir.join(checkpoint::FILE);
+    let path = dir.join(CHECKPOINT);
     // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
-    if !path.exists() && dir.join("curves.csv").exists() {
+    if !path.exists() && dir.join(CURVES).exists() {
         return Err(Error::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() });
     }
-    let _lock = if path.exists() { Some(output::lock_dir(dir)?) } else { None };
+    let _lock = if path.exists() { Some(files::lock_dir(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
     let origin = format!("the config in {}", path.display());
     let sets: Vec<(String, toml::Value)> =
@@ -160,7 +116,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
         });
     }
     // (Complete but without a summary: killed between the last checkpoint and the summary.)
-    if config.run.trials == done && dir.join("summary.json").exists() {
+    if config.run.trials == done && dir.join(SUMMARY).exists() {
         return Err(Error::Checkpoint {
             path,
             message: format!("the run is complete at {done} trials; pass --trials with more to train further"),
@@ -186,11 +142,11 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
         eprintln!("note: resuming on {now}, the run so far ran on {last}; the two agree within the tolerances of docs/gpu.md, not bit for bit (--backend picks one)");
         ckpt.backend = format!("{}, then {now}", ckpt.backend);
     }
-    let curves = CurvesWriter::append(&dir.join("curves.csv"), ckpt.curves_bytes)?;
+    let curves = CurvesWriter::append(&dir.join(CURVES), ckpt.curves_bytes)?;
     // The files change only once the checkpoint, the backend and curves.csv have been accepted.
-    output::remove_file(&dir.join("summary.json"))?;
+    files::remove_file(&dir.join(SUMMARY))?;
     opts.record_command(true)?;
-    output::write_file(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+    files::write_config(dir, &config)?;
     ckpt.config = config.to_toml();
     ckpt.save(dir)?;
     run(&batch, backend, curves, ckpt, opts)
@@ -251,8 +207,7 @@ fn run(
         return Ok(Outcome::Stopped { trials: done });
     }
     let summary = summarize(batch, &at, wall_before + start.elapsed().as_secs_f64());
-    let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
-    output::write_file(&opts.out.join("summary.json"), json.as_bytes())?;
+    summary.write(&opts.out)?;
     Ok(Outcome::Finished(summary))
 }
 
@@ -345,57 +300,4 @@ fn clock(secs: f64) -> String {
     }
     let s = secs.round() as u64;
     format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
-}
-
-fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
-    let (perf, trials) = (&at.perf, &at.block_trials);
-    let per_world: Vec<WorldSummary> = batch
-        .worlds
-        .iter()
-        .enumerate()
-        .map(|(i, w)| WorldSummary {
-            world: i,
-            condition: w.condition,
-            seed: w.seed,
-            axes: batch.axes.iter().cloned().zip(batch.axis_values(i)).collect(),
-            final_perf: final_value(&perf[i]),
-            trials_to_50: trials_to(&perf[i], trials, 50.0),
-            diverged_by: at.diverged[i],
-        })
-        .collect();
-    Summary {
-        backend: at.backend.clone(),
-        trials: batch.run.trials,
-        worlds: batch.worlds.len(),
-        wall_seconds: wall,
-        reachable_fraction: reachable_fraction(&batch.worlds[0].params.world),
-        conditions: groups(&per_world),
-        per_world,
-    }
-}
-
-/// The worlds grouped by condition and sweep point, in order of first appearance: final
-/// performance over the group's seeds and how many reached 50% or diverged.
-pub fn groups(per_world: &[WorldSummary]) -> Vec<GroupSummary> {
-    let mut groups: Vec<GroupSummary> = Vec::new();
-    let key = |w: &WorldSummary| (w.condition, w.axes.values().map(|v| v.to_bits()).collect::<Vec<_>>());
-    let mut seen: Vec<(Condition, Vec<u64>)> = Vec::new();
-    for w in per_world {
-        let k = key(w);
-        if seen.contains(&k) {
-            continue;
-        }
-        let members: Vec<&WorldSummary> = per_world.iter().filter(|v| key(v) == k).collect();
-        let finals: Vec<f64> = members.iter().map(|v| v.final_perf).collect();
-        groups.push(GroupSummary {
-            condition: w.condition,
-            axes: w.axes.clone(),
-            final_perf: interval(&finals),
-            seeds_reaching_50: members.iter().filter(|v| v.trials_to_50.is_some()).count(),
-            seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
-            seeds: members.len(),
-        });
-        seen.push(k);
-    }
-    groups
 }

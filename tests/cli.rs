@@ -44,7 +44,7 @@ fn short_run_writes_curves_config_and_summary() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["conditions"].as_array().unwrap().len(), 3);
     assert_eq!(summary["per_world"].as_array().unwrap().len(), 6);
-    let table = cumulearn::report::markdown(&cumulearn::report::load(&out).unwrap());
+    let table = cumulearn::report::markdown(&cumulearn::run_dir::Summary::load(&out).unwrap());
     let rows: Vec<&str> = table.lines().skip(2).collect();
     assert_eq!(rows.len(), 3, "{table}");
     assert!(rows[2].starts_with("| intrinsic |"), "{table}");
@@ -110,7 +110,7 @@ fn worlds_whose_learning_diverges_are_flagged() {
         stderr(&o)
     );
     assert!(!stderr(&o).contains("world 0"), "{}", stderr(&o));
-    let s = cumulearn::report::load(&out).unwrap();
+    let s = cumulearn::run_dir::Summary::load(&out).unwrap();
     assert_eq!(s.per_world.iter().map(|w| w.diverged_by).collect::<Vec<_>>(), vec![None, Some(250)]);
     assert_eq!(s.conditions.iter().map(|g| g.seeds_diverged).collect::<Vec<_>>(), vec![0, 1]);
     let table = cumulearn::report::markdown(&s);
@@ -325,7 +325,7 @@ fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
         std::fs::read_dir(d)
             .unwrap()
             .flatten()
-            .filter(|e| cumulearn::plot::is_figure(&e.file_name().to_string_lossy()))
+            .filter(|e| cumulearn::run_dir::files::is_figure(&e.file_name().to_string_lossy()))
             .count()
     };
     assert!(figures(&out) > 0);
@@ -427,9 +427,10 @@ fn runs_made_apart_merge_into_the_batch_they_split() {
         rows
     };
     assert_eq!(rows(&merged), rows(&whole));
-    let (m, w) = (cumulearn::report::load(&merged).unwrap(), cumulearn::report::load(&whole).unwrap());
+    let (m, w) =
+        (cumulearn::run_dir::Summary::load(&merged).unwrap(), cumulearn::run_dir::Summary::load(&whole).unwrap());
     assert_eq!(m.worlds, 9);
-    let key = |s: &cumulearn::train::Summary| {
+    let key = |s: &cumulearn::run_dir::Summary| {
         let mut v: Vec<_> =
             s.per_world.iter().map(|x| (x.condition, x.seed, x.final_perf.to_bits(), x.trials_to_50)).collect();
         v.sort();

@@ -12,6 +12,7 @@
 //! that precedes it. Written to a temporary file and renamed, so a crash while writing leaves
 //! the previous checkpoint whole.
 
+use super::files::{CHECKPOINT as FILE, CHECKPOINT_TMP as TMP};
 use crate::error::{Error, Result};
 use crate::layout::WorldState;
 use std::fs;
@@ -21,9 +22,6 @@ use std::path::Path;
 const MAGIC: &[u8; 8] = b"CUMULCK2";
 /// The format before the backend and divergence sections.
 const OLD_MAGIC: &[u8; 8] = b"CUMULCK1";
-pub const FILE: &str = "checkpoint.bin";
-/// Where a checkpoint is written before it replaces the last one.
-pub const TMP: &str = "checkpoint.bin.tmp";
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
@@ -40,7 +38,7 @@ pub struct Checkpoint {
     /// Per world, performance (%) in each of those blocks.
     pub perf: Vec<Vec<f64>>,
     /// Per world, the training trials at the first test block that found it non-finite
-    /// (`train::flag_divergence`; `None`: all finite so far).
+    /// (`train`; `None`: all finite so far).
     pub diverged: Vec<Option<u32>>,
     pub states: Vec<WorldState>,
     pub weights: Vec<f32>,

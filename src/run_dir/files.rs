@@ -1,13 +1,32 @@
-//! What a run leaves in its directory: `config.toml` (resolved), `curves.csv` (one row per
-//! world per test block, flushed as it goes so a crash loses nothing written),
-//! `checkpoint.bin` (crate::checkpoint), `summary.json`, `COMMAND` (the command lines that
-//! made it).
+//! The names of a run directory's files, the lock one writer holds on it, and the small files
+//! (COMMAND, config.toml); every whole-file write is atomic.
 
-use crate::batch::Batch;
+use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::metrics::BlockRow;
 use std::fs;
 use std::path::{Path, PathBuf};
+
+/// The command lines that made the run, one per line (a `resume` adds its own).
+pub const COMMAND: &str = "COMMAND";
+/// The resolved config (rerun it with `--config`).
+pub const CONFIG: &str = "config.toml";
+/// One row per world per test block (`curves`).
+pub const CURVES: &str = "curves.csv";
+/// Final performance per world and group (`summary`).
+pub const SUMMARY: &str = "summary.json";
+/// States and weights to continue from (`checkpoint`).
+pub const CHECKPOINT: &str = "checkpoint.bin";
+/// Where a checkpoint is written before it replaces the last one.
+pub const CHECKPOINT_TMP: &str = "checkpoint.bin.tmp";
+/// The lock a process holds on a run directory while it writes it.
+pub const LOCK: &str = ".cumulearn.lock";
+/// How the names of the figures `plot` writes start (each as .svg and .png).
+pub const FIGURE_PREFIXES: [&str; 4] = ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_"];
+
+/// Whether a file name is one of the figures `plot` writes.
+pub fn is_figure(name: &str) -> bool {
+    FIGURE_PREFIXES.iter().any(|p| name.starts_with(p)) && (name.ends_with(".png") || name.ends_with(".svg"))
+}
 
 /// Creates `dir`, refusing one that already holds files unless `force`.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
@@ -28,9 +47,6 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     let _ = fs::remove_file(probe);
     Ok(())
 }
-
-/// The lock a process holds on a run directory while it writes it.
-pub const LOCK: &str = ".cumulearn.lock";
 
 /// Locks `dir` for this process (an advisory lock the OS drops when the process ends, crash
 /// or not): two runs writing one directory would interleave their files.
@@ -54,11 +70,8 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
     let entries = fs::read_dir(dir).map_err(|source| Error::Read { path: dir.to_path_buf(), source })?;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let ours =
-            ["COMMAND", "config.toml", "curves.csv", "summary.json", crate::checkpoint::FILE, crate::checkpoint::TMP]
-                .contains(&name.as_str())
-                || crate::plot::is_figure(&name);
-        if ours {
+        let ours = [COMMAND, CONFIG, CURVES, SUMMARY, CHECKPOINT, CHECKPOINT_TMP].contains(&name.as_str());
+        if ours || is_figure(&name) {
             remove_file(&e.path())?;
         }
     }
@@ -92,76 +105,43 @@ pub fn remove_file(path: &Path) -> Result<()> {
     }
 }
 
-pub const CURVE_COLUMNS: [&str; 11] =
-    ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"];
-
-pub struct CurvesWriter {
-    path: PathBuf,
-    out: csv::Writer<fs::File>,
+/// This process's command line as a shell would take it back (program name `cumulearn`):
+/// what COMMAND records.
+pub fn command_line() -> String {
+    let quote = |a: String| {
+        let plain = !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:+@%".contains(c));
+        if plain {
+            a
+        } else {
+            format!("'{}'", a.replace('\'', "'\\''"))
+        }
+    };
+    std::iter::once("cumulearn".to_string())
+        .chain(std::env::args_os().skip(1).map(|a| quote(a.to_string_lossy().into_owned())))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
-impl CurvesWriter {
-    pub fn create(path: &Path, axes: &[String]) -> Result<CurvesWriter> {
-        let file = fs::File::create(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-        let mut w = CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file) };
-        let header: Vec<&str> = CURVE_COLUMNS.iter().copied().chain(axes.iter().map(|s| s.as_str())).collect();
-        w.record(&header)?;
-        Ok(w)
-    }
+/// Records `line` in `dir`'s COMMAND, after the lines already there if `append`.
+pub fn record_command(dir: &Path, line: &str, append: bool) -> Result<()> {
+    let path = dir.join(COMMAND);
+    let before = if append { fs::read_to_string(&path).unwrap_or_default() } else { String::new() };
+    write_file(&path, format!("{before}{line}\n").as_bytes())
+}
 
-    /// Reopens a run's curves.csv to append after its first `bytes` bytes (a checkpoint's
-    /// count), dropping rows written after that checkpoint.
-    pub fn append(path: &Path, bytes: u64) -> Result<CurvesWriter> {
-        let file = fs::OpenOptions::new()
-            .write(true)
-            .open(path)
-            .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
-        let len = file.metadata().map_err(|source| Error::Read { path: path.to_path_buf(), source })?.len();
-        if len < bytes {
-            return Err(Error::Checkpoint {
-                path: path.to_path_buf(),
-                message: format!("{len} bytes, fewer than the {bytes} the checkpoint accounts for: the file was replaced or truncated since"),
-            });
-        }
-        let cut = |mut f: &fs::File| -> std::io::Result<()> {
-            use std::io::{Seek, SeekFrom};
-            f.set_len(bytes)?;
-            f.seek(SeekFrom::End(0))?;
-            Ok(())
-        };
-        cut(&file).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-        Ok(CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file) })
-    }
+/// Writes the resolved config as `dir`'s config.toml.
+pub fn write_config(dir: &Path, config: &Config) -> Result<()> {
+    write_file(&dir.join(CONFIG), config.to_toml().as_bytes())
+}
 
-    /// Bytes written so far, on disk before a checkpoint counts them.
-    pub fn bytes(&mut self) -> Result<u64> {
-        use std::io::Seek;
-        self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })?;
-        let mut file: &fs::File = self.out.get_ref();
-        file.sync_data()
-            .and_then(|_| file.stream_position())
-            .map_err(|source| Error::Write { path: self.path.clone(), source })
+/// The config in `dir`'s config.toml, `None` where there is none (a merged directory).
+pub fn read_config(dir: &Path) -> Result<Option<Config>> {
+    let path = dir.join(CONFIG);
+    if !path.exists() {
+        return Ok(None);
     }
-
-    fn record<I: IntoIterator<Item = T>, T: AsRef<[u8]>>(&mut self, rec: I) -> Result<()> {
-        self.out.write_record(rec).map_err(|e| Error::Write { path: self.path.clone(), source: e.into() })
-    }
-
-    /// One row per world for the block that ended after `trial` training trials.
-    pub fn write_block(&mut self, batch: &Batch, trial: u32, rows: &[BlockRow]) -> Result<()> {
-        for (i, (w, r)) in batch.worlds.iter().zip(rows).enumerate() {
-            let mut rec = vec![i.to_string(), w.condition.to_string(), w.seed.to_string(), trial.to_string()];
-            for v in [r.perf, r.l_food, r.l_distr, r.touch] {
-                rec.push(format!("{v:.2}"));
-            }
-            for v in [r.r_food, r.r_distr, r.r_touch] {
-                rec.push(format!("{v:.6}"));
-            }
-            rec.extend(batch.axis_values(i).iter().map(|v| v.to_string()));
-            self.record(&rec)?;
-        }
-        self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })
-    }
+    let text = fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
+    Config::layered(Some((&text, &path.display().to_string())), &[]).map(Some)
 }
 
 #[cfg(test)]

@@ -1,0 +1,305 @@
+//! A run's `curves.csv`: one row per world per test block, written block by block as blocks
+//! end (flushed, so a crash loses nothing written) and read back by `plot`, `merge` and
+//! `resume`. Columns: `COLUMNS`, then one per sweep axis. Percentages have 2 decimals, mean
+//! reinforcements 6, sweep values their shortest decimal.
+
+use crate::batch::Batch;
+use crate::config::Condition;
+use crate::error::{Error, Result};
+use crate::metrics::BlockRow;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// The columns every curves.csv starts with.
+pub const COLUMNS: [&str; 11] =
+    ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"];
+
+pub struct CurvesWriter {
+    path: PathBuf,
+    out: csv::Writer<fs::File>,
+}
+
+impl CurvesWriter {
+    pub fn create(path: &Path, axes: &[String]) -> Result<CurvesWriter> {
+        let file = fs::File::create(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
+        let mut w = CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file) };
+        let header: Vec<&str> = COLUMNS.iter().copied().chain(axes.iter().map(|s| s.as_str())).collect();
+        w.record(&header)?;
+        Ok(w)
+    }
+
+    /// Reopens a run's curves.csv to append after its first `bytes` bytes (a checkpoint's
+    /// count), dropping rows written after that checkpoint.
+    pub fn append(path: &Path, bytes: u64) -> Result<CurvesWriter> {
+        let file = fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+        let len = file.metadata().map_err(|source| Error::Read { path: path.to_path_buf(), source })?.len();
+        if len < bytes {
+            return Err(Error::Checkpoint {
+                path: path.to_path_buf(),
+                message: format!("{len} bytes, fewer than the {bytes} the checkpoint accounts for: the file was replaced or truncated since"),
+            });
+        }
+        let cut = |mut f: &fs::File| -> std::io::Result<()> {
+            use std::io::{Seek, SeekFrom};
+            f.set_len(bytes)?;
+            f.seek(SeekFrom::End(0))?;
+            Ok(())
+        };
+        cut(&file).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
+        Ok(CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file) })
+    }
+
+    /// Bytes written so far, on disk before a checkpoint counts them.
+    pub fn bytes(&mut self) -> Result<u64> {
+        use std::io::Seek;
+        self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })?;
+        let mut file: &fs::File = self.out.get_ref();
+        file.sync_data()
+            .and_then(|_| file.stream_position())
+            .map_err(|source| Error::Write { path: self.path.clone(), source })
+    }
+
+    fn record<I: IntoIterator<Item = T>, T: AsRef<[u8]>>(&mut self, rec: I) -> Result<()> {
+        self.out.write_record(rec).map_err(|e| Error::Write { path: self.path.clone(), source: e.into() })
+    }
+
+    /// One row per world for the block that ended after `trial` training trials.
+    pub fn write_block(&mut self, batch: &Batch, trial: u32, rows: &[BlockRow]) -> Result<()> {
+        let rows: Vec<Row> = batch
+            .worlds
+            .iter()
+            .zip(rows)
+            .enumerate()
+            .map(|(i, (w, r))| Row {
+                world: i,
+                condition: w.condition,
+                seed: w.seed,
+                trial,
+                block: *r,
+                axes: batch.axis_values(i),
+            })
+            .collect();
+        self.write_rows(&rows)
+    }
+
+    /// Rows as they are, then a flush.
+    pub fn write_rows(&mut self, rows: &[Row]) -> Result<()> {
+        for r in rows {
+            let mut rec = vec![r.world.to_string(), r.condition.to_string(), r.seed.to_string(), r.trial.to_string()];
+            let b = &r.block;
+            for v in [b.perf, b.l_food, b.l_distr, b.touch] {
+                rec.push(format!("{v:.2}"));
+            }
+            for v in [b.r_food, b.r_distr, b.r_touch] {
+                rec.push(format!("{v:.6}"));
+            }
+            rec.extend(r.axes.iter().map(|v| v.to_string()));
+            self.record(&rec)?;
+        }
+        self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })
+    }
+}
+
+/// One row of curves.csv: one world's measures in one test block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub world: usize,
+    pub condition: Condition,
+    pub seed: u32,
+    /// Training trials done before the block.
+    pub trial: u32,
+    pub block: BlockRow,
+    /// Values of the sweep axes, in the header's order.
+    pub axes: Vec<f64>,
+}
+
+/// One world's test blocks, in the order they were written.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldCurve {
+    pub world: usize,
+    pub condition: Condition,
+    pub seed: u32,
+    /// Values of the sweep axes, in the order of `Curves::axes`.
+    pub axes: Vec<f64>,
+    pub trials: Vec<u32>,
+    pub rows: Vec<BlockRow>,
+}
+
+/// The contents of a curves.csv.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curves {
+    pub axes: Vec<String>,
+    pub worlds: Vec<WorldCurve>,
+}
+
+impl Curves {
+    /// Rows block by block, each block's worlds in order: the order training writes them.
+    pub fn rows(&self) -> Vec<Row> {
+        let blocks = self.worlds.iter().map(|w| w.trials.len()).max().unwrap_or(0);
+        let mut rows = Vec::new();
+        for b in 0..blocks {
+            for w in self.worlds.iter().filter(|w| b < w.trials.len()) {
+                rows.push(Row {
+                    world: w.world,
+                    condition: w.condition,
+                    seed: w.seed,
+                    trial: w.trials[b],
+                    block: w.rows[b],
+                    axes: w.axes.clone(),
+                });
+            }
+        }
+        rows
+    }
+
+    /// Reads a curves.csv, possibly one that training is still appending to: text after the
+    /// last newline is a row not yet complete and is left out.
+    pub fn read(path: &Path) -> Result<Curves> {
+        read_curves(path)
+    }
+}
+
+fn read_curves(path: &Path) -> Result<Curves> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+    let bad = |line: u64, message: String| Error::Curves { path: path.to_path_buf(), line, message };
+    // Rows are appended as blocks end: text after the last newline is a row not yet complete.
+    let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(complete.as_bytes());
+    let header = reader.headers().map_err(|e| bad(1, e.to_string()))?.clone();
+    if header.len() < COLUMNS.len() || header.iter().zip(COLUMNS).any(|(a, b)| a != b) {
+        return Err(bad(1, format!("the header must start with {}", COLUMNS.join(","))));
+    }
+    let axes: Vec<String> = header.iter().skip(COLUMNS.len()).map(String::from).collect();
+    let mut worlds: Vec<WorldCurve> = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let (world, row) = parse_row(&record, &header).map_err(|m| bad(line, m))?;
+        match worlds.iter_mut().find(|w| w.world == world.world) {
+            None => worlds.push(world),
+            Some(w) if (w.condition, w.seed, &w.axes) != (world.condition, world.seed, &world.axes) => {
+                return Err(bad(line, format!("world {} changes its condition, seed or sweep values", w.world)));
+            }
+            Some(w) if w.trials.last() >= world.trials.last() => {
+                return Err(bad(line, format!("world {} goes back to trial {}", w.world, world.trials[0])));
+            }
+            Some(w) => {
+                w.trials.push(world.trials[0]);
+                w.rows.push(row);
+            }
+        }
+    }
+    if worlds.is_empty() {
+        return Err(bad(1, "no test blocks yet".into()));
+    }
+    Ok(Curves { axes, worlds })
+}
+
+/// One record as a world holding that one block.
+fn parse_row(
+    rec: &csv::StringRecord,
+    header: &csv::StringRecord,
+) -> std::result::Result<(WorldCurve, BlockRow), String> {
+    if rec.len() != header.len() {
+        return Err(format!("{} fields where the header has {}", rec.len(), header.len()));
+    }
+    fn num<T: std::str::FromStr>(
+        rec: &csv::StringRecord,
+        header: &csv::StringRecord,
+        i: usize,
+    ) -> std::result::Result<T, String> {
+        rec[i].parse().map_err(|_| format!("column `{}`: `{}` is not a number", &header[i], &rec[i]))
+    }
+    let condition = Condition::ALL
+        .into_iter()
+        .find(|c| c.name() == &rec[1])
+        .ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
+    let v: Vec<f64> = (4..rec.len()).map(|i| num(rec, header, i)).collect::<std::result::Result<_, _>>()?;
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(format!("column `{}`: `{}` is not a finite number", &header[i + 4], &rec[i + 4]));
+    }
+    let row =
+        BlockRow { perf: v[0], l_food: v[1], l_distr: v[2], touch: v[3], r_food: v[4], r_distr: v[5], r_touch: v[6] };
+    let world = WorldCurve {
+        world: num(rec, header, 0)?,
+        condition,
+        seed: num(rec, header, 2)?,
+        axes: v[7..].to_vec(),
+        trials: vec![num(rec, header, 3)?],
+        rows: vec![row],
+    };
+    Ok((world, row))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEADER: &str = "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch";
+
+    fn curves_from(text: &str) -> Result<Curves> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curves.csv");
+        std::fs::write(&path, text).unwrap();
+        Curves::read(&path)
+    }
+
+    fn row(world: usize, condition: &str, seed: u32, trial: u32, perf: f64) -> String {
+        format!("{world},{condition},{seed},{trial},{perf:.2},1.00,2.00,3.00,0.100000,0.200000,0.300000\n")
+    }
+
+    #[test]
+    fn reads_worlds_axes_and_drops_an_unfinished_last_row() {
+        let text = format!("{HEADER},learning.Re\n0,sub-tasks,3,500,12.00,1.00,2.00,3.00,0.1,0.2,0.3,15\n0,sub-tasks,3,1000,14.00,1.00,2.00,3.00,0.1,0.2,0.3,15\n0,sub-tasks,3,1500,1");
+        let c = curves_from(&text).unwrap();
+        assert_eq!(c.axes, vec!["learning.Re"]);
+        let w = &c.worlds[0];
+        assert_eq!(
+            (w.condition, w.seed, w.axes.clone(), w.trials.clone()),
+            (Condition::SubTasks, 3, vec![15.0], vec![500, 1000])
+        );
+        assert_eq!((w.rows[1].perf, w.rows[1].r_touch), (14.0, 0.3));
+    }
+
+    #[test]
+    fn bad_files_name_the_line_and_the_column() {
+        let err = |text: String| curves_from(&text).unwrap_err().to_string();
+        let e =
+            err(format!("{HEADER}\n{}0,intrinsic,1,1000,lots,1,2,3,0.1,0.2,0.3\n", row(0, "intrinsic", 1, 500, 0.0)));
+        assert!(e.contains("curves.csv, line 3") && e.contains("column `perf`: `lots` is not a number"), "{e}");
+        let e = err(format!("{HEADER},learning.Re\n{},NaN\n", row(0, "intrinsic", 1, 500, 0.0).trim_end()));
+        assert!(e.contains("line 2") && e.contains("column `learning.Re`: `NaN` is not a finite number"), "{e}");
+        let e = err(format!("{HEADER}\n{}", row(0, "lazy", 1, 500, 0.0)));
+        assert!(e.contains("line 2") && e.contains("unknown condition `lazy`"), "{e}");
+        let e = err(format!("{HEADER}\n0,intrinsic,1,500,3\n"));
+        assert!(e.contains("line 2") && e.contains("5 fields where the header has 11"), "{e}");
+        let e = err(format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 1000, 0.0), row(0, "intrinsic", 1, 500, 0.0)));
+        assert!(e.contains("line 3") && e.contains("goes back to trial 500"), "{e}");
+        let e = err(format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 0.0), row(0, "extrinsic", 1, 1000, 0.0)));
+        assert!(e.contains("line 3") && e.contains("world 0 changes"), "{e}");
+        assert!(err("trial,perf\n1,2\n".into()).contains("line 1: the header must start with world,condition,seed"));
+        assert!(err(format!("{HEADER}\n")).contains("no test blocks yet"));
+    }
+
+    #[test]
+    fn rows_written_back_give_the_same_bytes() {
+        // Two blocks of two worlds with a sweep axis, as training writes them.
+        let text = format!(
+            "{HEADER},learning.Re,agent.test_noise\n{}{}{}{}",
+            row(0, "intrinsic", 1, 500, 12.5).replace('\n', ",5,0.05\n"),
+            row(1, "extrinsic", 2, 500, 0.0).replace('\n', ",45,1\n"),
+            row(0, "intrinsic", 1, 1000, 33.25).replace('\n', ",5,0.05\n"),
+            row(1, "extrinsic", 2, 1000, 100.0).replace('\n', ",45,1\n"),
+        );
+        let c = curves_from(&text).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("again.csv");
+        let mut w = CurvesWriter::create(&path, &c.axes).unwrap();
+        w.write_rows(&c.rows()).unwrap();
+        drop(w);
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+    }
+}

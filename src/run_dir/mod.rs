@@ -1,0 +1,13 @@
+//! A run directory and every file it holds, each named, written and read here and nowhere
+//! else: `files` (the names, the lock, COMMAND, config.toml, atomic writes), `curves`
+//! (curves.csv), `summary` (summary.json), `checkpoint` (checkpoint.bin). The commands that
+//! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
+
+pub mod checkpoint;
+pub mod curves;
+pub mod files;
+pub mod summary;
+
+pub use checkpoint::Checkpoint;
+pub use curves::{Curves, CurvesWriter, Row, WorldCurve};
+pub use summary::{GroupSummary, Summary, WorldSummary};

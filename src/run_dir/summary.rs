@@ -1,0 +1,130 @@
+//! A run's `summary.json`: final performance (mean of the last 10 test blocks) per world and
+//! per group (condition × sweep point) with its 95% interval over seeds, trials to 50%,
+//! divergence, wall time, backend. Written when a run finishes (or is merged) and read by
+//! `report` and `merge`.
+
+use super::checkpoint::Checkpoint;
+use super::files::{self, CURVES, SUMMARY};
+use crate::batch::Batch;
+use crate::config::Condition;
+use crate::error::{Error, Result};
+use crate::metrics::{final_value, interval, trials_to, Interval};
+use crate::model::geometry::reachable_fraction;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+pub struct WorldSummary {
+    pub world: usize,
+    pub condition: Condition,
+    pub seed: u32,
+    pub axes: BTreeMap<String, f64>,
+    /// Mean performance (%) over the last 10 test blocks.
+    pub final_perf: f64,
+    /// Training trials until the 10-block running mean of performance first reaches 50%.
+    pub trials_to_50: Option<u32>,
+    /// Training trials at the first test block whose state was non-finite (or the run's end,
+    /// for a non-finite weight the world no longer read).
+    #[serde(default)]
+    pub diverged_by: Option<u32>,
+}
+
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+pub struct GroupSummary {
+    pub condition: Condition,
+    pub axes: BTreeMap<String, f64>,
+    /// Final performance (%): mean over seeds and its 95% interval.
+    pub final_perf: Interval,
+    /// Seeds whose running mean reached 50%.
+    pub seeds_reaching_50: usize,
+    /// Seeds whose weights turned non-finite.
+    #[serde(default)]
+    pub seeds_diverged: usize,
+    pub seeds: usize,
+}
+
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+pub struct Summary {
+    pub backend: String,
+    pub trials: u32,
+    pub worlds: usize,
+    pub wall_seconds: f64,
+    /// Fraction of the table the hand can reach (caps performance).
+    pub reachable_fraction: f64,
+    pub conditions: Vec<GroupSummary>,
+    pub per_world: Vec<WorldSummary>,
+}
+
+impl Summary {
+    /// Reads `dir`'s summary.json; a run without one but with curves is unfinished.
+    pub fn load(dir: &Path) -> Result<Summary> {
+        let path = dir.join(SUMMARY);
+        if !path.exists() && dir.join(CURVES).exists() {
+            return Err(Error::Unfinished { dir: dir.to_path_buf() });
+        }
+        let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
+        serde_json::from_str(&text)
+            .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() })
+    }
+
+    /// Writes `dir`'s summary.json.
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        let json = serde_json::to_string_pretty(self).expect("summary serializes");
+        files::write_file(&dir.join(SUMMARY), json.as_bytes())
+    }
+}
+
+/// The summary of a finished run from its last checkpoint.
+pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
+    let (perf, trials) = (&at.perf, &at.block_trials);
+    let per_world: Vec<WorldSummary> = batch
+        .worlds
+        .iter()
+        .enumerate()
+        .map(|(i, w)| WorldSummary {
+            world: i,
+            condition: w.condition,
+            seed: w.seed,
+            axes: batch.axes.iter().cloned().zip(batch.axis_values(i)).collect(),
+            final_perf: final_value(&perf[i]),
+            trials_to_50: trials_to(&perf[i], trials, 50.0),
+            diverged_by: at.diverged[i],
+        })
+        .collect();
+    Summary {
+        backend: at.backend.clone(),
+        trials: batch.run.trials,
+        worlds: batch.worlds.len(),
+        wall_seconds: wall,
+        reachable_fraction: reachable_fraction(&batch.worlds[0].params.world),
+        conditions: groups(&per_world),
+        per_world,
+    }
+}
+
+/// The worlds grouped by condition and sweep point, in order of first appearance: final
+/// performance over the group's seeds and how many reached 50% or diverged.
+pub fn groups(per_world: &[WorldSummary]) -> Vec<GroupSummary> {
+    let mut groups: Vec<GroupSummary> = Vec::new();
+    let key = |w: &WorldSummary| (w.condition, w.axes.values().map(|v| v.to_bits()).collect::<Vec<_>>());
+    let mut seen: Vec<(Condition, Vec<u64>)> = Vec::new();
+    for w in per_world {
+        let k = key(w);
+        if seen.contains(&k) {
+            continue;
+        }
+        let members: Vec<&WorldSummary> = per_world.iter().filter(|v| key(v) == k).collect();
+        let finals: Vec<f64> = members.iter().map(|v| v.final_perf).collect();
+        groups.push(GroupSummary {
+            condition: w.condition,
+            axes: w.axes.clone(),
+            final_perf: interval(&finals),
+            seeds_reaching_50: members.iter().filter(|v| v.trials_to_50.is_some()).count(),
+            seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
+            seeds: members.len(),
+        });
+        seen.push(k);
+    }
+    groups
+}
