@@ -6,7 +6,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use cumulearn::backend::{self, gpu, BackendKind};
 use cumulearn::bench::bench_batch;
-use cumulearn::layout::BlockSpec;
+use cumulearn::records::BlockSpec;
 use std::time::Duration;
 
 fn world_steps(c: &mut Criterion) {

@@ -3,8 +3,8 @@
 
 use crate::config::{validate_params, Condition, Config, RunConfig};
 use crate::error::{Error, Result};
-use crate::layout::Params;
 use crate::model::agent::Grids;
+use crate::records::Params;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {

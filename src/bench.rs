@@ -5,7 +5,7 @@ use crate::backend::{self, BackendKind};
 use crate::batch::Batch;
 use crate::config::Config;
 use crate::error::Result;
-use crate::layout::BlockSpec;
+use crate::records::BlockSpec;
 use serde::Serialize;
 use std::time::Instant;
 

@@ -3,11 +3,11 @@
 //! named), then deserialized and validated before any work starts.
 
 use crate::error::{Error, Result};
-use crate::layout::{
-    AgentParams, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS,
-};
-use crate::model::agent::Grids;
 use crate::model::geometry;
+use crate::records::{
+    AgentParams, Grids, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC,
+    CONDITION_SUB_TASKS,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -32,10 +32,6 @@ impl Condition {
             Condition::SubTasks => CONDITION_SUB_TASKS,
             Condition::Intrinsic => CONDITION_INTRINSIC,
         }
-    }
-
-    pub fn from_id(id: u32) -> Condition {
-        Condition::ALL[id as usize]
     }
 
     pub fn name(self) -> &'static str {
@@ -290,18 +286,8 @@ impl Config {
                 ),
             });
         }
-        for (key, n) in [
-            ("grids.eye_grid", self.grids.eye_grid),
-            ("grids.arm_grid", self.grids.arm_grid),
-            ("grids.predictor_grid", self.grids.predictor_grid),
-        ] {
-            if !(crate::model::rbf::WIN as u32..=1024).contains(&n) {
-                return Err(Error::OutOfRange {
-                    key: key.into(),
-                    value: n.to_string(),
-                    why: format!("a grid needs {} to 1024 preferred values per dimension", crate::model::rbf::WIN),
-                });
-            }
+        if let Some((field, v, why)) = self.grids.check() {
+            return Err(out_of_range(&format!("grids.{field}"), v, &why));
         }
         validate_params(&self.params(CONDITION_INTRINSIC, 0))
     }
@@ -313,52 +299,15 @@ fn out_of_range(key: &str, v: f64, why: &str) -> Error {
 
 /// Range checks of one world's parameters; a sweep runs them on every point.
 pub fn validate_params(p: &Params) -> Result<()> {
-    let get = |k: &str| p.get(k).expect("known key");
-    if let Some(k) = Params::keys().find(|k| !get(k).is_finite()) {
-        return Err(out_of_range(&k, get(&k), "must be a finite number"));
+    // Every field's own bound, declared with it in `records`; finiteness first.
+    let checks = [("world", p.world.check()), ("agent", p.agent.check()), ("learning", p.learning.check())];
+    if let Some(k) = Params::keys().find(|k| !p.get(k).expect("known key").is_finite()) {
+        return Err(out_of_range(&k, p.get(&k).expect("known key"), "must be a finite number"));
     }
-    let nonneg = [
-        "agent.eye_noise",
-        "agent.arm_noise",
-        "agent.grasp_noise",
-        "agent.grasp_cost",
-        "agent.init_weights",
-        "agent.test_noise",
-        "learning.eta_c_eye",
-        "learning.eta_c_arm",
-        "learning.eta_a_eye",
-        "learning.eta_a_arm",
-        "learning.eta_p",
-    ];
-    for k in nonneg {
-        if get(k) < 0.0 {
-            return Err(out_of_range(k, get(k), "must not be negative"));
-        }
+    if let Some((section, (field, v, why))) = checks.into_iter().find_map(|(s, c)| Some((s, c?))) {
+        return Err(out_of_range(&format!("{section}.{field}"), v, &why));
     }
-    for k in ["learning.gamma_eye", "learning.gamma_arm", "learning.gamma_p"] {
-        if !(0.0..=1.0).contains(&get(k)) {
-            return Err(out_of_range(k, get(k), "a discount factor lies in [0, 1]"));
-        }
-    }
-    let pos = [
-        "world.distractor_diameter",
-        "world.food_diameter",
-        "world.hand_diameter",
-        "world.upper_arm",
-        "world.forearm",
-        "world.retina",
-        "world.fovea",
-        "world.eat_radius",
-        "world.eye_max_step",
-        "world.joint_max_step",
-        "world.max_steps",
-        "agent.displacement_range",
-    ];
-    for k in pos {
-        if get(k) <= 0.0 {
-            return Err(out_of_range(k, get(k), "must be positive"));
-        }
-    }
+    // Bounds that relate fields to each other.
     let w = &p.world;
     if w.table_x_min >= w.table_x_max {
         return Err(out_of_range("world.table_x_max", w.table_x_max as f64, "must exceed world.table_x_min"));
@@ -451,6 +400,29 @@ mod tests {
         assert!(e.contains("broken.toml"), "{e}");
         let e = Config::load(Some(Path::new("/no/such/file.toml")), &[]).unwrap_err().to_string();
         assert!(e.contains("/no/such/file.toml"), "{e}");
+    }
+
+    #[test]
+    fn every_declared_bound_is_enforced_under_its_key() {
+        // Known answers of the declared bounds, through the whole config path (--set).
+        let msg = |a: &str| set(&[a]).err().map(|e| e.to_string());
+        for (arg, why) in [
+            ("learning.eta_a_arm=-0.01", "must not be negative"),
+            ("agent.test_noise=-1", "must not be negative"),
+            ("world.eat_radius=0", "must be positive"),
+            ("world.max_steps=0", "must be positive"),
+            ("learning.gamma_p=1.5", "a discount factor lies in [0, 1]"),
+            ("grids.arm_grid=4", "a grid needs 5 to 1024 preferred values per dimension"),
+            ("grids.predictor_grid=2000", "a grid needs 5 to 1024"),
+        ] {
+            let key = arg.split('=').next().unwrap();
+            let e = msg(arg).unwrap_or_else(|| panic!("{arg} was accepted"));
+            assert!(e.contains(&format!("`{key}`")) && e.contains(why), "{arg}: {e}");
+        }
+        // In range, or unbounded: accepted.
+        for arg in ["learning.Re=-3", "learning.gamma_p=1", "agent.grasp_threshold=-2", "grids.arm_grid=5"] {
+            assert_eq!(msg(arg), None, "{arg}");
+        }
     }
 
     #[test]

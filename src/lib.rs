@@ -1,7 +1,7 @@
 //! cumulearn: the robot of "Cumulative learning through intrinsic reinforcements", trained
 //! as batches of independent worlds on the CPU (reference) or a GPU (WGSL compute).
 //!
-//! Data flow: `config` → `batch` (one `layout::Params` per world) → `backend` steps every
+//! Data flow: `config` → `batch` (one `records::Params` per world) → `backend` steps every
 //! world through `model::step` (sense, reinforce, learn, act) → test blocks → `metrics` →
 //! `run_dir` (curves.csv, summary.json, checkpoint.bin) → `plot` (the paper's figures) and
 //! `report`; `train` (the protocol), `merge`, `plot`, `report` and `bench` sit side by side
@@ -14,11 +14,11 @@ pub mod cli;
 pub mod config;
 pub mod error;
 pub mod experiments;
-pub mod layout;
 pub mod merge;
 pub mod metrics;
 pub mod model;
 pub mod plot;
+pub mod records;
 pub mod report;
 pub mod rng;
 pub mod run_dir;

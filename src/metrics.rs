@@ -1,7 +1,7 @@
 //! From per-block counts to the paper's measures (§3): performance and behaviour per test
 //! block, final performance over the last 10 blocks, and its 95% interval over seeds.
 
-use crate::layout::BlockMetrics;
+use crate::records::BlockMetrics;
 use serde::Serialize;
 
 /// One test block of one world, as written to curves.csv (percentages in 0–100).

@@ -8,9 +8,9 @@ use cumulearn::backend::Backend;
 use cumulearn::batch::Batch;
 use cumulearn::bench::bench_batch;
 use cumulearn::config::Config;
-use cumulearn::layout::{BlockMetrics, BlockSpec, WorldState, PHASE_TRAIN};
 use cumulearn::metrics::BlockRow;
 use cumulearn::model::agent::{Grids, N_PRED};
+use cumulearn::records::{BlockMetrics, BlockSpec, WorldState, PHASE_TRAIN};
 use std::sync::Mutex;
 
 /// llvmpipe spreads each dispatch over every core, so GPU tests run one at a time.

@@ -4,7 +4,7 @@
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::Backend;
 use cumulearn::config::Config;
-use cumulearn::layout::{BlockMetrics, BlockSpec, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
+use cumulearn::records::{BlockMetrics, BlockSpec, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
 
 fn run(seeds: &[u32], blocks: u32) -> (Vec<Vec<BlockMetrics>>, Vec<f32>) {
     let c = Config::paper();

@@ -5,14 +5,14 @@
 
 use cumulearn::backend::gpu::{self, Constant};
 use cumulearn::config::Config;
-use cumulearn::layout::{
+use cumulearn::records::{
     AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState,
 };
 use naga::{ArraySize, Module, Scalar, TypeInner};
 use std::mem::{offset_of, size_of};
 
 /// The WGSL type a field should have, from its Rust type's name (independently of the
-/// generator's `layout::Field`): `f32`, `u32`, `[f32; 4]` -> `array<f32, 4>`, a struct's name.
+/// generator's `records::Field`): `f32`, `u32`, `[f32; 4]` -> `array<f32, 4>`, a struct's name.
 fn wgsl_of<S, T>(_: fn(&S) -> &T) -> String {
     wgsl_name(std::any::type_name::<T>())
 }

@@ -2,9 +2,9 @@
 //! weights are hot in cache; rayon spreads the worlds over the cores.
 
 use super::Backend;
-use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState};
 use crate::model::agent::Grids;
 use crate::model::step;
+use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};
 use crate::Result;
 use rayon::prelude::*;
 

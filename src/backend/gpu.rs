@@ -8,9 +8,9 @@
 //! only when asked: `Backend::states`, `Backend::weights`).
 
 use super::Backend;
-use crate::layout::{self, BlockMetrics, BlockSpec, DispatchSpec, Params, WorldState};
 use crate::model::agent::{Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
 use crate::model::{geometry, rbf, step, world};
+use crate::records::{self, BlockMetrics, BlockSpec, DispatchSpec, Params, WorldState};
 use crate::{rng, Error, Result};
 use std::fmt::Write as _;
 use wgpu::util::DeviceExt;
@@ -87,15 +87,15 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("EXP2_C3", Constant::F32(rbf::EXP2_POLY[3])),
         ("EXP2_C4", Constant::F32(rbf::EXP2_POLY[4])),
         ("EXP2_C5", Constant::F32(rbf::EXP2_POLY[5])),
-        ("CONDITION_EXTRINSIC", U32(layout::CONDITION_EXTRINSIC)),
-        ("CONDITION_SUB_TASKS", U32(layout::CONDITION_SUB_TASKS)),
-        ("CONDITION_INTRINSIC", U32(layout::CONDITION_INTRINSIC)),
-        ("PHASE_TRAIN", U32(layout::PHASE_TRAIN)),
-        ("PHASE_TEST", U32(layout::PHASE_TEST)),
-        ("EVENT_NONE", U32(layout::EVENT_NONE)),
-        ("EVENT_EATEN", U32(layout::EVENT_EATEN)),
-        ("EVENT_FELL", U32(layout::EVENT_FELL)),
-        ("EVENT_TIMEOUT", U32(layout::EVENT_TIMEOUT)),
+        ("CONDITION_EXTRINSIC", U32(records::CONDITION_EXTRINSIC)),
+        ("CONDITION_SUB_TASKS", U32(records::CONDITION_SUB_TASKS)),
+        ("CONDITION_INTRINSIC", U32(records::CONDITION_INTRINSIC)),
+        ("PHASE_TRAIN", U32(records::PHASE_TRAIN)),
+        ("PHASE_TEST", U32(records::PHASE_TEST)),
+        ("EVENT_NONE", U32(records::EVENT_NONE)),
+        ("EVENT_EATEN", U32(records::EVENT_EATEN)),
+        ("EVENT_FELL", U32(records::EVENT_FELL)),
+        ("EVENT_TIMEOUT", U32(records::EVENT_TIMEOUT)),
         ("STREAM_ACTION", U32(rng::STREAM_ACTION)),
         ("STREAM_GRASP", U32(rng::STREAM_GRASP)),
         ("STREAM_RESET", U32(rng::STREAM_RESET)),
@@ -108,7 +108,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
     ]
 }
 
-/// The WGSL declarations of `constants` and of every shared struct (`layout::wgsl_structs`).
+/// The WGSL declarations of `constants` and of every shared struct (`records::wgsl_structs`).
 /// f32 values are written with Rust's shortest round-trip formatting, so the shader gets the
 /// same bits.
 pub fn prelude(g: &Grids, workgroup_size: u32) -> String {
@@ -120,7 +120,7 @@ pub fn prelude(g: &Grids, workgroup_size: u32) -> String {
         }
         .expect("writing to a String");
     }
-    write!(s, "\n// Every struct shared with the host (src/layout.rs).\n{}", layout::wgsl_structs())
+    write!(s, "\n// Every struct shared with the host (src/records.rs).\n{}", records::wgsl_structs())
         .expect("writing to a String");
     s
 }

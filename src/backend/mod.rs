@@ -3,8 +3,8 @@
 pub mod cpu;
 pub mod gpu;
 
-use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState};
 use crate::model::agent::Grids;
+use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};
 use crate::Result;
 
 pub trait Backend {

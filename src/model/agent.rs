@@ -3,21 +3,9 @@
 //! Mirrored in `shaders/agent.wgsl`.
 
 use super::rbf::{self, Window};
-use crate::layout::Params;
-use serde::{Deserialize, Serialize};
+use crate::records::Params;
 
-/// Grid resolutions (paper §2.3). They fix buffer sizes, so they are the same for a whole
-/// batch and are injected into the WGSL as constants.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Grids {
-    /// Preferred values per dimension of the eye controller's two grids (7).
-    pub eye_grid: u32,
-    /// Preferred values per dimension of the arm controller's grid (7).
-    pub arm_grid: u32,
-    /// Preferred values per dimension of each predictor's two grids (35).
-    pub predictor_grid: u32,
-}
+pub use crate::records::Grids;
 
 /// Outputs per unit: eye (x, y, critic); arm (alpha, beta, grasp, critic); predictor (1).
 pub const EYE_OUT: usize = 3;
@@ -128,7 +116,7 @@ mod tests {
     #[test]
     fn windows_stay_in_their_blocks() {
         let c = Config::paper();
-        let p = c.params(crate::layout::CONDITION_INTRINSIC, 1);
+        let p = c.params(crate::records::CONDITION_INTRINSIC, 1);
         let g = c.grids;
         for &touch in &[0u32, 1] {
             for w in eye_windows(&p, &g, [7.0, -7.0, 0.3, 6.9], touch) {

@@ -1,7 +1,7 @@
 //! Kinematics and overlap tests of the simulated robot (paper §2.1, model-spec §5).
 //! Mirrored in `shaders/world.wgsl`.
 
-use crate::layout::WorldParams;
+use crate::records::WorldParams;
 
 pub const DEG: f32 = std::f32::consts::PI / 180.0;
 

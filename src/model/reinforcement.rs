@@ -1,7 +1,7 @@
 //! The one reinforcement signal of each condition (paper §2.2, model-spec §3).
 //! Mirrored in `shaders/agent.wgsl`.
 
-use crate::layout::{Params, CONDITION_EXTRINSIC, CONDITION_INTRINSIC};
+use crate::records::{Params, CONDITION_EXTRINSIC, CONDITION_INTRINSIC};
 
 /// The parts of R_t: the sensor sources are kept apart for the metrics (R-Food, R-Distr,
 /// R-Touch).
@@ -39,7 +39,7 @@ pub fn signal(p: &Params, active: [bool; 3], predicted: [f32; 3], eaten: bool, g
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::layout::{CONDITION_EXTRINSIC as EX, CONDITION_INTRINSIC as IN, CONDITION_SUB_TASKS as SUB};
+    use crate::records::{CONDITION_EXTRINSIC as EX, CONDITION_INTRINSIC as IN, CONDITION_SUB_TASKS as SUB};
 
     fn p(condition: u32) -> Params {
         Config::paper().params(condition, 1)

@@ -13,7 +13,7 @@ use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRE
 use super::rbf::{eval, learn, overlap, Window};
 use super::reinforcement::signal;
 use super::world::{self, Senses};
-use crate::layout::{
+use crate::records::{
     BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
 };
 use crate::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
@@ -306,7 +306,7 @@ fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetr
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::layout::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
+    use crate::records::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
 
     #[test]
     fn the_first_test_trial_is_a_test_from_its_first_action() {

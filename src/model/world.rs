@@ -2,7 +2,7 @@
 //! where a trial starts, and what an action does. Mirrored in `shaders/world.wgsl`.
 
 use super::geometry::{disc_overlaps_square, discs_overlap, hand_position, on_table};
-use crate::layout::{Params, WorldParams, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT};
+use crate::records::{Params, WorldParams, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT};
 use crate::rng::{draw, uniform, STREAM_RESET, STREAM_RESET_ARM};
 
 /// A redraw loop must end on the GPU too; a valid placement is found within a few draws
@@ -130,7 +130,7 @@ pub fn apply(w: &WorldParams, s: &mut WorldState, sen: &Senses, m: &Motion, gras
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::layout::{WorldState, CONDITION_INTRINSIC};
+    use crate::records::{WorldState, CONDITION_INTRINSIC};
     use bytemuck::Zeroable;
 
     fn act(w: &WorldParams, s: &mut WorldState, eye: [f32; 2], joints: [f32; 2], grasp: bool) -> Motion {

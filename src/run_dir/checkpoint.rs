@@ -14,7 +14,7 @@
 
 use super::files::{CHECKPOINT as FILE, CHECKPOINT_TMP as TMP};
 use crate::error::{Error, Result};
-use crate::layout::WorldState;
+use crate::records::WorldState;
 use std::fs;
 use std::io::Write;
 use std::path::Path;

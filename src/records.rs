@@ -1,10 +1,13 @@
-//! Every struct that crosses to the GPU, defined once: `#[repr(C)]`, bytemuck `Pod`, only
-//! 4-byte scalars and arrays of them (so WGSL's layout rules add no padding). The WGSL
-//! declarations are generated from these definitions (`wgsl_structs`, part of the shader
-//! prelude); `tests/layout.rs` checks with naga that WGSL lays them out at the same offsets.
+//! The records a world is made of, each defined once: its parameters (the config's
+//! `[grids]`, `[world]`, `[agent]` and `[learning]` tables), its state, and what a block asks
+//! of it and measures. Every parameter is declared here with its bound: the TOML schema
+//! (serde), the range check (`check`), the name-based access of overrides and sweeps
+//! (`FIELDS`/`get`/`set`) and the WGSL struct all come from that one declaration.
 //!
-//! The parameter sections double as the config's TOML tables: a field's name is its config
-//! key, and `FIELDS`/`get`/`set` let overrides and sweeps address any of them by name.
+//! The structs that cross to the GPU are `#[repr(C)]`, bytemuck `Pod`, only 4-byte scalars
+//! and arrays of them (so WGSL's layout rules add no padding). Their WGSL declarations are
+//! generated (`wgsl_structs`, part of the shader prelude); `tests/layout.rs` checks with naga
+//! that WGSL lays them out at the same offsets.
 
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
@@ -114,21 +117,55 @@ macro_rules! shared {
     };
 }
 
-macro_rules! section {
-    ($(#[doc = $sdoc:literal])* $name:ident { $( $(#[doc = $doc:literal])* $field:ident : $ty:ty ),* $(,)? }) => {
-        $(#[doc = $sdoc])*
-        #[repr(C)]
-        #[allow(non_snake_case)]
-        #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
-        #[serde(deny_unknown_fields)]
-        pub struct $name { $( $(#[doc = $doc])* #[serde(serialize_with = "Scalar::serialize")] pub $field: $ty, )* }
-        wgsl_struct!($name { $($field: $ty),* });
+/// The valid range of a parameter, declared beside it (`field: f32 [nonneg]`). Every value
+/// must also be finite.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bound {
+    /// Any finite value.
+    Any,
+    /// At least 0.
+    NonNeg,
+    /// Above 0.
+    Positive,
+    /// In [0, 1]: a discount factor.
+    Discount,
+    /// A grid's preferred values per dimension: the code's window (`rbf::WIN`) to 1024.
+    Grid,
+}
 
+/// The bounds by the names declarations use.
+#[allow(non_upper_case_globals)]
+impl Bound {
+    pub const any: Bound = Bound::Any;
+    pub const nonneg: Bound = Bound::NonNeg;
+    pub const positive: Bound = Bound::Positive;
+    pub const discount: Bound = Bound::Discount;
+    pub const grid: Bound = Bound::Grid;
+
+    /// Why `v` is out of this range, or `None` where it is in.
+    pub fn violation(self, v: f64) -> Option<String> {
+        let win = crate::model::rbf::WIN as f64;
+        match self {
+            _ if !v.is_finite() => Some("must be a finite number".into()),
+            Bound::NonNeg if v < 0.0 => Some("must not be negative".into()),
+            Bound::Positive if v <= 0.0 => Some("must be positive".into()),
+            Bound::Discount if !(0.0..=1.0).contains(&v) => Some("a discount factor lies in [0, 1]".into()),
+            Bound::Grid if !(win..=1024.0).contains(&v) => {
+                Some(format!("a grid needs {win} to 1024 preferred values per dimension"))
+            }
+            _ => None,
+        }
+    }
+}
+
+/// A config table's fields by name: what overrides, sweeps and the range checks go through.
+macro_rules! named_fields {
+    ($name:ident { $( $field:ident : $ty:ty [$bound:ident] ),* }) => {
         impl $name {
             /// Field names, in declaration (and memory) order.
             pub const FIELDS: &'static [&'static str] = &[$(stringify!($field)),*];
-            /// Byte offsets of the fields, for the layout test.
-            pub const OFFSETS: &'static [usize] = &[$(std::mem::offset_of!($name, $field)),*];
+            /// The fields' bounds, in the same order.
+            pub const BOUNDS: &'static [Bound] = &[$(Bound::$bound),*];
             /// The fields' Rust types (`f32`, `u32`).
             pub const TYPES: &'static [&'static str] = &[$(stringify!($ty)),*];
 
@@ -146,8 +183,59 @@ macro_rules! section {
                     _ => Ok(false),
                 }
             }
+
+            /// The first field (in declaration order) outside its bound: (name, value, why).
+            pub fn check(&self) -> Option<(&'static str, f64, String)> {
+                let values = [$(Scalar::to_f64(self.$field)),*];
+                Self::FIELDS.iter().zip(Self::BOUNDS).zip(values).find_map(|((&f, b), v)| Some((f, v, b.violation(v)?)))
+            }
         }
     };
+}
+
+/// A table of per-world parameters: a config section that is also a struct of the GPU's
+/// `Params`.
+macro_rules! section {
+    ($(#[doc = $sdoc:literal])* $name:ident { $( $(#[doc = $doc:literal])* $field:ident : $ty:ty [$bound:ident] ),* $(,)? }) => {
+        $(#[doc = $sdoc])*
+        #[repr(C)]
+        #[allow(non_snake_case)]
+        #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name { $( $(#[doc = $doc])* #[serde(serialize_with = "Scalar::serialize")] pub $field: $ty, )* }
+        wgsl_struct!($name { $($field: $ty),* });
+        named_fields!($name { $($field: $ty [$bound]),* });
+
+        impl $name {
+            /// Byte offsets of the fields, for the layout test.
+            pub const OFFSETS: &'static [usize] = &[$(std::mem::offset_of!($name, $field)),*];
+        }
+    };
+}
+
+/// A table of batch-wide parameters: a config section the host alone reads.
+macro_rules! host_section {
+    ($(#[doc = $sdoc:literal])* $name:ident { $( $(#[doc = $doc:literal])* $field:ident : $ty:ty [$bound:ident] ),* $(,)? }) => {
+        $(#[doc = $sdoc])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name { $( $(#[doc = $doc])* pub $field: $ty, )* }
+        named_fields!($name { $($field: $ty [$bound]),* });
+    };
+}
+
+host_section! {
+    /// Grid resolutions (paper §2.3). They fix buffer sizes, so they are the same for a whole
+    /// batch and are injected into the WGSL as constants; `model::agent` sizes the networks
+    /// from them.
+    Grids {
+        /// Preferred values per dimension of the eye controller's two grids (7).
+        eye_grid: u32 [grid],
+        /// Preferred values per dimension of the arm controller's grid (7).
+        arm_grid: u32 [grid],
+        /// Preferred values per dimension of each predictor's two grids (35).
+        predictor_grid: u32 [grid],
+    }
 }
 
 section! {
@@ -155,40 +243,40 @@ section! {
     /// the paper's units, angles in degrees.
     WorldParams {
         /// Table rectangle, x range (7 wide, centred in front of the robot).
-        table_x_min: f32,
-        table_x_max: f32,
+        table_x_min: f32 [any],
+        table_x_max: f32 [any],
         /// Table rectangle, y range (4 deep).
-        table_y_min: f32,
-        table_y_max: f32,
+        table_y_min: f32 [any],
+        table_y_max: f32 [any],
         /// Distractor centre: fixed at the table's centre.
-        distractor_x: f32,
-        distractor_y: f32,
-        distractor_diameter: f32,
-        food_diameter: f32,
+        distractor_x: f32 [any],
+        distractor_y: f32 [any],
+        distractor_diameter: f32 [positive],
+        food_diameter: f32 [positive],
         /// The hand is a disc; touch = hand disc overlaps food disc.
-        hand_diameter: f32,
-        mouth_x: f32,
-        mouth_y: f32,
-        shoulder_x: f32,
-        shoulder_y: f32,
+        hand_diameter: f32 [positive],
+        mouth_x: f32 [any],
+        mouth_y: f32 [any],
+        shoulder_x: f32 [any],
+        shoulder_y: f32 [any],
         /// Arm segment lengths.
-        upper_arm: f32,
-        forearm: f32,
+        upper_arm: f32 [positive],
+        forearm: f32 [positive],
         /// Both joints move within [joint_min, joint_max] degrees.
-        joint_min: f32,
-        joint_max: f32,
+        joint_min: f32 [any],
+        joint_max: f32 [any],
         /// Side of the square retina centred on the eye.
-        retina: f32,
+        retina: f32 [positive],
         /// Side of the square fovea centred on the eye.
-        fovea: f32,
+        fovea: f32 [positive],
         /// The held food's centre within this distance of the mouth is eaten.
-        eat_radius: f32,
+        eat_radius: f32 [positive],
         /// Largest eye displacement per axis and step.
-        eye_max_step: f32,
+        eye_max_step: f32 [positive],
         /// Largest joint change per step, degrees.
-        joint_max_step: f32,
+        joint_max_step: f32 [positive],
         /// Time-out: a trial ends after this many steps.
-        max_steps: u32,
+        max_steps: u32 [positive],
     }
 }
 
@@ -196,21 +284,21 @@ section! {
     /// The controllers and predictors (paper §2.2–2.3, model-spec §1–2).
     AgentParams {
         /// Half-width of the uniform noise on each eye command.
-        eye_noise: f32,
+        eye_noise: f32 [nonneg],
         /// Half-width of the uniform noise on each joint command.
-        arm_noise: f32,
+        arm_noise: f32 [nonneg],
         /// Half-width of the uniform noise on the grasp unit.
-        grasp_noise: f32,
+        grasp_noise: f32 [nonneg],
         /// Grasp is on when the noisy grasp unit exceeds this.
-        grasp_threshold: f32,
+        grasp_threshold: f32 [any],
         /// Reinforcement paid (as a negative) for every step with grasp on.
-        grasp_cost: f32,
+        grasp_cost: f32 [nonneg],
         /// Predictor grids encode displacements on [-displacement_range, displacement_range].
-        displacement_range: f32,
+        displacement_range: f32 [positive],
         /// Initial weights drawn uniformly in [-init_weights, init_weights] (0: all zero).
-        init_weights: f32,
+        init_weights: f32 [nonneg],
         /// Scale of the action noise in test trials (1: as in training, 0: none).
-        test_noise: f32,
+        test_noise: f32 [nonneg],
     }
 }
 
@@ -218,20 +306,20 @@ section! {
     /// Learning (paper §2.2 and §2.4, model-spec §3).
     LearningParams {
         /// Extrinsic reinforcement for eating the food.
-        Re: f32,
+        Re: f32 [any],
         /// Discount factors of the eye and arm critics.
-        gamma_eye: f32,
-        gamma_arm: f32,
+        gamma_eye: f32 [discount],
+        gamma_arm: f32 [discount],
         /// Critic learning rates.
-        eta_c_eye: f32,
-        eta_c_arm: f32,
+        eta_c_eye: f32 [nonneg],
+        eta_c_arm: f32 [nonneg],
         /// Actor learning rates.
-        eta_a_eye: f32,
-        eta_a_arm: f32,
+        eta_a_eye: f32 [nonneg],
+        eta_a_arm: f32 [nonneg],
         /// Discount factor of the TD predictors.
-        gamma_p: f32,
+        gamma_p: f32 [discount],
         /// Learning rate of the predictors.
-        eta_p: f32,
+        eta_p: f32 [nonneg],
     }
 }
 
