@@ -149,7 +149,7 @@ impl TrainArgs {
 pub struct ReproduceArgs {
     /// Experiment: fig3 (Figs. 3–5), fig6, or a sensitivity study (sens-geometry,
     /// sens-eat-radius, sens-hand, sens-fovea, sens-test-noise).
-    #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::NAMES))]
+    #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::names()))]
     pub name: String,
     /// Everything `train` takes, layered over the experiment's config (default --out:
     /// results/<name>).

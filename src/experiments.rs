@@ -12,8 +12,10 @@ pub const EXPERIMENTS: [(&str, &str); 7] = [
     ("sens-test-noise", include_str!("../configs/sens-test-noise.toml")),
 ];
 
-pub const NAMES: [&str; 7] =
-    ["fig3", "fig6", "sens-geometry", "sens-eat-radius", "sens-hand", "sens-fovea", "sens-test-noise"];
+/// The experiments' names, in the order of `EXPERIMENTS`.
+pub fn names() -> impl Iterator<Item = &'static str> {
+    EXPERIMENTS.iter().map(|(n, _)| *n)
+}
 
 /// The config text of a named experiment.
 pub fn config_text(name: &str) -> Option<&'static str> {
@@ -27,9 +29,7 @@ mod tests {
 
     #[test]
     fn every_experiment_loads() {
-        assert_eq!(NAMES.len(), EXPERIMENTS.len());
         for (name, text) in EXPERIMENTS {
-            assert!(NAMES.contains(&name));
             let c = Config::layered(Some((text, name)), &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
             crate::batch::Batch::from_config(&c).unwrap_or_else(|e| panic!("{name}: {e}"));
         }

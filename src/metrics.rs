@@ -37,11 +37,15 @@ pub const FINAL_BLOCKS: usize = 10;
 
 /// Mean of the last `FINAL_BLOCKS` values (or all, if fewer).
 pub fn final_value(series: &[f64]) -> f64 {
-    let tail = &series[series.len().saturating_sub(FINAL_BLOCKS)..];
-    if tail.is_empty() {
+    mean(&series[series.len().saturating_sub(FINAL_BLOCKS)..])
+}
+
+/// The mean of `xs` (NaN for none).
+pub fn mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
         return f64::NAN;
     }
-    tail.iter().sum::<f64>() / tail.len() as f64
+    xs.iter().sum::<f64>() / xs.len() as f64
 }
 
 /// Training trials at the first block where the running mean of `FINAL_BLOCKS` blocks

@@ -4,7 +4,7 @@
 
 use crate::config::Condition;
 use crate::error::{Error, Result};
-use crate::metrics::{final_value, interval, BlockRow, FINAL_BLOCKS};
+use crate::metrics::{final_value, interval, mean, BlockRow, FINAL_BLOCKS};
 use crate::run_dir::files::CURVES;
 use crate::run_dir::{Curves, WorldCurve};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
@@ -142,7 +142,7 @@ fn spread(worlds: &[&WorldCurve], measure: fn(&BlockRow) -> f64, smooth: usize) 
 
 /// Mean of each value and the `window - 1` before it (fewer at the start).
 fn running_mean(xs: &[f64], window: usize) -> Vec<f64> {
-    (0..xs.len()).map(|i| final_value(&xs[(i + 1).saturating_sub(window.max(1))..=i])).collect()
+    (0..xs.len()).map(|i| mean(&xs[(i + 1).saturating_sub(window.max(1))..=i])).collect()
 }
 
 /// The three conditions, distinct in every figure (Okabe–Ito colours, safe for colour blindness).
@@ -567,6 +567,10 @@ mod tests {
     fn running_mean_and_spread_known_answers() {
         assert_eq!(running_mean(&[0.0, 2.0, 4.0, 6.0], 2), vec![0.0, 1.0, 3.0, 5.0]);
         assert_eq!(running_mean(&[0.0, 2.0, 4.0], 1), vec![0.0, 2.0, 4.0]);
+        // A window wider than the 10 blocks of the final value: the mean of all 20 of them.
+        let ramp: Vec<f64> = (0..25).map(|i| i as f64).collect();
+        let smooth = running_mean(&ramp, 20);
+        assert_eq!((smooth[4], smooth[19], smooth[24]), (2.0, 9.5, 14.5));
         // Seed 2 has one block fewer (the file is still being written): two blocks are kept.
         let text = format!(
             "{HEADER}\n{}{}{}{}{}",
