@@ -2,7 +2,7 @@
 //! A sweep is a batch whose worlds differ in more than condition and seed.
 
 use crate::config::{validate_params, Condition, Config, RunConfig};
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Result};
 use crate::model::agent::Grids;
 use crate::records::Params;
 
@@ -30,14 +30,14 @@ impl Batch {
         for (key, values) in &c.sweep.axes {
             if base.get(key).is_none() {
                 let known = Params::keys().collect::<Vec<_>>().join(", ");
-                return Err(Error::Sweep(format!("unknown axis `{key}`; sweepable keys are {known} (conditions and seeds are not axes: every point runs each of run.conditions with run.seeds seeds)")));
+                return Err(ConfigError::Sweep(format!("unknown axis `{key}`; sweepable keys are {known} (conditions and seeds are not axes: every point runs each of run.conditions with run.seeds seeds)")).into());
             }
             if values.is_empty() {
-                return Err(Error::Sweep(format!("axis `{key}` has no values")));
+                return Err(ConfigError::Sweep(format!("axis `{key}` has no values")).into());
             }
             let f32s: Vec<f32> = values.iter().map(|&v| v as f32).collect();
             if let Some(v) = f32s.iter().enumerate().find_map(|(i, v)| f32s[..i].contains(v).then_some(v)) {
-                return Err(Error::Sweep(format!("axis `{key}` lists {v} twice; its points would be identical worlds, not more seeds (use run.seeds)")));
+                return Err(ConfigError::Sweep(format!("axis `{key}` lists {v} twice; its points would be identical worlds, not more seeds (use run.seeds)")).into());
             }
         }
         let mut points = vec![base];
@@ -46,7 +46,8 @@ impl Batch {
             for p in &points {
                 for &v in values {
                     let mut q = *p;
-                    q.set(key, v).map_err(|expected| Error::Sweep(format!("axis `{key}`: {v} is not {expected}")))?;
+                    q.set(key, v)
+                        .map_err(|expected| ConfigError::Sweep(format!("axis `{key}`: {v} is not {expected}")))?;
                     validate_params(&q)?;
                     next.push(q);
                 }

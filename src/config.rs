@@ -2,7 +2,7 @@
 //! overrides are layered on it key by key (unknown keys and wrong types refused with the key
 //! named), then deserialized and validated before any work starts.
 
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Error, Result};
 use crate::model::geometry;
 use crate::records::{
     AgentParams, Grids, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC,
@@ -127,7 +127,7 @@ fn merge_value(base: &mut toml::Value, key: &str, new: toml::Value, origin: &str
         cur = cur
             .as_table_mut()
             .and_then(|t| t.get_mut(part))
-            .ok_or_else(|| Error::UnknownKey { key: key.to_string(), origin: origin.to_string() })?;
+            .ok_or_else(|| ConfigError::UnknownKey { key: key.to_string(), origin: origin.to_string() })?;
     }
     let new = match (&*cur, new) {
         (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
@@ -139,12 +139,13 @@ fn merge_value(base: &mut toml::Value, key: &str, new: toml::Value, origin: &str
         }
         (old, new) if std::mem::discriminant(old) == std::mem::discriminant(&new) => new,
         (old, new) => {
-            return Err(Error::WrongType {
+            return Err(ConfigError::WrongType {
                 key: key.to_string(),
                 origin: origin.to_string(),
                 expected: type_name(old).to_string(),
                 got: format!("{} ({new})", type_name(&new)),
-            })
+            }
+            .into())
         }
     };
     *cur = new;
@@ -158,20 +159,23 @@ fn merge_tables(base: &mut toml::Value, new: toml::Value, origin: &str, prefix: 
         }
         Ok(())
     } else {
-        Err(Error::WrongType {
+        Err(ConfigError::WrongType {
             key: prefix.to_string(),
             origin: origin.to_string(),
             expected: "a table".into(),
             got: "something else".into(),
-        })
+        }
+        .into())
     }
 }
 
 fn rekey(e: Error, prefix: &str) -> Error {
     match e {
-        Error::UnknownKey { key, origin } => Error::UnknownKey { key: format!("{prefix}.{key}"), origin },
-        Error::WrongType { key, origin, expected, got } => {
-            Error::WrongType { key: format!("{prefix}.{key}"), origin, expected, got }
+        Error::Config(ConfigError::UnknownKey { key, origin }) => {
+            ConfigError::UnknownKey { key: format!("{prefix}.{key}"), origin }.into()
+        }
+        Error::Config(ConfigError::WrongType { key, origin, expected, got }) => {
+            ConfigError::WrongType { key: format!("{prefix}.{key}"), origin, expected, got }.into()
         }
         e => e,
     }
@@ -179,10 +183,10 @@ fn rekey(e: Error, prefix: &str) -> Error {
 
 /// Parses one `--set KEY=VALUE`; a VALUE that is not TOML is taken as a string.
 pub fn parse_override(arg: &str) -> Result<(String, toml::Value)> {
-    let (k, v) = arg.split_once('=').ok_or_else(|| Error::BadOverride { arg: arg.to_string() })?;
+    let (k, v) = arg.split_once('=').ok_or_else(|| ConfigError::BadOverride { arg: arg.to_string() })?;
     let k = k.trim();
     if k.is_empty() {
-        return Err(Error::BadOverride { arg: arg.to_string() });
+        return Err(ConfigError::BadOverride { arg: arg.to_string() }.into());
     }
     let value = toml::from_str::<toml::Table>(&format!("v = {}", v.trim()))
         .ok()
@@ -194,7 +198,7 @@ pub fn parse_override(arg: &str) -> Result<(String, toml::Value)> {
 fn parse_toml(text: &str, origin: &str) -> Result<toml::Value> {
     text.parse::<toml::Table>()
         .map(toml::Value::Table)
-        .map_err(|e| Error::Parse { origin: origin.to_string(), message: e.to_string() })
+        .map_err(|e| ConfigError::Parse { origin: origin.to_string(), message: e.to_string() }.into())
 }
 
 impl Config {
@@ -232,7 +236,7 @@ impl Config {
         if let Some(toml::Value::Table(axes)) = tree.get("sweep").and_then(|s| s.get("axes")) {
             if let Some((k, toml::Value::Table(inner))) = axes.iter().find(|(_, v)| v.is_table()) {
                 let sub = inner.keys().next().map_or("KEY", |s| s.as_str());
-                return Err(Error::Invalid { message: format!("sweep.axes: a dotted axis name must be quoted, `\"{k}.{sub}\" = [...]`; unquoted, TOML reads `{k}.{sub}` as a table `{k}`") });
+                return Err(ConfigError::Invalid { message: format!("sweep.axes: a dotted axis name must be quoted, `\"{k}.{sub}\" = [...]`; unquoted, TOML reads `{k}.{sub}` as a table `{k}`") }.into());
             }
         }
         let config: Config = tree.try_into().map_err(|e: toml::de::Error| {
@@ -241,7 +245,7 @@ impl Config {
                 Some(key) => format!("{key}: {}", e.message()),
                 None => e.message().to_string(),
             };
-            Error::Invalid { message }
+            ConfigError::Invalid { message }
         })?;
         config.validate()?;
         Ok(config)
@@ -260,9 +264,10 @@ impl Config {
     /// Checks the protocol, the grids and the defaults' per-world parameters.
     pub fn validate(&self) -> Result<()> {
         let r = &self.run;
-        let positive = |key: &str, v: u32| {
+        let positive = |key: &str, v: u32| -> Result<()> {
             if v == 0 {
-                Err(Error::OutOfRange { key: key.into(), value: v.to_string(), why: "must be at least 1".into() })
+                Err(ConfigError::OutOfRange { key: key.into(), value: v.to_string(), why: "must be at least 1".into() }
+                    .into())
             } else {
                 Ok(())
             }
@@ -271,20 +276,22 @@ impl Config {
         positive("run.test_every", r.test_every)?;
         positive("run.seeds", r.seeds)?;
         if r.conditions.is_empty() {
-            return Err(Error::OutOfRange {
+            return Err(ConfigError::OutOfRange {
                 key: "run.conditions".into(),
                 value: "[]".into(),
                 why: "name at least one condition".into(),
-            });
+            }
+            .into());
         }
         if let Some(c) = r.conditions.iter().enumerate().find_map(|(i, c)| r.conditions[..i].contains(c).then_some(c)) {
-            return Err(Error::OutOfRange {
+            return Err(ConfigError::OutOfRange {
                 key: "run.conditions".into(),
                 value: format!("{:?}", r.conditions.iter().map(|c| c.name()).collect::<Vec<_>>()),
                 why: format!(
                     "`{c}` is named twice; its copies would be identical worlds, not more seeds (use run.seeds)"
                 ),
-            });
+            }
+            .into());
         }
         if let Some((field, v, why)) = self.grids.check() {
             return Err(out_of_range(&format!("grids.{field}"), v, &why));
@@ -294,7 +301,7 @@ impl Config {
 }
 
 fn out_of_range(key: &str, v: f64, why: &str) -> Error {
-    Error::OutOfRange { key: key.into(), value: v.to_string(), why: why.into() }
+    ConfigError::OutOfRange { key: key.into(), value: v.to_string(), why: why.into() }.into()
 }
 
 /// Range checks of one world's parameters; a sweep runs them on every point.

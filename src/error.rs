@@ -1,4 +1,6 @@
-//! Errors of the library: each message names the key, flag, file or limit to fix.
+//! Errors of the library, one enum per area where a caller would act on the kind (fix the
+//! config, choose another run directory or pass --force, fall back to another backend); each
+//! message names the key, flag, file or limit to fix.
 
 use std::path::PathBuf;
 
@@ -6,6 +8,26 @@ use std::path::PathBuf;
 pub enum Error {
     #[error("cannot read {path}: {source}")]
     Read { path: PathBuf, source: std::io::Error },
+    #[error("cannot write {path}: {source}")]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    RunDir(#[from] RunDirError),
+    #[error("GPU: {0}")]
+    Gpu(String),
+    /// A backend given states and weights that do not fit its batch.
+    #[error("snapshot: {0}")]
+    Snapshot(String),
+    #[error("cannot draw {path}: {message}")]
+    Plot { path: PathBuf, message: String },
+    #[error("merge: {0}")]
+    Merge(String),
+}
+
+/// A config file, `--set` or sweep that cannot run: nothing has started.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
     #[error("{origin} is not valid TOML: {message}")]
     Parse { origin: String, message: String },
     #[error("config: {message}")]
@@ -18,30 +40,25 @@ pub enum Error {
     OutOfRange { key: String, value: String, why: String },
     #[error("--set `{arg}`: expected KEY=VALUE with KEY like `learning.Re`")]
     BadOverride { arg: String },
+    #[error("sweep: {0}")]
+    Sweep(String),
+}
+
+/// A run directory or one of its files that is not what the command needs.
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
     #[error("output directory {path} is not empty (it holds {entry}); choose another --out or pass --force")]
     OutputNotEmpty { path: PathBuf, entry: String },
     #[error("output file {path} exists; choose another path or pass --force")]
     OutputExists { path: PathBuf },
-    #[error("{path}, line {line}: {message}")]
-    Curves { path: PathBuf, line: u64, message: String },
-    #[error("cannot draw {path}: {message}")]
-    Plot { path: PathBuf, message: String },
-    #[error("cannot write {path}: {source}")]
-    Write { path: PathBuf, source: std::io::Error },
-    #[error("GPU: {0}")]
-    Gpu(String),
-    #[error("{dir} has no summary.json: the run has not finished (stopped by --until, killed, or still running); `cumulearn resume {dir}` continues it, `cumulearn plot {dir}` draws what it has")]
-    Unfinished { dir: PathBuf },
     #[error("{dir} is being written by another cumulearn process (its {lock} is locked); wait for it, or choose another --out")]
     Busy { dir: PathBuf, lock: &'static str },
-    #[error("snapshot: {0}")]
-    Snapshot(String),
+    #[error("{dir} has no summary.json: the run has not finished (stopped by --until, killed, or still running); `cumulearn resume {dir}` continues it, `cumulearn plot {dir}` draws what it has")]
+    Unfinished { dir: PathBuf },
+    #[error("{path}, line {line}: {message}")]
+    Curves { path: PathBuf, line: u64, message: String },
     #[error("checkpoint {path}: {message}")]
     Checkpoint { path: PathBuf, message: String },
-    #[error("merge: {0}")]
-    Merge(String),
-    #[error("sweep: {0}")]
-    Sweep(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

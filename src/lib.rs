@@ -7,6 +7,10 @@
 //! `report`; `train` (the protocol), `merge`, `plot`, `report` and `bench` sit side by side
 //! above `run_dir`.
 
+// The model's loops index several parallel arrays by one index (predictor k: its sensor,
+// prediction and window), as the WGSL mirror does; iterators over one of them would hide that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod backend;
 pub mod batch;
 pub mod bench;

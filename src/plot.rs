@@ -608,7 +608,8 @@ mod tests {
         let c = curves_from(&text).unwrap();
         let fig = FinalVsAxis::new(&c.axes, 0, &groups(&c));
         assert!(fig.log, "5 to 45 spans a factor 9");
-        let lines: Vec<(Condition, Vec<(f64, f64, usize)>)> = fig
+        type Line = (Condition, Vec<(f64, f64, usize)>);
+        let lines: Vec<Line> = fig
             .lines
             .iter()
             .map(|l| (l.condition, l.points.iter().map(|(v, i)| (*v, i.mean, i.n)).collect()))

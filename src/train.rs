@@ -5,7 +5,7 @@
 use crate::backend::{self, Backend, BackendKind};
 use crate::batch::Batch;
 use crate::config::Config;
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Result, RunDirError};
 use crate::metrics::BlockRow;
 use crate::records::{BlockSpec, Field};
 use crate::run_dir::files::{self, CHECKPOINT, CURVES, SUMMARY};
@@ -98,7 +98,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let path = dir.join(CHECKPOINT);
     // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
     if !path.exists() && dir.join(CURVES).exists() {
-        return Err(Error::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() });
+        return Err(RunDirError::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() }.into());
     }
     let _lock = if path.exists() { Some(files::lock_dir(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
@@ -109,25 +109,28 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let done = ckpt.trials();
     let was = Config::layered(Some((&ckpt.config, &origin)), &[])?.run.trials;
     if config.run.trials < done {
-        return Err(Error::OutOfRange {
+        return Err(ConfigError::OutOfRange {
             key: "run.trials".into(),
             value: config.run.trials.to_string(),
             why: format!("the run in {} already has {done} training trials", dir.display()),
-        });
+        }
+        .into());
     }
     // (Complete but without a summary: killed between the last checkpoint and the summary.)
     if config.run.trials == done && dir.join(SUMMARY).exists() {
-        return Err(Error::Checkpoint {
+        return Err(RunDirError::Checkpoint {
             path,
             message: format!("the run is complete at {done} trials; pass --trials with more to train further"),
-        });
+        }
+        .into());
     }
     if let Some(u) = opts.until.filter(|&u| u <= done) {
-        return Err(Error::OutOfRange {
+        return Err(ConfigError::OutOfRange {
             key: "--until".into(),
             value: u.to_string(),
             why: format!("the run already has {done} training trials; nothing to do"),
-        });
+        }
+        .into());
     }
     if done == was && done % config.run.test_every != 0 {
         eprintln!("note: the run ended off the test_every grid ({done} trials, test_every {}); its blocks from here on differ from a fresh run of {} trials", config.run.test_every, config.run.trials);

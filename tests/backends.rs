@@ -203,7 +203,7 @@ fn gpu_refuses_results_when_the_device_cut_its_loops_short() {
     let mut b = gpu_with(&batch, |o| GpuOptions { steps_per_dispatch: 1000, dispatches_per_submit: 1, ..o });
     let r = b.run_block(BlockSpec { train_target: 30, test_trials: 0 });
     if cpu_adapter {
-        let msg = r.err().expect("1,000 steps take more than llvmpipe's 65,535 loop iterations").to_string();
+        let msg = r.expect_err("1,000 steps take more than llvmpipe's 65,535 loop iterations").to_string();
         assert!(msg.contains("steps_per_dispatch"), "{msg}");
     } else {
         r.expect("a GPU runs every loop to its end");
@@ -438,7 +438,8 @@ fn curves_agree(seeds: u32, trials: u32, every: u32, test: u32) {
         (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
     let (c, mc, mg) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &blocks);
     eprintln!("{} worlds x {trials} trials: {} diverged {:?}", batch.worlds.len(), c.diverged.len(), c.diverged);
-    let measures: [(&str, fn(&BlockMetrics) -> f64); 3] = [
+    type Measure = (&'static str, fn(&BlockMetrics) -> f64);
+    let measures: [Measure; 3] = [
         ("perf", |m| BlockRow::from_metrics(m).perf),
         ("L-Food", |m| BlockRow::from_metrics(m).l_food),
         ("Touch", |m| BlockRow::from_metrics(m).touch),

@@ -20,6 +20,7 @@ pub struct Dim {
 
 /// Cephes' coefficients of 2^f = 1 + f p(f) on [-0.5, 0.5], highest power first (also
 /// injected into the WGSL prelude as EXP2_C0..EXP2_C5).
+#[allow(clippy::excessive_precision)] // Cephes' digits as published.
 pub const EXP2_POLY: [f32; 6] =
     [1.535_336_2e-4, 1.339_887_4e-3, 9.618_437_4e-3, 5.550_332_5e-2, 2.402_264_8e-1, 6.931_472e-1];
 

@@ -13,7 +13,7 @@
 //! the previous checkpoint whole.
 
 use super::files::{CHECKPOINT as FILE, CHECKPOINT_TMP as TMP};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, RunDirError};
 use crate::records::WorldState;
 use std::fs;
 use std::io::Write;
@@ -213,7 +213,7 @@ impl Checkpoint {
     pub fn load(dir: &Path) -> Result<Checkpoint> {
         let path = dir.join(FILE);
         let bytes = fs::read(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        Checkpoint::from_bytes(&bytes).map_err(|message| Error::Checkpoint { path, message })
+        Checkpoint::from_bytes(&bytes).map_err(|message| RunDirError::Checkpoint { path, message }.into())
     }
 }
 

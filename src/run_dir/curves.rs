@@ -5,7 +5,7 @@
 
 use crate::batch::Batch;
 use crate::config::Condition;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, RunDirError};
 use crate::metrics::BlockRow;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -37,10 +37,10 @@ impl CurvesWriter {
             .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
         let len = file.metadata().map_err(|source| Error::Read { path: path.to_path_buf(), source })?.len();
         if len < bytes {
-            return Err(Error::Checkpoint {
+            return Err(RunDirError::Checkpoint {
                 path: path.to_path_buf(),
                 message: format!("{len} bytes, fewer than the {bytes} the checkpoint accounts for: the file was replaced or truncated since"),
-            });
+            }.into());
         }
         let cut = |mut f: &fs::File| -> std::io::Result<()> {
             use std::io::{Seek, SeekFrom};
@@ -164,7 +164,7 @@ impl Curves {
 
 fn read_curves(path: &Path) -> Result<Curves> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
-    let bad = |line: u64, message: String| Error::Curves { path: path.to_path_buf(), line, message };
+    let bad = |line: u64, message: String| RunDirError::Curves { path: path.to_path_buf(), line, message }.into();
     // Rows are appended as blocks end: text after the last newline is a row not yet complete.
     let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
     let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(complete.as_bytes());

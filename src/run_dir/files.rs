@@ -2,7 +2,7 @@
 //! (COMMAND, config.toml); every whole-file write is atomic.
 
 use crate::config::Config;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, RunDirError};
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -33,10 +33,11 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     if let Ok(entries) = fs::read_dir(dir) {
         if let Some(e) = entries.flatten().find(|e| e.file_name() != LOCK) {
             if !force {
-                return Err(Error::OutputNotEmpty {
+                return Err(RunDirError::OutputNotEmpty {
                     path: dir.to_path_buf(),
                     entry: e.file_name().to_string_lossy().into_owned(),
-                });
+                }
+                .into());
             }
         }
     }
@@ -60,7 +61,7 @@ pub fn lock_dir(dir: &Path) -> Result<fs::File> {
         .map_err(|source| Error::Write { path: path.clone(), source })?;
     match file.try_lock() {
         Ok(()) => Ok(file),
-        Err(fs::TryLockError::WouldBlock) => Err(Error::Busy { dir: dir.to_path_buf(), lock: LOCK }),
+        Err(fs::TryLockError::WouldBlock) => Err(RunDirError::Busy { dir: dir.to_path_buf(), lock: LOCK }.into()),
         Err(fs::TryLockError::Error(source)) => Err(Error::Write { path, source }),
     }
 }
@@ -81,7 +82,7 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
 /// Refuses an existing file unless `force`.
 pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
     if path.exists() && !force {
-        return Err(Error::OutputExists { path: path.to_path_buf() });
+        return Err(RunDirError::OutputExists { path: path.to_path_buf() }.into());
     }
     Ok(())
 }

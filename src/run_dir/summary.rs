@@ -7,7 +7,7 @@ use super::checkpoint::Checkpoint;
 use super::files::{self, CURVES, SUMMARY};
 use crate::batch::Batch;
 use crate::config::Condition;
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Error, Result, RunDirError};
 use crate::metrics::{final_value, interval, trials_to, Interval};
 use crate::model::geometry::reachable_fraction;
 use serde::Serialize;
@@ -61,11 +61,11 @@ impl Summary {
     pub fn load(dir: &Path) -> Result<Summary> {
         let path = dir.join(SUMMARY);
         if !path.exists() && dir.join(CURVES).exists() {
-            return Err(Error::Unfinished { dir: dir.to_path_buf() });
+            return Err(RunDirError::Unfinished { dir: dir.to_path_buf() }.into());
         }
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
         serde_json::from_str(&text)
-            .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() })
+            .map_err(|e| ConfigError::Parse { origin: path.display().to_string(), message: e.to_string() }.into())
     }
 
     /// Writes `dir`'s summary.json.
