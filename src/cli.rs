@@ -2,6 +2,8 @@
 
 use crate::backend::BackendKind;
 use crate::config::Condition;
+use crate::run_dir::files::command_line;
+use crate::train::TrainOptions;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -127,7 +129,26 @@ pub struct ResumeArgs {
     pub session: SessionArgs,
 }
 
+impl SessionArgs {
+    /// The options of a run into `out`, recording this process's command line.
+    pub fn options(&self, out: PathBuf) -> TrainOptions {
+        TrainOptions {
+            progress: !self.quiet,
+            until: self.until,
+            checkpoint_every: self.checkpoint_every,
+            command: Some(command_line()),
+            ..TrainOptions::new(out, self.backend)
+        }
+    }
+}
+
 impl TrainArgs {
+    /// The options of the run: `--out` or `default_out`, `--force`, the session flags.
+    pub fn options(&self, default_out: PathBuf) -> TrainOptions {
+        let out = self.out.clone().unwrap_or(default_out);
+        TrainOptions { force: self.force, ..self.session.options(out) }
+    }
+
     /// The flags as config overrides, after the user's `--set`s.
     pub fn overrides(&self) -> Vec<String> {
         let mut sets = self.set.clone();

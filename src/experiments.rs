@@ -1,6 +1,10 @@
 //! The paper's experiments as named configs (in `configs/`, embedded so the binary runs
 //! them from anywhere): `cumulearn reproduce <name>`.
 
+use crate::config::{parse_override, Config};
+use crate::error::{ConfigError, Result};
+use std::path::PathBuf;
+
 /// (name, config text).
 pub const EXPERIMENTS: [(&str, &str); 7] = [
     ("fig3", include_str!("../configs/fig3.toml")),
@@ -17,6 +21,20 @@ pub fn names() -> impl Iterator<Item = &'static str> {
     EXPERIMENTS.iter().map(|(n, _)| *n)
 }
 
+/// A named experiment's config with `--set` overrides (`KEY=VALUE`) applied.
+pub fn config(name: &str, overrides: &[String]) -> Result<Config> {
+    let text = config_text(name).ok_or_else(|| ConfigError::Invalid {
+        message: format!("no experiment `{name}`; the experiments are {}", names().collect::<Vec<_>>().join(", ")),
+    })?;
+    let sets = overrides.iter().map(|a| parse_override(a)).collect::<Result<Vec<_>>>()?;
+    Config::layered(Some((text, &format!("configs/{name}.toml"))), &sets)
+}
+
+/// Where `reproduce NAME` writes its run unless told otherwise.
+pub fn default_dir(name: &str) -> PathBuf {
+    PathBuf::from("results").join(name)
+}
+
 /// The config text of a named experiment.
 pub fn config_text(name: &str) -> Option<&'static str> {
     EXPERIMENTS.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
@@ -25,7 +43,6 @@ pub fn config_text(name: &str) -> Option<&'static str> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
 
     #[test]
     fn every_experiment_loads() {

@@ -1,14 +1,15 @@
-//! Thin entry point: parse, run, print errors with context and exit 1.
+//! Thin entry point: parse, run the command, print errors with context and exit 1.
 
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
-use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, ReproduceArgs, SessionArgs, TrainArgs};
+use cumulearn::cli::{BenchArgs, Cli, Command, TrainArgs};
 use cumulearn::config::Config;
-use cumulearn::run_dir::files::{self, command_line};
+use cumulearn::run_dir::files::{self, command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
-use cumulearn::train::{resume, train, Outcome, TrainOptions};
-use std::path::PathBuf;
+use cumulearn::train::{resume, train, Outcome};
+use cumulearn::{experiments, merge, plot, report};
+use std::path::{Path, PathBuf};
 
 fn main() {
     if let Err(e) = run(Cli::parse()) {
@@ -46,105 +47,80 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             run_train(config, &args, default_run_dir()).map(drop)
         }
-        Command::Reproduce(args) => run_reproduce(args),
+        Command::Reproduce(args) => {
+            if args.run.config.is_some() {
+                anyhow::bail!("reproduce takes no --config: it runs the experiment's own; use --set to change it");
+            }
+            let config = experiments::config(&args.name, &args.run.overrides())?;
+            let out = args.run.out.clone().unwrap_or_else(|| experiments::default_dir(&args.name));
+            if let Outcome::Finished(_) = run_train(config, &args.run, out.clone())? {
+                // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
+                print_paths(plot::plot(&out, &out, 5)?);
+            }
+            Ok(())
+        }
         Command::Resume(args) => {
-            let opts = options(args.run_dir.clone(), &args.session);
+            let opts = args.session.options(args.run_dir.clone());
             let outcome = resume(args.trials, &opts).with_context(|| format!("resuming {}", args.run_dir.display()))?;
             print_outcome(&outcome, &args.run_dir);
             Ok(())
         }
         Command::Bench(args) => run_bench(args),
         Command::Merge { dirs, out, force } => {
-            let summary = cumulearn::merge::merge(&dirs, &out, force, Some(&command_line()))
+            let summary = merge::merge(&dirs, &out, force, Some(&command_line()))
                 .with_context(|| format!("merging into {}", out.display()))?;
             eprintln!("{} worlds from {} runs", summary.worlds, dirs.len());
-            println!("{}", cumulearn::report::markdown(&summary));
+            println!("{}", report::markdown(&summary));
             println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
             Ok(())
         }
-        Command::Plot(args) => run_plot(args),
+        Command::Plot(args) => {
+            let out = args.out.unwrap_or_else(|| args.run_dir.clone());
+            print_paths(plot::plot(&args.run_dir, &out, args.smooth as usize)?);
+            Ok(())
+        }
         Command::Report { dirs } => {
             for dir in dirs {
-                let summary = Summary::load(&dir)?;
+                let s = Summary::load(&dir)?;
                 println!(
                     "{}: {} worlds, {} trials, {} ({:.0} s)\n",
                     dir.display(),
-                    summary.worlds,
-                    summary.trials,
-                    summary.backend,
-                    summary.wall_seconds
+                    s.worlds,
+                    s.trials,
+                    s.backend,
+                    s.wall_seconds
                 );
-                println!("{}", cumulearn::report::markdown(&summary));
+                println!("{}", report::markdown(&s));
             }
             Ok(())
         }
     }
 }
 
-fn run_plot(args: PlotArgs) -> anyhow::Result<()> {
-    let out = args.out.unwrap_or_else(|| args.run_dir.clone());
-    for path in cumulearn::plot::plot(&args.run_dir, &out, args.smooth as usize)? {
+fn print_paths(paths: Vec<PathBuf>) {
+    for path in paths {
         println!("{}", path.display());
-    }
-    Ok(())
-}
-
-fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
-    if args.run.config.is_some() {
-        anyhow::bail!("reproduce takes no --config: it runs the experiment's own; use --set to change it");
-    }
-    let text = cumulearn::experiments::config_text(&args.name).expect("clap checked the name");
-    let sets =
-        args.run.overrides().iter().map(|a| cumulearn::config::parse_override(a)).collect::<Result<Vec<_>, _>>()?;
-    let config = Config::layered(Some((text, &format!("configs/{}.toml", args.name))), &sets)?;
-    let out = args.run.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&args.name));
-    if let Outcome::Stopped { .. } = run_train(config, &args.run, out.clone())? {
-        return Ok(());
-    }
-    // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
-    for path in cumulearn::plot::plot(&out, &out, 5)? {
-        println!("{}", path.display());
-    }
-    Ok(())
-}
-
-fn options(out: PathBuf, s: &SessionArgs) -> TrainOptions {
-    TrainOptions {
-        progress: !s.quiet,
-        until: s.until,
-        checkpoint_every: s.checkpoint_every,
-        command: Some(command_line()),
-        ..TrainOptions::new(out, s.backend)
     }
 }
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
-    let out = args.out.clone().unwrap_or(default_out);
-    let opts = TrainOptions { force: args.force, ..options(out.clone(), &args.session) };
-    let outcome = train(&config, &opts).with_context(|| format!("training into {}", out.display()))?;
-    print_outcome(&outcome, &out);
+    let opts = args.options(default_out);
+    let outcome = train(&config, &opts).with_context(|| format!("training into {}", opts.out.display()))?;
+    print_outcome(&outcome, &opts.out);
     Ok(outcome)
 }
 
-fn print_outcome(outcome: &Outcome, out: &std::path::Path) {
-    let summary = match outcome {
+fn print_outcome(outcome: &Outcome, out: &Path) {
+    match outcome {
         Outcome::Stopped { trials } => {
             eprintln!("stopped at {trials} trials; `cumulearn resume {}` continues (on the same backend kind unless --backend)", out.display());
-            return;
         }
-        Outcome::Finished(summary) => summary,
-    };
-    eprintln!(
-        "{} worlds, {} trials each, on {} in {:.1} s",
-        summary.worlds, summary.trials, summary.backend, summary.wall_seconds
-    );
-    print!("{}", cumulearn::report::outcome_table(summary));
-    println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
-}
-
-fn default_run_dir() -> PathBuf {
-    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-    PathBuf::from(format!("runs/train-{t}"))
+        Outcome::Finished(s) => {
+            eprintln!("{} worlds, {} trials each, on {} in {:.1} s", s.worlds, s.trials, s.backend, s.wall_seconds);
+            print!("{}", report::outcome_table(s));
+            println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
+        }
+    }
 }
 
 fn run_bench(args: BenchArgs) -> anyhow::Result<()> {

@@ -123,6 +123,12 @@ pub fn command_line() -> String {
         .join(" ")
 }
 
+/// Where `train` writes a run unless told otherwise: `runs/train-<unix time>`.
+pub fn default_run_dir() -> PathBuf {
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    PathBuf::from(format!("runs/train-{t}"))
+}
+
 /// Records `line` in `dir`'s COMMAND, after the lines already there if `append`.
 pub fn record_command(dir: &Path, line: &str, append: bool) -> Result<()> {
     let path = dir.join(COMMAND);
