@@ -239,7 +239,7 @@ host_section! {
 }
 
 section! {
-    /// The world: geometry, sensors and events (paper §2.1, model-spec §1 and §5). Lengths in
+    /// The world: geometry, sensors and events (paper §2.1, docs/model.md §1 and §5). Lengths in
     /// the paper's units, angles in degrees.
     WorldParams {
         /// Table rectangle, x range (7 wide, centred in front of the robot).
@@ -281,7 +281,7 @@ section! {
 }
 
 section! {
-    /// The controllers and predictors (paper §2.2–2.3, model-spec §1–2).
+    /// The controllers and predictors (paper §2.2–2.3, docs/model.md §1–2).
     AgentParams {
         /// Half-width of the uniform noise on each eye command.
         eye_noise: f32 [nonneg],
@@ -303,7 +303,7 @@ section! {
 }
 
 section! {
-    /// Learning (paper §2.2 and §2.4, model-spec §3).
+    /// Learning (paper §2.2 and §2.4, docs/model.md §3).
     LearningParams {
         /// Extrinsic reinforcement for eating the food.
         Re: f32 [any],

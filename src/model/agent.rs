@@ -1,4 +1,4 @@
-//! The agent's networks (paper §2.2–2.4, model-spec §1–3): where each controller's and
+//! The agent's networks (paper §2.2–2.4, docs/model.md §1–3): where each controller's and
 //! predictor's weights live, which input units a sensed state activates, and the TD rules.
 //! Mirrored in `shaders/agent.wgsl`.
 

@@ -1,4 +1,4 @@
-//! Kinematics and overlap tests of the simulated robot (paper §2.1, model-spec §5).
+//! Kinematics and overlap tests of the simulated robot (paper §2.1, docs/model.md §5).
 //! Mirrored in `shaders/world.wgsl`.
 
 use crate::records::WorldParams;
@@ -108,7 +108,7 @@ mod tests {
 
     #[test]
     fn paper_table_is_mostly_reachable() {
-        // model-spec §5: about 95% from a shoulder at (1.5, 0); the front-right corner is not.
+        // docs/model.md §5: about 95% from a shoulder at (1.5, 0); the front-right corner is not.
         let f = reachable_fraction(&world());
         assert!((0.90..0.99).contains(&f), "reachable {f}");
         assert!(inverse_kinematics(&world(), [3.5, 2.0]).is_none());

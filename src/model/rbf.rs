@@ -1,4 +1,4 @@
-//! Gaussian population codes over product grids (paper §2.3, model-spec §1), evaluated where
+//! Gaussian population codes over product grids (paper §2.3, docs/model.md §1), evaluated where
 //! they are not zero in single precision. Mirrored in `shaders/agent.wgsl`.
 //!
 //! Per dimension the factor is `2^(-(2 d / h)^2)` (0.5 half-way between preferred values);

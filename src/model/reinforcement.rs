@@ -1,4 +1,4 @@
-//! The one reinforcement signal of each condition (paper §2.2, model-spec §3).
+//! The one reinforcement signal of each condition (paper §2.2, docs/model.md §3).
 //! Mirrored in `shaders/agent.wgsl`.
 
 use crate::records::{Params, CONDITION_EXTRINSIC, CONDITION_INTRINSIC};

@@ -1,4 +1,4 @@
-//! One step of one world: the model-spec §5 step order and the trial protocol of §4.
+//! One step of one world: the docs/model.md §5 step order and the trial protocol of §4.
 //! Mirrored by `shaders/step.wgsl`; the CPU backend calls it in a loop per world.
 //!
 //! Each step t: sense s_t → R_t → TD updates for t-1 → actors choose a_t → predictors
@@ -45,7 +45,7 @@ impl<'a> Nets<'a> {
     }
 }
 
-/// Initial weights (model-spec §2): zero, or uniform in ±`init_weights` from the world's seed.
+/// Initial weights (docs/model.md §2): zero, or uniform in ±`init_weights` from the world's seed.
 pub fn init_weights(p: &Params, w: &mut [f32]) {
     let s = p.agent.init_weights;
     for (i, x) in w.iter_mut().enumerate() {

@@ -1,4 +1,4 @@
-//! The simulated world (paper §2.1 and §3, model-spec §1, §4, §5): what the robot senses,
+//! The simulated world (paper §2.1 and §3, docs/model.md §1, §4, §5): what the robot senses,
 //! where a trial starts, and what an action does. Mirrored in `shaders/world.wgsl`.
 
 use super::geometry::{disc_overlaps_square, discs_overlap, hand_position, on_table};
@@ -42,7 +42,7 @@ pub fn sense(w: &WorldParams, s: &WorldState) -> Senses {
     }
 }
 
-/// Places food, eye and hand for the trial `s.trial` (model-spec §4): food and eye uniform on
+/// Places food, eye and hand for the trial `s.trial` (docs/model.md §4): food and eye uniform on
 /// the table, joints uniform in their range, redrawn until the food is clear of the
 /// distractor, the fovea sees neither object and the hand does not touch the food.
 /// Returns the number of draws it took.
@@ -77,7 +77,7 @@ pub fn reset(p: &Params, s: &mut WorldState) -> u32 {
     attempt
 }
 
-/// The programmed effect of an action (model-spec §1): what the predictors are told.
+/// The programmed effect of an action (docs/model.md §1): what the predictors are told.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Motion {
     /// Commanded eye displacement.
