@@ -86,16 +86,20 @@ fn step() {
     let aw = arm_window(arm_in, touch);
     var eo = eval2(eye_net(), ew[0], ew[1]);
     var ao = eval4(arm_net(), aw);
+    // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
+    let correct = lp.td_previous == TD_PREVIOUS_UPDATED;
     if s.has_prev == 1u && learning {
         let delta = vec2<f32>(r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]);
         let l = learn_controllers(delta);
-        let ke = overlap2(l.pe[0], ew[0]) + overlap2(l.pe[1], ew[1]) + 1.0;
-        let ka = overlap4(l.pa, aw) + 1.0;
-        for (var j = 0u; j < EYE_OUT; j++) {
-            eo[j] += l.ce[j] * ke;
-        }
-        for (var j = 0u; j < ARM_OUT; j++) {
-            ao[j] += l.ca[j] * ka;
+        if correct {
+            let ke = overlap2(l.pe[0], ew[0]) + overlap2(l.pe[1], ew[1]) + 1.0;
+            let ka = overlap4(l.pa, aw) + 1.0;
+            for (var j = 0u; j < EYE_OUT; j++) {
+                eo[j] += l.ce[j] * ke;
+            }
+            for (var j = 0u; j < ARM_OUT; j++) {
+                ao[j] += l.ca[j] * ka;
+            }
         }
     }
     s.value = array<f32, 2>(eo[2], ao[3]);
@@ -129,7 +133,9 @@ fn step() {
         if s.has_prev == 1u && learning {
             let delta = f32(act[k]) + lp.gamma_p * sigmoid(z) - s.pred[k];
             let l = learn_predictor(k, delta);
-            z += l.c * (overlap2(l.prev[0], pw[0]) + overlap2(l.prev[1], pw[1]) + 1.0);
+            if correct {
+                z += l.c * (overlap2(l.prev[0], pw[0]) + overlap2(l.prev[1], pw[1]) + 1.0);
+            }
         }
         s.pred[k] = sigmoid(z);
     }

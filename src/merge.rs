@@ -7,7 +7,7 @@
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::run_dir::files::{self, CURVES};
-use crate::run_dir::summary::groups;
+use crate::run_dir::summary::{common_reach, groups};
 use crate::run_dir::{Curves, CurvesWriter, Row, Summary};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -164,7 +164,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
         trials: inputs[0].summary.trials,
         worlds: offset,
         wall_seconds: inputs.iter().map(|i| i.summary.wall_seconds).sum(),
-        reachable_fraction: inputs[0].summary.reachable_fraction,
+        reachable_fraction: common_reach(&per_world),
         conditions: groups(&per_world),
         per_world,
     };

@@ -49,6 +49,53 @@ impl Scalar for u32 {
     }
 }
 
+/// Which value of V(s_{t-1}) and O_p(t-1) the TD errors use (docs/model.md §3): `updated`
+/// (0, the default) corrects the stored read-outs by the change the update at t-1 made, so
+/// both sides of delta use the current weights; `stored` (1) keeps them as computed before
+/// that update, as a plain implementation that evaluates each state once does. In TOML a
+/// string; as a sweep value or curves.csv column, 0 or 1.
+#[repr(transparent)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Pod, Zeroable)]
+pub struct TdPrevious(pub u32);
+
+impl TdPrevious {
+    pub const UPDATED: TdPrevious = TdPrevious(0);
+    pub const STORED: TdPrevious = TdPrevious(1);
+    const NAMES: [&'static str; 2] = ["updated", "stored"];
+}
+
+impl Scalar for TdPrevious {
+    const TYPE: &'static str = "\"updated\" or \"stored\" (0 or 1 as a sweep value)";
+    fn to_f64(self) -> f64 {
+        self.0 as f64
+    }
+    fn from_f64(v: f64) -> Option<Self> {
+        [0.0, 1.0].iter().position(|&x| x == v).map(|i| TdPrevious(i as u32))
+    }
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(Self::NAMES[self.0 as usize])
+    }
+}
+
+impl<'de> Deserialize<'de> for TdPrevious {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        match Self::NAMES.iter().position(|&n| n == name) {
+            Some(i) => Ok(TdPrevious(i as u32)),
+            None => Err(serde::de::Error::custom(format!("`{name}` is not one of \"updated\", \"stored\""))),
+        }
+    }
+}
+
+impl Field for TdPrevious {
+    fn wgsl() -> String {
+        "u32".into()
+    }
+    fn finite(&self) -> bool {
+        true
+    }
+}
+
 /// A field of a struct shared with the device: how WGSL declares it, and whether its floats
 /// are finite.
 pub trait Field {
@@ -320,6 +367,8 @@ section! {
         gamma_p: f32 [discount],
         /// Learning rate of the predictors.
         eta_p: f32 [nonneg],
+        /// V(s_{t-1}) and O_p(t-1) in the TD errors: "updated" or "stored" (`TdPrevious`).
+        td_previous: TdPrevious [any],
     }
 }
 

@@ -1,6 +1,7 @@
 //! Markdown tables of a run's `summary.json`: final performance per group with its 95%
-//! interval, every seed's final performance and trials to 50% (a mean hides a condition
-//! where some seeds learn and others never do).
+//! interval, how many seeds learned (final performance >= 50%), every seed's final
+//! performance and trials to 50% (a mean hides a condition where some seeds learn and others
+//! never do).
 
 use crate::run_dir::Summary;
 use std::fmt::Write;
@@ -13,12 +14,24 @@ fn thousands(t: Option<u32>) -> String {
 pub fn markdown(s: &Summary) -> String {
     let mut out = String::new();
     let axes: Vec<String> = s.conditions.first().map(|g| g.axes.keys().cloned().collect()).unwrap_or_default();
-    let head: String = axes.iter().map(|a| format!(" {a} |")).collect();
-    writeln!(out, "| condition |{head} final perf % (95% CI) | per seed | trials to 50% per seed |").unwrap();
-    writeln!(out, "|---|{}---|---|---|", "---|".repeat(axes.len())).unwrap();
+    // One reachable fraction for the run, or (a sweep of the geometry) one per point.
+    let per_point = s.reachable_fraction.is_none();
+    let mut head: String = axes.iter().map(|a| format!(" {a} |")).collect();
+    if per_point {
+        head += " reachable % |";
+    }
+    writeln!(
+        out,
+        "| condition |{head} final perf % (95% CI) | learned (final >= 50%) | per seed | trials to 50% per seed |"
+    )
+    .unwrap();
+    writeln!(out, "|---|{}---|---|---|---|", "---|".repeat(axes.len() + per_point as usize)).unwrap();
     for g in &s.conditions {
         let members: Vec<_> = s.per_world.iter().filter(|w| w.condition == g.condition && w.axes == g.axes).collect();
-        let vals: String = g.axes.values().map(|v| format!(" {v} |")).collect();
+        let mut vals: String = g.axes.values().map(|v| format!(" {v} |")).collect();
+        if per_point {
+            vals += &format!(" {:.1} |", 100.0 * g.reachable_fraction);
+        }
         let finals: Vec<String> = members
             .iter()
             .map(|w| match w.diverged_by {
@@ -28,7 +41,9 @@ pub fn markdown(s: &Summary) -> String {
             .collect();
         let t50: Vec<String> = members.iter().map(|w| thousands(w.trials_to_50)).collect();
         let f = &g.final_perf;
-        writeln!(out, "| {} |{vals} {f} | {} | {} |", g.condition, finals.join(" "), t50.join(" ")).unwrap();
+        let learned = format!("{}/{}", g.seeds_learned, g.seeds);
+        writeln!(out, "| {} |{vals} {f} | {learned} | {} | {} |", g.condition, finals.join(" "), t50.join(" "))
+            .unwrap();
     }
     out
 }

@@ -10,7 +10,7 @@ use cumulearn::bench::bench_batch;
 use cumulearn::config::Config;
 use cumulearn::metrics::BlockRow;
 use cumulearn::model::agent::{Grids, N_PRED};
-use cumulearn::records::{BlockMetrics, BlockSpec, WorldState, PHASE_TRAIN};
+use cumulearn::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState, PHASE_TRAIN};
 use std::sync::Mutex;
 
 /// llvmpipe spreads each dispatch over every core, so GPU tests run one at a time.
@@ -47,13 +47,16 @@ fn worlds(n: usize) -> Batch {
     bench_batch(n).expect("paper config")
 }
 
-/// `worlds(n)`, with random initial weights in every other world and test noise off in every
-/// third, so that the device's weight initialisation and noise scaling are compared too.
+/// `worlds(n)`, with random initial weights in every other world, test noise off in every
+/// third and the TD errors' stored read-outs (`learning.td_previous = "stored"`) in every
+/// fourth, so that the device's weight initialisation, noise scaling and both TD readings are
+/// compared too.
 fn varied_worlds(n: usize) -> Batch {
     let mut b = worlds(n);
     for (i, w) in b.worlds.iter_mut().enumerate() {
         w.params.agent.init_weights = if i % 2 == 1 { 0.05 } else { 0.0 };
         w.params.agent.test_noise = if i % 3 == 2 { 0.0 } else { 1.0 };
+        w.params.learning.td_previous = if i % 4 == 3 { TdPrevious::STORED } else { TdPrevious::UPDATED };
     }
     b
 }

@@ -90,6 +90,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("CONDITION_EXTRINSIC", U32(records::CONDITION_EXTRINSIC)),
         ("CONDITION_SUB_TASKS", U32(records::CONDITION_SUB_TASKS)),
         ("CONDITION_INTRINSIC", U32(records::CONDITION_INTRINSIC)),
+        ("TD_PREVIOUS_UPDATED", U32(records::TdPrevious::UPDATED.0)),
         ("PHASE_TRAIN", U32(records::PHASE_TRAIN)),
         ("PHASE_TEST", U32(records::PHASE_TEST)),
         ("EVENT_NONE", U32(records::EVENT_NONE)),

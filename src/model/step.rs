@@ -14,7 +14,8 @@ use super::rbf::{eval, learn, overlap, Window};
 use super::reinforcement::signal;
 use super::world::{self, Senses};
 use crate::records::{
-    BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
+    BlockMetrics, BlockSpec, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST,
+    PHASE_TRAIN,
 };
 use crate::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
 
@@ -150,16 +151,20 @@ pub fn step(
     let aw = [agent::arm_window(p, g, arm_in, touch)];
     let mut eo: [f32; EYE_OUT] = eval(nets.eye, g.eye_units(), &ew);
     let mut ao: [f32; ARM_OUT] = eval(nets.arm, g.arm_units(), &aw);
+    // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
+    let correct = lp.td_previous == TdPrevious::UPDATED;
     if s.has_prev == 1 && learning {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
         let (ce, ca) = learn_controllers(p, s, nets, prev, delta);
-        let ke = overlap(&prev.eye[0], &ew[0]) + overlap(&prev.eye[1], &ew[1]) + 1.0;
-        let ka = overlap(&prev.arm[0], &aw[0]) + 1.0;
-        for j in 0..EYE_OUT {
-            eo[j] += ce[j] * ke;
-        }
-        for j in 0..ARM_OUT {
-            ao[j] += ca[j] * ka;
+        if correct {
+            let ke = overlap(&prev.eye[0], &ew[0]) + overlap(&prev.eye[1], &ew[1]) + 1.0;
+            let ka = overlap(&prev.arm[0], &aw[0]) + 1.0;
+            for j in 0..EYE_OUT {
+                eo[j] += ce[j] * ke;
+            }
+            for j in 0..ARM_OUT {
+                ao[j] += ca[j] * ka;
+            }
         }
     }
     s.value = [eo[2], ao[3]];
@@ -194,7 +199,9 @@ pub fn step(
             let delta = active[k] as u32 as f32 + lp.gamma_p * sigmoid(z) - s.pred[k];
             let pk = &prev.pred[k];
             let c = learn_predictor(p, nets, pk, k, delta);
-            z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
+            if correct {
+                z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
+            }
         }
         s.pred[k] = sigmoid(z);
         prev.pred[k] = pw;

@@ -28,6 +28,8 @@ pub struct WorldSummary {
     /// for a non-finite weight the world no longer read).
     #[serde(default)]
     pub diverged_by: Option<u32>,
+    /// Fraction of the table the hand can reach in this world's geometry (caps performance).
+    pub reachable_fraction: f64,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -36,12 +38,18 @@ pub struct GroupSummary {
     pub axes: BTreeMap<String, f64>,
     /// Final performance (%): mean over seeds and its 95% interval.
     pub final_perf: Interval,
-    /// Seeds whose running mean reached 50%.
+    /// Seeds whose running mean reached 50% at some block.
     pub seeds_reaching_50: usize,
+    /// Seeds that learned the task: final performance at least 50%.
+    #[serde(default)]
+    pub seeds_learned: usize,
     /// Seeds whose weights turned non-finite.
     #[serde(default)]
     pub seeds_diverged: usize,
     pub seeds: usize,
+    /// Fraction of the table the hand can reach at this point (a sweep of the geometry gives
+    /// each point its own).
+    pub reachable_fraction: f64,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -50,8 +58,10 @@ pub struct Summary {
     pub trials: u32,
     pub worlds: usize,
     pub wall_seconds: f64,
-    /// Fraction of the table the hand can reach (caps performance).
-    pub reachable_fraction: f64,
+    /// Fraction of the table the hand can reach (caps performance), where every world has the
+    /// same; a sweep of the geometry gives it per group instead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reachable_fraction: Option<f64>,
     pub conditions: Vec<GroupSummary>,
     pub per_world: Vec<WorldSummary>,
 }
@@ -90,6 +100,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
             final_perf: final_value(&perf[i]),
             trials_to_50: trials_to(&perf[i], trials, 50.0),
             diverged_by: at.diverged[i],
+            reachable_fraction: reachable_fraction(&w.params.world),
         })
         .collect();
     Summary {
@@ -97,10 +108,16 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
         trials: batch.run.trials,
         worlds: batch.worlds.len(),
         wall_seconds: wall,
-        reachable_fraction: reachable_fraction(&batch.worlds[0].params.world),
+        reachable_fraction: common_reach(&per_world),
         conditions: groups(&per_world),
         per_world,
     }
+}
+
+/// The reachable fraction every world shares, if they do.
+pub fn common_reach(per_world: &[WorldSummary]) -> Option<f64> {
+    let first = per_world.first()?.reachable_fraction;
+    per_world.iter().all(|w| w.reachable_fraction == first).then_some(first)
 }
 
 /// The worlds grouped by condition and sweep point, in order of first appearance: final
@@ -121,10 +138,56 @@ pub fn groups(per_world: &[WorldSummary]) -> Vec<GroupSummary> {
             axes: w.axes.clone(),
             final_perf: interval(&finals),
             seeds_reaching_50: members.iter().filter(|v| v.trials_to_50.is_some()).count(),
+            seeds_learned: members.iter().filter(|v| v.final_perf >= 50.0).count(),
             seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
             seeds: members.len(),
+            reachable_fraction: w.reachable_fraction,
         });
         seen.push(k);
     }
     groups
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    /// A finished run of `config` whose worlds performed `perf(world)` in each of 10 blocks.
+    fn finished(config: &Config, perf: impl Fn(usize) -> f64) -> Summary {
+        let batch = Batch::from_config(config).unwrap();
+        let n = batch.worlds.len();
+        let at = Checkpoint {
+            config: config.to_toml(),
+            backend: "cpu".into(),
+            curves_bytes: 0,
+            wall_seconds: 1.0,
+            block_trials: (1..=10).map(|b| 500 * b).collect(),
+            perf: (0..n).map(|i| vec![perf(i); 10]).collect(),
+            diverged: vec![None; n],
+            states: Vec::new(),
+            weights: Vec::new(),
+        };
+        summarize(&batch, &at, 1.0)
+    }
+
+    #[test]
+    fn a_geometry_sweep_reports_each_points_reachable_fraction() {
+        let text = "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\n[sweep.axes]\n\"world.shoulder_x\" = [0.0, 1.5]\n";
+        let config = Config::layered(Some((text, "test")), &[]).unwrap();
+        // Worlds: (shoulder 0, seeds 1, 2), (shoulder 1.5, seeds 1, 2).
+        let s = finished(&config, |i| [70.0, 40.0, 50.0, 49.9][i]);
+        assert_eq!(s.reachable_fraction, None, "the points differ");
+        let reach: Vec<f64> = s.conditions.iter().map(|g| g.reachable_fraction).collect();
+        let paper = reachable_fraction(&Config::paper().world);
+        assert_eq!(reach[1], paper, "the paper's shoulder");
+        assert!(reach[0] != reach[1], "{reach:?}");
+        assert_eq!(s.conditions.iter().map(|g| g.seeds_learned).collect::<Vec<_>>(), vec![1, 1]);
+        let table = crate::report::markdown(&s);
+        assert!(table.contains(&format!("| 1.5 | {:.1} |", 100.0 * paper)) && table.contains("| 1/2 |"), "{table}");
+        // Without a geometry axis the run has one fraction and the table no column for it.
+        let plain = finished(&Config::paper(), |_| 0.0);
+        assert_eq!(plain.reachable_fraction, Some(paper));
+        assert!(!crate::report::markdown(&plain).contains("reachable"));
+    }
 }
