@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Regenerates results/: Figs. 3–6 of the paper and the sensitivity study, with their figures.
+# Regenerates results/: Figs. 3–6 of the paper, the shoulder-on-mouth reading, both readings of
+# the TD errors and the sensitivity studies, with their figures.
 # Usage: scripts/reproduce.sh [--backend cpu|gpu|auto]   (wall times: results/README.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
 bin=target/release/cumulearn
-for name in fig3 sens-geometry sens-eat-radius sens-hand sens-fovea sens-test-noise fig6; do
+for name in fig3 shoulder-at-mouth td-previous td-previous-at-mouth \
+    sens-geometry sens-eat-radius sens-hand sens-fovea sens-test-noise fig6; do
     "$bin" reproduce "$name" --force -q "$@"   # writes results/$name and its figures
 done

@@ -168,8 +168,10 @@ impl TrainArgs {
 
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
-    /// Experiment: fig3 (Figs. 3–5), fig6, or a sensitivity study (sens-geometry,
-    /// sens-eat-radius, sens-hand, sens-fovea, sens-test-noise).
+    /// Experiment: fig3 (Figs. 3–5), fig6, shoulder-at-mouth (Figs. 3–5 in the earlier
+    /// geometry), td-previous and td-previous-at-mouth (the two readings of the TD errors), or
+    /// a sensitivity study (sens-geometry, sens-eat-radius, sens-hand, sens-fovea,
+    /// sens-test-noise).
     #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::names()))]
     pub name: String,
     /// Everything `train` takes, layered over the experiment's config (default --out:

@@ -6,9 +6,12 @@ use crate::error::{ConfigError, Result};
 use std::path::PathBuf;
 
 /// (name, config text).
-pub const EXPERIMENTS: [(&str, &str); 7] = [
+pub const EXPERIMENTS: [(&str, &str); 10] = [
     ("fig3", include_str!("../configs/fig3.toml")),
     ("fig6", include_str!("../configs/fig6.toml")),
+    ("shoulder-at-mouth", include_str!("../configs/shoulder-at-mouth.toml")),
+    ("td-previous", include_str!("../configs/td-previous.toml")),
+    ("td-previous-at-mouth", include_str!("../configs/td-previous-at-mouth.toml")),
     ("sens-geometry", include_str!("../configs/sens-geometry.toml")),
     ("sens-eat-radius", include_str!("../configs/sens-eat-radius.toml")),
     ("sens-hand", include_str!("../configs/sens-hand.toml")),
