@@ -1,0 +1,272 @@
+//! The backend: pipelines, buffers and one bind group per chunk of worlds, built once; each
+//! block writes the `BlockSpec` uniform, resets the block on the device, then submits rounds
+//! of dispatches until a 4-byte counter says every world is done.
+
+use super::{compute_pipeline, shader_source, split, GpuDevice, GpuOptions};
+use crate::backend::Backend;
+use crate::layout::{BlockMetrics, BlockSpec, DispatchSpec, Params, WorldState};
+use crate::model::agent::Grids;
+use crate::model::step;
+use crate::{Error, Result};
+use wgpu::util::DeviceExt;
+
+/// The bit of the `running` counter a world sets when the device ended its loops early.
+pub const LOOPS_CUT: u32 = 1 << 31;
+
+struct Chunk {
+    worlds: u32,
+    weights: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+pub struct GpuBackend {
+    gpu: GpuDevice,
+    n_worlds: usize,
+    weights_per_world: usize,
+    workgroup_size: u32,
+    options: GpuOptions,
+    /// Longest trial of any world, to bound the dispatches of a block.
+    max_steps: u32,
+    /// Training trials every world has done at least.
+    min_train_trials: u32,
+    begin: wgpu::ComputePipeline,
+    run: wgpu::ComputePipeline,
+    states: wgpu::Buffer,
+    metrics: wgpu::Buffer,
+    spec: wgpu::Buffer,
+    running: wgpu::Buffer,
+    chunks: Vec<Chunk>,
+}
+
+impl GpuBackend {
+    /// Opens the preferred adapter; an error if there is none.
+    pub fn new(grids: Grids, params: Vec<Params>) -> Result<Self> {
+        let device = GpuDevice::new()?;
+        let options = GpuOptions::for_adapter(&device.info);
+        Self::on(device, grids, params, options)
+    }
+
+    /// Builds the pipelines and buffers for a batch on an opened device. The worlds start as
+    /// the CPU reference's do (`step::init_world`); weights are initialised on the device.
+    pub fn on(gpu: GpuDevice, grids: Grids, params: Vec<Params>, options: GpuOptions) -> Result<Self> {
+        let n = params.len();
+        let wg = gpu.workgroup_size();
+        let plan = split(&grids, n, &gpu.limits, wg, options.max_binding_bytes)?;
+        let d = &gpu.device;
+        let source = shader_source(&grids, wg);
+        let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let uniform = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let (layout, [begin, run, init_weights]) = gpu.compile("the step shader (shaders/*.wgsl)", |d| {
+            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("step"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+            let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("world"),
+                entries: &[
+                    storage(0, true),
+                    storage(1, false),
+                    storage(2, false),
+                    storage(3, false),
+                    uniform(4),
+                    uniform(5),
+                    storage(6, false),
+                ],
+            });
+            let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("world"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+            let pipeline = |entry| compute_pipeline(d, Some(&pl), &module, entry);
+            (layout, ["begin_block", "run_steps", "init_weights"].map(pipeline))
+        })?;
+
+        let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let buffer = |label, contents: &[u8], usage| {
+            d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+        };
+        use wgpu::BufferUsages as U;
+        // Zero-sized bindings are invalid; an empty batch gets one unused element.
+        let states0: Vec<WorldState> = params.iter().map(step::init_world).collect();
+        let pad = |b: &[u8], size: usize| if b.is_empty() { vec![0u8; size] } else { b.to_vec() };
+        let params_buf =
+            buffer("params", &pad(bytemuck::cast_slice(&params), std::mem::size_of::<Params>()), U::STORAGE);
+        let states = buffer(
+            "states",
+            &pad(bytemuck::cast_slice(&states0), std::mem::size_of::<WorldState>()),
+            U::STORAGE | U::COPY_SRC | U::COPY_DST,
+        );
+        let metrics =
+            buffer("metrics", &vec![0u8; n.max(1) * std::mem::size_of::<BlockMetrics>()], U::STORAGE | U::COPY_SRC);
+        let spec = buffer(
+            "spec",
+            bytemuck::bytes_of(&BlockSpec { train_target: 0, test_trials: 0 }),
+            U::UNIFORM | U::COPY_DST,
+        );
+        let running = buffer("running", &[0u8; 4], U::STORAGE | U::COPY_SRC | U::COPY_DST);
+        let per_world = grids.weights_per_world() as u64 * 4;
+        let chunks: Vec<Chunk> = (0..plan.chunks)
+            .map(|c| {
+                let first = c * plan.worlds_per_chunk;
+                let worlds = plan.worlds_per_chunk.min(n - first) as u32;
+                let weights = d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("weights"),
+                    size: worlds as u64 * per_world,
+                    usage: U::STORAGE | U::COPY_SRC | U::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                let ds =
+                    DispatchSpec { first_world: first as u32, worlds, steps: options.steps_per_dispatch, check: 2 };
+                let dispatch = buffer("dispatch", bytemuck::bytes_of(&ds), U::UNIFORM);
+                let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("chunk"),
+                    layout: &layout,
+                    entries: &[
+                        wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 1, resource: states.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 2, resource: metrics.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 3, resource: weights.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 4, resource: spec.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 5, resource: dispatch.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 6, resource: running.as_entire_binding() },
+                    ],
+                });
+                Chunk { worlds, weights, bind_group }
+            })
+            .collect();
+        if let Some(e) = pollster::block_on(oom.pop()) {
+            return Err(Error::Gpu(format!(
+                "out of device memory for {n} worlds ({} bytes of weights, {per_world} per world) on {}: {e}; run fewer worlds per batch",
+                n as u64 * per_world,
+                gpu.info.name
+            )));
+        }
+        let max_steps = params.iter().map(|p| p.world.max_steps).max().unwrap_or(0).max(1);
+        let backend = GpuBackend {
+            gpu,
+            n_worlds: n,
+            weights_per_world: grids.weights_per_world(),
+            workgroup_size: wg,
+            options,
+            max_steps,
+            min_train_trials: 0,
+            begin,
+            run,
+            states,
+            metrics,
+            spec,
+            running,
+            chunks,
+        };
+        backend.dispatch_all(&init_weights, 1);
+        Ok(backend)
+    }
+
+    /// Records and submits `rounds` dispatches of `pipeline` over every chunk, each round
+    /// after clearing the `running` counter.
+    fn dispatch_all(&self, pipeline: &wgpu::ComputePipeline, rounds: u32) {
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        for _ in 0..rounds {
+            enc.clear_buffer(&self.running, 0, None);
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(pipeline);
+            for c in &self.chunks {
+                pass.set_bind_group(0, &c.bind_group, &[]);
+                pass.dispatch_workgroups(c.worlds.div_ceil(self.workgroup_size), 1, 1);
+            }
+        }
+        self.gpu.queue.submit([enc.finish()]);
+    }
+
+    fn read_vec<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer) -> Result<Vec<T>> {
+        let bytes = self.gpu.read(buffer, 0, (self.n_worlds * std::mem::size_of::<T>()) as u64)?;
+        Ok(bytemuck::pod_collect_to_vec(&bytes))
+    }
+}
+
+impl Backend for GpuBackend {
+    fn name(&self) -> String {
+        format!("gpu ({}, {:?})", self.gpu.info.name, self.gpu.info.backend)
+    }
+
+    fn run_block(&mut self, spec: BlockSpec) -> Result<Vec<BlockMetrics>> {
+        if self.n_worlds == 0 {
+            return Ok(Vec::new());
+        }
+        self.gpu.queue.write_buffer(&self.spec, 0, bytemuck::bytes_of(&spec));
+        self.dispatch_all(&self.begin, 1);
+        // No world needs more steps than its trials in this block at their longest.
+        let after = spec.train_target.max(self.min_train_trials + 1);
+        let trials = (after - self.min_train_trials) as u64 + spec.test_trials as u64 + 1;
+        let bound = trials * self.max_steps as u64 + 1;
+        let per_submit = self.options.steps_per_dispatch as u64 * self.options.dispatches_per_submit as u64;
+        let mut steps = 0u64;
+        loop {
+            self.dispatch_all(&self.run, self.options.dispatches_per_submit);
+            steps += per_submit;
+            let running: u32 = bytemuck::pod_read_unaligned(&self.gpu.read(&self.running, 0, 4)?);
+            if running & LOOPS_CUT != 0 {
+                return Err(Error::Gpu(format!(
+                    "{} ended the step's loops early (llvmpipe stops an invocation's loops after 65,535 iterations in all): run fewer than {} steps per dispatch (GpuOptions::steps_per_dispatch)",
+                    self.gpu.info.name, self.options.steps_per_dispatch
+                )));
+            }
+            if running == 0 {
+                break;
+            }
+            if steps > bound {
+                return Err(Error::Gpu(format!("{running} worlds still run after {steps} steps of a block that needs at most {bound}: the shader does not end trials")));
+            }
+        }
+        self.min_train_trials = after;
+        self.read_vec(&self.metrics)
+    }
+
+    fn states(&mut self) -> Result<Vec<WorldState>> {
+        self.read_vec(&self.states)
+    }
+
+    fn weights(&mut self) -> Result<Vec<f32>> {
+        let mut out = Vec::new();
+        for c in &self.chunks {
+            out.extend(bytemuck::pod_collect_to_vec::<u8, f32>(&self.gpu.read(&c.weights, 0, c.weights.size())?));
+        }
+        Ok(out)
+    }
+
+    fn load(&mut self, states: &[WorldState], weights: &[f32]) -> Result<()> {
+        let per_world = self.weights_per_world;
+        crate::backend::check_snapshot(self.n_worlds, per_world, states, weights)?;
+        if self.n_worlds == 0 {
+            return Ok(());
+        }
+        self.gpu.queue.write_buffer(&self.states, 0, bytemuck::cast_slice(states));
+        let mut rest = weights;
+        for c in &self.chunks {
+            let (mine, tail) = rest.split_at(c.worlds as usize * per_world);
+            self.gpu.queue.write_buffer(&c.weights, 0, bytemuck::cast_slice(mine));
+            rest = tail;
+        }
+        self.min_train_trials = states.iter().map(|s| s.train_trials).min().unwrap_or(0);
+        Ok(())
+    }
+}

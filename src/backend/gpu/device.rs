@@ -1,0 +1,177 @@
+//! The device: the adapter wgpu prefers, an opened device with its limits, compilation with
+//! validation errors as `Error::Gpu`, read-back, and the helpers GPU tests use (skipping
+//! without an adapter, running one small kernel).
+
+use super::{CPU_WORKGROUP_SIZE, WORKGROUP_SIZE};
+use crate::{Error, Result};
+use wgpu::util::DeviceExt;
+
+/// Set to 1 to make GPU tests fail instead of skipping when there is no adapter.
+pub const REQUIRE_GPU_ENV: &str = "CUMULEARN_REQUIRE_GPU";
+
+/// The adapter wgpu prefers (high performance), from `WGPU_BACKEND` or the primary backends.
+pub fn adapter() -> Result<wgpu::Adapter> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends: wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY),
+        ..wgpu::InstanceDescriptor::new_without_display_handle()
+    });
+    let options =
+        wgpu::RequestAdapterOptions { power_preference: wgpu::PowerPreference::HighPerformance, ..Default::default() };
+    pollster::block_on(instance.request_adapter(&options)).map_err(|e| {
+        Error::Gpu(format!("no GPU adapter ({e}); on Linux without a GPU, Mesa's software Vulkan driver (package mesa-vulkan-drivers) provides one"))
+    })
+}
+
+/// For GPU tests: `true` when an adapter exists. Without one the test should return: this
+/// prints why, unless `CUMULEARN_REQUIRE_GPU=1`, which turns the missing adapter into a panic.
+pub fn adapter_or_skip(test: &str) -> bool {
+    match adapter() {
+        Ok(_) => true,
+        Err(e) if std::env::var(REQUIRE_GPU_ENV).as_deref() == Ok("1") => panic!("{test}: {REQUIRE_GPU_ENV}=1 but {e}"),
+        Err(e) => {
+            eprintln!("skipping {test}: {e} (set {REQUIRE_GPU_ENV}=1 to fail instead)");
+            false
+        }
+    }
+}
+
+/// The pipeline of `entry` in `module`; `layout: None` takes the layout from the shader.
+pub fn compute_pipeline(
+    device: &wgpu::Device,
+    layout: Option<&wgpu::PipelineLayout>,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+) -> wgpu::ComputePipeline {
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout,
+        module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    })
+}
+
+/// An opened device and what it is.
+pub struct GpuDevice {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+}
+
+impl GpuDevice {
+    /// Opens the preferred adapter with all the limits it supports.
+    pub fn new() -> Result<GpuDevice> {
+        let adapter = adapter()?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let desc =
+            wgpu::DeviceDescriptor { label: Some("cumulearn"), required_limits: limits.clone(), ..Default::default() };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
+            .map_err(|e| Error::Gpu(format!("cannot open adapter {}: {e}", info.name)))?;
+        Ok(GpuDevice { device, queue, info, limits })
+    }
+
+    /// Adapter name, driver and graphics API, for logs.
+    pub fn describe(&self) -> String {
+        let i = &self.info;
+        format!("{} (driver {} {}, {:?})", i.name, i.driver, i.driver_info, i.backend)
+    }
+
+    /// Workgroup size for this adapter (see `CPU_WORKGROUP_SIZE`).
+    pub fn workgroup_size(&self) -> u32 {
+        if self.info.device_type == wgpu::DeviceType::Cpu {
+            CPU_WORKGROUP_SIZE
+        } else {
+            WORKGROUP_SIZE
+        }
+    }
+
+    /// Compiles WGSL, turning validation errors into `Error::Gpu` instead of a panic.
+    pub fn compile<T>(&self, what: &str, build: impl FnOnce(&wgpu::Device) -> T) -> Result<T> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = build(&self.device);
+        match pollster::block_on(scope.pop()) {
+            None => Ok(out),
+            Some(e) => Err(Error::Gpu(format!("{what} is not valid: {e}"))),
+        }
+    }
+
+    /// Waits for the queue, then copies `size` bytes of `src` from `offset` back to the host.
+    pub fn read(&self, src: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>> {
+        if size == 0 {
+            return Ok(Vec::new());
+        }
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read-back"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(src, offset, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        rx.recv()
+            .expect("map_async calls back during poll")
+            .map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?;
+        let data = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?.to_vec();
+        staging.unmap();
+        Ok(data)
+    }
+
+    /// Runs `entry` of a small compute shader over `workgroups` workgroups with `input` at
+    /// binding 0 (read-only storage) and an output of `output_bytes` at binding 1; returns the
+    /// output. For tests of single shader functions against their Rust mirror.
+    pub fn run_kernel(
+        &self,
+        source: &str,
+        entry: &str,
+        input: &[u8],
+        output_bytes: u64,
+        workgroups: u32,
+    ) -> Result<Vec<u8>> {
+        let d = &self.device;
+        let pipeline = self.compile("the kernel", |d| {
+            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(entry),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+            compute_pipeline(d, None, &module, entry)
+        })?;
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+        let input =
+            d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("input"), contents: input, usage });
+        let output = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("output"),
+            size: output_bytes,
+            usage,
+            mapped_at_creation: false,
+        });
+        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(entry),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: input.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: output.as_entire_binding() },
+            ],
+        });
+        let mut enc = d.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(workgroups, 1, 1);
+        }
+        self.queue.submit([enc.finish()]);
+        self.read(&output, 0, output_bytes)
+    }
+}

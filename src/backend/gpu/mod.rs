@@ -1,0 +1,24 @@
+//! The GPU backend: every world's whole step in WGSL compute (`shaders/*.wgsl`, which mirror
+//! `src/model` line for line), one invocation per world.
+//!
+//! Built once: device, shader, pipelines, buffers and one bind group per chunk of worlds.
+//! Each block writes the `BlockSpec` uniform, resets the block on the device, then submits
+//! rounds of dispatches (each world runs up to `steps_per_dispatch` steps per dispatch) until
+//! a 4-byte counter says every world is done, and reads back the metrics (states and weights
+//! only when asked: `Backend::states`, `Backend::weights`).
+//!
+//! `shader`: the stages and the generated prelude; `device`: the adapter and device (and the
+//! helpers of the GPU tests); `plan`: options and the split of a batch into chunks;
+//! `backend`: `GpuBackend`.
+
+mod backend;
+mod device;
+mod plan;
+mod shader;
+
+pub use backend::{GpuBackend, LOOPS_CUT};
+pub use device::{adapter, adapter_or_skip, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
+pub use plan::{split, weight_bytes_per_step, GpuOptions, Split};
+pub use shader::{
+    constants, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, STAGES, WORKGROUP_SIZE,
+};

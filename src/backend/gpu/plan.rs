@@ -1,0 +1,146 @@
+//! Chunk planning: how the backend runs (`GpuOptions`), which worlds share a weights buffer
+//! (`split`, from the adapter's limits), and the weight traffic of one step.
+
+use crate::layout::{BlockMetrics, Params, WorldState};
+use crate::model::agent::{Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_OUT};
+use crate::model::rbf;
+use crate::{Error, Result};
+
+/// How the backend runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GpuOptions {
+    /// Most steps a world runs per dispatch (bounds the time of one dispatch).
+    pub steps_per_dispatch: u32,
+    /// Dispatches recorded per submission before the host reads how many worlds still run.
+    pub dispatches_per_submit: u32,
+    /// Treat storage bindings and buffers as holding at most this many bytes (to exercise
+    /// the splitting of the weights on any device).
+    pub max_binding_bytes: Option<u64>,
+}
+
+impl GpuOptions {
+    /// llvmpipe ends every loop of an invocation once the invocation has taken 65,535 loop
+    /// iterations in all (Mesa's LP_MAX_TGSI_LOOP_ITERATIONS), silently. A step takes a few
+    /// hundred, so a CPU adapter runs 32 steps per dispatch; the shader checks (`LOOPS_CUT`).
+    pub fn for_adapter(info: &wgpu::AdapterInfo) -> Self {
+        if info.device_type == wgpu::DeviceType::Cpu {
+            GpuOptions { steps_per_dispatch: 32, dispatches_per_submit: 16, max_binding_bytes: None }
+        } else {
+            GpuOptions { steps_per_dispatch: 256, dispatches_per_submit: 8, max_binding_bytes: None }
+        }
+    }
+}
+
+/// Bytes of weights one learning step of one world reads and writes: each network is read at
+/// the windows of s_t (`eval`) and read and written at those of s_{t-1} (`learn`), biases
+/// included. With the paper's grids: 2,810 weights, 33,720 bytes; the roofline of docs/gpu.md.
+pub fn weight_bytes_per_step() -> u64 {
+    let w = rbf::WIN as u64;
+    let touched = (2 * w * w + 1) * EYE_OUT as u64
+        + (w.pow(4) + 1) * ARM_OUT as u64
+        + N_PRED as u64 * (2 * w * w + 1) * PRED_OUT as u64;
+    (1 + 2) * touched * std::mem::size_of::<f32>() as u64
+}
+
+/// How a batch is laid out on the device: worlds per weights buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Split {
+    pub worlds_per_chunk: usize,
+    pub chunks: usize,
+}
+
+/// Splits `n` worlds' weights into chunks that each fit one storage binding and one buffer;
+/// refuses a batch whose batch-wide buffers (parameters, states, metrics) do not fit one
+/// binding, naming the limit and the largest batch that fits.
+pub fn split(
+    g: &Grids,
+    n: usize,
+    limits: &wgpu::Limits,
+    workgroup_size: u32,
+    max_binding_bytes: Option<u64>,
+) -> Result<Split> {
+    let (mut limit, mut name) =
+        (limits.max_storage_buffer_binding_size, "the adapter's max_storage_buffer_binding_size");
+    if limits.max_buffer_size < limit {
+        (limit, name) = (limits.max_buffer_size, "the adapter's max_buffer_size");
+    }
+    if let Some(cap) = max_binding_bytes.filter(|&c| c < limit) {
+        (limit, name) = (cap, "GpuOptions::max_binding_bytes");
+    }
+    let sizes = [
+        ("world states", std::mem::size_of::<WorldState>()),
+        ("parameters", std::mem::size_of::<Params>()),
+        ("metrics", std::mem::size_of::<BlockMetrics>()),
+    ];
+    let largest = sizes.iter().map(|(_, s)| limit / *s as u64).min().expect("three sizes") as usize;
+    if let Some((what, size)) = sizes.iter().find(|(_, s)| (n as u64) * (*s as u64) > limit) {
+        return Err(Error::Gpu(format!(
+            "a batch of {n} worlds needs {} bytes of {what} in one storage binding, over {name} of {limit} bytes; the largest batch that fits is {largest} worlds",
+            n as u64 * *size as u64
+        )));
+    }
+    let per_world = g.weights_per_world() as u64 * 4;
+    let by_index = u32::MAX as u64 / g.weights_per_world() as u64;
+    let by_dispatch = limits.max_compute_workgroups_per_dimension as u64 * workgroup_size as u64;
+    let per_chunk = (limit / per_world).min(by_index).min(by_dispatch) as usize;
+    if per_chunk == 0 {
+        return Err(Error::Gpu(format!(
+            "one world's weights take {per_world} bytes, over {name} of {limit} bytes: no batch fits"
+        )));
+    }
+    Ok(Split { worlds_per_chunk: per_chunk, chunks: n.div_ceil(per_chunk) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn limits(binding: u64, buffer: u64) -> wgpu::Limits {
+        wgpu::Limits { max_storage_buffer_binding_size: binding, max_buffer_size: buffer, ..wgpu::Limits::default() }
+    }
+
+    #[test]
+    fn weights_split_into_chunks_that_fit_one_binding_and_one_buffer() {
+        let g = Config::paper().grids;
+        let per_world = g.weights_per_world() as u64 * 4;
+        // WebGPU's default 128 MiB binding holds 1,235 worlds' weights.
+        let s = split(&g, 4096, &limits(128 << 20, 256 << 20), 64, None).unwrap();
+        assert_eq!(s, Split { worlds_per_chunk: ((128u64 << 20) / per_world) as usize, chunks: 4 });
+        // The smaller of the two limits counts, and so does an explicit cap.
+        assert_eq!(split(&g, 10, &limits(1 << 30, 3 * per_world), 64, None).unwrap().worlds_per_chunk, 3);
+        assert_eq!(
+            split(&g, 10, &limits(1 << 30, 1 << 30), 64, Some(2 * per_world + 5)).unwrap(),
+            Split { worlds_per_chunk: 2, chunks: 5 }
+        );
+        // A chunk's dispatch stays within max_compute_workgroups_per_dimension.
+        let mut l = limits(u64::MAX, u64::MAX);
+        l.max_compute_workgroups_per_dimension = 2;
+        assert_eq!(split(&g, 100, &l, 8, None).unwrap().worlds_per_chunk, 16);
+    }
+
+    #[test]
+    fn a_batch_that_cannot_fit_is_refused_naming_the_limit_and_the_largest_batch() {
+        let g = Config::paper().grids;
+        let states = std::mem::size_of::<WorldState>() as u64;
+        let err = split(&g, 5000, &limits(1 << 20, 1 << 30), 64, None).unwrap_err().to_string();
+        let largest = (1u64 << 20) / states;
+        assert!(
+            err.contains("max_storage_buffer_binding_size")
+                && err.contains(&format!("the largest batch that fits is {largest} worlds")),
+            "{err}"
+        );
+        assert!(split(&g, largest as usize, &limits(1 << 20, 1 << 30), 64, None).is_ok());
+        let err = split(&g, 5000, &limits(1 << 30, 1 << 20), 64, None).unwrap_err().to_string();
+        assert!(err.contains("max_buffer_size"), "{err}");
+        let err = split(&g, 1, &limits(100_000, 1 << 30), 64, None).unwrap_err().to_string();
+        assert!(err.contains("one world's weights take 108624 bytes") && err.contains("no batch fits"), "{err}");
+    }
+
+    #[test]
+    fn weight_traffic_per_step() {
+        // Eye 2 × 25 units × 3 + 3, arm 625 × 4 + 4, predictors 3 × (2 × 25 + 1).
+        assert_eq!(weight_bytes_per_step(), 3 * 4 * (153 + 2504 + 153));
+        assert_eq!(weight_bytes_per_step(), 33_720);
+    }
+}
