@@ -1,5 +1,5 @@
 // rng.wgsl: counter-based random numbers keyed by (seed, trial, step, stream), mirroring
-// src/rng.rs bit for bit: pcg4d (Jarzynski & Olano 2020) applied twice. WGSL's u32
+// src/model/rng.rs bit for bit: pcg4d (Jarzynski & Olano 2020) applied twice. WGSL's u32
 // arithmetic wraps, as Rust's wrapping_* calls do.
 
 // One round of pcg4d.

@@ -20,7 +20,6 @@ pub mod model;
 pub mod output;
 pub mod plot;
 pub mod report;
-pub mod rng;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -1,11 +1,10 @@
 //! Single shader functions against their Rust mirror, through tiny compute kernels: the
-//! random numbers bit for bit (shaders/rng.wgsl vs src/rng.rs), and the float functions whose
+//! random numbers bit for bit (shaders/rng.wgsl vs src/model/rng.rs), and the float functions whose
 //! last-bit differences the backend tolerance of docs/gpu.md is built on.
 
 use cumulearn::backend::gpu::{self, GpuDevice};
 use cumulearn::config::Config;
-use cumulearn::model::{agent, geometry, rbf};
-use cumulearn::rng;
+use cumulearn::model::{agent, geometry, rbf, rng};
 
 fn device(test: &str) -> Option<GpuDevice> {
     gpu::adapter_or_skip(test).then(|| GpuDevice::new().expect("an adapter exists, so it opens"))
@@ -60,10 +59,8 @@ fn keys() -> Vec<[u32; 4]> {
         k.push([x, x, x, x]);
         k.push([x, 0, u32::MAX, 3]);
     }
-    let mut rng = rng::CounterRng::new(12345, 0, 0);
-    for _ in 0..4000 {
-        k.push(std::array::from_fn(|_| rand::RngCore::next_u32(&mut rng)));
-    }
+    // Pseudo-random keys from the generator itself, one draw each.
+    k.extend((0..4000).map(|i| rng::draw(12345, 0, i, 0)));
     k
 }
 
@@ -129,7 +126,7 @@ fn xs(lo: f32, hi: f32, n: usize) -> Vec<f32> {
 #[test]
 fn codes_and_activations_agree_to_a_few_ulps() {
     let Some(d) = device("codes_and_activations_agree_to_a_few_ulps") else { return };
-    let all = ["rng", "world", "agent", "step"];
+    let all: Vec<&str> = gpu::STAGES.iter().map(|s| s.name).collect();
     // rbf::exp2 over the code's range, sigmoid over the read-outs' range.
     let x = xs(-60.0, 40.0, 20_001);
     let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;");

@@ -194,3 +194,33 @@ fn every_stage_parses_with_the_prelude_alone_or_after_its_dependencies() {
         );
     }
 }
+
+#[test]
+fn every_shader_pairs_with_the_model_file_of_its_name() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let names = |dir: &str, ext: &str| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(root.join(dir))
+            .unwrap()
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter_map(|f| f.strip_suffix(ext).map(str::to_string))
+            .collect();
+        v.sort();
+        v
+    };
+    let mut staged: Vec<String> = gpu::STAGES.iter().map(|s| s.name.to_string()).collect();
+    staged.sort();
+    // Every shader is a stage, and every stage has its shader and its model file.
+    assert_eq!(names("shaders", ".wgsl"), staged, "shaders/*.wgsl against the STAGES table");
+    for st in &gpu::STAGES {
+        assert_eq!(st.mirrors, format!("src/model/{}.rs", st.name));
+        assert!(root.join(st.mirrors).is_file(), "shaders/{}.wgsl mirrors {}, which is missing", st.name, st.mirrors);
+    }
+    // Every model file has its shader, or is listed with the reason it has none.
+    for name in names("src/model", ".rs") {
+        let listed = gpu::NOT_MIRRORED.iter().any(|(f, _)| *f == format!("{name}.rs"));
+        assert!(
+            staged.contains(&name) != listed,
+            "src/model/{name}.rs: a shaders/{name}.wgsl, or an entry in gpu::NOT_MIRRORED saying why not (not both)"
+        );
+    }
+}

@@ -9,5 +9,6 @@ pub mod agent;
 pub mod geometry;
 pub mod rbf;
 pub mod reinforcement;
+pub mod rng;
 pub mod step;
 pub mod world;

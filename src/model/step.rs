@@ -12,11 +12,11 @@
 use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
 use super::rbf::{eval, learn, overlap, Window};
 use super::reinforcement::signal;
+use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
 use super::world::{self, Senses};
 use crate::layout::{
     BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
 };
-use crate::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
 
 /// A world's weights, split into its networks.
 pub struct Nets<'a> {

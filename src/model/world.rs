@@ -2,8 +2,8 @@
 //! where a trial starts, and what an action does. Mirrored in `shaders/world.wgsl`.
 
 use super::geometry::{disc_overlaps_square, discs_overlap, hand_position, on_table};
+use super::rng::{draw, uniform, STREAM_RESET, STREAM_RESET_ARM};
 use crate::layout::{Params, WorldParams, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT};
-use crate::rng::{draw, uniform, STREAM_RESET, STREAM_RESET_ARM};
 
 /// A redraw loop must end on the GPU too; a valid placement is found within a few draws
 /// (the objects and the fovea cover under 10% of the table).

@@ -20,5 +20,6 @@ pub use backend::{GpuBackend, LOOPS_CUT};
 pub use device::{adapter, adapter_or_skip, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
 pub use plan::{split, weight_bytes_per_step, GpuOptions, Split};
 pub use shader::{
-    constants, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, STAGES, WORKGROUP_SIZE,
+    constants, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, NOT_MIRRORED, STAGES,
+    WORKGROUP_SIZE,
 };

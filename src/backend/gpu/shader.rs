@@ -3,39 +3,50 @@
 
 use crate::layout;
 use crate::model::agent::{Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
-use crate::model::{geometry, rbf, world};
-use crate::rng;
+use crate::model::{geometry, rbf, rng, world};
 use std::fmt::Write as _;
 
 use super::LOOPS_CUT;
 
-/// One shader stage: its file in `shaders/` and the Rust it mirrors.
+/// One shader stage: `shaders/<name>.wgsl`, the mirror of `src/model/<name>.rs`.
 pub struct Stage {
     pub name: &'static str,
     pub mirrors: &'static str,
     pub source: &'static str,
 }
 
-/// The stages, in the order they are concatenated after the generated prelude.
-pub const STAGES: [Stage; 4] = [
-    Stage { name: "rng", mirrors: "src/rng.rs", source: include_str!("../../../shaders/rng.wgsl") },
-    Stage {
-        name: "world",
-        mirrors: "src/model/geometry.rs, src/model/world.rs",
-        source: include_str!("../../../shaders/world.wgsl"),
-    },
-    Stage {
-        name: "agent",
-        mirrors: "src/model/rbf.rs, src/model/agent.rs, src/model/reinforcement.rs",
-        source: include_str!("../../../shaders/agent.wgsl"),
-    },
-    Stage { name: "step", mirrors: "src/model/step.rs", source: include_str!("../../../shaders/step.wgsl") },
+/// A stage by its name: the WGSL file and the Rust model file have it both.
+macro_rules! stage {
+    ($name:literal) => {
+        Stage {
+            name: $name,
+            mirrors: concat!("src/model/", $name, ".rs"),
+            source: include_str!(concat!("../../../shaders/", $name, ".wgsl")),
+        }
+    };
+}
+
+/// The stages, in the order they are concatenated after the generated prelude: the data flow
+/// of a step (random numbers, the world, the networks, the reinforcement, the step itself).
+pub const STAGES: [Stage; 7] = [
+    stage!("rng"),
+    stage!("geometry"),
+    stage!("world"),
+    stage!("rbf"),
+    stage!("agent"),
+    stage!("reinforcement"),
+    stage!("step"),
 ];
+
+/// Files of `src/model/` that no shader mirrors, with the reason (none: the GPU runs the
+/// whole model).
+pub const NOT_MIRRORED: &[(&str, &str)] = &[("mod.rs", "the module list, not a model file")];
 
 /// Invocations per workgroup on a GPU. On a CPU adapter (llvmpipe) each workgroup runs on one
 /// thread as SIMD lanes, so smaller groups spread a small batch over the cores.
 pub const WORKGROUP_SIZE: u32 = 64;
 pub const CPU_WORKGROUP_SIZE: u32 = 8;
+
 
 /// A constant the shaders share with Rust.
 #[derive(Clone, Copy, Debug, PartialEq)]

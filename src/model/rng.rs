@@ -49,43 +49,6 @@ pub fn uniform(word: u32, lo: f32, hi: f32) -> f32 {
     lo + (hi - lo) * unit(word)
 }
 
-/// A seedable generator over the same hash, for users who want rand's distributions
-/// (e.g. seeding a sweep); the model itself calls `draw` with explicit keys.
-#[derive(Clone, Debug)]
-pub struct CounterRng {
-    key: [u32; 3],
-    counter: u32,
-    buf: [u32; 4],
-    used: usize,
-}
-
-impl CounterRng {
-    pub fn new(seed: u32, trial: u32, stream: u32) -> Self {
-        Self { key: [seed, trial, stream], counter: 0, buf: [0; 4], used: 4 }
-    }
-}
-
-impl rand::RngCore for CounterRng {
-    fn next_u32(&mut self) -> u32 {
-        if self.used == 4 {
-            self.buf = draw(self.key[0], self.key[1], self.counter, self.key[2]);
-            self.counter = self.counter.wrapping_add(1);
-            self.used = 0;
-        }
-        self.used += 1;
-        self.buf[self.used - 1]
-    }
-    fn next_u64(&mut self) -> u64 {
-        (self.next_u32() as u64) << 32 | self.next_u32() as u64
-    }
-    fn fill_bytes(&mut self, dst: &mut [u8]) {
-        for chunk in dst.chunks_mut(4) {
-            let w = self.next_u32().to_le_bytes();
-            chunk.copy_from_slice(&w[..chunk.len()]);
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
