@@ -24,7 +24,6 @@ pub mod model;
 pub mod plot;
 pub mod records;
 pub mod report;
-pub mod rng;
 pub mod run_dir;
 pub mod train;
 

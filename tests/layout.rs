@@ -21,7 +21,11 @@ fn wgsl_name(rust: &str) -> String {
     if let Some((t, n)) = rust.strip_prefix('[').and_then(|r| r.strip_suffix(']')).and_then(|r| r.split_once("; ")) {
         return format!("array<{}, {n}>", wgsl_name(t));
     }
-    rust.rsplit("::").next().expect("a type name").to_string()
+    match rust.rsplit("::").next().expect("a type name") {
+        // A `#[repr(transparent)]` u32 (a named choice: "updated" or "stored").
+        "TdPrevious" => "u32".to_string(),
+        name => name.to_string(),
+    }
 }
 
 /// (name, offset, WGSL type) of each member of a Rust struct, and its size.
@@ -191,6 +195,36 @@ fn every_stage_parses_with_the_prelude_alone_or_after_its_dependencies() {
             st.source.starts_with(&format!("// {}.wgsl: ", st.name)),
             "shaders/{}.wgsl should open with a line naming itself and what it mirrors",
             st.name
+        );
+    }
+}
+
+#[test]
+fn every_shader_pairs_with_the_model_file_of_its_name() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let names = |dir: &str, ext: &str| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(root.join(dir))
+            .unwrap()
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter_map(|f| f.strip_suffix(ext).map(str::to_string))
+            .collect();
+        v.sort();
+        v
+    };
+    let mut staged: Vec<String> = gpu::STAGES.iter().map(|s| s.name.to_string()).collect();
+    staged.sort();
+    // Every shader is a stage, and every stage has its shader and its model file.
+    assert_eq!(names("shaders", ".wgsl"), staged, "shaders/*.wgsl against the STAGES table");
+    for st in &gpu::STAGES {
+        assert_eq!(st.mirrors, format!("src/model/{}.rs", st.name));
+        assert!(root.join(st.mirrors).is_file(), "shaders/{}.wgsl mirrors {}, which is missing", st.name, st.mirrors);
+    }
+    // Every model file has its shader, or is listed with the reason it has none.
+    for name in names("src/model", ".rs") {
+        let listed = gpu::NOT_MIRRORED.iter().any(|(f, _)| *f == format!("{name}.rs"));
+        assert!(
+            staged.contains(&name) != listed,
+            "src/model/{name}.rs: a shaders/{name}.wgsl, or an entry in gpu::NOT_MIRRORED saying why not (not both)"
         );
     }
 }
