@@ -549,19 +549,7 @@ fn shade(colour: RGBColor, steps: usize) -> RGBColor {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const HEADER: &str = "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch";
-
-    fn curves_from(text: &str) -> Result<Curves> {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("curves.csv");
-        std::fs::write(&path, text).unwrap();
-        Curves::read(&path)
-    }
-
-    fn row(world: usize, condition: &str, seed: u32, trial: u32, perf: f64) -> String {
-        format!("{world},{condition},{seed},{trial},{perf:.2},1.00,2.00,3.00,0.100000,0.200000,0.300000\n")
-    }
+    use crate::run_dir::curves::testing::{curves_from, row, HEADER};
 
     #[test]
     fn running_mean_and_spread_known_answers() {

@@ -234,22 +234,31 @@ fn parse_row(
     Ok((world, row))
 }
 
+/// curves.csv texts for the tests of its readers.
 #[cfg(test)]
-mod tests {
+pub(crate) mod testing {
     use super::*;
 
-    const HEADER: &str = "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch";
+    pub const HEADER: &str = "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch";
 
-    fn curves_from(text: &str) -> Result<Curves> {
+    /// The curves of `text` written to a file and read back.
+    pub fn curves_from(text: &str) -> Result<Curves> {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("curves.csv");
         std::fs::write(&path, text).unwrap();
         Curves::read(&path)
     }
 
-    fn row(world: usize, condition: &str, seed: u32, trial: u32, perf: f64) -> String {
+    /// One row with the given performance and fixed other measures.
+    pub fn row(world: usize, condition: &str, seed: u32, trial: u32, perf: f64) -> String {
         format!("{world},{condition},{seed},{trial},{perf:.2},1.00,2.00,3.00,0.100000,0.200000,0.300000\n")
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testing::{curves_from, row, HEADER};
+    use super::*;
 
     #[test]
     fn reads_worlds_axes_and_drops_an_unfinished_last_row() {
