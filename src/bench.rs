@@ -1,5 +1,6 @@
 //! `cumulearn bench`: world-steps per second of training (learning on), warm-up excluded,
-//! the median of several timed repeats.
+//! the median and the range of several timed repeats, with what ran them (the instruction
+//! set the CPU step dispatched to, the thread count).
 
 use crate::backend::{self, BackendKind};
 use crate::batch::Batch;
@@ -12,10 +13,19 @@ use std::time::Instant;
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchRow {
     pub backend: String,
+    /// The instruction set the CPU step ran on (`model::simd`); empty for a GPU.
+    pub isa: String,
+    /// Threads of the CPU pool (`--threads`).
+    pub threads: usize,
     pub n_worlds: usize,
+    /// World-steps and seconds of the median repeat.
     pub steps: u64,
     pub seconds: f64,
+    /// Median, slowest and fastest repeat.
     pub world_steps_per_s: f64,
+    pub min_world_steps_per_s: f64,
+    pub max_world_steps_per_s: f64,
+    pub repeats: usize,
 }
 
 /// A batch of `n` worlds cycling through the three conditions, seeds 1..=n.
@@ -35,7 +45,8 @@ pub fn bench_batch(n: usize) -> Result<Batch> {
     Ok(b)
 }
 
-/// Times `repeats` runs of about `steps` world-steps each on `n` worlds; returns the median.
+/// Times `repeats` runs of about `steps` world-steps each on `n` worlds; returns the median
+/// and the range.
 pub fn bench_one(kind: BackendKind, n: usize, steps: u64, repeats: usize) -> Result<BenchRow> {
     let batch = bench_batch(n)?;
     let mut b = backend::create(kind, batch.grids, batch.params())?;
@@ -51,7 +62,19 @@ pub fn bench_one(kind: BackendKind, n: usize, steps: u64, repeats: usize) -> Res
     };
     run((trials / 4).max(1), &mut done)?; // warm-up
     let mut samples: Vec<(u64, f64)> = (0..repeats.max(1)).map(|_| run(trials, &mut done)).collect::<Result<_>>()?;
-    samples.sort_by(|a, b| (a.0 as f64 / a.1).total_cmp(&(b.0 as f64 / b.1)));
+    let rate = |s: &(u64, f64)| s.0 as f64 / s.1;
+    samples.sort_by(|a, b| rate(a).total_cmp(&rate(b)));
     let (steps, seconds) = samples[samples.len() / 2];
-    Ok(BenchRow { backend: b.name(), n_worlds: n, steps, seconds, world_steps_per_s: steps as f64 / seconds })
+    Ok(BenchRow {
+        backend: b.name(),
+        isa: b.isa().unwrap_or("").to_string(),
+        threads: rayon::current_num_threads(),
+        n_worlds: n,
+        steps,
+        seconds,
+        world_steps_per_s: steps as f64 / seconds,
+        min_world_steps_per_s: rate(&samples[0]),
+        max_world_steps_per_s: rate(&samples[samples.len() - 1]),
+        repeats: samples.len(),
+    })
 }

@@ -99,6 +99,9 @@ pub struct SessionArgs {
     /// Seconds between checkpoints (taken at the end of a test block; 0: every block).
     #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = seconds)]
     pub checkpoint_every: f64,
+    /// CPU threads to step the worlds on [default: one per core] (for a shared machine).
+    #[arg(long, value_name = "N", value_parser = at_least_one)]
+    pub threads: Option<usize>,
 }
 
 fn at_least_one(s: &str) -> Result<usize, String> {
@@ -162,15 +165,18 @@ pub struct BenchArgs {
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: BackendKind,
     /// Batch sizes to time, comma-separated (e.g. 1,64,1024).
-    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 64, 1024], value_parser = at_least_one)]
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 64, 1024, 4096], value_parser = at_least_one)]
     pub worlds: Vec<usize>,
     /// World-steps per timed repeat, about: whole trials are run, at least one per world,
     /// so a large batch times at least one trial per world; the table gives the steps run.
     #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
-    /// Timed repeats per batch size; the median is reported.
+    /// Timed repeats per batch size; the median and the range are reported.
     #[arg(long, default_value_t = 5, value_parser = at_least_one)]
     pub repeats: usize,
+    /// CPU threads to step the worlds on [default: one per core].
+    #[arg(long, value_name = "N", value_parser = at_least_one)]
+    pub threads: Option<usize>,
     /// Also write the table as CSV.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,

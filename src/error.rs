@@ -42,6 +42,8 @@ pub enum Error {
     Merge(String),
     #[error("sweep: {0}")]
     Sweep(String),
+    #[error("CPU: {0}")]
+    Cpu(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

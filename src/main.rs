@@ -32,7 +32,23 @@ fn chain(e: &anyhow::Error) -> String {
     out
 }
 
+/// Sizes the CPU thread pool to `--threads` (before any work starts; default: one per core).
+fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads: the thread pool")?;
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
+    let threads = match &cli.command {
+        Command::Train(a) | Command::Sweep(a) => a.session.threads,
+        Command::Reproduce(a) => a.run.session.threads,
+        Command::Resume(a) => a.session.threads,
+        Command::Bench(a) => a.threads,
+        _ => None,
+    };
+    set_threads(threads)?;
     match cli.command {
         Command::Train(args) => {
             let config = Config::load(args.config.as_deref(), &args.overrides())?;
@@ -180,12 +196,22 @@ fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         None => None,
     };
     let mut rows: Vec<BenchRow> = Vec::new();
-    println!("{:<56} {:>9} {:>12} {:>9} {:>16}", "backend", "n_worlds", "steps", "seconds", "world_steps/s");
+    println!(
+        "{:<44} {:>7} {:>7} {:>8} {:>10} {:>8} {:>13} {:>23}",
+        "backend", "isa", "threads", "n_worlds", "steps", "seconds", "world_steps/s", "min-max"
+    );
     for &n in &args.worlds {
         let r = bench_one(args.backend, n, args.steps, args.repeats)?;
         println!(
-            "{:<56} {:>9} {:>12} {:>9.3} {:>16.0}",
-            r.backend, r.n_worlds, r.steps, r.seconds, r.world_steps_per_s
+            "{:<44} {:>7} {:>7} {:>8} {:>10} {:>8.3} {:>13.0} {:>23}",
+            r.backend,
+            if r.isa.is_empty() { "-" } else { &r.isa },
+            r.threads,
+            r.n_worlds,
+            r.steps,
+            r.seconds,
+            r.world_steps_per_s,
+            format!("{:.0}-{:.0}", r.min_world_steps_per_s, r.max_world_steps_per_s)
         );
         rows.push(r);
     }

@@ -372,6 +372,8 @@ fn bench_writes_csv_and_keeps_existing_files() {
         "--steps",
         "4000",
         "--repeats",
+        "3",
+        "--threads",
         "1",
         "--out",
         csv.to_str().unwrap(),
@@ -379,9 +381,16 @@ fn bench_writes_csv_and_keeps_existing_files() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], "backend,n_worlds,steps,seconds,world_steps_per_s");
+    assert_eq!(
+        lines[0],
+        "backend,isa,threads,n_worlds,steps,seconds,world_steps_per_s,min_world_steps_per_s,max_world_steps_per_s,repeats"
+    );
     assert_eq!(lines.len(), 3);
-    assert!(lines[2].contains(",4,"));
+    let row: Vec<&str> = lines[2].split(',').collect();
+    assert_eq!((row[2], row[3], row[9]), ("1", "4", "3"), "threads, worlds, repeats: {}", lines[2]);
+    assert!(!row[1].is_empty(), "the instruction set is named");
+    let rate = |i: usize| row[i].parse::<f64>().unwrap();
+    assert!(rate(7) <= rate(6) && rate(6) <= rate(8), "min <= median <= max: {}", lines[2]);
     let o =
         cumulearn(&["bench", "--backend", "cpu", "--worlds", "1", "--steps", "1000", "--out", csv.to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("exists"));

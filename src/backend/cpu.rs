@@ -1,9 +1,12 @@
 //! The CPU reference backend: each world runs `model::step` for a whole block while its
-//! weights are hot in cache; rayon spreads the worlds over the cores.
+//! weights are hot in cache; rayon spreads the worlds over the cores. The step runs in the
+//! copy compiled for the fastest instruction set the machine has (`model::simd`), which gives
+//! the same bits as the portable one.
 
 use super::Backend;
 use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState};
 use crate::model::agent::Grids;
+use crate::model::simd::Isa;
 use crate::model::step;
 use crate::Result;
 use rayon::prelude::*;
@@ -13,27 +16,39 @@ pub struct CpuBackend {
     params: Vec<Params>,
     states: Vec<WorldState>,
     weights: Vec<f32>,
+    isa: Isa,
 }
 
 impl CpuBackend {
+    /// On the fastest instruction set the machine has.
     pub fn new(grids: Grids, params: Vec<Params>) -> Self {
+        Self::with_isa(grids, params, Isa::fastest())
+    }
+
+    /// On the instruction set `isa` (which must be available: `Isa::available`).
+    pub fn with_isa(grids: Grids, params: Vec<Params>, isa: Isa) -> Self {
+        assert!(isa.available(), "{} is not available on this machine", isa.name());
         let n = grids.weights_per_world();
         let mut weights = vec![0.0f32; n * params.len()];
         for (p, w) in params.iter().zip(weights.chunks_mut(n)) {
             step::init_weights(p, w);
         }
         let states = params.iter().map(step::init_world).collect();
-        CpuBackend { grids, params, states, weights }
+        CpuBackend { grids, params, states, weights, isa }
     }
 }
 
 impl Backend for CpuBackend {
     fn name(&self) -> String {
-        format!("cpu ({} threads)", rayon::current_num_threads())
+        format!("cpu {} ({} threads)", self.isa.name(), rayon::current_num_threads())
+    }
+
+    fn isa(&self) -> Option<&'static str> {
+        Some(self.isa.name())
     }
 
     fn run_block(&mut self, spec: BlockSpec) -> Result<Vec<BlockMetrics>> {
-        let g = self.grids;
+        let (g, isa) = (self.grids, self.isa);
         let n = g.weights_per_world();
         let mut metrics = vec![BlockMetrics::default(); self.params.len()];
         self.params
@@ -42,7 +57,7 @@ impl Backend for CpuBackend {
             .zip(self.weights.par_chunks_mut(n))
             .zip(metrics.par_iter_mut())
             .with_max_len(1)
-            .for_each(|(((p, s), w), m)| step::run_block(p, &g, &spec, s, w, m));
+            .for_each(|(((p, s), w), m)| isa.run_block(p, &g, &spec, s, w, m));
         Ok(metrics)
     }
 

@@ -5,11 +5,16 @@ pub mod gpu;
 
 use crate::layout::{BlockMetrics, BlockSpec, Params, WorldState};
 use crate::model::agent::Grids;
+use crate::model::simd::Isa;
 use crate::Result;
 
 pub trait Backend {
     /// What runs the worlds, for logs and benchmark tables.
     fn name(&self) -> String;
+    /// The instruction set the CPU step runs on (`model::simd`); `None` for a GPU.
+    fn isa(&self) -> Option<&'static str> {
+        None
+    }
     /// Runs every world through one block; one entry per world, in batch order.
     fn run_block(&mut self, spec: BlockSpec) -> Result<Vec<BlockMetrics>>;
     /// Every world's state, in batch order.
@@ -46,16 +51,17 @@ pub enum BackendKind {
     Auto,
 }
 
-/// Builds the backend for a batch. `Auto` says on stderr which adapter it took, or why it
+/// Builds the backend for a batch (the CPU one on the instruction set `CUMULEARN_ISA` names,
+/// else the fastest). `Auto` says on stderr which adapter it took, or why it
 /// fell back to the CPU.
 pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Box<dyn Backend>> {
     match kind {
-        BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::new(grids, params))),
+        BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?))),
         BackendKind::Gpu => Ok(Box::new(gpu::GpuBackend::new(grids, params)?)),
         BackendKind::Auto => match gpu::GpuDevice::new() {
             Ok(device) if device.info.device_type == wgpu::DeviceType::Cpu => {
                 eprintln!("backend auto: only the software adapter {} (slower than the CPU backend); using the CPU backend, --backend gpu forces it", device.describe());
-                Ok(Box::new(cpu::CpuBackend::new(grids, params)))
+                Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?)))
             }
             Ok(device) => {
                 eprintln!("backend auto: GPU adapter {}", device.describe());
@@ -64,7 +70,7 @@ pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Bo
             }
             Err(e) => {
                 eprintln!("backend auto: {e}; using the CPU backend");
-                Ok(Box::new(cpu::CpuBackend::new(grids, params)))
+                Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?)))
             }
         },
     }

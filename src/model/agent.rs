@@ -68,44 +68,66 @@ impl Grids {
 
 /// The eye controller's active units: food and distractor grids, in the touch half.
 pub fn eye_windows(p: &Params, g: &Grids, eye_in: [f32; 4], touch: u32) -> [Window<2>; 2] {
-    let n = g.eye_grid;
-    let r = 0.5 * p.world.retina;
-    let half = n * n;
-    let grid = |k: u32, x: f32, y: f32| {
-        Window::grid2(k * 2 * half + touch * half, n, rbf::dim(x, -r, r, n), rbf::dim(y, -r, r, n))
-    };
-    [grid(0, eye_in[0], eye_in[1]), grid(1, eye_in[2], eye_in[3])]
+    controller_windows(p, g, eye_in, [p.world.joint_min, p.world.joint_min, 0.0, 0.0], touch).0
 }
 
 /// The arm controller's active units: alpha × beta × hand on the retina, in the touch half.
 pub fn arm_window(p: &Params, g: &Grids, arm_in: [f32; 4], touch: u32) -> Window<4> {
-    let n = g.arm_grid;
+    controller_windows(p, g, [0.0; 4], arm_in, touch).1
+}
+
+/// `eye_windows` and `arm_window` at once: their eight 1-D codes in one `rbf::dims`.
+#[inline(always)]
+pub fn controller_windows(
+    p: &Params,
+    g: &Grids,
+    eye_in: [f32; 4],
+    arm_in: [f32; 4],
+    touch: u32,
+) -> ([Window<2>; 2], Window<4>) {
+    let (ne, na) = (g.eye_grid, g.arm_grid);
     let (jl, jh) = (p.world.joint_min, p.world.joint_max);
     let r = 0.5 * p.world.retina;
-    let d = [
-        rbf::dim(arm_in[0], jl, jh, n),
-        rbf::dim(arm_in[1], jl, jh, n),
-        rbf::dim(arm_in[2], -r, r, n),
-        rbf::dim(arm_in[3], -r, r, n),
-    ];
-    Window::grid4(touch * n * n * n * n, n, d)
+    let [e0, e1, e2, e3, a0, a1, a2, a3] = rbf::dims(
+        [eye_in[0], eye_in[1], eye_in[2], eye_in[3], arm_in[0], arm_in[1], arm_in[2], arm_in[3]],
+        [-r, -r, -r, -r, jl, jl, -r, -r],
+        [r, r, r, r, jh, jh, r, r],
+        [ne, ne, ne, ne, na, na, na, na],
+    );
+    let half = ne * ne;
+    let eye = [Window::grid2(touch * half, ne, e0, e1), Window::grid2(2 * half + touch * half, ne, e2, e3)];
+    (eye, Window::grid4(touch * na * na * na * na, na, [a0, a1, a2, a3]))
 }
 
 /// A predictor's active units: (position x × displacement x) and (position y × displacement y).
 pub fn pred_windows(p: &Params, g: &Grids, x: [f32; 4]) -> [Window<2>; 2] {
+    all_pred_windows(p, g, [x; N_PRED])[0]
+}
+
+/// `pred_windows` of every predictor at once: their twelve 1-D codes in one `rbf::dims`.
+#[inline(always)]
+pub fn all_pred_windows(p: &Params, g: &Grids, x: [[f32; 4]; N_PRED]) -> [[Window<2>; 2]; N_PRED] {
     let n = g.predictor_grid;
     let r = 0.5 * p.world.retina;
     let m = p.agent.displacement_range;
-    let grid =
-        |k: u32, pos: f32, disp: f32| Window::grid2(k * n * n, n, rbf::dim(pos, -r, r, n), rbf::dim(disp, -m, m, n));
-    [grid(0, x[0], x[1]), grid(1, x[2], x[3])]
+    let d = rbf::dims(
+        std::array::from_fn::<f32, { 4 * N_PRED }, _>(|i| x[i / 4][i % 4]),
+        std::array::from_fn(|i| if i % 2 == 0 { -r } else { -m }),
+        std::array::from_fn(|i| if i % 2 == 0 { r } else { m }),
+        [n; 4 * N_PRED],
+    );
+    std::array::from_fn(|k| {
+        [Window::grid2(0, n, d[4 * k], d[4 * k + 1]), Window::grid2(n * n, n, d[4 * k + 2], d[4 * k + 3])]
+    })
 }
 
+#[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
 }
 
 /// The actor's part of the TD update of one output: `(o^n - o) o (1 - o)` (paper §2.4).
+#[inline(always)]
 pub fn actor_gradient(o: f32, on: f32) -> f32 {
     (on - o) * o * (1.0 - o)
 }

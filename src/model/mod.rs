@@ -9,5 +9,6 @@ pub mod agent;
 pub mod geometry;
 pub mod rbf;
 pub mod reinforcement;
+pub mod simd;
 pub mod step;
 pub mod world;

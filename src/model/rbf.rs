@@ -8,6 +8,8 @@
 //! to the nearest value's factor (at least 0.5). A fixed window makes every loop a fixed
 //! length, which vectorizes on the CPU and does not diverge on the GPU.
 
+use super::simd::{Kernel, Portable};
+
 /// Preferred values kept per dimension; grids need at least this many.
 pub const WIN: usize = 5;
 
@@ -25,39 +27,75 @@ pub const EXP2_POLY: [f32; 6] =
 
 /// 2^x for |x| <= 126 (0 below -126): the exponent from the bits, the fraction from
 /// Cephes' degree-6 polynomial on [-0.5, 0.5] (relative error below 2.5e-7). The same
-/// operations run in `shaders/agent.wgsl`.
+/// operations run in `shaders/agent.wgsl`. Branch-free (below -126 the result is selected
+/// away), so that `dims` vectorises over its lanes.
+#[inline(always)]
 pub fn exp2(x: f32) -> f32 {
     let [c0, c1, c2, c3, c4, c5] = EXP2_POLY;
-    if x < -126.0 {
-        return 0.0;
-    }
+    let under = x < -126.0;
+    let x = if under { 0.0 } else { x };
     let t = x + 0.5;
     let n = t as i32 - (t < (t as i32) as f32) as i32; // floor(x + 0.5): x rounded
     let f = x - n as f32;
     let p = ((((c0 * f + c1) * f + c2) * f + c3) * f + c4) * f + c5;
-    (1.0 + f * p) * f32::from_bits(((n + 127) as u32) << 23)
+    let y = (1.0 + f * p) * f32::from_bits(((n + 127) as u32) << 23);
+    if under {
+        0.0
+    } else {
+        y
+    }
 }
 
 /// The code of `x` on `n >= WIN` preferred values spread uniformly over [lo, hi]; inputs
 /// outside the range are coded as its nearest end.
 pub fn dim(x: f32, lo: f32, hi: f32, n: u32) -> Dim {
-    let h = (hi - lo) / (n - 1) as f32;
-    let u = ((x - lo) / h).clamp(0.0, (n - 1) as f32);
-    // Nearest preferred value minus 2, kept inside [0, n - WIN]; integer casts (truncation is
-    // floor for non-negative values) instead of libm calls.
-    let c = u + 0.5 - (WIN / 2) as f32;
-    let start = if c <= 0.0 { 0 } else { (c as u32).min(n - WIN as u32) };
-    // f_i = 2^(-4 z_i^2) with z_i = z_0 - i: each factor is the last times
-    // r_i = 2^(8 z_0 - 8 i + 4), and r_{i+1} = r_i / 256 exactly.
-    let z0 = u - start as f32;
-    let mut d = Dim { start, f: [0.0; WIN] };
-    d.f[0] = exp2(-4.0 * z0 * z0);
-    let mut r = exp2(8.0 * z0 - 4.0);
-    for i in 1..WIN {
-        d.f[i] = d.f[i - 1] * r;
-        r *= 1.0 / 256.0;
-    }
+    let [d] = dims([x], [lo], [hi], [n]);
     d
+}
+
+/// `dim` of M inputs at once, each step done for every lane before the next (the same
+/// operations per lane as one `dim`), so that the compiler can vectorise across the lanes.
+#[inline(always)]
+pub fn dims<const M: usize>(x: [f32; M], lo: [f32; M], hi: [f32; M], n: [u32; M]) -> [Dim; M] {
+    let mut start = [0u32; M];
+    let mut e = [[0.0f32; M]; 2];
+    for k in 0..M {
+        let top = (n[k] - 1) as f32;
+        let h = (hi[k] - lo[k]) / top;
+        let u = (x[k] - lo[k]) / h;
+        // `clamp`, without its panic on a NaN bound (the bounds are never NaN).
+        let u = if u < 0.0 {
+            0.0
+        } else if u > top {
+            top
+        } else {
+            u
+        };
+        // Nearest preferred value minus 2, kept inside [0, n - WIN]; integer casts (truncation
+        // is floor for non-negative values) instead of libm calls.
+        let c = u + 0.5 - (WIN / 2) as f32;
+        start[k] = if c <= 0.0 { 0 } else { (c as i32 as u32).min(n[k] - WIN as u32) };
+        // f_i = 2^(-4 z_i^2) with z_i = z_0 - i: each factor is the last times
+        // r_i = 2^(8 z_0 - 8 i + 4), and r_{i+1} = r_i / 256 exactly.
+        let z0 = u - start[k] as f32;
+        e[0][k] = -4.0 * z0 * z0;
+        e[1][k] = 8.0 * z0 - 4.0;
+    }
+    for row in &mut e {
+        for v in row.iter_mut() {
+            *v = exp2(*v);
+        }
+    }
+    std::array::from_fn(|k| {
+        let mut d = Dim { start: start[k], f: [0.0; WIN] };
+        d.f[0] = e[0][k];
+        let mut r = e[1][k];
+        for i in 1..WIN {
+            d.f[i] = d.f[i - 1] * r;
+            r *= 1.0 / 256.0;
+        }
+        d
+    })
 }
 
 /// A product window over a D-dimensional grid: the unit at window index (i_0, .., i_{D-1}) is
@@ -71,6 +109,7 @@ pub struct Window<const D: usize> {
 
 impl Window<2> {
     /// A 2-D grid (n × n, row-major) at `base`.
+    #[inline(always)]
     pub fn grid2(base: u32, n: u32, a: Dim, b: Dim) -> Self {
         Window { base, stride: [n, 1], d: [a, b] }
     }
@@ -78,6 +117,7 @@ impl Window<2> {
 
 impl Window<4> {
     /// A 4-D grid (n^4, row-major) at `base`.
+    #[inline(always)]
     pub fn grid4(base: u32, n: u32, d: [Dim; 4]) -> Self {
         Window { base, stride: [n * n * n, n * n, n, 1], d }
     }
@@ -115,6 +155,35 @@ impl<const D: usize> Window<D> {
         }
     }
 
+    /// Calls `f(first unit, stride, a)` for each group of `WIN` rows along the last-but-one
+    /// dimension: row `i` starts at unit `first + i * stride` and has the coefficient `a[i]`
+    /// (the same products, in the same order, as `for_each_row`). The index arithmetic is
+    /// done once per group, not once per row.
+    #[inline(always)]
+    fn for_each_group<O: GroupOp>(&self, op: &mut O) {
+        let last = self.d[D - 1].start;
+        match D {
+            2 => {
+                let d0 = &self.d[0];
+                op.group((self.base + d0.start * self.stride[0] + last) as usize, self.stride[0] as usize, &d0.f);
+            }
+            4 => {
+                let [d0, d1, d2] = [&self.d[0], &self.d[1], &self.d[2]];
+                let first2 = d2.start * self.stride[2] + last;
+                for i0 in 0..WIN as u32 {
+                    let a0 = d0.f[i0 as usize];
+                    let u0 = self.base + (d0.start + i0) * self.stride[0] + first2;
+                    for i1 in 0..WIN as u32 {
+                        let a1 = a0 * d1.f[i1 as usize];
+                        let a = d2.f.map(|f2| a1 * f2);
+                        op.group((u0 + (d1.start + i1) * self.stride[1]) as usize, self.stride[2] as usize, &a);
+                    }
+                }
+            }
+            _ => unreachable!("grids are 2-D or 4-D"),
+        }
+    }
+
     /// Calls `f(unit, activation)` for every unit in the window.
     pub fn for_each(&self, mut f: impl FnMut(usize, f32)) {
         self.for_each_row(|u, a, row| {
@@ -125,19 +194,60 @@ impl<const D: usize> Window<D> {
     }
 }
 
+/// What `Window::for_each_group` does with each group of rows (a trait rather than a
+/// closure, so that it can be forced inline into each instruction set's copy of the step).
+trait GroupOp {
+    /// Group of `WIN` rows: row `r` starts at unit `first + r * stride`, coefficient `a[r]`.
+    fn group(&mut self, first: usize, stride: usize, a: &[f32; WIN]);
+}
+
+/// `acc += a_r * row_r` over the rows, in their order; `acc` holds unit i, read-out j at
+/// `i * N + j`, like the weights.
+struct AddRows<'a, K: Kernel, const N: usize> {
+    w: &'a [f32],
+    acc: K::Row,
+    kernel: K,
+}
+
+impl<K: Kernel, const N: usize> GroupOp for AddRows<'_, K, N> {
+    #[inline(always)]
+    fn group(&mut self, first: usize, stride: usize, a: &[f32; WIN]) {
+        self.kernel.add_rows::<N>(&mut self.acc, self.w, first * N, stride * N, a);
+    }
+}
+
+/// `row_r += a_r * cf` over the rows.
+struct ScatterRows<'a, K: Kernel, const N: usize> {
+    w: &'a mut [f32],
+    cf: K::Row,
+    kernel: K,
+}
+
+impl<K: Kernel, const N: usize> GroupOp for ScatterRows<'_, K, N> {
+    #[inline(always)]
+    fn group(&mut self, first: usize, stride: usize, a: &[f32; WIN]) {
+        self.kernel.scatter_rows::<N>(&self.cf, self.w, first * N, stride * N, a);
+    }
+}
+
 /// `sum_i a_i b_i` over the units two windows share: the change of a read-out at `b` after a
 /// learning step at `a`. The code is a product, so this is a product of 1-D dot products.
+#[inline(always)]
 pub fn overlap<const D: usize>(a: &Window<D>, b: &Window<D>) -> f32 {
     if a.base != b.base {
         return 0.0;
     }
     let mut k = 1.0f32;
     for (da, db) in a.d.iter().zip(&b.d) {
-        let lo = da.start.max(db.start);
-        let hi = (da.start + WIN as u32).min(db.start + WIN as u32);
+        // b's factors at a's window positions, 0 where b's window does not reach: a fixed
+        // loop over a's window. The terms outside the shared units are +0, so the sum is the
+        // one over the shared units, in the same order.
+        let mut fb = [0.0f32; 3 * WIN];
+        let at = (WIN as i64 + db.start as i64 - da.start as i64).clamp(0, 2 * WIN as i64) as usize;
+        fb[at..at + WIN].copy_from_slice(&db.f);
         let mut dot = 0.0f32;
-        for i in lo..hi {
-            dot += da.f[(i - da.start) as usize] * db.f[(i - db.start) as usize];
+        for i in 0..WIN {
+            dot += da.f[i] * fb[WIN + i];
         }
         k *= dot;
     }
@@ -148,18 +258,24 @@ pub fn overlap<const D: usize>(a: &Window<D>, b: &Window<D>) -> f32 {
 /// weights are unit-major, `N` per unit. The rows are summed first and the last dimension's
 /// factors applied once at the end: they are the same for every row.
 pub fn eval<const N: usize, const D: usize>(w: &[f32], units: usize, wins: &[Window<D>]) -> [f32; N] {
+    eval_with(Portable, w, units, wins)
+}
+
+/// `eval` with the row loops of `kernel`, which gives the same bits.
+#[inline(always)]
+pub fn eval_with<K: Kernel, const N: usize, const D: usize>(
+    kernel: K,
+    w: &[f32],
+    units: usize,
+    wins: &[Window<D>],
+) -> [f32; N] {
     let mut out = [0.0f32; N];
     out.copy_from_slice(&w[units * N..units * N + N]);
     for win in wins {
+        let mut op = AddRows::<K, N> { w, acc: kernel.load(&[[0.0f32; N]; WIN]), kernel };
+        win.for_each_group(&mut op);
         let mut acc = [[0.0f32; N]; WIN];
-        win.for_each_row(|u, a, _| {
-            let ws = &w[u * N..(u + WIN) * N];
-            for i in 0..WIN {
-                for j in 0..N {
-                    acc[i][j] += a * ws[i * N + j];
-                }
-            }
-        });
+        kernel.store(op.acc, &mut acc);
         let last = &win.d[D - 1].f;
         for i in 0..WIN {
             for j in 0..N {
@@ -172,6 +288,18 @@ pub fn eval<const N: usize, const D: usize>(w: &[f32], units: usize, wins: &[Win
 
 /// `w_ji += c_j * a_i` over the windows' units, and `b_j += c_j` for the bias.
 pub fn learn<const N: usize, const D: usize>(w: &mut [f32], units: usize, wins: &[Window<D>], c: [f32; N]) {
+    learn_with(Portable, w, units, wins, c)
+}
+
+/// `learn` with the row loops of `kernel`, which gives the same bits.
+#[inline(always)]
+pub fn learn_with<K: Kernel, const N: usize, const D: usize>(
+    kernel: K,
+    w: &mut [f32],
+    units: usize,
+    wins: &[Window<D>],
+    c: [f32; N],
+) {
     for win in wins {
         let last = &win.d[D - 1].f;
         let mut cf = [[0.0f32; N]; WIN];
@@ -180,14 +308,7 @@ pub fn learn<const N: usize, const D: usize>(w: &mut [f32], units: usize, wins: 
                 cf[i][j] = c[j] * last[i];
             }
         }
-        win.for_each_row(|u, a, _| {
-            let ws = &mut w[u * N..(u + WIN) * N];
-            for i in 0..WIN {
-                for j in 0..N {
-                    ws[i * N + j] += a * cf[i][j];
-                }
-            }
-        });
+        win.for_each_group(&mut ScatterRows::<K, N> { w: &mut *w, cf: kernel.load(&cf), kernel });
     }
     let b = &mut w[units * N..units * N + N];
     for j in 0..N {

@@ -10,8 +10,9 @@
 //! predictors remember, with the updated weights, as if evaluated after the update.
 
 use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
-use super::rbf::{eval, learn, overlap, Window};
+use super::rbf::{eval_with, learn_with, overlap, Window};
 use super::reinforcement::signal;
+use super::simd::{Kernel, Portable};
 use super::world::{self, Senses};
 use crate::layout::{
     BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
@@ -60,6 +61,7 @@ pub fn init_world(p: &Params) -> WorldState {
     s
 }
 
+#[inline(always)]
 fn eye_inputs(sen: &Senses) -> [f32; 4] {
     [sen.food[0], sen.food[1], sen.distr[0], sen.distr[1]]
 }
@@ -80,7 +82,7 @@ impl PrevWindows {
         PrevWindows {
             eye: agent::eye_windows(p, g, s.eye_in, s.touch_in),
             arm: [agent::arm_window(p, g, s.arm_in, s.touch_in)],
-            pred: std::array::from_fn(|k| agent::pred_windows(p, g, pin_of(s, k))),
+            pred: agent::all_pred_windows(p, g, std::array::from_fn(|k| pin_of(s, k))),
         }
     }
 }
@@ -88,16 +90,46 @@ impl PrevWindows {
 /// Runs one world until it has done `spec`'s block (training up to `spec.train_target`
 /// trials, then `spec.test_trials` test trials), adding what it measured to `m`.
 pub fn run_block(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, w: &mut [f32], m: &mut BlockMetrics) {
+    run_block_with(Portable, p, g, spec, s, w, m)
+}
+
+/// `run_block` with the row loops of `kernel` (`simd::Isa::run_block` picks it).
+#[inline(always)]
+pub fn run_block_with<K: Kernel>(
+    kernel: K,
+    p: &Params,
+    g: &Grids,
+    spec: &BlockSpec,
+    s: &mut WorldState,
+    w: &mut [f32],
+    m: &mut BlockMetrics,
+) {
     s.block_done = 0;
     let mut nets = Nets::split(g, w);
     let mut prev = PrevWindows::of(p, g, s);
     while s.block_done == 0 {
-        step(p, g, spec, s, &mut nets, &mut prev, m);
+        step_with(kernel, p, g, spec, s, &mut nets, &mut prev, m);
     }
 }
 
 /// One step: learns from the transition into the sensed state, then acts.
 pub fn step(
+    p: &Params,
+    g: &Grids,
+    spec: &BlockSpec,
+    s: &mut WorldState,
+    nets: &mut Nets,
+    prev: &mut PrevWindows,
+    m: &mut BlockMetrics,
+) {
+    step_with(Portable, p, g, spec, s, nets, prev, m)
+}
+
+/// `step` with the row loops of `kernel`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn step_with<K: Kernel>(
+    kernel: K,
     p: &Params,
     g: &Grids,
     spec: &BlockSpec,
@@ -128,9 +160,9 @@ pub fn step(
     if s.has_prev == 1 && s.event != EVENT_NONE {
         if learning {
             // Terminal: V and O after the trial's end are 0.
-            learn_controllers(p, s, nets, prev, [r - s.value[0], r - s.value[1]]);
+            learn_controllers(kernel, p, s, nets, prev, [r - s.value[0], r - s.value[1]]);
             for k in 0..N_PRED {
-                learn_predictor(p, nets, &prev.pred[k], k, active[k] as u32 as f32 - s.pred[k]);
+                learn_predictor(kernel, p, nets, &prev.pred[k], k, active[k] as u32 as f32 - s.pred[k]);
             }
         }
         end_trial(p, spec, s, m);
@@ -146,13 +178,13 @@ pub fn step(
     let touch = sen.touch as u32;
     let eye_in = eye_inputs(&sen);
     let arm_in = [s.joints[0], s.joints[1], sen.hand_rel[0], sen.hand_rel[1]];
-    let ew = agent::eye_windows(p, g, eye_in, touch);
-    let aw = [agent::arm_window(p, g, arm_in, touch)];
-    let mut eo: [f32; EYE_OUT] = eval(nets.eye, g.eye_units(), &ew);
-    let mut ao: [f32; ARM_OUT] = eval(nets.arm, g.arm_units(), &aw);
+    let (ew, aw) = agent::controller_windows(p, g, eye_in, arm_in, touch);
+    let aw = [aw];
+    let mut eo: [f32; EYE_OUT] = eval_with(kernel, nets.eye, g.eye_units(), &ew);
+    let mut ao: [f32; ARM_OUT] = eval_with(kernel, nets.arm, g.arm_units(), &aw);
     if s.has_prev == 1 && learning {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
-        let (ce, ca) = learn_controllers(p, s, nets, prev, delta);
+        let (ce, ca) = learn_controllers(kernel, p, s, nets, prev, delta);
         let ke = overlap(&prev.eye[0], &ew[0]) + overlap(&prev.eye[1], &ew[1]) + 1.0;
         let ka = overlap(&prev.arm[0], &aw[0]) + 1.0;
         for j in 0..EYE_OUT {
@@ -187,13 +219,13 @@ pub fn step(
 
     // Predictors predict the sensors after a_t.
     let pin = predictor_inputs(p, &sen, s.food, &motion);
-    for k in 0..N_PRED {
-        let pw = agent::pred_windows(p, g, pin[k]);
-        let [mut z]: [f32; 1] = eval(nets.pred[k], g.pred_units(), &pw);
+    let pws = agent::all_pred_windows(p, g, pin);
+    for (k, pw) in pws.into_iter().enumerate() {
+        let [mut z]: [f32; 1] = eval_with(kernel, nets.pred[k], g.pred_units(), &pw);
         if s.has_prev == 1 && learning {
             let delta = active[k] as u32 as f32 + lp.gamma_p * sigmoid(z) - s.pred[k];
             let pk = &prev.pred[k];
-            let c = learn_predictor(p, nets, pk, k, delta);
+            let c = learn_predictor(kernel, p, nets, pk, k, delta);
             z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
         }
         s.pred[k] = sigmoid(z);
@@ -224,6 +256,7 @@ pub fn step(
 
 /// Inputs of the three predictors for a planned motion: (position x, displacement x,
 /// position y, displacement y); the touch predictor sees the hand relative to the food.
+#[inline(always)]
 pub fn predictor_inputs(p: &Params, sen: &Senses, food: [f32; 2], m: &world::Motion) -> [[f32; 4]; N_PRED] {
     let r = 0.5 * p.world.retina;
     let d = p.agent.displacement_range;
@@ -242,7 +275,9 @@ fn pin_of(s: &WorldState, k: usize) -> [f32; 4] {
 
 /// Actor-critic updates for the action taken at t-1 (paper §2.4) at the windows of s_{t-1};
 /// returns the per-output coefficients `c_j` (weight change = c_j a_i) of the eye and the arm.
-fn learn_controllers(
+#[inline(always)]
+fn learn_controllers<K: Kernel>(
+    kernel: K,
     p: &Params,
     s: &WorldState,
     nets: &mut Nets,
@@ -263,15 +298,23 @@ fn learn_controllers(
         aa * actor_gradient(s.arm_o[2], s.arm_on[2]),
         lp.eta_c_arm * delta[1],
     ];
-    learn(nets.eye, nets.eye_units, &prev.eye, ce);
-    learn(nets.arm, nets.arm_units, &prev.arm, ca);
+    learn_with(kernel, nets.eye, nets.eye_units, &prev.eye, ce);
+    learn_with(kernel, nets.arm, nets.arm_units, &prev.arm, ca);
     (ce, ca)
 }
 
 /// TD update of predictor k at its windows of t-1; returns the coefficient.
-fn learn_predictor(p: &Params, nets: &mut Nets, prev: &[Window<2>; 2], k: usize, delta: f32) -> f32 {
+#[inline(always)]
+fn learn_predictor<K: Kernel>(
+    kernel: K,
+    p: &Params,
+    nets: &mut Nets,
+    prev: &[Window<2>; 2],
+    k: usize,
+    delta: f32,
+) -> f32 {
     let c = p.learning.eta_p * delta;
-    learn(nets.pred[k], nets.pred_units, prev, [c]);
+    learn_with(kernel, nets.pred[k], nets.pred_units, prev, [c]);
     c
 }
 
