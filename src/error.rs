@@ -16,6 +16,9 @@ pub enum Error {
     RunDir(#[from] RunDirError),
     #[error("GPU: {0}")]
     Gpu(String),
+    /// An instruction set asked for (CUMULEARN_ISA) that this machine cannot run.
+    #[error("CPU: {0}")]
+    Cpu(String),
     /// A backend given states and weights that do not fit its batch.
     #[error("snapshot: {0}")]
     Snapshot(String),

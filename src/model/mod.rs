@@ -10,5 +10,6 @@ pub mod geometry;
 pub mod rbf;
 pub mod reinforcement;
 pub mod rng;
+pub mod simd;
 pub mod step;
 pub mod world;
