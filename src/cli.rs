@@ -44,6 +44,9 @@ pub enum Command {
     Bench(BenchArgs),
     /// Draw a run's figures (the paper's Figs. 3–6) from its curves.csv as SVG and PNG.
     Plot(PlotArgs),
+    /// Replay a world's test trials from the run's checkpoint and draw them: an animated SVG
+    /// (default), an animated GIF or a PNG contact sheet of every step.
+    Render(RenderArgs),
     /// Print a run's summary as a markdown table: final performance per condition (and sweep
     /// point) with its 95% interval, every seed's final performance and trials to 50%.
     Report {
@@ -78,6 +81,14 @@ pub struct TrainArgs {
     /// Write into a non-empty run directory, replacing its files.
     #[arg(long)]
     pub force: bool,
+    /// Keep the weights of some worlds at the first test block at or past every multiple of
+    /// this many trials in snapshots.bin, for `render --from-block`.
+    #[arg(long, value_name = "TRIALS", value_parser = clap::value_parser!(u32).range(1..))]
+    pub snapshot_every: Option<u32>,
+    /// Which worlds --snapshot-every keeps: the first this many seeds of every condition and
+    /// sweep point.
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "snapshot_every", value_parser = clap::value_parser!(u32).range(1..))]
+    pub snapshot_seeds: u32,
     #[command(flatten)]
     pub session: SessionArgs,
 }
@@ -190,6 +201,55 @@ pub struct PlotArgs {
     /// Running mean over this many test blocks per seed before averaging (1: none).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     pub smooth: u32,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// The run directory (with its checkpoint.bin).
+    #[arg(value_name = "RUN_DIR")]
+    pub run_dir: PathBuf,
+    /// The world, by its index in the batch (curves.csv's `world` column).
+    #[arg(long, conflicts_with_all = ["condition", "seed"], required_unless_present = "condition")]
+    pub world: Option<usize>,
+    /// The world, by its condition (with --seed).
+    #[arg(long, value_enum, requires = "seed")]
+    pub condition: Option<Condition>,
+    /// The world, by its seed (with --condition).
+    #[arg(long, requires = "condition")]
+    pub seed: Option<u32>,
+    /// Test trials to replay.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub trials: u32,
+    /// The first of them, counted from 0 among the block's test trials.
+    #[arg(long, value_name = "T", default_value_t = 0)]
+    pub first_trial: u32,
+    /// Action noise: as in the test blocks (the trials they ran), or none.
+    #[arg(long, value_enum, default_value = "test")]
+    pub noise: crate::render::Noise,
+    /// Draw the world also as it was at the snapshot after this many training trials and
+    /// every later one (train --snapshot-every), side by side, on the same trials.
+    #[arg(long, value_name = "TRIALS")]
+    pub from_block: Option<u32>,
+    /// With a .png --out: this one step (0: the start) instead of a contact sheet.
+    #[arg(long)]
+    pub step: Option<usize>,
+    /// The file to write; its extension picks the format: .svg, .gif or .png [default:
+    /// CONDITION-seedS.svg in the current directory].
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Overwrite an existing --out file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl RenderArgs {
+    pub fn world(&self) -> crate::render::WorldChoice {
+        match (self.world, self.condition, self.seed) {
+            (Some(i), _, _) => crate::render::WorldChoice::Index(i),
+            (None, Some(condition), Some(seed)) => crate::render::WorldChoice::Seed { condition, seed },
+            _ => unreachable!("clap requires --world or --condition with --seed"),
+        }
+    }
 }
 
 #[cfg(test)]

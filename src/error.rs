@@ -38,6 +38,8 @@ pub enum Error {
     Snapshot(String),
     #[error("checkpoint {path}: {message}")]
     Checkpoint { path: PathBuf, message: String },
+    #[error("render: {0}")]
+    Render(String),
     #[error("merge: {0}")]
     Merge(String),
     #[error("sweep: {0}")]

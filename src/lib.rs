@@ -19,8 +19,10 @@ pub mod metrics;
 pub mod model;
 pub mod output;
 pub mod plot;
+pub mod render;
 pub mod report;
 pub mod rng;
+pub mod snapshots;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -3,10 +3,10 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
-use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, ReproduceArgs, SessionArgs, TrainArgs};
+use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, RenderArgs, ReproduceArgs, SessionArgs, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::output;
-use cumulearn::train::{resume, train, Outcome, TrainOptions};
+use cumulearn::train::{resume, train, Outcome, SnapshotPlan, TrainOptions};
 use std::path::PathBuf;
 
 fn main() {
@@ -62,6 +62,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Plot(args) => run_plot(args),
+        Command::Render(args) => run_render(args),
         Command::Report { dirs } => {
             for dir in dirs {
                 let summary = cumulearn::report::load(&dir)?;
@@ -85,6 +86,28 @@ fn run_plot(args: PlotArgs) -> anyhow::Result<()> {
     for path in cumulearn::plot::plot(&args.run_dir, &out, args.smooth as usize)? {
         println!("{}", path.display());
     }
+    Ok(())
+}
+
+fn run_render(args: RenderArgs) -> anyhow::Result<()> {
+    let opts = cumulearn::render::RenderOptions {
+        world: args.world(),
+        trials: args.trials,
+        first_trial: args.first_trial,
+        noise: args.noise,
+        from_block: args.from_block,
+        step: args.step,
+        out: args.out.clone(),
+        force: args.force,
+    };
+    let r = cumulearn::render::render(&args.run_dir, &opts)
+        .with_context(|| format!("rendering from {}", args.run_dir.display()))?;
+    for (trials, traces) in &r.stages {
+        for t in traces {
+            eprintln!("after {trials} trials, trial {}: {} in {} steps", t.trial, t.outcome.name(), t.steps());
+        }
+    }
+    println!("{}", r.out.display());
     Ok(())
 }
 
@@ -135,7 +158,8 @@ fn command_line() -> String {
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
     let out = args.out.clone().unwrap_or(default_out);
-    let opts = TrainOptions { force: args.force, ..options(out.clone(), &args.session) };
+    let snapshots = args.snapshot_every.map(|every| SnapshotPlan { every, seeds: args.snapshot_seeds });
+    let opts = TrainOptions { force: args.force, snapshots, ..options(out.clone(), &args.session) };
     let outcome = train(&config, &opts).with_context(|| format!("training into {}", out.display()))?;
     print_outcome(&outcome, &out);
     Ok(outcome)

@@ -57,6 +57,7 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
         let ours =
             ["COMMAND", "config.toml", "curves.csv", "summary.json", crate::checkpoint::FILE, crate::checkpoint::TMP]
                 .contains(&name.as_str())
+                || name == crate::snapshots::FILE
                 || crate::plot::is_figure(&name);
         if ours {
             remove_file(&e.path())?;

@@ -117,7 +117,7 @@ fn parse_row(
 pub fn is_figure(name: &str) -> bool {
     let figure =
         ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_"].iter().any(|p| name.starts_with(p));
-    figure && (name.ends_with(".png") || name.ends_with(".svg"))
+    figure && (name.ends_with(".png") || name.ends_with(".svg")) || crate::render::is_plot_trial(name)
 }
 
 /// Draws every figure the run has data for into `out` and returns the files written.
@@ -152,6 +152,10 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
             out,
             &format!("final_vs_{}", file_safe(&curves.axes[axis])),
         )?);
+    }
+    // What the curves describe, seen: one test trial per condition (a finished run's).
+    if run_dir.join("summary.json").exists() {
+        written.extend(crate::render::plot_trials(run_dir, out)?);
     }
     Ok(written)
 }
@@ -287,14 +291,19 @@ trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB>;
 }
 
-/// Writes `<name>.svg` and `<name>.png` into `dir`.
-fn save(fig: &impl Figure, dir: &Path, name: &str) -> Result<[PathBuf; 2]> {
+/// Registers the embedded font for the bitmap backend (once per process).
+pub(crate) fn register_font() {
     static FONT_REGISTERED: std::sync::Once = std::sync::Once::new();
     FONT_REGISTERED.call_once(|| {
         if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
             panic!("assets/fonts/DejaVuSans.ttf is not a valid TrueType font");
         }
     });
+}
+
+/// Writes `<name>.svg` and `<name>.png` into `dir`.
+fn save(fig: &impl Figure, dir: &Path, name: &str) -> Result<[PathBuf; 2]> {
+    register_font();
     let (svg, png) = (dir.join(format!("{name}.svg")), dir.join(format!("{name}.png")));
     let failed =
         |path: &Path, e: &dyn std::fmt::Display| Error::Plot { path: path.to_path_buf(), message: e.to_string() };

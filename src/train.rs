@@ -11,6 +11,7 @@ use crate::layout::{BlockSpec, Field};
 use crate::metrics::{final_value, interval, trials_to, BlockRow, Interval};
 use crate::model::geometry::reachable_fraction;
 use crate::output::{self, CurvesWriter};
+use crate::snapshots::Snapshots;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -34,11 +35,31 @@ pub struct TrainOptions {
     pub checkpoint_every: f64,
     /// The command line, recorded in the run's COMMAND file (a resume adds its own line).
     pub command: Option<String>,
+    /// Keep earlier blocks of some worlds in snapshots.bin (a resume keeps what its run did).
+    pub snapshots: Option<SnapshotPlan>,
+}
+
+/// Which blocks and worlds a run keeps in snapshots.bin.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SnapshotPlan {
+    /// A snapshot at the first test block at or past every multiple of this many trials.
+    pub every: u32,
+    /// The first this many seeds of every condition and sweep point.
+    pub seeds: u32,
 }
 
 impl TrainOptions {
     pub fn new(out: PathBuf, backend: Option<BackendKind>) -> Self {
-        TrainOptions { out, force: false, backend, progress: false, until: None, checkpoint_every: 60.0, command: None }
+        TrainOptions {
+            out,
+            force: false,
+            backend,
+            progress: false,
+            until: None,
+            checkpoint_every: 60.0,
+            command: None,
+            snapshots: None,
+        }
     }
 
     fn record_command(&self, append: bool) -> Result<()> {
@@ -126,7 +147,8 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         states: Vec::new(),
         weights: Vec::new(),
     };
-    run(&batch, backend, curves, start, opts)
+    let snapshots = opts.snapshots.map(|s| Snapshots::for_batch(&batch, s.every, s.seeds));
+    run(&batch, backend, curves, start, snapshots, opts)
 }
 
 /// Whether two backends give the same bits: the CPU backend does at any thread count; a GPU
@@ -193,7 +215,13 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     output::write_file(&dir.join("config.toml"), config.to_toml().as_bytes())?;
     ckpt.config = config.to_toml();
     ckpt.save(dir)?;
-    run(&batch, backend, curves, ckpt, opts)
+    // Snapshots taken after the checkpoint are taken again.
+    let mut snapshots = Snapshots::load_if_any(dir)?;
+    if let Some(s) = &mut snapshots {
+        s.truncate(ckpt.trials());
+        s.save(dir)?;
+    }
+    run(&batch, backend, curves, ckpt, snapshots, opts)
 }
 
 /// The protocol from the blocks already in `at` to `run.trials` (or `opts.until`).
@@ -202,6 +230,7 @@ fn run(
     mut backend: Box<dyn Backend>,
     mut curves: CurvesWriter,
     mut at: Checkpoint,
+    mut snapshots: Option<Snapshots>,
     opts: &TrainOptions,
 ) -> Result<Outcome> {
     let run = &batch.run;
@@ -213,6 +242,7 @@ fn run(
     let mut checkpoint_cost = 0.0f64;
     let mut done = at.trials();
     while done < stop {
+        let before = done;
         done = (done + run.test_every).min(run.trials);
         let metrics = backend.run_block(BlockSpec { train_target: done, test_trials: run.test_trials })?;
         let rows: Vec<BlockRow> = metrics.iter().map(BlockRow::from_metrics).collect();
@@ -224,6 +254,10 @@ fn run(
         let states = backend.states()?;
         let finite: Vec<bool> = states.iter().map(Field::finite).collect();
         flag_divergence(batch, &mut at, done, &finite);
+        if let Some(s) = snapshots.as_mut().filter(|s| s.due(before, done)) {
+            s.push(done, &states, &backend.weights()?);
+            s.save(&opts.out)?;
+        }
         let mean = rows.iter().map(|r| r.perf).sum::<f64>() / rows.len() as f64;
         progress.update(done, mean);
         let every = if opts.checkpoint_every == 0.0 { 0.0 } else { opts.checkpoint_every.max(10.0 * checkpoint_cost) };

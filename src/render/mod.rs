@@ -1,0 +1,394 @@
+//! `cumulearn render`: a world's test trials replayed from its checkpoint (or an earlier
+//! snapshot) and drawn as an animation. The replay is a test block's own code path —
+//! `model::step::step` in a loop, phase test, learning off — with the block's random keys
+//! (seed, trial, step), so a rendered trial is the trial that block ran; what each step did is
+//! recorded from outside the step (the state after it, the senses and the reinforcement the
+//! next step computes from them).
+//!
+//! `scene` turns the trace into shapes; `svg` (animated SVG), `bitmap` (animated GIF and PNG
+//! contact sheet) write them.
+
+pub mod bitmap;
+pub mod scene;
+pub mod svg;
+
+use crate::batch::Batch;
+use crate::checkpoint::{self, Checkpoint};
+use crate::config::{Condition, Config};
+use crate::error::{Error, Result};
+use crate::layout::{
+    BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT, PHASE_TEST,
+};
+use crate::model::agent::Grids;
+use crate::model::geometry::hand_position;
+use crate::model::reinforcement::{signal, Reinforcement};
+use crate::model::step::{self, Nets, PrevWindows};
+use crate::model::world;
+use crate::snapshots::Snapshots;
+use std::path::{Path, PathBuf};
+
+/// What one frame shows: the world after an action (or at the trial's start) and what the
+/// robot sensed and was reinforced with there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    pub eye: [f32; 2],
+    pub food: [f32; 2],
+    pub joints: [f32; 2],
+    pub hand: [f32; 2],
+    pub held: bool,
+    /// The grasp command of the action that led here.
+    pub grasp: bool,
+    pub fovea_food: bool,
+    pub fovea_distr: bool,
+    pub touch: bool,
+    /// R of the transition into this state (zero at the start: no action led there).
+    pub reinforcement: Reinforcement,
+    /// EVENT_* of the action that led here.
+    pub event: u32,
+}
+
+/// How a trial ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    Eaten,
+    Fell,
+    TimedOut,
+}
+
+impl Outcome {
+    fn of(event: u32) -> Outcome {
+        match event {
+            EVENT_EATEN => Outcome::Eaten,
+            EVENT_FELL => Outcome::Fell,
+            EVENT_TIMEOUT => Outcome::TimedOut,
+            _ => unreachable!("a trial ends with an event"),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Eaten => "eaten",
+            Outcome::Fell => "fell",
+            Outcome::TimedOut => "timed out",
+        }
+    }
+}
+
+/// One replayed trial: the start and one frame per step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trace {
+    /// The trial's random key (trials started by the world before it).
+    pub trial: u32,
+    pub frames: Vec<Frame>,
+    pub outcome: Outcome,
+}
+
+impl Trace {
+    /// Actions taken.
+    pub fn steps(&self) -> usize {
+        self.frames.len() - 1
+    }
+}
+
+fn frame(p: &Params, s: &WorldState) -> Frame {
+    let sen = world::sense(&p.world, s);
+    let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
+    // What the next step computes first (model::step): R of the transition into s.
+    let reinforcement = if s.has_prev == 1 {
+        signal(p, active, s.pred, s.event == EVENT_EATEN, s.grasp == 1)
+    } else {
+        Reinforcement::default()
+    };
+    Frame {
+        eye: s.eye,
+        food: s.food,
+        joints: s.joints,
+        hand: hand_position(&p.world, s.joints),
+        held: s.held == 1,
+        grasp: s.grasp == 1,
+        fovea_food: sen.fovea_food,
+        fovea_distr: sen.fovea_distr,
+        touch: sen.touch,
+        reinforcement,
+        event: s.event,
+    }
+}
+
+/// Replays test trial `trial` (its random key) of a world whose state and weights are those
+/// of a test block (`state` as the block left it), adding what the block would count for it
+/// to `m`: replaying a block's test trials in order into one `m` gives that block's test
+/// metrics, bit for bit.
+pub fn replay(p: &Params, g: &Grids, state: &WorldState, weights: &[f32], trial: u32, m: &mut BlockMetrics) -> Trace {
+    let mut s = *state;
+    // As `end_trial` starts a test trial: the phase, the key, then a reset from that key.
+    s.phase = PHASE_TEST;
+    s.test_done = 0;
+    s.block_done = 0;
+    s.trial = trial;
+    world::reset(p, &mut s);
+    let spec = BlockSpec { train_target: s.train_trials, test_trials: 1 };
+    // Learning is off in a test trial: the copy is never written.
+    let mut w = weights.to_vec();
+    let mut nets = Nets::split(g, &mut w);
+    let mut prev = PrevWindows::of(p, g, &s);
+    let mut frames = vec![frame(p, &s)];
+    loop {
+        step::step(p, g, &spec, &mut s, &mut nets, &mut prev, m);
+        if s.block_done == 1 {
+            break;
+        }
+        frames.push(frame(p, &s));
+    }
+    let last = frames.last().expect("a start frame").event;
+    debug_assert_ne!(last, EVENT_NONE);
+    Trace { trial, frames, outcome: Outcome::of(last) }
+}
+
+/// The random keys of the test trials of the block a world's state ended: the block's
+/// `test_trials` trials before `state.trial`.
+pub fn block_test_trials(state: &WorldState, test_trials: u32) -> std::ops::Range<u32> {
+    state.trial - test_trials..state.trial
+}
+
+/// Which world to render.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WorldChoice {
+    Index(usize),
+    Seed { condition: Condition, seed: u32 },
+}
+
+/// Action noise in the replay.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Noise {
+    /// As in the test block (agent.test_noise): the trial the block ran.
+    Test,
+    /// None: the actors' own choice, not a trial the block ran.
+    Off,
+}
+
+/// The output format, from the --out file's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Svg,
+    Gif,
+    Png,
+}
+
+impl Format {
+    pub fn of(path: &Path) -> Result<Format> {
+        match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+            Some("svg") => Ok(Format::Svg),
+            Some("gif") => Ok(Format::Gif),
+            Some("png") => Ok(Format::Png),
+            _ => Err(Error::Render(format!(
+                "--out {}: the extension picks the format: .svg (animation), .gif (animation) or .png (contact sheet)",
+                path.display()
+            ))),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub world: WorldChoice,
+    /// Test trials to replay, from `first_trial` on.
+    pub trials: u32,
+    /// Index of the first among the block's test trials (0-based).
+    pub first_trial: u32,
+    pub noise: Noise,
+    /// Training trials of the earliest block to draw (from the run's snapshots); `None`: the
+    /// checkpoint's block only.
+    pub from_block: Option<u32>,
+    /// A PNG of this one step (0: the start) instead of a contact sheet.
+    pub step: Option<usize>,
+    /// `None`: `CONDITION-seedS.svg` in the current directory.
+    pub out: Option<PathBuf>,
+    /// Overwrite an existing file.
+    pub force: bool,
+}
+
+/// One stage of learning: a world as a test block left it.
+#[derive(Clone, Debug)]
+pub struct Stage {
+    /// Training trials before the block.
+    pub trials: u32,
+    pub state: WorldState,
+    pub weights: Vec<f32>,
+}
+
+/// What `render` drew, for the command's report and the tests.
+#[derive(Clone, Debug)]
+pub struct Rendering {
+    pub world: usize,
+    pub condition: Condition,
+    pub seed: u32,
+    /// Per stage (earliest first), its training trials and its replayed trials.
+    pub stages: Vec<(u32, Vec<Trace>)>,
+    /// The metrics the replay counted for the latest stage's trials.
+    pub metrics: BlockMetrics,
+    pub out: PathBuf,
+}
+
+/// A run directory's checkpoint, refused with the path named when there is none.
+pub fn load_checkpoint(run_dir: &Path) -> Result<Checkpoint> {
+    let path = run_dir.join(checkpoint::FILE);
+    if !path.exists() {
+        return Err(Error::Render(format!(
+            "{} has no {}: render replays a world from the weights a run saves there (a merged run has none; render the runs it came from)",
+            run_dir.display(),
+            checkpoint::FILE
+        )));
+    }
+    let ckpt = Checkpoint::load(run_dir)?;
+    if ckpt.states.is_empty() {
+        return Err(Error::Render(format!("{} holds no block yet", path.display())));
+    }
+    Ok(ckpt)
+}
+
+/// The batch index of the chosen world, checked against the batch.
+pub fn pick_world(batch: &Batch, choice: &WorldChoice) -> Result<usize> {
+    let n = batch.worlds.len();
+    match *choice {
+        WorldChoice::Index(i) if i < n => Ok(i),
+        WorldChoice::Index(i) => {
+            Err(Error::Render(format!("--world {i}: the run has {n} worlds, numbered 0 to {}", n - 1)))
+        }
+        WorldChoice::Seed { condition, seed } => {
+            let matching: Vec<usize> =
+                (0..n).filter(|&i| batch.worlds[i].condition == condition && batch.worlds[i].seed == seed).collect();
+            match matching[..] {
+                [i] => Ok(i),
+                [] => Err(Error::Render(format!(
+                    "--condition {condition} --seed {seed}: no such world in the run (its conditions: {}; seeds {} to {})",
+                    batch.run.conditions.iter().map(|c| c.name()).collect::<Vec<_>>().join(", "),
+                    batch.run.first_seed,
+                    batch.run.first_seed + batch.run.seeds - 1
+                ))),
+                _ => Err(Error::Render(format!(
+                    "--condition {condition} --seed {seed} names {} worlds (one per sweep point: {:?}); pick one with --world",
+                    matching.len(),
+                    matching
+                ))),
+            }
+        }
+    }
+}
+
+/// Replays and draws the chosen world's test trials into `opts.out`.
+pub fn render(run_dir: &Path, opts: &RenderOptions) -> Result<Rendering> {
+    if let Some(out) = &opts.out {
+        check_out(out, opts)?;
+    }
+    let ckpt = load_checkpoint(run_dir)?;
+    let origin = format!("the config in {}", run_dir.join(checkpoint::FILE).display());
+    let config = Config::layered(Some((&ckpt.config, &origin)), &[])?;
+    let batch = Batch::from_config(&config)?;
+    let world = pick_world(&batch, &opts.world)?;
+    let w = &batch.worlds[world];
+    let out = match &opts.out {
+        Some(out) => out.clone(),
+        None => {
+            let out = PathBuf::from(format!("{}-seed{}.svg", w.condition, w.seed));
+            check_out(&out, opts)?;
+            out
+        }
+    };
+    let n = batch.grids.weights_per_world();
+    let latest = Stage {
+        trials: ckpt.trials(),
+        state: ckpt.states[world],
+        weights: ckpt.weights[world * n..(world + 1) * n].to_vec(),
+    };
+    let mut stages = match opts.from_block {
+        None => Vec::new(),
+        Some(k) => Snapshots::load(run_dir)?.stages_from(world, k, latest.trials)?,
+    };
+    stages.push(latest);
+    let test_trials = batch.run.test_trials;
+    if opts.trials == 0 || opts.first_trial + opts.trials > test_trials {
+        return Err(Error::Render(format!(
+            "--first-trial {} --trials {}: a test block has {test_trials} test trials (run.test_trials), numbered 0 to {}",
+            opts.first_trial,
+            opts.trials,
+            test_trials.saturating_sub(1)
+        )));
+    }
+    let mut p = batch.worlds[world].params;
+    if opts.noise == Noise::Off {
+        p.agent.test_noise = 0.0;
+    }
+    // Every stage replays the earliest stage's trials: the same start positions and noise, so
+    // what differs between the panels is what the world had learned.
+    let keys = block_test_trials(&stages[0].state, test_trials);
+    let first = keys.start + opts.first_trial;
+    let mut metrics = BlockMetrics::default();
+    let mut drawn = Vec::new();
+    for stage in &stages {
+        let mut m = BlockMetrics::default();
+        let traces: Vec<Trace> = (first..first + opts.trials)
+            .map(|t| replay(&p, &batch.grids, &stage.state, &stage.weights, t, &mut m))
+            .collect();
+        metrics = m;
+        drawn.push((stage.trials, traces));
+    }
+    let title = scene::Title { condition: w.condition, seed: w.seed, world, noise: opts.noise };
+    let film = scene::Film::new(&p.world, title, &drawn);
+    match Format::of(&out)? {
+        Format::Svg => svg::write(&film, &out)?,
+        Format::Gif => bitmap::write_gif(&film, &out)?,
+        Format::Png => match opts.step {
+            Some(k) => bitmap::write_frame(&film, k, &out)?,
+            None => bitmap::write_sheet(&film, &out)?,
+        },
+    }
+    Ok(Rendering { world, condition: w.condition, seed: w.seed, stages: drawn, metrics, out })
+}
+
+/// Refuses an output that exists (unless --force), of an unknown format, or --step without
+/// a PNG, before any work.
+fn check_out(out: &Path, opts: &RenderOptions) -> Result<()> {
+    let format = Format::of(out)?;
+    if opts.step.is_some() && format != Format::Png {
+        return Err(Error::Render(format!("--step draws one PNG; --out {} is not a .png", out.display())));
+    }
+    crate::output::check_new_file(out, opts.force)
+}
+
+/// Whether a file name is one of the trials `plot` renders.
+pub fn is_plot_trial(name: &str) -> bool {
+    name.starts_with("trial_") && (name.ends_with(".svg") || name.ends_with(".png"))
+}
+
+/// For `plot`: one test trial per condition — its first world's (the first seed), the first
+/// test trial of the checkpoint's block — as an animated SVG and a PNG contact sheet,
+/// `trial_<condition>.svg` and `.png` in `out`. A run without a checkpoint (merged, or from
+/// a clone without its checkpoints) has none to render: nothing is written.
+pub fn plot_trials(run_dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
+    if !run_dir.join(checkpoint::FILE).exists() {
+        return Ok(Vec::new());
+    }
+    let ckpt = load_checkpoint(run_dir)?;
+    let origin = format!("the config in {}", run_dir.join(checkpoint::FILE).display());
+    let batch = Batch::from_config(&Config::layered(Some((&ckpt.config, &origin)), &[])?)?;
+    let mut written = Vec::new();
+    for &condition in &batch.run.conditions {
+        let Some(world) = batch.worlds.iter().position(|w| w.condition == condition) else { continue };
+        for ext in ["svg", "png"] {
+            let path = out.join(format!("trial_{condition}.{ext}"));
+            let opts = RenderOptions {
+                world: WorldChoice::Index(world),
+                trials: 1,
+                first_trial: 0,
+                noise: Noise::Test,
+                from_block: None,
+                step: None,
+                out: Some(path.clone()),
+                force: true,
+            };
+            render(run_dir, &opts)?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}
