@@ -3,7 +3,8 @@
 //!
 //! Data flow: `config` → `batch` (one `layout::Params` per world) → `backend` steps every
 //! world through `model::step` (sense, reinforce, learn, act) → test blocks → `metrics` →
-//! `output` (curves.csv, summary.json) → `plot` (the paper's figures).
+//! `output` (curves.csv, summary.json) → `plot` (the paper's figures); `render` replays a
+//! world's test trials from `checkpoint` (or `snapshots`) and draws them.
 
 pub mod backend;
 pub mod batch;

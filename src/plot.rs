@@ -1,6 +1,7 @@
 //! `cumulearn plot`: the paper's Figs. 3–6 (§3) drawn from a run's curves.csv, each figure
 //! written as SVG and PNG. A file still being written is fine: an unfinished last row is
-//! dropped and each group is cut to the blocks all its seeds have.
+//! dropped and each group is cut to the blocks all its seeds have. A finished run with its
+//! checkpoint also gets one rendered test trial per condition (`render::plot_trials`).
 
 use crate::config::Condition;
 use crate::error::{Error, Result};
