@@ -85,6 +85,9 @@ pub struct TrainArgs {
     /// this many trials in snapshots.bin, for `render --from-block`.
     #[arg(long, value_name = "TRIALS", value_parser = clap::value_parser!(u32).range(1..))]
     pub snapshot_every: Option<u32>,
+    /// The last snapshot: none after this many trials (learning is fastest early on).
+    #[arg(long, value_name = "TRIALS", requires = "snapshot_every")]
+    pub snapshot_until: Option<u32>,
     /// Which worlds --snapshot-every keeps: the first this many seeds of every condition and
     /// sweep point.
     #[arg(long, value_name = "N", default_value_t = 1, requires = "snapshot_every", value_parser = clap::value_parser!(u32).range(1..))]

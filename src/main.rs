@@ -158,7 +158,11 @@ fn command_line() -> String {
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
     let out = args.out.clone().unwrap_or(default_out);
-    let snapshots = args.snapshot_every.map(|every| SnapshotPlan { every, seeds: args.snapshot_seeds });
+    let snapshots = args.snapshot_every.map(|every| SnapshotPlan {
+        every,
+        until: args.snapshot_until.unwrap_or(u32::MAX),
+        seeds: args.snapshot_seeds,
+    });
     let opts = TrainOptions { force: args.force, snapshots, ..options(out.clone(), &args.session) };
     let outcome = train(&config, &opts).with_context(|| format!("training into {}", out.display()))?;
     print_outcome(&outcome, &out);

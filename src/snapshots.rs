@@ -2,8 +2,9 @@
 //! --snapshot-every`), so `render --from-block` can replay a world as it was then. The
 //! checkpoint keeps only the latest block.
 //!
-//! Format (little-endian; native `WorldState` layout): the magic `CUMULSN1`; a header of five
-//! u32 — snapshot interval (trials), worlds, weights per world, blocks, bytes per state —; the
+//! Format (little-endian; native `WorldState` layout): the magic `CUMULSN1`; a header of six
+//! u32 — snapshot interval and last snapshot (trials; u32::MAX: none), worlds, weights per
+//! world, blocks, bytes per state —; the
 //! worlds' batch indices (u32 each); then per block its training trials (u32), the worlds'
 //! states, and each world's weights as runs — zeros (u32 count), then values (u32 count and
 //! the f32s) — until the world's weights are full (most units of a grid are never visited, so
@@ -33,8 +34,10 @@ pub struct Block {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Snapshots {
-    /// A snapshot at the first test block at or past every multiple of this many trials.
+    /// A snapshot at the first test block at or past every multiple of this many trials...
     pub every: u32,
+    /// ...up to this many (`u32::MAX`: to the end).
+    pub until: u32,
     /// Batch indices of the chosen worlds.
     pub worlds: Vec<u32>,
     pub weights_per_world: u32,
@@ -43,17 +46,18 @@ pub struct Snapshots {
 
 impl Snapshots {
     /// Snapshots of the first `seeds` seeds of every condition and sweep point of `batch`.
-    pub fn for_batch(batch: &Batch, every: u32, seeds: u32) -> Snapshots {
+    pub fn for_batch(batch: &Batch, every: u32, until: u32, seeds: u32) -> Snapshots {
         let first = batch.run.first_seed;
         let worlds = (0..batch.worlds.len() as u32)
             .filter(|&i| batch.worlds[i as usize].seed.wrapping_sub(first) < seeds)
             .collect();
-        Snapshots { every, worlds, weights_per_world: batch.grids.weights_per_world() as u32, blocks: Vec::new() }
+        let weights_per_world = batch.grids.weights_per_world() as u32;
+        Snapshots { every, until, worlds, weights_per_world, blocks: Vec::new() }
     }
 
     /// Whether the block that took the run from `before` to `after` trials is snapshotted.
     pub fn due(&self, before: u32, after: u32) -> bool {
-        after / self.every > before / self.every
+        after <= self.until && after / self.every > before / self.every
     }
 
     /// Adds the chosen worlds of a whole batch's `states` and `weights` after `trials`.
@@ -75,6 +79,7 @@ impl Snapshots {
         let word = |out: &mut Vec<u8>, v: u32| out.extend_from_slice(&v.to_le_bytes());
         for v in [
             self.every,
+            self.until,
             self.worlds.len() as u32,
             self.weights_per_world,
             self.blocks.len() as u32,
@@ -107,8 +112,8 @@ impl Snapshots {
             return Err("checksum mismatch: the file is truncated or corrupt".into());
         }
         let mut r = Reader { rest: &body[8..] };
-        let [every, worlds, n, blocks, state_size] = [(); 5].map(|()| r.word("header"));
-        let (every, n, state_size) = (every?, n? as usize, state_size? as usize);
+        let [every, until, worlds, n, blocks, state_size] = [(); 6].map(|()| r.word("header"));
+        let (every, until, n, state_size) = (every?, until?, n? as usize, state_size? as usize);
         if state_size != std::mem::size_of::<WorldState>() {
             return Err(format!(
                 "world states of {state_size} bytes, this cumulearn's are {}: written by another version",
@@ -116,7 +121,7 @@ impl Snapshots {
             ));
         }
         let worlds: Vec<u32> = (0..worlds?).map(|_| r.word("world indices")).collect::<std::result::Result<_, _>>()?;
-        let mut out = Snapshots { every, worlds, weights_per_world: n as u32, blocks: Vec::new() };
+        let mut out = Snapshots { every, until, worlds, weights_per_world: n as u32, blocks: Vec::new() };
         for _ in 0..blocks? {
             let trials = r.word("block trials")?;
             let states = bytemuck::pod_collect_to_vec(r.take(out.worlds.len() * state_size, "states")?);
@@ -240,7 +245,8 @@ mod tests {
     fn sample() -> Snapshots {
         let mut s: WorldState = bytemuck::Zeroable::zeroed();
         s.trial = 550;
-        let mut snaps = Snapshots { every: 500, worlds: vec![0, 2], weights_per_world: 5, blocks: Vec::new() };
+        let mut snaps =
+            Snapshots { every: 500, until: u32::MAX, worlds: vec![0, 2], weights_per_world: 5, blocks: Vec::new() };
         let weights = [0.0, 1.5, 0.0, 0.0, -0.0, 9.0, 9.0, 9.0, 9.0, 9.0, 0.0, 0.0, 0.0, 0.0, 2.5];
         snaps.push(500, &[s, s, s], &weights);
         s.trial = 1100;
@@ -267,6 +273,8 @@ mod tests {
         let mut snaps = sample();
         snaps.every = 1000;
         assert!(!snaps.due(0, 500) && snaps.due(500, 1000) && !snaps.due(1000, 1500) && snaps.due(1800, 2300));
+        snaps.until = 2000;
+        assert!(snaps.due(1500, 2000) && !snaps.due(2800, 3300), "none past `until`");
         snaps.truncate(700);
         assert_eq!(snaps.blocks.len(), 1);
         let e = snaps.stages_from(1, 500, 2000).unwrap_err().to_string();

@@ -42,8 +42,10 @@ pub struct TrainOptions {
 /// Which blocks and worlds a run keeps in snapshots.bin.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SnapshotPlan {
-    /// A snapshot at the first test block at or past every multiple of this many trials.
+    /// A snapshot at the first test block at or past every multiple of this many trials...
     pub every: u32,
+    /// ...up to this many (`u32::MAX`: to the end).
+    pub until: u32,
     /// The first this many seeds of every condition and sweep point.
     pub seeds: u32,
 }
@@ -147,7 +149,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         states: Vec::new(),
         weights: Vec::new(),
     };
-    let snapshots = opts.snapshots.map(|s| Snapshots::for_batch(&batch, s.every, s.seeds));
+    let snapshots = opts.snapshots.map(|s| Snapshots::for_batch(&batch, s.every, s.until, s.seeds));
     run(&batch, backend, curves, start, snapshots, opts)
 }
 

@@ -160,7 +160,13 @@ fn render_writes_svg_gif_png_and_snapshot_stages() {
     let gif = dir.path().join("a.gif");
     let o = cumulearn(&["render", run.to_str().unwrap(), "--world", "2", "--out", gif.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
+    // A GIF frame per step and the start, the last held as long as six.
+    let mut frames = 0;
+    let mut d = gif::DecodeOptions::new().read_info(std::fs::File::open(&gif).unwrap()).unwrap();
+    while d.read_next_frame().unwrap().is_some() {
+        frames += 1;
+    }
+    assert_eq!(frames, reported(&o)[0].1 + 6, "{}", stderr(&o));
     let png = dir.path().join("a.png");
     let o = cumulearn(&["render", run.to_str().unwrap(), "--world", "2", "--out", png.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
