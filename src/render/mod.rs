@@ -224,8 +224,6 @@ pub struct Rendering {
     pub seed: u32,
     /// Per stage (earliest first), its training trials and its replayed trials.
     pub stages: Vec<(u32, Vec<Trace>)>,
-    /// The metrics the replay counted for the latest stage's trials.
-    pub metrics: BlockMetrics,
     pub out: PathBuf,
 }
 
@@ -234,7 +232,7 @@ pub fn load_checkpoint(run_dir: &Path) -> Result<Checkpoint> {
     let path = run_dir.join(checkpoint::FILE);
     if !path.exists() {
         return Err(Error::Render(format!(
-            "{} has no {}: render replays a world from the weights a run saves there (a merged run has none; render the runs it came from)",
+            "{} has no {}: render replays a world from the weights a run saves there (a merged run has none: render the runs it came from; a run whose checkpoint was not kept: rerun its COMMAND)",
             run_dir.display(),
             checkpoint::FILE
         )));
@@ -322,14 +320,12 @@ pub fn render(run_dir: &Path, opts: &RenderOptions) -> Result<Rendering> {
     // what differs between the panels is what the world had learned.
     let keys = block_test_trials(&stages[0].state, test_trials);
     let first = keys.start + opts.first_trial;
-    let mut metrics = BlockMetrics::default();
     let mut drawn = Vec::new();
     for stage in &stages {
         let mut m = BlockMetrics::default();
         let traces: Vec<Trace> = (first..first + opts.trials)
             .map(|t| replay(&p, &batch.grids, &stage.state, &stage.weights, t, &mut m))
             .collect();
-        metrics = m;
         drawn.push((stage.trials, traces));
     }
     let title = scene::Title { condition: w.condition, seed: w.seed, world, noise: opts.noise };
@@ -342,7 +338,7 @@ pub fn render(run_dir: &Path, opts: &RenderOptions) -> Result<Rendering> {
             None => bitmap::write_sheet(&film, &out)?,
         },
     }
-    Ok(Rendering { world, condition: w.condition, seed: w.seed, stages: drawn, metrics, out })
+    Ok(Rendering { world, condition: w.condition, seed: w.seed, stages: drawn, out })
 }
 
 /// Refuses an output that exists (unless --force), of an unknown format, or --step without
