@@ -220,7 +220,7 @@ pub struct RenderArgs {
     /// The world, by its seed (with --condition).
     #[arg(long, requires = "condition")]
     pub seed: Option<u32>,
-    /// Test trials to replay.
+    /// Test trials to replay, of the test block the checkpoint ended (or --from-block's).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     pub trials: u32,
     /// The first of them, counted from 0 among the block's test trials.
@@ -230,7 +230,8 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value = "test")]
     pub noise: crate::render::Noise,
     /// Draw the world also as it was at the snapshot after this many training trials and
-    /// every later one (train --snapshot-every), side by side, on the same trials.
+    /// every later one (train --snapshot-every), side by side, every stage on that block's
+    /// test trials (the same starts and noise).
     #[arg(long, value_name = "TRIALS")]
     pub from_block: Option<u32>,
     /// With a .png --out: this one step (0: the start) instead of a contact sheet.
