@@ -24,6 +24,8 @@ pub enum Error {
     Snapshot(String),
     #[error("cannot draw {path}: {message}")]
     Plot { path: PathBuf, message: String },
+    #[error("render: {0}")]
+    Render(String),
     #[error("merge: {0}")]
     Merge(String),
 }

@@ -4,8 +4,8 @@
 //! Data flow: `config` → `batch` (one `records::Params` per world) → `backend` steps every
 //! world through `model::step` (sense, reinforce, learn, act) → test blocks → `metrics` →
 //! `run_dir` (curves.csv, summary.json, checkpoint.bin) → `plot` (the paper's figures) and
-//! `report`; `train` (the protocol), `merge`, `plot`, `report` and `bench` sit side by side
-//! above `run_dir`.
+//! `report`; `train` (the protocol), `merge`, `plot`, `report`, `render` (a world's test
+//! trials replayed from its checkpoint and drawn) and `bench` sit side by side above `run_dir`.
 
 // The model's loops index several parallel arrays by one index (predictor k: its sensor,
 // prediction and window), as the WGSL mirror does; iterators over one of them would hide that.
@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod model;
 pub mod plot;
 pub mod records;
+pub mod render;
 pub mod report;
 pub mod run_dir;
 pub mod train;

@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
-use cumulearn::cli::{BenchArgs, Cli, Command, TrainArgs};
+use cumulearn::cli::{BenchArgs, Cli, Command, RenderArgs, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::run_dir::files::{self, command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
@@ -95,6 +95,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             print_paths(plot::plot(&args.run_dir, &out, args.smooth as usize)?);
             Ok(())
         }
+        Command::Render(args) => run_render(args),
         Command::Report { dirs } => {
             for dir in dirs {
                 let s = Summary::load(&dir)?;
@@ -117,6 +118,28 @@ fn print_paths(paths: Vec<PathBuf>) {
     for path in paths {
         println!("{}", path.display());
     }
+}
+
+fn run_render(args: RenderArgs) -> anyhow::Result<()> {
+    let opts = cumulearn::render::RenderOptions {
+        world: args.world(),
+        trials: args.trials,
+        first_trial: args.first_trial,
+        noise: args.noise,
+        from_block: args.from_block,
+        step: args.step,
+        out: args.out.clone(),
+        force: args.force,
+    };
+    let r = cumulearn::render::render(&args.run_dir, &opts)
+        .with_context(|| format!("rendering from {}", args.run_dir.display()))?;
+    for (trials, traces) in &r.stages {
+        for t in traces {
+            eprintln!("after {trials} trials, trial {}: {} in {} steps", t.trial, t.outcome.name(), t.steps());
+        }
+    }
+    println!("{}", r.out.display());
+    Ok(())
 }
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {

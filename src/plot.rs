@@ -1,6 +1,7 @@
 //! `cumulearn plot`: the paper's Figs. 3–6 (§3) drawn from a run's curves.csv, each figure
 //! written as SVG and PNG. A file still being written is fine: an unfinished last row is
-//! dropped and each group is cut to the blocks all its seeds have.
+//! dropped and each group is cut to the blocks all its seeds have. A finished run with its
+//! checkpoint also gets one rendered test trial per condition (`render::plot_trials`).
 
 use crate::config::Condition;
 use crate::error::{Error, Result};
@@ -54,6 +55,10 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
             out,
             &format!("final_vs_{}", file_safe(&curves.axes[axis])),
         )?);
+    }
+    // What the curves describe, seen: one test trial per condition (a finished run's).
+    if run_dir.join("summary.json").exists() {
+        written.extend(crate::render::plot_trials(run_dir, out)?);
     }
     Ok(written)
 }
@@ -189,14 +194,19 @@ trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB>;
 }
 
-/// Writes `<name>.svg` and `<name>.png` into `dir`.
-fn save(fig: &impl Figure, dir: &Path, name: &str) -> Result<[PathBuf; 2]> {
+/// Registers the embedded font for the bitmap backend (once per process).
+pub(crate) fn register_font() {
     static FONT_REGISTERED: std::sync::Once = std::sync::Once::new();
     FONT_REGISTERED.call_once(|| {
         if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
             panic!("assets/fonts/DejaVuSans.ttf is not a valid TrueType font");
         }
     });
+}
+
+/// Writes `<name>.svg` and `<name>.png` into `dir`.
+fn save(fig: &impl Figure, dir: &Path, name: &str) -> Result<[PathBuf; 2]> {
+    register_font();
     let (svg, png) = (dir.join(format!("{name}.svg")), dir.join(format!("{name}.png")));
     let failed =
         |path: &Path, e: &dyn std::fmt::Display| Error::Plot { path: path.to_path_buf(), message: e.to_string() };

@@ -18,10 +18,13 @@ pub const SUMMARY: &str = "summary.json";
 pub const CHECKPOINT: &str = "checkpoint.bin";
 /// Where a checkpoint is written before it replaces the last one.
 pub const CHECKPOINT_TMP: &str = "checkpoint.bin.tmp";
+/// Chosen worlds' weights at earlier blocks, for `render --from-block` (`snapshots`).
+pub const SNAPSHOTS: &str = "snapshots.bin";
 /// The lock a process holds on a run directory while it writes it.
 pub const LOCK: &str = ".cumulearn.lock";
-/// How the names of the figures `plot` writes start (each as .svg and .png).
-pub const FIGURE_PREFIXES: [&str; 4] = ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_"];
+/// How the names of the figures `plot` writes start (each as .svg and .png); `trial_` are
+/// the test trials it renders, one per condition.
+pub const FIGURE_PREFIXES: [&str; 5] = ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_", "trial_"];
 
 /// Whether a file name is one of the figures `plot` writes.
 pub fn is_figure(name: &str) -> bool {
@@ -71,7 +74,7 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
     let entries = fs::read_dir(dir).map_err(|source| Error::Read { path: dir.to_path_buf(), source })?;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let ours = [COMMAND, CONFIG, CURVES, SUMMARY, CHECKPOINT, CHECKPOINT_TMP].contains(&name.as_str());
+        let ours = [COMMAND, CONFIG, CURVES, SUMMARY, CHECKPOINT, CHECKPOINT_TMP, SNAPSHOTS].contains(&name.as_str());
         if ours || is_figure(&name) {
             remove_file(&e.path())?;
         }
@@ -168,6 +171,8 @@ mod tests {
             "fig3_performance.png",
             "fig5_intrinsic_learning_Re_1.svg",
             "final_vs_learning_Re.png",
+            "snapshots.bin",
+            "trial_intrinsic.svg",
         ];
         let theirs = ["notes.txt", "fig3_performance.txt", "my_plot.png"];
         for f in ours.iter().chain(&theirs) {
