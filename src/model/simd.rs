@@ -59,9 +59,11 @@ impl Isa {
         }
     }
 
-    /// The fastest instruction set this machine has.
+    /// The fastest instruction set this machine has, as measured (docs/cpu.md): AVX2 where
+    /// there is AVX2. AVX-512 was slower than AVX2 on the development machine (its subnormal
+    /// assists and clock cost more than the wider vectors save), so it runs only when asked.
     pub fn fastest() -> Isa {
-        Isa::ALL.into_iter().rev().find(|i| i.available()).unwrap_or(Isa::Portable)
+        [Isa::Avx2, Isa::Portable].into_iter().find(|i| i.available()).unwrap_or(Isa::Portable)
     }
 
     /// The instruction set named by `CUMULEARN_ISA`, else the fastest one. A name this build
