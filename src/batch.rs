@@ -5,9 +5,12 @@ use crate::config::{validate_params, Condition, Config, RunConfig};
 use crate::error::{Error, Result};
 use crate::layout::Params;
 use crate::model::agent::Grids;
+use crate::shard::Shard;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
+    /// The world's number in the whole batch (its row in curves.csv), also in a shard.
+    pub index: usize,
     pub condition: Condition,
     pub seed: u32,
     pub params: Params,
@@ -25,6 +28,11 @@ pub struct Batch {
 impl Batch {
     /// conditions × sweep grid × seeds, in that nesting order.
     pub fn from_config(c: &Config) -> Result<Batch> {
+        Batch::shard(c, Shard::WHOLE)
+    }
+
+    /// The worlds of one shard of the config's batch (crate::shard), numbered as in the whole.
+    pub fn shard(c: &Config, shard: Shard) -> Result<Batch> {
         let axes: Vec<String> = c.sweep.axes.keys().cloned().collect();
         let base = c.params(0, 0);
         for (key, values) in &c.sweep.axes {
@@ -54,20 +62,34 @@ impl Batch {
             points = next;
         }
         let mut worlds = Vec::new();
+        let mut index = 0;
         for &condition in &c.run.conditions {
             for p in &points {
                 for k in 0..c.run.seeds {
-                    let seed = c.run.first_seed.wrapping_add(k);
-                    let params = Params { condition: condition.id(), seed, ..*p };
-                    worlds.push(World { condition, seed, params });
+                    if shard.holds(index) {
+                        let seed = c.run.first_seed.wrapping_add(k);
+                        let params = Params { condition: condition.id(), seed, ..*p };
+                        worlds.push(World { index, condition, seed, params });
+                    }
+                    index += 1;
                 }
             }
+        }
+        if worlds.is_empty() {
+            return Err(Error::Shard(format!("shard {shard} holds no worlds: the batch has only {index}")));
         }
         Ok(Batch { grids: c.grids, run: c.run.clone(), worlds, axes })
     }
 
     pub fn params(&self) -> Vec<Params> {
         self.worlds.iter().map(|w| w.params).collect()
+    }
+
+    /// How many worlds the config's whole batch has, counted without building it (a batch too
+    /// large for memory is refused by this count, crate::memory).
+    pub fn count(c: &Config) -> u64 {
+        let points: u64 = c.sweep.axes.values().map(|v| v.len() as u64).product();
+        c.run.conditions.len() as u64 * points * c.run.seeds as u64
     }
 
     /// The values of the sweep axes for one world.
@@ -88,6 +110,21 @@ mod tests {
         assert_eq!(b.worlds[29].condition, Condition::Intrinsic);
         assert_eq!(b.worlds[29].seed, 10);
         assert!(b.axes.is_empty());
+        assert_eq!(Batch::count(&Config::paper()), 30);
+    }
+
+    #[test]
+    fn a_shard_keeps_the_whole_batchs_numbers() {
+        let c = Config::paper();
+        let whole = Batch::from_config(&c).unwrap();
+        let part = Batch::shard(&c, Shard { index: 1, count: 4 }).unwrap();
+        let indices: Vec<usize> = part.worlds.iter().map(|w| w.index).collect();
+        assert_eq!(indices, vec![1, 5, 9, 13, 17, 21, 25, 29]);
+        for w in &part.worlds {
+            assert_eq!(*w, whole.worlds[w.index]);
+        }
+        let e = Batch::shard(&c, Shard { index: 30, count: 31 }).unwrap_err().to_string();
+        assert!(e.contains("shard 30/31 holds no worlds: the batch has only 30"), "{e}");
     }
 
     #[test]

@@ -30,8 +30,9 @@ pub enum Command {
     /// Join finished runs of one experiment made apart (other seeds via run.first_seed, other
     /// conditions or sweep values, other machines) into one run directory for plot and report.
     Merge {
-        /// The run directories, each finished (with a summary.json).
-        #[arg(required = true, num_args = 2..)]
+        /// The run directories, each finished (with a summary.json); for the shards of one
+        /// batch (`--shard`), the shard directories or the one directory that holds them.
+        #[arg(required = true, num_args = 1..)]
         dirs: Vec<PathBuf>,
         /// The merged run directory; must be empty or new.
         #[arg(long, value_name = "DIR")]
@@ -51,6 +52,68 @@ pub enum Command {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
     },
+    /// Run a batch on a Slurm cluster as an array of shards, merged when all have finished
+    /// (docs/cluster.md).
+    #[command(subcommand)]
+    Slurm(SlurmCommand),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SlurmCommand {
+    /// Write DIR/slurm/array.sbatch and merge.sbatch and submit them: the shards as a job
+    /// array, then the merge and the figures once every shard has finished.
+    Submit(SubmitArgs),
+    /// Each shard's progress (test blocks done of the run's) and job state, and the merge's.
+    Status {
+        /// The directory given to `slurm submit --out`.
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct SubmitArgs {
+    /// A TOML config layered over the paper's; its resolved form is kept in DIR/slurm/config.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Set any config key, as for train (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Parts to split the batch's worlds into: one array task each.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub shards: u32,
+    /// The run directory: shards run in DIR/shards/K/, the merged run and figures land in DIR.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Time limit of each shard's job (sbatch --time), e.g. 04:00:00; a shard stopped by it
+    /// is requeued and resumes.
+    #[arg(long, value_name = "HH:MM:SS")]
+    pub time: Option<String>,
+    /// Slurm partition (sbatch --partition).
+    #[arg(long, value_name = "P")]
+    pub partition: Option<String>,
+    /// GPUs per shard (sbatch --gpus-per-task); the shards then run on the GPU backend.
+    #[arg(long, value_name = "G")]
+    pub gpus_per_task: Option<u32>,
+    /// CPUs per shard (sbatch --cpus-per-task).
+    #[arg(long, value_name = "C")]
+    pub cpus_per_task: Option<u32>,
+    /// Any other sbatch option for both jobs, e.g. `--sbatch-arg=--account=lab` (repeatable).
+    #[arg(long = "sbatch-arg", value_name = "ARG", allow_hyphen_values = true)]
+    pub sbatch_arg: Vec<String>,
+    /// Backend of the shards [default: gpu with --gpus-per-task, else cpu].
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendKind>,
+    /// Seconds before its time limit at which Slurm warns a shard (SIGUSR1), so that it can
+    /// finish its block and checkpoint.
+    #[arg(long, value_name = "SECONDS", default_value_t = 120)]
+    pub warn: u32,
+    /// Write the scripts without submitting them.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Write into a non-empty DIR: replaces the scripts and clears each old shard's run files.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Debug, Args)]
@@ -78,6 +141,10 @@ pub struct TrainArgs {
     /// Write into a non-empty run directory, replacing its files.
     #[arg(long)]
     pub force: bool,
+    /// Run only the K-th of N parts of the batch's worlds (0 ≤ K < N; world i is in part
+    /// i mod N); `slurm/N` takes K from $SLURM_ARRAY_TASK_ID. `cumulearn merge` joins the parts.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
     #[command(flatten)]
     pub session: SessionArgs,
 }
@@ -99,6 +166,11 @@ pub struct SessionArgs {
     /// Seconds between checkpoints (taken at the end of a test block; 0: every block).
     #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = seconds)]
     pub checkpoint_every: f64,
+    /// On SIGTERM, SIGINT or SIGUSR1, the seconds allowed to finish the block in progress and
+    /// checkpoint it before stopping (exit status 75); a block that would take longer is left
+    /// and the last checkpoint stands. A second signal stops at once.
+    #[arg(long, value_name = "SECONDS", default_value_t = 20.0, value_parser = seconds)]
+    pub grace: f64,
 }
 
 fn at_least_one(s: &str) -> Result<usize, String> {

@@ -42,6 +42,12 @@ pub enum Error {
     Merge(String),
     #[error("sweep: {0}")]
     Sweep(String),
+    #[error("shard: {0}")]
+    Shard(String),
+    #[error("{0}")]
+    Memory(String),
+    #[error("slurm: {0}")]
+    Slurm(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

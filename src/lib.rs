@@ -14,6 +14,7 @@ pub mod config;
 pub mod error;
 pub mod experiments;
 pub mod layout;
+pub mod memory;
 pub mod merge;
 pub mod metrics;
 pub mod model;
@@ -21,6 +22,9 @@ pub mod output;
 pub mod plot;
 pub mod report;
 pub mod rng;
+pub mod shard;
+pub mod signals;
+pub mod slurm;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -3,16 +3,30 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
-use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, ReproduceArgs, SessionArgs, TrainArgs};
+use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, ReproduceArgs, SessionArgs, SlurmCommand, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::output;
+use cumulearn::shard::Shard;
 use cumulearn::train::{resume, train, Outcome, TrainOptions};
 use std::path::PathBuf;
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
-        eprintln!("error: {}", chain(&e));
-        std::process::exit(1);
+    match run(Cli::parse()) {
+        Ok(Some(outcome)) => std::process::exit(status(&outcome)),
+        Ok(None) => {}
+        Err(e) => {
+            eprintln!("error: {}", chain(&e));
+            std::process::exit(1);
+        }
+    }
+}
+
+/// The exit status of a training command: 0, or signals::EXIT_STOPPED for a run stopped by a
+/// signal (resume continues it).
+fn status(outcome: &Outcome) -> i32 {
+    match outcome {
+        Outcome::Interrupted { .. } => cumulearn::signals::EXIT_STOPPED,
+        _ => 0,
     }
 }
 
@@ -32,36 +46,37 @@ fn chain(e: &anyhow::Error) -> String {
     out
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+/// Runs the command; a training command returns how its run ended.
+fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
     match cli.command {
         Command::Train(args) => {
             let config = Config::load(args.config.as_deref(), &args.overrides())?;
-            run_train(config, &args, default_run_dir()).map(drop)
+            run_train(config, &args, default_run_dir()).map(Some)
         }
         Command::Sweep(args) => {
             let config = Config::load(args.config.as_deref(), &args.overrides())?;
             if config.sweep.axes.is_empty() {
                 anyhow::bail!("sweep: the config has no [sweep.axes] table (e.g. \"learning.Re\" = [5.0, 15.0, 30.0])");
             }
-            run_train(config, &args, default_run_dir()).map(drop)
+            run_train(config, &args, default_run_dir()).map(Some)
         }
         Command::Reproduce(args) => run_reproduce(args),
         Command::Resume(args) => {
-            let opts = options(args.run_dir.clone(), &args.session);
+            let opts = options(args.run_dir.clone(), &args.session)?;
             let outcome = resume(args.trials, &opts).with_context(|| format!("resuming {}", args.run_dir.display()))?;
             print_outcome(&outcome, &args.run_dir);
-            Ok(())
+            Ok(Some(outcome))
         }
-        Command::Bench(args) => run_bench(args),
+        Command::Bench(args) => run_bench(args).map(|_| None),
         Command::Merge { dirs, out, force } => {
             let summary = cumulearn::merge::merge(&dirs, &out, force, Some(&command_line()))
                 .with_context(|| format!("merging into {}", out.display()))?;
-            eprintln!("{} worlds from {} runs", summary.worlds, dirs.len());
+            eprintln!("{} worlds merged", summary.worlds);
             println!("{}", cumulearn::report::markdown(&summary));
             println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
-            Ok(())
+            Ok(None)
         }
-        Command::Plot(args) => run_plot(args),
+        Command::Plot(args) => run_plot(args).map(|_| None),
         Command::Report { dirs } => {
             for dir in dirs {
                 let summary = cumulearn::report::load(&dir)?;
@@ -75,7 +90,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
                 println!("{}", cumulearn::report::markdown(&summary));
             }
-            Ok(())
+            Ok(None)
+        }
+        Command::Slurm(SlurmCommand::Submit(args)) => {
+            cumulearn::slurm::submit(&args)?;
+            Ok(None)
+        }
+        Command::Slurm(SlurmCommand::Status { dir }) => {
+            print!("{}", cumulearn::slurm::status(&dir)?);
+            Ok(None)
         }
     }
 }
@@ -88,7 +111,7 @@ fn run_plot(args: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
+fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<Option<Outcome>> {
     if args.run.config.is_some() {
         anyhow::bail!("reproduce takes no --config: it runs the experiment's own; use --set to change it");
     }
@@ -97,24 +120,28 @@ fn run_reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
         args.run.overrides().iter().map(|a| cumulearn::config::parse_override(a)).collect::<Result<Vec<_>, _>>()?;
     let config = Config::layered(Some((text, &format!("configs/{}.toml", args.name))), &sets)?;
     let out = args.run.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&args.name));
-    if let Outcome::Stopped { .. } = run_train(config, &args.run, out.clone())? {
-        return Ok(());
+    let outcome = run_train(config, &args.run, out.clone())?;
+    if let Outcome::Finished(_) = outcome {
+        // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
+        for path in cumulearn::plot::plot(&out, &out, 5)? {
+            println!("{}", path.display());
+        }
     }
-    // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
-    for path in cumulearn::plot::plot(&out, &out, 5)? {
-        println!("{}", path.display());
-    }
-    Ok(())
+    Ok(Some(outcome))
 }
 
-fn options(out: PathBuf, s: &SessionArgs) -> TrainOptions {
-    TrainOptions {
+/// The options of a training session; from here on SIGTERM, SIGINT and SIGUSR1 stop the run
+/// cleanly (cumulearn::signals).
+fn options(out: PathBuf, s: &SessionArgs) -> anyhow::Result<TrainOptions> {
+    cumulearn::signals::install(std::time::Duration::from_secs_f64(s.grace))
+        .context("taking SIGTERM, SIGINT and SIGUSR1")?;
+    Ok(TrainOptions {
         progress: !s.quiet,
         until: s.until,
         checkpoint_every: s.checkpoint_every,
         command: Some(command_line()),
         ..TrainOptions::new(out, s.backend)
-    }
+    })
 }
 
 /// This process's command line as a shell would take it back (program name `cumulearn`).
@@ -135,7 +162,8 @@ fn command_line() -> String {
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
     let out = args.out.clone().unwrap_or(default_out);
-    let opts = TrainOptions { force: args.force, ..options(out.clone(), &args.session) };
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::WHOLE);
+    let opts = TrainOptions { force: args.force, shard, ..options(out.clone(), &args.session)? };
     let outcome = train(&config, &opts).with_context(|| format!("training into {}", out.display()))?;
     print_outcome(&outcome, &out);
     Ok(outcome)
@@ -145,6 +173,19 @@ fn print_outcome(outcome: &Outcome, out: &std::path::Path) {
     let summary = match outcome {
         Outcome::Stopped { trials } => {
             eprintln!("stopped at {trials} trials; `cumulearn resume {}` continues (on the same backend kind unless --backend)", out.display());
+            return;
+        }
+        Outcome::Interrupted { trials: 0, signal } => {
+            eprintln!("stopped by {} before the first test block, no checkpoint (exit status {}); run the command again, with --force", cumulearn::signals::name(*signal), cumulearn::signals::EXIT_STOPPED);
+            return;
+        }
+        Outcome::Interrupted { trials, signal } => {
+            eprintln!(
+                "stopped by {} with a checkpoint at {trials} trials (exit status {}); `cumulearn resume {}` continues",
+                cumulearn::signals::name(*signal),
+                cumulearn::signals::EXIT_STOPPED,
+                out.display()
+            );
             return;
         }
         Outcome::Finished(summary) => summary,

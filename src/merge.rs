@@ -75,8 +75,14 @@ fn read_input(dir: &Path) -> Result<(Input, Config)> {
     Ok((Input { dir: dir.to_path_buf(), summary, header, rows: lines.collect() }, config))
 }
 
-/// Merges finished runs into `out`; returns the merged summary.
+/// Merges finished runs into `out`; returns the merged summary. The shards of one batch
+/// (`--shard`), given as their directories or the one that holds them, are joined into the
+/// run the batch would have been at once.
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -> Result<Summary> {
+    let dirs = &shard_dirs(dirs)?;
+    if let Some(first) = dirs.iter().find(|d| d.join(crate::shard::FILE).exists()) {
+        return merge_shards(dirs, first, out, force, command);
+    }
     if dirs.len() < 2 {
         return Err(merge_error("name at least two run directories".into()));
     }
@@ -193,4 +199,175 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
     let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
     output::write_file(&out.join("summary.json"), json.as_bytes())?;
     Ok(summary)
+}
+
+/// The run directories named, each directory that holds shards (a `slurm submit` DIR, its
+/// `shards/`, or any parent of shard directories) replaced by its shards in order.
+fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for dir in dirs {
+        let is_run =
+            ["summary.json", "curves.csv", "config.toml", crate::shard::FILE].iter().any(|f| dir.join(f).exists());
+        if is_run {
+            out.push(dir.clone());
+            continue;
+        }
+        let parent = if dir.join("shards").is_dir() { dir.join("shards") } else { dir.clone() };
+        let mut shards: Vec<PathBuf> = std::fs::read_dir(&parent)
+            .map_err(|source| Error::Read { path: parent.clone(), source })?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.join(crate::shard::FILE).exists())
+            .collect();
+        // Numbered directories in numeric order (2 before 10), others by name.
+        shards.sort_by_key(|p| {
+            let name = p.file_name().unwrap_or_default().to_string_lossy().into_owned();
+            (name.parse::<u64>().unwrap_or(u64::MAX), name)
+        });
+        if shards.is_empty() {
+            return Err(merge_error(format!(
+                "{} is neither a run directory nor holds shard directories",
+                dir.display()
+            )));
+        }
+        out.extend(shards);
+    }
+    Ok(out)
+}
+
+/// Joins the shards of one batch: all N parts, each once, of one config. Rows and worlds keep
+/// the whole batch's numbers, so ordering them by test block and world gives the one-batch
+/// curves.csv and summary.json (its wall time the shards' sum).
+fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command: Option<&str>) -> Result<Summary> {
+    use crate::shard::Shard;
+    let text = |dir: &Path| {
+        let path = dir.join("config.toml");
+        std::fs::read_to_string(&path).map_err(|source| Error::Read { path, source })
+    };
+    if let Some(d) = dirs.iter().find(|d| same_dir(d, out)) {
+        return Err(merge_error(format!(
+            "--out {} is one of the shards to merge; choose another directory",
+            d.display()
+        )));
+    }
+    let config_text = text(first)?;
+    let first_shard = Shard::load(first)?.expect("has shard.toml");
+    let n = first_shard.count;
+    let mut by_index: Vec<Option<&PathBuf>> = vec![None; n as usize];
+    for (i, dir) in dirs.iter().enumerate() {
+        if dirs[..i].iter().any(|d| same_dir(d, dir)) {
+            return Err(merge_error(format!("{} is named twice", dir.display())));
+        }
+        let Some(shard) = Shard::load(dir)? else {
+            return Err(merge_error(format!(
+                "{} is not a shard (it has no {}) but {} is: merge the shards of one batch by themselves, then that with other runs",
+                dir.display(),
+                crate::shard::FILE,
+                first.display()
+            )));
+        };
+        if shard.count != n {
+            return Err(merge_error(format!(
+                "{} is shard {shard} but {} is shard {first_shard}: shards of another split of the batch",
+                dir.display(),
+                first.display()
+            )));
+        }
+        let theirs = text(dir)?;
+        if theirs != config_text {
+            let (a, b) = config_text.lines().zip(theirs.lines()).find(|(a, b)| a != b).unwrap_or(("", ""));
+            return Err(merge_error(format!(
+                "{} is a shard of another config than {}: `{b}` against `{a}`",
+                dir.display(),
+                first.display()
+            )));
+        }
+        if let Some(earlier) = by_index[shard.index as usize].replace(dir) {
+            return Err(merge_error(format!("{} and {} are both shard {shard}", earlier.display(), dir.display())));
+        }
+    }
+    let missing: Vec<String> = (0..n).filter(|&k| by_index[k as usize].is_none()).map(|k| format!("{k}/{n}")).collect();
+    if !missing.is_empty() {
+        let given: Vec<String> =
+            by_index.iter().enumerate().filter_map(|(k, d)| d.map(|d| format!("{k}/{n} ({})", d.display()))).collect();
+        return Err(merge_error(format!(
+            "shard {} {} missing: all {n} are needed (each `--shard K/{n}` run makes one), given {}",
+            missing.join(", "),
+            if missing.len() == 1 { "is" } else { "are" },
+            given.join(", ")
+        )));
+    }
+    let mut inputs = Vec::new();
+    for (k, dir) in by_index.iter().enumerate() {
+        let (input, config) = read_input(dir.expect("every shard is there"))?;
+        if let Some(w) = input.summary.per_world.iter().find(|w| w.world % n as usize != k) {
+            return Err(merge_error(format!(
+                "{} holds world {}, which is not in shard {k}/{n}: its files are not that shard's",
+                input.dir.display(),
+                w.world
+            )));
+        }
+        inputs.push((input, config));
+    }
+    let mut rows: Vec<(u32, usize, &str)> = Vec::new();
+    for (i, _) in &inputs {
+        for row in &i.rows {
+            let bad = || merge_error(format!("{}: curves.csv row `{row}` has no world and trial", i.dir.display()));
+            let fields: Vec<&str> = row.splitn(5, ',').collect();
+            let world = fields.first().and_then(|w| w.parse().ok()).ok_or_else(bad)?;
+            let trial = fields.get(3).and_then(|t| t.parse().ok()).ok_or_else(bad)?;
+            rows.push((trial, world, row));
+        }
+    }
+    rows.sort_by_key(|&(trial, world, _)| (trial, world));
+    let mut per_world: Vec<_> = inputs.iter().flat_map(|(i, _)| i.summary.per_world.iter().cloned()).collect();
+    per_world.sort_by_key(|w| w.world);
+    let expected = crate::batch::Batch::count(&inputs[0].1);
+    if per_world.len() as u64 != expected {
+        return Err(merge_error(format!(
+            "the shards hold {} worlds, their config's batch {expected}",
+            per_world.len()
+        )));
+    }
+    let mut backends: Vec<&str> = Vec::new();
+    for (i, _) in &inputs {
+        if !backends.contains(&i.summary.backend.as_str()) {
+            backends.push(&i.summary.backend);
+        }
+    }
+    let s0 = &inputs[0].0.summary;
+    let summary = Summary {
+        backend: backends.join(" + "),
+        trials: s0.trials,
+        worlds: per_world.len(),
+        wall_seconds: inputs.iter().map(|(i, _)| i.summary.wall_seconds).sum(),
+        reachable_fraction: s0.reachable_fraction,
+        conditions: groups(&per_world),
+        per_world,
+    };
+
+    output::prepare_dir(out, force)?;
+    let _lock = output::lock_dir(out)?;
+    output::remove_outputs(out)?;
+    if let Some(line) = command {
+        output::write_file(&out.join("COMMAND"), format!("{line}\n").as_bytes())?;
+    }
+    // One config made every shard: the merged run has it, like the batch run at once.
+    output::write_file(&out.join("config.toml"), config_text.as_bytes())?;
+    let mut curves = format!("{}\n", inputs[0].0.header);
+    for (_, _, row) in &rows {
+        curves.push_str(row);
+        curves.push('\n');
+    }
+    output::write_file(&out.join("curves.csv"), curves.as_bytes())?;
+    let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
+    output::write_file(&out.join("summary.json"), json.as_bytes())?;
+    Ok(summary)
+}
+
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    }
 }

@@ -57,6 +57,7 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
         let ours =
             ["COMMAND", "config.toml", "curves.csv", "summary.json", crate::checkpoint::FILE, crate::checkpoint::TMP]
                 .contains(&name.as_str())
+                || name == crate::shard::FILE
                 || crate::plot::is_figure(&name);
         if ours {
             remove_file(&e.path())?;
@@ -150,7 +151,7 @@ impl CurvesWriter {
     /// One row per world for the block that ended after `trial` training trials.
     pub fn write_block(&mut self, batch: &Batch, trial: u32, rows: &[BlockRow]) -> Result<()> {
         for (i, (w, r)) in batch.worlds.iter().zip(rows).enumerate() {
-            let mut rec = vec![i.to_string(), w.condition.to_string(), w.seed.to_string(), trial.to_string()];
+            let mut rec = vec![w.index.to_string(), w.condition.to_string(), w.seed.to_string(), trial.to_string()];
             for v in [r.perf, r.l_food, r.l_distr, r.touch] {
                 rec.push(format!("{v:.2}"));
             }

@@ -11,6 +11,8 @@ use crate::layout::{BlockSpec, Field};
 use crate::metrics::{final_value, interval, trials_to, BlockRow, Interval};
 use crate::model::geometry::reachable_fraction;
 use crate::output::{self, CurvesWriter};
+use crate::shard::Shard;
+use crate::signals;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -34,11 +36,22 @@ pub struct TrainOptions {
     pub checkpoint_every: f64,
     /// The command line, recorded in the run's COMMAND file (a resume adds its own line).
     pub command: Option<String>,
+    /// Which part of the config's batch to run (crate::shard); a resume reads its own.
+    pub shard: Shard,
 }
 
 impl TrainOptions {
     pub fn new(out: PathBuf, backend: Option<BackendKind>) -> Self {
-        TrainOptions { out, force: false, backend, progress: false, until: None, checkpoint_every: 60.0, command: None }
+        TrainOptions {
+            out,
+            force: false,
+            backend,
+            progress: false,
+            until: None,
+            checkpoint_every: 60.0,
+            command: None,
+            shard: Shard::WHOLE,
+        }
     }
 
     fn record_command(&self, append: bool) -> Result<()> {
@@ -56,6 +69,9 @@ pub enum Outcome {
     Finished(Summary),
     /// Stopped at `until` with this many trials; `resume` continues.
     Stopped { trials: u32 },
+    /// Stopped by `signal` (crate::signals) with a checkpoint at this many trials (0: none,
+    /// the run stopped before its first block); `resume` continues.
+    Interrupted { trials: u32, signal: i32 },
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -102,7 +118,8 @@ pub struct Summary {
 
 /// Runs the config's batch from the start into a new run directory.
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
-    let batch = Batch::from_config(config)?;
+    crate::memory::check(config, opts.shard, false)?;
+    let batch = Batch::shard(config, opts.shard)?;
     output::prepare_dir(&opts.out, opts.force)?;
     let _lock = output::lock_dir(&opts.out)?;
     // Checked again under the lock: a run may have filled the directory in between.
@@ -114,6 +131,9 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     output::remove_outputs(&opts.out)?;
     opts.record_command(false)?;
     output::write_file(&opts.out.join("config.toml"), config.to_toml().as_bytes())?;
+    if !opts.shard.is_whole() {
+        opts.shard.save(&opts.out)?;
+    }
     let curves = CurvesWriter::create(&opts.out.join("curves.csv"), &batch.axes)?;
     let start = Checkpoint {
         config: config.to_toml(),
@@ -143,6 +163,13 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
     if !path.exists() && dir.join("curves.csv").exists() {
         return Err(Error::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() });
+    }
+    let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);
+    // The memory check reads the run's config.toml: the checkpoint itself is as large as the batch.
+    if let Ok(text) = std::fs::read_to_string(dir.join("config.toml")) {
+        if let Ok(config) = Config::layered(Some((&text, "config.toml")), &[]) {
+            crate::memory::check(&config, shard, true)?;
+        }
     }
     let _lock = if path.exists() { Some(output::lock_dir(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
@@ -176,7 +203,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     if done == was && done % config.run.test_every != 0 {
         eprintln!("note: the run ended off the test_every grid ({done} trials, test_every {}); its blocks from here on differ from a fresh run of {} trials", config.run.test_every, config.run.trials);
     }
-    let batch = Batch::from_config(&config)?;
+    let batch = Batch::shard(&config, shard)?;
     let last = ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string();
     let kind = opts.backend.unwrap_or(if last.starts_with("cpu") { BackendKind::Cpu } else { BackendKind::Gpu });
     let mut backend = backend::create(kind, batch.grids, batch.params())?;
@@ -212,9 +239,17 @@ fn run(
     let mut last_checkpoint = Instant::now();
     let mut checkpoint_cost = 0.0f64;
     let mut done = at.trials();
-    while done < stop {
+    let mut block_cost: Option<f64> = None;
+    let mut interrupted = signals::requested();
+    while done < stop && interrupted.is_none() {
         done = (done + run.test_every).min(run.trials);
-        let metrics = backend.run_block(BlockSpec { train_target: done, test_trials: run.test_trials })?;
+        let t = Instant::now();
+        signals::block_started(block_cost.map(|b| std::time::Duration::from_secs_f64(b + checkpoint_cost)));
+        let metrics = backend.run_block(BlockSpec { train_target: done, test_trials: run.test_trials });
+        signals::block_ended();
+        let metrics = metrics?;
+        block_cost = Some(t.elapsed().as_secs_f64());
+        interrupted = signals::requested();
         let rows: Vec<BlockRow> = metrics.iter().map(BlockRow::from_metrics).collect();
         curves.write_block(batch, done, &rows)?;
         for (series, r) in at.perf.iter_mut().zip(&rows) {
@@ -229,7 +264,7 @@ fn run(
         let every = if opts.checkpoint_every == 0.0 { 0.0 } else { opts.checkpoint_every.max(10.0 * checkpoint_cost) };
         // The first block of a run is always saved: a run killed early can still resume.
         let due = last_checkpoint.elapsed().as_secs_f64() >= every || at.states.is_empty();
-        if due || done >= stop {
+        if due || done >= stop || interrupted.is_some() {
             let t = Instant::now();
             at.curves_bytes = curves.bytes()?;
             at.wall_seconds = wall_before + start.elapsed().as_secs_f64();
@@ -247,6 +282,9 @@ fn run(
         }
     }
     progress.finish();
+    if let Some(signal) = interrupted.filter(|_| done < run.trials) {
+        return Ok(Outcome::Interrupted { trials: at.trials(), signal });
+    }
     if done < run.trials {
         return Ok(Outcome::Stopped { trials: done });
     }
@@ -274,7 +312,7 @@ fn flag_divergence(batch: &Batch, at: &mut Checkpoint, trials: u32, finite: &[bo
     let describe = |i: usize| {
         let w = &batch.worlds[i];
         let axes: String = batch.axes.iter().zip(batch.axis_values(i)).map(|(k, v)| format!(", {k} = {v}")).collect();
-        format!("world {i} ({}, seed {}{axes})", w.condition, w.seed)
+        format!("world {} ({}, seed {}{axes})", w.index, w.condition, w.seed)
     };
     let named: Vec<String> = new.iter().take(5).map(|&i| describe(i)).collect();
     let more = if new.len() > 5 { format!(" and {} more", new.len() - 5) } else { String::new() };
@@ -354,7 +392,7 @@ fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
         .iter()
         .enumerate()
         .map(|(i, w)| WorldSummary {
-            world: i,
+            world: w.index,
             condition: w.condition,
             seed: w.seed,
             axes: batch.axes.iter().cloned().zip(batch.axis_values(i)).collect(),

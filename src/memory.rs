@@ -1,0 +1,148 @@
+//! The memory a batch needs against what the machine has, checked before any work starts (and
+//! before the run directory is touched), so that a batch too large for the machine is refused
+//! with the largest one that fits rather than aborting in an allocation hours in.
+
+use crate::batch::{Batch, World};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::layout::{BlockMetrics, Params, WorldState};
+use crate::metrics::BlockRow;
+use crate::shard::Shard;
+
+/// Host bytes one world of `config`'s batch takes while it trains: its world record and
+/// parameters, its state and weights in the backend, in the checkpoint kept between saves and
+/// in the copy read back for the next one (three of each), its block metrics and its
+/// performance series; a resume also holds the checkpoint file it read.
+pub fn per_world(config: &Config, resume: bool) -> u64 {
+    let weights = config.grids.weights_per_world() as u64 * 4;
+    let state = std::mem::size_of::<WorldState>() as u64;
+    let copies = if resume { 4 } else { 3 };
+    let blocks = config.run.trials.div_ceil(config.run.test_every) as u64;
+    (std::mem::size_of::<World>() + std::mem::size_of::<Params>()) as u64
+        + copies * (weights + state)
+        + (std::mem::size_of::<BlockMetrics>() + std::mem::size_of::<BlockRow>()) as u64
+        + blocks * 8
+}
+
+/// Memory this process may still take: the kernel's MemAvailable, less where a cgroup limit
+/// (v2 `memory.max`, v1 `memory.limit_in_bytes`) leaves less; `None` where neither is known.
+pub fn available() -> Option<(u64, &'static str)> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok();
+    let mem = meminfo.as_deref().and_then(|m| {
+        let line = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
+        line.split_whitespace().nth(1)?.parse::<u64>().ok().map(|kb| (kb * 1024, "MemAvailable"))
+    });
+    let cgroup = cgroup_room().map(|b| (b, "the cgroup's memory limit"));
+    match (mem, cgroup) {
+        (Some(m), Some(c)) => Some(if c.0 < m.0 { c } else { m }),
+        (m, c) => m.or(c),
+    }
+}
+
+/// The room left under this process's cgroup memory limit, if one is set.
+fn cgroup_room() -> Option<u64> {
+    let own = std::fs::read_to_string("/proc/self/cgroup").ok()?;
+    let read = |path: String| std::fs::read_to_string(path).ok().and_then(|s| s.trim().parse::<u64>().ok());
+    for line in own.lines() {
+        let mut parts = line.splitn(3, ':');
+        let (_, controllers, path) = (parts.next()?, parts.next()?, parts.next()?);
+        let room = if controllers.is_empty() {
+            let dir = format!("/sys/fs/cgroup{path}");
+            // "max" (no limit) does not parse.
+            read(format!("{dir}/memory.max"))
+                .map(|max| max.saturating_sub(read(format!("{dir}/memory.current")).unwrap_or(0)))
+        } else if controllers.split(',').any(|c| c == "memory") {
+            let dir = format!("/sys/fs/cgroup/memory{path}");
+            // v1 writes "no limit" as a number near 2^63.
+            read(format!("{dir}/memory.limit_in_bytes"))
+                .filter(|&l| l < 1 << 62)
+                .map(|l| l.saturating_sub(read(format!("{dir}/memory.usage_in_bytes")).unwrap_or(0)))
+        } else {
+            None
+        };
+        if room.is_some() {
+            return room;
+        }
+    }
+    None
+}
+
+/// Refuses `shard` of `config`'s batch where it needs more than the machine has.
+pub fn check(config: &Config, shard: Shard, resume: bool) -> Result<()> {
+    let Some((have, source)) = available() else { return Ok(()) };
+    verdict(Batch::count(config), shard, per_world(config, resume), have, source)
+}
+
+fn verdict(batch: u64, shard: Shard, per_world: u64, have: u64, source: &str) -> Result<()> {
+    let worlds = shard.len(batch);
+    let need = worlds.saturating_mul(per_world);
+    if need <= have {
+        return Ok(());
+    }
+    let fit = have / per_world;
+    let what =
+        if shard.is_whole() { String::new() } else { format!(" (shard {shard} of a batch of {})", group(batch)) };
+    let suggestion = if fit == 0 {
+        "not even one world fits: free memory or use a larger machine".to_string()
+    } else {
+        let n = batch.div_ceil(fit);
+        format!("split it into shards that fit, e.g. `--shard K/{n}` for K = 0 to {} (docs/cluster.md; `cumulearn slurm submit --shards {n}` on a Slurm cluster)", n - 1)
+    };
+    Err(Error::Memory(format!(
+        "the batch of {} worlds{what} needs {} bytes ({}; {} per world: weights, states, checkpoint copies), but {} bytes are available ({}, {source}); at most {} worlds fit: {suggestion}",
+        group(worlds),
+        group(need),
+        gigabytes(need),
+        group(per_world),
+        group(have),
+        gigabytes(have),
+        group(fit)
+    )))
+}
+
+/// Bytes in GB (10^9), for a reader.
+fn gigabytes(bytes: u64) -> String {
+    format!("{:.1} GB", bytes as f64 / 1e9)
+}
+
+/// 1234567 as "1,234,567".
+fn group(n: u64) -> String {
+    let s = n.to_string();
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_that_fits_passes_and_one_that_does_not_is_sized() {
+        assert!(verdict(100, Shard::WHOLE, 1000, 100_000, "test").is_ok());
+        let e = verdict(1000, Shard::WHOLE, 1000, 250_500, "MemAvailable").unwrap_err().to_string();
+        assert!(e.contains("batch of 1,000 worlds needs 1,000,000 bytes"), "{e}");
+        assert!(e.contains("250,500 bytes are available (0.0 GB, MemAvailable)"), "{e}");
+        assert!(e.contains("at most 250 worlds fit") && e.contains("--shard K/4") && e.contains("K = 0 to 3"), "{e}");
+        // A shard is judged by its own worlds.
+        assert!(verdict(1000, Shard { index: 0, count: 4 }, 1000, 250_500, "test").is_ok());
+        let e = verdict(1000, Shard { index: 0, count: 2 }, 1000, 250_500, "test").unwrap_err().to_string();
+        assert!(e.contains("500 worlds (shard 0/2 of a batch of 1,000)"), "{e}");
+        let e = verdict(10, Shard::WHOLE, 1000, 10, "test").unwrap_err().to_string();
+        assert!(e.contains("not even one world fits"), "{e}");
+    }
+
+    #[test]
+    fn the_paper_world_is_mostly_weights() {
+        let c = Config::paper();
+        let w = per_world(&c, false);
+        assert!(w > 3 * 4 * c.grids.weights_per_world() as u64 && w < 4 * 4 * c.grids.weights_per_world() as u64);
+        assert!(per_world(&c, true) > w);
+        assert!(available().is_some(), "Linux reports MemAvailable");
+    }
+}

@@ -1,0 +1,301 @@
+//! `cumulearn slurm submit|status`: a batch on a Slurm cluster as a job array of shards
+//! (crate::shard), merged into one run when all have finished, on Slurm itself (`sbatch`,
+//! `squeue`, `scontrol`) with no scheduler of our own. docs/cluster.md is the user's guide.
+//!
+//! DIR/slurm/ holds `config.toml` (the resolved config every shard runs), `array.sbatch` and
+//! `merge.sbatch` (crate::slurm::script), `jobs.toml` (the shard count and the job ids, read
+//! by `status`) and the jobs' logs; the shards run in DIR/shards/K/; the merged run lands in
+//! DIR.
+
+pub mod script;
+
+use crate::batch::Batch;
+use crate::cli::SubmitArgs;
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::output;
+use crate::shard::Shard;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The submission's record in DIR/slurm/.
+pub const JOBS: &str = "jobs.toml";
+
+#[derive(Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Jobs {
+    /// Shards of the batch (array tasks 0 to shards - 1).
+    pub shards: u32,
+    /// The array's job id, once submitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub array: Option<String>,
+    /// The merge job's id, once submitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merge: Option<String>,
+}
+
+impl Jobs {
+    fn save(&self, dir: &Path) -> Result<()> {
+        let text = toml::to_string(self).expect("jobs serialize");
+        output::write_file(&dir.join("slurm").join(JOBS), text.as_bytes())
+    }
+
+    fn load(dir: &Path) -> Result<Jobs> {
+        let path = dir.join("slurm").join(JOBS);
+        let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
+        toml::from_str(&text)
+            .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.message().to_string() })
+    }
+}
+
+fn slurm_error(message: String) -> Error {
+    Error::Slurm(message)
+}
+
+/// Runs a Slurm command, returning its stdout; an error names the command and says what it printed.
+fn run(program: &str, args: &[String]) -> Result<String> {
+    let shown =
+        std::iter::once(program.to_string()).chain(args.iter().map(|a| script::quote(a))).collect::<Vec<_>>().join(" ");
+    let out = Command::new(program).args(args).output().map_err(|e| {
+        slurm_error(format!(
+            "cannot run `{shown}`: {e} (is this a Slurm login node? `--dry-run` writes the scripts without submitting)"
+        ))
+    })?;
+    if !out.status.success() {
+        return Err(slurm_error(format!(
+            "`{shown}` failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// The job id `sbatch --parsable` prints (`ID` or `ID;CLUSTER`).
+fn job_id(printed: &str) -> Result<String> {
+    let id = printed.trim().split(';').next().unwrap_or_default().to_string();
+    if id.is_empty() || !id.chars().all(|c| c.is_ascii_digit()) {
+        return Err(slurm_error(format!("sbatch --parsable printed `{}`, not a job id", printed.trim())));
+    }
+    Ok(id)
+}
+
+/// Writes DIR/slurm/ and, unless `--dry-run`, submits the array and the merge after it.
+pub fn submit(args: &SubmitArgs) -> Result<()> {
+    let config = Config::load(args.config.as_deref(), &args.set)?;
+    let worlds = Batch::count(&config);
+    if args.shards as u64 > worlds {
+        return Err(Error::OutOfRange {
+            key: "--shards".into(),
+            value: args.shards.to_string(),
+            why: format!("the batch has only {worlds} worlds; a shard needs at least one"),
+        });
+    }
+    if let Some(t) = &args.time {
+        // sbatch takes more forms; this catches a typo before anything is submitted.
+        if t.is_empty() || !t.chars().all(|c| c.is_ascii_digit() || c == ':' || c == '-') {
+            return Err(Error::OutOfRange {
+                key: "--time".into(),
+                value: t.clone(),
+                why: "expected HH:MM:SS, MM or D-HH:MM:SS".into(),
+            });
+        }
+    }
+    let dir = &args.out;
+    let shards_dir = dir.join("shards");
+    if !args.force {
+        output::prepare_dir(dir, false)?;
+    }
+    std::fs::create_dir_all(dir.join("slurm")).map_err(|source| Error::Write { path: dir.join("slurm"), source })?;
+    let dir = dir.canonicalize().map_err(|source| Error::Read { path: dir.clone(), source })?;
+    let shown = dir.display().to_string();
+    if shown.chars().any(|c| c.is_whitespace() || "'\"\\$`".contains(c)) {
+        return Err(slurm_error(format!(
+            "{shown}: #SBATCH lines cannot carry whitespace or quotes in a path; choose another --out"
+        )));
+    }
+    if args.force && shards_dir.is_dir() {
+        // An old shard's checkpoint must not be resumed as this submission's.
+        for e in
+            std::fs::read_dir(&shards_dir).map_err(|source| Error::Read { path: shards_dir.clone(), source })?.flatten()
+        {
+            if e.path().is_dir() {
+                let _lock = output::lock_dir(&e.path())?;
+                output::remove_outputs(&e.path())?;
+            }
+        }
+    }
+    let bin = std::env::current_exe()
+        .and_then(|p| p.canonicalize())
+        .map_err(|e| slurm_error(format!("cannot find this program's own path for the job scripts: {e}")))?;
+    let backend = args.backend.map(|b| format!("{b:?}").to_lowercase()).unwrap_or_else(|| {
+        if args.gpus_per_task.is_some() {
+            "gpu".into()
+        } else {
+            "cpu".into()
+        }
+    });
+    let scripts = script::Scripts {
+        bin: &bin,
+        dir: &dir,
+        shards: args.shards,
+        backend: &backend,
+        time: args.time.as_deref(),
+        partition: args.partition.as_deref(),
+        gpus_per_task: args.gpus_per_task,
+        cpus_per_task: args.cpus_per_task,
+        sbatch_args: &args.sbatch_arg,
+        warn: args.warn,
+    };
+    let slurm = dir.join("slurm");
+    output::write_file(&slurm.join("config.toml"), config.to_toml().as_bytes())?;
+    let array = slurm.join("array.sbatch");
+    let merge = slurm.join("merge.sbatch");
+    output::write_file(&array, scripts.array().as_bytes())?;
+    output::write_file(&merge, scripts.merge().as_bytes())?;
+    let mut jobs = Jobs { shards: args.shards, ..Jobs::default() };
+    jobs.save(&dir)?;
+    let n = args.shards;
+    println!(
+        "{} worlds in {n} shards of about {}; scripts in {}",
+        worlds,
+        Shard { index: 0, count: n }.len(worlds),
+        slurm.display()
+    );
+    if args.dry_run {
+        println!("not submitted (--dry-run); to submit by hand:");
+        println!("    sbatch --parsable {}", array.display());
+        println!("    sbatch --dependency=afterok:ARRAY_JOB_ID {}", merge.display());
+        return Ok(());
+    }
+    let array_id =
+        job_id(&run("sbatch", &["--parsable".into(), format!("--array=0-{}", n - 1), array.display().to_string()])?)?;
+    jobs.array = Some(array_id.clone());
+    jobs.save(&dir)?;
+    let merge_id = job_id(&run(
+        "sbatch",
+        &["--parsable".into(), format!("--dependency=afterok:{array_id}"), merge.display().to_string()],
+    )?)?;
+    jobs.merge = Some(merge_id.clone());
+    jobs.save(&dir)?;
+    println!(
+        "submitted: shards as array job {array_id} (tasks 0-{}), merge and figures as job {merge_id} after them",
+        n - 1
+    );
+    println!("follow with: cumulearn slurm status {}", dir.display());
+    println!("         or: squeue -j {array_id},{merge_id}   (sacct -j {array_id},{merge_id} once they have ended)");
+    println!(
+        "logs in {}/shard-K.out and merge.out; the merged run and figures land in {}",
+        slurm.display(),
+        dir.display()
+    );
+    Ok(())
+}
+
+/// Slurm's state of each job and array task in `ids`, from squeue (jobs still known to the
+/// controller), then sacct (ended ones, where accounting is on); `id` or `id_task` → state.
+fn states(ids: &[&str]) -> Vec<(String, String)> {
+    let list = ids.join(",");
+    let mut out = Vec::new();
+    let squeue = run(
+        "squeue",
+        &[
+            "-h".into(),
+            "-r".into(),
+            "-t".into(),
+            "all".into(),
+            "-j".into(),
+            list.clone(),
+            "-o".into(),
+            "%i|%T|%r".into(),
+        ],
+    );
+    for line in squeue.unwrap_or_default().lines() {
+        let f: Vec<&str> = line.split('|').collect();
+        if f.len() == 3 {
+            let reason = if f[2] == "None" || f[2].is_empty() { String::new() } else { format!(" ({})", f[2]) };
+            out.push((f[0].trim().to_string(), format!("{}{reason}", f[1])));
+        }
+    }
+    let sacct =
+        run("sacct", &["-n".into(), "-P".into(), "-X".into(), "-j".into(), list, "-o".into(), "JobID,State".into()]);
+    for line in sacct.unwrap_or_default().lines() {
+        if let Some((id, state)) = line.split_once('|') {
+            if !out.iter().any(|(i, _)| i == id) {
+                out.push((id.to_string(), state.to_string()));
+            }
+        }
+    }
+    out
+}
+
+/// One line per shard (test blocks done of the run's, from its curves.csv; which files it
+/// has; its job's state) and one for the merge.
+pub fn status(dir: &Path) -> Result<String> {
+    let jobs = Jobs::load(dir)?;
+    let path = dir.join("slurm").join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
+    let config = Config::layered(Some((&text, &path.display().to_string())), &[])?;
+    let worlds = Batch::count(&config);
+    let blocks = config.run.trials.div_ceil(config.run.test_every) as u64;
+    let ids: Vec<&str> = jobs.array.iter().chain(&jobs.merge).map(|s| s.as_str()).collect();
+    let states = if ids.is_empty() { Vec::new() } else { states(&ids) };
+    let state_of = |id: &str| states.iter().find(|(i, _)| i == id).map(|(_, s)| s.clone());
+    let mut out = String::new();
+    writeln!(out, "{:<8} {:>13} {:<14} {:<14} state", "shard", "blocks", "files", "job").unwrap();
+    let mut finished = 0;
+    for k in 0..jobs.shards {
+        let shard = Shard { index: k, count: jobs.shards };
+        let sdir: PathBuf = dir.join("shards").join(k.to_string());
+        let rows = std::fs::read(sdir.join("curves.csv"))
+            .map(|b| b.iter().filter(|&&c| c == b'\n').count().saturating_sub(1) as u64)
+            .unwrap_or(0);
+        let done = rows / shard.len(worlds).max(1);
+        let files = if sdir.join("summary.json").exists() {
+            finished += 1;
+            "finished"
+        } else if sdir.join(crate::checkpoint::FILE).exists() {
+            "checkpointed"
+        } else if sdir.join("curves.csv").exists() {
+            "started"
+        } else {
+            "not started"
+        };
+        let job = jobs.array.as_ref().map(|a| format!("{a}_{k}")).unwrap_or_else(|| "-".into());
+        // A pending array shows as one line for its waiting tasks, `ID_[1-2]`.
+        let state = state_of(&job)
+            .or_else(|| {
+                jobs.array
+                    .as_ref()
+                    .and_then(|a| states.iter().find(|(i, _)| i.starts_with(&format!("{a}_["))).map(|(_, s)| s.clone()))
+            })
+            .unwrap_or_else(|| "-".into());
+        writeln!(out, "{:<8} {:>13} {files:<14} {job:<14} {state}", shard.to_string(), format!("{done}/{blocks}"))
+            .unwrap();
+    }
+    let merged = if dir.join("summary.json").exists() { "merged" } else { "not merged" };
+    let merge_job = jobs.merge.clone().unwrap_or_else(|| "-".into());
+    let merge_state = jobs.merge.as_deref().and_then(state_of).unwrap_or_else(|| "-".into());
+    writeln!(
+        out,
+        "{:<8} {:>13} {merged:<14} {merge_job:<14} {merge_state}",
+        "merge",
+        format!("{finished}/{} shards", jobs.shards)
+    )
+    .unwrap();
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn job_ids_as_sbatch_prints_them() {
+        assert_eq!(job_id("1234\n").unwrap(), "1234");
+        assert_eq!(job_id("77;cluster-a\n").unwrap(), "77");
+        assert!(job_id("Submitted batch job 5").is_err());
+    }
+}

@@ -1,0 +1,113 @@
+//! A run told to stop (SIGTERM, as Slurm does at a time limit; Ctrl-C) keeps its work: it
+//! checkpoints, exits with status 75, and `resume` finishes it bit for bit. A second Ctrl-C
+//! stops it at once.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// 4 worlds × 3,000 trials in 30 blocks: a few seconds, long enough to be stopped in the middle.
+const RUN: &str =
+    "[run]\nconditions = [\"intrinsic\", \"sub-tasks\"]\nseeds = 2\ntrials = 3000\ntest_every = 100\ntest_trials = 5\n";
+
+/// The same worlds in two long blocks: a signal after the first lands early in the second.
+const LONG: &str = "[run]\nconditions = [\"intrinsic\", \"sub-tasks\"]\nseeds = 2\ntrials = 3000\ntest_every = 1500\ntest_trials = 5\n";
+
+fn start(config: &Path, out: &Path, extra: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_cumulearn"))
+        .args(["train", "--backend", "cpu", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"])
+        .args(extra)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("runs")
+}
+
+fn signal(child: &Child, name: &str) {
+    let ok = Command::new("kill").args([format!("-{name}"), child.id().to_string()]).status().unwrap();
+    assert!(ok.success());
+}
+
+/// Waits for the run's first checkpoint (written after its first block).
+fn first_checkpoint(out: &Path) {
+    let t = Instant::now();
+    while !out.join("checkpoint.bin").exists() {
+        assert!(t.elapsed() < Duration::from_secs(60), "no checkpoint in {}", out.display());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn resume(out: &Path) {
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_cumulearn")).args(["resume", out.to_str().unwrap(), "-q"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn finish(child: Child) -> (Option<i32>, String) {
+    let o = child.wait_with_output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn a_stop_signal_checkpoints_the_block_and_resume_finishes_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("run.toml");
+    std::fs::write(&cfg, RUN).unwrap();
+    let whole = dir.path().join("whole");
+    let (code, e) = finish(start(&cfg, &whole, &[]));
+    assert_eq!(code, Some(0), "{e}");
+
+    let stopped = dir.path().join("stopped");
+    let child = start(&cfg, &stopped, &[]);
+    first_checkpoint(&stopped);
+    signal(&child, "TERM");
+    // Slurm may signal again (TERM after USR1, or every process of the job): that changes nothing.
+    signal(&child, "TERM");
+    let (code, e) = finish(child);
+    assert_eq!(code, Some(75), "{e}");
+    assert!(e.contains("stopped by SIGTERM with a checkpoint at"), "{e}");
+    assert!(!stopped.join("summary.json").exists(), "stopped before the end");
+    let at: u32 = e.split("checkpoint at ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(at < 3000 && at % 100 == 0, "a block's end: {e}");
+    let rows = std::fs::read_to_string(stopped.join("curves.csv")).unwrap().lines().count() - 1;
+    assert_eq!(rows, 4 * at as usize / 100, "every finished block written, none after: {e}");
+    resume(&stopped);
+    assert!(std::fs::read(stopped.join("curves.csv")).unwrap() == std::fs::read(whole.join("curves.csv")).unwrap());
+}
+
+#[test]
+fn a_second_ctrl_c_stops_at_once_and_the_last_checkpoint_stands() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("run.toml");
+    std::fs::write(&cfg, LONG).unwrap();
+    let out = dir.path().join("run");
+    let child = start(&cfg, &out, &[]);
+    first_checkpoint(&out);
+    signal(&child, "INT");
+    std::thread::sleep(Duration::from_millis(100));
+    signal(&child, "INT");
+    let (code, e) = finish(child);
+    assert_eq!(code, Some(130), "{e}");
+    assert!(e.contains("SIGINT again: stopping at once"), "{e}");
+    // The run continues from its last checkpoint, cutting curves.csv back to it.
+    resume(&out);
+    let rows = std::fs::read_to_string(out.join("curves.csv")).unwrap().lines().count() - 1;
+    assert_eq!(rows, 4 * 2);
+}
+
+#[test]
+fn a_block_longer_than_the_grace_is_left_and_the_last_checkpoint_stands() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("run.toml");
+    std::fs::write(&cfg, LONG).unwrap();
+    let out = dir.path().join("run");
+    let child = start(&cfg, &out, &["--grace", "0.05"]);
+    first_checkpoint(&out);
+    let t = Instant::now();
+    signal(&child, "TERM");
+    let (code, e) = finish(child);
+    assert_eq!(code, Some(75), "{e}");
+    assert!(e.contains("past the grace of 0.05 s"), "{e}");
+    assert!(t.elapsed() < Duration::from_secs(1), "at once, not after the block");
+    resume(&out);
+    assert!(out.join("summary.json").exists());
+}

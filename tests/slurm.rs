@@ -1,0 +1,175 @@
+//! `cumulearn slurm submit` on a real Slurm (.ci/slurm-setup.sh brings up one node): a sweep
+//! as 3 shards merges to the one-batch run byte for byte, and a shard signalled mid-run (as at
+//! a time limit) is requeued and finishes with the same bytes. Skipped, saying why, where
+//! Slurm is not there, unless CUMULEARN_REQUIRE_SLURM=1 (CI), which makes that a failure.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn cumulearn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cumulearn")).args(args).output().expect("runs")
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+/// Whether a Slurm controller answers here; otherwise skips, or fails under CUMULEARN_REQUIRE_SLURM=1.
+fn slurm_is_up() -> bool {
+    let why = match Command::new("sinfo").args(["-h", "-o", "%T"]).output() {
+        Err(e) => format!("no Slurm here (`sinfo`: {e}); .ci/slurm-setup.sh installs and starts one"),
+        Ok(o) if !o.status.success() => {
+            format!("Slurm does not answer (`sinfo`: {}); .ci/slurm-setup.sh starts it", text(&o).trim())
+        }
+        Ok(o) if text(&o).trim().is_empty() => "Slurm has no node; .ci/slurm-setup.sh configures one".to_string(),
+        Ok(_) => return true,
+    };
+    if std::env::var("CUMULEARN_REQUIRE_SLURM").as_deref() == Ok("1") {
+        panic!("CUMULEARN_REQUIRE_SLURM=1 but {why}");
+    }
+    eprintln!("skipped: {why}");
+    false
+}
+
+/// The state of job `id` (`ARRAY_TASK` or a plain id) and its pending reason.
+fn state(id: &str) -> String {
+    let o = Command::new("squeue").args(["-h", "-r", "-t", "all", "-j", id, "-o", "%i %T %r"]).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    out.lines().find(|l| l.starts_with(&format!("{id} "))).map(|l| l[id.len() + 1..].to_string()).unwrap_or_default()
+}
+
+fn wait_for(what: &str, limit: Duration, mut done: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !done() {
+        assert!(t.elapsed() < limit, "{what}: not within {limit:?}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// The job ids `slurm submit` recorded in DIR/slurm/jobs.toml: (array, merge).
+fn job_ids(dir: &Path) -> (String, String) {
+    let t: toml::Table = std::fs::read_to_string(dir.join("slurm/jobs.toml")).unwrap().parse().unwrap();
+    let id = |k: &str| t[k].as_str().unwrap().to_string();
+    (id("array"), id("merge"))
+}
+
+/// Submits `config` as 3 shards into DIR/cluster; returns the config file and DIR/cluster.
+fn submit(dir: &Path, config: &str) -> (PathBuf, PathBuf) {
+    let cfg = dir.join("sweep.toml");
+    std::fs::write(&cfg, config).unwrap();
+    let out = dir.join("cluster");
+    let o = cumulearn(&[
+        "slurm",
+        "submit",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--shards",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("submitted: shards as array job"), "{}", text(&o));
+    (cfg, out)
+}
+
+/// The batch of `config` run at once, here, into DIR/whole.
+fn whole(config: &Path) -> PathBuf {
+    let whole = config.with_file_name("whole");
+    let o = cumulearn(&[
+        "train",
+        "--backend",
+        "cpu",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        whole.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    whole
+}
+
+fn wait_for_merge(out: &Path, merge: &str) {
+    wait_for("the merge job", Duration::from_secs(150), || {
+        let s = state(merge);
+        assert!(
+            !s.starts_with("FAILED") && !s.contains("DependencyNeverSatisfied"),
+            "merge job {merge}: {s}; {}",
+            logs(out)
+        );
+        s.starts_with("COMPLETED")
+    });
+}
+
+fn logs(out: &Path) -> String {
+    let mut all = String::new();
+    for f in ["shard-0.out", "shard-1.out", "shard-2.out", "merge.out"] {
+        all += &format!("--- {f}\n{}\n", std::fs::read_to_string(out.join("slurm").join(f)).unwrap_or_default());
+    }
+    all
+}
+
+#[test]
+fn a_sweep_submitted_as_three_shards_merges_to_the_batch_run_byte_for_byte() {
+    if !slurm_is_up() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = "[run]\nseeds = 2\ntrials = 400\ntest_every = 100\ntest_trials = 5\n\n[sweep.axes]\n\"learning.Re\" = [5.0, 30.0]\n";
+    let (cfg, out) = submit(dir.path(), sweep);
+    let (_, merge) = job_ids(&out);
+    let whole = whole(&cfg);
+    wait_for_merge(&out, &merge);
+    assert!(
+        std::fs::read(out.join("curves.csv")).unwrap() == std::fs::read(whole.join("curves.csv")).unwrap(),
+        "{}",
+        logs(&out)
+    );
+    assert!(out.join("final_vs_learning_Re.png").exists(), "the figures: {}", logs(&out));
+    let o = cumulearn(&["slurm", "status", out.to_str().unwrap()]);
+    let status = text(&o);
+    assert!(o.status.success(), "{status}");
+    assert_eq!(status.lines().filter(|l| l.contains(" 4/4 ") && l.contains("finished")).count(), 3, "{status}");
+    assert!(status.lines().last().unwrap().contains("merged"), "{status}");
+}
+
+#[test]
+fn a_shard_signalled_mid_run_is_requeued_and_finishes_with_the_same_bytes() {
+    if !slurm_is_up() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // 6 worlds, 2 a shard, 10 blocks: a shard runs some seconds.
+    let sweep = "[run]\nconditions = [\"intrinsic\"]\nseeds = 3\ntrials = 5000\ntest_every = 500\ntest_trials = 5\n\n[sweep.axes]\n\"learning.Re\" = [5.0, 30.0]\n";
+    let (cfg, out) = submit(dir.path(), sweep);
+    let (array, merge) = job_ids(&out);
+    let task = format!("{array}_1");
+    let shard = out.join("shards/1");
+    wait_for("shard 1's first checkpoint", Duration::from_secs(120), || shard.join("checkpoint.bin").exists());
+    assert!(!shard.join("summary.json").exists(), "shard 1 finished before it could be signalled");
+    // As at a time limit: TERM to the job's shell and its processes.
+    let o = Command::new("scancel").args(["--signal=TERM", "--full", &task]).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let log = out.join("slurm/shard-1.out");
+    wait_for("the requeue", Duration::from_secs(60), || {
+        std::fs::read_to_string(&log).unwrap_or_default().contains("requeueing")
+    });
+    // Slurm holds a requeued job back about two minutes; let it start now.
+    wait_for("the requeued task pending", Duration::from_secs(60), || {
+        let s = state(&task);
+        s.starts_with("PENDING") || s.starts_with("RUNNING") || s.starts_with("COMPLETED")
+    });
+    let _ = Command::new("scontrol").args(["update", &format!("JobId={task}"), "StartTime=now"]).output();
+    let whole = whole(&cfg);
+    wait_for_merge(&out, &merge);
+    let shard_log = std::fs::read_to_string(&log).unwrap();
+    assert!(shard_log.contains("stopped by SIGTERM with a checkpoint at"), "{}", logs(&out));
+    assert!(shard_log.contains("start 2"), "resumed in a second start: {}", logs(&out));
+    assert!(
+        std::fs::read(out.join("curves.csv")).unwrap() == std::fs::read(whole.join("curves.csv")).unwrap(),
+        "{}",
+        logs(&out)
+    );
+}
