@@ -180,14 +180,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
         }));
         offset += i.summary.worlds;
     }
-    let mut backends: Vec<&str> = Vec::new();
-    for i in &inputs {
-        if !backends.contains(&i.summary.backend.as_str()) {
-            backends.push(&i.summary.backend);
-        }
-    }
     let summary = Summary {
-        backend: backends.join(" + "),
+        backend: backends(inputs.iter().map(|i| &i.summary)),
         trials: inputs[0].summary.trials,
         worlds: offset,
         wall_seconds: inputs.iter().map(|i| i.summary.wall_seconds).sum(),
@@ -329,15 +323,9 @@ fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command
             per_world.len()
         )));
     }
-    let mut backends: Vec<&str> = Vec::new();
-    for (i, _) in &inputs {
-        if !backends.contains(&i.summary.backend.as_str()) {
-            backends.push(&i.summary.backend);
-        }
-    }
     let s0 = &inputs[0].0.summary;
     let summary = Summary {
-        backend: backends.join(" + "),
+        backend: backends(inputs.iter().map(|(i, _)| &i.summary)),
         trials: s0.trials,
         worlds: per_world.len(),
         wall_seconds: inputs.iter().map(|(i, _)| i.summary.wall_seconds).sum(),
@@ -363,6 +351,17 @@ fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command
     let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
     output::write_file(&out.join("summary.json"), json.as_bytes())?;
     Ok(summary)
+}
+
+/// The backends that ran the runs, each once, in order, joined by " + ".
+fn backends<'a>(summaries: impl Iterator<Item = &'a Summary>) -> String {
+    let mut names: Vec<&str> = Vec::new();
+    for s in summaries {
+        if !names.contains(&s.backend.as_str()) {
+            names.push(&s.backend);
+        }
+    }
+    names.join(" + ")
 }
 
 fn same_dir(a: &Path, b: &Path) -> bool {

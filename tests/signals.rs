@@ -67,7 +67,7 @@ fn a_stop_signal_checkpoints_the_block_and_resume_finishes_bit_for_bit() {
     assert!(e.contains("stopped by SIGTERM with a checkpoint at"), "{e}");
     assert!(!stopped.join("summary.json").exists(), "stopped before the end");
     let at: u32 = e.split("checkpoint at ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
-    assert!(at < 3000 && at % 100 == 0, "a block's end: {e}");
+    assert!(at < 3000 && at.is_multiple_of(100), "a block's end: {e}");
     let rows = std::fs::read_to_string(stopped.join("curves.csv")).unwrap().lines().count() - 1;
     assert_eq!(rows, 4 * at as usize / 100, "every finished block written, none after: {e}");
     resume(&stopped);

@@ -103,6 +103,12 @@ pub fn submit(args: &SubmitArgs) -> Result<()> {
             });
         }
     }
+    if let Some(limit) = args.time.as_deref().and_then(seconds) {
+        // Slurm sends its warning up to a minute early.
+        if args.warn as u64 + 60 >= limit {
+            eprintln!("note: --time {} leaves no time to train before the --warn {} s warning (which Slurm may send up to 60 s early): every start of a shard would stop at once; raise --time or lower --warn", args.time.as_deref().unwrap_or_default(), args.warn);
+        }
+    }
     let dir = &args.out;
     let shards_dir = dir.join("shards");
     if !args.force {
@@ -192,6 +198,25 @@ pub fn submit(args: &SubmitArgs) -> Result<()> {
         dir.display()
     );
     Ok(())
+}
+
+/// A time limit in seconds, from sbatch's forms MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM and
+/// D-HH:MM:SS; `None` for one it does not read.
+fn seconds(time: &str) -> Option<u64> {
+    let (days, rest) = match time.split_once('-') {
+        Some((d, r)) => (d.parse::<u64>().ok()?, r),
+        None => (0, time),
+    };
+    let parts: Vec<u64> = rest.split(':').map(|p| p.parse().ok()).collect::<Option<_>>()?;
+    let (h, m, s) = match (time.contains('-'), parts.as_slice()) {
+        (false, [m]) => (0, *m, 0),
+        (false, [m, s]) => (0, *m, *s),
+        (_, [h, m, s]) => (*h, *m, *s),
+        (true, [h]) => (*h, 0, 0),
+        (true, [h, m]) => (*h, *m, 0),
+        _ => return None,
+    };
+    Some(((days * 24 + h) * 60 + m) * 60 + s)
 }
 
 /// Slurm's state of each job and array task in `ids`, from squeue (jobs still known to the
@@ -291,6 +316,17 @@ pub fn status(dir: &Path) -> Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn time_limits_in_sbatchs_forms() {
+        assert_eq!(seconds("30"), Some(1800));
+        assert_eq!(seconds("05:30"), Some(330));
+        assert_eq!(seconds("04:00:00"), Some(4 * 3600));
+        assert_eq!(seconds("1-02"), Some(26 * 3600));
+        assert_eq!(seconds("1-00:30"), Some(24 * 3600 + 1800));
+        assert_eq!(seconds("2-00:00:10"), Some(48 * 3600 + 10));
+        assert_eq!(seconds("soon"), None);
+    }
 
     #[test]
     fn job_ids_as_sbatch_prints_them() {

@@ -94,7 +94,8 @@ fi
 pid=$!
 # Slurm signals this shell (USR1 ahead of the time limit, TERM at it or on preemption):
 # pass it on. cumulearn finishes its block, checkpoints and exits with {stopped}.
-trap 'kill -TERM "$pid" 2>/dev/null' USR1 TERM
+trap 'kill -USR1 "$pid" 2>/dev/null' USR1
+trap 'kill -TERM "$pid" 2>/dev/null' TERM
 status=0
 wait "$pid" || status=$?
 # A trapped signal ends `wait` early: wait for cumulearn itself.
