@@ -111,7 +111,8 @@ pub struct SubmitArgs {
     /// Write the scripts without submitting them.
     #[arg(long)]
     pub dry_run: bool,
-    /// Write into a non-empty DIR: replaces the scripts and clears each old shard's run files.
+    /// Write into a non-empty DIR: replaces the scripts and clears an old merge's and each old
+    /// shard's run files.
     #[arg(long)]
     pub force: bool,
 }

@@ -173,3 +173,83 @@ fn a_shard_signalled_mid_run_is_requeued_and_finishes_with_the_same_bytes() {
         logs(&out)
     );
 }
+
+#[test]
+fn a_dry_run_writes_scripts_that_call_this_binary_and_submits_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("sweep.toml");
+    std::fs::write(&cfg, "[run]\nseeds = 2\ntrials = 400\n").unwrap();
+    let out = dir.path().join("cluster");
+    let o = cumulearn(&[
+        "slurm",
+        "submit",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--shards",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--time",
+        "04:00:00",
+        "--partition",
+        "gpu",
+        "--gpus-per-task",
+        "1",
+        "--sbatch-arg=--account=lab",
+        "--dry-run",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("not submitted (--dry-run)"), "{}", text(&o));
+    let array = std::fs::read_to_string(out.join("slurm/array.sbatch")).unwrap();
+    let bin = Path::new(env!("CARGO_BIN_EXE_cumulearn")).canonicalize().unwrap();
+    for line in [
+        "#SBATCH --array=0-3",
+        "#SBATCH --requeue",
+        "#SBATCH --signal=B:USR1@120",
+        "#SBATCH --time=04:00:00",
+        "#SBATCH --partition=gpu",
+        "#SBATCH --gpus-per-task=1",
+        "#SBATCH --account=lab",
+        &format!("bin={}", bin.display()),
+        "--shard slurm/4",
+        "--backend gpu",
+        "scontrol requeue",
+    ] {
+        assert!(array.contains(line), "wanted `{line}` in:\n{array}");
+    }
+    let merge = std::fs::read_to_string(out.join("slurm/merge.sbatch")).unwrap();
+    assert!(
+        merge.contains("merge \"$dir/shards\" --out \"$dir\" --force") && merge.contains("--account=lab"),
+        "{merge}"
+    );
+    assert!(!merge.contains("--time"), "the time limit is the shards': {merge}");
+    // The resolved config, as every shard will run it; no job ids.
+    let config = std::fs::read_to_string(out.join("slurm/config.toml")).unwrap();
+    assert!(config.contains("seeds = 2") && config.contains("[learning]"), "{config}");
+    assert_eq!(std::fs::read_to_string(out.join("slurm/jobs.toml")).unwrap().trim(), "shards = 4");
+    // The directory is taken now: again only with --force; more shards than worlds never.
+    let o = cumulearn(&[
+        "slurm",
+        "submit",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--shards",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--dry-run",
+    ]);
+    assert!(!o.status.success() && text(&o).contains("--force"), "{}", text(&o));
+    let o = cumulearn(&[
+        "slurm",
+        "submit",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--shards",
+        "7",
+        "--out",
+        out.to_str().unwrap(),
+        "--dry-run",
+    ]);
+    assert!(!o.status.success() && text(&o).contains("the batch has only 6 worlds"), "{}", text(&o));
+}

@@ -122,6 +122,11 @@ pub fn submit(args: &SubmitArgs) -> Result<()> {
             "{shown}: #SBATCH lines cannot carry whitespace or quotes in a path; choose another --out"
         )));
     }
+    if args.force {
+        // An old merge's files and figures are not this submission's.
+        let _lock = output::lock_dir(&dir)?;
+        output::remove_outputs(&dir)?;
+    }
     if args.force && shards_dir.is_dir() {
         // An old shard's checkpoint must not be resumed as this submission's.
         for e in
