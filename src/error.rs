@@ -28,6 +28,15 @@ pub enum Error {
     Render(String),
     #[error("merge: {0}")]
     Merge(String),
+    /// A `--shard` that names no part of the batch.
+    #[error("shard: {0}")]
+    Shard(String),
+    /// A batch larger than the machine's memory: run it in shards.
+    #[error("{0}")]
+    Memory(String),
+    /// sbatch or squeue failed, or a submission directory is not what `slurm` needs.
+    #[error("slurm: {0}")]
+    Slurm(String),
 }
 
 /// A config file, `--set` or sweep that cannot run: nothing has started.

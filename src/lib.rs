@@ -18,6 +18,7 @@ pub mod cli;
 pub mod config;
 pub mod error;
 pub mod experiments;
+pub mod memory;
 pub mod merge;
 pub mod metrics;
 pub mod model;
@@ -26,6 +27,9 @@ pub mod records;
 pub mod render;
 pub mod report;
 pub mod run_dir;
+pub mod shard;
+pub mod signals;
+pub mod slurm;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::bench::{bench_one, BenchRow};
-use cumulearn::cli::{BenchArgs, Cli, Command, RenderArgs, TrainArgs};
+use cumulearn::cli::{BenchArgs, Cli, Command, RenderArgs, SessionArgs, SlurmCommand, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::run_dir::files::{self, command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
@@ -12,9 +12,22 @@ use cumulearn::{experiments, merge, plot, report};
 use std::path::{Path, PathBuf};
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
-        eprintln!("error: {}", chain(&e));
-        std::process::exit(1);
+    match run(Cli::parse()) {
+        Ok(Some(outcome)) => std::process::exit(status(&outcome)),
+        Ok(None) => {}
+        Err(e) => {
+            eprintln!("error: {}", chain(&e));
+            std::process::exit(1);
+        }
+    }
+}
+
+/// The exit status of a training command: 0, or signals::EXIT_STOPPED for a run stopped by a
+/// signal (resume continues it).
+fn status(outcome: &Outcome) -> i32 {
+    match outcome {
+        Outcome::Interrupted { .. } => cumulearn::signals::EXIT_STOPPED,
+        _ => 0,
     }
 }
 
@@ -42,7 +55,14 @@ fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+/// From here on SIGTERM, SIGINT and SIGUSR1 stop a run cleanly (cumulearn::signals).
+fn take_signals(s: &SessionArgs) -> anyhow::Result<()> {
+    cumulearn::signals::install(std::time::Duration::from_secs_f64(s.grace))
+        .context("taking SIGTERM, SIGINT and SIGUSR1")
+}
+
+/// Runs the command; a training command returns how its run ended.
+fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
     let threads = match &cli.command {
         Command::Train(a) | Command::Sweep(a) => a.session.threads,
         Command::Reproduce(a) => a.run.session.threads,
@@ -54,14 +74,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Train(args) => {
             let config = Config::load(args.config.as_deref(), &args.overrides())?;
-            run_train(config, &args, default_run_dir()).map(drop)
+            run_train(config, &args, default_run_dir()).map(Some)
         }
         Command::Sweep(args) => {
             let config = Config::load(args.config.as_deref(), &args.overrides())?;
             if config.sweep.axes.is_empty() {
                 anyhow::bail!("sweep: the config has no [sweep.axes] table (e.g. \"learning.Re\" = [5.0, 15.0, 30.0])");
             }
-            run_train(config, &args, default_run_dir()).map(drop)
+            run_train(config, &args, default_run_dir()).map(Some)
         }
         Command::Reproduce(args) => {
             if args.run.config.is_some() {
@@ -69,33 +89,34 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             let config = experiments::config(&args.name, &args.run.overrides())?;
             let out = args.run.out.clone().unwrap_or_else(|| experiments::default_dir(&args.name));
-            if let Outcome::Finished(_) = run_train(config, &args.run, out.clone())? {
+            let outcome = run_train(config, &args.run, out.clone())?;
+            if let Outcome::Finished(_) = outcome {
                 // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
                 print_paths(plot::plot(&out, &out, 5)?);
             }
-            Ok(())
+            Ok(Some(outcome))
         }
         Command::Resume(args) => {
             let opts = args.session.options(args.run_dir.clone());
             let outcome = resume(args.trials, &opts).with_context(|| format!("resuming {}", args.run_dir.display()))?;
             print_outcome(&outcome, &args.run_dir);
-            Ok(())
+            Ok(Some(outcome))
         }
-        Command::Bench(args) => run_bench(args),
+        Command::Bench(args) => run_bench(args).map(|_| None),
         Command::Merge { dirs, out, force } => {
             let summary = merge::merge(&dirs, &out, force, Some(&command_line()))
                 .with_context(|| format!("merging into {}", out.display()))?;
             eprintln!("{} worlds from {} runs", summary.worlds, dirs.len());
             println!("{}", report::markdown(&summary));
             println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
-            Ok(())
+            Ok(None)
         }
         Command::Plot(args) => {
             let out = args.out.unwrap_or_else(|| args.run_dir.clone());
             print_paths(plot::plot(&args.run_dir, &out, args.smooth as usize)?);
-            Ok(())
+            Ok(None)
         }
-        Command::Render(args) => run_render(args),
+        Command::Render(args) => run_render(args).map(|_| None),
         Command::Report { dirs } => {
             for dir in dirs {
                 let s = Summary::load(&dir)?;
@@ -109,7 +130,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
                 println!("{}", report::markdown(&s));
             }
-            Ok(())
+            Ok(None)
+        }
+        Command::Slurm(SlurmCommand::Submit(args)) => {
+            cumulearn::slurm::submit(&args)?;
+            Ok(None)
+        }
+        Command::Slurm(SlurmCommand::Status { dir }) => {
+            print!("{}", cumulearn::slurm::status(&dir)?);
+            Ok(None)
         }
     }
 }
@@ -143,7 +172,8 @@ fn run_render(args: RenderArgs) -> anyhow::Result<()> {
 }
 
 fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
-    let opts = args.options(default_out);
+    take_signals(&args.session)?;
+    let opts = args.options(default_out)?;
     let outcome = train(&config, &opts).with_context(|| format!("training into {}", opts.out.display()))?;
     print_outcome(&outcome, &opts.out);
     Ok(outcome)
@@ -153,6 +183,21 @@ fn print_outcome(outcome: &Outcome, out: &Path) {
     match outcome {
         Outcome::Stopped { trials } => {
             eprintln!("stopped at {trials} trials; `cumulearn resume {}` continues (on the same backend kind unless --backend)", out.display());
+        }
+        Outcome::Interrupted { trials: 0, signal } => {
+            eprintln!(
+                "stopped by {} before the first test block, no checkpoint (exit status {}); run the command again, with --force",
+                cumulearn::signals::name(*signal),
+                cumulearn::signals::EXIT_STOPPED
+            );
+        }
+        Outcome::Interrupted { trials, signal } => {
+            eprintln!(
+                "stopped by {} with a checkpoint at {trials} trials (exit status {}); `cumulearn resume {}` continues",
+                cumulearn::signals::name(*signal),
+                cumulearn::signals::EXIT_STOPPED,
+                out.display()
+            );
         }
         Outcome::Finished(s) => {
             eprintln!("{} worlds, {} trials each, on {} in {:.1} s", s.worlds, s.trials, s.backend, s.wall_seconds);

@@ -6,7 +6,7 @@
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::run_dir::files::{self, CURVES};
+use crate::run_dir::files::{self, CONFIG, CURVES, SHARD, SUMMARY};
 use crate::run_dir::summary::{common_reach, groups};
 use crate::run_dir::{Curves, CurvesWriter, Row, Summary};
 use std::collections::HashSet;
@@ -53,8 +53,14 @@ fn block_trials(c: &Curves) -> &[u32] {
     &c.worlds[0].trials
 }
 
-/// Merges finished runs into `out`; returns the merged summary.
+/// Merges finished runs into `out`; returns the merged summary. The shards of one batch
+/// (`--shard`), given as their directories or the one that holds them, are joined into the
+/// run the batch would have been at once.
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -> Result<Summary> {
+    let dirs = &shard_dirs(dirs)?;
+    if let Some(first) = dirs.iter().find(|d| d.join(SHARD).exists()) {
+        return merge_shards(dirs, first, out, force, command);
+    }
     if dirs.len() < 2 {
         return Err(merge_error("name at least two run directories".into()));
     }
@@ -153,14 +159,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
         }));
         offset += i.summary.worlds;
     }
-    let mut backends: Vec<&str> = Vec::new();
-    for i in &inputs {
-        if !backends.contains(&i.summary.backend.as_str()) {
-            backends.push(&i.summary.backend);
-        }
-    }
     let summary = Summary {
-        backend: backends.join(" + "),
+        backend: backends(inputs.iter().map(|i| &i.summary)),
         trials: inputs[0].summary.trials,
         worlds: offset,
         wall_seconds: inputs.iter().map(|i| i.summary.wall_seconds).sum(),
@@ -170,4 +170,165 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
     };
     summary.write(out)?;
     Ok(summary)
+}
+
+/// The run directories named, each directory that holds shards (a `slurm submit` DIR, its
+/// `shards/`, or any parent of shard directories) replaced by its shards in order.
+fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for dir in dirs {
+        let is_run = [SUMMARY, CURVES, CONFIG, SHARD].iter().any(|f| dir.join(f).exists());
+        if is_run {
+            out.push(dir.clone());
+            continue;
+        }
+        let parent = if dir.join("shards").is_dir() { dir.join("shards") } else { dir.clone() };
+        let mut shards: Vec<PathBuf> = std::fs::read_dir(&parent)
+            .map_err(|source| Error::Read { path: parent.clone(), source })?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.join(SHARD).exists())
+            .collect();
+        // Numbered directories in numeric order (2 before 10), others by name.
+        shards.sort_by_key(|p| {
+            let name = p.file_name().unwrap_or_default().to_string_lossy().into_owned();
+            (name.parse::<u64>().unwrap_or(u64::MAX), name)
+        });
+        if shards.is_empty() {
+            return Err(merge_error(format!(
+                "{} is neither a run directory nor holds shard directories",
+                dir.display()
+            )));
+        }
+        out.extend(shards);
+    }
+    Ok(out)
+}
+
+/// Joins the shards of one batch: all N parts, each once, of one config. Rows and worlds keep
+/// the whole batch's numbers, so ordering them by test block and world gives the one-batch
+/// curves.csv and summary.json (its wall time the shards' sum).
+fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command: Option<&str>) -> Result<Summary> {
+    use crate::shard::Shard;
+    let text = |dir: &Path| {
+        let path = dir.join(CONFIG);
+        std::fs::read_to_string(&path).map_err(|source| Error::Read { path, source })
+    };
+    if let Some(d) = dirs.iter().find(|d| same_dir(d, out)) {
+        return Err(merge_error(format!(
+            "--out {} is one of the shards to merge; choose another directory",
+            d.display()
+        )));
+    }
+    let config_text = text(first)?;
+    let first_shard = Shard::load(first)?.expect("has shard.toml");
+    let n = first_shard.count;
+    let mut by_index: Vec<Option<&PathBuf>> = vec![None; n as usize];
+    for (i, dir) in dirs.iter().enumerate() {
+        if dirs[..i].iter().any(|d| same_dir(d, dir)) {
+            return Err(merge_error(format!("{} is named twice", dir.display())));
+        }
+        let Some(shard) = Shard::load(dir)? else {
+            return Err(merge_error(format!(
+                "{} is not a shard (it has no {}) but {} is: merge the shards of one batch by themselves, then that with other runs",
+                dir.display(),
+                SHARD,
+                first.display()
+            )));
+        };
+        if shard.count != n {
+            return Err(merge_error(format!(
+                "{} is shard {shard} but {} is shard {first_shard}: shards of another split of the batch",
+                dir.display(),
+                first.display()
+            )));
+        }
+        let theirs = text(dir)?;
+        if theirs != config_text {
+            let (a, b) = config_text.lines().zip(theirs.lines()).find(|(a, b)| a != b).unwrap_or(("", ""));
+            return Err(merge_error(format!(
+                "{} is a shard of another config than {}: `{b}` against `{a}`",
+                dir.display(),
+                first.display()
+            )));
+        }
+        if let Some(earlier) = by_index[shard.index as usize].replace(dir) {
+            return Err(merge_error(format!("{} and {} are both shard {shard}", earlier.display(), dir.display())));
+        }
+    }
+    let missing: Vec<String> = (0..n).filter(|&k| by_index[k as usize].is_none()).map(|k| format!("{k}/{n}")).collect();
+    if !missing.is_empty() {
+        let given: Vec<String> =
+            by_index.iter().enumerate().filter_map(|(k, d)| d.map(|d| format!("{k}/{n} ({})", d.display()))).collect();
+        return Err(merge_error(format!(
+            "shard {} {} missing: all {n} are needed (each `--shard K/{n}` run makes one), given {}",
+            missing.join(", "),
+            if missing.len() == 1 { "is" } else { "are" },
+            given.join(", ")
+        )));
+    }
+    let mut inputs = Vec::new();
+    for (k, dir) in by_index.iter().enumerate() {
+        let (input, config) = read_input(dir.expect("every shard is there"))?;
+        if let Some(w) = input.summary.per_world.iter().find(|w| w.world % n as usize != k) {
+            return Err(merge_error(format!(
+                "{} holds world {}, which is not in shard {k}/{n}: its files are not that shard's",
+                input.dir.display(),
+                w.world
+            )));
+        }
+        inputs.push((input, config));
+    }
+    let mut rows: Vec<Row> = inputs.iter().flat_map(|(i, _)| i.curves.rows()).collect();
+    rows.sort_by_key(|r| (r.trial, r.world));
+    let mut per_world: Vec<_> = inputs.iter().flat_map(|(i, _)| i.summary.per_world.iter().cloned()).collect();
+    per_world.sort_by_key(|w| w.world);
+    let expected = crate::batch::Batch::count(&inputs[0].1);
+    if per_world.len() as u64 != expected {
+        return Err(merge_error(format!(
+            "the shards hold {} worlds, their config's batch {expected}",
+            per_world.len()
+        )));
+    }
+    let s0 = &inputs[0].0.summary;
+    let summary = Summary {
+        backend: backends(inputs.iter().map(|(i, _)| &i.summary)),
+        trials: s0.trials,
+        worlds: per_world.len(),
+        wall_seconds: inputs.iter().map(|(i, _)| i.summary.wall_seconds).sum(),
+        reachable_fraction: common_reach(&per_world),
+        conditions: groups(&per_world),
+        per_world,
+    };
+
+    files::prepare_dir(out, force)?;
+    let _lock = files::lock_dir(out)?;
+    files::remove_outputs(out)?;
+    if let Some(line) = command {
+        files::record_command(out, line, false)?;
+    }
+    // One config made every shard: the merged run has it, like the batch run at once.
+    files::write_file(&out.join(CONFIG), config_text.as_bytes())?;
+    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].0.curves.axes)?;
+    curves.write_rows(&rows)?;
+    summary.write(out)?;
+    Ok(summary)
+}
+
+/// The backends that ran the runs, each once, in order, joined by " + ".
+fn backends<'a>(summaries: impl Iterator<Item = &'a Summary>) -> String {
+    let mut names: Vec<&str> = Vec::new();
+    for s in summaries {
+        if !names.contains(&s.backend.as_str()) {
+            names.push(&s.backend);
+        }
+    }
+    names.join(" + ")
+}
+
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    }
 }

@@ -12,6 +12,8 @@ use crate::run_dir::files::{self, CHECKPOINT, CURVES, SUMMARY};
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::summary::{summarize, Summary};
 use crate::run_dir::{Checkpoint, CurvesWriter};
+use crate::shard::Shard;
+use crate::signals;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -35,6 +37,8 @@ pub struct TrainOptions {
     pub command: Option<String>,
     /// Keep earlier blocks of some worlds in snapshots.bin (a resume keeps what its run did).
     pub snapshots: Option<SnapshotPlan>,
+    /// Which part of the config's batch to run (crate::shard); a resume reads its own.
+    pub shard: Shard,
 }
 
 /// Which blocks and worlds a run keeps in snapshots.bin.
@@ -59,6 +63,7 @@ impl TrainOptions {
             checkpoint_every: 60.0,
             command: None,
             snapshots: None,
+            shard: Shard::WHOLE,
         }
     }
 
@@ -77,11 +82,15 @@ pub enum Outcome {
     Finished(Summary),
     /// Stopped at `until` with this many trials; `resume` continues.
     Stopped { trials: u32 },
+    /// Stopped by `signal` (crate::signals) with a checkpoint at this many trials (0: none,
+    /// the run stopped before its first block); `resume` continues.
+    Interrupted { trials: u32, signal: i32 },
 }
 
 /// Runs the config's batch from the start into a new run directory.
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
-    let batch = Batch::from_config(config)?;
+    crate::memory::check(config, opts.shard, false)?;
+    let batch = Batch::shard(config, opts.shard)?;
     files::prepare_dir(&opts.out, opts.force)?;
     let _lock = files::lock_dir(&opts.out)?;
     // Checked again under the lock: a run may have filled the directory in between.
@@ -93,6 +102,9 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     files::remove_outputs(&opts.out)?;
     opts.record_command(false)?;
     files::write_config(&opts.out, config)?;
+    if !opts.shard.is_whole() {
+        opts.shard.save(&opts.out)?;
+    }
     let curves = CurvesWriter::create(&opts.out.join(CURVES), &batch.axes)?;
     let start = Checkpoint {
         config: config.to_toml(),
@@ -123,6 +135,11 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
     if !path.exists() && dir.join(CURVES).exists() {
         return Err(RunDirError::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() }.into());
+    }
+    let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);
+    // The memory check reads the run's config.toml: the checkpoint itself is as large as the batch.
+    if let Ok(Some(config)) = files::read_config(dir) {
+        crate::memory::check(&config, shard, true)?;
     }
     let _lock = if path.exists() { Some(files::lock_dir(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
@@ -159,7 +176,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     if done == was && done % config.run.test_every != 0 {
         eprintln!("note: the run ended off the test_every grid ({done} trials, test_every {}); its blocks from here on differ from a fresh run of {} trials", config.run.test_every, config.run.trials);
     }
-    let batch = Batch::from_config(&config)?;
+    let batch = Batch::shard(&config, shard)?;
     let last = ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string();
     let kind = opts.backend.unwrap_or(if last.starts_with("cpu") { BackendKind::Cpu } else { BackendKind::Gpu });
     let mut backend = backend::create(kind, batch.grids, batch.params())?;
@@ -202,10 +219,18 @@ fn run(
     let mut last_checkpoint = Instant::now();
     let mut checkpoint_cost = 0.0f64;
     let mut done = at.trials();
-    while done < stop {
+    let mut block_cost: Option<f64> = None;
+    let mut interrupted = signals::requested();
+    while done < stop && interrupted.is_none() {
         let before = done;
         done = (done + run.test_every).min(run.trials);
-        let metrics = backend.run_block(BlockSpec { train_target: done, test_trials: run.test_trials })?;
+        let t = Instant::now();
+        signals::block_started(block_cost.map(|b| std::time::Duration::from_secs_f64(b + checkpoint_cost)));
+        let metrics = backend.run_block(BlockSpec { train_target: done, test_trials: run.test_trials });
+        signals::block_ended();
+        let metrics = metrics?;
+        block_cost = Some(t.elapsed().as_secs_f64());
+        interrupted = signals::requested();
         let rows: Vec<BlockRow> = metrics.iter().map(BlockRow::from_metrics).collect();
         curves.write_block(batch, done, &rows)?;
         for (series, r) in at.perf.iter_mut().zip(&rows) {
@@ -224,7 +249,7 @@ fn run(
         let every = if opts.checkpoint_every == 0.0 { 0.0 } else { opts.checkpoint_every.max(10.0 * checkpoint_cost) };
         // The first block of a run is always saved: a run killed early can still resume.
         let due = last_checkpoint.elapsed().as_secs_f64() >= every || at.states.is_empty();
-        if due || done >= stop {
+        if due || done >= stop || interrupted.is_some() {
             let t = Instant::now();
             at.curves_bytes = curves.bytes()?;
             at.wall_seconds = wall_before + start.elapsed().as_secs_f64();
@@ -242,6 +267,9 @@ fn run(
         }
     }
     progress.finish();
+    if let Some(signal) = interrupted.filter(|_| done < run.trials) {
+        return Ok(Outcome::Interrupted { trials: at.trials(), signal });
+    }
     if done < run.trials {
         return Ok(Outcome::Stopped { trials: done });
     }
@@ -268,7 +296,7 @@ fn flag_divergence(batch: &Batch, at: &mut Checkpoint, trials: u32, finite: &[bo
     let describe = |i: usize| {
         let w = &batch.worlds[i];
         let axes: String = batch.axes.iter().zip(batch.axis_values(i)).map(|(k, v)| format!(", {k} = {v}")).collect();
-        format!("world {i} ({}, seed {}{axes})", w.condition, w.seed)
+        format!("world {} ({}, seed {}{axes})", w.index, w.condition, w.seed)
     };
     let named: Vec<String> = new.iter().take(5).map(|&i| describe(i)).collect();
     let more = if new.len() > 5 { format!(" and {} more", new.len() - 5) } else { String::new() };

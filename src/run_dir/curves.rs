@@ -74,7 +74,7 @@ impl CurvesWriter {
             .zip(rows)
             .enumerate()
             .map(|(i, (w, r))| Row {
-                world: i,
+                world: w.index,
                 condition: w.condition,
                 seed: w.seed,
                 trial,

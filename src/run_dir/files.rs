@@ -20,6 +20,8 @@ pub const CHECKPOINT: &str = "checkpoint.bin";
 pub const CHECKPOINT_TMP: &str = "checkpoint.bin.tmp";
 /// Chosen worlds' weights at earlier blocks, for `render --from-block` (`snapshots`).
 pub const SNAPSHOTS: &str = "snapshots.bin";
+/// Which part of a batch the run is (`--shard K/N`; crate::shard reads and writes it).
+pub const SHARD: &str = "shard.toml";
 /// The lock a process holds on a run directory while it writes it.
 pub const LOCK: &str = ".cumulearn.lock";
 /// How the names of the figures `plot` writes start (each as .svg and .png); `trial_` are
@@ -74,7 +76,8 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
     let entries = fs::read_dir(dir).map_err(|source| Error::Read { path: dir.to_path_buf(), source })?;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let ours = [COMMAND, CONFIG, CURVES, SUMMARY, CHECKPOINT, CHECKPOINT_TMP, SNAPSHOTS].contains(&name.as_str());
+        let ours =
+            [COMMAND, CONFIG, CURVES, SUMMARY, CHECKPOINT, CHECKPOINT_TMP, SNAPSHOTS, SHARD].contains(&name.as_str());
         if ours || is_figure(&name) {
             remove_file(&e.path())?;
         }

@@ -93,7 +93,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
         .iter()
         .enumerate()
         .map(|(i, w)| WorldSummary {
-            world: i,
+            world: w.index,
             condition: w.condition,
             seed: w.seed,
             axes: batch.axes.iter().cloned().zip(batch.axis_values(i)).collect(),
