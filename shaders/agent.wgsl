@@ -306,16 +306,61 @@ fn total(r: Reinforcement) -> f32 {
     return r.extrinsic + r.sensors[0] + r.sensors[1] + r.sensors[2];
 }
 
-// `sensors`: the sensors A_S at t; `predicted`: O_S(t-1); `eaten`, `grasp`: of the last action.
-fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, eaten: bool, grasp: bool) -> Reinforcement {
+// `sensors`: the sensors A_S at t; `predicted`: O_S(t-1); `progress`: each sensor's
+// `learning_progress` (paid in the progress condition); `eaten`, `grasp`: of the last action.
+fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32, 3>, eaten: bool, grasp: bool) -> Reinforcement {
     var act = sensors;
     var pred = predicted;
+    var lp = progress;
     var r = Reinforcement(select(0.0, p.learning.Re, eaten) - select(0.0, p.agent.grasp_cost, grasp), array<f32, 3>());
     if p.condition != CONDITION_EXTRINSIC {
         for (var k = 0u; k < 3u; k++) {
             let a = f32(act[k]);
-            r.sensors[k] = select(a, max(a - pred[k], 0.0), p.condition == CONDITION_INTRINSIC);
+            if p.condition == CONDITION_INTRINSIC {
+                r.sensors[k] = max(a - pred[k], 0.0);
+            } else if p.condition == CONDITION_PROGRESS {
+                r.sensors[k] = a * lp[k];
+            } else {
+                r.sensors[k] = a;
+            }
         }
     }
     return r;
+}
+
+// --- reinforcement.rs: learning progress (beyond the paper) ---
+
+// The relative learning progress of one predictor: max(0, 1 - fast / slow), 0 before any
+// event, written as (slow - fast) / slow (exact difference, no rounded ratio).
+fn relative_progress(fast: f32, slow: f32) -> f32 {
+    if slow > 0.0 {
+        return max((slow - fast) / slow, 0.0);
+    }
+    return 0.0;
+}
+
+// Each sensor's learning progress from the running averages in the state.
+fn learning_progress() -> array<f32, 3> {
+    return array<f32, 3>(
+        relative_progress(s.error_fast[0], s.error_slow[0]),
+        relative_progress(s.error_fast[1], s.error_slow[1]),
+        relative_progress(s.error_fast[2], s.error_slow[2]),
+    );
+}
+
+// After a training transition into a state where sensor k fired: its prediction error
+// |A_k - O_k(t-1)| enters the fast and the slow running average (the mean of the first
+// events until their count reaches the time constant, then an exponential average).
+fn track_errors(sensors: array<bool, 3>) {
+    let lp = p.learning;
+    var act = sensors;
+    for (var k = 0u; k < 3u; k++) {
+        if act[k] {
+            s.fired[k] += 1u;
+            let n = f32(s.fired[k]);
+            let e = abs(1.0 - s.pred[k]);
+            s.error_fast[k] += (e - s.error_fast[k]) / min(n, lp.progress_fast);
+            s.error_slow[k] += (e - s.error_slow[k]) / min(n, lp.progress_slow);
+        }
+    }
 }

@@ -45,13 +45,15 @@ fn step() {
     let wp = p.world;
     let lp = p.learning;
     var learning = s.phase == PHASE_TRAIN;
-    var sen = sense(wp);
+    var sen = observe();
     var act = array<bool, 3>(sen.fovea_food, sen.fovea_distr, sen.touch);
     var r = 0.0;
     if s.has_prev == 1u {
-        let parts = signal(act, s.pred, s.event == EVENT_EATEN, s.grasp == 1u);
+        let parts = signal(act, s.pred, learning_progress(), s.event == EVENT_EATEN, s.grasp == 1u);
         r = total(parts);
-        if !learning {
+        if learning {
+            track_errors(act);
+        } else {
             m.r_food += parts.sensors[PRED_FOOD];
             m.r_distr += parts.sensors[PRED_DISTR];
             m.r_touch += parts.sensors[PRED_TOUCH];
@@ -73,7 +75,7 @@ fn step() {
         if s.block_done == 1u {
             return;
         }
-        sen = sense(wp);
+        sen = observe();
         // The new trial may be of the other phase (the first test trial of a block).
         learning = s.phase == PHASE_TRAIN;
     }

@@ -80,6 +80,25 @@ fn sense(w: WorldParams) -> Senses {
     );
 }
 
+// --- world.rs: the flickering distractor (beyond the paper) ---
+
+// Whether the distractor is hidden at this step of this trial (`world.distractor_flicker`):
+// a draw of its own stream. Off (0) draws nothing.
+fn distractor_hidden() -> bool {
+    let f = p.world.distractor_flicker;
+    return f > 0.0 && unit(draw(p.seed, s.trial, s.step, STREAM_FLICKER).x) < f;
+}
+
+// What the robot senses at this step: `sense`, with the distractor's fovea sensor off while
+// it flickers out. The distractor stays where it is.
+fn observe() -> Senses {
+    var sen = sense(p.world);
+    sen.fovea_distr = sen.fovea_distr && !distractor_hidden();
+    return sen;
+}
+
+// --- world.rs (continued) ---
+
 // Places food, eye and hand for the trial `s.trial`, redrawn until nothing overlaps (at most
 // MAX_RESET_ATTEMPTS draws). Returns the number of draws it took.
 fn reset() -> u32 {

@@ -6,7 +6,7 @@ use crate::error::{ConfigError, Error, Result};
 use crate::model::geometry;
 use crate::records::{
     AgentParams, Grids, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC,
-    CONDITION_SUB_TASKS,
+    CONDITION_PROGRESS, CONDITION_SUB_TASKS,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -14,23 +14,29 @@ use std::path::Path;
 /// The paper's experiment, embedded so `cumulearn train` needs no file.
 pub const PAPER_TOML: &str = include_str!("../configs/paper.toml");
 
-/// A composition of the reinforcement signal (paper §2.2).
+/// A composition of the reinforcement signal: the paper's three (§2.2), and `progress`, which
+/// pays each sensor's learning progress instead of its prediction error (docs/model.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Condition {
     Extrinsic,
     SubTasks,
     Intrinsic,
+    Progress,
 }
 
 impl Condition {
-    pub const ALL: [Condition; 3] = [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic];
+    pub const ALL: [Condition; 4] =
+        [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic, Condition::Progress];
+    /// The paper's conditions (the default `run.conditions`).
+    pub const PAPER: [Condition; 3] = [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic];
 
     pub fn id(self) -> u32 {
         match self {
             Condition::Extrinsic => CONDITION_EXTRINSIC,
             Condition::SubTasks => CONDITION_SUB_TASKS,
             Condition::Intrinsic => CONDITION_INTRINSIC,
+            Condition::Progress => CONDITION_PROGRESS,
         }
     }
 
@@ -39,6 +45,7 @@ impl Condition {
             Condition::Extrinsic => "extrinsic",
             Condition::SubTasks => "sub-tasks",
             Condition::Intrinsic => "intrinsic",
+            Condition::Progress => "progress",
         }
     }
 }
@@ -325,6 +332,14 @@ pub fn validate_params(p: &Params) -> Result<()> {
     if w.joint_min >= w.joint_max {
         return Err(out_of_range("world.joint_max", w.joint_max as f64, "must exceed world.joint_min"));
     }
+    let l = &p.learning;
+    if l.progress_slow <= l.progress_fast {
+        return Err(out_of_range(
+            "learning.progress_slow",
+            l.progress_slow as f64,
+            &format!("must exceed learning.progress_fast ({})", l.progress_fast),
+        ));
+    }
     if w.fovea > w.retina {
         return Err(out_of_range(
             "world.fovea",
@@ -377,7 +392,8 @@ mod tests {
         assert_eq!(c.run.trials, 500_000);
         assert_eq!(c.learning.Re, 15.0);
         assert_eq!(c.learning.eta_p, 0.00008);
-        assert_eq!(c.run.conditions, Condition::ALL.to_vec());
+        assert_eq!(c.run.conditions, Condition::PAPER.to_vec());
+        assert_eq!(c.world.distractor_flicker, 0.0, "the paper's distractor never flickers");
     }
 
     #[test]
@@ -421,13 +437,24 @@ mod tests {
             ("learning.gamma_p=1.5", "a discount factor lies in [0, 1]"),
             ("grids.arm_grid=4", "a grid needs 5 to 1024 preferred values per dimension"),
             ("grids.predictor_grid=2000", "a grid needs 5 to 1024"),
+            ("world.distractor_flicker=1.5", "a probability lies in [0, 1]"),
+            ("world.distractor_flicker=-0.1", "a probability lies in [0, 1]"),
+            ("learning.progress_fast=0.5", "a time constant in events is at least 1"),
+            ("learning.progress_slow=10", "must exceed learning.progress_fast"),
         ] {
             let key = arg.split('=').next().unwrap();
             let e = msg(arg).unwrap_or_else(|| panic!("{arg} was accepted"));
             assert!(e.contains(&format!("`{key}`")) && e.contains(why), "{arg}: {e}");
         }
         // In range, or unbounded: accepted.
-        for arg in ["learning.Re=-3", "learning.gamma_p=1", "agent.grasp_threshold=-2", "grids.arm_grid=5"] {
+        for arg in [
+            "learning.Re=-3",
+            "learning.gamma_p=1",
+            "agent.grasp_threshold=-2",
+            "grids.arm_grid=5",
+            "world.distractor_flicker=1",
+            "run.conditions=[\"progress\"]",
+        ] {
             assert_eq!(msg(arg), None, "{arg}");
         }
     }

@@ -1,4 +1,4 @@
-//! The paper's experiments as named configs (in `configs/`, embedded so the binary runs
+//! The paper's experiments (and `noisy-distractor`, beyond it) as named configs (in `configs/`, embedded so the binary runs
 //! them from anywhere): `cumulearn reproduce <name>`.
 
 use crate::config::{parse_override, Config};
@@ -6,7 +6,7 @@ use crate::error::{ConfigError, Result};
 use std::path::PathBuf;
 
 /// (name, config text).
-pub const EXPERIMENTS: [(&str, &str); 7] = [
+pub const EXPERIMENTS: [(&str, &str); 8] = [
     ("fig3", include_str!("../configs/fig3.toml")),
     ("fig6", include_str!("../configs/fig6.toml")),
     ("sens-geometry", include_str!("../configs/sens-geometry.toml")),
@@ -14,6 +14,7 @@ pub const EXPERIMENTS: [(&str, &str); 7] = [
     ("sens-hand", include_str!("../configs/sens-hand.toml")),
     ("sens-fovea", include_str!("../configs/sens-fovea.toml")),
     ("sens-test-noise", include_str!("../configs/sens-test-noise.toml")),
+    ("noisy-distractor", include_str!("../configs/noisy-distractor.toml")),
 ];
 
 /// The experiments' names, in the order of `EXPERIMENTS`.

@@ -38,7 +38,9 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
             out,
             &format!("fig3_performance{}", place.suffix),
         )?);
-        for (fig, condition) in [(4, Condition::SubTasks), (5, Condition::Intrinsic)] {
+        // Fig. 5's measures for the progress condition too (beyond the paper).
+        let behaviour = [(4, Condition::SubTasks), (5, Condition::Intrinsic), (5, Condition::Progress)];
+        for (fig, condition) in behaviour {
             if let Some(group) = at.iter().find(|g| g.condition == condition) {
                 written.extend(save(
                     &Behaviour { group, place: &place, smooth },
@@ -145,12 +147,13 @@ fn running_mean(xs: &[f64], window: usize) -> Vec<f64> {
     (0..xs.len()).map(|i| mean(&xs[(i + 1).saturating_sub(window.max(1))..=i])).collect()
 }
 
-/// The three conditions, distinct in every figure (Okabe–Ito colours, safe for colour blindness).
+/// The four conditions, distinct in every figure (Okabe–Ito colours, safe for colour blindness).
 fn condition_colour(c: Condition) -> RGBColor {
     match c {
         Condition::Extrinsic => RGBColor(204, 121, 167),
         Condition::SubTasks => RGBColor(230, 159, 0),
         Condition::Intrinsic => RGBColor(0, 114, 178),
+        Condition::Progress => RGBColor(0, 158, 115),
     }
 }
 

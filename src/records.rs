@@ -129,6 +129,10 @@ pub enum Bound {
     Positive,
     /// In [0, 1]: a discount factor.
     Discount,
+    /// In [0, 1]: a probability.
+    Probability,
+    /// At least 1: a time constant counted in events.
+    Events,
     /// A grid's preferred values per dimension: the code's window (`rbf::WIN`) to 1024.
     Grid,
 }
@@ -140,6 +144,8 @@ impl Bound {
     pub const nonneg: Bound = Bound::NonNeg;
     pub const positive: Bound = Bound::Positive;
     pub const discount: Bound = Bound::Discount;
+    pub const probability: Bound = Bound::Probability;
+    pub const events: Bound = Bound::Events;
     pub const grid: Bound = Bound::Grid;
 
     /// Why `v` is out of this range, or `None` where it is in.
@@ -150,6 +156,8 @@ impl Bound {
             Bound::NonNeg if v < 0.0 => Some("must not be negative".into()),
             Bound::Positive if v <= 0.0 => Some("must be positive".into()),
             Bound::Discount if !(0.0..=1.0).contains(&v) => Some("a discount factor lies in [0, 1]".into()),
+            Bound::Probability if !(0.0..=1.0).contains(&v) => Some("a probability lies in [0, 1]".into()),
+            Bound::Events if v < 1.0 => Some("a time constant in events is at least 1".into()),
             Bound::Grid if !(win..=1024.0).contains(&v) => {
                 Some(format!("a grid needs {win} to 1024 preferred values per dimension"))
             }
@@ -277,6 +285,9 @@ section! {
         joint_max_step: f32 [positive],
         /// Time-out: a trial ends after this many steps.
         max_steps: u32 [positive],
+        /// Beyond the paper: the probability that the distractor is not seen at a step (its
+        /// fovea sensor reads 0 even when foveated); 0, the paper's world, switches it off.
+        distractor_flicker: f32 [probability],
     }
 }
 
@@ -320,13 +331,19 @@ section! {
         gamma_p: f32 [discount],
         /// Learning rate of the predictors.
         eta_p: f32 [nonneg],
+        /// Beyond the paper (the `progress` condition): time constants, in firing events of a
+        /// sensor, of the fast and the slow running average of its prediction error.
+        progress_fast: f32 [events],
+        progress_slow: f32 [events],
     }
 }
 
-/// The three compositions of the reinforcement signal (paper §2.2).
+/// The three compositions of the reinforcement signal (paper §2.2), and a fourth beyond the
+/// paper: each sensor's reinforcement is its predictor's learning progress.
 pub const CONDITION_EXTRINSIC: u32 = 0;
 pub const CONDITION_SUB_TASKS: u32 = 1;
 pub const CONDITION_INTRINSIC: u32 = 2;
+pub const CONDITION_PROGRESS: u32 = 3;
 
 shared! {
     /// Everything one world needs: a sweep is a batch of these.
@@ -431,6 +448,11 @@ shared! {
         value: [f32; 2],
         /// Predictions O_p(t-1) (food fovea, distractor fovea, touch).
         pred: [f32; 3],
+        /// Per sensor: training steps at which it fired so far, and the fast and slow running
+        /// averages of the prediction error 1 - O_p(t-1) at them (`reinforcement::track_errors`).
+        fired: [u32; 3],
+        error_fast: [f32; 3],
+        error_slow: [f32; 3],
     }
 }
 

@@ -10,6 +10,8 @@ pub const STREAM_GRASP: u32 = 1;
 pub const STREAM_RESET: u32 = 2;
 pub const STREAM_RESET_ARM: u32 = 3;
 pub const STREAM_INIT: u32 = 4;
+/// Whether the distractor is seen at a step (`world.distractor_flicker`).
+pub const STREAM_FLICKER: u32 = 5;
 
 /// The linear congruential step that opens each pcg4d round (injected into the WGSL).
 pub const PCG_MUL: u32 = 1664525;

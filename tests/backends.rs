@@ -7,9 +7,10 @@ use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuOptions};
 use cumulearn::backend::Backend;
 use cumulearn::batch::Batch;
 use cumulearn::bench::bench_batch;
-use cumulearn::config::Config;
+use cumulearn::config::{Condition, Config};
 use cumulearn::metrics::BlockRow;
 use cumulearn::model::agent::{Grids, N_PRED};
+use cumulearn::model::step;
 use cumulearn::records::{BlockMetrics, BlockSpec, WorldState, PHASE_TRAIN};
 use std::sync::Mutex;
 
@@ -226,7 +227,7 @@ fn gpu_refuses_a_batch_over_the_binding_limit() {
     let options = GpuOptions { max_binding_bytes: Some(120_000), ..GpuOptions::for_adapter(&device.info) };
     let err = GpuBackend::on(device, batch.grids, batch.params(), options)
         .err()
-        .expect("600 worlds' states need 134,400 bytes");
+        .expect("600 worlds' states need 153,600 bytes");
     let msg = err.to_string();
     let largest = 120_000 / std::mem::size_of::<WorldState>();
     assert!(
@@ -248,6 +249,8 @@ struct Comparison {
     /// tolerance, among the others.
     worst_weight: f32,
     worst_vs_tolerance: f32,
+    /// The world of `worst_vs_tolerance`.
+    worst_world: usize,
 }
 
 fn counts(m: &BlockMetrics) -> [u32; 10] {
@@ -265,7 +268,7 @@ fn counts(m: &BlockMetrics) -> [u32; 10] {
     ]
 }
 
-fn discrete(s: &WorldState) -> [u32; 14] {
+fn discrete(s: &WorldState) -> [u32; 17] {
     [
         s.held,
         s.step,
@@ -281,6 +284,9 @@ fn discrete(s: &WorldState) -> [u32; 14] {
         s.saw_distr,
         s.touched,
         s.touch_in,
+        s.fired[0],
+        s.fired[1],
+        s.fired[2],
     ]
 }
 
@@ -298,6 +304,8 @@ fn floats(s: &WorldState) -> Vec<f32> {
         &s.arm_on[..],
         &s.value[..],
         &s.pred[..],
+        &s.error_fast[..],
+        &s.error_slow[..],
     ]
     .concat()
 }
@@ -354,7 +362,10 @@ fn compare(
                 let d = (x - y).abs();
                 let tol = RTOL * x.abs().max(y.abs()) + ATOL * scale;
                 c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
-                c.worst_vs_tolerance = c.worst_vs_tolerance.max(if tol > 0.0 { d / tol } else { d });
+                let vs = if tol > 0.0 { d / tol } else { d };
+                if vs > c.worst_vs_tolerance {
+                    (c.worst_vs_tolerance, c.worst_world) = (vs, i);
+                }
                 if d > tol {
                     bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
                     break;
@@ -406,6 +417,47 @@ fn gpu_matches_cpu_after_2000_learning_steps() {
         c.worst_vs_tolerance
     );
     // A float difference can flip a threshold (docs/gpu.md); one world in 64 may diverge.
+    assert!(c.diverged.len() <= 1, "worlds whose events differ: {:?}", c.diverged);
+    assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
+}
+
+#[test]
+fn gpu_matches_cpu_with_progress_and_a_flickering_distractor() {
+    let Some(_gpu) = gpu_test("gpu_matches_cpu_with_progress_and_a_flickering_distractor") else { return };
+    // The four conditions in the paper's world and with the distractor unseen half the time,
+    // 3 seeds each.
+    let mut config = Config::paper();
+    config.run.conditions = Condition::ALL.to_vec();
+    config.run.seeds = 3;
+    config.sweep.axes.insert("world.distractor_flicker".into(), vec![0.0, 0.5]);
+    config.learning.progress_fast = 50.0;
+    config.learning.progress_slow = 1000.0;
+    let batch = Batch::from_config(&config).unwrap();
+    // Fresh worlds given a history: every sensor has fired 1,000 times with an error that
+    // was falling (0.8 on the slow average, 0.2 on the fast), so that progress is paid from
+    // the start (a fresh predictor's error at first rises, and pays none).
+    let mut states: Vec<WorldState> = batch.params().iter().map(step::init_world).collect();
+    for s in &mut states {
+        s.block_done = 1;
+        (s.fired, s.error_fast, s.error_slow) = ([1000; 3], [0.2; 3], [0.8; 3]);
+    }
+    let weights = vec![0.0; batch.worlds.len() * batch.grids.weights_per_world()];
+    let (mut a, mut b) = (cpu(&batch), gpu(&batch));
+    a.load(&states, &weights).unwrap();
+    b.load(&states, &weights).unwrap();
+    let (c, m, _) = compare(&batch.grids, a.as_mut(), b.as_mut(), &[BlockSpec { train_target: 40, test_trials: 5 }]);
+    eprintln!(
+        "{} worlds with progress and flicker: {} diverged {:?}; worst weight difference {:e} S, {:.3} of the tolerance (world {})",
+        batch.worlds.len(),
+        c.diverged.len(),
+        c.diverged,
+        c.worst_weight,
+        c.worst_vs_tolerance,
+        c.worst_world
+    );
+    // The comparison saw progress paid in the tests.
+    let progress = |i: usize| batch.worlds[i].condition == Condition::Progress;
+    assert!((0..batch.worlds.len()).any(|i| progress(i) && m[0][i].r_food + m[0][i].r_distr + m[0][i].r_touch > 0.0));
     assert!(c.diverged.len() <= 1, "worlds whose events differ: {:?}", c.diverged);
     assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
 }

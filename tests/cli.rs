@@ -201,9 +201,34 @@ fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
     assert!(o.status.success() && stderr(&o).contains("600 trials each"), "{}", stderr(&o));
     let o = cumulearn(&["resume", dir.path().to_str().unwrap(), "-q"]);
     assert!(!o.status.success() && stderr(&o).contains("checkpoint.bin"), "{}", stderr(&o));
-    std::fs::write(stopped.join("checkpoint.bin"), b"CUMULCK2 and then garbage").unwrap();
+    std::fs::write(stopped.join("checkpoint.bin"), b"CUMULCK3 and then garbage").unwrap();
     let o = cumulearn(&["resume", stopped.to_str().unwrap(), "--trials", "3000", "-q"]);
     assert!(!o.status.success() && stderr(&o).contains("corrupt"), "{}", stderr(&o));
+}
+
+#[test]
+fn the_paper_conditions_give_the_curves_they_gave_before_the_flicker_and_progress() {
+    // tests/data/paper-2000-trials-2-seeds.csv was written by cumulearn before the flickering
+    // distractor and the progress condition existed, with the same command: with the flicker
+    // off (the default), the paper's three conditions must not change by a digit.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = cumulearn(&[
+        "train",
+        "--trials",
+        "2000",
+        "--seeds",
+        "2",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let now = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    let before = include_str!("data/paper-2000-trials-2-seeds.csv");
+    assert!(now == before, "curves.csv changed:\n{now}\nwas\n{before}");
 }
 
 #[test]

@@ -121,6 +121,9 @@ fn shared_structs_have_the_rust_layout() {
                 arm_on,
                 value,
                 pred,
+                fired,
+                error_fast,
+                error_slow,
             }),
         ),
         (

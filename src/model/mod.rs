@@ -1,7 +1,7 @@
 //! The model of the paper, defined once as plain functions: the CPU backend calls them and
 //! the shaders in `shaders/` mirror them line for line.
 //!
-//! Data flow of one step (model-spec §5): `world::sense` → `reinforcement::signal` →
+//! Data flow of one step (model-spec §5): `world::observe` → `reinforcement::signal` →
 //! `agent` TD updates for t-1 → actors choose a_t → predictors predict → `world::apply`.
 //! `step::step` strings them together with the trial protocol.
 

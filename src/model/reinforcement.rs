@@ -1,7 +1,10 @@
-//! The one reinforcement signal of each condition (paper §2.2, model-spec §3).
+//! The one reinforcement signal of each condition (paper §2.2, model-spec §3), and the
+//! learning progress the `progress` condition pays instead (beyond the paper; docs/model.md).
 //! Mirrored in `shaders/agent.wgsl`.
 
-use crate::records::{Params, CONDITION_EXTRINSIC, CONDITION_INTRINSIC};
+use crate::records::{
+    LearningParams, Params, WorldState, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_PROGRESS,
+};
 
 /// The parts of R_t: the sensor sources are kept apart for the metrics (R-Food, R-Distr,
 /// R-Touch).
@@ -20,8 +23,16 @@ impl Reinforcement {
 }
 
 /// `active`: the sensors A_S at t; `predicted`: the predictions O_S(t-1) made before the
-/// movement; `eaten`: the last action ate the food; `grasp`: it had grasp on.
-pub fn signal(p: &Params, active: [bool; 3], predicted: [f32; 3], eaten: bool, grasp: bool) -> Reinforcement {
+/// movement; `progress`: each sensor's `learning_progress` (paid in the progress condition);
+/// `eaten`: the last action ate the food; `grasp`: it had grasp on.
+pub fn signal(
+    p: &Params,
+    active: [bool; 3],
+    predicted: [f32; 3],
+    progress: [f32; 3],
+    eaten: bool,
+    grasp: bool,
+) -> Reinforcement {
     let mut r = Reinforcement {
         extrinsic: if eaten { p.learning.Re } else { 0.0 } - if grasp { p.agent.grasp_cost } else { 0.0 },
         sensors: [0.0; 3],
@@ -29,20 +40,70 @@ pub fn signal(p: &Params, active: [bool; 3], predicted: [f32; 3], eaten: bool, g
     if p.condition != CONDITION_EXTRINSIC {
         for s in 0..3 {
             let a = active[s] as u32 as f32;
-            r.sensors[s] = if p.condition == CONDITION_INTRINSIC { (a - predicted[s]).max(0.0) } else { a };
+            r.sensors[s] = if p.condition == CONDITION_INTRINSIC {
+                (a - predicted[s]).max(0.0)
+            } else if p.condition == CONDITION_PROGRESS {
+                a * progress[s]
+            } else {
+                a
+            };
         }
     }
     r
+}
+
+/// The relative learning progress of one predictor: how far the fast running average of its
+/// error lies below the slow one, `max(0, 1 - fast / slow)`, in [0, 1]; 0 while the error
+/// does not fall (and before any event). Written as `(slow - fast) / slow`: the difference of
+/// two close averages is exact in floating point, where `1 - fast / slow` would round the
+/// ratio first and lose the digits of a small progress.
+pub fn relative_progress(fast: f32, slow: f32) -> f32 {
+    if slow > 0.0 {
+        ((slow - fast) / slow).max(0.0)
+    } else {
+        0.0
+    }
+}
+
+/// Each sensor's learning progress from the running averages in the state.
+pub fn learning_progress(s: &WorldState) -> [f32; 3] {
+    std::array::from_fn(|k| relative_progress(s.error_fast[k], s.error_slow[k]))
+}
+
+/// After a training transition into a state where sensor k fired (A_k = 1): its prediction
+/// error |A_k - O_k(t-1)| enters the fast and the slow running average. Each is the plain
+/// mean of the first events until their count reaches its time constant, then an
+/// exponential average with that time constant: both start at the first error, with no
+/// initial value to choose, and are equal (no progress) for the first `progress_fast` events.
+pub fn track_errors(lp: &LearningParams, s: &mut WorldState, active: [bool; 3]) {
+    for k in 0..3 {
+        if active[k] {
+            s.fired[k] = s.fired[k].wrapping_add(1);
+            let n = s.fired[k] as f32;
+            let e = (1.0 - s.pred[k]).abs();
+            s.error_fast[k] += (e - s.error_fast[k]) / n.min(lp.progress_fast);
+            s.error_slow[k] += (e - s.error_slow[k]) / n.min(lp.progress_slow);
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::records::{CONDITION_EXTRINSIC as EX, CONDITION_INTRINSIC as IN, CONDITION_SUB_TASKS as SUB};
+    use crate::records::{
+        CONDITION_EXTRINSIC as EX, CONDITION_INTRINSIC as IN, CONDITION_PROGRESS as PR, CONDITION_SUB_TASKS as SUB,
+    };
+    use crate::rng::{draw, unit};
+    use bytemuck::Zeroable;
 
     fn p(condition: u32) -> Params {
         Config::paper().params(condition, 1)
+    }
+
+    /// `signal` without learning progress, as the paper's conditions see it.
+    fn signal(p: &Params, active: [bool; 3], predicted: [f32; 3], eaten: bool, grasp: bool) -> Reinforcement {
+        super::signal(p, active, predicted, [0.0; 3], eaten, grasp)
     }
 
     #[test]
@@ -73,5 +134,95 @@ mod tests {
             let r = signal(&p(IN), [k % 2 == 0, k % 3 == 0, k % 5 == 0], [pred; 3], false, false);
             assert!(r.sensors.iter().all(|&x| x >= 0.0));
         }
+    }
+
+    #[test]
+    fn the_paper_conditions_ignore_the_progress() {
+        for c in [EX, SUB, IN] {
+            for k in 0..50 {
+                let active = [k % 2 == 0, k % 3 == 0, k % 5 == 0];
+                let pred = [k as f32 / 50.0, 0.3, 0.9];
+                let with = super::signal(&p(c), active, pred, [0.7, 0.2, 1.0], k % 7 == 0, k % 4 == 0);
+                assert_eq!(with, signal(&p(c), active, pred, k % 7 == 0, k % 4 == 0), "condition {c}");
+            }
+        }
+    }
+
+    #[test]
+    fn progress_pays_the_progress_of_the_active_sensors() {
+        let r = super::signal(&p(PR), [true, false, true], [0.9, 0.1, 0.2], [0.25, 0.5, 0.0], true, true);
+        assert_eq!(r.sensors, [0.25, 0.0, 0.0]);
+        assert!((r.extrinsic - (15.0 - 0.0001)).abs() < 1e-6);
+        assert_eq!(relative_progress(0.3, 0.4), (0.4 - 0.3) / 0.4);
+        assert_eq!(relative_progress(0.5, 0.4), 0.0, "a rising error is no progress");
+        assert_eq!(relative_progress(0.0, 0.0), 0.0, "no event yet");
+        assert_eq!(relative_progress(0.0, 0.5), 1.0);
+    }
+
+    /// Feeds `events` firings of the food sensor with errors `error(i)` to fresh averages
+    /// with time constants `taus`; returns the food sensor's progress after each.
+    fn progress_over(taus: (f32, f32), events: u32, error: impl Fn(u32) -> f32) -> Vec<f32> {
+        let mut lp = Config::paper().learning;
+        (lp.progress_fast, lp.progress_slow) = taus;
+        let mut s = WorldState::zeroed();
+        (0..events)
+            .map(|i| {
+                s.pred = [1.0 - error(i), 0.5, 0.5];
+                track_errors(&lp, &mut s, [true, false, false]);
+                learning_progress(&s)[0]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn averages_start_as_means_and_only_fired_sensors_count() {
+        let mut lp = Config::paper().learning;
+        (lp.progress_fast, lp.progress_slow) = (2.0, 4.0);
+        let mut s = WorldState::zeroed();
+        for (i, e) in [0.5f32, 0.25, 0.75, 0.5, 0.5].into_iter().enumerate() {
+            s.pred = [1.0 - e, 0.2, 0.6];
+            track_errors(&lp, &mut s, [true, i == 0, false]);
+        }
+        assert_eq!(s.fired, [5, 1, 0]);
+        // Fast: 0.5, then the mean 0.375, then halfway each time: 0.5625, 0.53125, 0.515625.
+        assert_eq!(s.error_fast[0], 0.515625);
+        // Slow: the mean of the first four (0.5), then a quarter of the way to 0.5.
+        assert_eq!(s.error_slow[0], 0.5);
+        assert_eq!((s.error_fast[1], s.error_slow[1]), (0.8, 0.8));
+        assert_eq!((s.error_fast[2], s.error_slow[2]), (0.0, 0.0));
+        assert_eq!(learning_progress(&s), [0.0; 3]);
+    }
+
+    #[test]
+    fn progress_is_positive_while_the_error_falls_and_vanishes_when_it_is_stationary() {
+        let taus = (10.0, 100.0);
+        // A constant error: no progress, exactly, from the first event on.
+        assert!(progress_over(taus, 1000, |_| 0.4).iter().all(|&x| x == 0.0));
+        // Equal averages for the first 10 events (the fast time constant), whatever the errors.
+        assert!(progress_over(taus, 10, |i| 1.0 / (1 + i) as f32).iter().all(|&x| x == 0.0));
+        // An error falling from 0.8 to 0.2 over 1,000 events, then stationary at 0.2.
+        let falling = |i: u32| if i < 1000 { 0.8 - 0.6 * i as f32 / 1000.0 } else { 0.2 };
+        let lp = progress_over(taus, 3000, falling);
+        // While it falls, once the averages' lags have settled (99 and 9 events of 6e-4):
+        // progress = (99 - 9) 6e-4 / (error + 99 * 6e-4).
+        for i in [400, 600, 900] {
+            let want = 0.054 / (falling(i) + 0.0594);
+            assert!(
+                lp[i as usize] > 0.0 && (lp[i as usize] - want).abs() < 0.2 * want,
+                "event {i}: {}",
+                lp[i as usize]
+            );
+        }
+        // Once stationary the slow average comes down to it: progress decays to 0 within a few
+        // slow time constants (and never goes negative).
+        assert!(lp[1100] < lp[900]);
+        assert!(lp[2000..].iter().all(|&x| (0.0..1e-3).contains(&x)), "{}", lp[2000]);
+        // A stationary but noisy error (uniform in [0.1, 0.9]): what is left is the rectified
+        // noise of the averages, about 0.4 sd(fast) / mean = 0.4 * 0.23 / sqrt(199) / 0.5 =
+        // 0.013 with time constants 100 and 1,000; it shrinks as 1 / sqrt(progress_fast).
+        let noisy = progress_over((100.0, 1000.0), 30_000, |i| 0.1 + 0.8 * unit(draw(3, 0, i, 0)[0]));
+        let tail = &noisy[10_000..];
+        let mean = tail.iter().sum::<f32>() / tail.len() as f32;
+        assert!(mean < 0.025, "residual progress under noise {mean}");
     }
 }

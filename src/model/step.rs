@@ -11,7 +11,7 @@
 
 use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
 use super::rbf::{eval, learn, overlap, Window};
-use super::reinforcement::signal;
+use super::reinforcement::{learning_progress, signal, track_errors};
 use super::world::{self, Senses};
 use crate::records::{
     BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
@@ -109,13 +109,15 @@ pub fn step(
     let wp = &p.world;
     let lp = &p.learning;
     let mut learning = s.phase == PHASE_TRAIN;
-    let mut sen = world::sense(wp, s);
+    let mut sen = world::observe(p, s);
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     let mut r = 0.0;
     if s.has_prev == 1 {
-        let parts = signal(p, active, s.pred, s.event == EVENT_EATEN, s.grasp == 1);
+        let parts = signal(p, active, s.pred, learning_progress(s), s.event == EVENT_EATEN, s.grasp == 1);
         r = parts.total();
-        if !learning {
+        if learning {
+            track_errors(lp, s, active);
+        } else {
             m.r_food += parts.sensors[PRED_FOOD];
             m.r_distr += parts.sensors[PRED_DISTR];
             m.r_touch += parts.sensors[PRED_TOUCH];
@@ -137,7 +139,7 @@ pub fn step(
         if s.block_done == 1 {
             return;
         }
-        sen = world::sense(wp, s);
+        sen = world::observe(p, s);
         // The new trial may be of the other phase (the first test trial of a block).
         learning = s.phase == PHASE_TRAIN;
     }
@@ -306,7 +308,7 @@ fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetr
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::records::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
+    use crate::records::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_PROGRESS, CONDITION_SUB_TASKS};
 
     #[test]
     fn the_first_test_trial_is_a_test_from_its_first_action() {
@@ -414,6 +416,33 @@ mod tests {
         assert!(w[..g.pred_offset(0)].iter().all(|&x| x == 0.0));
         // The predictors learn in every condition.
         assert!(w[g.pred_offset(PRED_DISTR) + PRED_UNIT] > 0.0);
+    }
+
+    #[test]
+    fn hand_computed_progress_update_and_a_hidden_distractor() {
+        // Progress: the foveated distractor pays its learning progress, 1 - 0.3 / 0.4 = 0.25,
+        // and its error 1 - O(t-1) = 0.7 enters the averages.
+        let (p, g, mut s, mut w) = setup(CONDITION_PROGRESS);
+        (s.fired, s.error_fast, s.error_slow) = ([0, 100, 0], [0.0, 0.3, 0.0], [0.0, 0.4, 0.0]);
+        one_step(&p, &g, &mut s, &mut w);
+        assert!(near(w[EYE_UNIT * 3 + 2], 0.02 * 0.25), "{}", w[EYE_UNIT * 3 + 2]);
+        assert_eq!(s.fired, [0, 101, 0]);
+        assert_eq!(s.error_fast[1], 0.3 + (0.7 - 0.3) / 101.0);
+        assert_eq!(s.error_slow[1], 0.4 + (0.7 - 0.4) / 101.0);
+        // The distractor unseen (flicker 1): no sensor fires, nothing is paid or averaged.
+        let (mut p, g, mut s, mut w) = setup(CONDITION_PROGRESS);
+        p.world.distractor_flicker = 1.0;
+        (s.fired, s.error_fast, s.error_slow) = ([0, 100, 0], [0.0, 0.3, 0.0], [0.0, 0.4, 0.0]);
+        one_step(&p, &g, &mut s, &mut w);
+        assert_eq!(w[EYE_UNIT * 3 + 2], 0.0);
+        assert_eq!((s.fired, s.error_fast[1]), ([0, 100, 0], 0.3));
+        // Intrinsic, unseen: nothing to pay either; the distractor predictor learns A = 0.
+        let (mut p, g, mut s, mut w) = setup(CONDITION_INTRINSIC);
+        p.world.distractor_flicker = 1.0;
+        one_step(&p, &g, &mut s, &mut w);
+        assert_eq!(w[EYE_UNIT * 3 + 2], 0.0);
+        let pd = w[g.pred_offset(PRED_DISTR) + PRED_UNIT];
+        assert!(near(pd, 0.00008 * (0.7 * 0.5 - 0.3)), "{pd}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use super::geometry::{disc_overlaps_square, discs_overlap, hand_position, on_table};
 use crate::records::{Params, WorldParams, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT};
-use crate::rng::{draw, uniform, STREAM_RESET, STREAM_RESET_ARM};
+use crate::rng::{draw, uniform, unit, STREAM_FLICKER, STREAM_RESET, STREAM_RESET_ARM};
 
 /// A redraw loop must end on the GPU too; a valid placement is found within a few draws
 /// (the objects and the fovea cover under 10% of the table).
@@ -40,6 +40,23 @@ pub fn sense(w: &WorldParams, s: &WorldState) -> Senses {
         fovea_distr: disc_overlaps_square(distr, w.distractor_diameter, s.eye, w.fovea),
         touch: discs_overlap(hand, w.hand_diameter, s.food, w.food_diameter),
     }
+}
+
+/// Whether the distractor is hidden at this step of this trial (`world.distractor_flicker`,
+/// beyond the paper): a draw of its own stream, keyed like every other, so that it is
+/// independent of everything the predictors see. Off (0) draws nothing.
+pub fn distractor_hidden(p: &Params, s: &WorldState) -> bool {
+    let f = p.world.distractor_flicker;
+    f > 0.0 && unit(draw(p.seed, s.trial, s.step, STREAM_FLICKER)[0]) < f
+}
+
+/// What the robot senses at this step: `sense`, with the distractor's fovea sensor off while
+/// it flickers out. The distractor stays where it is: its retina position, the resets and
+/// the food task do not change.
+pub fn observe(p: &Params, s: &WorldState) -> Senses {
+    let mut sen = sense(&p.world, s);
+    sen.fovea_distr &= !distractor_hidden(p, s);
+    sen
 }
 
 /// Places food, eye and hand for the trial `s.trial` (model-spec §4): food and eye uniform on
@@ -192,6 +209,54 @@ mod tests {
         s.eye = [3.5, 2.0];
         s.joints = [0.0, 0.0]; // hand at (9.5, 0)
         assert!(near(sense(&p.world, &s).hand_rel, [6.0, -2.0]));
+    }
+
+    #[test]
+    fn flicker_off_senses_as_the_paper_and_on_hides_the_distractor_at_its_rate() {
+        let (mut p, mut s) = touching();
+        s.eye = [0.0, 4.0]; // on the distractor
+        let seen = sense(&p.world, &s);
+        assert!(seen.fovea_distr);
+        // Off: the same senses at every step and trial.
+        for trial in 0..200 {
+            for step in 0..40 {
+                (s.trial, s.step) = (trial, step);
+                assert_eq!(observe(&p, &s), seen);
+            }
+        }
+        for f in [0.25f32, 0.5, 1.0] {
+            p.world.distractor_flicker = f;
+            let (mut hidden, mut n) = (0u32, 0u32);
+            for trial in 0..500 {
+                for step in 0..40 {
+                    (s.trial, s.step) = (trial, step);
+                    let o = observe(&p, &s);
+                    // Only the distractor's fovea sensor changes.
+                    assert_eq!(Senses { fovea_distr: true, ..o }, seen);
+                    assert_eq!(o.fovea_distr, !distractor_hidden(&p, &s));
+                    hidden += !o.fovea_distr as u32;
+                    n += 1;
+                }
+            }
+            // 20,000 draws: the rate within 4 standard deviations (at most 0.014).
+            let rate = hidden as f64 / n as f64;
+            let sd = (f as f64 * (1.0 - f as f64) / n as f64).sqrt();
+            assert!((rate - f as f64).abs() <= 4.0 * sd, "flicker {f}: hidden at {rate}");
+        }
+        // A hidden distractor off the fovea stays unseen; the draw is the key's, not the state's.
+        s.eye = [2.0, 3.0];
+        assert!(!observe(&p, &s).fovea_distr);
+        p.world.distractor_flicker = 0.5;
+        s.eye = [0.0, 4.0];
+        let at = |s: &WorldState| distractor_hidden(&p, s);
+        let mut moved = s;
+        moved.eye = [0.1, 4.1];
+        moved.food = [1.0, 3.0];
+        assert!((0..100).all(|t| {
+            s.trial = t;
+            moved.trial = t;
+            at(&s) == at(&moved)
+        }));
     }
 
     #[test]

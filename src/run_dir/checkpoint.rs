@@ -4,7 +4,7 @@
 //! of curves.csv they account for.
 //!
 //! Format (little-endian; native `WorldState` layout, shared by both backends): the magic
-//! `CUMULCK2`, then sections, each a u64 byte length and its bytes — config (UTF-8), the
+//! `CUMULCK3`, then sections, each a u64 byte length and its bytes — config (UTF-8), the
 //! backends that ran it (UTF-8), header
 //! (curves bytes u64, wall seconds f64, worlds u64, blocks u64), block trials (u32 each),
 //! performance (f64, world-major), divergence (u32 per world, u32::MAX for none), states,
@@ -19,9 +19,10 @@ use std::fs;
 use std::io::Write;
 use std::path::Path;
 
-const MAGIC: &[u8; 8] = b"CUMULCK2";
-/// The format before the backend and divergence sections.
-const OLD_MAGIC: &[u8; 8] = b"CUMULCK1";
+const MAGIC: &[u8; 8] = b"CUMULCK3";
+/// Older formats: before the backend and divergence sections (1), and before `WorldState`
+/// held the learning-progress averages (2).
+const OLD_MAGICS: [&[u8; 8]; 2] = [b"CUMULCK1", b"CUMULCK2"];
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
@@ -126,7 +127,7 @@ impl Checkpoint {
 
     /// Parses a checkpoint; `Err(message)` says what is wrong with the bytes.
     pub fn from_bytes(bytes: &[u8]) -> std::result::Result<Checkpoint, String> {
-        if bytes.len() >= 8 && &bytes[..8] == OLD_MAGIC {
+        if bytes.len() >= 8 && OLD_MAGICS.iter().any(|m| &bytes[..8] == *m) {
             return Err(
                 "written by an older cumulearn, whose checkpoints this one cannot read; rerun the experiment".into()
             );
@@ -250,6 +251,7 @@ mod tests {
         assert!(Checkpoint::from_bytes(&bytes[..bytes.len() - 100]).unwrap_err().contains("checksum"));
         assert!(Checkpoint::from_bytes(b"curves.csv, not a checkpoint").unwrap_err().contains("magic"));
         assert!(Checkpoint::from_bytes(b"CUMULCK1 and the old sections").unwrap_err().contains("older cumulearn"));
+        assert!(Checkpoint::from_bytes(b"CUMULCK2 and the old states").unwrap_err().contains("older cumulearn"));
         // Consistent checksums over inconsistent sections: a length past the end, a tail.
         let resum = |mut b: Vec<u8>| {
             let n = b.len();
