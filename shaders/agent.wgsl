@@ -330,21 +330,24 @@ fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32
 
 // --- reinforcement.rs: learning progress (beyond the paper) ---
 
-// The relative learning progress of one predictor: max(0, 1 - fast / slow), 0 before any
-// event, written as (slow - fast) / slow (exact difference, no rounded ratio).
-fn relative_progress(fast: f32, slow: f32) -> f32 {
-    if slow > 0.0 {
-        return max((slow - fast) / slow, 0.0);
+// The relative learning progress of one predictor: (slow - fast) / slow while the error
+// falls; a rising error pays `rising` times (fast - slow) / fast; equal averages pay 0.
+fn relative_progress(fast: f32, slow: f32, rising: f32) -> f32 {
+    if slow > fast {
+        return (slow - fast) / slow;
+    } else if fast > slow {
+        return rising * ((fast - slow) / fast);
     }
     return 0.0;
 }
 
 // Each sensor's learning progress from the running averages in the state.
 fn learning_progress() -> array<f32, 3> {
+    let r = p.learning.progress_rising;
     return array<f32, 3>(
-        relative_progress(s.error_fast[0], s.error_slow[0]),
-        relative_progress(s.error_fast[1], s.error_slow[1]),
-        relative_progress(s.error_fast[2], s.error_slow[2]),
+        relative_progress(s.error_fast[0], s.error_slow[0], r),
+        relative_progress(s.error_fast[1], s.error_slow[1], r),
+        relative_progress(s.error_fast[2], s.error_slow[2], r),
     );
 }
 

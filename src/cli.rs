@@ -168,8 +168,9 @@ impl TrainArgs {
 
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
-    /// Experiment: fig3 (Figs. 3–5), fig6, or a sensitivity study (sens-geometry,
-    /// sens-eat-radius, sens-hand, sens-fovea, sens-test-noise).
+    /// Experiment: fig3 (Figs. 3–5), fig6, a sensitivity study (sens-geometry,
+    /// sens-eat-radius, sens-hand, sens-fovea, sens-test-noise), or noisy-distractor (beyond
+    /// the paper: the progress condition and a flickering distractor).
     #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::names()))]
     pub name: String,
     /// Everything `train` takes, layered over the experiment's config (default --out:

@@ -441,6 +441,7 @@ mod tests {
             ("world.distractor_flicker=-0.1", "a probability lies in [0, 1]"),
             ("learning.progress_fast=0.5", "a time constant in events is at least 1"),
             ("learning.progress_slow=10", "must exceed learning.progress_fast"),
+            ("learning.progress_rising=1.5", "a probability lies in [0, 1]"),
         ] {
             let key = arg.split('=').next().unwrap();
             let e = msg(arg).unwrap_or_else(|| panic!("{arg} was accepted"));

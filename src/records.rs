@@ -335,6 +335,9 @@ section! {
         /// sensor, of the fast and the slow running average of its prediction error.
         progress_fast: f32 [events],
         progress_slow: f32 [events],
+        /// What a rising error pays, as a fraction of its relative size (0: nothing, only
+        /// a falling error is progress; 1: the absolute progress).
+        progress_rising: f32 [probability],
     }
 }
 

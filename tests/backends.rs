@@ -432,14 +432,16 @@ fn gpu_matches_cpu_with_progress_and_a_flickering_distractor() {
     config.sweep.axes.insert("world.distractor_flicker".into(), vec![0.0, 0.5]);
     config.learning.progress_fast = 50.0;
     config.learning.progress_slow = 1000.0;
+    config.learning.progress_rising = 0.5;
     let batch = Batch::from_config(&config).unwrap();
-    // Fresh worlds given a history: every sensor has fired 1,000 times with an error that
-    // was falling (0.8 on the slow average, 0.2 on the fast), so that progress is paid from
-    // the start (a fresh predictor's error at first rises, and pays none).
+    // Fresh worlds given a history: every sensor has fired 1,000 times, the food sensor's
+    // error falling (0.8 on the slow average, 0.2 on the fast), the distractor's rising (a
+    // rising error pays half its relative size here), so that both kinds of progress are paid
+    // from the start.
     let mut states: Vec<WorldState> = batch.params().iter().map(step::init_world).collect();
     for s in &mut states {
         s.block_done = 1;
-        (s.fired, s.error_fast, s.error_slow) = ([1000; 3], [0.2; 3], [0.8; 3]);
+        (s.fired, s.error_fast, s.error_slow) = ([1000; 3], [0.2, 0.9, 0.5], [0.8, 0.3, 0.5]);
     }
     let weights = vec![0.0; batch.worlds.len() * batch.grids.weights_per_world()];
     let (mut a, mut b) = (cpu(&batch), gpu(&batch));

@@ -53,21 +53,24 @@ pub fn signal(
 }
 
 /// The relative learning progress of one predictor: how far the fast running average of its
-/// error lies below the slow one, `max(0, 1 - fast / slow)`, in [0, 1]; 0 while the error
-/// does not fall (and before any event). Written as `(slow - fast) / slow`: the difference of
+/// error lies below the slow one, `(slow - fast) / slow`, in [0, 1]. A rising error pays
+/// `rising` times `(fast - slow) / fast` (0: only a falling error pays; 1: the absolute
+/// progress). Equal averages (a stationary error, or no event yet) pay 0. The difference of
 /// two close averages is exact in floating point, where `1 - fast / slow` would round the
 /// ratio first and lose the digits of a small progress.
-pub fn relative_progress(fast: f32, slow: f32) -> f32 {
-    if slow > 0.0 {
-        ((slow - fast) / slow).max(0.0)
+pub fn relative_progress(fast: f32, slow: f32, rising: f32) -> f32 {
+    if slow > fast {
+        (slow - fast) / slow
+    } else if fast > slow {
+        rising * ((fast - slow) / fast)
     } else {
         0.0
     }
 }
 
 /// Each sensor's learning progress from the running averages in the state.
-pub fn learning_progress(s: &WorldState) -> [f32; 3] {
-    std::array::from_fn(|k| relative_progress(s.error_fast[k], s.error_slow[k]))
+pub fn learning_progress(lp: &LearningParams, s: &WorldState) -> [f32; 3] {
+    std::array::from_fn(|k| relative_progress(s.error_fast[k], s.error_slow[k], lp.progress_rising))
 }
 
 /// After a training transition into a state where sensor k fired (A_k = 1): its prediction
@@ -153,10 +156,15 @@ mod tests {
         let r = super::signal(&p(PR), [true, false, true], [0.9, 0.1, 0.2], [0.25, 0.5, 0.0], true, true);
         assert_eq!(r.sensors, [0.25, 0.0, 0.0]);
         assert!((r.extrinsic - (15.0 - 0.0001)).abs() < 1e-6);
-        assert_eq!(relative_progress(0.3, 0.4), (0.4 - 0.3) / 0.4);
-        assert_eq!(relative_progress(0.5, 0.4), 0.0, "a rising error is no progress");
-        assert_eq!(relative_progress(0.0, 0.0), 0.0, "no event yet");
-        assert_eq!(relative_progress(0.0, 0.5), 1.0);
+        assert_eq!(relative_progress(0.3, 0.4, 0.0), (0.4 - 0.3) / 0.4);
+        assert_eq!(relative_progress(0.5, 0.4, 0.0), 0.0, "a rising error is no progress");
+        assert_eq!(relative_progress(0.0, 0.0, 1.0), 0.0, "no event yet");
+        assert_eq!(relative_progress(0.0, 0.5, 0.0), 1.0);
+        // Absolute progress: a rising error pays too, relative to the larger average.
+        assert_eq!(relative_progress(0.5, 0.4, 1.0), (0.5 - 0.4) / 0.5);
+        assert_eq!(relative_progress(0.5, 0.4, 0.5), 0.5 * ((0.5 - 0.4) / 0.5));
+        assert_eq!(relative_progress(0.3, 0.4, 1.0), relative_progress(0.3, 0.4, 0.0));
+        assert_eq!(relative_progress(0.4, 0.4, 1.0), 0.0);
     }
 
     /// Feeds `events` firings of the food sensor with errors `error(i)` to fresh averages
@@ -169,7 +177,7 @@ mod tests {
             .map(|i| {
                 s.pred = [1.0 - error(i), 0.5, 0.5];
                 track_errors(&lp, &mut s, [true, false, false]);
-                learning_progress(&s)[0]
+                learning_progress(&lp, &s)[0]
             })
             .collect()
     }
@@ -190,7 +198,7 @@ mod tests {
         assert_eq!(s.error_slow[0], 0.5);
         assert_eq!((s.error_fast[1], s.error_slow[1]), (0.8, 0.8));
         assert_eq!((s.error_fast[2], s.error_slow[2]), (0.0, 0.0));
-        assert_eq!(learning_progress(&s), [0.0; 3]);
+        assert_eq!(learning_progress(&lp, &s), [0.0; 3]);
     }
 
     #[test]

@@ -113,7 +113,7 @@ pub fn step(
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     let mut r = 0.0;
     if s.has_prev == 1 {
-        let parts = signal(p, active, s.pred, learning_progress(s), s.event == EVENT_EATEN, s.grasp == 1);
+        let parts = signal(p, active, s.pred, learning_progress(lp, s), s.event == EVENT_EATEN, s.grasp == 1);
         r = parts.total();
         if learning {
             track_errors(lp, s, active);
