@@ -17,7 +17,7 @@ use crate::config::{Condition, Config};
 use crate::error::{Error, Result};
 use crate::model::agent::Grids;
 use crate::model::geometry::hand_position;
-use crate::model::reinforcement::{signal, Reinforcement};
+use crate::model::reinforcement::{learning_progress, signal, Reinforcement};
 use crate::model::step::{self, Nets, PrevWindows};
 use crate::model::world;
 use crate::records::{
@@ -92,11 +92,11 @@ impl Trace {
 }
 
 fn frame(p: &Params, s: &WorldState) -> Frame {
-    let sen = world::sense(&p.world, s);
+    let sen = world::observe(p, s);
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     // What the next step computes first (model::step): R of the transition into s.
     let reinforcement = if s.has_prev == 1 {
-        signal(p, active, s.pred, s.event == EVENT_EATEN, s.grasp == 1)
+        signal(p, active, s.pred, learning_progress(&p.learning, s), s.event == EVENT_EATEN, s.grasp == 1)
     } else {
         Reinforcement::default()
     };

@@ -40,7 +40,10 @@ pub const STAGES: [Stage; 7] = [
 
 /// Files of `src/model/` that no shader mirrors, with the reason (none: the GPU runs the
 /// whole model).
-pub const NOT_MIRRORED: &[(&str, &str)] = &[("mod.rs", "the module list, not a model file")];
+pub const NOT_MIRRORED: &[(&str, &str)] = &[
+    ("mod.rs", "the module list, not a model file"),
+    ("simd.rs", "the CPU's instruction sets for rbf's row loops, which rbf.wgsl runs as plain loops"),
+];
 
 /// Invocations per workgroup on a GPU. On a CPU adapter (llvmpipe) each workgroup runs on one
 /// thread as SIMD lanes, so smaller groups spread a small batch over the cores.
@@ -88,6 +91,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("CONDITION_EXTRINSIC", U32(records::CONDITION_EXTRINSIC)),
         ("CONDITION_SUB_TASKS", U32(records::CONDITION_SUB_TASKS)),
         ("CONDITION_INTRINSIC", U32(records::CONDITION_INTRINSIC)),
+        ("CONDITION_PROGRESS", U32(records::CONDITION_PROGRESS)),
         ("TD_PREVIOUS_UPDATED", U32(records::TdPrevious::UPDATED.0)),
         ("PHASE_TRAIN", U32(records::PHASE_TRAIN)),
         ("PHASE_TEST", U32(records::PHASE_TEST)),
@@ -100,6 +104,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("STREAM_RESET", U32(rng::STREAM_RESET)),
         ("STREAM_RESET_ARM", U32(rng::STREAM_RESET_ARM)),
         ("STREAM_INIT", U32(rng::STREAM_INIT)),
+        ("STREAM_FLICKER", U32(rng::STREAM_FLICKER)),
         ("PCG_MUL", U32(rng::PCG_MUL)),
         ("PCG_INC", U32(rng::PCG_INC)),
         ("MAX_RESET_ATTEMPTS", U32(world::MAX_RESET_ATTEMPTS)),
