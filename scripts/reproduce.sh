@@ -7,6 +7,9 @@ cd "$(dirname "$0")/.."
 cargo build --release
 bin=target/release/cumulearn
 for name in fig3 shoulder-at-mouth td-previous td-previous-at-mouth \
-    sens-geometry sens-eat-radius sens-hand sens-fovea sens-test-noise fig6; do
-    "$bin" reproduce "$name" --force -q "$@"   # writes results/$name and its figures
+    sens-geometry sens-eat-radius sens-hand sens-fovea sens-test-noise fig6 noisy-distractor; do
+    extra=()
+    # Fig. 3 keeps early stages of seed 1 of each condition for `render --from-block`.
+    [ "$name" = fig3 ] && extra=(--snapshot-every 5000 --snapshot-until 50000)
+    "$bin" reproduce "$name" --force -q "${extra[@]}" "$@"   # writes results/$name and its figures
 done
