@@ -1,27 +1,55 @@
 #!/usr/bin/env bash
-# On a machine with a real GPU: build in release, run the GPU tests with the adapter required
-# (a missing adapter fails instead of skipping), then benchmark the GPU backend from 1,024 to
-# 65,536 worlds and the CPU backend beside it. Results go under $OUT (default: ./gpu-check).
-#
-# Roofline: a learning step of one world reads and writes 33,720 bytes of weights
-# (backend::gpu::weight_bytes_per_step, docs/gpu.md); achieved bandwidth = world-steps/s
-# times that, written to roofline.txt next to the device's peak from nvidia-smi.
-set -euo pipefail
+# The check to run once on a fresh machine with a hardware GPU, in at most 8 minutes:
+#   scripts/gpu-check.sh results/gpu/<gpu-name>.csv
+# 1. release build; 2. the GPU tests with the adapter required (a missing adapter fails
+# instead of skipping), both kernels; 3. both kernels at 30, 1,024, 4,096, 16,384 and 65,536
+# worlds, and the CPU backend at 64 worlds beside them (repeats interleaved, ratios printed).
+# Every timing goes to the one CSV named by the argument:
+#   backend,kernel,n_worlds,steps,seconds,kernel_seconds,world_steps_per_s,gbps,peak_fraction
+# (gbps: weight traffic over the device's kernel time, from the program's own
+# backend::gpu::weight_bytes_per_step; peak_fraction: for the GPUs `bench` knows by name, or
+# set PEAK_GBPS). The log, with the adapter and the tables, goes next to it as .log.
+# Each phase has its own time limit, so the CSV holds whatever finished.
+set -uo pipefail
+csv="${1:?usage: scripts/gpu-check.sh OUT.csv}"
 cd "$(dirname "$0")/.."
-out="${OUT:-gpu-check}"
-mkdir -p "$out"
-bytes_per_step=33720
+mkdir -p "$(dirname "$csv")"
+log="${csv%.csv}.log"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+peak=()
+if [ -n "${PEAK_GBPS:-}" ]; then peak=(--peak-gbps "$PEAK_GBPS"); fi
+start=$SECONDS
+say() { echo "== $* ($((SECONDS - start)) s)" | tee -a "$log"; }
 
-{ nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.memory --format=csv || true; vulkaninfo --summary 2>/dev/null | sed -n '/Devices:/,$p' || true; } >"$out/device.txt" 2>&1
+: >"$log"
+{ nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.memory --format=csv 2>/dev/null
+  vulkaninfo --summary 2>/dev/null | sed -n '/Devices:/,$p'; } >>"$log" 2>&1
 
-cargo build --release --all-targets 2>&1 | tail -n 3
-export CUMULEARN_REQUIRE_GPU=1
-cargo test --release --test layout --test kernels --test backends -- --nocapture 2>&1 | tee "$out/tests.txt"
-# The long learning-curve comparison (16+ worlds, 20,000 trials), ignored in CI on llvmpipe.
-timeout 300 cargo test --release --test backends -- --ignored --nocapture 2>&1 | tee "$out/tests-long.txt" || echo "long comparison did not finish in 300 s" | tee -a "$out/tests-long.txt"
+say "build"
+timeout 240 cargo build --release --bins --tests 2>&1 | tail -n 3 | tee -a "$log"
 
-./target/release/cumulearn bench --backend gpu --worlds 1024,4096,16384,65536 --steps 8000000 --repeats 3 --out "$out/bench-gpu.csv" --force 2>&1 | tee "$out/bench-gpu.txt"
-./target/release/cumulearn bench --backend cpu --worlds 1024,4096 --steps 2000000 --repeats 3 --out "$out/bench-cpu.csv" --force 2>&1 | tee "$out/bench-cpu.txt"
+say "GPU tests, CUMULEARN_REQUIRE_GPU=1"
+CUMULEARN_REQUIRE_GPU=1 timeout 120 cargo test --release --test layout --test kernels --test backends \
+    -- --nocapture 2>&1 | grep -E "^test |test result|worst|diverged|panicked" | tee -a "$log"
 
-# The backend name may hold commas: count the numeric columns from the end.
-awk -F, -v b="$bytes_per_step" 'NR > 1 { printf "%s worlds: %.3g world-steps/s, %.1f GB/s of weights\n", $(NF-3), $NF, $NF * b / 1e9 }' "$out/bench-gpu.csv" | tee "$out/roofline.txt"
+bench() {
+    timeout "$1" ./target/release/cumulearn bench "${@:2}" "${peak[@]}" 2>&1 | tee -a "$log"
+}
+say "CPU and both kernels at 64 worlds"
+bench 60 --backend cpu,gpu --gpu-kernel invocation,workgroup --worlds 64 --steps 1000000 --repeats 3 \
+    --out "$tmp/1.csv"
+say "both kernels: latency at 30 worlds"
+bench 45 --backend gpu --gpu-kernel invocation,workgroup --worlds 30 --steps 300000 --repeats 3 --out "$tmp/2.csv"
+say "both kernels: throughput"
+bench 150 --backend gpu --gpu-kernel invocation,workgroup --worlds 1024,4096,16384,65536 --steps 8000000 \
+    --repeats 3 --out "$tmp/3.csv"
+
+# One CSV: the header once, then every row.
+first=1
+: >"$csv"
+for f in "$tmp"/1.csv "$tmp"/2.csv "$tmp"/3.csv; do
+    [ -s "$f" ] || continue
+    if [ $first = 1 ]; then cat "$f"; first=0; else tail -n +2 "$f"; fi
+done >"$csv"
+say "done: $(($(wc -l <"$csv") - 1)) rows in $csv"

@@ -1,5 +1,5 @@
 // step.wgsl: one step of one world (src/model/step.rs) and the block loop of `run_block`,
-// one invocation per world. Each step t: sense s_t -> R_t -> TD updates for t-1 -> actors
+// written once for both kernels (shaders/kernels/). Each step t: sense s_t -> R_t -> TD updates for t-1 -> actors
 // choose a_t -> predictors predict for a_t -> apply a_t -> eat / fall / time-out.
 //
 // The host binds one chunk of worlds at a time: `params`, `states` and `metrics` hold the
@@ -15,12 +15,9 @@
 // host's only read-back between submissions.
 @group(0) @binding(6) var<storage, read_write> running: atomic<u32>;
 
-// The invocation's world, as step.rs's arguments: parameters, state, what the block
-// measured so far, and where its weights start in `weights`.
-var<private> p: Params;
-var<private> s: WorldState;
-var<private> m: BlockMetrics;
-var<private> base: u32;
+// The world being stepped, as step.rs's arguments: `p` (Params), `s` (WorldState), `m` (what
+// the block measured so far) and `base` (where its weights start in `weights`) are declared
+// by the kernel (shaders/kernels/): private to an invocation, or shared by a workgroup.
 
 // --- Nets::split ---
 
@@ -45,21 +42,10 @@ fn step() {
     let wp = p.world;
     let lp = p.learning;
     var learning = s.phase == PHASE_TRAIN;
-    var sen = sense(wp);
-    var act = array<bool, 3>(sen.fovea_food, sen.fovea_distr, sen.touch);
-    var r = 0.0;
-    if s.has_prev == 1u {
-        let parts = signal(act, s.pred, s.event == EVENT_EATEN, s.grasp == 1u);
-        r = total(parts);
-        if !learning {
-            m.r_food += parts.sensors[PRED_FOOD];
-            m.r_distr += parts.sensors[PRED_DISTR];
-            m.r_touch += parts.sensors[PRED_TOUCH];
-        }
-    }
-    s.saw_food |= u32(sen.fovea_food);
-    s.saw_distr |= u32(sen.fovea_distr);
-    s.touched |= u32(sen.touch);
+    let now = sense_step(learning);
+    var sen = now.sen;
+    var act = now.act;
+    let r = now.r;
 
     if s.has_prev == 1u && s.event != EVENT_NONE {
         if learning {
@@ -88,19 +74,41 @@ fn step() {
     var ao = eval4(arm_net(), aw);
     if s.has_prev == 1u && learning {
         let delta = vec2<f32>(r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]);
-        let l = learn_controllers(delta);
-        let ke = overlap2(l.pe[0], ew[0]) + overlap2(l.pe[1], ew[1]) + 1.0;
-        let ka = overlap4(l.pa, aw) + 1.0;
-        for (var j = 0u; j < EYE_OUT; j++) {
-            eo[j] += l.ce[j] * ke;
-        }
-        for (var j = 0u; j < ARM_OUT; j++) {
-            ao[j] += l.ca[j] * ka;
-        }
+        correct(learn_controllers(delta), ew, aw, &eo, &ao);
     }
     s.value = array<f32, 2>(eo[2], ao[3]);
 
     // Actors choose a_t.
+    let a = choose(sen, eo, ao, learning);
+
+    // Predictors predict the sensors after a_t.
+    var pin = predictor_inputs(sen, vec2_of(s.food), a.motion);
+    for (var k = 0u; k < N_PRED; k++) {
+        let pw = pred_windows(pin[k]);
+        var z = eval2(pred_net(k), pw[0], pw[1]).x;
+        if s.has_prev == 1u && learning {
+            let delta = f32(act[k]) + lp.gamma_p * sigmoid(z) - s.pred[k];
+            let l = learn_predictor(k, delta);
+            z += l.c * (overlap2(l.prev[0], pw[0]) + overlap2(l.prev[1], pw[1]) + 1.0);
+        }
+        s.pred[k] = sigmoid(z);
+    }
+    finish(sen, a, eye_in, arm_in, touch, pin, learning);
+}
+
+// The actors' outputs, their noisy versions and the planned motion for a_t.
+struct Action {
+    eye_o: array<f32, 2>,
+    eye_on: array<f32, 2>,
+    arm_o: array<f32, 3>,
+    arm_on: array<f32, 3>,
+    grasp: bool,
+    motion: Motion,
+}
+
+// The actors choose a_t from their read-outs at s_t.
+fn choose(sen: Senses, eo: vec4<f32>, ao: vec4<f32>, learning: bool) -> Action {
+    let wp = p.world;
     let ap = p.agent;
     let scale = select(ap.test_noise, 1.0, learning);
     let noise = draw(p.seed, s.trial, s.step, STREAM_ACTION);
@@ -119,41 +127,59 @@ fn step() {
     let grasp = arm_on[2] > ap.grasp_threshold;
     let eye_move = vec2<f32>((2.0 * eye_on[0] - 1.0) * wp.eye_max_step, (2.0 * eye_on[1] - 1.0) * wp.eye_max_step);
     let joint_move = vec2<f32>((2.0 * arm_on[0] - 1.0) * wp.joint_max_step, (2.0 * arm_on[1] - 1.0) * wp.joint_max_step);
-    let motion = plan(wp, sen, eye_move, joint_move);
+    return Action(eye_o, eye_on, arm_o, arm_on, grasp, plan(wp, sen, eye_move, joint_move));
+}
 
-    // Predictors predict the sensors after a_t.
-    var pin = predictor_inputs(sen, vec2_of(s.food), motion);
-    for (var k = 0u; k < N_PRED; k++) {
-        let pw = pred_windows(pin[k]);
-        var z = eval2(pred_net(k), pw[0], pw[1]).x;
-        if s.has_prev == 1u && learning {
-            let delta = f32(act[k]) + lp.gamma_p * sigmoid(z) - s.pred[k];
-            let l = learn_predictor(k, delta);
-            z += l.c * (overlap2(l.prev[0], pw[0]) + overlap2(l.prev[1], pw[1]) + 1.0);
-        }
-        s.pred[k] = sigmoid(z);
-    }
-
-    // Remember what the updates at t+1 need, then act.
+// Remembers what the updates at t+1 need, then acts.
+fn finish(sen: Senses, a: Action, eye_in: array<f32, 4>, arm_in: array<f32, 4>, touch: u32, pin: array<array<f32, 4>, N_PRED>, learning: bool) {
     s.eye_in = eye_in;
     s.arm_in = arm_in;
     s.touch_in = touch;
+    var q = pin;
     for (var k = 0u; k < N_PRED; k++) {
         for (var i = 0u; i < 4u; i++) {
-            s.pred_in[4u * k + i] = pin[k][i];
+            s.pred_in[4u * k + i] = q[k][i];
         }
     }
-    s.eye_o = eye_o;
-    s.eye_on = eye_on;
-    s.arm_o = arm_o;
-    s.arm_on = arm_on;
-    apply(wp, sen, motion, grasp);
+    s.eye_o = a.eye_o;
+    s.eye_on = a.eye_on;
+    s.arm_o = a.arm_o;
+    s.arm_on = a.arm_on;
+    apply(p.world, sen, a.motion, a.grasp);
     s.has_prev = 1u;
     if learning {
         m.train_steps += 1u;
     } else {
         m.test_steps += 1u;
     }
+}
+
+// What a step senses at s_t, and the reinforcement R_t of the transition into it (0 at a
+// trial's first step).
+struct Sensed {
+    sen: Senses,
+    act: array<bool, 3>,
+    r: f32,
+}
+
+// Senses s_t, computes R_t (adding the test block's sums) and notes what the trial saw.
+fn sense_step(learning: bool) -> Sensed {
+    let sen = sense(p.world);
+    var act = array<bool, 3>(sen.fovea_food, sen.fovea_distr, sen.touch);
+    var r = 0.0;
+    if s.has_prev == 1u {
+        let parts = signal(act, s.pred, s.event == EVENT_EATEN, s.grasp == 1u);
+        r = total(parts);
+        if !learning {
+            m.r_food += parts.sensors[PRED_FOOD];
+            m.r_distr += parts.sensors[PRED_DISTR];
+            m.r_touch += parts.sensors[PRED_TOUCH];
+        }
+    }
+    s.saw_food |= u32(sen.fovea_food);
+    s.saw_distr |= u32(sen.fovea_distr);
+    s.touched |= u32(sen.touch);
+    return Sensed(sen, act, r);
 }
 
 // Inputs of the three predictors for a planned motion: (position x, displacement x,
@@ -185,6 +211,27 @@ struct Learned {
 
 // Actor-critic updates for the action taken at t-1 (paper §2.4).
 fn learn_controllers(delta: vec2<f32>) -> Learned {
+    let l = controller_update(delta);
+    learn2(eye_net(), l.pe[0], l.pe[1], l.ce);
+    learn4(arm_net(), l.pa, l.ca);
+    return l;
+}
+
+// The read-outs at s_t (windows `ew`, `aw`) corrected by the change the update `l` at s_{t-1}
+// made there (rbf::overlap).
+fn correct(l: Learned, ew: array<Window2, 2>, aw: Window4, eo: ptr<function, vec4<f32>>, ao: ptr<function, vec4<f32>>) {
+    let ke = overlap2(l.pe[0], ew[0]) + overlap2(l.pe[1], ew[1]) + 1.0;
+    let ka = overlap4(l.pa, aw) + 1.0;
+    for (var j = 0u; j < EYE_OUT; j++) {
+        (*eo)[j] += l.ce[j] * ke;
+    }
+    for (var j = 0u; j < ARM_OUT; j++) {
+        (*ao)[j] += l.ca[j] * ka;
+    }
+}
+
+// The coefficients and windows of learn_controllers, without touching the weights.
+fn controller_update(delta: vec2<f32>) -> Learned {
     let lp = p.learning;
     let pe = eye_windows(s.eye_in, s.touch_in);
     let pa = arm_window(s.arm_in, s.touch_in);
@@ -197,8 +244,6 @@ fn learn_controllers(delta: vec2<f32>) -> Learned {
         aa * actor_gradient(s.arm_o[2], s.arm_on[2]),
         lp.eta_c_arm * delta.y,
     );
-    learn2(eye_net(), pe[0], pe[1], ce);
-    learn4(arm_net(), pa, ca);
     return Learned(ce, ca, pe, pa);
 }
 
@@ -209,10 +254,14 @@ struct PredLearned {
 
 // TD update of predictor k at its inputs of t-1; returns the coefficient and the windows.
 fn learn_predictor(k: u32, delta: f32) -> PredLearned {
-    let c = p.learning.eta_p * delta;
-    let prev = pred_windows(pin_of(k));
-    learn2(pred_net(k), prev[0], prev[1], vec4<f32>(c, 0.0, 0.0, 0.0));
-    return PredLearned(c, prev);
+    let l = predictor_update(k, delta);
+    learn2(pred_net(k), l.prev[0], l.prev[1], vec4<f32>(l.c, 0.0, 0.0, 0.0));
+    return l;
+}
+
+// The coefficient and windows of learn_predictor, without touching the weights.
+fn predictor_update(k: u32, delta: f32) -> PredLearned {
+    return PredLearned(p.learning.eta_p * delta, pred_windows(pin_of(k)));
 }
 
 // Counts the finished trial, advances the protocol and resets the world.
@@ -242,44 +291,18 @@ fn end_trial() {
     reset();
 }
 
-// --- entry points: one invocation per world of the bound chunk ---
+// --- entry points of both kernels: one invocation per world of the bound chunk ---
 
-// The start of step.rs's run_block: the block is not done, nothing is measured yet.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn begin_block(@builtin(global_invocation_id) id: vec3<u32>) {
-    if id.x >= chunk.worlds {
-        return;
-    }
-    let world = chunk.first_world + id.x;
-    states[world].block_done = 0u;
-    metrics[world] = BlockMetrics();
+// The index of a workgroup in a dispatch of `n` workgroups: the host dispatches in 2-D when
+// there are more groups than max_compute_workgroups_per_dimension (65,535 on Vulkan).
+fn group_index(wg: vec3<u32>, n: vec3<u32>) -> u32 {
+    return wg.y * n.x + wg.x;
 }
 
-// The loop of step.rs's run_block, at most `chunk.steps` steps per dispatch.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn run_steps(@builtin(global_invocation_id) id: vec3<u32>) {
-    if id.x >= chunk.worlds {
-        return;
-    }
-    let world = chunk.first_world + id.x;
-    s = states[world];
-    if s.block_done == 1u {
-        return;
-    }
-    p = params[world];
-    m = metrics[world];
-    base = id.x * WEIGHTS_PER_WORLD;
-    for (var k = 0u; k < chunk.steps && s.block_done == 0u; k++) {
-        step();
-    }
-    states[world] = s;
-    metrics[world] = m;
-    if s.block_done == 0u {
-        atomicAdd(&running, 1u);
-    }
-    // llvmpipe ends every loop of an invocation, silently, once it has taken 65,535 loop
-    // iterations in all; then this loop (its count is a uniform, so it is not unrolled) runs
-    // once instead of `chunk.check` times, and the host refuses the results.
+// llvmpipe ends every loop of an invocation, silently, once it has taken 65,535 loop
+// iterations in all; then this loop (its count is a uniform, so it is not unrolled) runs once
+// instead of `chunk.check` times, and the host refuses the results.
+fn check_loops() {
     var turns = 0u;
     for (var i = 0u; i < chunk.check; i++) {
         turns += 1u;
@@ -289,20 +312,33 @@ fn run_steps(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
-// step.rs's init_weights: zero, or uniform in ±init_weights from the world's seed.
+// The start of step.rs's run_block: the block is not done, nothing is measured yet.
 @compute @workgroup_size(WORKGROUP_SIZE)
-fn init_weights(@builtin(global_invocation_id) id: vec3<u32>) {
-    if id.x >= chunk.worlds {
+fn begin_block(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: vec3<u32>, @builtin(local_invocation_index) l: u32) {
+    let i = group_index(wg, n) * WORKGROUP_SIZE + l;
+    if i >= chunk.worlds {
         return;
     }
-    p = params[chunk.first_world + id.x];
-    base = id.x * WEIGHTS_PER_WORLD;
-    let a = p.agent.init_weights;
-    for (var i = 0u; i < WEIGHTS_PER_WORLD; i++) {
+    let world = chunk.first_world + i;
+    states[world].block_done = 0u;
+    metrics[world] = BlockMetrics();
+}
+
+// step.rs's init_weights: zero, or uniform in ±init_weights from the world's seed.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn init_weights(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: vec3<u32>, @builtin(local_invocation_index) l: u32) {
+    let i = group_index(wg, n) * WORKGROUP_SIZE + l;
+    if i >= chunk.worlds {
+        return;
+    }
+    let q = params[chunk.first_world + i];
+    let at = i * WEIGHTS_PER_WORLD;
+    let a = q.agent.init_weights;
+    for (var k = 0u; k < WEIGHTS_PER_WORLD; k++) {
         var x = 0.0;
         if a > 0.0 {
-            x = uniform_in(draw(p.seed, 0xffffffffu, i / 4u, STREAM_INIT)[i % 4u], -a, a);
+            x = uniform_in(draw(q.seed, 0xffffffffu, k / 4u, STREAM_INIT)[k % 4u], -a, a);
         }
-        weights[base + i] = x;
+        weights[at + k] = x;
     }
 }

@@ -9,6 +9,8 @@ use crate::layout::BlockSpec;
 use serde::Serialize;
 use std::time::Instant;
 
+pub mod compare;
+
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchRow {
     pub backend: String,

@@ -1,5 +1,6 @@
 //! The command line, in one place (checked by a test).
 
+use crate::backend::gpu::GpuKernel;
 use crate::backend::BackendKind;
 use crate::config::Condition;
 use clap::{Args, Parser, Subcommand};
@@ -89,6 +90,10 @@ pub struct SessionArgs {
     /// that ran the run so far, so that it continues bit for bit].
     #[arg(long, value_enum)]
     pub backend: Option<BackendKind>,
+    /// The GPU backend's kernel [default: workgroup on a GPU, invocation on a software adapter;
+    /// docs/gpu.md]; recorded in summary.json with the backend.
+    #[arg(long, value_enum)]
+    pub gpu_kernel: Option<GpuKernel>,
     /// No progress report.
     #[arg(long, short)]
     pub quiet: bool,
@@ -159,8 +164,17 @@ pub struct ReproduceArgs {
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    #[arg(long, value_enum, default_value = "cpu")]
-    pub backend: BackendKind,
+    /// Backends to time, comma-separated; several are timed with their repeats interleaved and
+    /// compared.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]
+    pub backend: Vec<BackendKind>,
+    /// GPU kernels to time, comma-separated, each as its own setup [default: the adapter's].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub gpu_kernel: Vec<GpuKernel>,
+    /// The device's peak memory bandwidth in GB/s, for the fraction of it the weight traffic
+    /// reaches [default: known for H100, H200 and A100 80GB by the adapter's name].
+    #[arg(long, value_name = "GBPS")]
+    pub peak_gbps: Option<f64>,
     /// Batch sizes to time, comma-separated (e.g. 1,64,1024).
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 64, 1024], value_parser = at_least_one)]
     pub worlds: Vec<usize>,
@@ -168,7 +182,7 @@ pub struct BenchArgs {
     /// so a large batch times at least one trial per world; the table gives the steps run.
     #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
-    /// Timed repeats per batch size; the median is reported.
+    /// Timed repeats per batch size (and setup); the median is reported.
     #[arg(long, default_value_t = 5, value_parser = at_least_one)]
     pub repeats: usize,
     /// Also write the table as CSV.

@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use cumulearn::bench::{bench_one, BenchRow};
+use cumulearn::bench::compare;
 use cumulearn::cli::{BenchArgs, Cli, Command, PlotArgs, ReproduceArgs, SessionArgs, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::output;
@@ -113,6 +113,7 @@ fn options(out: PathBuf, s: &SessionArgs) -> TrainOptions {
         until: s.until,
         checkpoint_every: s.checkpoint_every,
         command: Some(command_line()),
+        gpu_kernel: s.gpu_kernel,
         ..TrainOptions::new(out, s.backend)
     }
 }
@@ -179,16 +180,9 @@ fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let mut rows: Vec<BenchRow> = Vec::new();
-    println!("{:<56} {:>9} {:>12} {:>9} {:>16}", "backend", "n_worlds", "steps", "seconds", "world_steps/s");
-    for &n in &args.worlds {
-        let r = bench_one(args.backend, n, args.steps, args.repeats)?;
-        println!(
-            "{:<56} {:>9} {:>12} {:>9.3} {:>16.0}",
-            r.backend, r.n_worlds, r.steps, r.seconds, r.world_steps_per_s
-        );
-        rows.push(r);
-    }
+    let setups = compare::setups(&args.backend, &args.gpu_kernel);
+    let rows = compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps)?;
+    print!("{}", compare::table(&rows));
     if let Some(w) = &mut csv_out {
         for r in &rows {
             w.serialize(r)?;

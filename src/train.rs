@@ -2,6 +2,7 @@
 //! `test_every`, rows to curves.csv as blocks end, a checkpoint every minute (`resume`
 //! continues from it bit for bit), a summary at the end.
 
+use crate::backend::gpu::GpuKernel;
 use crate::backend::{self, Backend, BackendKind};
 use crate::batch::Batch;
 use crate::checkpoint::{self, Checkpoint};
@@ -23,6 +24,9 @@ pub struct TrainOptions {
     pub force: bool,
     /// `None`: auto for a new run; for a resume, the kind that ran it so far.
     pub backend: Option<BackendKind>,
+    /// The GPU kernel; `None`: the adapter's default for a new run, for a resume the kernel
+    /// that ran it so far (named in its backend).
+    pub gpu_kernel: Option<GpuKernel>,
     /// Report progress on stderr: a bar on a terminal, else a line a minute.
     pub progress: bool,
     /// Stop once this many training trials are done (at the end of that block), leaving a
@@ -38,7 +42,16 @@ pub struct TrainOptions {
 
 impl TrainOptions {
     pub fn new(out: PathBuf, backend: Option<BackendKind>) -> Self {
-        TrainOptions { out, force: false, backend, progress: false, until: None, checkpoint_every: 60.0, command: None }
+        TrainOptions {
+            out,
+            force: false,
+            backend,
+            gpu_kernel: None,
+            progress: false,
+            until: None,
+            checkpoint_every: 60.0,
+            command: None,
+        }
     }
 
     fn record_command(&self, append: bool) -> Result<()> {
@@ -108,7 +121,8 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     // Checked again under the lock: a run may have filled the directory in between.
     output::prepare_dir(&opts.out, opts.force)?;
     // The backend first: a run that cannot start leaves an earlier run's files alone.
-    let backend = backend::create(opts.backend.unwrap_or(BackendKind::Auto), batch.grids, batch.params())?;
+    let backend =
+        backend::create_with(opts.backend.unwrap_or(BackendKind::Auto), opts.gpu_kernel, batch.grids, batch.params())?;
     // Under --force, nothing of an earlier run may be taken for this one's: its checkpoint,
     // summary and figures go (other files in the directory stay).
     output::remove_outputs(&opts.out)?;
@@ -179,7 +193,8 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let batch = Batch::from_config(&config)?;
     let last = ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string();
     let kind = opts.backend.unwrap_or(if last.starts_with("cpu") { BackendKind::Cpu } else { BackendKind::Gpu });
-    let mut backend = backend::create(kind, batch.grids, batch.params())?;
+    let kernel = opts.gpu_kernel.or_else(|| GpuKernel::named_in(&last));
+    let mut backend = backend::create_with(kind, kernel, batch.grids, batch.params())?;
     backend.load(&ckpt.states, &ckpt.weights)?;
     let now = backend.name();
     if !same_bits(&last, &now) {

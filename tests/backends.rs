@@ -3,7 +3,7 @@
 //! they are what they are: docs/gpu.md.
 
 use cumulearn::backend::cpu::CpuBackend;
-use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuOptions};
+use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
 use cumulearn::backend::Backend;
 use cumulearn::batch::Batch;
 use cumulearn::bench::bench_batch;
@@ -27,14 +27,36 @@ fn cpu(batch: &Batch) -> Box<dyn Backend> {
     Box::new(CpuBackend::new(batch.grids, batch.params()))
 }
 
-fn gpu_with(batch: &Batch, options: impl FnOnce(GpuOptions) -> GpuOptions) -> Box<dyn Backend> {
+fn gpu_with(batch: &Batch, kernel: GpuKernel, options: impl FnOnce(GpuOptions) -> GpuOptions) -> Box<dyn Backend> {
     let device = GpuDevice::new().expect("an adapter exists, so it opens");
-    let options = options(GpuOptions::for_adapter(&device.info));
+    let options = options(GpuOptions { kernel, ..GpuOptions::for_adapter(&device.info) });
     Box::new(GpuBackend::on(device, batch.grids, batch.params(), options).expect("the batch fits"))
 }
 
-fn gpu(batch: &Batch) -> Box<dyn Backend> {
-    gpu_with(batch, |o| o)
+fn gpu(kernel: GpuKernel) -> impl Fn(&Batch) -> Box<dyn Backend> {
+    move |batch| gpu_with(batch, kernel, |o| o)
+}
+
+/// A GPU test per kernel: `name::invocation` and `name::workgroup` run `name(kernel)`, each
+/// skipping (saying why) without an adapter.
+macro_rules! for_each_kernel {
+    ($($name:ident),* $(,)?) => {$(
+        mod $name {
+            use super::*;
+
+            #[test]
+            fn invocation() {
+                let Some(_gpu) = gpu_test(concat!(stringify!($name), "::invocation")) else { return };
+                super::$name(GpuKernel::Invocation);
+            }
+
+            #[test]
+            fn workgroup() {
+                let Some(_gpu) = gpu_test(concat!(stringify!($name), "::workgroup")) else { return };
+                super::$name(GpuKernel::Workgroup);
+            }
+        }
+    )*};
 }
 
 /// `None` (after saying why) when there is no adapter; else the lock that serializes GPU tests.
@@ -60,7 +82,7 @@ fn varied_worlds(n: usize) -> Batch {
 
 // ---- the block protocol, for any backend ----
 
-fn follows_the_block_protocol(make: fn(&Batch) -> Box<dyn Backend>) {
+fn follows_the_block_protocol(make: impl Fn(&Batch) -> Box<dyn Backend>) {
     let batch = worlds(6);
     let mut b = make(&batch);
     let m = b.run_block(BlockSpec { train_target: 3, test_trials: 2 }).unwrap();
@@ -95,10 +117,8 @@ fn cpu_follows_the_block_protocol() {
     follows_the_block_protocol(cpu);
 }
 
-#[test]
-fn gpu_follows_the_block_protocol() {
-    let Some(_gpu) = gpu_test("gpu_follows_the_block_protocol") else { return };
-    follows_the_block_protocol(gpu);
+fn gpu_follows_the_block_protocol(kernel: GpuKernel) {
+    follows_the_block_protocol(gpu(kernel));
 }
 
 // ---- determinism, for any backend ----
@@ -124,10 +144,8 @@ fn cpu_is_deterministic() {
     is_deterministic(cpu);
 }
 
-#[test]
-fn gpu_is_deterministic() {
-    let Some(_gpu) = gpu_test("gpu_is_deterministic") else { return };
-    is_deterministic(gpu);
+fn gpu_is_deterministic(kernel: GpuKernel) {
+    is_deterministic(gpu(kernel));
 }
 
 /// A fresh backend loaded with another's state at a block end continues exactly as the
@@ -161,69 +179,60 @@ fn cpu_continues_from_a_loaded_snapshot() {
     continues_from_a_loaded_snapshot(cpu, cpu);
 }
 
-#[test]
-fn gpu_continues_from_a_loaded_snapshot() {
-    let Some(_gpu) = gpu_test("gpu_continues_from_a_loaded_snapshot") else { return };
+fn gpu_continues_from_a_loaded_snapshot(kernel: GpuKernel) {
     // Loaded into weights split over three buffers.
     let two_worlds = |b: &Batch| 2 * b.grids.weights_per_world() as u64 * 4;
-    continues_from_a_loaded_snapshot(gpu, |b| {
-        gpu_with(b, |o| GpuOptions { max_binding_bytes: Some(two_worlds(b)), ..o })
+    continues_from_a_loaded_snapshot(gpu(kernel), |b| {
+        gpu_with(b, kernel, |o| GpuOptions { max_binding_bytes: Some(two_worlds(b)), ..o })
     });
     // A CPU checkpoint goes on on the device (the state layout is shared).
     let batch = varied_worlds(5);
     let (_, states, weights) = snapshot(cpu(&batch).as_mut(), BlockSpec { train_target: 3, test_trials: 2 });
-    let mut g = gpu(&batch);
+    let mut g = gpu(kernel)(&batch);
     g.load(&states, &weights).unwrap();
     assert!(g.states().unwrap() == states && g.weights().unwrap() == weights);
     g.run_block(BlockSpec { train_target: 6, test_trials: 2 }).unwrap();
     assert!(g.states().unwrap().iter().all(|s| s.train_trials == 6 && s.block_done == 1));
 }
 
-#[test]
-fn gpu_weights_split_over_buffers_give_the_same_bits() {
-    let Some(_gpu) = gpu_test("gpu_weights_split_over_buffers_give_the_same_bits") else { return };
+fn gpu_weights_split_over_buffers_give_the_same_bits(kernel: GpuKernel) {
     let batch = worlds(7);
     let three_worlds = 3 * batch.grids.weights_per_world() as u64 * 4;
     let limits = GpuDevice::new().unwrap().limits;
-    let split = gpu::split(&batch.grids, 7, &limits, 8, Some(three_worlds)).unwrap();
+    let split = gpu::split(&batch.grids, 7, &limits, Some(three_worlds)).unwrap();
     assert_eq!((split.worlds_per_chunk, split.chunks), (3, 3));
     let spec = BlockSpec { train_target: 3, test_trials: 1 };
-    let whole = snapshot(gpu(&batch).as_mut(), spec);
+    let whole = snapshot(gpu(kernel)(&batch).as_mut(), spec);
     // Also fewer steps per dispatch: the same block in more submissions.
-    let parts = GpuOptions { max_binding_bytes: Some(three_worlds), steps_per_dispatch: 5, dispatches_per_submit: 3 };
-    let parts = snapshot(gpu_with(&batch, |_| parts).as_mut(), spec);
+    let parts =
+        |o| GpuOptions { max_binding_bytes: Some(three_worlds), steps_per_dispatch: 5, dispatches_per_submit: 3, ..o };
+    let parts = snapshot(gpu_with(&batch, kernel, parts).as_mut(), spec);
     assert!(whole == parts, "splitting the weights over three buffers, or the dispatch size, changed the results");
 }
 
-#[test]
-fn gpu_refuses_results_when_the_device_cut_its_loops_short() {
-    let Some(_gpu) = gpu_test("gpu_refuses_results_when_the_device_cut_its_loops_short") else { return };
+fn gpu_refuses_results_when_the_device_cut_its_loops_short(kernel: GpuKernel) {
     let batch = worlds(2);
     let cpu_adapter = GpuDevice::new().unwrap().info.device_type == wgpu::DeviceType::Cpu;
-    let mut b = gpu_with(&batch, |o| GpuOptions { steps_per_dispatch: 1000, dispatches_per_submit: 1, ..o });
+    let mut b = gpu_with(&batch, kernel, |o| GpuOptions { steps_per_dispatch: 1000, dispatches_per_submit: 1, ..o });
     let r = b.run_block(BlockSpec { train_target: 30, test_trials: 0 });
     if cpu_adapter {
-        let msg = r.err().expect("1,000 steps take more than llvmpipe's 65,535 loop iterations").to_string();
+        let msg = r.expect_err("1,000 steps take more than llvmpipe's 65,535 loop iterations").to_string();
         assert!(msg.contains("steps_per_dispatch"), "{msg}");
     } else {
         r.expect("a GPU runs every loop to its end");
     }
 }
 
-#[test]
-fn gpu_runs_an_empty_batch() {
-    let Some(_gpu) = gpu_test("gpu_runs_an_empty_batch") else { return };
-    let mut b = gpu(&worlds(0));
+fn gpu_runs_an_empty_batch(kernel: GpuKernel) {
+    let mut b = gpu(kernel)(&worlds(0));
     assert!(b.run_block(BlockSpec { train_target: 1, test_trials: 1 }).unwrap().is_empty());
     assert!(b.states().unwrap().is_empty() && b.weights().unwrap().is_empty());
 }
 
-#[test]
-fn gpu_refuses_a_batch_over_the_binding_limit() {
-    let Some(_gpu) = gpu_test("gpu_refuses_a_batch_over_the_binding_limit") else { return };
+fn gpu_refuses_a_batch_over_the_binding_limit(kernel: GpuKernel) {
     let batch = worlds(600);
     let device = GpuDevice::new().unwrap();
-    let options = GpuOptions { max_binding_bytes: Some(120_000), ..GpuOptions::for_adapter(&device.info) };
+    let options = GpuOptions { kernel, max_binding_bytes: Some(120_000), ..GpuOptions::for_adapter(&device.info) };
     let err = GpuBackend::on(device, batch.grids, batch.params(), options)
         .err()
         .expect("600 worlds' states need 134,400 bytes");
@@ -234,6 +243,75 @@ fn gpu_refuses_a_batch_over_the_binding_limit() {
         "{msg}"
     );
 }
+
+fn gpu_dispatches_in_2d_beyond_the_per_dimension_limit(kernel: GpuKernel) {
+    // 20 worlds: 3 workgroups of the invocation kernel on llvmpipe, 20 of the workgroup
+    // kernel; at most 2 per dimension they go 2-D, with groups to spare in the last row.
+    let batch = varied_worlds(20);
+    let spec = BlockSpec { train_target: 2, test_trials: 1 };
+    let flat = snapshot(gpu(kernel)(&batch).as_mut(), spec);
+    let tiled = snapshot(
+        gpu_with(&batch, kernel, |o| GpuOptions { max_workgroups_per_dimension: Some(2), ..o }).as_mut(),
+        spec,
+    );
+    assert!(flat == tiled, "a 2-D dispatch changed the results");
+}
+
+/// A batch of more worlds than max_compute_workgroups_per_dimension (65,535 on Vulkan) lets
+/// workgroups along one dimension, with the workgroup kernel's workgroup per world: where a
+/// chunk holds them all it is dispatched in 2-D, elsewhere (llvmpipe's 128 MiB bindings hold
+/// 6,145 of these worlds) it is split into chunks. Small grids and one-step trials keep it
+/// short (1.4 GB of weights); the last worlds match the CPU. (The forced limit above tests the
+/// 2-D dispatch of both kernels on any adapter.)
+#[test]
+fn gpu_runs_more_than_65535_worlds() {
+    let Some(_gpu) = gpu_test("gpu_runs_more_than_65535_worlds") else { return };
+    let kernel = GpuKernel::Workgroup;
+    let n = 65_536 + 64;
+    let mut batch = worlds(n);
+    batch.grids = Grids { eye_grid: 5, arm_grid: 5, predictor_grid: 5 };
+    for w in &mut batch.worlds {
+        w.params.world.max_steps = 1;
+    }
+    let limits = GpuDevice::new().unwrap().limits;
+    let plan = gpu::split(&batch.grids, n, &limits, None).unwrap();
+    let (x, y) = gpu::dispatch_shape(plan.worlds_per_chunk as u32, limits.max_compute_workgroups_per_dimension);
+    eprintln!(
+        "{n} worlds: {} chunks of up to {} worlds, dispatched as {x} x {y} workgroups",
+        plan.chunks, plan.worlds_per_chunk
+    );
+    // One trial of one step per world, one dispatch per submission: on llvmpipe every
+    // workgroup of a dispatch costs its start even when its world is done.
+    let spec = BlockSpec { train_target: 1, test_trials: 0 };
+    let mut g = gpu_with(&batch, kernel, |o| GpuOptions { dispatches_per_submit: 1, ..o });
+    let m = g.run_block(spec).unwrap();
+    let s = g.states().unwrap();
+    let tail: Vec<usize> = (n - 64..n).collect();
+    let mut last = batch.clone();
+    last.worlds = tail.iter().map(|&i| batch.worlds[i].clone()).collect();
+    let mut c = cpu(&last);
+    let mc = c.run_block(spec).unwrap();
+    let sc = c.states().unwrap();
+    for (k, &i) in tail.iter().enumerate() {
+        assert_eq!(counts(&m[i]), counts(&mc[k]), "world {i}");
+        assert_eq!(discrete(&s[i]), discrete(&sc[k]), "world {i}");
+    }
+    assert!(m.iter().all(|m| m.train_trials == 1 && m.train_steps == 1), "every world ran the block");
+}
+
+for_each_kernel!(
+    gpu_follows_the_block_protocol,
+    gpu_is_deterministic,
+    gpu_continues_from_a_loaded_snapshot,
+    gpu_weights_split_over_buffers_give_the_same_bits,
+    gpu_refuses_results_when_the_device_cut_its_loops_short,
+    gpu_runs_an_empty_batch,
+    gpu_refuses_a_batch_over_the_binding_limit,
+    gpu_dispatches_in_2d_beyond_the_per_dimension_limit,
+    gpu_matches_cpu_exactly_on_events_after_a_short_block,
+    gpu_matches_cpu_after_2000_learning_steps,
+    gpu_learning_curves_agree_with_cpu_over_1000_trials,
+);
 
 // ---- the GPU against the CPU reference ----
 
@@ -368,14 +446,12 @@ fn compare(
     (c, ra, rb)
 }
 
-#[test]
-fn gpu_matches_cpu_exactly_on_events_after_a_short_block() {
-    let Some(_gpu) = gpu_test("gpu_matches_cpu_exactly_on_events_after_a_short_block") else { return };
+fn gpu_matches_cpu_exactly_on_events_after_a_short_block(kernel: GpuKernel) {
     let batch = varied_worlds(64);
     let (c, _, _) = compare(
         &batch.grids,
         cpu(&batch).as_mut(),
-        gpu(&batch).as_mut(),
+        gpu(kernel)(&batch).as_mut(),
         &[BlockSpec { train_target: 3, test_trials: 1 }],
     );
     assert!(c.diverged.is_empty(), "worlds whose events differ: {:?}", c.diverged);
@@ -386,14 +462,12 @@ fn gpu_matches_cpu_exactly_on_events_after_a_short_block() {
     );
 }
 
-#[test]
-fn gpu_matches_cpu_after_2000_learning_steps() {
-    let Some(_gpu) = gpu_test("gpu_matches_cpu_after_2000_learning_steps") else { return };
+fn gpu_matches_cpu_after_2000_learning_steps(kernel: GpuKernel) {
     let batch = varied_worlds(64);
     let (c, m, _) = compare(
         &batch.grids,
         cpu(&batch).as_mut(),
-        gpu(&batch).as_mut(),
+        gpu(kernel)(&batch).as_mut(),
         &[BlockSpec { train_target: 60, test_trials: 5 }],
     );
     let fewest = m[0].iter().map(|m| m.train_steps).min().unwrap();
@@ -430,13 +504,13 @@ fn curve(blocks: &[Vec<BlockMetrics>], worlds: &[usize], f: fn(&BlockMetrics) ->
 /// every `every`, on the CPU and the GPU, and checks that each condition's curves of
 /// performance, L-Food and Touch agree within the spread between seeds: per block within
 /// four standard errors of the difference, and the mean over the last 10 blocks within three.
-fn curves_agree(seeds: u32, trials: u32, every: u32, test: u32) {
+fn curves_agree(kernel: GpuKernel, seeds: u32, trials: u32, every: u32, test: u32) {
     let mut config = Config::paper();
     config.run.seeds = seeds;
     let batch = Batch::from_config(&config).unwrap();
     let blocks: Vec<BlockSpec> =
         (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
-    let (c, mc, mg) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(&batch).as_mut(), &blocks);
+    let (c, mc, mg) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(kernel)(&batch).as_mut(), &blocks);
     eprintln!("{} worlds x {trials} trials: {} diverged {:?}", batch.worlds.len(), c.diverged.len(), c.diverged);
     let measures: [(&str, fn(&BlockMetrics) -> f64); 3] = [
         ("perf", |m| BlockRow::from_metrics(m).perf),
@@ -471,16 +545,20 @@ fn curves_agree(seeds: u32, trials: u32, every: u32, test: u32) {
     }
 }
 
-#[test]
-fn gpu_learning_curves_agree_with_cpu_over_1000_trials() {
-    let Some(_gpu) = gpu_test("gpu_learning_curves_agree_with_cpu_over_1000_trials") else { return };
-    // 15 worlds: two workgroups on llvmpipe, one per core.
-    curves_agree(5, 1000, 100, 20);
+fn gpu_learning_curves_agree_with_cpu_over_1000_trials(kernel: GpuKernel) {
+    // 15 worlds: two workgroups of the invocation kernel on llvmpipe, one per core. The
+    // workgroup kernel runs about 6 times slower there (docs/gpu.md): 300 trials on a CPU
+    // adapter keep CI short.
+    let cpu_adapter = GpuDevice::new().unwrap().info.device_type == wgpu::DeviceType::Cpu;
+    let trials = if kernel == GpuKernel::Workgroup && cpu_adapter { 300 } else { 1000 };
+    curves_agree(kernel, 5, trials, 100, 20);
 }
 
 #[test]
 #[ignore = "about 15 million world-steps: minutes on a GPU, far too long on llvmpipe for CI; run with --ignored"]
 fn gpu_learning_curves_agree_with_cpu_over_20000_trials() {
     let Some(_gpu) = gpu_test("gpu_learning_curves_agree_with_cpu_over_20000_trials") else { return };
-    curves_agree(6, 20_000, 500, 50);
+    for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
+        curves_agree(kernel, 6, 20_000, 500, 50);
+    }
 }

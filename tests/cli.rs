@@ -379,7 +379,7 @@ fn bench_writes_csv_and_keeps_existing_files() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], "backend,n_worlds,steps,seconds,world_steps_per_s");
+    assert_eq!(lines[0], "backend,kernel,n_worlds,steps,seconds,kernel_seconds,world_steps_per_s,gbps,peak_fraction");
     assert_eq!(lines.len(), 3);
     assert!(lines[2].contains(",4,"));
     let o =

@@ -2,7 +2,7 @@
 //! random numbers bit for bit (shaders/rng.wgsl vs src/model/rng.rs), and the float functions whose
 //! last-bit differences the backend tolerance of docs/gpu.md is built on.
 
-use cumulearn::backend::gpu::{self, GpuDevice};
+use cumulearn::backend::gpu::{self, GpuDevice, GpuKernel};
 use cumulearn::config::Config;
 use cumulearn::model::{agent, geometry, rbf, rng};
 
@@ -31,12 +31,12 @@ fn plain<T: bytemuck::Pod>(items: &[T], ty: &'static str) -> Input<'static> {
 }
 
 /// Runs `body` (WGSL statements reading `x`, the input's item `i`, and writing
-/// `out[4i..4i+4]`) after the stages named, for every item.
-fn kernel(d: &GpuDevice, stages: &[&str], input: &Input, body: &str) -> Vec<u32> {
+/// `out[4i..4i+4]`) after `shader`, for every item.
+fn kernel(d: &GpuDevice, shader: &str, input: &Input, body: &str) -> Vec<u32> {
     let src = format!(
         "{}\nstruct Hand {{ w: WorldParams, j: array<f32> }}\n@group(0) @binding(0) var<storage, read> input: {};\n@group(0) @binding(1) var<storage, read_write> out: array<u32>;\n\
          @compute @workgroup_size(64)\nfn kernel(@builtin(global_invocation_id) id: vec3<u32>) {{\n    let i = id.x;\n    if i >= {} {{ return; }}\n    let x = {};\n    {body}\n}}\n",
-        gpu::source(&Config::paper().grids, gpu::WORKGROUP_SIZE, stages),
+        shader,
         input.ty,
         input.len,
         input.item,
@@ -45,6 +45,11 @@ fn kernel(d: &GpuDevice, stages: &[&str], input: &Input, body: &str) -> Vec<u32>
         .run_kernel(&src, "kernel", &input.bytes, input.n as u64 * 16, (input.n as u32).div_ceil(64))
         .unwrap_or_else(|e| panic!("{e}"));
     bytemuck::pod_collect_to_vec(&out)
+}
+
+/// The prelude and the random numbers alone.
+fn rng_only() -> String {
+    gpu::source(&Config::paper().grids, gpu::WORKGROUP_SIZE, &["rng"])
 }
 
 /// Keys of every kind: small counters, the extremes, and pseudo-random ones.
@@ -68,7 +73,7 @@ fn keys() -> Vec<[u32; 4]> {
 fn rng_draws_the_same_words_as_rust() {
     let Some(d) = device("rng_draws_the_same_words_as_rust") else { return };
     let keys = keys();
-    let got = kernel(&d, &["rng"], &plain(&keys, "array<vec4<u32>>"), "let v = draw(x.x, x.y, x.z, x.w); out[4u * i] = v.x; out[4u * i + 1u] = v.y; out[4u * i + 2u] = v.z; out[4u * i + 3u] = v.w;");
+    let got = kernel(&d, &rng_only(), &plain(&keys, "array<vec4<u32>>"), "let v = draw(x.x, x.y, x.z, x.w); out[4u * i] = v.x; out[4u * i + 1u] = v.y; out[4u * i + 2u] = v.z; out[4u * i + 3u] = v.w;");
     for (i, k) in keys.iter().enumerate() {
         assert_eq!(&got[4 * i..4 * i + 4], &rng::draw(k[0], k[1], k[2], k[3]), "key {k:?}");
     }
@@ -81,7 +86,7 @@ fn rng_uniform_floats_are_bit_identical() {
     // Ranges of the model's draws: table, joints, noise.
     let got = kernel(
         &d,
-        &["rng"],
+        &rng_only(),
         &plain(&keys, "array<vec4<u32>>"),
         "out[4u * i] = bitcast<u32>(unit(x.x)); out[4u * i + 1u] = bitcast<u32>(uniform_in(x.y, -3.5, 3.5)); \
          out[4u * i + 2u] = bitcast<u32>(uniform_in(x.z, 0.0, 180.0)); out[4u * i + 3u] = bitcast<u32>(uniform_in(x.w, -0.2, 0.2));",
@@ -126,7 +131,7 @@ fn xs(lo: f32, hi: f32, n: usize) -> Vec<f32> {
 #[test]
 fn codes_and_activations_agree_to_a_few_ulps() {
     let Some(d) = device("codes_and_activations_agree_to_a_few_ulps") else { return };
-    let all: Vec<&str> = gpu::STAGES.iter().map(|s| s.name).collect();
+    let all = gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, gpu::WORKGROUP_SIZE);
     // rbf::exp2 over the code's range, sigmoid over the read-outs' range.
     let x = xs(-60.0, 40.0, 20_001);
     let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;");

@@ -3,7 +3,7 @@
 //! members in the same order, same types, offsets and sizes; and the constants injected into
 //! the WGSL equal the Rust ones.
 
-use cumulearn::backend::gpu::{self, Constant};
+use cumulearn::backend::gpu::{self, Constant, GpuKernel};
 use cumulearn::config::Config;
 use cumulearn::layout::{
     AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState,
@@ -74,9 +74,14 @@ fn wgsl_layout(m: &Module, name: &str) -> Layout {
     (members, *span as usize)
 }
 
-/// The backend's shader, parsed and validated as wgpu would (no adapter needed).
+/// The backend's shader (the invocation kernel), parsed and validated as wgpu would (no
+/// adapter needed).
 fn module() -> Module {
-    let src = gpu::shader_source(&Config::paper().grids, gpu::WORKGROUP_SIZE);
+    kernel_module(GpuKernel::Invocation)
+}
+
+fn kernel_module(kernel: GpuKernel) -> Module {
+    let src = gpu::shader_source(&Config::paper().grids, kernel, gpu::WORKGROUP_SIZE);
     let m = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
     naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
         .validate(&m)
@@ -222,5 +227,15 @@ fn every_shader_pairs_with_the_model_file_of_its_name() {
             staged.contains(&name) != listed,
             "src/model/{name}.rs: a shaders/{name}.wgsl, or an entry in gpu::NOT_MIRRORED saying why not (not both)"
         );
+    }
+}
+
+#[test]
+fn both_kernels_validate_with_the_same_entry_points() {
+    for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
+        let m = kernel_module(kernel);
+        let mut entries: Vec<&str> = m.entry_points.iter().map(|e| e.name.as_str()).collect();
+        entries.sort();
+        assert_eq!(entries, ["begin_block", "init_weights", "run_steps"], "{kernel}");
     }
 }

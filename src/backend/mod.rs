@@ -19,6 +19,11 @@ pub trait Backend {
     /// Replaces every world's state and weights (as `states` and `weights` return them, from
     /// any backend) at a block boundary: the batch then continues from there.
     fn load(&mut self, states: &[WorldState], weights: &[f32]) -> Result<()>;
+    /// Seconds the device spent stepping worlds since the last call, where it measures them
+    /// (a GPU backend with timing on and TIMESTAMP_QUERY).
+    fn device_seconds(&mut self) -> Option<f64> {
+        None
+    }
 }
 
 /// Refuses a snapshot that does not match the batch, naming what differs.
@@ -49,9 +54,24 @@ pub enum BackendKind {
 /// Builds the backend for a batch. `Auto` says on stderr which adapter it took, or why it
 /// fell back to the CPU.
 pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Box<dyn Backend>> {
+    create_with(kind, None, grids, params)
+}
+
+/// `create` with the GPU kernel to run (`None`: the adapter's default, `GpuKernel::for_adapter`).
+pub fn create_with(
+    kind: BackendKind,
+    kernel: Option<gpu::GpuKernel>,
+    grids: Grids,
+    params: Vec<Params>,
+) -> Result<Box<dyn Backend>> {
+    let on = |device: gpu::GpuDevice| -> Result<Box<dyn Backend>> {
+        let defaults = gpu::GpuOptions::for_adapter(&device.info);
+        let options = gpu::GpuOptions { kernel: kernel.unwrap_or(defaults.kernel), ..defaults };
+        Ok(Box::new(gpu::GpuBackend::on(device, grids, params.clone(), options)?))
+    };
     match kind {
         BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::new(grids, params))),
-        BackendKind::Gpu => Ok(Box::new(gpu::GpuBackend::new(grids, params)?)),
+        BackendKind::Gpu => on(gpu::GpuDevice::new()?),
         BackendKind::Auto => match gpu::GpuDevice::new() {
             Ok(device) if device.info.device_type == wgpu::DeviceType::Cpu => {
                 eprintln!("backend auto: only the software adapter {} (slower than the CPU backend); using the CPU backend, --backend gpu forces it", device.describe());
@@ -59,8 +79,7 @@ pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Bo
             }
             Ok(device) => {
                 eprintln!("backend auto: GPU adapter {}", device.describe());
-                let options = gpu::GpuOptions::for_adapter(&device.info);
-                Ok(Box::new(gpu::GpuBackend::on(device, grids, params, options)?))
+                on(device)
             }
             Err(e) => {
                 eprintln!("backend auto: {e}; using the CPU backend");

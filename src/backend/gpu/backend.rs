@@ -2,7 +2,7 @@
 //! block writes the `BlockSpec` uniform, resets the block on the device, then submits rounds
 //! of dispatches until a 4-byte counter says every world is done.
 
-use super::{compute_pipeline, shader_source, split, GpuDevice, GpuOptions};
+use super::{compute_pipeline, dispatch_shape, shader_source, split, GpuDevice, GpuKernel, GpuOptions};
 use crate::backend::Backend;
 use crate::layout::{BlockMetrics, BlockSpec, DispatchSpec, Params, WorldState};
 use crate::model::agent::Grids;
@@ -36,6 +36,26 @@ pub struct GpuBackend {
     spec: wgpu::Buffer,
     running: wgpu::Buffer,
     chunks: Vec<Chunk>,
+    /// Timestamps around each submission of step dispatches, when `GpuOptions::timing` and
+    /// the adapter has TIMESTAMP_QUERY; the seconds they add up to since the last read.
+    timer: Option<Timer>,
+    device_seconds: f64,
+}
+
+/// What `dispatch_all` dispatches: `run_steps` (a workgroup per world in the workgroup kernel),
+/// or an entry point of one invocation per world.
+enum Entry<'a> {
+    Steps,
+    PerWorld(&'a wgpu::ComputePipeline),
+}
+
+/// Two timestamps (the start of a submission's first pass, the end of its last) and where
+/// they are resolved to.
+struct Timer {
+    queries: wgpu::QuerySet,
+    resolved: wgpu::Buffer,
+    /// Nanoseconds per timestamp tick.
+    period: f64,
 }
 
 impl GpuBackend {
@@ -51,9 +71,9 @@ impl GpuBackend {
     pub fn on(gpu: GpuDevice, grids: Grids, params: Vec<Params>, options: GpuOptions) -> Result<Self> {
         let n = params.len();
         let wg = gpu.workgroup_size();
-        let plan = split(&grids, n, &gpu.limits, wg, options.max_binding_bytes)?;
+        let plan = split(&grids, n, &gpu.limits, options.max_binding_bytes)?;
         let d = &gpu.device;
-        let source = shader_source(&grids, wg);
+        let source = shader_source(&grids, options.kernel, wg);
         let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
@@ -161,6 +181,20 @@ impl GpuBackend {
             )));
         }
         let max_steps = params.iter().map(|p| p.world.max_steps).max().unwrap_or(0).max(1);
+        let timer = (options.timing && d.features().contains(wgpu::Features::TIMESTAMP_QUERY)).then(|| Timer {
+            queries: d.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("step time"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            }),
+            resolved: d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("step time"),
+                size: 16,
+                usage: U::QUERY_RESOLVE | U::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            period: gpu.queue.get_timestamp_period() as f64,
+        });
         let backend = GpuBackend {
             gpu,
             n_worlds: n,
@@ -176,25 +210,64 @@ impl GpuBackend {
             spec,
             running,
             chunks,
+            timer,
+            device_seconds: 0.0,
         };
-        backend.dispatch_all(&init_weights, 1);
+        backend.dispatch_all(Entry::PerWorld(&init_weights), 1);
         Ok(backend)
     }
 
     /// Records and submits `rounds` dispatches of `pipeline` over every chunk, each round
-    /// after clearing the `running` counter.
-    fn dispatch_all(&self, pipeline: &wgpu::ComputePipeline, rounds: u32) {
+    /// after clearing the `running` counter; the steps between the two timestamps of `timer`.
+    fn dispatch_all(&self, entry: Entry, rounds: u32) {
+        let (pipeline, steps) = match entry {
+            Entry::Steps => (&self.run, true),
+            Entry::PerWorld(p) => (p, false),
+        };
+        let timer = self.timer.as_ref().filter(|_| steps);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        for _ in 0..rounds {
+        let max = self
+            .options
+            .max_workgroups_per_dimension
+            .unwrap_or(u32::MAX)
+            .min(self.gpu.limits.max_compute_workgroups_per_dimension);
+        for round in 0..rounds {
             enc.clear_buffer(&self.running, 0, None);
-            let mut pass = enc.begin_compute_pass(&Default::default());
+            // The first pass writes the start, the last the end; the others none.
+            let ends = round == 0 || round + 1 == rounds;
+            let timestamp_writes = timer.filter(|_| ends).map(|t| wgpu::ComputePassTimestampWrites {
+                query_set: &t.queries,
+                beginning_of_pass_write_index: (round == 0).then_some(0),
+                end_of_pass_write_index: (round + 1 == rounds).then_some(1),
+            });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes });
             pass.set_pipeline(pipeline);
             for c in &self.chunks {
+                // The workgroup kernel's run_steps takes a workgroup per world, every other
+                // entry point an invocation per world.
+                let groups = if steps && self.options.kernel == GpuKernel::Workgroup {
+                    c.worlds
+                } else {
+                    c.worlds.div_ceil(self.workgroup_size)
+                };
+                let (x, y) = dispatch_shape(groups, max);
                 pass.set_bind_group(0, &c.bind_group, &[]);
-                pass.dispatch_workgroups(c.worlds.div_ceil(self.workgroup_size), 1, 1);
+                pass.dispatch_workgroups(x, y, 1);
             }
         }
+        if let Some(t) = timer {
+            enc.resolve_query_set(&t.queries, 0..2, &t.resolved, 0);
+        }
         self.gpu.queue.submit([enc.finish()]);
+    }
+
+    /// The device time of the last timed submission, added to `device_seconds`.
+    fn add_device_time(&mut self) -> Result<()> {
+        if let Some(t) = &self.timer {
+            let ticks: [u64; 2] = bytemuck::pod_read_unaligned(&self.gpu.read(&t.resolved, 0, 16)?);
+            self.device_seconds += ticks[1].saturating_sub(ticks[0]) as f64 * t.period * 1e-9;
+        }
+        Ok(())
     }
 
     fn read_vec<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer) -> Result<Vec<T>> {
@@ -205,7 +278,12 @@ impl GpuBackend {
 
 impl Backend for GpuBackend {
     fn name(&self) -> String {
-        format!("gpu ({}, {:?})", self.gpu.info.name, self.gpu.info.backend)
+        format!("gpu ({}, {:?}, {} kernel)", self.gpu.info.name, self.gpu.info.backend, self.options.kernel)
+    }
+
+    fn device_seconds(&mut self) -> Option<f64> {
+        self.timer.as_ref()?;
+        Some(std::mem::take(&mut self.device_seconds))
     }
 
     fn run_block(&mut self, spec: BlockSpec) -> Result<Vec<BlockMetrics>> {
@@ -213,7 +291,7 @@ impl Backend for GpuBackend {
             return Ok(Vec::new());
         }
         self.gpu.queue.write_buffer(&self.spec, 0, bytemuck::bytes_of(&spec));
-        self.dispatch_all(&self.begin, 1);
+        self.dispatch_all(Entry::PerWorld(&self.begin), 1);
         // No world needs more steps than its trials in this block at their longest.
         let after = spec.train_target.max(self.min_train_trials + 1);
         let trials = (after - self.min_train_trials) as u64 + spec.test_trials as u64 + 1;
@@ -221,9 +299,10 @@ impl Backend for GpuBackend {
         let per_submit = self.options.steps_per_dispatch as u64 * self.options.dispatches_per_submit as u64;
         let mut steps = 0u64;
         loop {
-            self.dispatch_all(&self.run, self.options.dispatches_per_submit);
+            self.dispatch_all(Entry::Steps, self.options.dispatches_per_submit);
             steps += per_submit;
             let running: u32 = bytemuck::pod_read_unaligned(&self.gpu.read(&self.running, 0, 4)?);
+            self.add_device_time()?;
             if running & LOOPS_CUT != 0 {
                 return Err(Error::Gpu(format!(
                     "{} ended the step's loops early (llvmpipe stops an invocation's loops after 65,535 iterations in all): run fewer than {} steps per dispatch (GpuOptions::steps_per_dispatch)",

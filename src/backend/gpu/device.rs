@@ -11,6 +11,7 @@ pub const REQUIRE_GPU_ENV: &str = "CUMULEARN_REQUIRE_GPU";
 
 /// The adapter wgpu prefers (high performance), from `WGPU_BACKEND` or the primary backends.
 pub fn adapter() -> Result<wgpu::Adapter> {
+    quiet_probe();
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
         backends: wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY),
         ..wgpu::InstanceDescriptor::new_without_display_handle()
@@ -20,6 +21,34 @@ pub fn adapter() -> Result<wgpu::Adapter> {
     pollster::block_on(instance.request_adapter(&options)).map_err(|e| {
         Error::Gpu(format!("no GPU adapter ({e}); on Linux without a GPU, Mesa's software Vulkan driver (package mesa-vulkan-drivers) provides one"))
     })
+}
+
+/// Mesa's Vulkan drivers look for a Wayland display while the adapters are enumerated and,
+/// when `XDG_RUNTIME_DIR` is unset or not a directory (a headless machine, a batch job),
+/// print "error: XDG_RUNTIME_DIR is invalid or not set in the environment." for every
+/// instance: a user reads "error" before any work starts. Pointing the variable at a private
+/// empty directory (`$TMPDIR/cumulearn-runtime-<uid>`, mode 0700) lets the lookup fail
+/// quietly; a valid `XDG_RUNTIME_DIR` is left alone, and stderr is never redirected, so a real
+/// adapter error still shows.
+fn quiet_probe() {
+    #[cfg(unix)]
+    {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+            let valid = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
+            if valid {
+                return;
+            }
+            let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
+            let dir = std::env::temp_dir().join(format!("cumulearn-runtime-{uid}"));
+            let made = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+            let ours = std::fs::metadata(&dir).is_ok_and(|m| m.is_dir() && m.uid() == uid);
+            if made.is_ok() || ours {
+                std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            }
+        });
+    }
 }
 
 /// For GPU tests: `true` when an adapter exists. Without one the test should return: this
@@ -61,13 +90,18 @@ pub struct GpuDevice {
 }
 
 impl GpuDevice {
-    /// Opens the preferred adapter with all the limits it supports.
+    /// Opens the preferred adapter with all the limits it supports, and timestamp queries
+    /// where it has them (for `GpuOptions::timing`).
     pub fn new() -> Result<GpuDevice> {
         let adapter = adapter()?;
         let info = adapter.get_info();
         let limits = adapter.limits();
-        let desc =
-            wgpu::DeviceDescriptor { label: Some("cumulearn"), required_limits: limits.clone(), ..Default::default() };
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("cumulearn"),
+            required_limits: limits.clone(),
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
+            ..Default::default()
+        };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
             .map_err(|e| Error::Gpu(format!("cannot open adapter {}: {e}", info.name)))?;
         Ok(GpuDevice { device, queue, info, limits })

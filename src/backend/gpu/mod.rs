@@ -1,5 +1,6 @@
 //! The GPU backend: every world's whole step in WGSL compute (`shaders/*.wgsl`, which mirror
-//! `src/model` line for line), one invocation per world.
+//! `src/model` line for line), in one of two kernels (`GpuKernel`): one invocation or one
+//! workgroup per world.
 //!
 //! Built once: device, shader, pipelines, buffers and one bind group per chunk of worlds.
 //! Each block writes the `BlockSpec` uniform, resets the block on the device, then submits
@@ -18,8 +19,8 @@ mod shader;
 
 pub use backend::{GpuBackend, LOOPS_CUT};
 pub use device::{adapter, adapter_or_skip, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
-pub use plan::{split, weight_bytes_per_step, GpuOptions, Split};
+pub use plan::{dispatch_shape, split, weight_bytes_per_step, GpuKernel, GpuOptions, Split};
 pub use shader::{
-    constants, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, NOT_MIRRORED, STAGES,
-    WORKGROUP_SIZE,
+    constants, kernel_file, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, NOT_MIRRORED, STAGES,
+    WORKGROUP_SIZE, WORLD_LANES,
 };

@@ -6,9 +6,57 @@ use crate::model::agent::{Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_OUT};
 use crate::model::rbf;
 use crate::{Error, Result};
 
+/// Which compute kernel steps the worlds (docs/gpu.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GpuKernel {
+    /// One invocation per world (`shaders/kernels/invocation.wgsl`): each walks its windows
+    /// alone; the lanes of a SIMD group read rows of different worlds.
+    Invocation,
+    /// One workgroup per world (`shaders/kernels/workgroup.wgsl`): the lanes share each
+    /// window's rows and read neighbouring addresses; the scalar parts run on one lane.
+    Workgroup,
+}
+
+impl GpuKernel {
+    pub fn name(self) -> &'static str {
+        match self {
+            GpuKernel::Invocation => "invocation",
+            GpuKernel::Workgroup => "workgroup",
+        }
+    }
+
+    /// The kernel a backend's name (`Backend::name`, as summary.json records it) says ran.
+    pub fn named_in(backend: &str) -> Option<Self> {
+        [GpuKernel::Invocation, GpuKernel::Workgroup].into_iter().find(|k| backend.contains(&format!("{k} kernel")))
+    }
+
+    /// The default for an adapter, by reasoning until a hardware GPU has measured both
+    /// (docs/gpu.md). On a GPU the workgroup kernel: a warp per world reads each row of the
+    /// arm in 3 sectors and 4,096 worlds are 4,096 warps, where one invocation per world
+    /// spreads each load over 32 worlds' sectors and 4,096 worlds are 128 warps. On a CPU
+    /// adapter (llvmpipe) the invocation kernel, measured 6 times faster there: its SIMD
+    /// lanes run eight worlds' scalar parts at once.
+    pub fn for_adapter(info: &wgpu::AdapterInfo) -> Self {
+        if info.device_type == wgpu::DeviceType::Cpu {
+            GpuKernel::Invocation
+        } else {
+            GpuKernel::Workgroup
+        }
+    }
+}
+
+impl std::fmt::Display for GpuKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// How the backend runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GpuOptions {
+    /// The kernel that steps the worlds.
+    pub kernel: GpuKernel,
     /// Most steps a world runs per dispatch (bounds the time of one dispatch).
     pub steps_per_dispatch: u32,
     /// Dispatches recorded per submission before the host reads how many worlds still run.
@@ -16,6 +64,11 @@ pub struct GpuOptions {
     /// Treat storage bindings and buffers as holding at most this many bytes (to exercise
     /// the splitting of the weights on any device).
     pub max_binding_bytes: Option<u64>,
+    /// Treat max_compute_workgroups_per_dimension as this (to exercise 2-D dispatch on few worlds).
+    pub max_workgroups_per_dimension: Option<u32>,
+    /// Time the step dispatches on the device (timestamp queries, where the adapter has them):
+    /// `Backend::device_seconds`. Costs one more read-back per submission.
+    pub timing: bool,
 }
 
 impl GpuOptions {
@@ -23,11 +76,27 @@ impl GpuOptions {
     /// iterations in all (Mesa's LP_MAX_TGSI_LOOP_ITERATIONS), silently. A step takes a few
     /// hundred, so a CPU adapter runs 32 steps per dispatch; the shader checks (`LOOPS_CUT`).
     pub fn for_adapter(info: &wgpu::AdapterInfo) -> Self {
-        if info.device_type == wgpu::DeviceType::Cpu {
-            GpuOptions { steps_per_dispatch: 32, dispatches_per_submit: 16, max_binding_bytes: None }
-        } else {
-            GpuOptions { steps_per_dispatch: 256, dispatches_per_submit: 8, max_binding_bytes: None }
+        let (steps_per_dispatch, dispatches_per_submit) =
+            if info.device_type == wgpu::DeviceType::Cpu { (32, 16) } else { (256, 8) };
+        GpuOptions {
+            kernel: GpuKernel::for_adapter(info),
+            steps_per_dispatch,
+            dispatches_per_submit,
+            max_binding_bytes: None,
+            max_workgroups_per_dimension: None,
+            timing: false,
         }
+    }
+}
+
+/// The workgroup counts (x, y) of a dispatch of `groups` workgroups, at most `max` along x:
+/// 2-D beyond `max`, the shader's `group_index` numbers them back, and the extra groups of
+/// the last row find no world.
+pub fn dispatch_shape(groups: u32, max: u32) -> (u32, u32) {
+    if groups <= max {
+        (groups, 1)
+    } else {
+        (max, groups.div_ceil(max))
     }
 }
 
@@ -52,13 +121,7 @@ pub struct Split {
 /// Splits `n` worlds' weights into chunks that each fit one storage binding and one buffer;
 /// refuses a batch whose batch-wide buffers (parameters, states, metrics) do not fit one
 /// binding, naming the limit and the largest batch that fits.
-pub fn split(
-    g: &Grids,
-    n: usize,
-    limits: &wgpu::Limits,
-    workgroup_size: u32,
-    max_binding_bytes: Option<u64>,
-) -> Result<Split> {
+pub fn split(g: &Grids, n: usize, limits: &wgpu::Limits, max_binding_bytes: Option<u64>) -> Result<Split> {
     let (mut limit, mut name) =
         (limits.max_storage_buffer_binding_size, "the adapter's max_storage_buffer_binding_size");
     if limits.max_buffer_size < limit {
@@ -81,8 +144,7 @@ pub fn split(
     }
     let per_world = g.weights_per_world() as u64 * 4;
     let by_index = u32::MAX as u64 / g.weights_per_world() as u64;
-    let by_dispatch = limits.max_compute_workgroups_per_dimension as u64 * workgroup_size as u64;
-    let per_chunk = (limit / per_world).min(by_index).min(by_dispatch) as usize;
+    let per_chunk = (limit / per_world).min(by_index) as usize;
     if per_chunk == 0 {
         return Err(Error::Gpu(format!(
             "one world's weights take {per_world} bytes, over {name} of {limit} bytes: no batch fits"
@@ -105,35 +167,39 @@ mod tests {
         let g = Config::paper().grids;
         let per_world = g.weights_per_world() as u64 * 4;
         // WebGPU's default 128 MiB binding holds 1,235 worlds' weights.
-        let s = split(&g, 4096, &limits(128 << 20, 256 << 20), 64, None).unwrap();
+        let s = split(&g, 4096, &limits(128 << 20, 256 << 20), None).unwrap();
         assert_eq!(s, Split { worlds_per_chunk: ((128u64 << 20) / per_world) as usize, chunks: 4 });
         // The smaller of the two limits counts, and so does an explicit cap.
-        assert_eq!(split(&g, 10, &limits(1 << 30, 3 * per_world), 64, None).unwrap().worlds_per_chunk, 3);
+        assert_eq!(split(&g, 10, &limits(1 << 30, 3 * per_world), None).unwrap().worlds_per_chunk, 3);
         assert_eq!(
-            split(&g, 10, &limits(1 << 30, 1 << 30), 64, Some(2 * per_world + 5)).unwrap(),
+            split(&g, 10, &limits(1 << 30, 1 << 30), Some(2 * per_world + 5)).unwrap(),
             Split { worlds_per_chunk: 2, chunks: 5 }
         );
-        // A chunk's dispatch stays within max_compute_workgroups_per_dimension.
-        let mut l = limits(u64::MAX, u64::MAX);
-        l.max_compute_workgroups_per_dimension = 2;
-        assert_eq!(split(&g, 100, &l, 8, None).unwrap().worlds_per_chunk, 16);
+    }
+
+    #[test]
+    fn dispatches_beyond_the_per_dimension_limit_go_2d() {
+        assert_eq!(dispatch_shape(0, 65_535), (0, 1));
+        assert_eq!(dispatch_shape(65_535, 65_535), (65_535, 1));
+        assert_eq!(dispatch_shape(65_536, 65_535), (65_535, 2));
+        assert_eq!(dispatch_shape(7, 3), (3, 3));
     }
 
     #[test]
     fn a_batch_that_cannot_fit_is_refused_naming_the_limit_and_the_largest_batch() {
         let g = Config::paper().grids;
         let states = std::mem::size_of::<WorldState>() as u64;
-        let err = split(&g, 5000, &limits(1 << 20, 1 << 30), 64, None).unwrap_err().to_string();
+        let err = split(&g, 5000, &limits(1 << 20, 1 << 30), None).unwrap_err().to_string();
         let largest = (1u64 << 20) / states;
         assert!(
             err.contains("max_storage_buffer_binding_size")
                 && err.contains(&format!("the largest batch that fits is {largest} worlds")),
             "{err}"
         );
-        assert!(split(&g, largest as usize, &limits(1 << 20, 1 << 30), 64, None).is_ok());
-        let err = split(&g, 5000, &limits(1 << 30, 1 << 20), 64, None).unwrap_err().to_string();
+        assert!(split(&g, largest as usize, &limits(1 << 20, 1 << 30), None).is_ok());
+        let err = split(&g, 5000, &limits(1 << 30, 1 << 20), None).unwrap_err().to_string();
         assert!(err.contains("max_buffer_size"), "{err}");
-        let err = split(&g, 1, &limits(100_000, 1 << 30), 64, None).unwrap_err().to_string();
+        let err = split(&g, 1, &limits(100_000, 1 << 30), None).unwrap_err().to_string();
         assert!(err.contains("one world's weights take 108624 bytes") && err.contains("no batch fits"), "{err}");
     }
 

@@ -1,0 +1,320 @@
+// workgroup.wgsl: the cooperative kernel, one workgroup of WORLD_LANES lanes per world.
+//
+// The world (`p`, `s`, `m`, `base`) lives in workgroup memory. The lead lane (0) runs the
+// scalar parts of step.wgsl's step (sensing, reinforcement, random draws, actors, the world's
+// update) and hands the lanes each window and coefficient through `handoff`; all lanes share
+// the rows of each window in `eval` and `learn`: lane e takes element e of every row (unit
+// e / outs, output e % outs), so neighbouring lanes read neighbouring addresses, and sums it
+// over the rows in the order of rbf.wgsl's loop; the lead then adds the lanes' sums in
+// rbf.wgsl's order (`eval_last`). Every weight and every read-out gets the operations of the
+// invocation kernel in the same order, so no result depends on timing.
+
+var<workgroup> p: Params;
+var<workgroup> s: WorldState;
+var<workgroup> m: BlockMetrics;
+var<workgroup> base: u32;
+
+// What the lead lane hands every lane: the windows and coefficients of the next eval or learn.
+struct Handoff {
+    w2: array<Window2, 2>,
+    w4: Window4,
+    c: vec4<f32>,
+}
+
+var<workgroup> handoff: Handoff;
+// GO_* bits the lead sets for the whole workgroup, read with workgroupUniformLoad.
+var<workgroup> flags: u32;
+// Each lane's sum over a window's rows (two windows for a 2-D network).
+var<workgroup> sums: array<array<f32, WORLD_LANES>, 2>;
+
+const GO_TERMINAL: u32 = 1u;
+const GO_LEARN: u32 = 2u;
+const GO_UPDATE: u32 = 4u;
+const GO_DONE: u32 = 8u;
+
+// The lead's writes to workgroup memory and every lane's weight updates, visible to all lanes.
+fn sync() {
+    storageBarrier();
+    workgroupBarrier();
+}
+
+// Element e of every row of a window, weighted by the row's activation, summed in row order.
+fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
+    var acc = 0.0;
+    for (var r = 0u; r < ROWS2; r++) {
+        let row = row2(w, r);
+        acc += row.a * weights[net.off + row.u * net.outs + e];
+    }
+    return acc;
+}
+
+fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
+    var acc = 0.0;
+    for (var r = 0u; r < ROWS4; r++) {
+        let row = row4(w, r);
+        acc += row.a * weights[net.off + row.u * net.outs + e];
+    }
+    return acc;
+}
+
+// The lanes' sums of window k as rbf.wgsl's row sums.
+fn gathered(net: Net, k: u32) -> RowSums {
+    var acc = RowSums();
+    for (var i = 0u; i < WIN; i++) {
+        for (var j = 0u; j < net.outs; j++) {
+            acc[i][j] = sums[k][i * net.outs + j];
+        }
+    }
+    return acc;
+}
+
+// eval2 of rbf.wgsl over handoff.w2; the read-outs are the lead's.
+fn co_eval2(net: Net, lane: u32) -> vec4<f32> {
+    sync();
+    if lane < WIN * net.outs {
+        sums[0][lane] = rows2_sum(net, handoff.w2[0], lane);
+        sums[1][lane] = rows2_sum(net, handoff.w2[1], lane);
+    }
+    workgroupBarrier();
+    var out = vec4<f32>(0.0);
+    if lane == 0u {
+        out = eval_bias(net);
+        eval_last(net, handoff.w2[0].d[1].f, gathered(net, 0u), &out);
+        eval_last(net, handoff.w2[1].d[1].f, gathered(net, 1u), &out);
+    }
+    return out;
+}
+
+// eval4 of rbf.wgsl over handoff.w4; the read-outs are the lead's.
+fn co_eval4(net: Net, lane: u32) -> vec4<f32> {
+    sync();
+    if lane < WIN * net.outs {
+        sums[0][lane] = rows4_sum(net, handoff.w4, lane);
+    }
+    workgroupBarrier();
+    var out = vec4<f32>(0.0);
+    if lane == 0u {
+        out = eval_bias(net);
+        eval_last(net, handoff.w4.d[3].f, gathered(net, 0u), &out);
+    }
+    return out;
+}
+
+// learn2 of rbf.wgsl with handoff.w2 and handoff.c: lane e adds `a c_j f_i` to element e of
+// every row (learn_factors' product), the lead updates the biases.
+fn co_learn2(net: Net, lane: u32) {
+    sync();
+    if lane < WIN * net.outs {
+        let c = handoff.c[lane % net.outs];
+        for (var k = 0u; k < 2u; k++) {
+            let w = handoff.w2[k];
+            let cf = c * handoff.w2[k].d[1].f[lane / net.outs];
+            for (var r = 0u; r < ROWS2; r++) {
+                let row = row2(w, r);
+                let at = net.off + row.u * net.outs + lane;
+                weights[at] += row.a * cf;
+            }
+        }
+    }
+    if lane == 0u {
+        learn_bias(net, handoff.c);
+    }
+    workgroupBarrier();
+}
+
+fn co_learn4(net: Net, lane: u32) {
+    sync();
+    if lane < WIN * net.outs {
+        let w = handoff.w4;
+        let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[lane / net.outs];
+        for (var r = 0u; r < ROWS4; r++) {
+            let row = row4(w, r);
+            let at = net.off + row.u * net.outs + lane;
+            weights[at] += row.a * cf;
+        }
+    }
+    if lane == 0u {
+        learn_bias(net, handoff.c);
+    }
+    workgroupBarrier();
+}
+
+// learn_controllers of step.wgsl, cooperatively; the result is the lead's.
+fn co_learn_controllers(lane: u32, delta: vec2<f32>) -> Learned {
+    var l: Learned;
+    if lane == 0u {
+        l = controller_update(delta);
+        handoff.w2 = l.pe;
+        handoff.c = l.ce;
+    }
+    co_learn2(eye_net(), lane);
+    if lane == 0u {
+        handoff.w4 = l.pa;
+        handoff.c = l.ca;
+    }
+    co_learn4(arm_net(), lane);
+    return l;
+}
+
+// learn_predictor of step.wgsl, cooperatively; the result is the lead's.
+fn co_learn_predictor(lane: u32, k: u32, delta: f32) -> PredLearned {
+    var l: PredLearned;
+    if lane == 0u {
+        l = predictor_update(k, delta);
+        handoff.w2 = l.prev;
+        handoff.c = vec4<f32>(l.c, 0.0, 0.0, 0.0);
+    }
+    co_learn2(pred_net(k), lane);
+    return l;
+}
+
+// step.wgsl's step, its scalar parts on the lead lane, its networks on every lane. Every
+// value below is the lead's; the other lanes only take part in the co_ calls.
+fn co_step(lane: u32) {
+    let lead = lane == 0u;
+    let wp = p.world;
+    let lp = p.learning;
+    var learning = false;
+    var sen: Senses;
+    var act = array<bool, 3>();
+    var r = 0.0;
+    if lead {
+        learning = s.phase == PHASE_TRAIN;
+        let now = sense_step(learning);
+        sen = now.sen;
+        act = now.act;
+        r = now.r;
+        flags = select(0u, GO_TERMINAL, s.has_prev == 1u && s.event != EVENT_NONE) | select(0u, GO_LEARN, learning);
+    }
+    var go = workgroupUniformLoad(&flags);
+
+    if (go & GO_TERMINAL) != 0u {
+        if (go & GO_LEARN) != 0u {
+            // Terminal: V and O after the trial's end are 0.
+            var delta = vec2<f32>(0.0);
+            if lead {
+                delta = vec2<f32>(r - s.value[0], r - s.value[1]);
+            }
+            co_learn_controllers(lane, delta);
+            for (var k = 0u; k < N_PRED; k++) {
+                var dp = 0.0;
+                if lead {
+                    dp = f32(act[k]) - s.pred[k];
+                }
+                co_learn_predictor(lane, k, dp);
+            }
+        }
+        if lead {
+            end_trial();
+            if s.block_done == 0u {
+                sen = sense(wp);
+                // The new trial may be of the other phase (the first test trial of a block).
+                learning = s.phase == PHASE_TRAIN;
+            }
+            flags = select(0u, GO_DONE, s.block_done == 1u);
+        }
+        if (workgroupUniformLoad(&flags) & GO_DONE) != 0u {
+            return;
+        }
+    }
+
+    // Controllers at s_t: critics' values, actors' outputs.
+    var touch = 0u;
+    var eye_in = array<f32, 4>();
+    var arm_in = array<f32, 4>();
+    var ew: array<Window2, 2>;
+    var aw: Window4;
+    if lead {
+        touch = u32(sen.touch);
+        eye_in = eye_inputs(sen);
+        arm_in = array<f32, 4>(s.joints[0], s.joints[1], sen.hand_rel.x, sen.hand_rel.y);
+        ew = eye_windows(eye_in, touch);
+        aw = arm_window(arm_in, touch);
+        handoff.w2 = ew;
+        handoff.w4 = aw;
+        flags = select(0u, GO_UPDATE, s.has_prev == 1u && learning);
+    }
+    go = workgroupUniformLoad(&flags);
+    var eo = co_eval2(eye_net(), lane);
+    var ao = co_eval4(arm_net(), lane);
+    if (go & GO_UPDATE) != 0u {
+        var delta = vec2<f32>(0.0);
+        if lead {
+            delta = vec2<f32>(r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]);
+        }
+        let l = co_learn_controllers(lane, delta);
+        if lead {
+            correct(l, ew, aw, &eo, &ao);
+        }
+    }
+
+    // Actors choose a_t; predictors predict the sensors after it.
+    var a: Action;
+    var pin: array<array<f32, 4>, N_PRED>;
+    if lead {
+        s.value = array<f32, 2>(eo[2], ao[3]);
+        a = choose(sen, eo, ao, learning);
+        pin = predictor_inputs(sen, vec2_of(s.food), a.motion);
+    }
+    for (var k = 0u; k < N_PRED; k++) {
+        var pw: array<Window2, 2>;
+        if lead {
+            pw = pred_windows(pin[k]);
+            handoff.w2 = pw;
+        }
+        var z = co_eval2(pred_net(k), lane).x;
+        if (go & GO_UPDATE) != 0u {
+            var dp = 0.0;
+            if lead {
+                dp = f32(act[k]) + lp.gamma_p * sigmoid(z) - s.pred[k];
+            }
+            let l = co_learn_predictor(lane, k, dp);
+            if lead {
+                z += l.c * (overlap2(l.prev[0], pw[0]) + overlap2(l.prev[1], pw[1]) + 1.0);
+            }
+        }
+        if lead {
+            s.pred[k] = sigmoid(z);
+        }
+    }
+    if lead {
+        finish(sen, a, eye_in, arm_in, touch, pin, learning);
+    }
+}
+
+// The loop of step.rs's run_block for the workgroup's world, at most `chunk.steps` steps.
+@compute @workgroup_size(WORLD_LANES)
+fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: vec3<u32>, @builtin(local_invocation_index) lane: u32) {
+    let i = group_index(wg, n);
+    if i >= chunk.worlds {
+        return;
+    }
+    let world = chunk.first_world + i;
+    if lane == 0u {
+        s = states[world];
+        p = params[world];
+        m = metrics[world];
+        base = i * WEIGHTS_PER_WORLD;
+        flags = select(0u, GO_DONE, s.block_done == 1u);
+    }
+    if (workgroupUniformLoad(&flags) & GO_DONE) != 0u {
+        return;
+    }
+    for (var k = 0u; k < chunk.steps; k++) {
+        co_step(lane);
+        if lane == 0u {
+            flags = select(0u, GO_DONE, s.block_done == 1u);
+        }
+        if (workgroupUniformLoad(&flags) & GO_DONE) != 0u {
+            break;
+        }
+    }
+    if lane == 0u {
+        states[world] = s;
+        metrics[world] = m;
+        if s.block_done == 0u {
+            atomicAdd(&running, 1u);
+        }
+        check_loops();
+    }
+}
