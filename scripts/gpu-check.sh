@@ -26,23 +26,24 @@ say() { echo "== $* ($((SECONDS - start)) s)" | tee -a "$log"; }
 { nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.memory --format=csv 2>/dev/null
   vulkaninfo --summary 2>/dev/null | sed -n '/Devices:/,$p'; } >>"$log" 2>&1
 
+# The limits add up to 480 s: build 150, tests (and their build) 150, benchmarks 180.
 say "build"
-timeout 240 cargo build --release --bins --tests 2>&1 | tail -n 3 | tee -a "$log"
+timeout 150 cargo build --release --bins 2>&1 | tail -n 3 | tee -a "$log"
 
 say "GPU tests, CUMULEARN_REQUIRE_GPU=1"
-CUMULEARN_REQUIRE_GPU=1 timeout 120 cargo test --release --test layout --test kernels --test backends \
+CUMULEARN_REQUIRE_GPU=1 timeout 150 cargo test --release --test layout --test kernels --test backends \
     -- --nocapture 2>&1 | grep -E "^test |test result|worst|diverged|panicked" | tee -a "$log"
 
 bench() {
-    timeout "$1" ./target/release/cumulearn bench "${@:2}" "${peak[@]}" 2>&1 | tee -a "$log"
+    timeout "$1" ./target/release/cumulearn bench "${@:2}" ${peak[@]+"${peak[@]}"} 2>&1 | tee -a "$log"
 }
 say "CPU and both kernels at 64 worlds"
-bench 60 --backend cpu,gpu --gpu-kernel invocation,workgroup --worlds 64 --steps 1000000 --repeats 3 \
+bench 40 --backend cpu,gpu --gpu-kernel invocation,workgroup --worlds 64 --steps 500000 --repeats 3 \
     --out "$tmp/1.csv"
 say "both kernels: latency at 30 worlds"
-bench 45 --backend gpu --gpu-kernel invocation,workgroup --worlds 30 --steps 300000 --repeats 3 --out "$tmp/2.csv"
+bench 50 --backend gpu --gpu-kernel invocation,workgroup --worlds 30 --steps 150000 --repeats 3 --out "$tmp/2.csv"
 say "both kernels: throughput"
-bench 150 --backend gpu --gpu-kernel invocation,workgroup --worlds 1024,4096,16384,65536 --steps 8000000 \
+bench 90 --backend gpu --gpu-kernel invocation,workgroup --worlds 1024,4096,16384,65536 --steps 8000000 \
     --repeats 3 --out "$tmp/3.csv"
 
 # One CSV: the header once, then every row.
