@@ -28,14 +28,14 @@ say() { echo "== $* ($((SECONDS - start)) s)" | tee -a "$log"; }
 
 # The limits add up to 480 s: build 150, tests (and their build) 150, benchmarks 180.
 say "build"
-timeout 150 cargo build --release --bins 2>&1 | tail -n 3 | tee -a "$log"
+timeout --kill-after=5 150 cargo build --release --bins 2>&1 | tail -n 3 | tee -a "$log"
 
 say "GPU tests, CUMULEARN_REQUIRE_GPU=1"
-CUMULEARN_REQUIRE_GPU=1 timeout 150 cargo test --release --test layout --test kernels --test backends \
+CUMULEARN_REQUIRE_GPU=1 timeout --kill-after=5 150 cargo test --release --test layout --test kernels --test backends \
     -- --nocapture 2>&1 | grep -E "^test |test result|worst|diverged|panicked" | tee -a "$log"
 
 bench() {
-    timeout "$1" ./target/release/cumulearn bench "${@:2}" ${peak[@]+"${peak[@]}"} 2>&1 | tee -a "$log"
+    timeout --kill-after=5 "$1" ./target/release/cumulearn bench "${@:2}" ${peak[@]+"${peak[@]}"} 2>&1 | tee -a "$log"
 }
 say "CPU and both kernels at 64 worlds"
 bench 40 --backend cpu,gpu --gpu-kernel invocation,workgroup --worlds 64 --steps 500000 --repeats 3 \
@@ -53,4 +53,5 @@ for f in "$tmp"/1.csv "$tmp"/2.csv "$tmp"/3.csv; do
     [ -s "$f" ] || continue
     if [ $first = 1 ]; then cat "$f"; first=0; else tail -n +2 "$f"; fi
 done >"$csv"
-say "done: $(($(wc -l <"$csv") - 1)) rows in $csv"
+rows=$(wc -l <"$csv")
+say "done: $((rows > 0 ? rows - 1 : 0)) rows in $csv"

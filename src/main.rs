@@ -181,13 +181,17 @@ fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         None => None,
     };
     let setups = compare::setups(&args.backend, &args.gpu_kernel);
-    let rows = compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps)?;
-    print!("{}", compare::table(&rows));
-    if let Some(w) = &mut csv_out {
-        for r in &rows {
-            w.serialize(r)?;
+    // Each batch size's rows are printed and written as soon as they are measured, so a run
+    // stopped by a time limit keeps what it did.
+    compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
+        print!("{}", compare::table(rows));
+        if let Some(w) = &mut csv_out {
+            for r in rows {
+                w.serialize(r)?;
+            }
+            w.flush()?;
         }
-        w.flush()?;
-    }
+        Ok::<(), anyhow::Error>(())
+    })?;
     Ok(())
 }

@@ -128,15 +128,16 @@ impl Live {
 }
 
 /// Times every setup at every batch size, `repeats` interleaved repeats of about `steps`
-/// world-steps each after a warm-up; one row per setup and size, sizes in the given order.
-pub fn interleaved(
+/// world-steps each after a warm-up; one row per setup and size, handed to `done` once per
+/// size as soon as it is measured, sizes in the given order.
+pub fn interleaved<E: From<crate::Error>>(
     setups: &[Setup],
     worlds: &[usize],
     steps: u64,
     repeats: usize,
     peak_gbps: Option<f64>,
-) -> Result<Vec<TimedRow>> {
-    let mut rows = Vec::new();
+    mut done: impl FnMut(&[TimedRow]) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
     for &n in worlds {
         // Untrained worlds mostly time out: about 40 steps a trial.
         let trials = ((steps / 40) / n as u64).max(1) as u32;
@@ -150,12 +151,15 @@ pub fn interleaved(
                 l.samples.push(sample);
             }
         }
-        rows.extend(live.iter().map(|l| l.median(n)));
+        let rows: Vec<TimedRow> = live.iter().map(|l| l.median(n)).collect();
+        drop(live);
+        done(&rows)?;
     }
-    Ok(rows)
+    Ok(())
 }
 
-/// The rows as a table, then per batch size each setup's throughput over the first's.
+/// The rows as a table (with a header), then per batch size each setup's throughput over the
+/// first's.
 pub fn table(rows: &[TimedRow]) -> String {
     let mut out = format!(
         "{:<64} {:>10} {:>9} {:>11} {:>8} {:>10} {:>14} {:>12} {:>8} {:>6}\n",
