@@ -10,6 +10,8 @@ use crate::records::BlockSpec;
 use serde::Serialize;
 use std::time::Instant;
 
+pub mod compare;
+
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchRow {
     pub backend: String,

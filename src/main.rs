@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use cumulearn::bench::{bench_one, BenchRow};
+use cumulearn::bench::compare;
 use cumulearn::cli::{BenchArgs, Cli, Command, RenderArgs, SessionArgs, SlurmCommand, TrainArgs};
 use cumulearn::config::Config;
 use cumulearn::run_dir::files::{self, command_line, default_run_dir};
@@ -219,31 +219,18 @@ fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let mut rows: Vec<BenchRow> = Vec::new();
-    println!(
-        "{:<44} {:>7} {:>7} {:>8} {:>10} {:>8} {:>13} {:>23}",
-        "backend", "isa", "threads", "n_worlds", "steps", "seconds", "world_steps/s", "min-max"
-    );
-    for &n in &args.worlds {
-        let r = bench_one(args.backend, n, args.steps, args.repeats)?;
-        println!(
-            "{:<44} {:>7} {:>7} {:>8} {:>10} {:>8.3} {:>13.0} {:>23}",
-            r.backend,
-            if r.isa.is_empty() { "-" } else { &r.isa },
-            r.threads,
-            r.n_worlds,
-            r.steps,
-            r.seconds,
-            r.world_steps_per_s,
-            format!("{:.0}-{:.0}", r.min_world_steps_per_s, r.max_world_steps_per_s)
-        );
-        rows.push(r);
-    }
-    if let Some(w) = &mut csv_out {
-        for r in &rows {
-            w.serialize(r)?;
+    let setups = compare::setups(&args.backend, &args.gpu_kernel);
+    // Each batch size's rows are printed and written as soon as they are measured, so a run
+    // stopped by a time limit keeps what it did.
+    compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
+        print!("{}", compare::table(rows));
+        if let Some(w) = &mut csv_out {
+            for r in rows {
+                w.serialize(r)?;
+            }
+            w.flush()?;
         }
-        w.flush()?;
-    }
+        Ok::<(), anyhow::Error>(())
+    })?;
     Ok(())
 }

@@ -408,7 +408,7 @@ fn bench_writes_csv_and_keeps_existing_files() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
         lines[0],
-        "backend,isa,threads,n_worlds,steps,seconds,world_steps_per_s,min_world_steps_per_s,max_world_steps_per_s,repeats"
+        "backend,kernel,n_worlds,steps,seconds,kernel_seconds,world_steps_per_s,gbps,peak_fraction,isa,threads,min_world_steps_per_s,max_world_steps_per_s,repeats"
     );
     assert_eq!(lines.len(), 3);
     let row: Vec<&str> = lines[2].split(',').collect();
