@@ -360,7 +360,15 @@ pub fn plot_trials(run_dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
     if !run_dir.join(CHECKPOINT).exists() {
         return Ok(Vec::new());
     }
-    let ckpt = load_checkpoint(run_dir)?;
+    // The figures do not need the checkpoint: one this version cannot read (an older format)
+    // leaves the trials out, saying why, rather than the figures.
+    let ckpt = match load_checkpoint(run_dir) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("note: no rendered trials: {e}");
+            return Ok(Vec::new());
+        }
+    };
     let origin = format!("the config in {}", run_dir.join(CHECKPOINT).display());
     let batch = Batch::from_config(&Config::layered(Some((&ckpt.config, &origin)), &[])?)?;
     let mut written = Vec::new();
