@@ -2,10 +2,9 @@
 
 use anyhow::Context;
 use clap::Parser;
-use cumulearn::bench::compare;
-use cumulearn::cli::{BenchArgs, Cli, Command, RenderArgs, SessionArgs, SlurmCommand, TrainArgs};
+use cumulearn::cli::{Cli, Command, RenderArgs, SessionArgs, SlurmCommand, TrainArgs};
 use cumulearn::config::Config;
-use cumulearn::run_dir::files::{self, command_line, default_run_dir};
+use cumulearn::run_dir::files::{command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
 use cumulearn::train::{resume, train, Outcome};
 use cumulearn::{experiments, merge, plot, report};
@@ -102,7 +101,10 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             print_outcome(&outcome, &args.run_dir);
             Ok(Some(outcome))
         }
-        Command::Bench(args) => run_bench(args).map(|_| None),
+        Command::Bench(args) => {
+            cumulearn::bench::run(&args)?;
+            Ok(None)
+        }
         Command::Merge { dirs, out, force } => {
             let summary = merge::merge(&dirs, &out, force, Some(&command_line()))
                 .with_context(|| format!("merging into {}", out.display()))?;
@@ -205,32 +207,4 @@ fn print_outcome(outcome: &Outcome, out: &Path) {
             println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
         }
     }
-}
-
-fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
-    // The CSV is opened before any timing, so a bad path fails at once.
-    let mut csv_out = match &args.out {
-        Some(path) => {
-            files::check_new_file(path, args.force)?;
-            if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-                std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-            }
-            Some(csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?)
-        }
-        None => None,
-    };
-    let setups = compare::setups(&args.backend, &args.gpu_kernel);
-    // Each batch size's rows are printed and written as soon as they are measured, so a run
-    // stopped by a time limit keeps what it did.
-    compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
-        print!("{}", compare::table(rows));
-        if let Some(w) = &mut csv_out {
-            for r in rows {
-                w.serialize(r)?;
-            }
-            w.flush()?;
-        }
-        Ok::<(), anyhow::Error>(())
-    })?;
-    Ok(())
 }

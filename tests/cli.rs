@@ -412,10 +412,10 @@ fn bench_writes_csv_and_keeps_existing_files() {
     );
     assert_eq!(lines.len(), 3);
     let row: Vec<&str> = lines[2].split(',').collect();
-    assert_eq!((row[2], row[3], row[9]), ("1", "4", "3"), "threads, worlds, repeats: {}", lines[2]);
-    assert!(!row[1].is_empty(), "the instruction set is named");
+    assert_eq!((row[10], row[2], row[13]), ("1", "4", "3"), "threads, worlds, repeats: {}", lines[2]);
+    assert!(!row[9].is_empty(), "the instruction set is named");
     let rate = |i: usize| row[i].parse::<f64>().unwrap();
-    assert!(rate(7) <= rate(6) && rate(6) <= rate(8), "min <= median <= max: {}", lines[2]);
+    assert!(rate(11) <= rate(6) && rate(6) <= rate(12), "min <= median <= max: {}", lines[2]);
     let o =
         cumulearn(&["bench", "--backend", "cpu", "--worlds", "1", "--steps", "1000", "--out", csv.to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("exists"));
