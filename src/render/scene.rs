@@ -254,17 +254,8 @@ fn short(r: f32) -> String {
     }
 }
 
-/// 500000 as "500,000".
 fn thousands(n: u32) -> String {
-    let s = n.to_string();
-    let mut out = String::new();
-    for (i, c) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
+    crate::report::with_commas(n as u64)
 }
 
 /// The parts that never move: the table, the distractor, the mouth and the shoulder.
