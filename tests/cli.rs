@@ -12,26 +12,19 @@ fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// `cumulearn train --backend cpu FLAGS --out OUT -q`, FLAGS split at whitespace.
+fn train(out: &Path, flags: &str) -> std::process::Output {
+    let mut args = vec!["train", "--backend", "cpu"];
+    args.extend(flags.split_whitespace());
+    args.extend(["--out", out.to_str().unwrap(), "-q"]);
+    cumulearn(&args)
+}
+
 #[test]
 fn short_run_writes_curves_config_and_summary() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = cumulearn(&[
-        "train",
-        "--backend",
-        "cpu",
-        "--trials",
-        "1000",
-        "--seeds",
-        "2",
-        "--set",
-        "run.test_every=500",
-        "--set",
-        "run.test_trials=5",
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    let o = train(&out, "--trials 1000 --seeds 2 --set run.test_every=500 --set run.test_trials=5");
     assert!(o.status.success(), "{}", stderr(&o));
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     let mut lines = curves.lines();
@@ -53,7 +46,7 @@ fn short_run_writes_curves_config_and_summary() {
 
     // The run directory is now not empty: a second run is refused and changes nothing.
     let before = std::fs::read(out.join("curves.csv")).unwrap();
-    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "500", "--out", out.to_str().unwrap(), "-q"]);
+    let o = train(&out, "--trials 500");
     assert!(!o.status.success());
     assert!(stderr(&o).contains("not empty") && stderr(&o).contains("--force"), "{}", stderr(&o));
     assert_eq!(std::fs::read(out.join("curves.csv")).unwrap(), before);
@@ -179,23 +172,7 @@ fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
     // --force over an old run leaves nothing of it to resume from.
     let o = run(&stopped, &["--force", "--until", "0"]);
     assert!(!o.status.success() && stderr(&o).contains("--until"), "{}", stderr(&o));
-    let o = cumulearn(&[
-        "train",
-        "--backend",
-        "cpu",
-        "--trials",
-        "600",
-        "--seeds",
-        "1",
-        "--set",
-        "run.test_every=500",
-        "--out",
-        stopped.to_str().unwrap(),
-        "--force",
-        "--until",
-        "500",
-        "-q",
-    ]);
+    let o = train(&stopped, "--trials 600 --seeds 1 --set run.test_every=500 --force --until 500");
     assert!(o.status.success(), "{}", stderr(&o));
     let o = cumulearn(&["resume", stopped.to_str().unwrap(), "--backend", "cpu", "-q"]);
     assert!(o.status.success() && stderr(&o).contains("600 trials each"), "{}", stderr(&o));
@@ -292,22 +269,7 @@ fn bad_sweeps_are_refused_naming_the_fix() {
 fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = cumulearn(&[
-        "train",
-        "--backend",
-        "cpu",
-        "--trials",
-        "1000",
-        "--seeds",
-        "1",
-        "--set",
-        "run.test_every=500",
-        "--until",
-        "500",
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    let o = train(&out, "--trials 1000 --seeds 1 --set run.test_every=500 --until 500");
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
         std::fs::read_to_string(out.join("COMMAND")).unwrap(),
@@ -355,23 +317,7 @@ fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
     };
     assert!(figures(&out) > 0);
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
-    let o = cumulearn(&[
-        "train",
-        "--backend",
-        "cpu",
-        "--trials",
-        "1000",
-        "--seeds",
-        "1",
-        "--set",
-        "run.test_every=500",
-        "--out",
-        out.to_str().unwrap(),
-        "--force",
-        "--until",
-        "500",
-        "-q",
-    ]);
+    let o = train(&out, "--trials 1000 --seeds 1 --set run.test_every=500 --force --until 500");
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(figures(&out), 0);
     assert!(!out.join("summary.json").exists() && out.join("notes.txt").exists());
@@ -379,7 +325,7 @@ fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
 
 #[test]
 fn unwritable_output_is_refused() {
-    let o = cumulearn(&["train", "--backend", "cpu", "--trials", "10", "--out", "/proc/cumulearn-run", "-q"]);
+    let o = train(Path::new("/proc/cumulearn-run"), "--trials 10");
     assert!(!o.status.success());
     assert!(stderr(&o).contains("/proc/cumulearn-run"), "{}", stderr(&o));
 }
@@ -425,30 +371,15 @@ fn bench_writes_csv_and_keeps_existing_files() {
 #[test]
 fn runs_made_apart_merge_into_the_batch_they_split() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |name: &str, extra: &[&str]| {
+    let run = |name: &str, extra: &str| {
         let out = dir.path().join(name);
-        let mut args = vec![
-            "train",
-            "--backend",
-            "cpu",
-            "--trials",
-            "600",
-            "--set",
-            "run.test_every=200",
-            "--set",
-            "run.test_trials=10",
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ];
-        args.extend_from_slice(extra);
-        let o = cumulearn(&args);
+        let o = train(&out, &format!("--trials 600 --set run.test_every=200 --set run.test_trials=10 {extra}"));
         assert!(o.status.success(), "{}", stderr(&o));
         out
     };
-    let whole = run("whole", &["--seeds", "3"]);
-    let a = run("a", &["--seeds", "2"]);
-    let b = run("b", &["--seeds", "1", "--set", "run.first_seed=3", "--condition", "sub-tasks,intrinsic,extrinsic"]);
+    let whole = run("whole", "--seeds 3");
+    let a = run("a", "--seeds 2");
+    let b = run("b", "--seeds 1 --set run.first_seed=3 --condition sub-tasks,intrinsic,extrinsic");
     let merged = dir.path().join("merged");
     let o = cumulearn(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -476,7 +407,7 @@ fn runs_made_apart_merge_into_the_batch_they_split() {
         w.conditions.iter().map(|g| (g.condition, g.seeds)).collect::<Vec<_>>()
     );
     // Different experiments, or the same world twice, are refused.
-    let c = run("c", &["--seeds", "1", "--set", "run.first_seed=9", "--set", "learning.Re=10"]);
+    let c = run("c", "--seeds 1 --set run.first_seed=9 --set learning.Re=10");
     let never = dir.path().join("never");
     let (swept, _) = one_axis(
         dir.path(),

@@ -54,21 +54,21 @@ fn job_ids(dir: &Path) -> (String, String) {
     (id("array"), id("merge"))
 }
 
+/// `cumulearn slurm submit --config CFG --shards N --out OUT` and then `more`.
+fn slurm_submit(cfg: &Path, shards: u32, out: &Path, more: &[&str]) -> Output {
+    let shards = shards.to_string();
+    let mut args =
+        vec!["slurm", "submit", "--config", cfg.to_str().unwrap(), "--shards", &shards, "--out", out.to_str().unwrap()];
+    args.extend_from_slice(more);
+    cumulearn(&args)
+}
+
 /// Submits `config` as 3 shards into DIR/cluster; returns the config file and DIR/cluster.
 fn submit(dir: &Path, config: &str) -> (PathBuf, PathBuf) {
     let cfg = dir.join("sweep.toml");
     std::fs::write(&cfg, config).unwrap();
     let out = dir.join("cluster");
-    let o = cumulearn(&[
-        "slurm",
-        "submit",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--shards",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = slurm_submit(&cfg, 3, &out, &[]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("submitted: shards as array job"), "{}", text(&o));
     (cfg, out)
@@ -180,24 +180,21 @@ fn a_dry_run_writes_scripts_that_call_this_binary_and_submits_nothing() {
     let cfg = dir.path().join("sweep.toml");
     std::fs::write(&cfg, "[run]\nseeds = 2\ntrials = 400\n").unwrap();
     let out = dir.path().join("cluster");
-    let o = cumulearn(&[
-        "slurm",
-        "submit",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--shards",
-        "4",
-        "--out",
-        out.to_str().unwrap(),
-        "--time",
-        "04:00:00",
-        "--partition",
-        "gpu",
-        "--gpus-per-task",
-        "1",
-        "--sbatch-arg=--account=lab",
-        "--dry-run",
-    ]);
+    let o = slurm_submit(
+        &cfg,
+        4,
+        &out,
+        &[
+            "--time",
+            "04:00:00",
+            "--partition",
+            "gpu",
+            "--gpus-per-task",
+            "1",
+            "--sbatch-arg=--account=lab",
+            "--dry-run",
+        ],
+    );
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("not submitted (--dry-run)"), "{}", text(&o));
     let array = std::fs::read_to_string(out.join("slurm/array.sbatch")).unwrap();
@@ -228,28 +225,8 @@ fn a_dry_run_writes_scripts_that_call_this_binary_and_submits_nothing() {
     assert!(config.contains("seeds = 2") && config.contains("[learning]"), "{config}");
     assert_eq!(std::fs::read_to_string(out.join("slurm/jobs.toml")).unwrap().trim(), "shards = 4");
     // The directory is taken now: again only with --force; more shards than worlds never.
-    let o = cumulearn(&[
-        "slurm",
-        "submit",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--shards",
-        "4",
-        "--out",
-        out.to_str().unwrap(),
-        "--dry-run",
-    ]);
+    let o = slurm_submit(&cfg, 4, &out, &["--dry-run"]);
     assert!(!o.status.success() && text(&o).contains("--force"), "{}", text(&o));
-    let o = cumulearn(&[
-        "slurm",
-        "submit",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--shards",
-        "7",
-        "--out",
-        out.to_str().unwrap(),
-        "--dry-run",
-    ]);
+    let o = slurm_submit(&cfg, 7, &out, &["--dry-run"]);
     assert!(!o.status.success() && text(&o).contains("the batch has only 6 worlds"), "{}", text(&o));
 }
