@@ -2,13 +2,13 @@
 """Behaviour metrics of a run (Figs. 4-5): per condition and sweep point, the mean over seeds
 of each metric at chosen trials, and when each reinforcement peaks.
 Usage: scripts/behaviour.py RUN_DIR"""
-import collections, csv, sys
+import collections, sys
 
-BASE = ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"]
-reader = csv.DictReader(open(f"{sys.argv[1]}/curves.csv"))
-axes = [c for c in reader.fieldnames if c not in BASE]
+import curves
+
+axes, rows = curves.read(sys.argv[1])
 by = collections.defaultdict(list)
-for r in reader:
+for r in rows:
     point = tuple(r[a] for a in axes)
     by[(r["condition"], point, int(r["trial"]))].append(r)
 keys = ["perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"]

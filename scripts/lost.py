@@ -3,18 +3,18 @@
 (the window of "final performance") peaked at 50% or more and ends more than DROP points
 below its peak. Prints condition, sweep point, seed, the peak and where, and the final.
 Usage: scripts/lost.py RUN_DIR [DROP=15]"""
-import collections, csv, sys
+import collections, sys
 
-BASE = ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"]
+import curves
+
 drop = float(sys.argv[2]) if len(sys.argv) > 2 else 15.0
-reader = csv.DictReader(open(f"{sys.argv[1]}/curves.csv"))
-axes = [c for c in reader.fieldnames if c not in BASE]
-curves = collections.defaultdict(list)
-for r in reader:
+axes, rows = curves.read(sys.argv[1])
+per_world = collections.defaultdict(list)
+for r in rows:
     key = (r["condition"], tuple(f"{a} = {r[a]}" for a in axes), int(r["seed"]))
-    curves[key].append((int(r["trial"]), float(r["perf"])))
+    per_world[key].append((int(r["trial"]), float(r["perf"])))
 found = 0
-for (cond, point, seed), rows in sorted(curves.items()):
+for (cond, point, seed), rows in sorted(per_world.items()):
     rows.sort()
     run = [(rows[i][0], sum(p for _, p in rows[i - 9 : i + 1]) / 10) for i in range(9, len(rows))]
     if not run:
