@@ -1,6 +1,7 @@
-//! Every instruction set the CPU step is compiled for gives the portable build's bits: the
-//! same worlds stepped for thousands of steps on each path end with the same weights and
-//! states, float for float, bit for bit (`model::simd`, docs/cpu.md).
+//! Every instruction set the CPU step is compiled for, and every thread count, gives the
+//! portable build's bits: the same worlds stepped for thousands of steps on each path end with
+//! the same weights and states, float for float, bit for bit (`model::simd`, docs/cpu.md).
+//! Subnormal numbers are flushed to zero on every path (`model::fpu`).
 
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::Backend;
@@ -11,13 +12,27 @@ use cumulearn::records::{BlockMetrics, BlockSpec, WorldState};
 /// Six worlds (the three conditions, twice), half of them from random initial weights, run
 /// through a training block of 100 trials (several thousand steps each) and 10 test trials.
 fn run(isa: Isa) -> (Vec<BlockMetrics>, Vec<WorldState>, Vec<f32>) {
+    run_from(isa, |_| {})
+}
+
+/// As `run`, with the initial weights changed by `init` before the block.
+fn run_from(isa: Isa, init: impl FnOnce(&mut Vec<f32>)) -> (Vec<BlockMetrics>, Vec<WorldState>, Vec<f32>) {
     let mut batch = bench_batch(6).expect("paper config");
     for (i, w) in batch.worlds.iter_mut().enumerate() {
         w.params.agent.init_weights = if i % 2 == 1 { 0.05 } else { 0.0 };
     }
     let mut b = CpuBackend::with_isa(batch.grids, batch.params(), isa);
+    let (mut states, mut weights) = (b.states().unwrap(), b.weights().unwrap());
+    init(&mut weights);
+    // A fresh world is where a block starts (`load` takes states at a block's end).
+    states.iter_mut().for_each(|s| s.block_done = 1);
+    b.load(&states, &weights).unwrap();
     let m = b.run_block(BlockSpec { train_target: 100, test_trials: 10 }).expect("block");
     (m, b.states().unwrap(), b.weights().unwrap())
+}
+
+fn available() -> Vec<Isa> {
+    Isa::ALL.into_iter().filter(|i| i.available()).collect()
 }
 
 fn bits(x: &[f32]) -> Vec<u32> {
@@ -29,8 +44,10 @@ fn every_instruction_set_gives_the_portable_bits() {
     let (m0, s0, w0) = run(Isa::Portable);
     let steps: u32 = m0.iter().map(|m| m.train_steps).sum();
     assert!(steps > 6 * 2000, "only {steps} steps");
-    // Subnormal weights too: every path must round them the same way.
-    assert!(w0.iter().any(|x| x.is_subnormal()), "no subnormal weight to compare");
+    // Flushed: without the flush about 2% of these weights end subnormal.
+    if let Some(i) = w0.iter().position(|x| x.is_subnormal()) {
+        panic!("weight {i} is subnormal ({:e}): the step did not flush", w0[i]);
+    }
     let fast: Vec<Isa> = Isa::ALL.into_iter().filter(|i| *i != Isa::Portable && i.available()).collect();
     if fast.is_empty() {
         eprintln!("only the portable build runs on this machine: nothing to compare");
@@ -53,4 +70,59 @@ fn the_fastest_is_available_and_names_parse() {
     for isa in Isa::ALL {
         assert_eq!(Isa::ALL.iter().filter(|i| i.name() == isa.name()).count(), 1);
     }
+}
+
+/// Every zero initial weight replaced by a subnormal of either sign: read as zero (DAZ),
+/// they change nothing the step computes, on every path. Each weight ends as in the run from
+/// zeros, or (never written) as the subnormal it started as.
+#[test]
+fn subnormal_weights_read_as_zero_on_every_path() {
+    let seed = |w: &mut Vec<f32>| {
+        for (i, x) in w.iter_mut().enumerate().filter(|(_, x)| **x == 0.0) {
+            let mantissa = 1 + (i as u32).wrapping_mul(7919) % 0x7f_ffff;
+            *x = f32::from_bits(mantissa | (i as u32 & 1) << 31);
+        }
+    };
+    let (m0, s0, w0) = run(Isa::Portable);
+    for isa in available() {
+        let (m, s, w) = run_from(isa, seed);
+        let mut start = vec![0.0; w.len()];
+        seed(&mut start);
+        assert_eq!(m, m0, "{}: metrics", isa.name());
+        assert_eq!(bytemuck::cast_slice::<_, u32>(&s), bytemuck::cast_slice::<_, u32>(&s0), "{}: states", isa.name());
+        let mut untouched = 0;
+        for i in 0..w.len() {
+            // == : a flushed operand keeps its sign, so a zero may end as -0 where it was +0.
+            let same = w[i] == w0[i] || (w0[i] == 0.0 && w[i].to_bits() == start[i].to_bits() && start[i] != 0.0);
+            assert!(same, "{}: weight {i} is {:e}, from zeros {:e}", isa.name(), w[i], w0[i]);
+            untouched += w[i].is_subnormal() as usize;
+        }
+        assert!(untouched > 0 && untouched < w.len() / 2, "{}: {untouched} weights kept their subnormal", isa.name());
+    }
+}
+
+/// One thread or two: the same bits (worlds are independent; each worker sets the flush).
+#[test]
+fn every_thread_count_gives_the_same_bits() {
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| run(Isa::fastest()))
+    };
+    let (m1, s1, w1) = on(1);
+    let (m2, s2, w2) = on(3);
+    assert_eq!(m1, m2);
+    assert_eq!(bytemuck::cast_slice::<_, u32>(&s1), bytemuck::cast_slice::<_, u32>(&s2));
+    assert_eq!(bytemuck::cast_slice::<_, u32>(&w1), bytemuck::cast_slice::<_, u32>(&w2));
+}
+
+/// The flush lasts only while a block runs: the thread that ran it is as it was.
+#[test]
+fn a_block_leaves_the_callers_environment_as_it_was() {
+    use cumulearn::model::fpu;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    pool.install(|| {
+        assert!(!fpu::flushing());
+        run(Isa::fastest());
+        assert!(!fpu::flushing(), "the worker still flushes after the block");
+    });
 }

@@ -54,6 +54,9 @@ pub struct TimedRow {
     pub peak_fraction: Option<f64>,
     /// The instruction set the CPU backend dispatched to; empty for a GPU.
     pub isa: String,
+    /// How the CPU step treats subnormal numbers (`model::fpu::MODE`: `ftz+daz` on x86-64,
+    /// `fz` on aarch64, `off` elsewhere); empty for a GPU.
+    pub flush: String,
     /// CPU threads stepping the worlds (the CPU backend), or 0.
     pub threads: usize,
     /// The slowest and fastest repeat, in world-steps per second.
@@ -134,6 +137,7 @@ impl Live {
             gbps,
             peak_fraction: self.peak.map(|p| gbps / p),
             threads: if isa.is_empty() { 0 } else { rayon::current_num_threads() },
+            flush: if isa.is_empty() { String::new() } else { crate::model::fpu::MODE.to_string() },
             isa,
             min_world_steps_per_s: rate(&s[0]),
             max_world_steps_per_s: rate(&s[s.len() - 1]),
@@ -177,10 +181,11 @@ pub fn interleaved<E: From<crate::Error>>(
 /// first's.
 pub fn table(rows: &[TimedRow]) -> String {
     let mut out = format!(
-        "{:<44} {:>10} {:>7} {:>7} {:>9} {:>11} {:>8} {:>10} {:>14} {:>23} {:>12} {:>8} {:>6}\n",
+        "{:<44} {:>10} {:>7} {:>7} {:>7} {:>9} {:>11} {:>8} {:>10} {:>14} {:>23} {:>12} {:>8} {:>6}\n",
         "backend",
         "kernel",
         "isa",
+        "flush",
         "threads",
         "n_worlds",
         "steps",
@@ -195,10 +200,11 @@ pub fn table(rows: &[TimedRow]) -> String {
     let opt = |x: Option<f64>, f: fn(f64) -> String| x.map(f).unwrap_or_else(|| "-".into());
     for r in rows {
         out += &format!(
-            "{:<44} {:>10} {:>7} {:>7} {:>9} {:>11} {:>8.3} {:>10} {:>14.0} {:>23} {:>12.0} {:>8.2} {:>6}\n",
+            "{:<44} {:>10} {:>7} {:>7} {:>7} {:>9} {:>11} {:>8.3} {:>10} {:>14.0} {:>23} {:>12.0} {:>8.2} {:>6}\n",
             r.backend,
             if r.kernel.is_empty() { "-" } else { &r.kernel },
             if r.isa.is_empty() { "-" } else { &r.isa },
+            if r.flush.is_empty() { "-" } else { &r.flush },
             r.threads,
             r.n_worlds,
             r.steps,

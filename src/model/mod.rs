@@ -6,6 +6,7 @@
 //! `step::step` strings them together with the trial protocol.
 
 pub mod agent;
+pub mod fpu;
 pub mod geometry;
 pub mod rbf;
 pub mod reinforcement;

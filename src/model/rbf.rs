@@ -156,17 +156,21 @@ impl<const D: usize> Window<D> {
         }
     }
 
-    /// Calls `f(first unit, stride, a)` for each group of `WIN` rows along the last-but-one
-    /// dimension: row `i` starts at unit `first + i * stride` and has the coefficient `a[i]`
-    /// (the same products, in the same order, as `for_each_row`). The index arithmetic is
-    /// done once per group, not once per row.
+    /// Calls `op.group(first unit, stride, scale, f)` for each group of `WIN` rows along the
+    /// last-but-one dimension: row `i` starts at unit `first + i * stride` and has the
+    /// coefficient `scale * f[i]` (the same products, in the same order, as `for_each_row`;
+    /// for a 2-D grid `1 * f[i]`, which is `f[i]`). The index arithmetic is done once per
+    /// group, not once per row. The kernel forms each row's coefficient itself: a group's
+    /// coefficients built here as an array went through the stack, and the kernel's wider
+    /// reload of them could not be forwarded from the narrower stores (a stall of about 20%
+    /// of the step's time).
     #[inline(always)]
     fn for_each_group<O: GroupOp>(&self, op: &mut O) {
         let last = self.d[D - 1].start;
         match D {
             2 => {
                 let d0 = &self.d[0];
-                op.group((self.base + d0.start * self.stride[0] + last) as usize, self.stride[0] as usize, &d0.f);
+                op.group((self.base + d0.start * self.stride[0] + last) as usize, self.stride[0] as usize, 1.0, &d0.f);
             }
             4 => {
                 let [d0, d1, d2] = [&self.d[0], &self.d[1], &self.d[2]];
@@ -176,8 +180,7 @@ impl<const D: usize> Window<D> {
                     let u0 = self.base + (d0.start + i0) * self.stride[0] + first2;
                     for i1 in 0..WIN as u32 {
                         let a1 = a0 * d1.f[i1 as usize];
-                        let a = d2.f.map(|f2| a1 * f2);
-                        op.group((u0 + (d1.start + i1) * self.stride[1]) as usize, self.stride[2] as usize, &a);
+                        op.group((u0 + (d1.start + i1) * self.stride[1]) as usize, self.stride[2] as usize, a1, &d2.f);
                     }
                 }
             }
@@ -198,8 +201,9 @@ impl<const D: usize> Window<D> {
 /// What `Window::for_each_group` does with each group of rows (a trait rather than a
 /// closure, so that it can be forced inline into each instruction set's copy of the step).
 trait GroupOp {
-    /// Group of `WIN` rows: row `r` starts at unit `first + r * stride`, coefficient `a[r]`.
-    fn group(&mut self, first: usize, stride: usize, a: &[f32; WIN]);
+    /// Group of `WIN` rows: row `r` starts at unit `first + r * stride`, coefficient
+    /// `scale * f[r]`.
+    fn group(&mut self, first: usize, stride: usize, scale: f32, f: &[f32; WIN]);
 }
 
 /// `acc += a_r * row_r` over the rows, in their order; `acc` holds unit i, read-out j at
@@ -212,8 +216,8 @@ struct AddRows<'a, K: Kernel, const N: usize> {
 
 impl<K: Kernel, const N: usize> GroupOp for AddRows<'_, K, N> {
     #[inline(always)]
-    fn group(&mut self, first: usize, stride: usize, a: &[f32; WIN]) {
-        self.kernel.add_rows::<N>(&mut self.acc, self.w, first * N, stride * N, a);
+    fn group(&mut self, first: usize, stride: usize, scale: f32, f: &[f32; WIN]) {
+        self.kernel.add_rows::<N>(&mut self.acc, self.w, first * N, stride * N, scale, f);
     }
 }
 
@@ -226,8 +230,8 @@ struct ScatterRows<'a, K: Kernel, const N: usize> {
 
 impl<K: Kernel, const N: usize> GroupOp for ScatterRows<'_, K, N> {
     #[inline(always)]
-    fn group(&mut self, first: usize, stride: usize, a: &[f32; WIN]) {
-        self.kernel.scatter_rows::<N>(&self.cf, self.w, first * N, stride * N, a);
+    fn group(&mut self, first: usize, stride: usize, scale: f32, f: &[f32; WIN]) {
+        self.kernel.scatter_rows::<N>(&self.cf, self.w, first * N, stride * N, scale, f);
     }
 }
 
@@ -240,15 +244,16 @@ pub fn overlap<const D: usize>(a: &Window<D>, b: &Window<D>) -> f32 {
     }
     let mut k = 1.0f32;
     for (da, db) in a.d.iter().zip(&b.d) {
-        // b's factors at a's window positions, 0 where b's window does not reach: a fixed
-        // loop over a's window. The terms outside the shared units are +0, so the sum is the
-        // one over the shared units, in the same order.
-        let mut fb = [0.0f32; 3 * WIN];
-        let at = (WIN as i64 + db.start as i64 - da.start as i64).clamp(0, 2 * WIN as i64) as usize;
-        fb[at..at + WIN].copy_from_slice(&db.f);
+        // b's factor at each of a's window positions, 0 where b's window does not reach: a
+        // fixed loop over a's window. The terms outside the shared units are +0, so the sum
+        // is the one over the shared units, in the same order. (Selected in registers, not
+        // copied into a zero-padded array, whose reload the CPU could not forward.)
+        let shift = db.start as i32 - da.start as i32;
         let mut dot = 0.0f32;
         for i in 0..WIN {
-            dot += da.f[i] * fb[WIN + i];
+            let j = i as i32 - shift;
+            let fb = if (0..WIN as i32).contains(&j) { db.f[j as usize] } else { 0.0 };
+            dot += da.f[i] * fb;
         }
         k *= dot;
     }

@@ -108,7 +108,7 @@ impl Isa {
 pub const MAX_ROW: usize = WIN * 4;
 
 /// The row loops of `rbf::eval` and `rbf::learn`. `w` holds `WIN` rows: row `r` is the
-/// `WIN * N` floats from `first + r * stride`, and `a[r]` its coefficient. A row's values
+/// `WIN * N` floats from `first + r * stride`, and `a_r = scale * f[r]` its coefficient. A row's values
 /// (sums or coefficients) are held in `Row`, the kernel's registers, across all the row
 /// groups of a window.
 pub trait Kernel: Copy {
@@ -117,10 +117,26 @@ pub trait Kernel: Copy {
     fn load<const N: usize>(self, x: &[[f32; N]; WIN]) -> Self::Row;
     /// Back from registers.
     fn store<const N: usize>(self, v: Self::Row, x: &mut [[f32; N]; WIN]);
-    /// `acc += a[r] * row_r`, r = 0, 1, .. in turn.
-    fn add_rows<const N: usize>(self, acc: &mut Self::Row, w: &[f32], first: usize, stride: usize, a: &[f32; WIN]);
-    /// `row_r += a[r] * c`.
-    fn scatter_rows<const N: usize>(self, c: &Self::Row, w: &mut [f32], first: usize, stride: usize, a: &[f32; WIN]);
+    /// `acc += a_r * row_r`, r = 0, 1, .. in turn.
+    fn add_rows<const N: usize>(
+        self,
+        acc: &mut Self::Row,
+        w: &[f32],
+        first: usize,
+        stride: usize,
+        scale: f32,
+        f: &[f32; WIN],
+    );
+    /// `row_r += a_r * c`.
+    fn scatter_rows<const N: usize>(
+        self,
+        c: &Self::Row,
+        w: &mut [f32],
+        first: usize,
+        stride: usize,
+        scale: f32,
+        f: &[f32; WIN],
+    );
 }
 
 /// The reference: plain loops (which the compiler may vectorise for the target's baseline).
@@ -143,10 +159,19 @@ impl Kernel for Portable {
     }
 
     #[inline(always)]
-    fn add_rows<const N: usize>(self, acc: &mut Self::Row, w: &[f32], first: usize, stride: usize, a: &[f32; WIN]) {
+    fn add_rows<const N: usize>(
+        self,
+        acc: &mut Self::Row,
+        w: &[f32],
+        first: usize,
+        stride: usize,
+        scale: f32,
+        f: &[f32; WIN],
+    ) {
         let len = WIN * N;
         let span = &w[first..first + (WIN - 1) * stride + len];
-        for (r, &ar) in a.iter().enumerate() {
+        for (r, &fr) in f.iter().enumerate() {
+            let ar = scale * fr;
             let row = &span[r * stride..r * stride + len];
             for k in 0..len {
                 acc[k] += ar * row[k];
@@ -155,10 +180,19 @@ impl Kernel for Portable {
     }
 
     #[inline(always)]
-    fn scatter_rows<const N: usize>(self, c: &Self::Row, w: &mut [f32], first: usize, stride: usize, a: &[f32; WIN]) {
+    fn scatter_rows<const N: usize>(
+        self,
+        c: &Self::Row,
+        w: &mut [f32],
+        first: usize,
+        stride: usize,
+        scale: f32,
+        f: &[f32; WIN],
+    ) {
         let len = WIN * N;
         let span = &mut w[first..first + (WIN - 1) * stride + len];
-        for (r, &ar) in a.iter().enumerate() {
+        for (r, &fr) in f.iter().enumerate() {
+            let ar = scale * fr;
             let row = &mut span[r * stride..r * stride + len];
             for k in 0..len {
                 row[k] += ar * c[k];
@@ -321,12 +355,14 @@ mod x86 {
                     w: &[f32],
                     first: usize,
                     stride: usize,
-                    a: &[f32; WIN],
+                    scale: f32,
+                    f: &[f32; WIN],
                 ) {
                     let len = WIN * N;
                     let c = cut(len, $width, $k);
                     let span = &w[first..first + (WIN - 1) * stride + len];
-                    for (r, &ar) in a.iter().enumerate() {
+                    for (r, &fr) in f.iter().enumerate() {
+                        let ar = scale * fr;
                         unsafe {
                             let row = Self::load_cut(c, span.as_ptr().add(r * stride));
                             *acc = Self::axpy(c, acc, ar, &row);
@@ -341,12 +377,14 @@ mod x86 {
                     w: &mut [f32],
                     first: usize,
                     stride: usize,
-                    a: &[f32; WIN],
+                    scale: f32,
+                    f: &[f32; WIN],
                 ) {
                     let len = WIN * N;
                     let c = cut(len, $width, $k);
                     let span = &mut w[first..first + (WIN - 1) * stride + len];
-                    for (r, &ar) in a.iter().enumerate() {
+                    for (r, &fr) in f.iter().enumerate() {
+                        let ar = scale * fr;
                         unsafe {
                             let p = span.as_mut_ptr().add(r * stride);
                             let row = Self::load_cut(c, p);

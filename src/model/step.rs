@@ -10,6 +10,7 @@
 //! predictors remember, with the updated weights, as if evaluated after the update.
 
 use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
+use super::fpu::Flush;
 use super::rbf::{eval_with, learn_with, overlap, Window};
 use super::reinforcement::{learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
@@ -105,6 +106,8 @@ pub fn run_block_with<K: Kernel>(
     w: &mut [f32],
     m: &mut BlockMetrics,
 ) {
+    // Subnormals flushed for the block, in this thread only (`model::fpu`).
+    let _flush = Flush::subnormals();
     s.block_done = 0;
     let mut nets = Nets::split(g, w);
     let mut prev = PrevWindows::of(p, g, s);
@@ -123,6 +126,7 @@ pub fn step(
     prev: &mut PrevWindows,
     m: &mut BlockMetrics,
 ) {
+    let _flush = Flush::subnormals();
     step_with(Portable, p, g, spec, s, nets, prev, m)
 }
 
