@@ -59,6 +59,15 @@ pub enum Command {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
     },
+    /// Whether two groups of seeds learn equally often: `RUN_DIR[:CONDITION[,AXIS=VALUE...]]`
+    /// each (e.g. `results/fig6:sub-tasks,learning.Re=45`). Groups with the same seeds are
+    /// paired (exact sign test); others are independent (Fisher's exact test).
+    Compare {
+        /// The first group.
+        a: crate::compare::GroupRef,
+        /// The second group.
+        b: crate::compare::GroupRef,
+    },
     /// Run a batch on a Slurm cluster as an array of shards, merged when all have finished
     /// (docs/cluster.md).
     #[command(subcommand)]

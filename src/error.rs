@@ -37,6 +37,9 @@ pub enum Error {
     /// sbatch or squeue failed, or a submission directory is not what `slurm` needs.
     #[error("slurm: {0}")]
     Slurm(String),
+    /// `compare`: a group that does not parse or matches no world.
+    #[error(transparent)]
+    Compare(#[from] crate::compare::CompareError),
 }
 
 /// A config file, `--set` or sweep that cannot run: nothing has started.

@@ -15,6 +15,7 @@ pub mod backend;
 pub mod batch;
 pub mod bench;
 pub mod cli;
+pub mod compare;
 pub mod config;
 pub mod error;
 pub mod experiments;
@@ -30,6 +31,7 @@ pub mod run_dir;
 pub mod shard;
 pub mod signals;
 pub mod slurm;
+pub mod stats;
 pub mod train;
 
 pub use error::{Error, Result};

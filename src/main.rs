@@ -105,6 +105,10 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             cumulearn::bench::run(&args)?;
             Ok(None)
         }
+        Command::Compare { a, b } => {
+            print!("{}", cumulearn::compare::compare(&a, &b)?);
+            Ok(None)
+        }
         Command::Merge { dirs, out, force } => {
             let summary = merge::merge(&dirs, &out, force, Some(&command_line()))
                 .with_context(|| format!("merging into {}", out.display()))?;

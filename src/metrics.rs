@@ -48,6 +48,21 @@ pub fn mean(xs: &[f64]) -> f64 {
     xs.iter().sum::<f64>() / xs.len() as f64
 }
 
+/// The highest running mean of `FINAL_BLOCKS` blocks (of all blocks, if there are fewer)
+/// and the training trials at the first block where it was reached: a world that learned
+/// and lost it peaks high and ends low. `None` for an empty series.
+pub fn peak(series: &[f64], trials: &[u32]) -> Option<(f64, u32)> {
+    let width = FINAL_BLOCKS.min(series.len());
+    let mut best: Option<(f64, u32)> = None;
+    for i in width.max(1) - 1..series.len() {
+        let m = mean(&series[i + 1 - width..=i]);
+        if best.is_none_or(|(b, _)| m > b) {
+            best = Some((m, trials[i]));
+        }
+    }
+    best
+}
+
 /// Training trials at the first block where the running mean of `FINAL_BLOCKS` blocks
 /// reaches `level`; `None` if it never does.
 pub fn trials_to(series: &[f64], trials: &[u32], level: f64) -> Option<u32> {
@@ -128,6 +143,19 @@ mod tests {
         // Running mean of 10 blocks ending at i: 4 * (i - 4.5) >= 50 first at i = 17.
         assert_eq!(trials_to(&s, &trials, 50.0), Some(18 * 500));
         assert_eq!(trials_to(&s, &trials, 500.0), None);
+    }
+
+    #[test]
+    fn peak_of_a_world_that_learned_and_lost_it() {
+        // 10 blocks at 0, 10 at 80, 10 at 20: the running mean peaks at 80 when its window
+        // is the ten 80s (block 20, the first such), and ends at 20.
+        let s: Vec<f64> = [0.0; 10].iter().chain(&[80.0; 10]).chain(&[20.0; 10]).cloned().collect();
+        let trials: Vec<u32> = (1..=30).map(|i| i * 500).collect();
+        assert_eq!(peak(&s, &trials), Some((80.0, 20 * 500)));
+        assert_eq!(final_value(&s), 20.0);
+        // Fewer blocks than the window: the mean of all of them, at the last.
+        assert_eq!(peak(&[10.0, 30.0], &[500, 1000]), Some((20.0, 1000)));
+        assert_eq!(peak(&[], &[]), None);
     }
 
     #[test]

@@ -1,8 +1,9 @@
-//! Markdown tables of a run's `summary.json`: final performance per group with its 95%
-//! interval, how many seeds learned (final performance >= 50%), every seed's final
-//! performance and trials to 50% (a mean hides a condition where some seeds learn and others
-//! never do).
+//! Markdown tables of a run's `summary.json`: per group how many seeds learned (final
+//! performance >= 50%) with the exact interval, how many ever reached 50% and how many
+//! learned and lost it, the learners' own final performance and trials to 50%, then every
+//! seed's (a mean hides a condition where some seeds learn and others never do).
 
+use crate::run_dir::summary::GroupSummary;
 use crate::run_dir::Summary;
 use std::fmt::Write;
 
@@ -23,7 +24,15 @@ fn thousands(t: Option<u32>) -> String {
     t.map_or("never".to_string(), |t| format!("{}k", t as f64 / 1000.0))
 }
 
-/// One row per group (condition × sweep point).
+/// `k/n [lo, hi]`: seeds that learned, with the exact 95% interval of the fraction in %.
+pub fn learned_count(g: &GroupSummary) -> String {
+    let [lo, hi] = g.learned_interval;
+    format!("{}/{} [{lo:.0}, {hi:.0}]", g.seeds_learned, g.seeds)
+}
+
+/// One row per group (condition × sweep point). Outcomes are bimodal (a seed learns or it
+/// does not), so a group is first how many of its seeds learned, with the exact interval,
+/// then how well and how fast those did; the mean over all seeds comes after, for reference.
 pub fn markdown(s: &Summary) -> String {
     let mut out = String::new();
     let axes: Vec<String> = s.conditions.first().map(|g| g.axes.keys().cloned().collect()).unwrap_or_default();
@@ -35,10 +44,12 @@ pub fn markdown(s: &Summary) -> String {
     }
     writeln!(
         out,
-        "| condition |{head} final perf % (95% CI) | learned (final >= 50%) | per seed | trials to 50% per seed |"
+        "| condition |{head} learned (final >= 50%) [exact 95% CI, %] | ever reached 50% | learned, then lost | \
+         learners' final % | learners' trials to 50% (median) | final perf %, all seeds (95% t CI) | per seed | \
+         trials to 50% per seed |"
     )
     .unwrap();
-    writeln!(out, "|---|{}---|---|---|---|", "---|".repeat(axes.len() + per_point as usize)).unwrap();
+    writeln!(out, "|---|{}---|---|---|---|---|---|---|---|", "---|".repeat(axes.len() + per_point as usize)).unwrap();
     for g in &s.conditions {
         let members: Vec<_> = s.per_world.iter().filter(|w| w.condition == g.condition && w.axes == g.axes).collect();
         let mut vals: String = g.axes.values().map(|v| format!(" {v} |")).collect();
@@ -54,9 +65,19 @@ pub fn markdown(s: &Summary) -> String {
             .collect();
         let t50: Vec<String> = members.iter().map(|w| thousands(w.trials_to_50)).collect();
         let f = &g.final_perf;
-        let learned = format!("{}/{}", g.seeds_learned, g.seeds);
-        writeln!(out, "| {} |{vals} {f} | {learned} | {} | {} |", g.condition, finals.join(" "), t50.join(" "))
-            .unwrap();
+        let lost = g.seeds_lost.map_or("-".to_string(), |n| n.to_string());
+        let own = g.learners_final_perf.map_or("-".to_string(), |p| format!("{p:.1}"));
+        let fast = g.learners_trials_to_50.map_or("-".to_string(), |t| thousands(Some(t)));
+        writeln!(
+            out,
+            "| {} |{vals} {} | {} | {lost} | {own} | {fast} | {f} | {} | {} |",
+            g.condition,
+            learned_count(g),
+            g.seeds_reaching_50,
+            finals.join(" "),
+            t50.join(" ")
+        )
+        .unwrap();
     }
     out
 }

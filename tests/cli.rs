@@ -474,3 +474,23 @@ fn a_run_killed_before_its_first_timed_checkpoint_resumes() {
     let rows = std::fs::read_to_string(out.join("curves.csv")).unwrap().lines().count() - 1;
     assert_eq!(rows, 2 * 3, "blocks at 500 and 1000 for 3 worlds");
 }
+
+/// `compare` on the committed Fig. 6 run: at Re = 45 intrinsic learns in 10 of 10 seeds and
+/// sub-tasks in 8 of the same 10, so the test is paired and the two discordant seeds give
+/// p = 2 · (1/2)^2 = 0.5; against Fig. 3's intrinsic seeds (1-10, fig6 has 201-210) the groups
+/// are independent: Fisher, 90/190.
+#[test]
+fn compare_picks_the_test_by_the_seeds_the_groups_share() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let fig6 = |g: &str| format!("{root}/results/fig6:{g}");
+    let o = cumulearn(&["compare", &fig6("intrinsic,learning.Re=45"), &fig6("sub-tasks,learning.Re=45")]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.contains("10 of 10 seeds") && out.contains("8 of 10 seeds"), "{out}");
+    assert!(out.contains("paired") && out.contains("p = 0.5000"), "{out}");
+    let o = cumulearn(&["compare", &fig6("sub-tasks,learning.Re=45"), &format!("{root}/results/fig3:intrinsic")]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("Fisher") && out.contains(&format!("p = {:.4}", 90.0 / 190.0)), "{out}");
+    let o = cumulearn(&["compare", &fig6("intrinsic,learning.Re=7"), &fig6("intrinsic")]);
+    assert!(!o.status.success() && stderr(&o).contains("no worlds match"), "{}", stderr(&o));
+}

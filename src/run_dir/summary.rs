@@ -8,8 +8,9 @@ use super::files::{self, CURVES, SUMMARY};
 use crate::batch::Batch;
 use crate::config::Condition;
 use crate::error::{ConfigError, Error, Result, RunDirError};
-use crate::metrics::{final_value, interval, trials_to, Interval};
+use crate::metrics::{final_value, interval, peak, trials_to, Interval};
 use crate::model::geometry::reachable_fraction;
+use crate::stats::clopper_pearson;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -30,7 +31,29 @@ pub struct WorldSummary {
     pub diverged_by: Option<u32>,
     /// Fraction of the table the hand can reach in this world's geometry (caps performance).
     pub reachable_fraction: f64,
+    /// The highest 10-block running mean of performance (%) and the training trials at its
+    /// first block (`metrics::peak`); summaries written before these were kept lack them.
+    #[serde(default)]
+    pub peak_perf: Option<f64>,
+    #[serde(default)]
+    pub peak_at: Option<u32>,
 }
+
+impl WorldSummary {
+    /// Learned the task: final performance at least 50%.
+    pub fn learned(&self) -> bool {
+        self.final_perf >= LEARNED
+    }
+
+    /// Reached 50% and ended below it; `None` where the peak is not known.
+    pub fn lost(&self) -> Option<bool> {
+        self.peak_perf.map(|p| p >= LEARNED && !self.learned())
+    }
+}
+
+/// Final performance (%) at or above which a seed counts as having learned the task. Seeds
+/// end near 0 or near their reachable fraction, rarely between (docs/model.md §4).
+pub const LEARNED: f64 = 50.0;
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct GroupSummary {
@@ -43,6 +66,18 @@ pub struct GroupSummary {
     /// Seeds that learned the task: final performance at least 50%.
     #[serde(default)]
     pub seeds_learned: usize,
+    /// The exact (Clopper–Pearson) 95% interval of the fraction of seeds that learn, in %.
+    #[serde(default)]
+    pub learned_interval: [f64; 2],
+    /// Mean final performance (%) of the seeds that learned, and the median of their trials
+    /// to 50%: how well and how fast the task is learned where it is.
+    #[serde(default)]
+    pub learners_final_perf: Option<f64>,
+    #[serde(default)]
+    pub learners_trials_to_50: Option<u32>,
+    /// Seeds that reached 50% and ended below it; `None` where the peaks are not known.
+    #[serde(default)]
+    pub seeds_lost: Option<usize>,
     /// Seeds whose weights turned non-finite.
     #[serde(default)]
     pub seeds_diverged: usize,
@@ -74,8 +109,22 @@ impl Summary {
             return Err(RunDirError::Unfinished { dir: dir.to_path_buf() }.into());
         }
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        serde_json::from_str(&text)
-            .map_err(|e| ConfigError::Parse { origin: path.display().to_string(), message: e.to_string() }.into())
+        let mut s: Summary = serde_json::from_str(&text)
+            .map_err(|e| ConfigError::Parse { origin: path.display().to_string(), message: e.to_string() })?;
+        // Written before the peaks were kept: they come from the curves, which hold the same
+        // performance series (rounded to the CSV's digits), and the groups are recounted.
+        if s.per_world.iter().any(|w| w.peak_perf.is_none()) && dir.join(CURVES).exists() {
+            let curves = super::curves::Curves::read(&dir.join(CURVES))?;
+            for w in &mut s.per_world {
+                if let Some(c) = curves.worlds.iter().find(|c| c.world == w.world) {
+                    let perf: Vec<f64> = c.rows.iter().map(|r| r.perf).collect();
+                    let p = peak(&perf, &c.trials);
+                    (w.peak_perf, w.peak_at) = (p.map(|p| p.0), p.map(|p| p.1));
+                }
+            }
+        }
+        s.conditions = groups(&s.per_world);
+        Ok(s)
     }
 
     /// Writes `dir`'s summary.json.
@@ -101,6 +150,8 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
             trials_to_50: trials_to(&perf[i], trials, 50.0),
             diverged_by: at.diverged[i],
             reachable_fraction: reachable_fraction(&w.params.world),
+            peak_perf: peak(&perf[i], trials).map(|p| p.0),
+            peak_at: peak(&perf[i], trials).map(|p| p.1),
         })
         .collect();
     Summary {
@@ -133,12 +184,22 @@ pub fn groups(per_world: &[WorldSummary]) -> Vec<GroupSummary> {
         }
         let members: Vec<&WorldSummary> = per_world.iter().filter(|v| key(v) == k).collect();
         let finals: Vec<f64> = members.iter().map(|v| v.final_perf).collect();
+        let learners: Vec<&&WorldSummary> = members.iter().filter(|v| v.learned()).collect();
+        let (lo, hi) = clopper_pearson(learners.len() as u64, members.len() as u64, 0.05);
+        let mut t50: Vec<u32> = learners.iter().filter_map(|v| v.trials_to_50).collect();
+        t50.sort_unstable();
         groups.push(GroupSummary {
             condition: w.condition,
             axes: w.axes.clone(),
             final_perf: interval(&finals),
             seeds_reaching_50: members.iter().filter(|v| v.trials_to_50.is_some()).count(),
-            seeds_learned: members.iter().filter(|v| v.final_perf >= 50.0).count(),
+            seeds_learned: learners.len(),
+            learned_interval: [100.0 * lo, 100.0 * hi],
+            learners_final_perf: (!learners.is_empty())
+                .then(|| learners.iter().map(|v| v.final_perf).sum::<f64>() / learners.len() as f64),
+            // The lower median of an even count: a trial count that some seed took.
+            learners_trials_to_50: (!t50.is_empty()).then(|| t50[(t50.len() - 1) / 2]),
+            seeds_lost: members.iter().map(|v| v.lost().map(usize::from)).sum(),
             seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
             seeds: members.len(),
             reachable_fraction: w.reachable_fraction,
@@ -184,7 +245,10 @@ mod tests {
         assert!(reach[0] != reach[1], "{reach:?}");
         assert_eq!(s.conditions.iter().map(|g| g.seeds_learned).collect::<Vec<_>>(), vec![1, 1]);
         let table = crate::report::markdown(&s);
-        assert!(table.contains(&format!("| 1.5 | {:.1} |", 100.0 * paper)) && table.contains("| 1/2 |"), "{table}");
+        assert!(
+            table.contains(&format!("| 1.5 | {:.1} |", 100.0 * paper)) && table.contains("| 1/2 [1, 99] |"),
+            "{table}"
+        );
         // Without a geometry axis the run has one fraction and the table no column for it.
         let plain = finished(&Config::paper(), |_| 0.0);
         assert_eq!(plain.reachable_fraction, Some(paper));

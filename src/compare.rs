@@ -1,0 +1,231 @@
+//! `cumulearn compare RUN[:GROUP] RUN[:GROUP]`: whether two groups of seeds learn the task
+//! equally often, by the exact test that fits how they were sampled.
+//!
+//! A seed learns (final performance >= 50%) or it does not, so each group is k of n. Two
+//! groups with the same seeds share their random placements (the generator's key is the
+//! seed, docs/model.md §5): two conditions or readings of one run, or two runs on the same
+//! seeds. Their outcomes are paired by seed and compared by the exact sign test (McNemar) on
+//! the seeds where they differ. Groups of different seeds are independent samples: Fisher's
+//! exact test on the 2 × 2 table.
+
+use crate::config::Condition;
+use crate::run_dir::{Summary, WorldSummary};
+use crate::stats::{clopper_pearson, fisher_exact, sign_test};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    #[error("{spec}: {why} (a group is RUN_DIR, RUN_DIR:CONDITION or RUN_DIR:CONDITION,AXIS=VALUE,...)")]
+    BadGroup { spec: String, why: String },
+    #[error("{spec}: no worlds match in {dir} (its groups: {have})")]
+    NoWorlds { spec: String, dir: PathBuf, have: String },
+}
+
+/// A group of a run's worlds: its condition and sweep values where named, every world's
+/// otherwise.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroupRef {
+    pub dir: PathBuf,
+    pub condition: Option<Condition>,
+    pub axes: Vec<(String, f64)>,
+    /// As the user wrote it, for messages.
+    pub spec: String,
+}
+
+impl std::str::FromStr for GroupRef {
+    type Err = CompareError;
+
+    /// `RUN_DIR[:CONDITION[,AXIS=VALUE...]]`.
+    fn from_str(spec: &str) -> Result<GroupRef, CompareError> {
+        let bad = |why: String| CompareError::BadGroup { spec: spec.to_string(), why };
+        let (dir, group) = match spec.rsplit_once(':') {
+            Some((d, g)) => (d, Some(g)),
+            None => (spec, None),
+        };
+        if dir.is_empty() {
+            return Err(bad("no run directory".into()));
+        }
+        let (mut condition, mut axes) = (None, Vec::new());
+        for part in group.unwrap_or("").split(',').filter(|p| !p.is_empty()) {
+            match part.split_once('=') {
+                Some((k, v)) => {
+                    let v: f64 = v.parse().map_err(|_| bad(format!("{v:?} is not a number")))?;
+                    axes.push((k.to_string(), v));
+                }
+                None => {
+                    let c = Condition::ALL.into_iter().find(|c| c.name() == part).ok_or_else(|| {
+                        let names: Vec<&str> = Condition::ALL.iter().map(|c| c.name()).collect();
+                        bad(format!("{part:?} is not a condition ({})", names.join(", ")))
+                    })?;
+                    condition = Some(c);
+                }
+            }
+        }
+        Ok(GroupRef { dir: PathBuf::from(dir), condition, axes, spec: spec.to_string() })
+    }
+}
+
+/// One side of a comparison.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Side {
+    pub spec: String,
+    /// Learned or not, per seed.
+    pub outcomes: BTreeMap<u32, bool>,
+    pub learned: u64,
+    pub seeds: u64,
+    /// Exact 95% interval of the fraction that learns, in %.
+    pub interval: (f64, f64),
+}
+
+/// The test that fits the two groups, and its two-sided p-value.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Test {
+    /// Same seeds: the seeds where exactly one group learned.
+    Sign { only_first: u64, only_second: u64 },
+    /// Different seeds.
+    Fisher,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Comparison {
+    pub a: Side,
+    pub b: Side,
+    pub test: Test,
+    pub p: f64,
+}
+
+/// The worlds of `summary` in `g`.
+fn members<'a>(summary: &'a Summary, g: &GroupRef) -> Vec<&'a WorldSummary> {
+    summary
+        .per_world
+        .iter()
+        .filter(|w| g.condition.is_none_or(|c| w.condition == c))
+        .filter(|w| g.axes.iter().all(|(k, v)| w.axes.get(k) == Some(v)))
+        .collect()
+}
+
+/// One side, from its run's summary.
+pub fn side(g: &GroupRef) -> crate::Result<Side> {
+    let summary = Summary::load(&g.dir)?;
+    let worlds = members(&summary, g);
+    if worlds.is_empty() {
+        let have: Vec<String> = summary
+            .conditions
+            .iter()
+            .map(|c| {
+                let axes: Vec<String> = c.axes.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                std::iter::once(c.condition.to_string()).chain(axes).collect::<Vec<_>>().join(",")
+            })
+            .collect();
+        return Err(CompareError::NoWorlds { spec: g.spec.clone(), dir: g.dir.clone(), have: have.join("; ") }.into());
+    }
+    let mut outcomes = BTreeMap::new();
+    for w in &worlds {
+        outcomes.insert(w.seed, w.learned());
+    }
+    let learned = worlds.iter().filter(|w| w.learned()).count() as u64;
+    let seeds = worlds.len() as u64;
+    let (lo, hi) = clopper_pearson(learned, seeds, 0.05);
+    // A seed repeated within the group (a group that spans sweep points) cannot be paired.
+    let unique = outcomes.len() as u64 == seeds;
+    Ok(Side {
+        spec: g.spec.clone(),
+        outcomes: if unique { outcomes } else { BTreeMap::new() },
+        learned,
+        seeds,
+        interval: (100.0 * lo, 100.0 * hi),
+    })
+}
+
+/// Compares two sides: paired by seed where both have exactly the same seeds (each once),
+/// independent otherwise.
+pub fn compare_sides(a: Side, b: Side) -> Comparison {
+    let paired = !a.outcomes.is_empty() && a.outcomes.keys().eq(b.outcomes.keys());
+    let (test, p) = if paired {
+        let only_first = a.outcomes.iter().filter(|(s, &l)| l && !b.outcomes[s]).count() as u64;
+        let only_second = a.outcomes.iter().filter(|(s, &l)| !l && b.outcomes[s]).count() as u64;
+        (Test::Sign { only_first, only_second }, sign_test(only_first, only_second))
+    } else {
+        (Test::Fisher, fisher_exact(a.learned, a.seeds - a.learned, b.learned, b.seeds - b.learned))
+    };
+    Comparison { a, b, test, p }
+}
+
+/// Compares the groups `a` and `b`.
+pub fn compare(a: &GroupRef, b: &GroupRef) -> crate::Result<Comparison> {
+    Ok(compare_sides(side(a)?, side(b)?))
+}
+
+impl std::fmt::Display for Comparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for s in [&self.a, &self.b] {
+            writeln!(
+                f,
+                "{}: {} of {} seeds learned (final >= 50%), exact 95% CI [{:.1}, {:.1}]%",
+                s.spec, s.learned, s.seeds, s.interval.0, s.interval.1
+            )?;
+        }
+        match &self.test {
+            Test::Sign { only_first, only_second } => writeln!(
+                f,
+                "the same seeds, paired: exact sign test (McNemar) on the {} seeds where they differ \
+                 ({only_first} learned only in the first, {only_second} only in the second): p = {:.4}",
+                only_first + only_second,
+                self.p
+            ),
+            Test::Fisher => {
+                writeln!(f, "different seeds, independent: Fisher's exact test, two-sided: p = {:.4}", self.p)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn side(spec: &str, outcomes: &[(u32, bool)]) -> Side {
+        let learned = outcomes.iter().filter(|o| o.1).count() as u64;
+        let n = outcomes.len() as u64;
+        let (lo, hi) = clopper_pearson(learned, n, 0.05);
+        Side {
+            spec: spec.into(),
+            outcomes: outcomes.iter().cloned().collect(),
+            learned,
+            seeds: n,
+            interval: (100.0 * lo, 100.0 * hi),
+        }
+    }
+
+    #[test]
+    fn groups_parse_with_conditions_and_axes() {
+        let g: GroupRef = "results/fig6:sub-tasks,learning.Re=45".parse().unwrap();
+        assert_eq!(g.dir, PathBuf::from("results/fig6"));
+        assert_eq!(g.condition, Some(Condition::SubTasks));
+        assert_eq!(g.axes, vec![("learning.Re".to_string(), 45.0)]);
+        let g: GroupRef = "runs/a".parse().unwrap();
+        assert_eq!((g.condition, g.axes.len()), (None, 0));
+        let e = "r:subtasks".parse::<GroupRef>().unwrap_err().to_string();
+        assert!(e.contains("\"subtasks\" is not a condition") && e.contains("sub-tasks"), "{e}");
+        assert!("r:x=y".parse::<GroupRef>().unwrap_err().to_string().contains("not a number"));
+    }
+
+    #[test]
+    fn the_same_seeds_are_paired_and_others_are_not() {
+        let seeds = |l: &[bool]| l.iter().enumerate().map(|(i, &b)| (i as u32 + 1, b)).collect::<Vec<_>>();
+        // Ten seeds: the first group learns in all, the second in 8: paired, 2 discordant.
+        let a = side("a", &seeds(&[true; 10]));
+        let b = side("b", &seeds(&[true, true, false, true, true, true, true, false, true, true]));
+        let c = compare_sides(a.clone(), b.clone());
+        assert_eq!(c.test, Test::Sign { only_first: 2, only_second: 0 });
+        assert!((c.p - 0.5).abs() < 1e-12, "2 of 2 one way: p = 2 / 4");
+        // The same counts on other seeds: Fisher, p = 90/190.
+        let mut b2 = b;
+        b2.outcomes = b2.outcomes.into_iter().map(|(s, l)| (s + 100, l)).collect();
+        let c = compare_sides(a, b2);
+        assert_eq!(c.test, Test::Fisher);
+        assert!((c.p - 90.0 / 190.0).abs() < 1e-12);
+        assert!(c.to_string().contains("Fisher's exact test"), "{c}");
+    }
+}
