@@ -3,8 +3,7 @@
 
 use crate::config::{validate_params, Condition, Config, RunConfig};
 use crate::error::{ConfigError, Error, Result};
-use crate::model::agent::Grids;
-use crate::records::Params;
+use crate::records::{Grids, Params};
 use crate::shard::Shard;
 
 #[derive(Clone, Debug, PartialEq)]

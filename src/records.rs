@@ -180,7 +180,7 @@ pub enum Bound {
     Probability,
     /// At least 1: a time constant counted in events.
     Events,
-    /// A grid's preferred values per dimension: the code's window (`rbf::WIN`) to 1024.
+    /// A grid's preferred values per dimension: the code's window (`WIN`) to 1024.
     Grid,
 }
 
@@ -197,7 +197,7 @@ impl Bound {
 
     /// Why `v` is out of this range, or `None` where it is in.
     pub fn violation(self, v: f64) -> Option<String> {
-        let win = crate::model::rbf::WIN as f64;
+        let win = WIN as f64;
         match self {
             _ if !v.is_finite() => Some("must be a finite number".into()),
             Bound::NonNeg if v < 0.0 => Some("must not be negative".into()),
@@ -278,6 +278,10 @@ macro_rules! host_section {
         named_fields!($name { $($field: $ty [$bound]),* });
     };
 }
+
+/// Preferred values the Gaussian codes keep per dimension (`model::rbf`); grids need at
+/// least this many (`Bound::Grid`).
+pub const WIN: usize = 5;
 
 host_section! {
     /// Grid resolutions (paper §2.3). They fix buffer sizes, so they are the same for a whole

@@ -9,9 +9,9 @@ use cumulearn::batch::Batch;
 use cumulearn::bench::bench_batch;
 use cumulearn::config::{Condition, Config};
 use cumulearn::metrics::BlockRow;
-use cumulearn::model::agent::{Grids, N_PRED};
+use cumulearn::model::agent::N_PRED;
 use cumulearn::model::step;
-use cumulearn::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState, PHASE_TRAIN};
+use cumulearn::records::{BlockMetrics, BlockSpec, Grids, TdPrevious, WorldState, PHASE_TRAIN};
 use std::sync::Mutex;
 
 /// llvmpipe spreads each dispatch over every core, so GPU tests run one at a time.

@@ -4,10 +4,9 @@
 //! the same bits as the portable one.
 
 use super::Backend;
-use crate::model::agent::Grids;
 use crate::model::simd::Isa;
 use crate::model::step;
-use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
 use crate::Result;
 use rayon::prelude::*;
 

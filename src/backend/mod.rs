@@ -3,9 +3,8 @@
 pub mod cpu;
 pub mod gpu;
 
-use crate::model::agent::Grids;
 use crate::model::simd::Isa;
-use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
 use crate::Result;
 
 pub trait Backend {

@@ -3,9 +3,7 @@
 //! Mirrored in `shaders/agent.wgsl`.
 
 use super::rbf::{self, Window};
-use crate::records::Params;
-
-pub use crate::records::Grids;
+use crate::records::{Grids, Params};
 
 /// Outputs per unit: eye (x, y, critic); arm (alpha, beta, grasp, critic); predictor (1).
 pub const EYE_OUT: usize = 3;

@@ -7,6 +7,7 @@
 
 pub mod agent;
 pub mod geometry;
+pub mod kernel;
 pub mod rbf;
 pub mod reinforcement;
 pub mod rng;

@@ -8,10 +8,8 @@
 //! to the nearest value's factor (at least 0.5). A fixed window makes every loop a fixed
 //! length, which vectorizes on the CPU and does not diverge on the GPU.
 
-use super::simd::{Kernel, Portable};
-
-/// Preferred values kept per dimension; grids need at least this many.
-pub const WIN: usize = 5;
+use super::kernel::{Kernel, Portable};
+use crate::records::WIN;
 
 /// One dimension's code: the factors of preferred values start .. start + WIN.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -1,22 +1,14 @@
 //! The CPU step compiled once per instruction set, chosen at run time (docs/cpu.md).
 //!
-//! The step's hot loops are the rows of `rbf::eval` and `rbf::learn`: `WIN` units × `N`
-//! read-outs of contiguous weights, `acc += a * row` or `row += a * c`. `Kernel` is those
-//! two loops; `Portable` writes them as plain Rust, `Avx2` and `Avx512` with `std::arch`
-//! vectors over a row (a 20-float arm row is 16 + 4 lanes in AVX-512, 8 + 8 + 4 in AVX2).
-//! Every lane is one element doing the same multiply and add as the plain loop, rows in the
-//! same order, no FMA and no reduction across lanes: every path gives the same bits.
-//!
 //! `step::run_block_with` and everything it calls are `#[inline(always)]`, so each
-//! `#[target_feature]` function below holds its own copy of the whole step (its scalar code
-//! compiled with the wider instruction set too, which changes no result: Rust never fuses
-//! `a * b + c` into an FMA nor reorders float arithmetic). `tests/simd.rs` checks every path
-//! the machine has against `Portable`, weight for weight, bit for bit.
+//! `#[target_feature]` function below holds its own copy of the whole step with the row
+//! kernels of its instruction set (`model::kernel`), its scalar code compiled with the wider
+//! instruction set too, which changes no result: Rust never fuses `a * b + c` into an FMA
+//! nor reorders float arithmetic. `tests/simd.rs` checks every path the machine has against
+//! `Portable`, weight for weight, bit for bit.
 
-use super::agent::Grids;
-use super::rbf::WIN;
 use super::step;
-use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
 
 /// Set to an instruction set's name (`portable`, `avx2`, `avx512`) to use it instead of the
 /// fastest one the machine has; `portable` is the reference build every path must equal.
@@ -104,286 +96,10 @@ impl Isa {
     }
 }
 
-/// The longest row: `WIN` units × 4 read-outs (the arm).
-pub const MAX_ROW: usize = WIN * 4;
-
-/// The row loops of `rbf::eval` and `rbf::learn`. `w` holds `WIN` rows: row `r` is the
-/// `WIN * N` floats from `first + r * stride`, and `a[r]` its coefficient. A row's values
-/// (sums or coefficients) are held in `Row`, the kernel's registers, across all the row
-/// groups of a window.
-pub trait Kernel: Copy {
-    type Row: Copy;
-    /// The `WIN * N` floats of `x`, in registers.
-    fn load<const N: usize>(self, x: &[[f32; N]; WIN]) -> Self::Row;
-    /// Back from registers.
-    fn store<const N: usize>(self, v: Self::Row, x: &mut [[f32; N]; WIN]);
-    /// `acc += a[r] * row_r`, r = 0, 1, .. in turn.
-    fn add_rows<const N: usize>(self, acc: &mut Self::Row, w: &[f32], first: usize, stride: usize, a: &[f32; WIN]);
-    /// `row_r += a[r] * c`.
-    fn scatter_rows<const N: usize>(self, c: &Self::Row, w: &mut [f32], first: usize, stride: usize, a: &[f32; WIN]);
-}
-
-/// The reference: plain loops (which the compiler may vectorise for the target's baseline).
-#[derive(Clone, Copy, Debug)]
-pub struct Portable;
-
-impl Kernel for Portable {
-    type Row = [f32; MAX_ROW];
-
-    #[inline(always)]
-    fn load<const N: usize>(self, x: &[[f32; N]; WIN]) -> Self::Row {
-        let mut v = [0.0; MAX_ROW];
-        v[..WIN * N].copy_from_slice(x.as_flattened());
-        v
-    }
-
-    #[inline(always)]
-    fn store<const N: usize>(self, v: Self::Row, x: &mut [[f32; N]; WIN]) {
-        x.as_flattened_mut().copy_from_slice(&v[..WIN * N]);
-    }
-
-    #[inline(always)]
-    fn add_rows<const N: usize>(self, acc: &mut Self::Row, w: &[f32], first: usize, stride: usize, a: &[f32; WIN]) {
-        let len = WIN * N;
-        let span = &w[first..first + (WIN - 1) * stride + len];
-        for (r, &ar) in a.iter().enumerate() {
-            let row = &span[r * stride..r * stride + len];
-            for k in 0..len {
-                acc[k] += ar * row[k];
-            }
-        }
-    }
-
-    #[inline(always)]
-    fn scatter_rows<const N: usize>(self, c: &Self::Row, w: &mut [f32], first: usize, stride: usize, a: &[f32; WIN]) {
-        let len = WIN * N;
-        let span = &mut w[first..first + (WIN - 1) * stride + len];
-        for (r, &ar) in a.iter().enumerate() {
-            let row = &mut span[r * stride..r * stride + len];
-            for k in 0..len {
-                row[k] += ar * c[k];
-            }
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-pub use x86::{Avx2, Avx512};
-
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::*;
-    use std::arch::x86_64::*;
-
-    /// How a row of `len` floats is cut into vectors, widest first: `wide` vectors of the
-    /// widest width (16 lanes for AVX-512, 8 for AVX2), then at most one 8-lane and one
-    /// 4-lane vector, then the last `tail` (< 4) floats by a masked 4-lane load and store.
-    /// Every piece is exactly its floats wide, so a row's stores never overlap the next
-    /// row's loads (a wider masked store would, and stall them).
-    #[derive(Clone, Copy)]
-    struct Cut {
-        wide: usize,
-        y: bool,
-        x: bool,
-        tail: usize,
-        at_y: usize,
-        at_x: usize,
-        at_tail: usize,
-    }
-
-    #[inline(always)]
-    const fn cut(len: usize, width: usize, max_wide: usize) -> Cut {
-        let mut wide = len / width;
-        if wide > max_wide {
-            wide = max_wide;
-        }
-        let mut at = wide * width;
-        let y = width > 8 && len - at >= 8;
-        let at_y = at;
-        if y {
-            at += 8;
-        }
-        let x = len - at >= 4;
-        let at_x = at;
-        if x {
-            at += 4;
-        }
-        Cut { wide, y, x, tail: len - at, at_y, at_x, at_tail: at }
-    }
-
-    /// One row in registers: `w` the wide vectors, `y`, `x`, `t` the narrower pieces.
-    #[derive(Clone, Copy)]
-    pub struct Regs<W: Copy, const K: usize> {
-        w: [W; K],
-        y: __m256,
-        x: __m128,
-        t: __m128,
-    }
-
-    /// Lanes below `n` of a 4-lane vector, as the sign mask of AVX's masked moves.
-    #[inline(always)]
-    fn mask4(n: usize) -> __m128i {
-        // SAFETY: SSE2 integer compare, always there on x86-64.
-        unsafe { _mm_cmpgt_epi32(_mm_set1_epi32(n as i32), _mm_setr_epi32(0, 1, 2, 3)) }
-    }
-
-    /// AVX2 rows: 8-lane vectors (a 20-float row is 8 + 8 + 4).
-    #[derive(Clone, Copy, Debug)]
-    pub struct Avx2(());
-
-    /// AVX-512 rows: 16-lane vectors (a 20-float row is 16 + 4).
-    #[derive(Clone, Copy, Debug)]
-    pub struct Avx512(());
-
-    // SAFETY (every `unsafe` block below): `Avx2` and `Avx512` are only built inside
-    // `run_block_avx2` and `run_block_avx512`, which run only where the machine has those
-    // features. A `Cut` of `len` touches exactly floats 0..len from its pointer, and every
-    // pointer is the start of `len` floats inside a Rust slice: `x` itself, or a row inside
-    // the span that `add_rows` and `scatter_rows` bound-check first.
-    macro_rules! kernel {
-        ($isa:ident, $wide:ty, $k:literal, $width:literal, $zero:ident, $loadu:ident, $storeu:ident, $add:ident, $mul:ident, $set1:ident, $lo256:expr) => {
-            impl $isa {
-                #[inline(always)]
-                unsafe fn load_cut(c: Cut, p: *const f32) -> Regs<$wide, $k> {
-                    let mut r =
-                        Regs { w: [$zero(); $k], y: _mm256_setzero_ps(), x: _mm_setzero_ps(), t: _mm_setzero_ps() };
-                    for i in 0..c.wide {
-                        r.w[i] = $loadu(p.add($width * i));
-                    }
-                    if c.y {
-                        r.y = _mm256_loadu_ps(p.add(c.at_y));
-                    }
-                    if c.x {
-                        r.x = _mm_loadu_ps(p.add(c.at_x));
-                    }
-                    if c.tail > 0 {
-                        r.t = _mm_maskload_ps(p.add(c.at_tail), mask4(c.tail));
-                    }
-                    r
-                }
-
-                #[inline(always)]
-                unsafe fn store_cut(c: Cut, p: *mut f32, r: &Regs<$wide, $k>) {
-                    for i in 0..c.wide {
-                        $storeu(p.add($width * i), r.w[i]);
-                    }
-                    if c.y {
-                        _mm256_storeu_ps(p.add(c.at_y), r.y);
-                    }
-                    if c.x {
-                        _mm_storeu_ps(p.add(c.at_x), r.x);
-                    }
-                    if c.tail > 0 {
-                        _mm_maskstore_ps(p.add(c.at_tail), mask4(c.tail), r.t);
-                    }
-                }
-
-                /// `acc + a * v`, piece by piece (the same multiply and add in every lane).
-                #[inline(always)]
-                unsafe fn axpy(c: Cut, acc: &Regs<$wide, $k>, a: f32, v: &Regs<$wide, $k>) -> Regs<$wide, $k> {
-                    let aw = $set1(a);
-                    let ay: __m256 = $lo256(aw);
-                    let ax = _mm256_castps256_ps128(ay);
-                    let mut r = *acc;
-                    for i in 0..c.wide {
-                        r.w[i] = $add(acc.w[i], $mul(aw, v.w[i]));
-                    }
-                    if c.y {
-                        r.y = _mm256_add_ps(acc.y, _mm256_mul_ps(ay, v.y));
-                    }
-                    if c.x {
-                        r.x = _mm_add_ps(acc.x, _mm_mul_ps(ax, v.x));
-                    }
-                    if c.tail > 0 {
-                        r.t = _mm_add_ps(acc.t, _mm_mul_ps(ax, v.t));
-                    }
-                    r
-                }
-            }
-
-            impl Kernel for $isa {
-                type Row = Regs<$wide, $k>;
-
-                #[inline(always)]
-                fn load<const N: usize>(self, x: &[[f32; N]; WIN]) -> Self::Row {
-                    unsafe { Self::load_cut(cut(WIN * N, $width, $k), x.as_flattened().as_ptr()) }
-                }
-
-                #[inline(always)]
-                fn store<const N: usize>(self, v: Self::Row, x: &mut [[f32; N]; WIN]) {
-                    unsafe { Self::store_cut(cut(WIN * N, $width, $k), x.as_flattened_mut().as_mut_ptr(), &v) }
-                }
-
-                #[inline(always)]
-                fn add_rows<const N: usize>(
-                    self,
-                    acc: &mut Self::Row,
-                    w: &[f32],
-                    first: usize,
-                    stride: usize,
-                    a: &[f32; WIN],
-                ) {
-                    let len = WIN * N;
-                    let c = cut(len, $width, $k);
-                    let span = &w[first..first + (WIN - 1) * stride + len];
-                    for (r, &ar) in a.iter().enumerate() {
-                        unsafe {
-                            let row = Self::load_cut(c, span.as_ptr().add(r * stride));
-                            *acc = Self::axpy(c, acc, ar, &row);
-                        }
-                    }
-                }
-
-                #[inline(always)]
-                fn scatter_rows<const N: usize>(
-                    self,
-                    v: &Self::Row,
-                    w: &mut [f32],
-                    first: usize,
-                    stride: usize,
-                    a: &[f32; WIN],
-                ) {
-                    let len = WIN * N;
-                    let c = cut(len, $width, $k);
-                    let span = &mut w[first..first + (WIN - 1) * stride + len];
-                    for (r, &ar) in a.iter().enumerate() {
-                        unsafe {
-                            let p = span.as_mut_ptr().add(r * stride);
-                            let row = Self::load_cut(c, p);
-                            Self::store_cut(c, p, &Self::axpy(c, &row, ar, v));
-                        }
-                    }
-                }
-            }
-        };
-    }
-
-    kernel!(
-        Avx2,
-        __m256,
-        2,
-        8,
-        _mm256_setzero_ps,
-        _mm256_loadu_ps,
-        _mm256_storeu_ps,
-        _mm256_add_ps,
-        _mm256_mul_ps,
-        _mm256_set1_ps,
-        |a: __m256| a
-    );
-    kernel!(
-        Avx512,
-        __m512,
-        1,
-        16,
-        _mm512_setzero_ps,
-        _mm512_loadu_ps,
-        _mm512_storeu_ps,
-        _mm512_add_ps,
-        _mm512_mul_ps,
-        _mm512_set1_ps,
-        |a: __m512| _mm512_castps512_ps256(a)
-    );
+    use crate::model::kernel::{Avx2, Avx512};
 
     // Rust counts "fma" as part of "avx512f"; that changes no result, since the compiler only
     // emits a fused multiply-add where the source calls `mul_add`, and the step never does.
@@ -396,7 +112,7 @@ mod x86 {
         w: &mut [f32],
         m: &mut BlockMetrics,
     ) {
-        step::run_block_with(Avx2(()), p, g, spec, s, w, m)
+        step::run_block_with(Avx2::new(), p, g, spec, s, w, m)
     }
 
     #[target_feature(enable = "avx512f,avx512vl")]
@@ -408,6 +124,6 @@ mod x86 {
         w: &mut [f32],
         m: &mut BlockMetrics,
     ) {
-        step::run_block_with(Avx512(()), p, g, spec, s, w, m)
+        step::run_block_with(Avx512::new(), p, g, spec, s, w, m)
     }
 }

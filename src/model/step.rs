@@ -9,14 +9,14 @@
 //! change that update makes at s_t (`rbf::overlap`): the actors act, and the critics and
 //! predictors remember, with the updated weights, as if evaluated after the update.
 
-use super::agent::{self, actor_gradient, sigmoid, Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
+use super::agent::{self, actor_gradient, sigmoid, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
+use super::kernel::{Kernel, Portable};
 use super::rbf::{eval_with, learn_with, overlap, Window};
 use super::reinforcement::{learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
-use super::simd::{Kernel, Portable};
 use super::world::{self, Senses};
 use crate::records::{
-    BlockMetrics, BlockSpec, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST,
+    BlockMetrics, BlockSpec, Grids, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST,
     PHASE_TRAIN,
 };
 

@@ -15,13 +15,12 @@ pub mod svg;
 use crate::batch::Batch;
 use crate::config::{Condition, Config};
 use crate::error::{Error, Result};
-use crate::model::agent::Grids;
 use crate::model::geometry::hand_position;
 use crate::model::reinforcement::{learning_progress, signal, Reinforcement};
 use crate::model::step::{self, Nets, PrevWindows};
 use crate::model::world;
 use crate::records::{
-    BlockMetrics, BlockSpec, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT, PHASE_TEST,
+    BlockMetrics, BlockSpec, Grids, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT, PHASE_TEST,
 };
 use crate::run_dir::files::{self, CHECKPOINT};
 use crate::run_dir::snapshots::Snapshots;

@@ -4,9 +4,8 @@
 
 use super::{compute_pipeline, dispatch_shape, shader_source, split, GpuDevice, GpuKernel, GpuOptions};
 use crate::backend::Backend;
-use crate::model::agent::Grids;
 use crate::model::step;
-use crate::records::{BlockMetrics, BlockSpec, DispatchSpec, Params, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, DispatchSpec, Grids, Params, WorldState};
 use crate::{Error, Result};
 use wgpu::util::DeviceExt;
 

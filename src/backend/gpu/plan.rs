@@ -1,9 +1,8 @@
 //! Chunk planning: how the backend runs (`GpuOptions`), which worlds share a weights buffer
 //! (`split`, from the adapter's limits), and the weight traffic of one step.
 
-use crate::model::agent::{Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_OUT};
-use crate::model::rbf;
-use crate::records::{BlockMetrics, Params, WorldState};
+use crate::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_OUT};
+use crate::records::{BlockMetrics, Grids, Params, WorldState, WIN};
 use crate::{Error, Result};
 
 /// Which compute kernel steps the worlds (docs/gpu.md).
@@ -104,7 +103,7 @@ pub fn dispatch_shape(groups: u32, max: u32) -> (u32, u32) {
 /// the windows of s_t (`eval`) and read and written at those of s_{t-1} (`learn`), biases
 /// included. With the paper's grids: 2,810 weights, 33,720 bytes; the roofline of docs/gpu.md.
 pub fn weight_bytes_per_step() -> u64 {
-    let w = rbf::WIN as u64;
+    let w = WIN as u64;
     let touched = (2 * w * w + 1) * EYE_OUT as u64
         + (w.pow(4) + 1) * ARM_OUT as u64
         + N_PRED as u64 * (2 * w * w + 1) * PRED_OUT as u64;

@@ -1,9 +1,9 @@
 //! Shader assembly: the stages of `shaders/`, in one table with the Rust each mirrors, after
 //! a prelude of constants and struct declarations generated from the Rust definitions.
 
-use crate::model::agent::{Grids, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
+use crate::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
 use crate::model::{geometry, rbf, rng, world};
-use crate::records;
+use crate::records::{self, Grids, WIN};
 use std::fmt::Write as _;
 
 use super::{GpuKernel, LOOPS_CUT};
@@ -42,7 +42,8 @@ pub const STAGES: [Stage; 7] = [
 /// whole model).
 pub const NOT_MIRRORED: &[(&str, &str)] = &[
     ("mod.rs", "the module list, not a model file"),
-    ("simd.rs", "the CPU's instruction sets for rbf's row loops, which rbf.wgsl runs as plain loops"),
+    ("kernel.rs", "the CPU's row loops of rbf per instruction set, which rbf.wgsl runs as plain loops"),
+    ("simd.rs", "the CPU step compiled once per instruction set, which the GPU does not choose"),
 ];
 
 /// Invocations per workgroup on a GPU. On a CPU adapter (llvmpipe) each workgroup runs on one
@@ -54,7 +55,7 @@ pub const CPU_WORKGROUP_SIZE: u32 = 8;
 /// element e of a window's rows, so a row of the arm (WIN units × ARM_OUT outputs) needs 20.
 pub const WORLD_LANES: u32 = 32;
 // The arm's rows are the widest (ARM_OUT >= EYE_OUT >= PRED_OUT).
-const _: () = assert!(WORLD_LANES as usize >= rbf::WIN * ARM_OUT && ARM_OUT >= EYE_OUT);
+const _: () = assert!(WORLD_LANES as usize >= WIN * ARM_OUT && ARM_OUT >= EYE_OUT);
 
 /// The entry points of a kernel (`shaders/kernels/`), after the stages.
 pub fn kernel_file(kernel: GpuKernel) -> (&'static str, &'static str) {
@@ -99,7 +100,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("PRED_OFFSET", u(g.pred_offset(0))),
         ("PRED_LEN", u(g.pred_len())),
         ("WEIGHTS_PER_WORLD", u(g.weights_per_world())),
-        ("WIN", u(rbf::WIN)),
+        ("WIN", u(WIN)),
         ("DEG", Constant::F32(geometry::DEG)),
         ("EXP2_C0", Constant::F32(rbf::EXP2_POLY[0])),
         ("EXP2_C1", Constant::F32(rbf::EXP2_POLY[1])),
