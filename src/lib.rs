@@ -18,6 +18,7 @@ pub mod cli;
 pub mod config;
 pub mod error;
 pub mod experiments;
+pub mod font;
 pub mod memory;
 pub mod merge;
 pub mod metrics;

@@ -306,20 +306,26 @@ fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
     assert!(std::fs::read_to_string(out.join("COMMAND"))
         .unwrap()
         .ends_with(&format!("\ncumulearn resume {} -q\n", out.display())));
-    // --force over a finished run: its figures and summary go with it.
+    // --force over a finished run: its figures (every drawing plot wrote, by any name) and
+    // summary go with it.
     assert!(cumulearn(&["plot", out.to_str().unwrap()]).status.success());
-    let figures = |d: &Path| {
-        std::fs::read_dir(d)
+    let drawings = |d: &Path| {
+        let mut names: Vec<String> = std::fs::read_dir(d)
             .unwrap()
             .flatten()
-            .filter(|e| cumulearn::run_dir::files::is_figure(&e.file_name().to_string_lossy()))
-            .count()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".svg") || n.ends_with(".png"))
+            .collect();
+        names.sort();
+        names
     };
-    assert!(figures(&out) > 0);
+    let drawn = drawings(&out);
+    assert!(drawn.iter().any(|n| n.starts_with("trial_")), "{drawn:?}");
+    assert!(drawn.iter().all(|n| cumulearn::run_dir::files::is_figure(n)), "{drawn:?}");
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
     let o = train(&out, "--trials 1000 --seeds 1 --set run.test_every=500 --force --until 500");
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(figures(&out), 0);
+    assert_eq!(drawings(&out), Vec::<String>::new());
     assert!(!out.join("summary.json").exists() && out.join("notes.txt").exists());
 }
 

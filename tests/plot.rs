@@ -200,3 +200,30 @@ fn the_binary_prints_the_paths_it_writes() {
         .unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--smooth"));
 }
+
+#[test]
+fn every_file_plot_writes_is_a_figure_the_cleaner_removes() {
+    // Every condition at two sweep points: each kind of figure but the rendered trials (which
+    // need a checkpoint: tests/cli.rs) is written, and `train --force` would remove each.
+    use cumulearn::run_dir::files::{remove_outputs, Figure};
+    let conditions = [("extrinsic", 0.0), ("sub-tasks", 1.0), ("intrinsic", 5.0), ("progress", 4.0)];
+    let run = run_dir(&conditions, 2, 20, Some(("learning.Re", &[5.0, 15.0])));
+    let written = plot(run.path(), run.path(), 1).unwrap();
+    let mut on_disk: Vec<String> = std::fs::read_dir(run.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "curves.csv")
+        .collect();
+    on_disk.sort();
+    let mut reported = names(&written);
+    reported.sort();
+    assert_eq!(on_disk, reported, "plot reports the files it writes");
+    let kinds: Vec<Option<Figure>> = on_disk.iter().map(|n| Figure::of(n)).collect();
+    assert!(kinds.iter().all(Option::is_some), "{on_disk:?}");
+    for kind in Figure::ALL.into_iter().filter(|&f| f != Figure::Trial) {
+        assert!(kinds.contains(&Some(kind)), "no {kind:?} among {on_disk:?}");
+    }
+    remove_outputs(run.path()).unwrap();
+    assert_eq!(std::fs::read_dir(run.path()).unwrap().count(), 0);
+}

@@ -1,5 +1,5 @@
-//! The drawing primitives the figures share: the embedded font, colours, axes, legends, the
-//! `Figure` trait and its SVG + PNG writer.
+//! The drawing primitives the figures share: colours, axes, legends, the `Figure` trait and
+//! its SVG + PNG writer (with the embedded font of `crate::font`).
 
 use super::{Group, Spread, SIZE};
 use crate::config::Condition;
@@ -11,9 +11,6 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
-
-/// The embedded font, registered as "sans-serif" (no system font library is needed).
-const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// The four conditions, distinct in every figure (Okabe–Ito colours, safe for colour blindness).
 pub(super) fn condition_colour(c: Condition) -> RGBColor {
@@ -60,19 +57,9 @@ pub(super) trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB>;
 }
 
-/// Registers the embedded font for the bitmap backend (once per process).
-pub(crate) fn register_font() {
-    static FONT_REGISTERED: std::sync::Once = std::sync::Once::new();
-    FONT_REGISTERED.call_once(|| {
-        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
-            panic!("assets/fonts/DejaVuSans.ttf is not a valid TrueType font");
-        }
-    });
-}
-
 /// Writes `<name>.svg` and `<name>.png` into `dir`.
 pub(super) fn save(fig: &impl Figure, dir: &Path, name: &str) -> Result<[PathBuf; 2]> {
-    register_font();
+    crate::font::register();
     let (svg, png) = (dir.join(format!("{name}.svg")), dir.join(format!("{name}.png")));
     let failed =
         |path: &Path, e: &dyn std::fmt::Display| Error::Plot { path: path.to_path_buf(), message: e.to_string() };

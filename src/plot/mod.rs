@@ -1,18 +1,19 @@
 //! `cumulearn plot`: the paper's Figs. 3–6 (§3) drawn from a run's curves.csv, each figure
 //! written as SVG and PNG. A file still being written is fine: an unfinished last row is
 //! dropped and each group is cut to the blocks all its seeds have. A finished run with its
-//! checkpoint also gets one rendered test trial per condition (`render::plot_trials`).
+//! checkpoint also gets one rendered test trial per condition (replayed by `render`). Every
+//! file is named by its `run_dir::files::Figure`.
 
 use crate::config::Condition;
 use crate::error::{Error, Result};
 use crate::metrics::{mean, BlockRow};
-use crate::run_dir::files::CURVES;
+use crate::render::{self, Noise, TrialChoice};
+use crate::run_dir::files::{Figure, CHECKPOINT, CURVES, SUMMARY};
 use crate::run_dir::{Curves, WorldCurve};
 
 mod draw;
 mod figures;
 
-pub(crate) use draw::register_font;
 use draw::save;
 use figures::{Behaviour, FinalVsAxis, Performance};
 use std::path::{Path, PathBuf};
@@ -36,17 +37,17 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
         written.extend(save(
             &Performance { groups: &at, place: &place, smooth },
             out,
-            &format!("fig3_performance{}", place.suffix),
+            &Figure::Performance.name(&place.suffix),
         )?);
         // Fig. 5's measures for the progress condition too (beyond the paper).
-        let behaviour = [(4, Condition::SubTasks), (5, Condition::Intrinsic), (5, Condition::Progress)];
+        let behaviour = [
+            (Figure::SubTasks, Condition::SubTasks),
+            (Figure::Intrinsic, Condition::Intrinsic),
+            (Figure::Progress, Condition::Progress),
+        ];
         for (fig, condition) in behaviour {
             if let Some(group) = at.iter().find(|g| g.condition == condition) {
-                written.extend(save(
-                    &Behaviour { group, place: &place, smooth },
-                    out,
-                    &format!("fig{fig}_{condition}{}", place.suffix),
-                )?);
+                written.extend(save(&Behaviour { group, place: &place, smooth }, out, &fig.name(&place.suffix))?);
             }
         }
     }
@@ -54,12 +55,45 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
         written.extend(save(
             &FinalVsAxis::new(&curves.axes, axis, &groups),
             out,
-            &format!("final_vs_{}", file_safe(&curves.axes[axis])),
+            &Figure::FinalVs.name(&file_safe(&curves.axes[axis])),
         )?);
     }
     // What the curves describe, seen: one test trial per condition (a finished run's).
-    if run_dir.join("summary.json").exists() {
-        written.extend(crate::render::plot_trials(run_dir, out)?);
+    if run_dir.join(SUMMARY).exists() {
+        written.extend(trials(run_dir, out)?);
+    }
+    Ok(written)
+}
+
+/// One test trial per condition — its first world's (the first seed), the first test trial
+/// of the checkpoint's block — as an animated SVG and a PNG contact sheet, `trial_<condition>`
+/// in `out`, from one read of the checkpoint. A run without a checkpoint (merged, or from a
+/// clone without its checkpoints) has none to render: nothing is written.
+fn trials(run_dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
+    if !run_dir.join(CHECKPOINT).exists() {
+        return Ok(Vec::new());
+    }
+    // The figures do not need the checkpoint: one this version cannot read (an older format)
+    // leaves the trials out, saying why, rather than the figures.
+    let checkpoint = match render::load_checkpoint(run_dir) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("note: no rendered trials: {e}");
+            return Ok(Vec::new());
+        }
+    };
+    let src = render::Source::of(run_dir, checkpoint)?;
+    let choice = TrialChoice { trials: 1, first_trial: 0, noise: Noise::Test, from_block: None };
+    let mut written = Vec::new();
+    for &condition in &src.batch.run.conditions {
+        let Some(world) = src.batch.worlds.iter().position(|w| w.condition == condition) else { continue };
+        let (p, drawn) = render::replay_stages(&src, world, choice)?;
+        let film = render::film(&src, world, &p, choice.noise, &drawn);
+        let name = Figure::Trial.name(condition.name());
+        let (svg, png) = (out.join(format!("{name}.svg")), out.join(format!("{name}.png")));
+        render::svg::write(&film, &svg)?;
+        render::bitmap::write_sheet(&film, &png)?;
+        written.extend([svg, png]);
     }
     Ok(written)
 }

@@ -207,15 +207,6 @@ pub struct RenderOptions {
     pub force: bool,
 }
 
-/// One stage of learning: a world as a test block left it.
-#[derive(Clone, Debug)]
-pub struct Stage {
-    /// Training trials before the block.
-    pub trials: u32,
-    pub state: WorldState,
-    pub weights: Vec<f32>,
-}
-
 /// What `render` drew, for the command's report and the tests.
 #[derive(Clone, Debug)]
 pub struct Rendering {
@@ -273,17 +264,98 @@ pub fn pick_world(batch: &Batch, choice: &WorldChoice) -> Result<usize> {
     }
 }
 
+/// A run's checkpoint and the batch its config makes, read once for every world drawn.
+pub struct Source {
+    pub dir: PathBuf,
+    pub checkpoint: Checkpoint,
+    pub batch: Batch,
+}
+
+impl Source {
+    /// The run directory's checkpoint (`load_checkpoint`) and its batch.
+    pub fn load(run_dir: &Path) -> Result<Source> {
+        Source::of(run_dir, load_checkpoint(run_dir)?)
+    }
+
+    /// `checkpoint`, read from `run_dir`, with the batch of its config.
+    pub fn of(run_dir: &Path, checkpoint: Checkpoint) -> Result<Source> {
+        let origin = format!("the config in {}", run_dir.join(CHECKPOINT).display());
+        let config = Config::layered(Some((&checkpoint.config, &origin)), &[])?;
+        let batch = Batch::from_config(&config)?;
+        Ok(Source { dir: run_dir.to_path_buf(), checkpoint, batch })
+    }
+}
+
+/// Which of a world's test trials a replay runs, and from which stages.
+#[derive(Clone, Copy, Debug)]
+pub struct TrialChoice {
+    /// Test trials to replay, from `first_trial` on.
+    pub trials: u32,
+    /// Index of the first among the block's test trials (0-based).
+    pub first_trial: u32,
+    pub noise: Noise,
+    /// Training trials of the earliest stage (from the run's snapshots); `None`: the
+    /// checkpoint's block only.
+    pub from_block: Option<u32>,
+}
+
+/// One stage replayed: its training trials and its traces.
+pub type StageTraces = (u32, Vec<Trace>);
+
+/// World `world`'s stages (earliest first: the snapshots from `choice.from_block` on, then the
+/// checkpoint's block), each replayed on the chosen test trials of the earliest stage's block;
+/// with the parameters they ran with.
+pub fn replay_stages(src: &Source, world: usize, choice: TrialChoice) -> Result<(Params, Vec<StageTraces>)> {
+    let batch = &src.batch;
+    let latest = src.checkpoint.world(world, batch.grids.weights_per_world());
+    let mut stages = match choice.from_block {
+        None => Vec::new(),
+        Some(k) => Snapshots::load(&src.dir)?.stages_from(world, k, latest.trials)?,
+    };
+    stages.push(latest);
+    let test_trials = batch.run.test_trials;
+    if choice.trials == 0 || choice.first_trial + choice.trials > test_trials {
+        return Err(Error::Render(format!(
+            "--first-trial {} --trials {}: a test block has {test_trials} test trials (run.test_trials), numbered 0 to {}",
+            choice.first_trial,
+            choice.trials,
+            test_trials.saturating_sub(1)
+        )));
+    }
+    let mut p = batch.worlds[world].params;
+    if choice.noise == Noise::Off {
+        p.agent.test_noise = 0.0;
+    }
+    // Every stage replays the earliest stage's trials: the same start positions and noise, so
+    // what differs between the panels is what the world had learned.
+    let keys = block_test_trials(&stages[0].state, test_trials);
+    let first = keys.start + choice.first_trial;
+    let mut drawn = Vec::new();
+    for stage in &stages {
+        let mut m = BlockMetrics::default();
+        let traces: Vec<Trace> = (first..first + choice.trials)
+            .map(|t| replay(&p, &batch.grids, &stage.state, &stage.weights, t, &mut m))
+            .collect();
+        drawn.push((stage.trials, traces));
+    }
+    Ok((p, drawn))
+}
+
+/// The film of world `world`'s replayed stages (`replay_stages`).
+pub fn film<'a>(src: &Source, world: usize, p: &Params, noise: Noise, drawn: &'a [StageTraces]) -> scene::Film<'a> {
+    let w = &src.batch.worlds[world];
+    let title = scene::Title { condition: w.condition, seed: w.seed, world, noise };
+    scene::Film::new(&p.world, title, drawn)
+}
+
 /// Replays and draws the chosen world's test trials into `opts.out`.
 pub fn render(run_dir: &Path, opts: &RenderOptions) -> Result<Rendering> {
     if let Some(out) = &opts.out {
         check_out(out, opts)?;
     }
-    let ckpt = load_checkpoint(run_dir)?;
-    let origin = format!("the config in {}", run_dir.join(CHECKPOINT).display());
-    let config = Config::layered(Some((&ckpt.config, &origin)), &[])?;
-    let batch = Batch::from_config(&config)?;
-    let world = pick_world(&batch, &opts.world)?;
-    let w = &batch.worlds[world];
+    let src = Source::load(run_dir)?;
+    let world = pick_world(&src.batch, &opts.world)?;
+    let w = &src.batch.worlds[world];
     let out = match &opts.out {
         Some(out) => out.clone(),
         None => {
@@ -292,44 +364,14 @@ pub fn render(run_dir: &Path, opts: &RenderOptions) -> Result<Rendering> {
             out
         }
     };
-    let n = batch.grids.weights_per_world();
-    let latest = Stage {
-        trials: ckpt.trials(),
-        state: ckpt.states[world],
-        weights: ckpt.weights[world * n..(world + 1) * n].to_vec(),
+    let choice = TrialChoice {
+        trials: opts.trials,
+        first_trial: opts.first_trial,
+        noise: opts.noise,
+        from_block: opts.from_block,
     };
-    let mut stages = match opts.from_block {
-        None => Vec::new(),
-        Some(k) => Snapshots::load(run_dir)?.stages_from(world, k, latest.trials)?,
-    };
-    stages.push(latest);
-    let test_trials = batch.run.test_trials;
-    if opts.trials == 0 || opts.first_trial + opts.trials > test_trials {
-        return Err(Error::Render(format!(
-            "--first-trial {} --trials {}: a test block has {test_trials} test trials (run.test_trials), numbered 0 to {}",
-            opts.first_trial,
-            opts.trials,
-            test_trials.saturating_sub(1)
-        )));
-    }
-    let mut p = batch.worlds[world].params;
-    if opts.noise == Noise::Off {
-        p.agent.test_noise = 0.0;
-    }
-    // Every stage replays the earliest stage's trials: the same start positions and noise, so
-    // what differs between the panels is what the world had learned.
-    let keys = block_test_trials(&stages[0].state, test_trials);
-    let first = keys.start + opts.first_trial;
-    let mut drawn = Vec::new();
-    for stage in &stages {
-        let mut m = BlockMetrics::default();
-        let traces: Vec<Trace> = (first..first + opts.trials)
-            .map(|t| replay(&p, &batch.grids, &stage.state, &stage.weights, t, &mut m))
-            .collect();
-        drawn.push((stage.trials, traces));
-    }
-    let title = scene::Title { condition: w.condition, seed: w.seed, world, noise: opts.noise };
-    let film = scene::Film::new(&p.world, title, &drawn);
+    let (p, drawn) = replay_stages(&src, world, choice)?;
+    let film = film(&src, world, &p, opts.noise, &drawn);
     match Format::of(&out)? {
         Format::Svg => svg::write(&film, &out)?,
         Format::Gif => bitmap::write_gif(&film, &out)?,
@@ -349,45 +391,4 @@ fn check_out(out: &Path, opts: &RenderOptions) -> Result<()> {
         return Err(Error::Render(format!("--step draws one PNG; --out {} is not a .png", out.display())));
     }
     files::check_new_file(out, opts.force)
-}
-
-/// For `plot`: one test trial per condition — its first world's (the first seed), the first
-/// test trial of the checkpoint's block — as an animated SVG and a PNG contact sheet,
-/// `trial_<condition>.svg` and `.png` in `out`. A run without a checkpoint (merged, or from
-/// a clone without its checkpoints) has none to render: nothing is written.
-pub fn plot_trials(run_dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
-    if !run_dir.join(CHECKPOINT).exists() {
-        return Ok(Vec::new());
-    }
-    // The figures do not need the checkpoint: one this version cannot read (an older format)
-    // leaves the trials out, saying why, rather than the figures.
-    let ckpt = match load_checkpoint(run_dir) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("note: no rendered trials: {e}");
-            return Ok(Vec::new());
-        }
-    };
-    let origin = format!("the config in {}", run_dir.join(CHECKPOINT).display());
-    let batch = Batch::from_config(&Config::layered(Some((&ckpt.config, &origin)), &[])?)?;
-    let mut written = Vec::new();
-    for &condition in &batch.run.conditions {
-        let Some(world) = batch.worlds.iter().position(|w| w.condition == condition) else { continue };
-        for ext in ["svg", "png"] {
-            let path = out.join(format!("trial_{condition}.{ext}"));
-            let opts = RenderOptions {
-                world: WorldChoice::Index(world),
-                trials: 1,
-                first_trial: 0,
-                noise: Noise::Test,
-                from_block: None,
-                step: None,
-                out: Some(path.clone()),
-                force: true,
-            };
-            render(run_dir, &opts)?;
-            written.push(path);
-        }
-    }
-    Ok(written)
 }

@@ -45,6 +45,16 @@ pub struct Checkpoint {
     pub weights: Vec<f32>,
 }
 
+/// One world as a test block left it: the last block's, from a checkpoint, or an earlier
+/// one's, from snapshots.bin.
+#[derive(Clone, Debug)]
+pub struct SavedWorld {
+    /// Training trials before the block.
+    pub trials: u32,
+    pub state: WorldState,
+    pub weights: Vec<f32>,
+}
+
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
 fn fnv1a_from(hash: u64, bytes: &[u8]) -> u64 {
@@ -77,6 +87,15 @@ impl Checkpoint {
     /// Training trials done.
     pub fn trials(&self) -> u32 {
         self.block_trials.last().copied().unwrap_or(0)
+    }
+
+    /// World `world` as the last block left it, of `n` weights per world.
+    pub fn world(&self, world: usize, n: usize) -> SavedWorld {
+        SavedWorld {
+            trials: self.trials(),
+            state: self.states[world],
+            weights: self.weights[world * n..(world + 1) * n].to_vec(),
+        }
     }
 
     pub fn to_bytes(&self) -> Vec<u8> {

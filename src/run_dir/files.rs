@@ -24,13 +24,56 @@ pub const SNAPSHOTS: &str = "snapshots.bin";
 pub const SHARD: &str = "shard.toml";
 /// The lock a process holds on a run directory while it writes it.
 pub const LOCK: &str = ".cumulearn.lock";
-/// How the names of the figures `plot` writes start (each as .svg and .png); `trial_` are
-/// the test trials it renders, one per condition.
-pub const FIGURE_PREFIXES: [&str; 5] = ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic", "final_vs_", "trial_"];
+/// The figures `plot` writes, each as `<name>.svg` and `<name>.png`: a name is its figure's
+/// prefix and what it shows (a sweep point, an axis, a condition). `plot` names its files
+/// from here and `train --force` removes what matches here, so the two cannot drift apart.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Figure {
+    /// Fig. 3: performance per condition.
+    Performance,
+    /// Fig. 4: the sub-tasks condition's behaviour.
+    SubTasks,
+    /// Fig. 5: the intrinsic condition's behaviour.
+    Intrinsic,
+    /// Fig. 5's measures for the progress condition (beyond the paper).
+    Progress,
+    /// Final performance along a sweep axis.
+    FinalVs,
+    /// One rendered test trial of a condition.
+    Trial,
+}
+
+impl Figure {
+    pub const ALL: [Figure; 6] =
+        [Figure::Performance, Figure::SubTasks, Figure::Intrinsic, Figure::Progress, Figure::FinalVs, Figure::Trial];
+
+    /// How the names of this figure's files start.
+    pub fn prefix(self) -> &'static str {
+        match self {
+            Figure::Performance => "fig3_performance",
+            Figure::SubTasks => "fig4_sub-tasks",
+            Figure::Intrinsic => "fig5_intrinsic",
+            Figure::Progress => "fig5_progress",
+            Figure::FinalVs => "final_vs_",
+            Figure::Trial => "trial_",
+        }
+    }
+
+    /// The name (without extension) of this figure's files for `what` (may be empty).
+    pub fn name(self, what: &str) -> String {
+        format!("{}{what}", self.prefix())
+    }
+
+    /// The figure a file name is one of, `None` where it is none of them.
+    pub fn of(file_name: &str) -> Option<Figure> {
+        let drawing = file_name.ends_with(".png") || file_name.ends_with(".svg");
+        Figure::ALL.into_iter().find(|f| drawing && file_name.starts_with(f.prefix()))
+    }
+}
 
 /// Whether a file name is one of the figures `plot` writes.
 pub fn is_figure(name: &str) -> bool {
-    FIGURE_PREFIXES.iter().any(|p| name.starts_with(p)) && (name.ends_with(".png") || name.ends_with(".svg"))
+    Figure::of(name).is_some()
 }
 
 /// Creates `dir`, refusing one that already holds files unless `force`.
@@ -173,6 +216,7 @@ mod tests {
             "checkpoint.bin.tmp",
             "fig3_performance.png",
             "fig5_intrinsic_learning_Re_1.svg",
+            "fig5_progress.png",
             "final_vs_learning_Re.png",
             "snapshots.bin",
             "trial_intrinsic.svg",

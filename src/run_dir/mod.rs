@@ -10,6 +10,6 @@ pub mod files;
 pub mod snapshots;
 pub mod summary;
 
-pub use checkpoint::Checkpoint;
+pub use checkpoint::{Checkpoint, SavedWorld};
 pub use curves::{Curves, CurvesWriter, Row, WorldCurve};
 pub use summary::{GroupSummary, Summary, WorldSummary};

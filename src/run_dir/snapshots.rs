@@ -11,12 +11,11 @@
 //! their weights stay exactly zero); then an FNV-1a 64 checksum of all that precedes it.
 //! Rewritten whole (a temporary file, then a rename) at each snapshot: a crash keeps the last.
 
-use super::checkpoint::fnv1a;
+use super::checkpoint::{fnv1a, SavedWorld};
 use super::files::{self, SNAPSHOTS as FILE};
 use crate::batch::Batch;
 use crate::error::{Error, Result, RunDirError};
 use crate::records::WorldState;
-use crate::render::Stage;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"CUMULSN1";
@@ -165,7 +164,7 @@ impl Snapshots {
     }
 
     /// World `world` at the snapshot of `from` trials and every later one before `latest`.
-    pub fn stages_from(&self, world: usize, from: u32, latest: u32) -> Result<Vec<Stage>> {
+    pub fn stages_from(&self, world: usize, from: u32, latest: u32) -> Result<Vec<SavedWorld>> {
         let Some(k) = self.worlds.iter().position(|&w| w as usize == world) else {
             return Err(Error::Render(format!(
                 "world {world} has no snapshots; the run keeps those of worlds {:?} (train --snapshot-seeds)",
@@ -184,7 +183,11 @@ impl Snapshots {
             .blocks
             .iter()
             .filter(|b| b.trials >= from && b.trials < latest)
-            .map(|b| Stage { trials: b.trials, state: b.states[k], weights: b.weights[k * n..(k + 1) * n].to_vec() })
+            .map(|b| SavedWorld {
+                trials: b.trials,
+                state: b.states[k],
+                weights: b.weights[k * n..(k + 1) * n].to_vec(),
+            })
             .collect())
     }
 }
