@@ -17,11 +17,11 @@ pub enum Error {
     #[error("GPU: {0}")]
     Gpu(String),
     /// An instruction set asked for (CUMULEARN_ISA) that this machine cannot run.
-    #[error("CPU: {0}")]
-    Cpu(String),
-    /// A backend given states and weights that do not fit its batch.
-    #[error("snapshot: {0}")]
-    Snapshot(String),
+    #[error("CPU: CUMULEARN_ISA={asked}: not an instruction set this machine runs (it has: {})", available.join(", "))]
+    Isa { asked: String, available: Vec<&'static str> },
+    /// A backend given states and weights that do not fit its batch (`Backend::load`).
+    #[error("backend load: {0}")]
+    Load(#[from] LoadError),
     #[error("cannot draw {path}: {message}")]
     Plot { path: PathBuf, message: String },
     #[error("render: {0}")]
@@ -37,6 +37,15 @@ pub enum Error {
     /// sbatch or squeue failed, or a submission directory is not what `slurm` needs.
     #[error("slurm: {0}")]
     Slurm(String),
+}
+
+/// States and weights that a backend cannot continue from.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("{states} world states and {weights} weights for a batch of {worlds} worlds with {weights_per_world} weights each")]
+    Size { states: usize, weights: usize, worlds: usize, weights_per_world: usize },
+    #[error("world {world} is not at the end of a block")]
+    MidBlock { world: usize },
 }
 
 /// A config file, `--set` or sweep that cannot run: nothing has started.

@@ -4,6 +4,7 @@
 //! curves.csv, summary.json and COMMAND; it has no config.toml (no single config made it), so
 //! merge the original runs, not a merged one.
 
+use crate::backend::BackendId;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::run_dir::files::{self, CONFIG, CURVES, SHARD, SUMMARY};
@@ -161,6 +162,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
     }
     let summary = Summary {
         backend: backends(inputs.iter().map(|i| &i.summary)),
+        backend_ids: backend_ids(inputs.iter().map(|i| &i.summary)),
         trials: inputs[0].summary.trials,
         worlds: offset,
         wall_seconds: inputs.iter().map(|i| i.summary.wall_seconds).sum(),
@@ -293,6 +295,7 @@ fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command
     let s0 = &inputs[0].0.summary;
     let summary = Summary {
         backend: backends(inputs.iter().map(|(i, _)| &i.summary)),
+        backend_ids: backend_ids(inputs.iter().map(|(i, _)| &i.summary)),
         trials: s0.trials,
         worlds: per_world.len(),
         wall_seconds: inputs.iter().map(|(i, _)| i.summary.wall_seconds).sum(),
@@ -324,6 +327,17 @@ fn backends<'a>(summaries: impl Iterator<Item = &'a Summary>) -> String {
         }
     }
     names.join(" + ")
+}
+
+/// The backends that ran the runs, as data, each once, in order.
+fn backend_ids<'a>(summaries: impl Iterator<Item = &'a Summary>) -> Vec<BackendId> {
+    let mut ids: Vec<BackendId> = Vec::new();
+    for id in summaries.flat_map(|s| &s.backend_ids) {
+        if !ids.contains(id) {
+            ids.push(id.clone());
+        }
+    }
+    ids
 }
 
 fn same_dir(a: &Path, b: &Path) -> bool {

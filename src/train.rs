@@ -115,6 +115,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     let start = Checkpoint {
         config: config.to_toml(),
         backend: backend.name(),
+        backend_ids: vec![backend.id()],
         curves_bytes: 0,
         wall_seconds: 0.0,
         block_trials: Vec::new(),
@@ -125,12 +126,6 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     };
     let snapshots = opts.snapshots.map(|s| Snapshots::for_batch(&batch, s.every, s.until, s.seeds));
     run(&batch, backend, curves, start, snapshots, opts)
-}
-
-/// Whether two backends give the same bits: the CPU backend does at any thread count; a GPU
-/// only matches itself (docs/gpu.md: the CPU and a GPU agree within tolerances).
-fn same_bits(a: &str, b: &str) -> bool {
-    a == b || (a.starts_with("cpu") && b.starts_with("cpu"))
 }
 
 /// Continues the run in `opts.out` from its checkpoint.bin, with `trials` (run.trials) changed
@@ -183,15 +178,17 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
         eprintln!("note: the run ended off the test_every grid ({done} trials, test_every {}); its blocks from here on differ from a fresh run of {} trials", config.run.test_every, config.run.trials);
     }
     let batch = Batch::shard(&config, shard)?;
-    let last = ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string();
-    let kind = opts.backend.unwrap_or(if last.starts_with("cpu") { BackendKind::Cpu } else { BackendKind::Gpu });
-    let kernel = opts.gpu_kernel.or_else(|| GpuKernel::named_in(&last));
+    let last = ckpt.backend_ids.last().cloned().expect("a checkpoint names the backend that ran it");
+    let kind = opts.backend.unwrap_or(last.kind());
+    let kernel = opts.gpu_kernel.or(last.kernel());
     let mut backend = backend::create_with(kind, kernel, batch.grids, batch.params())?;
     backend.load(&ckpt.states, &ckpt.weights)?;
-    let now = backend.name();
-    if !same_bits(&last, &now) {
-        eprintln!("note: resuming on {now}, the run so far ran on {last}; the two agree within the tolerances of docs/gpu.md, not bit for bit (--backend picks one)");
-        ckpt.backend = format!("{}, then {now}", ckpt.backend);
+    let now = backend.id();
+    if !now.same_bits(&last) {
+        let (name, was) = (backend.name(), ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string());
+        eprintln!("note: resuming on {name}, the run so far ran on {was}; the two agree within the tolerances of docs/gpu.md, not bit for bit (--backend picks one)");
+        ckpt.backend = format!("{}, then {name}", ckpt.backend);
+        ckpt.backend_ids.push(now);
     }
     let curves = CurvesWriter::append(&dir.join(CURVES), ckpt.curves_bytes)?;
     // The files change only once the checkpoint, the backend and curves.csv have been accepted.

@@ -479,3 +479,29 @@ fn a_run_killed_before_its_first_timed_checkpoint_resumes() {
     let rows = std::fs::read_to_string(out.join("curves.csv")).unwrap().lines().count() - 1;
     assert_eq!(rows, 2 * 3, "blocks at 500 and 1000 for 3 worlds");
 }
+
+#[test]
+fn resume_continues_on_the_backend_the_checkpoint_records() {
+    // A GPU run stopped and resumed without --backend goes on on the GPU with its kernel
+    // (no note of a change), read from the checkpoint's backend identity; `--backend cpu`
+    // changes it, and the summary records both, in order.
+    if !cumulearn::backend::gpu::adapter_or_skip("resume_continues_on_the_backend_the_checkpoint_records") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let flags = ["--trials", "1000", "--seeds", "1", "--set", "run.test_every=500", "--set", "run.test_trials=5"];
+    let mut args = vec!["train", "--backend", "gpu", "--gpu-kernel", "workgroup", "--until", "500", "-q"];
+    args.extend(flags);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = cumulearn(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = cumulearn(&["resume", out.to_str().unwrap(), "--until", "1000", "-q"]);
+    assert!(o.status.success() && !stderr(&o).contains("note: resuming"), "{}", stderr(&o));
+    let o = cumulearn(&["resume", out.to_str().unwrap(), "--trials", "1500", "--backend", "cpu", "-q"]);
+    assert!(o.status.success() && stderr(&o).contains("note: resuming on cpu"), "{}", stderr(&o));
+    let summary = cumulearn::run_dir::Summary::load(&out).unwrap();
+    let kinds: Vec<_> = summary.backend_ids.iter().map(|b| (b.kind(), b.kernel())).collect();
+    use cumulearn::backend::{gpu::GpuKernel, BackendKind};
+    assert_eq!(kinds, vec![(BackendKind::Gpu, Some(GpuKernel::Workgroup)), (BackendKind::Cpu, None)]);
+}

@@ -42,6 +42,10 @@ impl Backend for CpuBackend {
         format!("cpu {} ({} threads)", self.isa.name(), rayon::current_num_threads())
     }
 
+    fn id(&self) -> super::BackendId {
+        super::BackendId::Cpu { isa: Some(self.isa) }
+    }
+
     fn isa(&self) -> Option<&'static str> {
         Some(self.isa.name())
     }
@@ -69,7 +73,7 @@ impl Backend for CpuBackend {
     }
 
     fn load(&mut self, states: &[WorldState], weights: &[f32]) -> Result<()> {
-        super::check_snapshot(self.params.len(), self.grids.weights_per_world(), states, weights)?;
+        super::check_load(self.params.len(), self.grids.weights_per_world(), states, weights)?;
         self.states = states.to_vec();
         self.weights = weights.to_vec();
         Ok(())

@@ -3,13 +3,16 @@
 pub mod cpu;
 pub mod gpu;
 
+use crate::error::{LoadError, Result};
 use crate::model::simd::Isa;
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
-use crate::Result;
+use serde::{Deserialize, Serialize};
 
 pub trait Backend {
     /// What runs the worlds, for logs and benchmark tables.
     fn name(&self) -> String;
+    /// What runs the worlds, as data that a later command reads back (`resume`).
+    fn id(&self) -> BackendId;
     /// The instruction set the CPU step runs on (`model::simd`); `None` for a GPU.
     fn isa(&self) -> Option<&'static str> {
         None
@@ -30,19 +33,52 @@ pub trait Backend {
     }
 }
 
-/// Refuses a snapshot that does not match the batch, naming what differs.
-pub fn check_snapshot(n_worlds: usize, weights_per_world: usize, states: &[WorldState], weights: &[f32]) -> Result<()> {
+/// Refuses states and weights that do not match the batch, naming what differs.
+pub fn check_load(n_worlds: usize, weights_per_world: usize, states: &[WorldState], weights: &[f32]) -> Result<()> {
     if states.len() != n_worlds || weights.len() != n_worlds * weights_per_world {
-        return Err(crate::Error::Snapshot(format!(
-            "{} world states and {} weights for a batch of {n_worlds} worlds with {weights_per_world} weights each",
-            states.len(),
-            weights.len()
-        )));
+        let (states, weights) = (states.len(), weights.len());
+        return Err(LoadError::Size { states, weights, worlds: n_worlds, weights_per_world }.into());
     }
-    if let Some(i) = states.iter().position(|s| s.block_done != 1) {
-        return Err(crate::Error::Snapshot(format!("world {i} is not at the end of a block")));
+    if let Some(world) = states.iter().position(|s| s.block_done != 1) {
+        return Err(LoadError::MidBlock { world }.into());
     }
     Ok(())
+}
+
+/// Which backend ran a run, as data: checkpoint.bin and summary.json store it and `resume`
+/// picks its backend from it, so that rewording `Backend::name` (for people) changes nothing.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum BackendId {
+    /// The CPU backend, on an instruction set (`None`: not recorded, a run of a version
+    /// before there was a choice).
+    Cpu { isa: Option<Isa> },
+    /// A GPU: the adapter and graphics API as wgpu names them, and the kernel that ran.
+    Gpu { adapter: String, api: String, kernel: gpu::GpuKernel },
+}
+
+impl BackendId {
+    pub fn kind(&self) -> BackendKind {
+        match self {
+            BackendId::Cpu { .. } => BackendKind::Cpu,
+            BackendId::Gpu { .. } => BackendKind::Gpu,
+        }
+    }
+
+    /// The GPU kernel that ran; `None` for the CPU.
+    pub fn kernel(&self) -> Option<gpu::GpuKernel> {
+        match self {
+            BackendId::Cpu { .. } => None,
+            BackendId::Gpu { kernel, .. } => Some(*kernel),
+        }
+    }
+
+    /// Whether two backends give the same bits: the CPU backend does on every instruction
+    /// set and thread count (`tests/simd.rs`); a GPU only matches itself (docs/gpu.md: the CPU
+    /// and a GPU agree within tolerances).
+    pub fn same_bits(&self, other: &BackendId) -> bool {
+        self.kind() == BackendKind::Cpu && other.kind() == BackendKind::Cpu || self == other
+    }
 }
 
 /// Which backend a command asks for.

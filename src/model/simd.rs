@@ -15,7 +15,8 @@ use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
 pub const ENV: &str = "CUMULEARN_ISA";
 
 /// An instruction set the step is compiled for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Isa {
     /// The target's baseline only (SSE2 on x86-64, NEON on aarch64): runs everywhere.
     Portable,
@@ -64,11 +65,8 @@ impl Isa {
         match std::env::var(ENV) {
             Err(_) => Ok(Isa::fastest()),
             Ok(name) => Isa::ALL.into_iter().find(|i| i.name() == name && i.available()).ok_or_else(|| {
-                let have: Vec<&str> = Isa::ALL.into_iter().filter(|i| i.available()).map(Isa::name).collect();
-                crate::Error::Cpu(format!(
-                    "{ENV}={name}: not an instruction set this machine runs (it has: {})",
-                    have.join(", ")
-                ))
+                let available = Isa::ALL.into_iter().filter(|i| i.available()).map(Isa::name).collect();
+                crate::Error::Isa { asked: name, available }
             }),
         }
     }

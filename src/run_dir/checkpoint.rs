@@ -4,22 +4,29 @@
 //! of curves.csv they account for.
 //!
 //! Format (little-endian; native `WorldState` layout, shared by both backends): the magic
-//! `CUMULCK3`, then sections, each a u64 byte length and its bytes — config (UTF-8), the
-//! backends that ran it (UTF-8), header
+//! `CUMULCK4`, then sections, each a u64 byte length and its bytes — config (UTF-8), the
+//! backends that ran it (UTF-8, for people), the same as data (a JSON list of `BackendId`,
+//! the last the one `resume` continues on), header
 //! (curves bytes u64, wall seconds f64, worlds u64, blocks u64), block trials (u32 each),
 //! performance (f64, world-major), divergence (u32 per world, u32::MAX for none), states,
 //! weights (f32) — then an FNV-1a 64 checksum of all
-//! that precedes it. Written to a temporary file and renamed, so a crash while writing leaves
+//! that precedes it. A `CUMULCK3` file (before the backend identity) is read too, its
+//! identity taken from the name that version wrote. Written to a temporary file and renamed, so a crash while writing leaves
 //! the previous checkpoint whole.
 
 use super::files::{CHECKPOINT as FILE, CHECKPOINT_TMP as TMP};
+use crate::backend::gpu::GpuKernel;
+use crate::backend::BackendId;
 use crate::error::{Error, Result, RunDirError};
+use crate::model::simd::Isa;
 use crate::records::WorldState;
 use std::fs;
 use std::io::Write;
 use std::path::Path;
 
-const MAGIC: &[u8; 8] = b"CUMULCK3";
+const MAGIC: &[u8; 8] = b"CUMULCK4";
+/// The format before the backend identity section, still read.
+const MAGIC_NAMED: &[u8; 8] = b"CUMULCK3";
 /// Older formats: before the backend and divergence sections (1), and before `WorldState`
 /// held the learning-progress averages (2).
 const OLD_MAGICS: [&[u8; 8]; 2] = [b"CUMULCK1", b"CUMULCK2"];
@@ -30,6 +37,9 @@ pub struct Checkpoint {
     pub config: String,
     /// The backends that ran it (`Backend::name`), joined by ", then " when a resume changed it.
     pub backend: String,
+    /// The same as data (`Backend::id`), in order: the last ran the last block, and `resume`
+    /// continues on its kind.
+    pub backend_ids: Vec<BackendId>,
     /// Bytes of curves.csv written when the checkpoint was taken.
     pub curves_bytes: u64,
     /// Wall seconds of training so far.
@@ -127,6 +137,8 @@ impl Checkpoint {
         }
         section(&mut h, self.config.bytes().map(|b| [b]))?;
         section(&mut h, self.backend.bytes().map(|b| [b]))?;
+        let id = serde_json::to_string(&self.backend_ids).expect("a backend identity serializes");
+        section(&mut h, id.bytes().map(|b| [b]))?;
         let header = [
             self.curves_bytes.to_le_bytes(),
             self.wall_seconds.to_le_bytes(),
@@ -151,7 +163,8 @@ impl Checkpoint {
                 "written by an older cumulearn, whose checkpoints this one cannot read; rerun the experiment".into()
             );
         }
-        if bytes.len() < 16 || &bytes[..8] != MAGIC {
+        let named = bytes.len() >= 8 && &bytes[..8] == MAGIC_NAMED;
+        if bytes.len() < 16 || (&bytes[..8] != MAGIC && !named) {
             return Err("not a cumulearn checkpoint (bad magic)".into());
         }
         let (body, sum) = bytes.split_at(bytes.len() - 8);
@@ -176,6 +189,18 @@ impl Checkpoint {
         let text = |b: &[u8], what: &str| String::from_utf8(b.to_vec()).map_err(|_| format!("the {what} is not UTF-8"));
         let config = text(section("config")?, "config")?;
         let backend = text(section("backend")?, "backend name")?;
+        let backend_ids: Vec<BackendId> = if named {
+            backend
+                .split(", then ")
+                .map(|name| id_of_name(name).ok_or(format!("backend `{name}` is not one this version knows")))
+                .collect::<std::result::Result<_, _>>()?
+        } else {
+            let ids = text(section("backend identity")?, "backend identity")?;
+            serde_json::from_str(&ids).map_err(|e| format!("backend identity {ids}: {e}"))?
+        };
+        if backend_ids.is_empty() {
+            return Err("names no backend that ran it".into());
+        }
         let header = section("header")?;
         if header.len() != 32 {
             return Err(format!("header of {} bytes, expected 32", header.len()));
@@ -208,7 +233,18 @@ impl Checkpoint {
         let states = bytemuck::pod_collect_to_vec(state_bytes);
         let perf =
             if blocks == 0 { vec![Vec::new(); worlds] } else { flat.chunks(blocks).map(|c| c.to_vec()).collect() };
-        Ok(Checkpoint { config, backend, curves_bytes, wall_seconds, block_trials, perf, diverged, states, weights })
+        Ok(Checkpoint {
+            config,
+            backend,
+            backend_ids,
+            curves_bytes,
+            wall_seconds,
+            block_trials,
+            perf,
+            diverged,
+            states,
+            weights,
+        })
     }
 
     /// Writes `dir/checkpoint.bin` atomically (temporary file, sync, rename).
@@ -237,6 +273,23 @@ impl Checkpoint {
     }
 }
 
+/// The identity of a backend from the name a `CUMULCK3` checkpoint recorded (`Backend::name`
+/// as it was then): `cpu (T threads)`, `cpu ISA (T threads)` or `gpu (ADAPTER, API, K kernel)`.
+fn id_of_name(name: &str) -> Option<BackendId> {
+    if let Some(rest) = name.strip_prefix("cpu") {
+        let isa = rest.trim_start().split(' ').next().and_then(|w| Isa::ALL.into_iter().find(|i| i.name() == w));
+        return Some(BackendId::Cpu { isa });
+    }
+    let inner = name.strip_prefix("gpu (")?.strip_suffix(" kernel)")?;
+    // The adapter's name may hold commas (llvmpipe's does): the API and kernel are the last two.
+    let mut parts = inner.rsplitn(3, ", ");
+    let kernel = parts.next()?;
+    let api = parts.next()?.to_string();
+    let adapter = parts.next()?.to_string();
+    let kernel = [GpuKernel::Invocation, GpuKernel::Workgroup].into_iter().find(|k| k.name() == kernel)?;
+    Some(BackendId::Gpu { adapter, api, kernel })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -247,7 +300,8 @@ mod tests {
         s.food = [0.25, -1.5];
         Checkpoint {
             config: "[run]\ntrials = 1000\n".into(),
-            backend: "cpu (2 threads)".into(),
+            backend: "cpu avx2 (2 threads)".into(),
+            backend_ids: vec![BackendId::Cpu { isa: Some(Isa::Avx2) }],
             curves_bytes: 1234,
             wall_seconds: 5.5,
             block_trials: vec![500, 1000],
@@ -256,6 +310,49 @@ mod tests {
             states: vec![s, bytemuck::Zeroable::zeroed(), s],
             weights: vec![0.5, -0.25, 3.0e-7],
         }
+    }
+
+    /// `c` in the format before the backend identity: CUMULCK4 without that section.
+    fn as_named(c: &Checkpoint) -> Vec<u8> {
+        let bytes = c.to_bytes();
+        let name_end = 8 + 8 + c.config.len() + 8 + c.backend.len();
+        let id_len = u64::from_le_bytes(bytes[name_end..name_end + 8].try_into().unwrap()) as usize;
+        let mut old = MAGIC_NAMED.to_vec();
+        old.extend_from_slice(&bytes[8..name_end]);
+        old.extend_from_slice(&bytes[name_end + 8 + id_len..bytes.len() - 8]);
+        old.extend_from_slice(&fnv1a(&old).to_le_bytes());
+        old
+    }
+
+    #[test]
+    fn the_format_before_the_backend_identity_is_read_with_its_backends_from_the_names() {
+        let c = sample();
+        assert_eq!(Checkpoint::from_bytes(&as_named(&c)).unwrap(), c);
+        let gpu =
+            |adapter: &str, api: &str, kernel| BackendId::Gpu { adapter: adapter.into(), api: api.into(), kernel };
+        let llvmpipe = "llvmpipe (LLVM 15.0.7, 256 bits)";
+        let resumed = Checkpoint {
+            backend: format!("cpu (2 threads), then gpu ({llvmpipe}, Vulkan, invocation kernel)"),
+            backend_ids: vec![BackendId::Cpu { isa: None }, gpu(llvmpipe, "Vulkan", GpuKernel::Invocation)],
+            ..c.clone()
+        };
+        assert_eq!(Checkpoint::from_bytes(&as_named(&resumed)).unwrap(), resumed);
+        assert_eq!(id_of_name("cpu avx512 (16 threads)"), Some(BackendId::Cpu { isa: Some(Isa::Avx512) }));
+        assert_eq!(
+            id_of_name("gpu (NVIDIA H100, Vulkan, workgroup kernel)"),
+            Some(gpu("NVIDIA H100", "Vulkan", GpuKernel::Workgroup))
+        );
+        let unknown = Checkpoint { backend: "tpu (one)".into(), ..c };
+        assert!(Checkpoint::from_bytes(&as_named(&unknown)).unwrap_err().contains("`tpu (one)`"));
+    }
+
+    #[test]
+    fn the_committed_fig3_checkpoint_loads() {
+        // results/fig3 was written in the format before the backend identity.
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3");
+        let c = Checkpoint::load(&dir).unwrap();
+        assert_eq!(c.backend_ids, vec![BackendId::Cpu { isa: Some(Isa::Avx2) }]);
+        assert!(c.trials() > 0 && !c.states.is_empty());
     }
 
     #[test]

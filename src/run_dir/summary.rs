@@ -5,6 +5,7 @@
 
 use super::checkpoint::Checkpoint;
 use super::files::{self, CURVES, SUMMARY};
+use crate::backend::BackendId;
 use crate::batch::Batch;
 use crate::config::Condition;
 use crate::error::{ConfigError, Error, Result, RunDirError};
@@ -54,7 +55,12 @@ pub struct GroupSummary {
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct Summary {
+    /// The backends that ran it (`Backend::name`, for people).
     pub backend: String,
+    /// The same as data (`Backend::id`), each once, in order; empty in a summary written
+    /// before there was this field.
+    #[serde(default)]
+    pub backend_ids: Vec<BackendId>,
     pub trials: u32,
     pub worlds: usize,
     pub wall_seconds: f64,
@@ -105,6 +111,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
         .collect();
     Summary {
         backend: at.backend.clone(),
+        backend_ids: at.backend_ids.clone(),
         trials: batch.run.trials,
         worlds: batch.worlds.len(),
         wall_seconds: wall,
@@ -160,6 +167,7 @@ mod tests {
         let at = Checkpoint {
             config: config.to_toml(),
             backend: "cpu".into(),
+            backend_ids: vec![BackendId::Cpu { isa: None }],
             curves_bytes: 0,
             wall_seconds: 1.0,
             block_trials: (1..=10).map(|b| 500 * b).collect(),
@@ -169,6 +177,13 @@ mod tests {
             weights: Vec::new(),
         };
         summarize(&batch, &at, 1.0)
+    }
+
+    #[test]
+    fn a_summary_from_before_the_backend_identity_reads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3");
+        let s = Summary::load(&dir).unwrap();
+        assert_eq!((s.backend.as_str(), s.backend_ids.len()), ("cpu avx2 (2 threads)", 0));
     }
 
     #[test]

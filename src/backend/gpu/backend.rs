@@ -280,6 +280,14 @@ impl Backend for GpuBackend {
         format!("gpu ({}, {:?}, {} kernel)", self.gpu.info.name, self.gpu.info.backend, self.options.kernel)
     }
 
+    fn id(&self) -> crate::backend::BackendId {
+        crate::backend::BackendId::Gpu {
+            adapter: self.gpu.info.name.clone(),
+            api: format!("{:?}", self.gpu.info.backend),
+            kernel: self.options.kernel,
+        }
+    }
+
     fn device_seconds(&mut self) -> Option<f64> {
         self.timer.as_ref()?;
         Some(std::mem::take(&mut self.device_seconds))
@@ -333,7 +341,7 @@ impl Backend for GpuBackend {
 
     fn load(&mut self, states: &[WorldState], weights: &[f32]) -> Result<()> {
         let per_world = self.weights_per_world;
-        crate::backend::check_snapshot(self.n_worlds, per_world, states, weights)?;
+        crate::backend::check_load(self.n_worlds, per_world, states, weights)?;
         if self.n_worlds == 0 {
             return Ok(());
         }

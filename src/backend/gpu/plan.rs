@@ -25,11 +25,6 @@ impl GpuKernel {
         }
     }
 
-    /// The kernel a backend's name (`Backend::name`, as summary.json records it) says ran.
-    pub fn named_in(backend: &str) -> Option<Self> {
-        [GpuKernel::Invocation, GpuKernel::Workgroup].into_iter().find(|k| backend.contains(&format!("{k} kernel")))
-    }
-
     /// The default for an adapter, by reasoning until a hardware GPU has measured both
     /// (docs/gpu.md). On a GPU the workgroup kernel: a warp per world reads each row of the
     /// arm in 3 sectors and 4,096 worlds are 4,096 warps, where one invocation per world
