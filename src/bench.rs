@@ -2,11 +2,13 @@
 //! the median and the range of several timed repeats, with what ran them (the instruction
 //! set the CPU step dispatched to, the thread count).
 
+use crate::backend::gpu::GpuKernel;
+use crate::backend::BackendKind;
 use crate::batch::Batch;
-use crate::cli::BenchArgs;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::run_dir::files;
+use std::path::PathBuf;
 
 pub mod compare;
 
@@ -27,10 +29,31 @@ pub fn bench_batch(n: usize) -> Result<Batch> {
     Ok(b)
 }
 
-/// `cumulearn bench`: times every setup the arguments name, printing each batch size's table
-/// and writing its CSV rows (`--out`) as soon as they are measured, so a run stopped by a
+/// What `cumulearn bench` times and where it writes the table.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// Backends to time; several are timed with their repeats interleaved and compared.
+    pub backend: Vec<BackendKind>,
+    /// GPU kernels, each timed as its own setup (empty: the adapter's default).
+    pub gpu_kernel: Vec<GpuKernel>,
+    /// The device's peak memory bandwidth in GB/s (`None`: known by the adapter's name, or none).
+    pub peak_gbps: Option<f64>,
+    /// Batch sizes to time.
+    pub worlds: Vec<usize>,
+    /// World-steps per timed repeat, about (whole trials, at least one per world).
+    pub steps: u64,
+    /// Timed repeats per batch size and setup.
+    pub repeats: usize,
+    /// Also write the table as CSV here.
+    pub out: Option<PathBuf>,
+    /// Overwrite an existing `out`.
+    pub force: bool,
+}
+
+/// `cumulearn bench`: times every setup the options name, giving `report` each batch size's
+/// table and writing its CSV rows (`out`) as soon as they are measured, so a run stopped by a
 /// time limit keeps what it did. The CSV is opened before any timing: a bad path fails at once.
-pub fn run(args: &BenchArgs) -> Result<()> {
+pub fn run(args: &BenchOptions, mut report: impl FnMut(String)) -> Result<()> {
     let mut csv_out = match &args.out {
         Some(path) => {
             files::check_new_file(path, args.force)?;
@@ -44,7 +67,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     let setups = compare::setups(&args.backend, &args.gpu_kernel);
     compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
-        print!("{}", compare::table(rows));
+        report(compare::table(rows));
         if let Some((w, path)) = &mut csv_out {
             let write_err = |e: std::io::Error| Error::Write { path: path.clone(), source: e };
             for r in rows {

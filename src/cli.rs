@@ -18,6 +18,9 @@ use std::path::PathBuf;
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// CPU threads to step the worlds on [default: one per core] (for a shared machine).
+    #[arg(long, global = true, value_name = "N", value_parser = at_least_one)]
+    pub threads: Option<usize>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -126,10 +129,16 @@ pub struct SubmitArgs {
 
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// A TOML config layered over the paper's (only the keys it changes are needed; not for
-    /// reproduce, which runs its experiment's own).
+    /// A TOML config layered over the paper's (only the keys it changes are needed).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// What `train`, `sweep` and `reproduce` share: the run's flags over its config.
+#[derive(Debug, Args)]
+pub struct RunArgs {
     /// Run only these conditions (repeat or comma-separate).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub condition: Vec<Condition>,
@@ -162,8 +171,8 @@ pub struct TrainArgs {
     pub snapshot_seeds: u32,
     /// Run only the K-th of N parts of the batch's worlds (0 ≤ K < N; world i is in part
     /// i mod N); `slurm/N` takes K from $SLURM_ARRAY_TASK_ID. `cumulearn merge` joins the parts.
-    #[arg(long, value_name = "K/N")]
-    pub shard: Option<String>,
+    #[arg(long, value_name = "K/N", value_parser = shard)]
+    pub shard: Option<Shard>,
     #[command(flatten)]
     pub session: SessionArgs,
 }
@@ -189,9 +198,6 @@ pub struct SessionArgs {
     /// Seconds between checkpoints (taken at the end of a test block; 0: every block).
     #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = seconds)]
     pub checkpoint_every: f64,
-    /// CPU threads to step the worlds on [default: one per core] (for a shared machine).
-    #[arg(long, value_name = "N", value_parser = at_least_one)]
-    pub threads: Option<usize>,
     /// On SIGTERM, SIGINT or SIGUSR1, the seconds allowed to finish the block in progress and
     /// checkpoint it before stopping (exit status 75); a block that would take longer is left
     /// and the last checkpoint stands. A second signal stops at once.
@@ -204,6 +210,10 @@ fn at_least_one(s: &str) -> Result<usize, String> {
         Ok(v) if v >= 1 => Ok(v),
         _ => Err(format!("`{s}` is not a whole number of at least 1")),
     }
+}
+
+fn shard(s: &str) -> Result<Shard, String> {
+    Shard::parse(s)
 }
 
 fn seconds(s: &str) -> Result<f64, String> {
@@ -239,11 +249,11 @@ impl SessionArgs {
     }
 }
 
-impl TrainArgs {
+impl RunArgs {
     /// The options of the run: `--out` or `default_out`, `--force`, the session flags.
     pub fn options(&self, default_out: PathBuf) -> crate::Result<TrainOptions> {
         let out = self.out.clone().unwrap_or(default_out);
-        let shard = self.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::WHOLE);
+        let shard = self.shard.unwrap_or(Shard::WHOLE);
         let snapshots = self.snapshot_every.map(|every| SnapshotPlan {
             every,
             until: self.snapshot_until.unwrap_or(u32::MAX),
@@ -278,10 +288,10 @@ pub struct ReproduceArgs {
     /// flickering distractor).
     #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::names()))]
     pub name: String,
-    /// Everything `train` takes, layered over the experiment's config (default --out:
-    /// results/<name>).
+    /// Everything `train` takes but --config, layered over the experiment's config (default
+    /// --out: results/<name>).
     #[command(flatten)]
-    pub run: TrainArgs,
+    pub run: RunArgs,
 }
 
 #[derive(Debug, Args)]
@@ -307,15 +317,47 @@ pub struct BenchArgs {
     /// Timed repeats per batch size (and setup); the median and the range are reported.
     #[arg(long, default_value_t = 5, value_parser = at_least_one)]
     pub repeats: usize,
-    /// CPU threads to step the worlds on [default: one per core].
-    #[arg(long, value_name = "N", value_parser = at_least_one)]
-    pub threads: Option<usize>,
     /// Also write the table as CSV.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Overwrite an existing --out file.
     #[arg(long)]
     pub force: bool,
+}
+
+impl BenchArgs {
+    pub fn options(&self) -> crate::bench::BenchOptions {
+        crate::bench::BenchOptions {
+            backend: self.backend.clone(),
+            gpu_kernel: self.gpu_kernel.clone(),
+            peak_gbps: self.peak_gbps,
+            worlds: self.worlds.clone(),
+            steps: self.steps,
+            repeats: self.repeats,
+            out: self.out.clone(),
+            force: self.force,
+        }
+    }
+}
+
+impl SubmitArgs {
+    pub fn options(&self) -> crate::slurm::SubmitOptions {
+        crate::slurm::SubmitOptions {
+            config: self.config.clone(),
+            set: self.set.clone(),
+            shards: self.shards,
+            out: self.out.clone(),
+            time: self.time.clone(),
+            partition: self.partition.clone(),
+            gpus_per_task: self.gpus_per_task,
+            cpus_per_task: self.cpus_per_task,
+            sbatch_arg: self.sbatch_arg.clone(),
+            backend: self.backend,
+            warn: self.warn,
+            dry_run: self.dry_run,
+            force: self.force,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -406,9 +448,20 @@ mod tests {
         .unwrap();
         let Command::Train(t) = cli.command else { panic!("train") };
         assert_eq!(
-            t.overrides(),
+            t.run.overrides(),
             vec!["learning.Re=3", "run.conditions=[\"intrinsic\",\"sub-tasks\"]", "run.trials=100"]
         );
         assert!(Cli::try_parse_from(["cumulearn", "train", "--condition", "lazy"]).is_err());
+    }
+
+    #[test]
+    fn threads_and_shard_are_typed_and_reproduce_takes_no_config() {
+        let cli = Cli::try_parse_from(["cumulearn", "train", "--threads", "3", "--shard", "1/4"]).unwrap();
+        let Command::Train(t) = cli.command else { panic!("train") };
+        assert_eq!((cli.threads, t.run.shard), (Some(3), Some(Shard { index: 1, count: 4 })));
+        let e = Cli::try_parse_from(["cumulearn", "train", "--shard", "4/4"]).unwrap_err().to_string();
+        assert!(e.contains("--shard") && e.contains("4/4"), "{e}");
+        assert!(Cli::try_parse_from(["cumulearn", "--threads", "2", "bench"]).unwrap().threads == Some(2));
+        assert!(Cli::try_parse_from(["cumulearn", "reproduce", "fig3", "--config", "x.toml"]).is_err());
     }
 }

@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use cumulearn::cli::{Cli, Command, RenderArgs, SessionArgs, SlurmCommand, TrainArgs};
+use cumulearn::cli::{Cli, Command, RenderArgs, RunArgs, SessionArgs, SlurmCommand};
 use cumulearn::config::Config;
 use cumulearn::run_dir::files::{command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
@@ -62,30 +62,20 @@ fn take_signals(s: &SessionArgs) -> anyhow::Result<()> {
 
 /// Runs the command; a training command returns how its run ended.
 fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
-    let threads = match &cli.command {
-        Command::Train(a) | Command::Sweep(a) => a.session.threads,
-        Command::Reproduce(a) => a.run.session.threads,
-        Command::Resume(a) => a.session.threads,
-        Command::Bench(a) => a.threads,
-        _ => None,
-    };
-    set_threads(threads)?;
+    set_threads(cli.threads)?;
     match cli.command {
         Command::Train(args) => {
-            let config = Config::load(args.config.as_deref(), &args.overrides())?;
-            run_train(config, &args, default_run_dir()).map(Some)
+            let config = Config::load(args.config.as_deref(), &args.run.overrides())?;
+            run_train(config, &args.run, default_run_dir()).map(Some)
         }
         Command::Sweep(args) => {
-            let config = Config::load(args.config.as_deref(), &args.overrides())?;
+            let config = Config::load(args.config.as_deref(), &args.run.overrides())?;
             if config.sweep.axes.is_empty() {
                 anyhow::bail!("sweep: the config has no [sweep.axes] table (e.g. \"learning.Re\" = [5.0, 15.0, 30.0])");
             }
-            run_train(config, &args, default_run_dir()).map(Some)
+            run_train(config, &args.run, default_run_dir()).map(Some)
         }
         Command::Reproduce(args) => {
-            if args.run.config.is_some() {
-                anyhow::bail!("reproduce takes no --config: it runs the experiment's own; use --set to change it");
-            }
             let config = experiments::config(&args.name, &args.run.overrides())?;
             let out = args.run.out.clone().unwrap_or_else(|| experiments::default_dir(&args.name));
             let outcome = run_train(config, &args.run, out.clone())?;
@@ -102,7 +92,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(Some(outcome))
         }
         Command::Bench(args) => {
-            cumulearn::bench::run(&args)?;
+            cumulearn::bench::run(&args.options(), |table| print!("{table}"))?;
             Ok(None)
         }
         Command::Merge { dirs, out, force } => {
@@ -135,7 +125,12 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Slurm(SlurmCommand::Submit(args)) => {
-            cumulearn::slurm::submit(&args)?;
+            let opts = args.options();
+            let plan = cumulearn::slurm::plan(&opts)?;
+            for note in &plan.notes {
+                eprintln!("note: {note}");
+            }
+            print!("{}", plan.submit()?);
             Ok(None)
         }
         Command::Slurm(SlurmCommand::Status { dir }) => {
@@ -173,7 +168,7 @@ fn run_render(args: RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_train(config: Config, args: &TrainArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
+fn run_train(config: Config, args: &RunArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
     take_signals(&args.session)?;
     let opts = args.options(default_out)?;
     let outcome = train(&config, &opts).with_context(|| format!("training into {}", opts.out.display()))?;

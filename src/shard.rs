@@ -39,14 +39,15 @@ impl Shard {
     /// The whole batch as one shard.
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
-    /// Parses `K/N`, or `slurm/N` with K from `$SLURM_ARRAY_TASK_ID`.
-    pub fn parse(text: &str) -> Result<Shard> {
+    /// Parses `K/N`, or `slurm/N` with K from `$SLURM_ARRAY_TASK_ID` (`--shard`'s value, which
+    /// clap parses with this); `Err` says what is wrong with it.
+    pub fn parse(text: &str) -> std::result::Result<Shard, String> {
         Shard::parse_with(text, |name| std::env::var(name).ok())
     }
 
     /// As `parse`, reading the environment through `env` (for tests).
-    pub fn parse_with(text: &str, env: impl Fn(&str) -> Option<String>) -> Result<Shard> {
-        let bad = |why: String| Error::Shard(format!("--shard `{text}`: {why}"));
+    pub fn parse_with(text: &str, env: impl Fn(&str) -> Option<String>) -> std::result::Result<Shard, String> {
+        let bad = |why: String| why;
         let (k, n) = text.split_once('/').ok_or_else(|| bad("expected K/N (e.g. 0/4) or slurm/N".into()))?;
         let count: u32 = n
             .trim()

@@ -9,8 +9,8 @@
 
 pub mod script;
 
+use crate::backend::BackendKind;
 use crate::batch::Batch;
-use crate::cli::SubmitArgs;
 use crate::config::Config;
 use crate::error::{ConfigError, Error, Result};
 use crate::run_dir::files as output;
@@ -83,8 +83,98 @@ fn job_id(printed: &str) -> Result<String> {
     Ok(id)
 }
 
-/// Writes DIR/slurm/ and, unless `--dry-run`, submits the array and the merge after it.
-pub fn submit(args: &SubmitArgs) -> Result<()> {
+/// What `cumulearn slurm submit` submits (docs/cluster.md; each field is the flag of its name).
+#[derive(Clone, Debug)]
+pub struct SubmitOptions {
+    /// A TOML config layered over the paper's.
+    pub config: Option<PathBuf>,
+    /// Config overrides, `KEY=VALUE`.
+    pub set: Vec<String>,
+    /// Parts to split the batch's worlds into: one array task each.
+    pub shards: u32,
+    /// The run directory: shards in DIR/shards/K/, the merged run and figures in DIR.
+    pub out: PathBuf,
+    /// Time limit of each shard's job (sbatch --time).
+    pub time: Option<String>,
+    /// Slurm partition (sbatch --partition).
+    pub partition: Option<String>,
+    /// GPUs per shard (sbatch --gpus-per-task); the shards then run on the GPU backend.
+    pub gpus_per_task: Option<u32>,
+    /// CPUs per shard (sbatch --cpus-per-task).
+    pub cpus_per_task: Option<u32>,
+    /// Other sbatch options for both jobs.
+    pub sbatch_arg: Vec<String>,
+    /// Backend of the shards (`None`: gpu with `gpus_per_task`, else cpu).
+    pub backend: Option<BackendKind>,
+    /// Seconds before its time limit at which Slurm warns a shard (SIGUSR1).
+    pub warn: u32,
+    /// Write the scripts without submitting them.
+    pub dry_run: bool,
+    /// Write into a non-empty DIR, clearing an old merge's and old shards' run files.
+    pub force: bool,
+}
+
+/// A submission checked against its config, before anything is written.
+pub struct Plan<'a> {
+    args: &'a SubmitOptions,
+    config: Config,
+    worlds: u64,
+    /// What the caller should know before it goes on (a --time that leaves no time to train).
+    pub notes: Vec<String>,
+}
+
+/// What `submit` wrote and submitted, for the command to print.
+#[derive(Clone, Debug)]
+pub struct Submission {
+    pub worlds: u64,
+    pub shards: u32,
+    /// Worlds in the largest shard.
+    pub per_shard: u64,
+    /// The run directory (absolute) and its slurm/ folder with the scripts.
+    pub dir: PathBuf,
+    pub slurm: PathBuf,
+    pub array: PathBuf,
+    pub merge: PathBuf,
+    /// The array's and the merge's job ids; `None` under --dry-run.
+    pub jobs: Option<(String, String)>,
+}
+
+impl std::fmt::Display for Submission {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let n = self.shards;
+        writeln!(
+            f,
+            "{} worlds in {n} shards of about {}; scripts in {}",
+            self.worlds,
+            self.per_shard,
+            self.slurm.display()
+        )?;
+        let Some((array_id, merge_id)) = &self.jobs else {
+            writeln!(f, "not submitted (--dry-run); to submit by hand:")?;
+            writeln!(f, "    sbatch --parsable {}", self.array.display())?;
+            return writeln!(f, "    sbatch --dependency=afterok:ARRAY_JOB_ID {}", self.merge.display());
+        };
+        writeln!(
+            f,
+            "submitted: shards as array job {array_id} (tasks 0-{}), merge and figures as job {merge_id} after them",
+            n - 1
+        )?;
+        writeln!(f, "follow with: cumulearn slurm status {}", self.dir.display())?;
+        writeln!(
+            f,
+            "         or: squeue -j {array_id},{merge_id}   (sacct -j {array_id},{merge_id} once they have ended)"
+        )?;
+        writeln!(
+            f,
+            "logs in {}/shard-K.out and merge.out; the merged run and figures land in {}",
+            self.slurm.display(),
+            self.dir.display()
+        )
+    }
+}
+
+/// Checks a submission: its config, shard count and time limit.
+pub fn plan(args: &SubmitOptions) -> Result<Plan<'_>> {
     let config = Config::load(args.config.as_deref(), &args.set)?;
     let worlds = Batch::count(&config);
     if args.shards as u64 > worlds {
@@ -106,12 +196,85 @@ pub fn submit(args: &SubmitArgs) -> Result<()> {
             .into());
         }
     }
+    let mut notes = Vec::new();
     if let Some(limit) = args.time.as_deref().and_then(seconds) {
         // Slurm sends its warning up to a minute early.
         if args.warn as u64 + 60 >= limit {
-            eprintln!("note: --time {} leaves no time to train before the --warn {} s warning (which Slurm may send up to 60 s early): every start of a shard would stop at once; raise --time or lower --warn", args.time.as_deref().unwrap_or_default(), args.warn);
+            notes.push(format!("--time {} leaves no time to train before the --warn {} s warning (which Slurm may send up to 60 s early): every start of a shard would stop at once; raise --time or lower --warn", args.time.as_deref().unwrap_or_default(), args.warn));
         }
     }
+    Ok(Plan { args, config, worlds, notes })
+}
+
+impl Plan<'_> {
+    /// Writes DIR/slurm/ and, unless `--dry-run`, submits the array and the merge after it.
+    pub fn submit(self) -> Result<Submission> {
+        let Plan { args, config, worlds, .. } = self;
+        let dir = prepare(args)?;
+        let bin = std::env::current_exe()
+            .and_then(|p| p.canonicalize())
+            .map_err(|e| slurm_error(format!("cannot find this program's own path for the job scripts: {e}")))?;
+        let backend = args.backend.map(|b| format!("{b:?}").to_lowercase()).unwrap_or_else(|| {
+            if args.gpus_per_task.is_some() {
+                "gpu".into()
+            } else {
+                "cpu".into()
+            }
+        });
+        let scripts = script::Scripts {
+            bin: &bin,
+            dir: &dir,
+            shards: args.shards,
+            backend: &backend,
+            time: args.time.as_deref(),
+            partition: args.partition.as_deref(),
+            gpus_per_task: args.gpus_per_task,
+            cpus_per_task: args.cpus_per_task,
+            sbatch_args: &args.sbatch_arg,
+            warn: args.warn,
+        };
+        let slurm = dir.join("slurm");
+        output::write_file(&slurm.join(output::CONFIG), config.to_toml().as_bytes())?;
+        let array = slurm.join("array.sbatch");
+        let merge = slurm.join("merge.sbatch");
+        output::write_file(&array, scripts.array().as_bytes())?;
+        output::write_file(&merge, scripts.merge().as_bytes())?;
+        let mut jobs = Jobs { shards: args.shards, ..Jobs::default() };
+        jobs.save(&dir)?;
+        let n = args.shards;
+        let mut done = Submission {
+            worlds,
+            shards: n,
+            per_shard: Shard { index: 0, count: n }.len(worlds),
+            dir: dir.clone(),
+            slurm,
+            array,
+            merge,
+            jobs: None,
+        };
+        if args.dry_run {
+            return Ok(done);
+        }
+        let array_id = job_id(&run(
+            "sbatch",
+            &["--parsable".into(), format!("--array=0-{}", n - 1), done.array.display().to_string()],
+        )?)?;
+        jobs.array = Some(array_id.clone());
+        jobs.save(&dir)?;
+        let merge_id = job_id(&run(
+            "sbatch",
+            &["--parsable".into(), format!("--dependency=afterok:{array_id}"), done.merge.display().to_string()],
+        )?)?;
+        jobs.merge = Some(merge_id.clone());
+        jobs.save(&dir)?;
+        done.jobs = Some((array_id, merge_id));
+        Ok(done)
+    }
+}
+
+/// Makes DIR and DIR/slurm/, or under --force clears an old submission's run files from DIR
+/// and its shards; returns DIR as an absolute path the #SBATCH lines can carry.
+fn prepare(args: &SubmitOptions) -> Result<PathBuf> {
     let dir = &args.out;
     let shards_dir = dir.join("shards");
     if !args.force {
@@ -141,71 +304,7 @@ pub fn submit(args: &SubmitArgs) -> Result<()> {
             }
         }
     }
-    let bin = std::env::current_exe()
-        .and_then(|p| p.canonicalize())
-        .map_err(|e| slurm_error(format!("cannot find this program's own path for the job scripts: {e}")))?;
-    let backend = args.backend.map(|b| format!("{b:?}").to_lowercase()).unwrap_or_else(|| {
-        if args.gpus_per_task.is_some() {
-            "gpu".into()
-        } else {
-            "cpu".into()
-        }
-    });
-    let scripts = script::Scripts {
-        bin: &bin,
-        dir: &dir,
-        shards: args.shards,
-        backend: &backend,
-        time: args.time.as_deref(),
-        partition: args.partition.as_deref(),
-        gpus_per_task: args.gpus_per_task,
-        cpus_per_task: args.cpus_per_task,
-        sbatch_args: &args.sbatch_arg,
-        warn: args.warn,
-    };
-    let slurm = dir.join("slurm");
-    output::write_file(&slurm.join(output::CONFIG), config.to_toml().as_bytes())?;
-    let array = slurm.join("array.sbatch");
-    let merge = slurm.join("merge.sbatch");
-    output::write_file(&array, scripts.array().as_bytes())?;
-    output::write_file(&merge, scripts.merge().as_bytes())?;
-    let mut jobs = Jobs { shards: args.shards, ..Jobs::default() };
-    jobs.save(&dir)?;
-    let n = args.shards;
-    println!(
-        "{} worlds in {n} shards of about {}; scripts in {}",
-        worlds,
-        Shard { index: 0, count: n }.len(worlds),
-        slurm.display()
-    );
-    if args.dry_run {
-        println!("not submitted (--dry-run); to submit by hand:");
-        println!("    sbatch --parsable {}", array.display());
-        println!("    sbatch --dependency=afterok:ARRAY_JOB_ID {}", merge.display());
-        return Ok(());
-    }
-    let array_id =
-        job_id(&run("sbatch", &["--parsable".into(), format!("--array=0-{}", n - 1), array.display().to_string()])?)?;
-    jobs.array = Some(array_id.clone());
-    jobs.save(&dir)?;
-    let merge_id = job_id(&run(
-        "sbatch",
-        &["--parsable".into(), format!("--dependency=afterok:{array_id}"), merge.display().to_string()],
-    )?)?;
-    jobs.merge = Some(merge_id.clone());
-    jobs.save(&dir)?;
-    println!(
-        "submitted: shards as array job {array_id} (tasks 0-{}), merge and figures as job {merge_id} after them",
-        n - 1
-    );
-    println!("follow with: cumulearn slurm status {}", dir.display());
-    println!("         or: squeue -j {array_id},{merge_id}   (sacct -j {array_id},{merge_id} once they have ended)");
-    println!(
-        "logs in {}/shard-K.out and merge.out; the merged run and figures land in {}",
-        slurm.display(),
-        dir.display()
-    );
-    Ok(())
+    Ok(dir)
 }
 
 /// A time limit in seconds, from sbatch's forms MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM and
