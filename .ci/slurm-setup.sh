@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A one-node Slurm on this machine for tests/slurm.rs: Debian's munge, slurmctld and slurmd,
+# A one-node Slurm on this machine for tests/suite/slurm.rs: Debian's munge, slurmctld and slurmd,
 # a slurm.conf for this host, the three daemons started. Idempotent: where the node already
 # answers, it returns at once. Run as root (as CI is).
 set -euo pipefail

@@ -4,14 +4,14 @@
 //! finished before the clock is read.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use cumulearn::backend::{self, gpu, BackendKind};
+use cumulearn::backend::{self, BackendKind};
 use cumulearn::bench::bench_batch;
 use cumulearn::records::BlockSpec;
 use std::time::Duration;
 
 fn world_steps(c: &mut Criterion) {
     let mut kinds = vec![("cpu", BackendKind::Cpu)];
-    if gpu::adapter_or_skip("the GPU benchmarks") {
+    if cumulearn::testing::adapter_or_skip("the GPU benchmarks") {
         kinds.push(("gpu", BackendKind::Gpu));
     }
     let mut group = c.benchmark_group("world-steps");

@@ -31,6 +31,8 @@ pub mod run_dir;
 pub mod shard;
 pub mod signals;
 pub mod slurm;
+#[doc(hidden)]
+pub mod testing;
 pub mod train;
 
 pub use error::{Error, Result};

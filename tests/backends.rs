@@ -62,7 +62,7 @@ macro_rules! for_each_kernel {
 
 /// `None` (after saying why) when there is no adapter; else the lock that serializes GPU tests.
 fn gpu_test(name: &str) -> Option<std::sync::MutexGuard<'static, ()>> {
-    gpu::adapter_or_skip(name).then(|| ONE_GPU_TEST.lock().unwrap_or_else(|e| e.into_inner()))
+    cumulearn::testing::adapter_or_skip(name).then(|| ONE_GPU_TEST.lock().unwrap_or_else(|e| e.into_inner()))
 }
 
 /// `n` worlds cycling through the three conditions, seeds 1..=n.

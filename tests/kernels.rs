@@ -7,7 +7,7 @@ use cumulearn::config::Config;
 use cumulearn::model::{agent, geometry, rbf, rng};
 
 fn device(test: &str) -> Option<GpuDevice> {
-    gpu::adapter_or_skip(test).then(|| GpuDevice::new().expect("an adapter exists, so it opens"))
+    cumulearn::testing::adapter_or_skip(test).then(|| GpuDevice::new().expect("an adapter exists, so it opens"))
 }
 
 /// What a kernel reads: `array<T>` for plain inputs, or a struct with a header (`Hand`).
@@ -41,9 +41,15 @@ fn kernel(d: &GpuDevice, shader: &str, input: &Input, body: &str) -> Vec<u32> {
         input.len,
         input.item,
     );
-    let out = d
-        .run_kernel(&src, "kernel", &input.bytes, input.n as u64 * 16, (input.n as u32).div_ceil(64))
-        .unwrap_or_else(|e| panic!("{e}"));
+    let out = cumulearn::testing::run_kernel(
+        d,
+        &src,
+        "kernel",
+        &input.bytes,
+        input.n as u64 * 16,
+        (input.n as u32).div_ceil(64),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     bytemuck::pod_collect_to_vec(&out)
 }
 

@@ -74,7 +74,7 @@ impl BackendId {
     }
 
     /// Whether two backends give the same bits: the CPU backend does on every instruction
-    /// set and thread count (`tests/simd.rs`); a GPU only matches itself (docs/gpu.md: the CPU
+    /// set and thread count (`tests/suite/simd.rs`); a GPU only matches itself (docs/gpu.md: the CPU
     /// and a GPU agree within tolerances).
     pub fn same_bits(&self, other: &BackendId) -> bool {
         self.kind() == BackendKind::Cpu && other.kind() == BackendKind::Cpu || self == other

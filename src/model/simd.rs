@@ -4,7 +4,7 @@
 //! `#[target_feature]` function below holds its own copy of the whole step with the row
 //! kernels of its instruction set (`model::kernel`), its scalar code compiled with the wider
 //! instruction set too, which changes no result: Rust never fuses `a * b + c` into an FMA
-//! nor reorders float arithmetic. `tests/simd.rs` checks every path the machine has against
+//! nor reorders float arithmetic. `tests/suite/simd.rs` checks every path the machine has against
 //! `Portable`, weight for weight, bit for bit.
 
 use super::step;
@@ -64,11 +64,16 @@ impl Isa {
     pub fn from_env() -> crate::Result<Isa> {
         match std::env::var(ENV) {
             Err(_) => Ok(Isa::fastest()),
-            Ok(name) => Isa::ALL.into_iter().find(|i| i.name() == name && i.available()).ok_or_else(|| {
-                let available = Isa::ALL.into_iter().filter(|i| i.available()).map(Isa::name).collect();
-                crate::Error::Isa { asked: name, available }
-            }),
+            Ok(name) => Isa::named(&name),
         }
+    }
+
+    /// The instruction set of this name, where the machine runs it.
+    pub fn named(name: &str) -> crate::Result<Isa> {
+        Isa::ALL.into_iter().find(|i| i.name() == name && i.available()).ok_or_else(|| {
+            let available = Isa::ALL.into_iter().filter(|i| i.available()).map(Isa::name).collect();
+            crate::Error::Isa { asked: name.to_string(), available }
+        })
     }
 
     /// `step::run_block` in this instruction set's copy.

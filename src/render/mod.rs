@@ -47,29 +47,30 @@ pub struct Frame {
     pub event: u32,
 }
 
-/// How a trial ended.
+/// How a trial ended (`train::Outcome` is how a run did).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Outcome {
+pub enum TrialEnd {
     Eaten,
     Fell,
     TimedOut,
 }
 
-impl Outcome {
-    fn of(event: u32) -> Outcome {
+impl TrialEnd {
+    /// The end of a trial whose last action had `event` (EVENT_*, not EVENT_NONE).
+    pub fn of(event: u32) -> TrialEnd {
         match event {
-            EVENT_EATEN => Outcome::Eaten,
-            EVENT_FELL => Outcome::Fell,
-            EVENT_TIMEOUT => Outcome::TimedOut,
+            EVENT_EATEN => TrialEnd::Eaten,
+            EVENT_FELL => TrialEnd::Fell,
+            EVENT_TIMEOUT => TrialEnd::TimedOut,
             _ => unreachable!("a trial ends with an event"),
         }
     }
 
     pub fn name(self) -> &'static str {
         match self {
-            Outcome::Eaten => "eaten",
-            Outcome::Fell => "fell",
-            Outcome::TimedOut => "timed out",
+            TrialEnd::Eaten => "eaten",
+            TrialEnd::Fell => "fell",
+            TrialEnd::TimedOut => "timed out",
         }
     }
 }
@@ -80,7 +81,7 @@ pub struct Trace {
     /// The trial's random key (trials started by the world before it).
     pub trial: u32,
     pub frames: Vec<Frame>,
-    pub outcome: Outcome,
+    pub outcome: TrialEnd,
 }
 
 impl Trace {
@@ -141,7 +142,7 @@ pub fn replay(p: &Params, g: &Grids, state: &WorldState, weights: &[f32], trial:
     }
     let last = frames.last().expect("a start frame").event;
     debug_assert_ne!(last, EVENT_NONE);
-    Trace { trial, frames, outcome: Outcome::of(last) }
+    Trace { trial, frames, outcome: TrialEnd::of(last) }
 }
 
 /// The random keys of the test trials of the block a world's state ended: the block's

@@ -4,7 +4,6 @@
 
 use super::{CPU_WORKGROUP_SIZE, WORKGROUP_SIZE};
 use crate::{Error, Result};
-use wgpu::util::DeviceExt;
 
 /// Set to 1 to make GPU tests fail instead of skipping when there is no adapter.
 pub const REQUIRE_GPU_ENV: &str = "CUMULEARN_REQUIRE_GPU";
@@ -48,19 +47,6 @@ fn quiet_probe() {
                 std::env::set_var("XDG_RUNTIME_DIR", &dir);
             }
         });
-    }
-}
-
-/// For GPU tests: `true` when an adapter exists. Without one the test should return: this
-/// prints why, unless `CUMULEARN_REQUIRE_GPU=1`, which turns the missing adapter into a panic.
-pub fn adapter_or_skip(test: &str) -> bool {
-    match adapter() {
-        Ok(_) => true,
-        Err(e) if std::env::var(REQUIRE_GPU_ENV).as_deref() == Ok("1") => panic!("{test}: {REQUIRE_GPU_ENV}=1 but {e}"),
-        Err(e) => {
-            eprintln!("skipping {test}: {e} (set {REQUIRE_GPU_ENV}=1 to fail instead)");
-            false
-        }
     }
 }
 
@@ -160,52 +146,5 @@ impl GpuDevice {
         let data = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?.to_vec();
         staging.unmap();
         Ok(data)
-    }
-
-    /// Runs `entry` of a small compute shader over `workgroups` workgroups with `input` at
-    /// binding 0 (read-only storage) and an output of `output_bytes` at binding 1; returns the
-    /// output. For tests of single shader functions against their Rust mirror.
-    pub fn run_kernel(
-        &self,
-        source: &str,
-        entry: &str,
-        input: &[u8],
-        output_bytes: u64,
-        workgroups: u32,
-    ) -> Result<Vec<u8>> {
-        let d = &self.device;
-        let pipeline = self.compile("the kernel", |d| {
-            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(entry),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
-            compute_pipeline(d, None, &module, entry)
-        })?;
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
-        let input =
-            d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("input"), contents: input, usage });
-        let output = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("output"),
-            size: output_bytes,
-            usage,
-            mapped_at_creation: false,
-        });
-        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(entry),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: input.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: output.as_entire_binding() },
-            ],
-        });
-        let mut enc = d.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            pass.set_pipeline(&pipeline);
-            pass.set_bind_group(0, &bind, &[]);
-            pass.dispatch_workgroups(workgroups, 1, 1);
-        }
-        self.queue.submit([enc.finish()]);
-        self.read(&output, 0, output_bytes)
     }
 }

@@ -18,7 +18,7 @@ mod plan;
 mod shader;
 
 pub use backend::{GpuBackend, LOOPS_CUT};
-pub use device::{adapter, adapter_or_skip, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
+pub use device::{adapter, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
 pub use plan::{dispatch_shape, split, weight_bytes_per_step, GpuKernel, GpuOptions, Split};
 pub use shader::{
     constants, kernel_file, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, NOT_MIRRORED, STAGES,

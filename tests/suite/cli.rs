@@ -204,7 +204,7 @@ fn the_paper_conditions_give_the_curves_they_gave_before_the_flicker_and_progres
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let now = std::fs::read_to_string(out.join("curves.csv")).unwrap();
-    let before = include_str!("data/paper-2000-trials-2-seeds.csv");
+    let before = include_str!("../data/paper-2000-trials-2-seeds.csv");
     assert!(now == before, "curves.csv changed:\n{now}\nwas\n{before}");
 }
 
@@ -485,7 +485,7 @@ fn resume_continues_on_the_backend_the_checkpoint_records() {
     // A GPU run stopped and resumed without --backend goes on on the GPU with its kernel
     // (no note of a change), read from the checkpoint's backend identity; `--backend cpu`
     // changes it, and the summary records both, in order.
-    if !cumulearn::backend::gpu::adapter_or_skip("resume_continues_on_the_backend_the_checkpoint_records") {
+    if !cumulearn::testing::adapter_or_skip("resume_continues_on_the_backend_the_checkpoint_records") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -8,7 +8,7 @@ use cumulearn::batch::Batch;
 use cumulearn::config::Config;
 use cumulearn::model::step::{self, Nets, PrevWindows};
 use cumulearn::records::{BlockMetrics, BlockSpec, EVENT_NONE, PHASE_TEST};
-use cumulearn::render::{self, block_test_trials, Outcome};
+use cumulearn::render::{self, block_test_trials, TrialEnd};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -18,15 +18,6 @@ fn cumulearn(args: &[&str]) -> std::process::Output {
 
 fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn outcome_of(event: u32) -> Outcome {
-    match event {
-        1 => Outcome::Eaten,
-        2 => Outcome::Fell,
-        3 => Outcome::TimedOut,
-        e => panic!("event {e}"),
-    }
 }
 
 /// The test fields of block metrics (the training ones are not the replay's).
@@ -69,7 +60,7 @@ fn replayed_trials_are_the_trials_the_test_block_ran() {
         let mut ran = Vec::new();
         while s.block_done == 0 {
             if s.phase == PHASE_TEST && s.has_prev == 1 && s.event != EVENT_NONE {
-                ran.push((s.trial, outcome_of(s.event), s.step as usize));
+                ran.push((s.trial, TrialEnd::of(s.event), s.step as usize));
             }
             step::step(&w.params, &g, &spec, &mut s, &mut nets, &mut prev, &mut m);
         }
@@ -80,7 +71,7 @@ fn replayed_trials_are_the_trials_the_test_block_ran() {
         let traces: Vec<render::Trace> = keys
             .map(|t| render::replay(&w.params, &g, &after[i], &weights[i * n..(i + 1) * n], t, &mut replayed))
             .collect();
-        let got: Vec<(u32, Outcome, usize)> = traces.iter().map(|t| (t.trial, t.outcome, t.steps())).collect();
+        let got: Vec<(u32, TrialEnd, usize)> = traces.iter().map(|t| (t.trial, t.outcome, t.steps())).collect();
         assert_eq!(got, ran, "world {i}: trials, outcomes and step counts");
         assert_eq!(test_part(&replayed), test_part(&metrics[i]), "world {i}: the block's test metrics, bit for bit");
         // The frames' reinforcement is what the block summed.
@@ -195,7 +186,7 @@ fn render_writes_svg_gif_png_and_snapshot_stages() {
     let traces = &r.stages[0].1;
     let pct = |k: usize| 25.0 * k as f64;
     let got = [
-        pct(traces.iter().filter(|t| t.outcome == Outcome::Eaten).count()),
+        pct(traces.iter().filter(|t| t.outcome == TrialEnd::Eaten).count()),
         pct(traces.iter().filter(|t| t.frames.iter().any(|f| f.fovea_food)).count()),
         pct(traces.iter().filter(|t| t.frames.iter().any(|f| f.fovea_distr)).count()),
         pct(traces.iter().filter(|t| t.frames.iter().any(|f| f.touch)).count()),

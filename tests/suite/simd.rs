@@ -47,10 +47,21 @@ fn every_instruction_set_gives_the_portable_bits() {
 }
 
 #[test]
-fn the_fastest_is_available_and_names_parse() {
-    assert!(Isa::fastest().available());
-    assert!(Isa::Portable.available());
+fn names_parse_to_what_the_machine_runs_and_the_fastest_is_avx2_where_there_is_avx2() {
     for isa in Isa::ALL {
-        assert_eq!(Isa::ALL.iter().filter(|i| i.name() == isa.name()).count(), 1);
+        match Isa::named(isa.name()) {
+            Ok(named) => assert!(named == isa && isa.available(), "{isa:?}"),
+            Err(e) => {
+                assert!(!isa.available(), "{isa:?}: {e}");
+                assert!(e.to_string().contains("it has: portable"), "{e}");
+            }
+        }
     }
+    let e = Isa::named("sse9").unwrap_err().to_string();
+    assert!(e.contains("CUMULEARN_ISA=sse9") && e.contains("portable"), "{e}");
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx2 = false;
+    assert_eq!(Isa::fastest(), if avx2 { Isa::Avx2 } else { Isa::Portable });
 }

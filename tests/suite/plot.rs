@@ -204,7 +204,7 @@ fn the_binary_prints_the_paths_it_writes() {
 #[test]
 fn every_file_plot_writes_is_a_figure_the_cleaner_removes() {
     // Every condition at two sweep points: each kind of figure but the rendered trials (which
-    // need a checkpoint: tests/cli.rs) is written, and `train --force` would remove each.
+    // need a checkpoint: tests/suite/cli.rs) is written, and `train --force` would remove each.
     use cumulearn::run_dir::files::{remove_outputs, Figure};
     let conditions = [("extrinsic", 0.0), ("sub-tasks", 1.0), ("intrinsic", 5.0), ("progress", 4.0)];
     let run = run_dir(&conditions, 2, 20, Some(("learning.Re", &[5.0, 15.0])));
