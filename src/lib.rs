@@ -19,6 +19,7 @@ pub mod compare;
 pub mod config;
 pub mod error;
 pub mod experiments;
+pub mod font;
 pub mod memory;
 pub mod merge;
 pub mod metrics;
@@ -32,6 +33,8 @@ pub mod shard;
 pub mod signals;
 pub mod slurm;
 pub mod stats;
+#[doc(hidden)]
+pub mod testing;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -4,10 +4,9 @@
 //! the same bits as the portable one.
 
 use super::Backend;
-use crate::model::agent::Grids;
 use crate::model::simd::Isa;
 use crate::model::step;
-use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
 use crate::Result;
 use rayon::prelude::*;
 
@@ -43,6 +42,10 @@ impl Backend for CpuBackend {
         format!("cpu {} ({} threads)", self.isa.name(), rayon::current_num_threads())
     }
 
+    fn id(&self) -> super::BackendId {
+        super::BackendId::Cpu { isa: Some(self.isa) }
+    }
+
     fn isa(&self) -> Option<&'static str> {
         Some(self.isa.name())
     }
@@ -70,7 +73,7 @@ impl Backend for CpuBackend {
     }
 
     fn load(&mut self, states: &[WorldState], weights: &[f32]) -> Result<()> {
-        super::check_snapshot(self.params.len(), self.grids.weights_per_world(), states, weights)?;
+        super::check_load(self.params.len(), self.grids.weights_per_world(), states, weights)?;
         self.states = states.to_vec();
         self.weights = weights.to_vec();
         Ok(())

@@ -8,6 +8,7 @@
 pub mod agent;
 pub mod fpu;
 pub mod geometry;
+pub mod kernel;
 pub mod rbf;
 pub mod reinforcement;
 pub mod rng;

@@ -4,9 +4,8 @@
 
 use super::{compute_pipeline, dispatch_shape, shader_source, split, GpuDevice, GpuKernel, GpuOptions};
 use crate::backend::Backend;
-use crate::model::agent::Grids;
 use crate::model::step;
-use crate::records::{BlockMetrics, BlockSpec, DispatchSpec, Params, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, DispatchSpec, Grids, Params, WorldState};
 use crate::{Error, Result};
 use wgpu::util::DeviceExt;
 
@@ -281,6 +280,14 @@ impl Backend for GpuBackend {
         format!("gpu ({}, {:?}, {} kernel)", self.gpu.info.name, self.gpu.info.backend, self.options.kernel)
     }
 
+    fn id(&self) -> crate::backend::BackendId {
+        crate::backend::BackendId::Gpu {
+            adapter: self.gpu.info.name.clone(),
+            api: format!("{:?}", self.gpu.info.backend),
+            kernel: self.options.kernel,
+        }
+    }
+
     fn device_seconds(&mut self) -> Option<f64> {
         self.timer.as_ref()?;
         Some(std::mem::take(&mut self.device_seconds))
@@ -334,7 +341,7 @@ impl Backend for GpuBackend {
 
     fn load(&mut self, states: &[WorldState], weights: &[f32]) -> Result<()> {
         let per_world = self.weights_per_world;
-        crate::backend::check_snapshot(self.n_worlds, per_world, states, weights)?;
+        crate::backend::check_load(self.n_worlds, per_world, states, weights)?;
         if self.n_worlds == 0 {
             return Ok(());
         }

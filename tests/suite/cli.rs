@@ -204,7 +204,7 @@ fn the_paper_conditions_give_the_curves_they_gave_before_the_flicker_and_progres
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let now = std::fs::read_to_string(out.join("curves.csv")).unwrap();
-    let before = include_str!("data/paper-2000-trials-2-seeds.csv");
+    let before = include_str!("../data/paper-2000-trials-2-seeds.csv");
     assert!(now == before, "curves.csv changed:\n{now}\nwas\n{before}");
 }
 
@@ -306,20 +306,26 @@ fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
     assert!(std::fs::read_to_string(out.join("COMMAND"))
         .unwrap()
         .ends_with(&format!("\ncumulearn resume {} -q\n", out.display())));
-    // --force over a finished run: its figures and summary go with it.
+    // --force over a finished run: its figures (every drawing plot wrote, by any name) and
+    // summary go with it.
     assert!(cumulearn(&["plot", out.to_str().unwrap()]).status.success());
-    let figures = |d: &Path| {
-        std::fs::read_dir(d)
+    let drawings = |d: &Path| {
+        let mut names: Vec<String> = std::fs::read_dir(d)
             .unwrap()
             .flatten()
-            .filter(|e| cumulearn::run_dir::files::is_figure(&e.file_name().to_string_lossy()))
-            .count()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".svg") || n.ends_with(".png"))
+            .collect();
+        names.sort();
+        names
     };
-    assert!(figures(&out) > 0);
+    let drawn = drawings(&out);
+    assert!(drawn.iter().any(|n| n.starts_with("trial_")), "{drawn:?}");
+    assert!(drawn.iter().all(|n| cumulearn::run_dir::files::is_figure(n)), "{drawn:?}");
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
     let o = train(&out, "--trials 1000 --seeds 1 --set run.test_every=500 --force --until 500");
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(figures(&out), 0);
+    assert_eq!(drawings(&out), Vec::<String>::new());
     assert!(!out.join("summary.json").exists() && out.join("notes.txt").exists());
 }
 
@@ -493,4 +499,30 @@ fn compare_picks_the_test_by_the_seeds_the_groups_share() {
     assert!(out.contains("Fisher") && out.contains(&format!("p = {:.4}", 90.0 / 190.0)), "{out}");
     let o = cumulearn(&["compare", &fig6("intrinsic,learning.Re=7"), &fig6("intrinsic")]);
     assert!(!o.status.success() && stderr(&o).contains("no worlds match"), "{}", stderr(&o));
+}
+
+#[test]
+fn resume_continues_on_the_backend_the_checkpoint_records() {
+    // A GPU run stopped and resumed without --backend goes on on the GPU with its kernel
+    // (no note of a change), read from the checkpoint's backend identity; `--backend cpu`
+    // changes it, and the summary records both, in order.
+    if !cumulearn::testing::adapter_or_skip("resume_continues_on_the_backend_the_checkpoint_records") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let flags = ["--trials", "1000", "--seeds", "1", "--set", "run.test_every=500", "--set", "run.test_trials=5"];
+    let mut args = vec!["train", "--backend", "gpu", "--gpu-kernel", "workgroup", "--until", "500", "-q"];
+    args.extend(flags);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = cumulearn(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = cumulearn(&["resume", out.to_str().unwrap(), "--until", "1000", "-q"]);
+    assert!(o.status.success() && !stderr(&o).contains("note: resuming"), "{}", stderr(&o));
+    let o = cumulearn(&["resume", out.to_str().unwrap(), "--trials", "1500", "--backend", "cpu", "-q"]);
+    assert!(o.status.success() && stderr(&o).contains("note: resuming on cpu"), "{}", stderr(&o));
+    let summary = cumulearn::run_dir::Summary::load(&out).unwrap();
+    let kinds: Vec<_> = summary.backend_ids.iter().map(|b| (b.kind(), b.kernel())).collect();
+    use cumulearn::backend::{gpu::GpuKernel, BackendKind};
+    assert_eq!(kinds, vec![(BackendKind::Gpu, Some(GpuKernel::Workgroup)), (BackendKind::Cpu, None)]);
 }
