@@ -47,6 +47,21 @@ pub enum Command {
     },
     /// Measure world-steps per second of training.
     Bench(BenchArgs),
+    /// Check the GPU backend against the CPU reference on the adapter present: events
+    /// exactly, weights and state within tolerance, learning curves within the seeds' spread
+    /// (docs/gpu.md). Run it on any new GPU, driver or build before trusting it with a sweep;
+    /// exit status 1 names the failed check and world.
+    Check {
+        /// Smaller batches and fewer trials: seconds on a GPU instead of a minute.
+        #[arg(long)]
+        quick: bool,
+        /// GPU kernels to check, comma-separated [default: both].
+        #[arg(long, value_enum, value_delimiter = ',')]
+        gpu_kernel: Vec<GpuKernel>,
+        /// Only print the adapter, its driver and features (exit status 1 without one).
+        #[arg(long)]
+        adapter: bool,
+    },
     /// Draw a run's figures (the paper's Figs. 3–6) from its curves.csv as SVG and PNG.
     Plot(PlotArgs),
     /// Replay a world's test trials from the run's checkpoint and draw them: an animated SVG

@@ -105,6 +105,19 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             cumulearn::bench::run(&args)?;
             Ok(None)
         }
+        Command::Check { adapter: true, .. } => {
+            cumulearn::check::print_adapter()?;
+            Ok(None)
+        }
+        Command::Check { quick, gpu_kernel, .. } => {
+            let scale = if quick { cumulearn::check::Scale::Quick } else { cumulearn::check::Scale::Full };
+            let failures = cumulearn::check::run(scale, &gpu_kernel)?;
+            if !failures.is_empty() {
+                anyhow::bail!("check failed:\n  {}", failures.join("\n  "));
+            }
+            println!("check passed");
+            Ok(None)
+        }
         Command::Merge { dirs, out, force } => {
             let summary = merge::merge(&dirs, &out, force, Some(&command_line()))
                 .with_context(|| format!("merging into {}", out.display()))?;

@@ -7,22 +7,13 @@ use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions
 use cumulearn::backend::Backend;
 use cumulearn::batch::Batch;
 use cumulearn::bench::bench_batch;
-use cumulearn::config::{Condition, Config};
-use cumulearn::metrics::BlockRow;
-use cumulearn::model::agent::{Grids, N_PRED};
-use cumulearn::model::step;
-use cumulearn::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState, PHASE_TRAIN};
+use cumulearn::check::{self, counts, discrete, Scale};
+use cumulearn::model::agent::Grids;
+use cumulearn::records::{BlockMetrics, BlockSpec, WorldState, PHASE_TRAIN};
 use std::sync::Mutex;
 
 /// llvmpipe spreads each dispatch over every core, so GPU tests run one at a time.
 static ONE_GPU_TEST: Mutex<()> = Mutex::new(());
-
-/// Weights: |a - b| <= RTOL max(|a|, |b|) + ATOL S, S the largest |w| of the same network in
-/// the same world (docs/gpu.md).
-const RTOL: f32 = 1e-3;
-const ATOL: f32 = 1e-4;
-/// Float state and metrics: |a - b| <= STATE_TOL max(1, |a|, |b|).
-const STATE_TOL: f32 = 1e-4;
 
 fn cpu(batch: &Batch) -> Box<dyn Backend> {
     Box::new(CpuBackend::new(batch.grids, batch.params()))
@@ -70,18 +61,9 @@ fn worlds(n: usize) -> Batch {
     bench_batch(n).expect("paper config")
 }
 
-/// `worlds(n)`, with random initial weights in every other world, test noise off in every
-/// third and the TD errors' stored read-outs (`learning.td_previous = "stored"`) in every
-/// fourth, so that the device's weight initialisation, noise scaling and both TD readings are
-/// compared too.
+/// `worlds(n)` varied as the checks vary them (`check::varied_worlds`).
 fn varied_worlds(n: usize) -> Batch {
-    let mut b = worlds(n);
-    for (i, w) in b.worlds.iter_mut().enumerate() {
-        w.params.agent.init_weights = if i % 2 == 1 { 0.05 } else { 0.0 };
-        w.params.agent.test_noise = if i % 3 == 2 { 0.0 } else { 1.0 };
-        w.params.learning.td_previous = if i % 4 == 3 { TdPrevious::STORED } else { TdPrevious::UPDATED };
-    }
-    b
+    check::varied_worlds(n).expect("paper config")
 }
 
 // ---- the block protocol, for any backend ----
@@ -317,299 +299,44 @@ for_each_kernel!(
     gpu_learning_curves_agree_with_cpu_over_1000_trials,
 );
 
-// ---- the GPU against the CPU reference ----
+// ---- the GPU against the CPU reference: the checks of `cumulearn check` (src/check.rs) ----
 
-/// How two backends' runs of the same batch compare, world by world.
-#[derive(Debug, Default)]
-struct Comparison {
-    /// Worlds whose discrete events (metric counts, discrete state) differ.
-    diverged: Vec<usize>,
-    /// Among the others: worlds with a weight, float state or float metric out of tolerance.
-    out_of_tolerance: Vec<(usize, String)>,
-    /// Largest weight difference over S (the network's largest |w|), and over the
-    /// tolerance, among the others.
-    worst_weight: f32,
-    worst_vs_tolerance: f32,
-    /// The world of `worst_vs_tolerance`.
-    worst_world: usize,
+fn cpu_ok(batch: &Batch) -> cumulearn::Result<Box<dyn Backend>> {
+    Ok(cpu(batch))
 }
 
-fn counts(m: &BlockMetrics) -> [u32; 10] {
-    [
-        m.train_steps,
-        m.train_trials,
-        m.test_steps,
-        m.test_trials,
-        m.eaten,
-        m.l_food,
-        m.l_distr,
-        m.touch,
-        m.train_eaten,
-        m.train_fell,
-    ]
-}
-
-fn discrete(s: &WorldState) -> [u32; 17] {
-    [
-        s.held,
-        s.step,
-        s.trial,
-        s.train_trials,
-        s.test_done,
-        s.phase,
-        s.block_done,
-        s.has_prev,
-        s.event,
-        s.grasp,
-        s.saw_food,
-        s.saw_distr,
-        s.touched,
-        s.touch_in,
-        s.fired[0],
-        s.fired[1],
-        s.fired[2],
-    ]
-}
-
-fn floats(s: &WorldState) -> Vec<f32> {
-    [
-        &s.eye[..],
-        &s.food[..],
-        &s.joints[..],
-        &s.eye_in[..],
-        &s.arm_in[..],
-        &s.pred_in[..],
-        &s.eye_o[..],
-        &s.eye_on[..],
-        &s.arm_o[..],
-        &s.arm_on[..],
-        &s.value[..],
-        &s.pred[..],
-        &s.error_fast[..],
-        &s.error_slow[..],
-    ]
-    .concat()
-}
-
-fn close(a: f32, b: f32) -> bool {
-    (a - b).abs() <= STATE_TOL * a.abs().max(b.abs()).max(1.0)
-}
-
-/// The networks' ranges in one world's weights.
-fn networks(g: &Grids) -> Vec<std::ops::Range<usize>> {
-    let mut r = vec![0..g.arm_offset(), g.arm_offset()..g.pred_offset(0)];
-    r.extend((0..N_PRED).map(|k| g.pred_offset(k)..g.pred_offset(k + 1)));
-    r
-}
-
-/// Runs `blocks` on both backends and compares them after each block.
-fn compare(
-    grids: &Grids,
-    reference: &mut dyn Backend,
-    other: &mut dyn Backend,
-    blocks: &[BlockSpec],
-) -> (Comparison, Vec<Vec<BlockMetrics>>, Vec<Vec<BlockMetrics>>) {
-    let (mut ra, mut rb) = (Vec::new(), Vec::new());
-    for &spec in blocks {
-        ra.push(reference.run_block(spec).unwrap());
-        rb.push(other.run_block(spec).unwrap());
-    }
-    let (sa, sb) = (reference.states().unwrap(), other.states().unwrap());
-    let (wa, wb) = (reference.weights().unwrap(), other.weights().unwrap());
-    let per = grids.weights_per_world();
-    let mut c = Comparison::default();
-    for i in 0..sa.len() {
-        let events_a: Vec<_> = ra.iter().map(|m| counts(&m[i])).collect();
-        let events_b: Vec<_> = rb.iter().map(|m| counts(&m[i])).collect();
-        if events_a != events_b || discrete(&sa[i]) != discrete(&sb[i]) {
-            c.diverged.push(i);
-            continue;
-        }
-        let mut bad = Vec::new();
-        let (fa, fb) = (floats(&sa[i]), floats(&sb[i]));
-        if let Some(k) = (0..fa.len()).find(|&k| !close(fa[k], fb[k])) {
-            bad.push(format!("state float {k}: {} vs {}", fa[k], fb[k]));
-        }
-        for (ma, mb) in ra.iter().zip(&rb) {
-            let (x, y) = (&ma[i], &mb[i]);
-            if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
-                bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
-            }
-        }
-        for net in networks(grids) {
-            let (a, b) = (&wa[i * per..][net.clone()], &wb[i * per..][net.clone()]);
-            let scale = a.iter().fold(0f32, |m, x| m.max(x.abs()));
-            for (k, (&x, &y)) in a.iter().zip(b).enumerate() {
-                let d = (x - y).abs();
-                let tol = RTOL * x.abs().max(y.abs()) + ATOL * scale;
-                c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
-                let vs = if tol > 0.0 { d / tol } else { d };
-                if vs > c.worst_vs_tolerance {
-                    (c.worst_vs_tolerance, c.worst_world) = (vs, i);
-                }
-                if d > tol {
-                    bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
-                    break;
-                }
-            }
-        }
-        if !bad.is_empty() {
-            c.out_of_tolerance.push((i, bad.join("; ")));
-        }
-    }
-    (c, ra, rb)
+fn assert_passes(r: cumulearn::Result<check::CheckResult>) {
+    let r = r.expect("the check runs");
+    eprintln!("{}", r.line());
+    assert!(r.passed(), "{}", r.line());
 }
 
 fn gpu_matches_cpu_exactly_on_events_after_a_short_block(kernel: GpuKernel) {
-    let batch = varied_worlds(64);
-    let (c, _, _) = compare(
-        &batch.grids,
-        cpu(&batch).as_mut(),
-        gpu(kernel)(&batch).as_mut(),
-        &[BlockSpec { train_target: 3, test_trials: 1 }],
-    );
-    assert!(c.diverged.is_empty(), "worlds whose events differ: {:?}", c.diverged);
-    assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
-    eprintln!(
-        "64 worlds, 4 trials: events identical; worst weight difference {:e} S, {:.3} of the tolerance",
-        c.worst_weight, c.worst_vs_tolerance
-    );
+    let g = gpu(kernel);
+    assert_passes(check::short_block(&cpu_ok, &|b| Ok(g(b)), Scale::Full));
 }
 
 fn gpu_matches_cpu_after_2000_learning_steps(kernel: GpuKernel) {
-    let batch = varied_worlds(64);
-    let (c, m, _) = compare(
-        &batch.grids,
-        cpu(&batch).as_mut(),
-        gpu(kernel)(&batch).as_mut(),
-        &[BlockSpec { train_target: 60, test_trials: 5 }],
-    );
-    let fewest = m[0].iter().map(|m| m.train_steps).min().unwrap();
-    assert!(fewest >= 2000, "every world learns for at least 2,000 steps (fewest {fewest})");
-    eprintln!(
-        "64 worlds, >= {fewest} learning steps: {} diverged {:?}; worst weight difference {:e} S, {:.3} of the tolerance",
-        c.diverged.len(),
-        c.diverged,
-        c.worst_weight,
-        c.worst_vs_tolerance
-    );
-    // A float difference can flip a threshold (docs/gpu.md); one world in 64 may diverge.
-    assert!(c.diverged.len() <= 1, "worlds whose events differ: {:?}", c.diverged);
-    assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
+    let g = gpu(kernel);
+    assert_passes(check::learning_steps(&cpu_ok, &|b| Ok(g(b)), Scale::Full));
 }
 
 for_each_kernel!(gpu_matches_cpu_with_progress_and_a_flickering_distractor);
 
 fn gpu_matches_cpu_with_progress_and_a_flickering_distractor(kernel: GpuKernel) {
-    // The four conditions in the paper's world and with the distractor unseen half the time,
-    // 3 seeds each.
-    let mut config = Config::paper();
-    config.run.conditions = Condition::ALL.to_vec();
-    config.run.seeds = 3;
-    config.sweep.axes.insert("world.distractor_flicker".into(), vec![0.0, 0.5]);
-    config.learning.progress_fast = 50.0;
-    config.learning.progress_slow = 1000.0;
-    config.learning.progress_rising = 0.5;
-    let batch = Batch::from_config(&config).unwrap();
-    // Fresh worlds given a history: every sensor has fired 1,000 times, the food sensor's
-    // error falling (0.8 on the slow average, 0.2 on the fast), the distractor's rising (a
-    // rising error pays half its relative size here), so that both kinds of progress are paid
-    // from the start.
-    let mut states: Vec<WorldState> = batch.params().iter().map(step::init_world).collect();
-    for s in &mut states {
-        s.block_done = 1;
-        (s.fired, s.error_fast, s.error_slow) = ([1000; 3], [0.2, 0.9, 0.5], [0.8, 0.3, 0.5]);
-    }
-    let weights = vec![0.0; batch.worlds.len() * batch.grids.weights_per_world()];
-    let (mut a, mut b) = (cpu(&batch), gpu(kernel)(&batch));
-    a.load(&states, &weights).unwrap();
-    b.load(&states, &weights).unwrap();
-    let (c, m, _) = compare(&batch.grids, a.as_mut(), b.as_mut(), &[BlockSpec { train_target: 40, test_trials: 5 }]);
-    eprintln!(
-        "{} worlds with progress and flicker: {} diverged {:?}; worst weight difference {:e} S, {:.3} of the tolerance (world {})",
-        batch.worlds.len(),
-        c.diverged.len(),
-        c.diverged,
-        c.worst_weight,
-        c.worst_vs_tolerance,
-        c.worst_world
-    );
-    // The comparison saw progress paid in the tests.
-    let progress = |i: usize| batch.worlds[i].condition == Condition::Progress;
-    assert!((0..batch.worlds.len()).any(|i| progress(i) && m[0][i].r_food + m[0][i].r_distr + m[0][i].r_touch > 0.0));
-    assert!(c.diverged.len() <= 1, "worlds whose events differ: {:?}", c.diverged);
-    assert!(c.out_of_tolerance.is_empty(), "{:?}", c.out_of_tolerance);
+    let g = gpu(kernel);
+    assert_passes(check::progress_and_flicker(&cpu_ok, &|b| Ok(g(b)), Scale::Full));
 }
 
 // ---- learning curves ----
-
-/// Per block, the seeds' mean and standard error of the mean of `f`, for one condition.
-fn curve(blocks: &[Vec<BlockMetrics>], worlds: &[usize], f: fn(&BlockMetrics) -> f64) -> Vec<(f64, f64)> {
-    blocks
-        .iter()
-        .map(|m| {
-            let xs: Vec<f64> = worlds.iter().map(|&i| f(&m[i])).collect();
-            let n = xs.len() as f64;
-            let mean = xs.iter().sum::<f64>() / n;
-            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-            (mean, (var / n).sqrt())
-        })
-        .collect()
-}
-
-/// Trains `seeds` worlds per condition for `trials` trials with a test block of `test` trials
-/// every `every`, on the CPU and the GPU, and checks that each condition's curves of
-/// performance, L-Food and Touch agree within the spread between seeds: per block within
-/// four standard errors of the difference, and the mean over the last 10 blocks within three.
-fn curves_agree(kernel: GpuKernel, seeds: u32, trials: u32, every: u32, test: u32) {
-    let mut config = Config::paper();
-    config.run.seeds = seeds;
-    let batch = Batch::from_config(&config).unwrap();
-    let blocks: Vec<BlockSpec> =
-        (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
-    let (c, mc, mg) = compare(&batch.grids, cpu(&batch).as_mut(), gpu(kernel)(&batch).as_mut(), &blocks);
-    eprintln!("{} worlds x {trials} trials: {} diverged {:?}", batch.worlds.len(), c.diverged.len(), c.diverged);
-    type Measure = (&'static str, fn(&BlockMetrics) -> f64);
-    let measures: [Measure; 3] = [
-        ("perf", |m| BlockRow::from_metrics(m).perf),
-        ("L-Food", |m| BlockRow::from_metrics(m).l_food),
-        ("Touch", |m| BlockRow::from_metrics(m).touch),
-    ];
-    for cond in &config.run.conditions {
-        let members: Vec<usize> = (0..batch.worlds.len()).filter(|&i| batch.worlds[i].condition == *cond).collect();
-        for (name, f) in measures {
-            let (a, b) = (curve(&mc, &members, f), curve(&mg, &members, f));
-            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-                let se = (x.1 * x.1 + y.1 * y.1).sqrt();
-                assert!(
-                    (x.0 - y.0).abs() <= 4.0 * se + 1e-9,
-                    "{cond} {name}, block {k}: CPU {:.1} ± {:.1}, GPU {:.1} ± {:.1}",
-                    x.0,
-                    x.1,
-                    y.0,
-                    y.1
-                );
-            }
-            let tail = a.len().saturating_sub(10);
-            let fin = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.0).sum::<f64>() / (c.len() - tail) as f64;
-            let se = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.1).sum::<f64>() / (c.len() - tail) as f64;
-            let (fa, fb) = (fin(&a), fin(&b));
-            eprintln!("{cond} {name}: final CPU {fa:.2}, GPU {fb:.2} (seed SE {:.2})", se(&a));
-            assert!(
-                (fa - fb).abs() <= 3.0 * (se(&a).powi(2) + se(&b).powi(2)).sqrt() + 1e-9,
-                "{cond} {name}: final CPU {fa:.2} vs GPU {fb:.2}"
-            );
-        }
-    }
-}
 
 fn gpu_learning_curves_agree_with_cpu_over_1000_trials(kernel: GpuKernel) {
     // 15 worlds: two workgroups of the invocation kernel on llvmpipe, one per core. The
     // workgroup kernel runs about 6 times slower there (docs/gpu.md): 300 trials on a CPU
     // adapter keep CI short.
     let cpu_adapter = GpuDevice::new().unwrap().info.device_type == wgpu::DeviceType::Cpu;
-    let trials = if kernel == GpuKernel::Workgroup && cpu_adapter { 300 } else { 1000 };
-    curves_agree(kernel, 5, trials, 100, 20);
+    let g = gpu(kernel);
+    assert_passes(check::curves_at(&cpu_ok, &|b| Ok(g(b)), Scale::Full, kernel == GpuKernel::Workgroup && cpu_adapter));
 }
 
 #[test]
@@ -617,6 +344,7 @@ fn gpu_learning_curves_agree_with_cpu_over_1000_trials(kernel: GpuKernel) {
 fn gpu_learning_curves_agree_with_cpu_over_20000_trials() {
     let Some(_gpu) = gpu_test("gpu_learning_curves_agree_with_cpu_over_20000_trials") else { return };
     for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
-        curves_agree(kernel, 6, 20_000, 500, 50);
+        let g = gpu(kernel);
+        assert_passes(check::curves(&cpu_ok, &|b| Ok(g(b)), 6, 20_000, 500, 50));
     }
 }

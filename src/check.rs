@@ -1,0 +1,490 @@
+//! `cumulearn check`: a backend against the CPU reference, the checks `tests/backends.rs`
+//! runs (the tests call these functions), as a command for anyone about to trust a sweep to
+//! a new device. Each check runs the same batch on both backends and compares them world by
+//! world: discrete events exactly, weights, float state and reinforcement sums within the
+//! tolerances below, learning curves within the spread between seeds. Why the tolerances
+//! are what they are: docs/gpu.md.
+
+use crate::backend::cpu::CpuBackend;
+use crate::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
+use crate::backend::Backend;
+use crate::batch::Batch;
+use crate::bench::bench_batch;
+use crate::config::{Condition, Config};
+use crate::metrics::BlockRow;
+use crate::model::agent::{Grids, N_PRED};
+use crate::model::step;
+use crate::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState};
+use crate::Result;
+
+/// Weights: |a - b| <= RTOL max(|a|, |b|) + ATOL S, S the largest |w| of the same network in
+/// the same world (docs/gpu.md).
+pub const RTOL: f32 = 1e-3;
+pub const ATOL: f32 = 1e-4;
+/// Float state and metrics: |a - b| <= STATE_TOL max(1, |a|, |b|).
+pub const STATE_TOL: f32 = 1e-4;
+
+/// Builds a backend for a batch: the reference or the backend under test.
+pub type Make<'a> = &'a dyn Fn(&Batch) -> Result<Box<dyn Backend>>;
+
+/// How big each check is: `Full` is what the tests run; `Quick` a version of seconds on a
+/// GPU (fewer worlds and trials, the same comparisons).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    Full,
+    Quick,
+}
+
+/// How two backends' runs of the same batch compare, world by world.
+#[derive(Debug, Default, Clone)]
+pub struct Comparison {
+    /// Worlds whose discrete events (metric counts, discrete state) differ.
+    pub diverged: Vec<usize>,
+    /// Among the others: worlds with a weight, float state or float metric out of tolerance.
+    pub out_of_tolerance: Vec<(usize, String)>,
+    /// Largest weight difference over S (the network's largest |w|), and over the
+    /// tolerance, among the others.
+    pub worst_weight: f32,
+    pub worst_vs_tolerance: f32,
+    /// The world of `worst_vs_tolerance`.
+    pub worst_world: usize,
+}
+
+/// One check's outcome.
+#[derive(Debug, Clone)]
+pub struct CheckResult {
+    pub name: &'static str,
+    /// What ran: worlds, trials.
+    pub what: String,
+    pub comparison: Comparison,
+    /// Worlds allowed to diverge.
+    pub allowed_diverged: usize,
+    /// For the curve check: the largest |CPU - other| of a curve over its bound.
+    pub worst_curve_vs_bound: Option<f64>,
+    /// Why it failed, naming the check and the world (or condition and block); `None`: passed.
+    pub failure: Option<String>,
+}
+
+impl CheckResult {
+    pub fn passed(&self) -> bool {
+        self.failure.is_none()
+    }
+
+    /// One line: the worst differences against their tolerance, and the verdict.
+    pub fn line(&self) -> String {
+        let c = &self.comparison;
+        let mut s = format!(
+            "{}: {}; {} of {} allowed diverged; worst weight difference {:.2e} S, {:.3} of the tolerance (world {})",
+            self.name,
+            self.what,
+            c.diverged.len(),
+            self.allowed_diverged,
+            c.worst_weight,
+            c.worst_vs_tolerance,
+            c.worst_world
+        );
+        if let Some(v) = self.worst_curve_vs_bound {
+            s.push_str(&format!("; worst curve difference {v:.3} of its bound"));
+        }
+        match &self.failure {
+            None => s.push_str(": ok"),
+            Some(f) => s.push_str(&format!(": FAILED: {f}")),
+        }
+        s
+    }
+
+    fn judge(mut self) -> Self {
+        let c = &self.comparison;
+        if self.failure.is_none() && c.diverged.len() > self.allowed_diverged {
+            self.failure = Some(format!(
+                "{}: worlds {:?} diverged (their events differ), {} allowed",
+                self.name, c.diverged, self.allowed_diverged
+            ));
+        }
+        if self.failure.is_none() {
+            if let Some((w, why)) = c.out_of_tolerance.first() {
+                self.failure = Some(format!(
+                    "{}: world {w} out of tolerance: {why} ({} worlds in all)",
+                    self.name,
+                    c.out_of_tolerance.len()
+                ));
+            }
+        }
+        self
+    }
+}
+
+pub fn counts(m: &BlockMetrics) -> [u32; 10] {
+    [
+        m.train_steps,
+        m.train_trials,
+        m.test_steps,
+        m.test_trials,
+        m.eaten,
+        m.l_food,
+        m.l_distr,
+        m.touch,
+        m.train_eaten,
+        m.train_fell,
+    ]
+}
+
+pub fn discrete(s: &WorldState) -> [u32; 17] {
+    [
+        s.held,
+        s.step,
+        s.trial,
+        s.train_trials,
+        s.test_done,
+        s.phase,
+        s.block_done,
+        s.has_prev,
+        s.event,
+        s.grasp,
+        s.saw_food,
+        s.saw_distr,
+        s.touched,
+        s.touch_in,
+        s.fired[0],
+        s.fired[1],
+        s.fired[2],
+    ]
+}
+
+fn floats(s: &WorldState) -> Vec<f32> {
+    [
+        &s.eye[..],
+        &s.food[..],
+        &s.joints[..],
+        &s.eye_in[..],
+        &s.arm_in[..],
+        &s.pred_in[..],
+        &s.eye_o[..],
+        &s.eye_on[..],
+        &s.arm_o[..],
+        &s.arm_on[..],
+        &s.value[..],
+        &s.pred[..],
+        &s.error_fast[..],
+        &s.error_slow[..],
+    ]
+    .concat()
+}
+
+fn close(a: f32, b: f32) -> bool {
+    (a - b).abs() <= STATE_TOL * a.abs().max(b.abs()).max(1.0)
+}
+
+/// The networks' ranges in one world's weights.
+fn networks(g: &Grids) -> Vec<std::ops::Range<usize>> {
+    let mut r = vec![0..g.arm_offset(), g.arm_offset()..g.pred_offset(0)];
+    r.extend((0..N_PRED).map(|k| g.pred_offset(k)..g.pred_offset(k + 1)));
+    r
+}
+
+/// `n` worlds cycling through the three conditions (seeds 1..=n), with random initial
+/// weights in every other world, test noise off in every third and the TD errors' stored
+/// read-outs in every fourth, so that the device's weight initialisation, noise scaling and
+/// both TD readings are compared too.
+pub fn varied_worlds(n: usize) -> Result<Batch> {
+    let mut b = bench_batch(n)?;
+    for (i, w) in b.worlds.iter_mut().enumerate() {
+        w.params.agent.init_weights = if i % 2 == 1 { 0.05 } else { 0.0 };
+        w.params.agent.test_noise = if i % 3 == 2 { 0.0 } else { 1.0 };
+        w.params.learning.td_previous = if i % 4 == 3 { TdPrevious::STORED } else { TdPrevious::UPDATED };
+    }
+    Ok(b)
+}
+
+/// Every block's metrics of every world, per backend.
+pub type Blocks = Vec<Vec<BlockMetrics>>;
+
+/// Runs `blocks` on both backends and compares them after the last.
+pub fn compare(
+    grids: &Grids,
+    reference: &mut dyn Backend,
+    other: &mut dyn Backend,
+    blocks: &[BlockSpec],
+) -> Result<(Comparison, Blocks, Blocks)> {
+    let (mut ra, mut rb) = (Vec::new(), Vec::new());
+    for &spec in blocks {
+        ra.push(reference.run_block(spec)?);
+        rb.push(other.run_block(spec)?);
+    }
+    let (sa, sb) = (reference.states()?, other.states()?);
+    let (wa, wb) = (reference.weights()?, other.weights()?);
+    let per = grids.weights_per_world();
+    let mut c = Comparison::default();
+    for i in 0..sa.len() {
+        let events_a: Vec<_> = ra.iter().map(|m| counts(&m[i])).collect();
+        let events_b: Vec<_> = rb.iter().map(|m| counts(&m[i])).collect();
+        if events_a != events_b || discrete(&sa[i]) != discrete(&sb[i]) {
+            c.diverged.push(i);
+            continue;
+        }
+        let mut bad = Vec::new();
+        let (fa, fb) = (floats(&sa[i]), floats(&sb[i]));
+        if let Some(k) = (0..fa.len()).find(|&k| !close(fa[k], fb[k])) {
+            bad.push(format!("state float {k}: {} vs {}", fa[k], fb[k]));
+        }
+        for (ma, mb) in ra.iter().zip(&rb) {
+            let (x, y) = (&ma[i], &mb[i]);
+            if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
+                bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
+            }
+        }
+        for net in networks(grids) {
+            let (a, b) = (&wa[i * per..][net.clone()], &wb[i * per..][net.clone()]);
+            let scale = a.iter().fold(0f32, |m, x| m.max(x.abs()));
+            for (k, (&x, &y)) in a.iter().zip(b).enumerate() {
+                let d = (x - y).abs();
+                let tol = RTOL * x.abs().max(y.abs()) + ATOL * scale;
+                c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
+                let vs = if tol > 0.0 { d / tol } else { d };
+                if vs > c.worst_vs_tolerance {
+                    (c.worst_vs_tolerance, c.worst_world) = (vs, i);
+                }
+                if d > tol {
+                    bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
+                    break;
+                }
+            }
+        }
+        if !bad.is_empty() {
+            c.out_of_tolerance.push((i, bad.join("; ")));
+        }
+    }
+    Ok((c, ra, rb))
+}
+
+/// After one short block (4 trials) every world's events are identical and its weights within
+/// tolerance: none may diverge.
+pub fn short_block(reference: Make, other: Make, scale: Scale) -> Result<CheckResult> {
+    let n = match scale {
+        Scale::Full => 64,
+        Scale::Quick => 32,
+    };
+    let batch = varied_worlds(n)?;
+    let spec = BlockSpec { train_target: 3, test_trials: 1 };
+    let (comparison, _, _) = compare(&batch.grids, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &[spec])?;
+    let what = format!("{n} worlds, 4 trials");
+    Ok(CheckResult {
+        name: "short_block",
+        what,
+        comparison,
+        allowed_diverged: 0,
+        worst_curve_vs_bound: None,
+        failure: None,
+    }
+    .judge())
+}
+
+/// One block of 60 training and 5 test trials (at least 2,000 learning steps per world at the
+/// full scale): a float difference can flip a threshold, so one world in 64 may diverge.
+pub fn learning_steps(reference: Make, other: Make, scale: Scale) -> Result<CheckResult> {
+    let (n, train, fewest_wanted) = match scale {
+        Scale::Full => (64, 60, 2000),
+        Scale::Quick => (16, 15, 400),
+    };
+    let batch = varied_worlds(n)?;
+    let spec = BlockSpec { train_target: train, test_trials: 5 };
+    let (comparison, m, _) = compare(&batch.grids, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &[spec])?;
+    let fewest = m[0].iter().map(|m| m.train_steps).min().unwrap_or(0);
+    let failure = (fewest < fewest_wanted)
+        .then(|| format!("learning_steps: a world learned for only {fewest} steps, under {fewest_wanted}"));
+    Ok(CheckResult {
+        name: "learning_steps",
+        what: format!("{n} worlds, {train} training and 5 test trials, >= {fewest} learning steps"),
+        comparison,
+        allowed_diverged: 1,
+        worst_curve_vs_bound: None,
+        failure,
+    }
+    .judge())
+}
+
+/// The four conditions with the distractor unseen half the time, every sensor given a history
+/// so that both kinds of progress are paid from the start; one block. One world may diverge.
+pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Result<CheckResult> {
+    let (seeds, train) = match scale {
+        Scale::Full => (3, 40),
+        Scale::Quick => (1, 15),
+    };
+    let mut config = Config::paper();
+    config.run.conditions = Condition::ALL.to_vec();
+    config.run.seeds = seeds;
+    config.sweep.axes.insert("world.distractor_flicker".into(), vec![0.0, 0.5]);
+    config.learning.progress_fast = 50.0;
+    config.learning.progress_slow = 1000.0;
+    config.learning.progress_rising = 0.5;
+    let batch = Batch::from_config(&config)?;
+    // Fresh worlds given a history: every sensor has fired 1,000 times, the food sensor's
+    // error falling (0.8 on the slow average, 0.2 on the fast), the distractor's rising (a
+    // rising error pays half its relative size here).
+    let mut states: Vec<WorldState> = batch.params().iter().map(step::init_world).collect();
+    for s in &mut states {
+        s.block_done = 1;
+        (s.fired, s.error_fast, s.error_slow) = ([1000; 3], [0.2, 0.9, 0.5], [0.8, 0.3, 0.5]);
+    }
+    let weights = vec![0.0; batch.worlds.len() * batch.grids.weights_per_world()];
+    let (mut a, mut b) = (reference(&batch)?, other(&batch)?);
+    a.load(&states, &weights)?;
+    b.load(&states, &weights)?;
+    let spec = BlockSpec { train_target: train, test_trials: 5 };
+    let (comparison, m, _) = compare(&batch.grids, a.as_mut(), b.as_mut(), &[spec])?;
+    // The comparison saw progress paid in the tests.
+    let progress = |i: usize| batch.worlds[i].condition == Condition::Progress;
+    let paid = (0..batch.worlds.len()).any(|i| progress(i) && m[0][i].r_food + m[0][i].r_distr + m[0][i].r_touch > 0.0);
+    let failure = (!paid).then(|| "progress_and_flicker: no progress world was paid in the tests".to_string());
+    Ok(CheckResult {
+        name: "progress_and_flicker",
+        what: format!("{} worlds, {train} training and 5 test trials", batch.worlds.len()),
+        comparison,
+        allowed_diverged: 1,
+        worst_curve_vs_bound: None,
+        failure,
+    }
+    .judge())
+}
+
+/// Per block, the seeds' mean and standard error of the mean of `f`, for one condition.
+fn curve(blocks: &[Vec<BlockMetrics>], worlds: &[usize], f: fn(&BlockMetrics) -> f64) -> Vec<(f64, f64)> {
+    blocks
+        .iter()
+        .map(|m| {
+            let xs: Vec<f64> = worlds.iter().map(|&i| f(&m[i])).collect();
+            let n = xs.len() as f64;
+            let mean = xs.iter().sum::<f64>() / n;
+            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            (mean, (var / n).sqrt())
+        })
+        .collect()
+}
+
+/// Trains `seeds` worlds per condition for `trials` trials with a test block of `test` trials
+/// every `every` on both backends; each condition's curves of performance, L-Food and Touch
+/// must agree within the spread between seeds: per block within four standard errors of the
+/// difference, and the mean over the last 10 blocks within three. Worlds may diverge.
+pub fn curves(reference: Make, other: Make, seeds: u32, trials: u32, every: u32, test: u32) -> Result<CheckResult> {
+    let mut config = Config::paper();
+    config.run.seeds = seeds;
+    let batch = Batch::from_config(&config)?;
+    let blocks: Vec<BlockSpec> =
+        (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
+    let (comparison, mc, mg) = compare(&batch.grids, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &blocks)?;
+    type Measure = (&'static str, fn(&BlockMetrics) -> f64);
+    let measures: [Measure; 3] = [
+        ("perf", |m| BlockRow::from_metrics(m).perf),
+        ("L-Food", |m| BlockRow::from_metrics(m).l_food),
+        ("Touch", |m| BlockRow::from_metrics(m).touch),
+    ];
+    let mut worst = 0f64;
+    let mut failure = None;
+    let mut note = |vs: f64, why: String| {
+        worst = worst.max(vs);
+        if vs > 1.0 && failure.is_none() {
+            failure = Some(format!("curves: {why}"));
+        }
+    };
+    for cond in &config.run.conditions {
+        let members: Vec<usize> = (0..batch.worlds.len()).filter(|&i| batch.worlds[i].condition == *cond).collect();
+        for (name, f) in measures {
+            let (a, b) = (curve(&mc, &members, f), curve(&mg, &members, f));
+            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                let bound = 4.0 * (x.1 * x.1 + y.1 * y.1).sqrt() + 1e-9;
+                let why = format!(
+                    "{cond} {name}, block {k}: reference {:.1} ± {:.1}, other {:.1} ± {:.1}",
+                    x.0, x.1, y.0, y.1
+                );
+                note((x.0 - y.0).abs() / bound, why);
+            }
+            let tail = a.len().saturating_sub(10);
+            let fin = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.0).sum::<f64>() / (c.len() - tail) as f64;
+            let se = |c: &[(f64, f64)]| c[tail..].iter().map(|p| p.1).sum::<f64>() / (c.len() - tail) as f64;
+            let (fa, fb) = (fin(&a), fin(&b));
+            let bound = 3.0 * (se(&a).powi(2) + se(&b).powi(2)).sqrt() + 1e-9;
+            note((fa - fb).abs() / bound, format!("{cond} {name}: final reference {fa:.2} vs other {fb:.2}"));
+        }
+    }
+    Ok(CheckResult {
+        name: "curves",
+        what: format!("{} worlds, {trials} trials, a test block of {test} every {every}", batch.worlds.len()),
+        allowed_diverged: comparison.diverged.len(),
+        comparison,
+        worst_curve_vs_bound: Some(worst),
+        failure,
+    })
+}
+
+/// The curve check at `scale`; `slow`: the backend is slow here (the workgroup kernel on a CPU
+/// adapter), so fewer trials.
+pub fn curves_at(reference: Make, other: Make, scale: Scale, slow: bool) -> Result<CheckResult> {
+    match (scale, slow) {
+        (Scale::Full, false) => curves(reference, other, 5, 1000, 100, 20),
+        (Scale::Full, true) => curves(reference, other, 5, 300, 100, 20),
+        (Scale::Quick, _) => curves(reference, other, 3, 60, 30, 10),
+    }
+}
+
+/// Every check, in order, at `scale`; stops at the first that cannot run (an error), not at
+/// the first that fails.
+pub fn all(
+    reference: Make,
+    other: Make,
+    scale: Scale,
+    slow: bool,
+    mut each: impl FnMut(&CheckResult),
+) -> Result<Vec<CheckResult>> {
+    let checks: [&dyn Fn() -> Result<CheckResult>; 4] = [
+        &|| short_block(reference, other, scale),
+        &|| learning_steps(reference, other, scale),
+        &|| progress_and_flicker(reference, other, scale),
+        &|| curves_at(reference, other, scale, slow),
+    ];
+    let mut out = Vec::new();
+    for check in checks {
+        let r = check()?;
+        each(&r);
+        out.push(r);
+    }
+    Ok(out)
+}
+
+/// `cumulearn check`: prints the adapter, driver and features, then every check of each
+/// kernel against the CPU reference, one line each, as it finishes. Returns the failures, one
+/// line each naming the kernel, the check and the world; an adapter that cannot be opened or a
+/// batch that cannot run is an error.
+pub fn run(scale: Scale, kernels: &[GpuKernel]) -> Result<Vec<String>> {
+    let info = print_adapter()?;
+    let kernels = if kernels.is_empty() { vec![GpuKernel::Invocation, GpuKernel::Workgroup] } else { kernels.to_vec() };
+    let slow = info.device_type == wgpu::DeviceType::Cpu;
+    let reference = |b: &Batch| -> Result<Box<dyn Backend>> { Ok(Box::new(CpuBackend::new(b.grids, b.params()))) };
+    let mut failures = Vec::new();
+    for kernel in kernels {
+        let other = move |b: &Batch| -> Result<Box<dyn Backend>> {
+            let device = GpuDevice::new()?;
+            let options = GpuOptions { kernel, ..GpuOptions::for_adapter(&device.info) };
+            Ok(Box::new(GpuBackend::on(device, b.grids, b.params(), options)?))
+        };
+        println!("{} kernel against the CPU reference ({scale:?}):", kernel.name());
+        let start = std::time::Instant::now();
+        let results = all(&reference, &other, scale, slow && kernel == GpuKernel::Workgroup, |r| {
+            println!("  {} ({:.1} s)", r.line(), start.elapsed().as_secs_f64());
+        })?;
+        failures.extend(
+            results.iter().filter_map(|r| r.failure.as_ref().map(|f| format!("{} kernel: {f}", kernel.name()))),
+        );
+    }
+    Ok(failures)
+}
+
+/// Prints the adapter wgpu picks (name, type, graphics API), its driver and features; an
+/// error when there is none.
+pub fn print_adapter() -> Result<wgpu::AdapterInfo> {
+    let adapter = gpu::adapter()?;
+    let info = adapter.get_info();
+    println!("adapter: {} ({:?}, {:?})", info.name, info.device_type, info.backend);
+    println!("driver: {} {} (vendor {:#06x}, device {:#06x})", info.driver, info.driver_info, info.vendor, info.device);
+    println!("features: {:?}", adapter.features());
+    Ok(info)
+}
