@@ -6,7 +6,7 @@
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::run_dir::files::{self, CONFIG, CURVES, SHARD, SUMMARY};
+use crate::run_dir::files::{self, CONFIG, CURVES, CURVES_GZ, SHARD, SUMMARY};
 use crate::run_dir::summary::{common_reach, groups};
 use crate::run_dir::{Curves, CurvesWriter, Row, Summary};
 use std::collections::HashSet;
@@ -44,7 +44,7 @@ fn read_input(dir: &Path) -> Result<(Input, Config)> {
     let config = files::read_config(dir)?.ok_or_else(|| {
         merge_error(format!("{} has no config.toml (a merged directory? merge the runs it came from)", dir.display()))
     })?;
-    let curves = Curves::read(&dir.join(CURVES))?;
+    let curves = Curves::read(&files::curves_in(dir))?;
     Ok((Input { dir: dir.to_path_buf(), summary, curves }, config))
 }
 
@@ -177,7 +177,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
 fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for dir in dirs {
-        let is_run = [SUMMARY, CURVES, CONFIG, SHARD].iter().any(|f| dir.join(f).exists());
+        let is_run = [SUMMARY, CURVES, CURVES_GZ, CONFIG, SHARD].iter().any(|f| dir.join(f).exists());
         if is_run {
             out.push(dir.clone());
             continue;

@@ -139,7 +139,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let dir = &opts.out;
     let path = dir.join(CHECKPOINT);
     // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
-    if !path.exists() && dir.join(CURVES).exists() {
+    if !path.exists() && crate::run_dir::files::curves_in(dir).exists() {
         return Err(RunDirError::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() }.into());
     }
     let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);

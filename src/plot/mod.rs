@@ -6,7 +6,6 @@
 use crate::config::Condition;
 use crate::error::{Error, Result};
 use crate::metrics::{mean, BlockRow};
-use crate::run_dir::files::CURVES;
 use crate::run_dir::{Curves, WorldCurve};
 
 mod draw;
@@ -24,7 +23,7 @@ pub const STACKED_SIZE: (u32, u32) = (960, 860);
 
 /// Draws every figure the run has data for into `out` and returns the files written.
 pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
-    let curves = Curves::read(&run_dir.join(CURVES))?;
+    let curves = Curves::read(&crate::run_dir::files::curves_in(run_dir))?;
     std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
     let groups = groups(&curves);
     let mut points: Vec<&[f64]> = groups.iter().map(|g| g.axes.as_slice()).collect();

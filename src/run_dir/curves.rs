@@ -1,7 +1,8 @@
 //! A run's `curves.csv`: one row per world per test block, written block by block as blocks
 //! end (flushed, so a crash loses nothing written) and read back by `plot`, `merge` and
 //! `resume`. Columns: `COLUMNS`, then one per sweep axis. Percentages have 2 decimals, mean
-//! reinforcements 6, sweep values their shortest decimal.
+//! reinforcements 6, sweep values their shortest decimal. Committed runs keep it gzipped
+//! (`curves.csv.gz`): the reader takes either, and `resume` unpacks a gzipped one first.
 
 use crate::batch::Batch;
 use crate::config::Condition;
@@ -31,6 +32,7 @@ impl CurvesWriter {
     /// Reopens a run's curves.csv to append after its first `bytes` bytes (a checkpoint's
     /// count), dropping rows written after that checkpoint.
     pub fn append(path: &Path, bytes: u64) -> Result<CurvesWriter> {
+        unpack_gz(path)?;
         let file = fs::OpenOptions::new()
             .write(true)
             .open(path)
@@ -162,8 +164,34 @@ impl Curves {
     }
 }
 
+/// Where `path` is missing and `path.gz` exists (a committed run continued), writes the
+/// unpacked text to `path` and removes `path.gz`, so that the run appends to it.
+fn unpack_gz(path: &Path) -> Result<()> {
+    let gz = path.with_extension("csv.gz");
+    if path.exists() || !gz.exists() {
+        return Ok(());
+    }
+    let text = read_text(&gz)?;
+    fs::write(path, text).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
+    fs::remove_file(&gz).map_err(|source| Error::Write { path: gz, source })
+}
+
+/// The text of a curves file, gunzipped where it starts with gzip's magic bytes.
+fn read_text(path: &Path) -> Result<String> {
+    let err = |source| Error::Read { path: path.to_path_buf(), source };
+    let bytes = fs::read(path).map_err(err)?;
+    if bytes.starts_with(&[0x1f, 0x8b]) {
+        use std::io::Read;
+        let mut text = String::new();
+        flate2::read::MultiGzDecoder::new(&bytes[..]).read_to_string(&mut text).map_err(err)?;
+        Ok(text)
+    } else {
+        String::from_utf8(bytes).map_err(|e| err(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
+    }
+}
+
 fn read_curves(path: &Path) -> Result<Curves> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+    let text = read_text(path)?;
     let bad = |line: u64, message: String| RunDirError::Curves { path: path.to_path_buf(), line, message }.into();
     // Rows are appended as blocks end: text after the last newline is a row not yet complete.
     let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
@@ -310,5 +338,41 @@ mod tests {
         w.write_rows(&c.rows()).unwrap();
         drop(w);
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+    }
+}
+
+#[cfg(test)]
+mod gz_tests {
+    use super::testing::{row, HEADER};
+    use super::*;
+    use std::io::Write;
+
+    fn gzip(text: &str) -> Vec<u8> {
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        e.write_all(text.as_bytes()).unwrap();
+        e.finish().unwrap()
+    }
+
+    #[test]
+    fn reads_a_gzipped_curves_file_as_the_plain_one() {
+        let text = format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 12.0), row(1, "extrinsic", 1, 500, 0.0));
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("curves.csv.gz"), gzip(&text)).unwrap();
+        assert_eq!(crate::run_dir::files::curves_in(dir.path()), dir.path().join("curves.csv.gz"));
+        let gz = Curves::read(&dir.path().join("curves.csv.gz")).unwrap();
+        std::fs::write(dir.path().join("curves.csv"), &text).unwrap();
+        assert_eq!(crate::run_dir::files::curves_in(dir.path()), dir.path().join("curves.csv"));
+        assert_eq!(gz, Curves::read(&dir.path().join("curves.csv")).unwrap());
+    }
+
+    #[test]
+    fn appending_to_a_gzipped_run_unpacks_it_first() {
+        let text = format!("{HEADER}\n{}", row(0, "intrinsic", 1, 500, 12.0));
+        let dir = tempfile::tempdir().unwrap();
+        let (plain, gz) = (dir.path().join("curves.csv"), dir.path().join("curves.csv.gz"));
+        std::fs::write(&gz, gzip(&text)).unwrap();
+        drop(CurvesWriter::append(&plain, text.len() as u64).unwrap());
+        assert!(!gz.exists());
+        assert_eq!(std::fs::read_to_string(&plain).unwrap(), text);
     }
 }

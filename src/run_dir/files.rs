@@ -12,6 +12,8 @@ pub const COMMAND: &str = "COMMAND";
 pub const CONFIG: &str = "config.toml";
 /// One row per world per test block (`curves`).
 pub const CURVES: &str = "curves.csv";
+/// The same, gzipped: how committed runs keep it (`curves_in` finds either).
+pub const CURVES_GZ: &str = "curves.csv.gz";
 /// Final performance per world and group (`summary`).
 pub const SUMMARY: &str = "summary.json";
 /// States and weights to continue from (`checkpoint`).
@@ -155,6 +157,18 @@ pub fn read_config(dir: &Path) -> Result<Option<Config>> {
     }
     let text = fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
     Config::layered(Some((&text, &path.display().to_string())), &[]).map(Some)
+}
+
+/// A run directory's curves: `curves.csv`, else `curves.csv.gz` where only that exists (a
+/// committed run), else the path `curves.csv` would have.
+pub fn curves_in(dir: &Path) -> PathBuf {
+    let plain = dir.join(CURVES);
+    let gz = dir.join(CURVES_GZ);
+    if !plain.exists() && gz.exists() {
+        gz
+    } else {
+        plain
+    }
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 //! `report` and `merge`.
 
 use super::checkpoint::Checkpoint;
-use super::files::{self, CURVES, SUMMARY};
+use super::files::{self, SUMMARY};
 use crate::batch::Batch;
 use crate::config::Condition;
 use crate::error::{ConfigError, Error, Result, RunDirError};
@@ -70,7 +70,7 @@ impl Summary {
     /// Reads `dir`'s summary.json; a run without one but with curves is unfinished.
     pub fn load(dir: &Path) -> Result<Summary> {
         let path = dir.join(SUMMARY);
-        if !path.exists() && dir.join(CURVES).exists() {
+        if !path.exists() && crate::run_dir::files::curves_in(dir).exists() {
             return Err(RunDirError::Unfinished { dir: dir.to_path_buf() }.into());
         }
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
