@@ -110,55 +110,93 @@ fn ulps(a: f32, b: f32) -> u32 {
     (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs() as u32
 }
 
-/// Largest ulp distance per output column, and how many outputs differ at all.
-fn compare(got: &[u32], want: &[[f32; 4]]) -> ([u32; 4], usize) {
-    let mut worst = [0u32; 4];
-    let mut differ = 0;
-    for (i, w) in want.iter().enumerate() {
-        for c in 0..4 {
-            let u = ulps(f32::from_bits(got[4 * i + c]), w[c]);
-            worst[c] = worst[c].max(u);
-            differ += (u > 0) as usize;
-        }
-    }
-    (worst, differ)
-}
-
 fn xs(lo: f32, hi: f32, n: usize) -> Vec<f32> {
     (0..n).map(|k| lo + (hi - lo) * k as f32 / (n - 1) as f32).collect()
 }
 
+/// Bounds from the precision Vulkan requires of a conformant device (the SPIR-V precision
+/// table of the Vulkan specification), not from one device: `exp(x)` within 3 + 2|x| ulp,
+/// `x / y` within 2.5 ulp, `sin` and `cos` within an absolute 2^-11 on [-pi, pi] (and nothing
+/// promised outside it), `+`, `-` and `*` correctly rounded, and any `a * b + c` fused or not.
+mod vulkan {
+    /// ulp of relative error, with a factor 2 for the spread between the relative size of an
+    /// ulp and the ulp count of a value.
+    pub fn sigmoid_ulps(t: f32) -> u32 {
+        // exp(-t): 3 + 2|t|, carried to 1 / (1 + e) at most as it is; 1 + e: 1; the division:
+        // 2.5; the argument `0.4 x + 5` fused or not: |t| more (d sigmoid / dt = s (1 - s)).
+        (2.0 * (3.0 + 2.0 * t.abs() + 1.0 + 2.5 + t.abs() + 1.0)).ceil() as u32
+    }
+
+    /// Relative error of u = (x - lo) / h, h = (hi - lo) / top: two divisions of 2.5 ulp
+    /// each and the roundings around them, 6 ulp of u.
+    pub const DIM_U_ULPS: f32 = 6.0;
+
+    /// Hand position error in units: each of sin and cos within 2^-11, times the segment
+    /// lengths, on both coordinates; plus a float rounding of the sum.
+    pub fn hand_units(upper_arm: f32, forearm: f32) -> f32 {
+        (upper_arm + forearm) * 2f32.powi(-11) + 1e-5
+    }
+}
+
 #[test]
-fn codes_and_activations_agree_to_a_few_ulps() {
-    let Some(d) = device("codes_and_activations_agree_to_a_few_ulps") else { return };
+fn codes_and_activations_agree_within_the_precision_vulkan_requires() {
+    let Some(d) = device("codes_and_activations_agree_within_the_precision_vulkan_requires") else { return };
     let all = gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, gpu::WORKGROUP_SIZE);
     // rbf::exp2 over the code's range, sigmoid over the read-outs' range.
     let x = xs(-60.0, 40.0, 20_001);
     let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;");
-    let want: Vec<[f32; 4]> = x.iter().map(|&x| [rbf::exp2(x), agent::sigmoid(x * 0.4 + 5.0), 0.0, 0.0]).collect();
-    let (worst, differ) = compare(&got, &want);
-    eprintln!(
-        "rbf::exp2: worst {} ulp; sigmoid: worst {} ulp; {differ} of {} values differ",
-        worst[0],
-        worst[1],
-        2 * x.len()
-    );
-    // rbf::exp2 is the same arithmetic on both sides; sigmoid uses each side's own exp.
-    assert!(worst[0] <= 2 && worst[1] <= 32, "rbf::exp2 {} ulp, sigmoid {} ulp", worst[0], worst[1]);
-
-    // Codes of a retina position on the 35-value predictor grid: same window, close factors.
-    let x = xs(-8.0, 8.0, 4_001);
-    let got = kernel(&d, &all, &plain(&x, "array<f32>"), "let c = dim(x, -7.0, 7.0, 35u); out[4u * i] = c.start; out[4u * i + 1u] = bitcast<u32>(c.f[0]); out[4u * i + 2u] = bitcast<u32>(c.f[2]); out[4u * i + 3u] = bitcast<u32>(c.f[4]);");
-    let mut worst = 0;
+    let (mut worst, mut worst_vs_bound) = ([0u32; 2], [0f32; 2]);
     for (i, &x) in x.iter().enumerate() {
-        let c = rbf::dim(x, -7.0, 7.0, 35);
-        assert_eq!(got[4 * i], c.start, "window of {x}");
-        for (k, j) in [(1, 0), (2, 2), (3, 4)] {
-            worst = worst.max(ulps(f32::from_bits(got[4 * i + k]), c.f[j]));
+        let t = x * 0.4 + 5.0;
+        // rbf::exp2 is the same arithmetic on both sides, a polynomial of degree 6 by Horner's
+        // rule and a scaling by a power of 2: each of its six multiply-adds fused or not moves
+        // it by at most an ulp.
+        for (k, (want, bound)) in
+            [(rbf::exp2(x), 8), (agent::sigmoid(t), vulkan::sigmoid_ulps(t))].into_iter().enumerate()
+        {
+            let u = ulps(f32::from_bits(got[4 * i + k]), want);
+            worst[k] = worst[k].max(u);
+            worst_vs_bound[k] = worst_vs_bound[k].max(u as f32 / bound as f32);
+            assert!(u <= bound, "x = {x}: {} ulp over a bound of {bound} ({})", u, ["rbf::exp2", "sigmoid"][k]);
         }
     }
-    eprintln!("dim: worst factor {worst} ulp");
-    assert!(worst <= 8, "dim factors {worst} ulp apart");
+    eprintln!(
+        "rbf::exp2: worst {} ulp ({:.2} of its bound); sigmoid: worst {} ulp ({:.2} of its bound)",
+        worst[0], worst_vs_bound[0], worst[1], worst_vs_bound[1]
+    );
+
+    // Codes of a retina position on the 35-value predictor grid: the same window except where
+    // u lies within the divisions' error of a window boundary, factors within what that error
+    // of u moves them: f_i = 2^(-4 z_i^2), so d f_i / f_i = 8 ln 2 |z_i| du, plus a few ulp
+    // for rbf::exp2 and the recurrence of the factors.
+    let (lo, hi, n) = (-7.0f32, 7.0f32, 35u32);
+    let x = xs(-8.0, 8.0, 4_001);
+    let got = kernel(&d, &all, &plain(&x, "array<f32>"), "let c = dim(x, -7.0, 7.0, 35u); out[4u * i] = c.start; out[4u * i + 1u] = bitcast<u32>(c.f[0]); out[4u * i + 2u] = bitcast<u32>(c.f[2]); out[4u * i + 3u] = bitcast<u32>(c.f[4]);");
+    let (mut worst, mut worst_vs_bound, mut at_boundary) = (0, 0f32, 0);
+    let top = (n - 1) as f32;
+    for (i, &x) in x.iter().enumerate() {
+        let c = rbf::dim(x, lo, hi, n);
+        let u = ((x - lo) / ((hi - lo) / top)).clamp(0.0, top);
+        let du = vulkan::DIM_U_ULPS * u.abs() * f32::EPSILON;
+        let boundary = u + 0.5 - 2.0;
+        if (boundary - boundary.round()).abs() <= du && (1.0..(n - 5) as f32).contains(&boundary.round()) {
+            at_boundary += 1;
+            continue;
+        }
+        assert_eq!(got[4 * i], c.start, "window of {x}");
+        for (k, j) in [(1, 0), (2, 2), (3, 4)] {
+            let z = (u - (c.start + j as u32) as f32).abs();
+            let bound = 8.0 + 2.0 * 8.0 * std::f32::consts::LN_2 * z * du / f32::EPSILON;
+            let e = ulps(f32::from_bits(got[4 * i + k]), c.f[j]);
+            worst = worst.max(e);
+            worst_vs_bound = worst_vs_bound.max(e as f32 / bound);
+            assert!(e as f32 <= bound, "x = {x}, factor {j}: {e} ulp over a bound of {bound}");
+        }
+    }
+    eprintln!(
+        "dim: worst factor {worst} ulp ({worst_vs_bound:.3} of its bound); {at_boundary} inputs at a window boundary"
+    );
+    assert!(at_boundary * 100 <= x.len(), "at most 1% of the inputs lie at a boundary");
 
     // The hand for joint angles over their range: cos/sin are the GPU's own.
     let w = Config::paper().world;
@@ -182,7 +220,173 @@ fn codes_and_activations_agree_to_a_few_ulps() {
             worst = worst.max((f32::from_bits(got[4 * i + k]) - want).abs());
         }
     }
-    eprintln!("hand_position: worst {worst:e} units");
-    // A millionth of a unit: far below the 0.01-unit scale of the overlap tests' margins.
-    assert!(worst < 1e-5, "hand position {worst} apart");
+    let bound = vulkan::hand_units(w.upper_arm, w.forearm);
+    eprintln!("hand_position: worst {worst:e} units, bound {bound:e}");
+    // Vulkan bounds sin and cos on [-pi, pi] only; the elbow's angle (j0 + j1) reaches 2 pi,
+    // where a device's own error is not bounded by the spec. 2^-11 of the 8-unit arm, 4e-3
+    // units, is still below the 0.01-unit scale of the overlap tests' margins.
+    assert!(worst <= bound, "hand position {worst} apart, over {bound}");
+}
+
+/// Does the driver contract `a * b + c` into a fused multiply-add? naga marks no SPIR-V
+/// operation `NoContraction`, so a driver may. On inputs where the fused and the unfused
+/// results differ, counts which one the device returns for `a * b + c` written as one
+/// expression, and for WGSL's explicit `fma`; and, for `uniform_in`, on how many words the two
+/// roundings differ at all (the bit-identity test above passes only where the driver does not
+/// fuse it). Asserts only that every result is one of the two roundings: GLSL.std.450 lets even
+/// an explicit `Fma` be computed as a product and a sum, so neither way is promised. Prints
+/// the counts (docs/gpu.md, "Fused multiply-add", quotes them for llvmpipe).
+#[test]
+fn reports_whether_the_driver_fuses_multiply_add() {
+    let Some(d) = device("reports_whether_the_driver_fuses_multiply_add") else { return };
+    let mut triples: Vec<[f32; 4]> = Vec::new();
+    let mut k = 0u32;
+    while triples.len() < 4096 {
+        let w = rng::draw(777, 0, k, 0);
+        k += 1;
+        let (a, b, c) = (rng::uniform(w[0], -4.0, 4.0), rng::uniform(w[1], -4.0, 4.0), rng::uniform(w[2], -4.0, 4.0));
+        if a * b + c != a.mul_add(b, c) {
+            triples.push([a, b, c, 0.0]);
+        }
+    }
+    let got = kernel(
+        &d,
+        &rng_only(),
+        &plain(&triples, "array<vec4<f32>>"),
+        "out[4u * i] = bitcast<u32>(x.x * x.y + x.z); out[4u * i + 1u] = bitcast<u32>(fma(x.x, x.y, x.z)); \
+         out[4u * i + 2u] = bitcast<u32>(uniform_in(bitcast<u32>(x.x), -3.5, 3.5)); out[4u * i + 3u] = 0u;",
+    );
+    let (mut plain_fused, mut fma_fused, mut uniform_fused) = (0, 0, 0);
+    for (i, t) in triples.iter().enumerate() {
+        let (unfused, fused) = (t[0] * t[1] + t[2], t[0].mul_add(t[1], t[2]));
+        for col in [0, 1] {
+            let g = f32::from_bits(got[4 * i + col]);
+            assert!(g == unfused || g == fused, "{t:?}: {g} is neither {unfused} nor {fused}");
+        }
+        plain_fused += (f32::from_bits(got[4 * i]) == fused) as usize;
+        fma_fused += (f32::from_bits(got[4 * i + 1]) == fused) as usize;
+        let w = t[0].to_bits();
+        let u = rng::unit(w);
+        let fused_u = (3.5f32 - -3.5).mul_add(u, -3.5);
+        uniform_fused += (f32::from_bits(got[4 * i + 2]) == fused_u && fused_u != rng::uniform(w, -3.5, 3.5)) as usize;
+    }
+    let words = keys();
+    let differ =
+        words.iter().filter(|k| rng::uniform(k[1], -3.5, 3.5) != (7.0f32).mul_add(rng::unit(k[1]), -3.5)).count();
+    eprintln!(
+        "{}: `a * b + c` fused in {plain_fused} of {n}, `fma` in {fma_fused} of {n} (inputs where the roundings differ); \
+         `uniform_in` fused in {uniform_fused} of {n}; its fused and unfused roundings differ in {differ} of {} words",
+        d.describe(),
+        words.len(),
+        n = triples.len()
+    );
+}
+
+/// `uniform_in` bit for bit over 2^18 words for each range the model draws from (the table,
+/// the joints, the noises, the initial weights) and a few others: its product is rounded from
+/// integers (`times_unit` in shaders/rng.wgsl), so this holds whether or not the driver fuses.
+#[test]
+fn uniform_in_is_exact_over_the_models_ranges() {
+    let Some(d) = device("uniform_in_is_exact_over_the_models_ranges") else { return };
+    let c = Config::paper();
+    let (w, a) = (&c.world, &c.agent);
+    let ranges: Vec<(f32, f32)> = vec![
+        (w.table_x_min, w.table_x_max),
+        (w.table_y_min, w.table_y_max),
+        (w.joint_min, w.joint_max),
+        (-a.eye_noise, a.eye_noise),
+        (-a.arm_noise, a.arm_noise),
+        (-a.grasp_noise, a.grasp_noise),
+        (-0.05, 0.05),
+        (0.0, 0.0),
+        (-0.0, 0.0),
+        (1.0, 1.0e-3),
+        (-1.0e6, 3.0e7),
+        (-3.5, 3.5),
+    ];
+    let n = 1usize << 18;
+    let words: Vec<u32> = (0..n as u32)
+        .map(|i| match i % 4 {
+            0 => i << 8,
+            1 => (i << 14) | (i >> 4),
+            2 => u32::MAX - i,
+            _ => rng::draw(99, 1, i, 2)[0],
+        })
+        .collect();
+    for (lo, hi) in ranges {
+        let body = format!(
+            "out[4u * i] = bitcast<u32>(uniform_in(x, {lo:?}, {hi:?})); out[4u * i + 1u] = 0u; out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;"
+        );
+        let got = kernel(&d, &rng_only(), &plain(&words, "array<u32>"), &body);
+        let bad = words.iter().enumerate().filter(|&(i, &w)| got[4 * i] != rng::uniform(w, lo, hi).to_bits()).count();
+        let first = words.iter().enumerate().find(|&(i, &w)| got[4 * i] != rng::uniform(w, lo, hi).to_bits());
+        assert_eq!(bad, 0, "[{lo}, {hi}): {bad} of {n} words differ, e.g. {first:?}");
+    }
+}
+
+/// `times_unit` of shaders/rng.wgsl, line for line in Rust: integer operations only, so it
+/// rounds as it does on any device.
+fn times_unit(d: f32, word: u32) -> f32 {
+    let m = word >> 8;
+    let bits = d.to_bits();
+    let sign = bits & 0x8000_0000;
+    let e = (bits >> 23) & 0xff;
+    if m == 0 || (bits & 0x7fff_ffff) == 0 {
+        return f32::from_bits(sign);
+    }
+    if e == 0 || e == 0xff {
+        return d * rng::unit(word);
+    }
+    let md = (bits & 0x7f_ffff) | 0x80_0000;
+    let (a0, a1, b0, b1) = (md & 0xffff, md >> 16, m & 0xffff, m >> 16);
+    let p00 = a0 * b0;
+    let mid = a0 * b1 + a1 * b0;
+    let lo = p00.wrapping_add(mid << 16);
+    let hi = a1 * b1 + (mid >> 16) + (lo < p00) as u32;
+    let top = if hi != 0 { 63 - hi.leading_zeros() } else { 31 - lo.leading_zeros() };
+    let mut s = top - 23;
+    let mut mant = lo;
+    if s > 0 {
+        mant = (lo >> s) | hi.checked_shl(32 - s).unwrap_or(0);
+        let rest = lo & ((1 << s) - 1);
+        let half = 1 << (s - 1);
+        if rest > half || (rest == half && mant & 1 == 1) {
+            mant += 1;
+            if mant == 0x100_0000 {
+                mant = 0x80_0000;
+                s += 1;
+            }
+        }
+    }
+    let biased = (s + e) as i32 - 24;
+    if biased <= 0 {
+        return d * rng::unit(word);
+    }
+    f32::from_bits(sign | ((biased as u32) << 23) | (mant & 0x7f_ffff))
+}
+
+/// The integer rounding of `times_unit` equals the f32 product `d * unit(word)` for every one
+/// of the 2^24 values a word gives and each range width the model draws from (no GPU needed).
+#[test]
+fn times_unit_rounds_as_the_float_product_for_every_word() {
+    let c = Config::paper();
+    let (w, a) = (&c.world, &c.agent);
+    let widths = [
+        w.table_x_max - w.table_x_min,
+        w.table_y_max - w.table_y_min,
+        w.joint_max - w.joint_min,
+        2.0 * a.eye_noise,
+        2.0 * a.arm_noise,
+        2.0 * a.grasp_noise,
+        0.1,
+        -7.0,
+        1.0,
+        3.0e7,
+        1.0e-30,
+    ];
+    for d in widths {
+        let bad =
+            (0..1u32 << 24).filter(|&m| times_unit(d, m << 8).to_bits() != (d * rng::unit(m << 8)).to_bits()).count();
+        assert_eq!(bad, 0, "width {d}: {bad} words round otherwise");
+    }
 }
