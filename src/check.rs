@@ -84,7 +84,7 @@ impl CheckResult {
             c.worst_world
         );
         if let Some(v) = self.worst_curve_vs_bound {
-            s.push_str(&format!("; worst curve difference {v:.3} of its bound"));
+            s.push_str(&format!("; worst curve difference {v:.3} of its bound (over this many trials worlds may diverge and weights are not judged)"));
         }
         match &self.failure {
             None => s.push_str(": ok"),

@@ -2,6 +2,7 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod gpu_like;
 
 use crate::model::agent::Grids;
 use crate::model::simd::Isa;

@@ -1,0 +1,39 @@
+//! The tolerances of `cumulearn check` against deliberately perturbed arithmetic, not only
+//! against one device: every check between the plain CPU reference and the CPU reference with
+//! GPU-like arithmetic (`backend::gpu_like`: fused multiply-adds in the row loops, the
+//! carried state moved within Vulkan's precision after every step). No GPU needed.
+
+use cumulearn::backend::cpu::CpuBackend;
+use cumulearn::backend::gpu_like::GpuLikeCpuBackend;
+use cumulearn::backend::Backend;
+use cumulearn::batch::Batch;
+use cumulearn::check::{self, Scale};
+
+fn plain(b: &Batch) -> cumulearn::Result<Box<dyn Backend>> {
+    Ok(Box::new(CpuBackend::new(b.grids, b.params())))
+}
+
+fn gpu_like(b: &Batch) -> cumulearn::Result<Box<dyn Backend>> {
+    Ok(Box::new(GpuLikeCpuBackend::new(b.grids, b.params())))
+}
+
+#[test]
+fn every_check_passes_between_gpu_like_and_plain_arithmetic() {
+    let results = check::all(&plain, &gpu_like, Scale::Full, false, |r| eprintln!("{}", r.line())).unwrap();
+    let failed: Vec<String> = results.iter().filter_map(|r| r.failure.clone()).collect();
+    assert!(failed.is_empty(), "{failed:#?}");
+}
+
+/// The perturbation is real: the two runs differ (else the test above proves nothing).
+#[test]
+fn gpu_like_arithmetic_changes_the_weights() {
+    let batch = check::varied_worlds(8).unwrap();
+    let spec = cumulearn::records::BlockSpec { train_target: 3, test_trials: 1 };
+    let (mut a, mut b) = (plain(&batch).unwrap(), gpu_like(&batch).unwrap());
+    a.run_block(spec).unwrap();
+    b.run_block(spec).unwrap();
+    let (wa, wb) = (a.weights().unwrap(), b.weights().unwrap());
+    let differ = wa.iter().zip(&wb).filter(|(x, y)| x != y).count();
+    eprintln!("{differ} of {} weights differ after 4 trials", wa.len());
+    assert!(differ > 0);
+}
