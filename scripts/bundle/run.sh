@@ -79,6 +79,15 @@ done
 
 bin="$tmp/cumulearn"
 gzip -dc "$here/cumulearn.gz" >"$bin" && chmod +x "$bin" || { say "cannot unpack the binary"; cp "$log" "$out/run.log"; exit 1; }
+if ! "$bin" --version >>"$log" 2>&1; then
+    # /tmp mounted noexec: the binary and the loader go to OUTDIR/.work instead (removed at
+    # the end).
+    say "cannot run $bin (/tmp noexec?): working in $out/.work"
+    mkdir -p "$out/.work" && mv "$bin" "$log" "$out/.work/" && rm -rf "$tmp"
+    tmp="$out/.work" bin="$out/.work/cumulearn" log="$out/.work/run.log"
+    export TMPDIR="$tmp"
+    "$bin" --version >>"$log" 2>&1 || { say "cannot run the binary"; cp "$log" "$out/run.log"; exit 1; }
+fi
 ldd "$bin" >>"$log" 2>&1
 
 # The loader: the system's, else the carried packages, unpacked.
