@@ -4,7 +4,7 @@
 //! `report` and `merge`.
 
 use super::checkpoint::Checkpoint;
-use super::files::{self, CURVES, SUMMARY};
+use super::files::{self, SUMMARY};
 use crate::backend::BackendId;
 use crate::batch::Batch;
 use crate::config::Condition;
@@ -111,7 +111,7 @@ impl Summary {
     /// Reads `dir`'s summary.json; a run without one but with curves is unfinished.
     pub fn load(dir: &Path) -> Result<Summary> {
         let path = dir.join(SUMMARY);
-        if !path.exists() && dir.join(CURVES).exists() {
+        if !path.exists() && crate::run_dir::files::curves_in(dir).exists() {
             return Err(RunDirError::Unfinished { dir: dir.to_path_buf() }.into());
         }
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
@@ -119,8 +119,9 @@ impl Summary {
             .map_err(|e| ConfigError::Parse { origin: path.display().to_string(), message: e.to_string() })?;
         // Written before the peaks were kept: they come from the curves, which hold the same
         // performance series (rounded to the CSV's digits), and the groups are recounted.
-        if s.per_world.iter().any(|w| w.peak_perf.is_none()) && dir.join(CURVES).exists() {
-            let curves = super::curves::Curves::read(&dir.join(CURVES))?;
+        let curves_path = files::curves_in(dir);
+        if s.per_world.iter().any(|w| w.peak_perf.is_none()) && curves_path.exists() {
+            let curves = super::curves::Curves::read(&curves_path)?;
             for w in &mut s.per_world {
                 if let Some(c) = curves.worlds.iter().find(|c| c.world == w.world) {
                     let perf: Vec<f64> = c.rows.iter().map(|r| r.perf).collect();
