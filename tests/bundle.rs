@@ -73,9 +73,9 @@ fn the_bundle_runs_without_cargo_and_writes_a_row_per_phase() {
     let log = std::fs::read_to_string(out.join(format!("{gpu}.log"))).unwrap();
     assert!(log.contains("check passed") && log.contains("short_block") && log.contains("curves"), "{log}");
     let csv = std::fs::read_to_string(out.join(csv)).unwrap();
-    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.rsplitn(14, ',').collect()).collect();
-    // Columns from the end (the backend's name may hold commas): n_worlds is the 12th.
-    let has = |backend: &str, n: &str| rows.iter().any(|r| r[11] == n && r[13].contains(backend));
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.rsplitn(15, ',').collect()).collect();
+    // Columns from the end (the backend's name may hold commas): n_worlds is the 13th.
+    let has = |backend: &str, n: &str| rows.iter().any(|r| r[12] == n && r[14].contains(backend));
     assert!(has("cpu", "64") && has("gpu", "64"), "phase 1 (CPU beside the kernel at 64 worlds):\n{csv}");
     assert!(has("gpu", "30"), "phase 2 (latency at 30 worlds):\n{csv}");
     assert!(has("gpu", "96"), "phase 3 (throughput):\n{csv}");
