@@ -44,6 +44,7 @@ pub const NOT_MIRRORED: &[(&str, &str)] = &[
     ("mod.rs", "the module list, not a model file"),
     ("kernel.rs", "the CPU's row loops of rbf per instruction set, which rbf.wgsl runs as plain loops"),
     ("simd.rs", "the CPU step compiled once per instruction set, which the GPU does not choose"),
+    ("fpu.rs", "the CPU's floating-point control word; a shader cannot set its device's subnormal mode"),
 ];
 
 /// Invocations per workgroup on a GPU. On a CPU adapter (llvmpipe) each workgroup runs on one
