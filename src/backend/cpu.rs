@@ -5,7 +5,7 @@
 
 use super::Backend;
 use crate::model::simd::Isa;
-use crate::model::step;
+use crate::model::step::{self, Block, WorldBlock};
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
 use crate::Result;
 use rayon::prelude::*;
@@ -60,7 +60,7 @@ impl Backend for CpuBackend {
             .zip(self.weights.par_chunks_mut(n))
             .zip(metrics.par_iter_mut())
             .with_max_len(1)
-            .for_each(|(((p, s), w), m)| isa.run_block(p, &g, &spec, s, w, m));
+            .for_each(|(((p, s), w), m)| isa.run_block(WorldBlock { at: Block { p, g: &g, spec: &spec }, s, w, m }));
         Ok(metrics)
     }
 

@@ -7,8 +7,7 @@
 //! nor reorders float arithmetic. `tests/suite/simd.rs` checks every path the machine has against
 //! `Portable`, weight for weight, bit for bit.
 
-use super::step;
-use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
+use super::step::{self, WorldBlock};
 
 /// Set to an instruction set's name (`portable`, `avx2`, `avx512`) to use it instead of the
 /// fastest one the machine has; `portable` is the reference build every path must equal.
@@ -77,24 +76,16 @@ impl Isa {
     }
 
     /// `step::run_block` in this instruction set's copy.
-    pub fn run_block(
-        self,
-        p: &Params,
-        g: &Grids,
-        spec: &BlockSpec,
-        s: &mut WorldState,
-        w: &mut [f32],
-        m: &mut BlockMetrics,
-    ) {
+    pub fn run_block(self, world: WorldBlock) {
         assert!(self.available(), "{} is not available on this machine", self.name());
         match self {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the machine has the features (checked above).
-            Isa::Avx2 => unsafe { x86::run_block_avx2(p, g, spec, s, w, m) },
+            Isa::Avx2 => unsafe { x86::run_block_avx2(world) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
-            Isa::Avx512 => unsafe { x86::run_block_avx512(p, g, spec, s, w, m) },
-            _ => step::run_block(p, g, spec, s, w, m),
+            Isa::Avx512 => unsafe { x86::run_block_avx512(world) },
+            _ => step::run_block(world),
         }
     }
 }
@@ -107,26 +98,12 @@ mod x86 {
     // Rust counts "fma" as part of "avx512f"; that changes no result, since the compiler only
     // emits a fused multiply-add where the source calls `mul_add`, and the step never does.
     #[target_feature(enable = "avx2")]
-    pub fn run_block_avx2(
-        p: &Params,
-        g: &Grids,
-        spec: &BlockSpec,
-        s: &mut WorldState,
-        w: &mut [f32],
-        m: &mut BlockMetrics,
-    ) {
-        step::run_block_with(Avx2::new(), p, g, spec, s, w, m)
+    pub fn run_block_avx2(world: WorldBlock) {
+        step::run_block_with(Avx2::new(), world)
     }
 
     #[target_feature(enable = "avx512f,avx512vl")]
-    pub fn run_block_avx512(
-        p: &Params,
-        g: &Grids,
-        spec: &BlockSpec,
-        s: &mut WorldState,
-        w: &mut [f32],
-        m: &mut BlockMetrics,
-    ) {
-        step::run_block_with(Avx512::new(), p, g, spec, s, w, m)
+    pub fn run_block_avx512(world: WorldBlock) {
+        step::run_block_with(Avx512::new(), world)
     }
 }

@@ -88,57 +88,58 @@ impl PrevWindows {
     }
 }
 
+/// What every step of a world's block reads: the world's parameters, the batch's grids and
+/// the block's protocol.
+#[derive(Clone, Copy, Debug)]
+pub struct Block<'a> {
+    pub p: &'a Params,
+    pub g: &'a Grids,
+    pub spec: &'a BlockSpec,
+}
+
+/// One world through a block: what it reads, and its state, weights and metrics, which the
+/// block changes.
+pub struct WorldBlock<'a> {
+    pub at: Block<'a>,
+    pub s: &'a mut WorldState,
+    pub w: &'a mut [f32],
+    pub m: &'a mut BlockMetrics,
+}
+
 /// Runs one world until it has done `spec`'s block (training up to `spec.train_target`
 /// trials, then `spec.test_trials` test trials), adding what it measured to `m`.
-pub fn run_block(p: &Params, g: &Grids, spec: &BlockSpec, s: &mut WorldState, w: &mut [f32], m: &mut BlockMetrics) {
-    run_block_with(Portable, p, g, spec, s, w, m)
+pub fn run_block(world: WorldBlock) {
+    run_block_with(Portable, world)
 }
 
 /// `run_block` with the row loops of `kernel` (`simd::Isa::run_block` picks it).
 #[inline(always)]
-pub fn run_block_with<K: Kernel>(
-    kernel: K,
-    p: &Params,
-    g: &Grids,
-    spec: &BlockSpec,
-    s: &mut WorldState,
-    w: &mut [f32],
-    m: &mut BlockMetrics,
-) {
+pub fn run_block_with<K: Kernel>(kernel: K, world: WorldBlock) {
+    let WorldBlock { at, s, w, m } = world;
     s.block_done = 0;
-    let mut nets = Nets::split(g, w);
-    let mut prev = PrevWindows::of(p, g, s);
+    let mut nets = Nets::split(at.g, w);
+    let mut prev = PrevWindows::of(at.p, at.g, s);
     while s.block_done == 0 {
-        step_with(kernel, p, g, spec, s, &mut nets, &mut prev, m);
+        step_with(kernel, at, s, &mut nets, &mut prev, m);
     }
 }
 
 /// One step: learns from the transition into the sensed state, then acts.
-pub fn step(
-    p: &Params,
-    g: &Grids,
-    spec: &BlockSpec,
-    s: &mut WorldState,
-    nets: &mut Nets,
-    prev: &mut PrevWindows,
-    m: &mut BlockMetrics,
-) {
-    step_with(Portable, p, g, spec, s, nets, prev, m)
+pub fn step(at: Block, s: &mut WorldState, nets: &mut Nets, prev: &mut PrevWindows, m: &mut BlockMetrics) {
+    step_with(Portable, at, s, nets, prev, m)
 }
 
 /// `step` with the row loops of `kernel`.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn step_with<K: Kernel>(
     kernel: K,
-    p: &Params,
-    g: &Grids,
-    spec: &BlockSpec,
+    at: Block,
     s: &mut WorldState,
     nets: &mut Nets,
     prev: &mut PrevWindows,
     m: &mut BlockMetrics,
 ) {
+    let Block { p, g, spec } = at;
     let wp = &p.world;
     let lp = &p.learning;
     let mut learning = s.phase == PHASE_TRAIN;
@@ -374,7 +375,7 @@ mod tests {
         let mut prev = PrevWindows::of(&p, &c.grids, &s);
         let mut m = BlockMetrics::default();
         while s.phase == PHASE_TRAIN {
-            step(&p, &c.grids, &spec, &mut s, &mut nets, &mut prev, &mut m);
+            step(Block { p: &p, g: &c.grids, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
         }
         assert_eq!((m.train_trials, m.test_steps, s.step), (1, 1, 1));
         assert!(m.train_steps <= p.world.max_steps, "{m:?}");
@@ -412,7 +413,7 @@ mod tests {
         let mut nets = Nets::split(g, w);
         let mut prev = PrevWindows::of(p, g, s);
         let mut m = BlockMetrics::default();
-        step(p, g, &spec, s, &mut nets, &mut prev, &mut m);
+        step(Block { p, g, spec: &spec }, s, &mut nets, &mut prev, &mut m);
         assert_eq!(m.train_steps, 1);
     }
 
@@ -507,7 +508,7 @@ mod tests {
         let mut m = BlockMetrics::default();
         let spec = BlockSpec { train_target: 50, test_trials: 5 };
         for _ in 0..3000 {
-            step(&p, &g, &spec, &mut s, &mut nets, &mut prev, &mut m);
+            step(Block { p: &p, g: &g, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
             if s.has_prev == 1 {
                 assert_eq!(prev, PrevWindows::of(&p, &g, &s));
             }

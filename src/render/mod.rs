@@ -134,7 +134,7 @@ pub fn replay(p: &Params, g: &Grids, state: &WorldState, weights: &[f32], trial:
     let mut prev = PrevWindows::of(p, g, &s);
     let mut frames = vec![frame(p, &s)];
     loop {
-        step::step(p, g, &spec, &mut s, &mut nets, &mut prev, m);
+        step::step(step::Block { p, g, spec: &spec }, &mut s, &mut nets, &mut prev, m);
         if s.block_done == 1 {
             break;
         }

@@ -62,7 +62,7 @@ fn replayed_trials_are_the_trials_the_test_block_ran() {
             if s.phase == PHASE_TEST && s.has_prev == 1 && s.event != EVENT_NONE {
                 ran.push((s.trial, TrialEnd::of(s.event), s.step as usize));
             }
-            step::step(&w.params, &g, &spec, &mut s, &mut nets, &mut prev, &mut m);
+            step::step(step::Block { p: &w.params, g: &g, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
         }
         assert_eq!(m, metrics[i], "stepping by hand is the backend's block");
         // The replay from the state and weights the block left.

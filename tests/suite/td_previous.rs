@@ -29,7 +29,7 @@ fn stored_vs_current(td_previous: TdPrevious) -> f32 {
     let mut prev = PrevWindows::of(&p, &g, &s);
     let mut worst = 0.0f32;
     for _ in 0..400 {
-        step::step(&p, &g, &spec, &mut s, &mut nets, &mut prev, &mut m);
+        step::step(step::Block { p: &p, g: &g, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
         let eo: [f32; EYE_OUT] = eval(nets.eye, g.eye_units(), &prev.eye);
         let ao: [f32; ARM_OUT] = eval(nets.arm, g.arm_units(), &prev.arm);
         worst = worst.max((s.value[0] - eo[2]).abs()).max((s.value[1] - ao[3]).abs());
