@@ -14,7 +14,9 @@
 pub mod backend;
 pub mod batch;
 pub mod bench;
+pub mod check;
 pub mod cli;
+pub mod compare;
 pub mod config;
 pub mod error;
 pub mod experiments;
@@ -31,6 +33,7 @@ pub mod run_dir;
 pub mod shard;
 pub mod signals;
 pub mod slurm;
+pub mod stats;
 #[doc(hidden)]
 pub mod testing;
 pub mod train;

@@ -2,6 +2,7 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod gpu_like;
 
 use crate::error::{LoadError, Result};
 use crate::model::simd::Isa;

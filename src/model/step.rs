@@ -10,6 +10,7 @@
 //! predictors remember, with the updated weights, as if evaluated after the update.
 
 use super::agent::{self, actor_gradient, sigmoid, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
+use super::fpu::Flush;
 use super::kernel::{Kernel, Portable};
 use super::rbf::{eval_with, learn_with, overlap, Window};
 use super::reinforcement::{learning_progress, signal, track_errors};
@@ -115,6 +116,8 @@ pub fn run_block(world: WorldBlock) {
 /// `run_block` with the row loops of `kernel` (`simd::Isa::run_block` picks it).
 #[inline(always)]
 pub fn run_block_with<K: Kernel>(kernel: K, world: WorldBlock) {
+    // Subnormals flushed for the block, in this thread only (`model::fpu`).
+    let _flush = Flush::subnormals();
     let WorldBlock { at, s, w, m } = world;
     s.block_done = 0;
     let mut nets = Nets::split(at.g, w);
@@ -126,6 +129,7 @@ pub fn run_block_with<K: Kernel>(kernel: K, world: WorldBlock) {
 
 /// One step: learns from the transition into the sensed state, then acts.
 pub fn step(at: Block, s: &mut WorldState, nets: &mut Nets, prev: &mut PrevWindows, m: &mut BlockMetrics) {
+    let _flush = Flush::subnormals();
     step_with(Portable, at, s, nets, prev, m)
 }
 
