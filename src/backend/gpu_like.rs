@@ -165,7 +165,7 @@ impl Backend for GpuLikeCpuBackend {
                 let mut nets = Nets::split(&g, w);
                 let mut prev = PrevWindows::of(p, &g, s);
                 while s.block_done == 0 {
-                    step::step_with(Fused, p, &g, &spec, s, &mut nets, &mut prev, m);
+                    step::step_with(Fused, step::Block { p, g: &g, spec: &spec }, s, &mut nets, &mut prev, m);
                     perturb(s, p.seed);
                 }
             });

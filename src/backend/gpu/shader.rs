@@ -42,6 +42,7 @@ pub const STAGES: [Stage; 7] = [
 /// whole model).
 pub const NOT_MIRRORED: &[(&str, &str)] = &[
     ("mod.rs", "the module list, not a model file"),
+    ("fpu.rs", "the CPU's floating-point control (subnormals flushed for a block); a shader sets none"),
     ("kernel.rs", "the CPU's row loops of rbf per instruction set, which rbf.wgsl runs as plain loops"),
     ("simd.rs", "the CPU step compiled once per instruction set, which the GPU does not choose"),
     ("fpu.rs", "the CPU's floating-point control word; a shader cannot set its device's subnormal mode"),
