@@ -9,18 +9,11 @@
 //! exact test on the 2 × 2 table.
 
 use crate::config::Condition;
+pub use crate::error::CompareError;
 use crate::run_dir::{Summary, WorldSummary};
 use crate::stats::{clopper_pearson, fisher_exact, sign_test};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-
-#[derive(Debug, thiserror::Error)]
-pub enum CompareError {
-    #[error("{spec}: {why} (a group is RUN_DIR, RUN_DIR:CONDITION or RUN_DIR:CONDITION,AXIS=VALUE,...)")]
-    BadGroup { spec: String, why: String },
-    #[error("{spec}: no worlds match in {dir} (its groups: {have})")]
-    NoWorlds { spec: String, dir: PathBuf, have: String },
-}
 
 /// A group of a run's worlds: its condition and sweep values where named, every world's
 /// otherwise.

@@ -39,7 +39,7 @@ pub enum Error {
     Slurm(String),
     /// `compare`: a group that does not parse or matches no world.
     #[error(transparent)]
-    Compare(#[from] crate::compare::CompareError),
+    Compare(#[from] CompareError),
 }
 
 /// States and weights that a backend cannot continue from.
@@ -88,3 +88,12 @@ pub enum RunDirError {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// `compare`: a group of seeds that does not parse or matches no world.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    #[error("{spec}: {why} (a group is RUN_DIR, RUN_DIR:CONDITION or RUN_DIR:CONDITION,AXIS=VALUE,...)")]
+    BadGroup { spec: String, why: String },
+    #[error("{spec}: no worlds match in {dir} (its groups: {have})")]
+    NoWorlds { spec: String, dir: PathBuf, have: String },
+}
