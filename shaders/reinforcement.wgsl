@@ -35,13 +35,14 @@ fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32
 
 // Learning progress (beyond the paper).
 
-// The relative learning progress of one predictor: (slow - fast) / slow while the error
-// falls; a rising error pays `rising` times (fast - slow) / fast; equal averages pay 0.
-fn relative_progress(fast: f32, slow: f32, rising: f32) -> f32 {
+// The relative learning progress of one predictor: (slow - fast) / (slow + floor) while the
+// error falls; a rising error pays `rising` times (fast - slow) / (fast + floor); equal
+// averages pay 0. The floor makes an error that has reached 0 stop paying.
+fn relative_progress(fast: f32, slow: f32, rising: f32, floor: f32) -> f32 {
     if slow > fast {
-        return (slow - fast) / slow;
+        return (slow - fast) / (slow + floor);
     } else if fast > slow {
-        return rising * ((fast - slow) / fast);
+        return rising * ((fast - slow) / (fast + floor));
     }
     return 0.0;
 }
@@ -49,10 +50,11 @@ fn relative_progress(fast: f32, slow: f32, rising: f32) -> f32 {
 // Each sensor's learning progress from the running averages in the state.
 fn learning_progress() -> array<f32, 3> {
     let r = p.learning.progress_rising;
+    let fl = p.learning.progress_floor;
     return array<f32, 3>(
-        relative_progress(s.error_fast[0], s.error_slow[0], r),
-        relative_progress(s.error_fast[1], s.error_slow[1], r),
-        relative_progress(s.error_fast[2], s.error_slow[2], r),
+        relative_progress(s.error_fast[0], s.error_slow[0], r, fl),
+        relative_progress(s.error_fast[1], s.error_slow[1], r, fl),
+        relative_progress(s.error_fast[2], s.error_slow[2], r, fl),
     );
 }
 

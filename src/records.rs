@@ -391,6 +391,10 @@ section! {
         /// What a rising error pays, as a fraction of its relative size (0: nothing, only
         /// a falling error is progress; 1: the absolute progress).
         progress_rising: f32 [probability],
+        /// The error level below which a fall no longer pays in full: progress is
+        /// `(slow - fast) / (slow + progress_floor)`, so a sensor whose error reaches 0 stops
+        /// paying once its slow average falls below this.
+        progress_floor: f32 [positive],
     }
 }
 

@@ -53,16 +53,18 @@ pub fn signal(
 }
 
 /// The relative learning progress of one predictor: how far the fast running average of its
-/// error lies below the slow one, `(slow - fast) / slow`, in [0, 1]. A rising error pays
-/// `rising` times `(fast - slow) / fast` (0: only a falling error pays; 1: the absolute
-/// progress). Equal averages (a stationary error, or no event yet) pay 0. The difference of
-/// two close averages is exact in floating point, where `1 - fast / slow` would round the
-/// ratio first and lose the digits of a small progress.
-pub fn relative_progress(fast: f32, slow: f32, rising: f32) -> f32 {
+/// error lies below the slow one, `(slow - fast) / (slow + floor)`, in [0, 1). A rising error
+/// pays `rising` times `(fast - slow) / (fast + floor)` (0: only a falling error pays; 1: the
+/// absolute progress). Equal averages (a stationary error, or no event yet) pay 0. The floor
+/// makes a sensor whose error has reached 0 stop paying: both averages then decay towards 0,
+/// the fast one sooner, and without it the ratio would tend to 1, a permanent reward for the
+/// sensor predicted best (docs/model.md). The difference of two close averages is exact in
+/// floating point, where `1 - fast / slow` would round the ratio first.
+pub fn relative_progress(fast: f32, slow: f32, rising: f32, floor: f32) -> f32 {
     if slow > fast {
-        (slow - fast) / slow
+        (slow - fast) / (slow + floor)
     } else if fast > slow {
-        rising * ((fast - slow) / fast)
+        rising * ((fast - slow) / (fast + floor))
     } else {
         0.0
     }
@@ -70,7 +72,7 @@ pub fn relative_progress(fast: f32, slow: f32, rising: f32) -> f32 {
 
 /// Each sensor's learning progress from the running averages in the state.
 pub fn learning_progress(lp: &LearningParams, s: &WorldState) -> [f32; 3] {
-    std::array::from_fn(|k| relative_progress(s.error_fast[k], s.error_slow[k], lp.progress_rising))
+    std::array::from_fn(|k| relative_progress(s.error_fast[k], s.error_slow[k], lp.progress_rising, lp.progress_floor))
 }
 
 /// After a training transition into a state where sensor k fired (A_k = 1): its prediction
@@ -156,15 +158,19 @@ mod tests {
         let r = super::signal(&p(PR), [true, false, true], [0.9, 0.1, 0.2], [0.25, 0.5, 0.0], true, true);
         assert_eq!(r.sensors, [0.25, 0.0, 0.0]);
         assert!((r.extrinsic - (15.0 - 0.0001)).abs() < 1e-6);
-        assert_eq!(relative_progress(0.3, 0.4, 0.0), (0.4 - 0.3) / 0.4);
-        assert_eq!(relative_progress(0.5, 0.4, 0.0), 0.0, "a rising error is no progress");
-        assert_eq!(relative_progress(0.0, 0.0, 1.0), 0.0, "no event yet");
-        assert_eq!(relative_progress(0.0, 0.5, 0.0), 1.0);
+        let fl = 0.05;
+        assert_eq!(relative_progress(0.3, 0.4, 0.0, fl), (0.4 - 0.3) / (0.4 + fl));
+        assert_eq!(relative_progress(0.5, 0.4, 0.0, fl), 0.0, "a rising error is no progress");
+        assert_eq!(relative_progress(0.0, 0.0, 1.0, fl), 0.0, "no event yet, or an error of 0");
+        assert_eq!(relative_progress(0.0, 0.5, 0.0, fl), 0.5 / 0.55);
         // Absolute progress: a rising error pays too, relative to the larger average.
-        assert_eq!(relative_progress(0.5, 0.4, 1.0), (0.5 - 0.4) / 0.5);
-        assert_eq!(relative_progress(0.5, 0.4, 0.5), 0.5 * ((0.5 - 0.4) / 0.5));
-        assert_eq!(relative_progress(0.3, 0.4, 1.0), relative_progress(0.3, 0.4, 0.0));
-        assert_eq!(relative_progress(0.4, 0.4, 1.0), 0.0);
+        assert_eq!(relative_progress(0.5, 0.4, 1.0, fl), (0.5 - 0.4) / (0.5 + fl));
+        assert_eq!(relative_progress(0.5, 0.4, 0.5, fl), 0.5 * ((0.5 - 0.4) / (0.5 + fl)));
+        assert_eq!(relative_progress(0.3, 0.4, 1.0, fl), relative_progress(0.3, 0.4, 0.0, fl));
+        assert_eq!(relative_progress(0.4, 0.4, 1.0, fl), 0.0);
+        // Far above the floor it is the ratio 1 - fast / slow; far below it, it vanishes.
+        assert!((relative_progress(30.0, 40.0, 0.0, fl) - 0.25).abs() < 1e-3);
+        assert!(relative_progress(1e-6, 1e-5, 0.0, fl) < 2e-4);
     }
 
     /// Feeds `events` firings of the food sensor with errors `error(i)` to fresh averages
@@ -201,6 +207,39 @@ mod tests {
         assert_eq!(learning_progress(&lp, &s), [0.0; 3]);
     }
 
+    /// The paper's time constants; `progress_over` with them.
+    fn paper_progress(events: u32, error: impl Fn(u32) -> f32) -> Vec<f32> {
+        let lp = Config::paper().learning;
+        progress_over((lp.progress_fast, lp.progress_slow), events, error)
+    }
+
+    #[test]
+    fn a_sensor_predicted_perfectly_stops_paying() {
+        // The error falls to exactly 0 in 5,000 firings and stays there, as a sensor that is
+        // always on drives its prediction to 1.0 in f32. The old form, 1 - fast / slow, paid
+        // 0.995 after 10,000 firings and 1.0 from 20,000 on, for ever; this one fades.
+        let lp = paper_progress(300_000, |i| (1.0 - i as f32 / 5000.0).max(0.0));
+        let at = |k: usize| lp[k - 1];
+        assert!(at(10_000) > 0.5, "while the error has just fallen: {}", at(10_000));
+        assert!(at(50_000) < 0.15, "{}", at(50_000));
+        assert!(at(100_000) < 2e-3, "{}", at(100_000));
+        assert!(lp[200_000..].iter().all(|&x| x < 1e-5), "{}", at(200_000));
+    }
+
+    #[test]
+    fn a_sensor_being_learned_pays_and_rare_surprises_pay_little() {
+        // Being learned: the error falls as 1 / (1 + n / 1000).
+        let learned = paper_progress(50_000, |i| 1.0 / (1.0 + i as f32 / 1000.0));
+        assert!(learned[10_000] > 0.3, "{}", learned[10_000]);
+        // Predicted at 0 but for a surprise (error 1) at 1% of the firings: a stationary
+        // error whose fluctuations pay a little, on average, once the averages have settled.
+        let rare = paper_progress(300_000, |i| if unit(draw(7, 0, i, 0)[0]) < 0.01 { 1.0 } else { 0.0 });
+        let tail = &rare[50_000..];
+        let mean = tail.iter().sum::<f32>() / tail.len() as f32;
+        assert!(mean < 0.03, "rare surprises pay {mean} on average");
+        assert!(mean < 0.1 * learned[10_000]);
+    }
+
     #[test]
     fn progress_is_positive_while_the_error_falls_and_vanishes_when_it_is_stationary() {
         let taus = (10.0, 100.0);
@@ -212,9 +251,9 @@ mod tests {
         let falling = |i: u32| if i < 1000 { 0.8 - 0.6 * i as f32 / 1000.0 } else { 0.2 };
         let lp = progress_over(taus, 3000, falling);
         // While it falls, once the averages' lags have settled (99 and 9 events of 6e-4):
-        // progress = (99 - 9) 6e-4 / (error + 99 * 6e-4).
+        // progress = (99 - 9) 6e-4 / (error + 99 * 6e-4 + floor).
         for i in [400, 600, 900] {
-            let want = 0.054 / (falling(i) + 0.0594);
+            let want = 0.054 / (falling(i) + 0.0594 + 0.05);
             assert!(
                 lp[i as usize] > 0.0 && (lp[i as usize] - want).abs() < 0.2 * want,
                 "event {i}: {}",
