@@ -2,7 +2,7 @@
 //! A sweep is a batch whose worlds differ in more than condition and seed.
 
 use crate::config::{validate_params, Condition, Config, RunConfig};
-use crate::error::{ConfigError, Error, Result};
+use crate::error::{Error, Result};
 use crate::records::{Grids, Params};
 use crate::shard::Shard;
 
@@ -25,41 +25,23 @@ pub struct Batch {
 }
 
 impl Batch {
-    /// conditions × sweep grid × seeds, in that nesting order.
+    /// conditions × sweep points (crate::sweep) × seeds, in that nesting order.
     pub fn from_config(c: &Config) -> Result<Batch> {
         Batch::shard(c, Shard::WHOLE)
     }
 
     /// The worlds of one shard of the config's batch (crate::shard), numbered as in the whole.
     pub fn shard(c: &Config, shard: Shard) -> Result<Batch> {
-        let axes: Vec<String> = c.sweep.axes.keys().cloned().collect();
+        let axes = c.sweep.keys();
         let base = c.params(0, 0);
-        for (key, values) in &c.sweep.axes {
-            if base.get(key).is_none() {
-                let known = Params::keys().collect::<Vec<_>>().join(", ");
-                return Err(ConfigError::Sweep(format!("unknown axis `{key}`; sweepable keys are {known} (conditions and seeds are not axes: every point runs each of run.conditions with run.seeds seeds)")).into());
+        let mut points = Vec::new();
+        for values in c.sweep.points(&base)? {
+            let mut q = base;
+            for (key, &v) in axes.iter().zip(&values) {
+                q.set(key, v).expect("crate::sweep checked the value");
             }
-            if values.is_empty() {
-                return Err(ConfigError::Sweep(format!("axis `{key}` has no values")).into());
-            }
-            let f32s: Vec<f32> = values.iter().map(|&v| v as f32).collect();
-            if let Some(v) = f32s.iter().enumerate().find_map(|(i, v)| f32s[..i].contains(v).then_some(v)) {
-                return Err(ConfigError::Sweep(format!("axis `{key}` lists {v} twice; its points would be identical worlds, not more seeds (use run.seeds)")).into());
-            }
-        }
-        let mut points = vec![base];
-        for (key, values) in &c.sweep.axes {
-            let mut next = Vec::with_capacity(points.len() * values.len());
-            for p in &points {
-                for &v in values {
-                    let mut q = *p;
-                    q.set(key, v)
-                        .map_err(|expected| ConfigError::Sweep(format!("axis `{key}`: {v} is not {expected}")))?;
-                    validate_params(&q)?;
-                    next.push(q);
-                }
-            }
-            points = next;
+            validate_params(&q)?;
+            points.push(q);
         }
         let mut worlds = Vec::new();
         let mut index = 0;
@@ -88,8 +70,7 @@ impl Batch {
     /// How many worlds the config's whole batch has, counted without building it (a batch too
     /// large for memory is refused by this count, crate::memory).
     pub fn count(c: &Config) -> u64 {
-        let points: u64 = c.sweep.axes.values().map(|v| v.len() as u64).product();
-        c.run.conditions.len() as u64 * points * c.run.seeds as u64
+        c.run.conditions.len() as u64 * c.sweep.count() * c.run.seeds as u64
     }
 
     /// The values of the sweep axes for one world.
@@ -131,9 +112,9 @@ mod tests {
     fn sweep_axes_multiply_and_are_checked() {
         let mut c = Config::paper();
         c.run.seeds = 2;
-        c.sweep.axes.insert("learning.Re".into(), vec![5.0, 30.0]);
-        c.sweep.axes.insert("world.eat_radius".into(), vec![0.5, 1.0]);
-        c.sweep.axes.insert("learning.eta_p".into(), vec![0.00008]);
+        c.sweep.axes.insert("learning.Re".into(), vec![5.0, 30.0].into());
+        c.sweep.axes.insert("world.eat_radius".into(), vec![0.5, 1.0].into());
+        c.sweep.axes.insert("learning.eta_p".into(), vec![0.00008].into());
         let b = Batch::from_config(&c).unwrap();
         assert_eq!(b.worlds.len(), 3 * 2 * 2 * 2);
         assert_eq!(b.axes, vec!["learning.Re", "learning.eta_p", "world.eat_radius"]);
@@ -141,10 +122,10 @@ mod tests {
         assert_eq!(b.axis_values(0), vec![5.0, 0.00008, 0.5]);
         assert_eq!(b.axis_values(2), vec![5.0, 0.00008, 1.0]);
         assert_eq!(b.axis_values(4), vec![30.0, 0.00008, 0.5]);
-        c.sweep.axes.insert("learning.eta_p".into(), vec![-1.0]);
+        c.sweep.axes.insert("learning.eta_p".into(), vec![-1.0].into());
         assert!(Batch::from_config(&c).unwrap_err().to_string().contains("learning.eta_p"));
         c.sweep.axes.remove("learning.eta_p");
-        c.sweep.axes.insert("learning.nope".into(), vec![1.0]);
+        c.sweep.axes.insert("learning.nope".into(), vec![1.0].into());
         assert!(Batch::from_config(&c).unwrap_err().to_string().contains("learning.nope"));
     }
 }

@@ -314,7 +314,7 @@ pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Resul
     let mut config = Config::paper();
     config.run.conditions = Condition::ALL.to_vec();
     config.run.seeds = seeds;
-    config.sweep.axes.insert("world.distractor_flicker".into(), vec![0.0, 0.5]);
+    config.sweep.axes.insert("world.distractor_flicker".into(), vec![0.0, 0.5].into());
     config.learning.progress_fast = 50.0;
     config.learning.progress_slow = 1000.0;
     config.learning.progress_rising = 0.5;

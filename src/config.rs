@@ -74,14 +74,7 @@ pub struct RunConfig {
     pub test_trials: u32,
 }
 
-/// A sweep: every point of the grid of `axes` (config key → values) is a world of one batch.
-/// `run.conditions` and `run.seeds` stay axes of their own.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepConfig {
-    #[serde(default)]
-    pub axes: std::collections::BTreeMap<String, Vec<f64>>,
-}
+pub use crate::sweep::SweepConfig;
 
 /// A whole, resolved config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -241,7 +234,11 @@ impl Config {
             merge_value(&mut tree, k, v.clone(), "--set")?;
         }
         if let Some(toml::Value::Table(axes)) = tree.get("sweep").and_then(|s| s.get("axes")) {
-            if let Some((k, toml::Value::Table(inner))) = axes.iter().find(|(_, v)| v.is_table()) {
+            // A distribution is a table too (`{ uniform = [1.0, 5.0] }`): only other tables are dotted names.
+            let dist = |t: &toml::Table| t.keys().all(|k| crate::sweep::DISTRIBUTIONS.contains(&k.as_str()));
+            if let Some((k, toml::Value::Table(inner))) =
+                axes.iter().find(|(_, v)| v.as_table().is_some_and(|t| !dist(t)))
+            {
                 let sub = inner.keys().next().map_or("KEY", |s| s.as_str());
                 return Err(ConfigError::Invalid { message: format!("sweep.axes: a dotted axis name must be quoted, `\"{k}.{sub}\" = [...]`; unquoted, TOML reads `{k}.{sub}` as a table `{k}`") }.into());
             }
@@ -256,6 +253,13 @@ impl Config {
         })?;
         config.validate()?;
         Ok(config)
+    }
+
+    /// The config with a sampled sweep's points written out (`method = "list"`,
+    /// crate::sweep): what a run records, so `--config` on its config.toml reruns them exactly.
+    pub fn resolved(&self) -> Result<Config> {
+        let sweep = self.sweep.resolved(&self.params(0, 0))?;
+        Ok(Config { sweep, ..self.clone() })
     }
 
     /// The config as TOML, to store beside a run's results.

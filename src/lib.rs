@@ -34,6 +34,7 @@ pub mod shard;
 pub mod signals;
 pub mod slurm;
 pub mod stats;
+pub mod sweep;
 #[doc(hidden)]
 pub mod testing;
 pub mod train;

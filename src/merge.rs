@@ -26,10 +26,14 @@ fn protocol(c: &Config) -> String {
     c.run.conditions.clear();
     // A swept key's own value is overwritten in every world: it may differ too.
     let mut p = c.params(0, 0);
-    for (key, values) in c.sweep.axes.iter_mut() {
-        values.clear();
-        let _ = p.set(key, 0.0);
+    for key in c.sweep.keys() {
+        let _ = p.set(&key, 0.0);
     }
+    // How the points were chosen may differ too (a grid run merged with a sampled one).
+    c.sweep = crate::sweep::SweepConfig {
+        axes: c.sweep.keys().into_iter().map(|k| (k, Vec::new().into())).collect(),
+        ..Default::default()
+    };
     (c.world, c.agent, c.learning) = (p.world, p.agent, p.learning);
     c.to_toml()
 }

@@ -94,6 +94,8 @@ pub enum Outcome {
 
 /// Runs the config's batch from the start into a new run directory.
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
+    // A sampled sweep runs, and records, its drawn points.
+    let config = &config.resolved()?;
     crate::memory::check(config, opts.shard, false)?;
     let batch = Batch::shard(config, opts.shard)?;
     files::prepare_dir(&opts.out, opts.force)?;

@@ -169,3 +169,34 @@ fn a_batch_larger_than_memory_is_refused_before_any_work() {
     assert!(!e.contains("panicked") && !e.contains("memory allocation"), "{e}");
     assert!(!out.exists(), "nothing is written, not even the lock");
 }
+
+/// 2 Sobol points of two distributions × 1 condition × 2 seeds.
+const SAMPLED: &str =
+    "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\ntrials = 300\ntest_every = 100\ntest_trials = 5\n\n\
+    [sweep]\nmethod = \"sobol\"\npoints = 4\nseed = 5\n\n[sweep.axes]\n\
+    \"learning.Re\" = { log_uniform = [1.0, 50.0] }\n\"world.max_steps\" = { int = [30, 50] }\n";
+
+#[test]
+fn a_sampled_sweep_shards_merges_and_reruns_from_its_config_toml() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(dir.path(), SAMPLED);
+    let whole = dir.path().join("whole");
+    train(&cfg, &whole, &[]);
+    // The drawn points are recorded: its config.toml lists them and reruns the same worlds.
+    let recorded = std::fs::read_to_string(whole.join("config.toml")).unwrap();
+    assert!(
+        recorded.contains("method = \"list\"") && recorded.contains("sampled = \"sobol, 4 points, seed 5\""),
+        "{recorded}"
+    );
+    let again = dir.path().join("again");
+    train(&whole.join("config.toml"), &again, &[]);
+    let curves = |d: &Path| std::fs::read(d.join("curves.csv")).unwrap();
+    assert_eq!(curves(&whole), curves(&again));
+    // Shards of the spec merge into the whole run.
+    let parts = shards(&cfg, &dir.path().join("shards"), 3, &[]);
+    let merged = dir.path().join("merged");
+    let o = merge(&[&dir.path().join("shards")], &merged);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(curves(&whole), curves(&merged));
+    assert_eq!(parts.len(), 3);
+}
