@@ -76,6 +76,17 @@ pub enum Command {
         /// Run directories (each with a summary.json).
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
+        /// Print the K best groups (condition × sweep point) as a ranked leaderboard; the full
+        /// table then only with --all. A sweep of more than 24 groups gets its top 10 by default.
+        #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+        top: Option<u32>,
+        /// What the leaderboard ranks by: mean final performance, area under the curve (mean
+        /// performance over all blocks), or median trials to 50%.
+        #[arg(long, value_enum, default_value_t = crate::report::Metric::Final, value_name = "METRIC")]
+        by: crate::report::Metric,
+        /// Also print the full table, every group and every seed.
+        #[arg(long)]
+        all: bool,
     },
     /// Whether two groups of seeds learn equally often: `RUN_DIR[:CONDITION[,AXIS=VALUE...]]`
     /// each (e.g. `results/fig6:sub-tasks,learning.Re=45`). Groups with the same seeds are

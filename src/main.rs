@@ -126,7 +126,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Render(args) => run_render(args).map(|_| None),
-        Command::Report { dirs } => {
+        Command::Report { dirs, top, by, all } => {
             for dir in dirs {
                 let s = Summary::load(&dir)?;
                 println!(
@@ -137,7 +137,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
                     s.backend,
                     s.wall_seconds
                 );
-                println!("{}", report::markdown(&s));
+                println!("{}", report::report(&s, top.map(|k| k as usize), by, all));
             }
             Ok(None)
         }

@@ -3,7 +3,7 @@
 //! learned and lost it, the learners' own final performance and trials to 50%, then every
 //! seed's (a mean hides a condition where some seeds learn and others never do).
 
-use crate::run_dir::summary::GroupSummary;
+use crate::run_dir::summary::{GroupSummary, WorldSummary};
 use crate::run_dir::Summary;
 use std::fmt::Write;
 
@@ -92,4 +92,129 @@ pub fn outcome_table(s: &Summary) -> String {
             .unwrap();
     }
     out
+}
+
+/// What a leaderboard ranks groups by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Metric {
+    /// Mean final performance over seeds (higher first).
+    Final,
+    /// Mean area under the performance curve (mean performance over all test blocks).
+    Auc,
+    /// Median trials to 50% over all seeds, a seed that never got there counting as never
+    /// (fewer first).
+    T50,
+}
+
+impl Metric {
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Final => "final",
+            Metric::Auc => "auc",
+            Metric::T50 => "t50",
+        }
+    }
+}
+
+/// A group's members in `s`.
+fn members<'a>(s: &'a Summary, g: &GroupSummary) -> Vec<&'a WorldSummary> {
+    s.per_world.iter().filter(|w| w.condition == g.condition && w.axes == g.axes).collect()
+}
+
+/// The group's value of `by`, oriented so that larger ranks first; `None` where unknown.
+fn score(s: &Summary, g: &GroupSummary, by: Metric) -> Option<f64> {
+    match by {
+        Metric::Final => Some(g.final_perf.mean),
+        Metric::Auc => {
+            let a: Option<Vec<f64>> = members(s, g).iter().map(|w| w.auc).collect();
+            a.filter(|a| !a.is_empty()).map(|a| crate::metrics::mean(&a))
+        }
+        Metric::T50 => {
+            let mut t: Vec<f64> =
+                members(s, g).iter().map(|w| w.trials_to_50.map_or(f64::INFINITY, f64::from)).collect();
+            t.sort_by(f64::total_cmp);
+            // The median; of an even count the mean of the middle two (never, if one is).
+            let n = t.len();
+            (n > 0).then(|| -(t[(n - 1) / 2] + t[n / 2]) / 2.0)
+        }
+    }
+}
+
+/// The groups ranked by `by` (ties, and groups without a value, by final performance, then
+/// in the summary's order): indices into `s.conditions`.
+pub fn ranking(s: &Summary, by: Metric) -> Vec<usize> {
+    let key = |i: usize| {
+        let g = &s.conditions[i];
+        (score(s, g, by).unwrap_or(f64::NEG_INFINITY), g.final_perf.mean)
+    };
+    let mut order: Vec<usize> = (0..s.conditions.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ka, kb) = (key(a), key(b));
+        kb.0.total_cmp(&ka.0).then(kb.1.total_cmp(&ka.1)).then(a.cmp(&b))
+    });
+    order
+}
+
+/// The `top` best groups by `by`, one row each: rank, condition, sweep values, mean final
+/// performance with its interval, how many seeds learned with the exact interval, the
+/// learners' median trials to 50% and the mean area under the curve.
+pub fn leaderboard(s: &Summary, top: usize, by: Metric) -> String {
+    let mut out = String::new();
+    let axes: Vec<String> = s.conditions.first().map(|g| g.axes.keys().cloned().collect()).unwrap_or_default();
+    let head: String = axes.iter().map(|a| format!(" {a} |")).collect();
+    let order = ranking(s, by);
+    let shown = top.min(order.len());
+    writeln!(out, "Top {shown} of {} groups by {}:\n", order.len(), by.name()).unwrap();
+    writeln!(
+        out,
+        "| rank | condition |{head} final perf % (95% t CI) | learned (final >= 50%) [exact 95% CI, %] | \
+         learners' trials to 50% (median) | AUC % (mean perf over all blocks) |"
+    )
+    .unwrap();
+    writeln!(out, "|---|---|{}---|---|---|---|", "---|".repeat(axes.len())).unwrap();
+    for (rank, &i) in order.iter().take(shown).enumerate() {
+        let g = &s.conditions[i];
+        let vals: String = g.axes.values().map(|v| format!(" {v} |")).collect();
+        let fast = g.learners_trials_to_50.map_or("-".to_string(), |t| thousands(Some(t)));
+        let auc = score(s, g, Metric::Auc).map_or("-".to_string(), |a| format!("{a:.1}"));
+        writeln!(
+            out,
+            "| {} | {} |{vals} {} | {} | {fast} | {auc} |",
+            rank + 1,
+            g.condition,
+            g.final_perf,
+            learned_count(g)
+        )
+        .unwrap();
+    }
+    out
+}
+
+/// Up to this many groups, `report` prints the full table by default.
+pub const FULL_TABLE_GROUPS: usize = 24;
+
+/// What `report` prints of one summary: the leaderboard when `top` is given (and by default
+/// for a sweep of more than `FULL_TABLE_GROUPS` groups, its top 10), the full table when `all`
+/// or when the run is small.
+pub fn report(s: &Summary, top: Option<usize>, by: Metric, all: bool) -> String {
+    let has_axes = s.conditions.first().is_some_and(|g| !g.axes.is_empty());
+    let big = has_axes && s.conditions.len() > FULL_TABLE_GROUPS;
+    let top = top.or(big.then_some(10));
+    let mut out = String::new();
+    if let Some(k) = top {
+        out += &leaderboard(s, k, by);
+    }
+    if all || top.is_none() {
+        if !out.is_empty() {
+            out += "\n";
+        }
+        out += &markdown(s);
+    } else if k_hidden(s, top) {
+        writeln!(out, "\n({} groups in all: --all prints every one)", s.conditions.len()).unwrap();
+    }
+    out
+}
+
+fn k_hidden(s: &Summary, top: Option<usize>) -> bool {
+    top.is_some_and(|k| k < s.conditions.len())
 }

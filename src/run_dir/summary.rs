@@ -38,6 +38,10 @@ pub struct WorldSummary {
     pub peak_perf: Option<f64>,
     #[serde(default)]
     pub peak_at: Option<u32>,
+    /// Area under the performance curve, normalised: the mean performance (%) over all test
+    /// blocks (blocks are `run.test_every` apart). Summaries written before it lack it.
+    #[serde(default)]
+    pub auc: Option<f64>,
 }
 
 impl WorldSummary {
@@ -159,6 +163,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
             reachable_fraction: reachable_fraction(&w.params.world),
             peak_perf: peak(&perf[i], trials).map(|p| p.0),
             peak_at: peak(&perf[i], trials).map(|p| p.1),
+            auc: (!perf[i].is_empty()).then(|| crate::metrics::mean(&perf[i])),
         })
         .collect();
     Summary {
@@ -269,5 +274,29 @@ mod tests {
         let plain = finished(&Config::paper(), |_| 0.0);
         assert_eq!(plain.reachable_fraction, Some(paper));
         assert!(!crate::report::markdown(&plain).contains("reachable"));
+    }
+
+    #[test]
+    fn a_leaderboard_ranks_groups_by_the_metric_asked() {
+        use crate::report::{leaderboard, ranking, report, Metric};
+        let text =
+            "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\n[sweep.axes]\n\"learning.Re\" = [5.0, 15.0, 30.0]\n";
+        let config = Config::layered(Some((text, "test")), &[]).unwrap();
+        // Re 5: 55 and 55; Re 15: 100 and 20; Re 30: 70 and 70 (each flat over 10 blocks).
+        let s = finished(&config, |i| [55.0, 55.0, 100.0, 20.0, 70.0, 70.0][i]);
+        assert_eq!(ranking(&s, Metric::Final), vec![2, 1, 0], "means 55, 60, 70");
+        assert_eq!(ranking(&s, Metric::Auc), vec![2, 1, 0], "flat curves: AUC = final");
+        // Trials to 50%: Re 5 and Re 30 both seeds at block 10 (5,000), a tie that final
+        // performance breaks; Re 15 the median of 5,000 and never: never.
+        assert_eq!(ranking(&s, Metric::T50), vec![2, 0, 1]);
+        let board = leaderboard(&s, 2, Metric::Final);
+        assert!(board.starts_with("Top 2 of 3 groups by final"), "{board}");
+        assert!(board.contains("| 1 | intrinsic | 30 | 70.0 [70.0, 70.0] | 2/2 [16, 100] | 5k | 70.0 |"), "{board}");
+        assert!(board.contains("| 2 | intrinsic | 15 |") && !board.contains("| 5 |"), "{board}");
+        // Few groups: the full table; asked for a top: the leaderboard, the table only with --all.
+        assert!(report(&s, None, Metric::Final, false).contains("| per seed |"));
+        let top = report(&s, Some(1), Metric::Final, false);
+        assert!(!top.contains("| per seed |") && top.contains("--all prints every one"), "{top}");
+        assert!(report(&s, Some(1), Metric::Final, true).contains("| per seed |"));
     }
 }
