@@ -406,6 +406,31 @@ pub struct PlotArgs {
     /// Running mean over this many test blocks per seed before averaging (1: none).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     pub smooth: u32,
+    /// Per-point Figs. 3–5 for the K best sweep points by final performance (every point of a
+    /// sweep with no more); the per-axis figures show them all.
+    #[arg(long, value_name = "K", default_value_t = crate::plot::DEFAULT_TOP)]
+    pub top: usize,
+    /// Per-point figures for this point instead of the best, `AXIS=VALUE,...` with the run's
+    /// sweep values (e.g. `learning.Re=5,learning.eta_a_arm=0.1`); repeat for more.
+    #[arg(long, value_name = "AXIS=VALUE,...", value_parser = parse_point)]
+    pub point: Vec<Vec<(String, f64)>>,
+}
+
+impl PlotArgs {
+    pub fn options(&self) -> crate::plot::PlotOptions {
+        crate::plot::PlotOptions { smooth: self.smooth as usize, top: self.top, points: self.point.clone() }
+    }
+}
+
+/// `learning.Re=5,learning.eta_a_arm=0.1` as (axis, value) pairs.
+fn parse_point(s: &str) -> Result<Vec<(String, f64)>, String> {
+    s.split(',')
+        .map(|pair| {
+            let (k, v) = pair.split_once('=').ok_or_else(|| format!("`{pair}`: expected AXIS=VALUE"))?;
+            let v: f64 = v.trim().parse().map_err(|_| format!("`{pair}`: `{v}` is not a number"))?;
+            Ok((k.trim().to_string(), v))
+        })
+        .collect()
 }
 
 #[derive(Debug, Args)]

@@ -24,6 +24,9 @@ pub enum Error {
     Load(#[from] LoadError),
     #[error("cannot draw {path}: {message}")]
     Plot { path: PathBuf, message: String },
+    /// A `plot --point` that names no point of the run.
+    #[error("plot: {0}")]
+    PlotPoint(String),
     #[error("render: {0}")]
     Render(String),
     #[error("merge: {0}")]

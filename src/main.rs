@@ -121,8 +121,8 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Plot(args) => {
-            let out = args.out.unwrap_or_else(|| args.run_dir.clone());
-            print_paths(plot::plot(&args.run_dir, &out, args.smooth as usize)?);
+            let out = args.out.clone().unwrap_or_else(|| args.run_dir.clone());
+            print_paths(plot::plot_with(&args.run_dir, &out, &args.options())?);
             Ok(None)
         }
         Command::Render(args) => run_render(args).map(|_| None),

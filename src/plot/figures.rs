@@ -109,7 +109,13 @@ pub(super) struct FinalVsAxis {
     pub(super) lines: Vec<FinalLine>,
     /// Axis values spanning a factor 8 or more are drawn on a log scale.
     pub(super) log: bool,
+    /// More lines than a legend can tell apart (a sampled sweep, a large grid): one mark per
+    /// world, coloured by condition, without lines or bars.
+    pub(super) scatter: bool,
 }
+
+/// Lines (condition × values of the other axes) beyond which `FinalVsAxis` is a scatter.
+pub(super) const MAX_LINES: usize = 8;
 
 pub(super) struct FinalLine {
     pub(super) condition: Condition,
@@ -150,13 +156,27 @@ impl FinalVsAxis {
             }
         }
         let mut lines: Vec<FinalLine> = lines.into_iter().map(|(_, l)| l).collect();
+        let scatter = lines.len() > MAX_LINES;
+        if scatter {
+            let mut by_condition: Vec<FinalLine> = Vec::new();
+            for l in lines {
+                match by_condition.iter_mut().find(|m| m.condition == l.condition) {
+                    Some(m) => {
+                        m.points.extend(l.points);
+                        m.seeds.extend(l.seeds);
+                    }
+                    None => by_condition.push(FinalLine { label: l.condition.to_string(), ..l }),
+                }
+            }
+            lines = by_condition;
+        }
         lines.sort_by_key(|l| l.condition);
         let values: Vec<f64> = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0)).collect();
         let (lo, hi) = (
             values.iter().copied().fold(f64::INFINITY, f64::min),
             values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         );
-        FinalVsAxis { key: axes[axis].clone(), lines, log: lo > 0.0 && hi / lo >= 8.0 }
+        FinalVsAxis { key: axes[axis].clone(), lines, log: lo > 0.0 && hi / lo >= 8.0, scatter }
     }
 
     /// Axis value to horizontal plot position.
@@ -176,13 +196,14 @@ impl Figure for FinalVsAxis {
         ticks.dedup();
         let (first, last) = (ticks[0], ticks[ticks.len() - 1]);
         let span = if last > first { last - first } else { 1.0 };
-        let x = XAxis { range: (first - 0.08 * span)..(last + 0.08 * span), ticks: Some(ticks) };
+        // A tick at every swept value, unless they are too many to read.
+        let ticks = (ticks.len() <= 12).then_some(ticks);
+        let x = XAxis { range: (first - 0.08 * span)..(last + 0.08 * span), ticks };
         let value = |p: &f64| format!("{}", if self.log { 10f64.powf(*p) } else { *p } as f32);
         let scale = if self.log { ", log scale" } else { "" };
-        let heading = format!(
-            "Final performance (mean of the last {FINAL_BLOCKS} blocks) vs {}{scale}; bars: 95% CI, circles: seeds",
-            self.key
-        );
+        let marks = if self.scatter { "circles: worlds" } else { "bars: 95% CI, circles: seeds" };
+        let heading =
+            format!("Final performance (mean of the last {FINAL_BLOCKS} blocks) vs {}{scale}; {marks}", self.key);
         // Lines of one condition (at other values of the other axes) get darker shades.
         let colours: Vec<RGBColor> = self
             .lines
@@ -204,6 +225,11 @@ impl Figure for FinalVsAxis {
             let dodge = (i as f64 - (self.lines.len() - 1) as f64 / 2.0) * 0.012 * span;
             let at: Vec<(f64, crate::metrics::Interval)> =
                 l.points.iter().map(|&(v, iv)| (self.x(v) + dodge, iv)).collect();
+            let seeds = at.iter().zip(&l.seeds).flat_map(|(&(x, _), finals)| finals.iter().map(move |&f| (x, f)));
+            if self.scatter {
+                chart.draw_series(seeds.map(|p| Circle::new(p, 3, colour.mix(0.6).filled())))?;
+                continue;
+            }
             chart.draw_series(at.iter().map(|&(x, iv)| {
                 ErrorBar::new_vertical(
                     x,

@@ -23,13 +23,41 @@ pub const SIZE: (u32, u32) = (960, 600);
 /// Pixel size of the two-panel behaviour figures (Figs. 4 and 5).
 pub const STACKED_SIZE: (u32, u32) = (960, 860);
 
+/// Which figures `plot` draws.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotOptions {
+    /// Running mean over this many test blocks per seed before averaging (1: none).
+    pub smooth: usize,
+    /// Per-point Figs. 3–5 for the this many best sweep points (by the best mean final
+    /// performance of their conditions); every point where the sweep has no more.
+    pub top: usize,
+    /// Per-point figures for these points instead, each as (axis, value) pairs.
+    pub points: Vec<Vec<(String, f64)>>,
+}
+
+impl PlotOptions {
+    /// Per-point figures for up to `DEFAULT_TOP` points.
+    pub fn new(smooth: usize) -> PlotOptions {
+        PlotOptions { smooth, top: DEFAULT_TOP, points: Vec::new() }
+    }
+}
+
+/// How many sweep points get their own Figs. 3–5 by default.
+pub const DEFAULT_TOP: usize = 4;
+
 /// Draws every figure the run has data for into `out` and returns the files written.
 pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
+    plot_with(run_dir, out, &PlotOptions::new(smooth))
+}
+
+/// `plot` with the per-point figures chosen by `opts`: a sweep of thousands of points gets
+/// its per-axis figures and the figures of a few points, not thousands of files.
+pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>> {
+    let smooth = opts.smooth;
     let curves = Curves::read(&crate::run_dir::files::curves_in(run_dir))?;
-    std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
     let groups = groups(&curves);
-    let mut points: Vec<&[f64]> = groups.iter().map(|g| g.axes.as_slice()).collect();
-    points.dedup();
+    let points = chosen_points(&curves.axes, &groups, opts)?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
     let mut written = Vec::new();
     for point in points {
         let at: Vec<&Group> = groups.iter().filter(|g| g.axes == point).collect();
@@ -96,6 +124,63 @@ fn trials(run_dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
         written.extend([svg, png]);
     }
     Ok(written)
+}
+
+/// The sweep points that get their own figures, in sweep order: those named in `opts`, else
+/// the `opts.top` best by the best group mean of final performance (every point if no more).
+fn chosen_points<'a>(axes: &[String], groups: &'a [Group], opts: &PlotOptions) -> Result<Vec<&'a [f64]>> {
+    let mut points: Vec<&[f64]> = groups.iter().map(|g| g.axes.as_slice()).collect();
+    points.dedup();
+    if !opts.points.is_empty() {
+        let mut chosen = Vec::new();
+        for named in &opts.points {
+            let describe = || named.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(",");
+            if let Some((k, _)) = named.iter().find(|(k, _)| !axes.contains(k)) {
+                return Err(Error::PlotPoint(format!(
+                    "--point {}: `{k}` is not a sweep axis of the run ({})",
+                    describe(),
+                    axes.join(", ")
+                )));
+            }
+            let hit = points
+                .iter()
+                .position(|p| named.iter().all(|(k, v)| p[axes.iter().position(|a| a == k).expect("checked")] == *v));
+            match hit {
+                Some(i) => chosen.push(i),
+                None => {
+                    return Err(Error::PlotPoint(format!(
+                        "--point {}: no such point in the run (`report --top` lists the best)",
+                        describe()
+                    )))
+                }
+            }
+        }
+        chosen.sort_unstable();
+        chosen.dedup();
+        return Ok(chosen.into_iter().map(|i| points[i]).collect());
+    }
+    if points.len() <= opts.top {
+        return Ok(points);
+    }
+    let score = |p: &[f64]| {
+        groups
+            .iter()
+            .filter(|g| g.axes == p)
+            .map(|g| {
+                mean(
+                    &g.worlds
+                        .iter()
+                        .map(|w| crate::metrics::final_value(&w.rows.iter().map(|r| r.perf).collect::<Vec<_>>()))
+                        .collect::<Vec<_>>(),
+                )
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&a, &b| score(points[b]).total_cmp(&score(points[a])).then(a.cmp(&b)));
+    let mut chosen: Vec<usize> = order.into_iter().take(opts.top).collect();
+    chosen.sort_unstable();
+    Ok(chosen.into_iter().map(|i| points[i]).collect())
 }
 
 /// Worlds that differ only in their seed: one condition at one point of the sweep grid.

@@ -227,3 +227,68 @@ fn every_file_plot_writes_is_a_figure_the_cleaner_removes() {
     remove_outputs(run.path()).unwrap();
     assert_eq!(std::fs::read_dir(run.path()).unwrap().count(), 0);
 }
+
+/// Curves of a 2-axis sweep, 2 intrinsic seeds per point, flat at perf = 2 Re + eta + seed.
+fn two_axis_sweep(re: &[f64], eta: &[f64]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = format!("{HEADER},learning.Re,learning.eta_a_arm\n");
+    for block in 1..=12 {
+        let mut world = 0;
+        for &r in re {
+            for &e in eta {
+                for seed in 1..=2 {
+                    let perf = (2.0 * r + e + seed as f64).min(100.0);
+                    writeln!(
+                        text,
+                        "{world},intrinsic,{seed},{},{perf:.2},1.00,2.00,3.00,0.1,0.2,0.3,{r},{e}",
+                        500 * block
+                    )
+                    .unwrap();
+                    world += 1;
+                }
+            }
+        }
+    }
+    std::fs::write(dir.path().join("curves.csv"), text).unwrap();
+    dir
+}
+
+#[test]
+fn a_large_sweep_gets_figures_for_its_best_points_and_a_mark_per_world_per_axis() {
+    use cumulearn::plot::{plot_with, PlotOptions};
+    let re = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0];
+    let eta: Vec<f64> = (0..9).map(|i| 0.01 * (i + 1) as f64).collect();
+    let run = two_axis_sweep(&re, &eta);
+    let out = run.path().join("figures");
+    let opts = PlotOptions { top: 2, ..PlotOptions::new(1) };
+    let written = names(&plot_with(run.path(), &out, &opts).unwrap());
+    // 54 points: Figs. 3 and 5 only for the best two (Re 32 with the two largest eta), and
+    // one figure per axis.
+    let per_point: Vec<&String> = written.iter().filter(|n| n.starts_with("fig")).collect();
+    assert_eq!(per_point.len(), 2 * 2 * 2, "{written:?}");
+    assert!(
+        per_point
+            .iter()
+            .all(|n| n.contains("Re_32_learning_eta_a_arm_0_08") || n.contains("Re_32_learning_eta_a_arm_0_09")),
+        "{per_point:?}"
+    );
+    assert_eq!(written.iter().filter(|n| n.starts_with("final_vs_")).count(), 4);
+    // 9 lines of Re (one per eta) are too many to tell apart: one mark per world instead.
+    let texts = svg_texts(&out.join("final_vs_learning_Re.svg"));
+    assert!(texts[0].contains("log scale; circles: worlds"), "{}", texts[0]);
+    // Points named on the command line instead of the best.
+    let named = PlotOptions {
+        points: vec![vec![("learning.Re".into(), 4.0), ("learning.eta_a_arm".into(), 0.03)]],
+        ..opts.clone()
+    };
+    let written = names(&plot_with(run.path(), &run.path().join("named"), &named).unwrap());
+    let per_point: Vec<&String> = written.iter().filter(|n| n.starts_with("fig")).collect();
+    assert_eq!(per_point.len(), 4, "{written:?}");
+    assert!(per_point.iter().all(|n| n.contains("Re_4_learning_eta_a_arm_0_03")), "{per_point:?}");
+    let bad = PlotOptions { points: vec![vec![("learning.Re".into(), 5.0)]], ..opts.clone() };
+    let e = plot_with(run.path(), &run.path().join("bad"), &bad).unwrap_err().to_string();
+    assert!(e.contains("--point learning.Re=5: no such point"), "{e}");
+    let bad = PlotOptions { points: vec![vec![("learning.eta_p".into(), 5.0)]], ..opts };
+    let e = plot_with(run.path(), &run.path().join("bad"), &bad).unwrap_err().to_string();
+    assert!(e.contains("`learning.eta_p` is not a sweep axis"), "{e}");
+}
