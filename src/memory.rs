@@ -14,10 +14,15 @@ use crate::shard::Shard;
 /// in the copy read back for the next one (three of each), its block metrics and its
 /// performance series; a resume also holds the checkpoint file it read.
 pub fn per_world(config: &Config, resume: bool) -> u64 {
-    let weights = config.grids.weights_per_world() as u64 * 4;
+    per_world_of(&config.grids, &config.run, resume)
+}
+
+/// `per_world` from a batch's grids and protocol.
+pub fn per_world_of(grids: &crate::records::Grids, run: &crate::config::RunConfig, resume: bool) -> u64 {
+    let weights = grids.weights_per_world() as u64 * 4;
     let state = std::mem::size_of::<WorldState>() as u64;
     let copies = if resume { 4 } else { 3 };
-    let blocks = config.run.trials.div_ceil(config.run.test_every) as u64;
+    let blocks = run.trials.div_ceil(run.test_every) as u64;
     (std::mem::size_of::<World>() + std::mem::size_of::<Params>()) as u64
         + copies * (weights + state)
         + (std::mem::size_of::<BlockMetrics>() + std::mem::size_of::<BlockRow>()) as u64

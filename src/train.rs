@@ -251,6 +251,7 @@ fn run(
             s.save(&opts.out)?;
         }
         let mean = rows.iter().map(|r| r.perf).sum::<f64>() / rows.len() as f64;
+        progress.first_block(batch, block_cost.unwrap_or(0.0), done, stop);
         progress.update(done, mean);
         let every = if opts.checkpoint_every == 0.0 { 0.0 } else { opts.checkpoint_every.max(10.0 * checkpoint_cost) };
         // The first block of a run is always saved: a run killed early can still resume.
@@ -317,6 +318,8 @@ struct Progress {
     total: u32,
     start: Instant,
     last_line: Instant,
+    /// The size and estimated time, said once after this session's first block.
+    estimated: bool,
 }
 
 impl Progress {
@@ -337,7 +340,41 @@ impl Progress {
             bar.reset_eta();
             bar
         });
-        Progress { bar, lines: enabled && !terminal, first, total, start: Instant::now(), last_line: Instant::now() }
+        Progress {
+            bar,
+            lines: enabled && !terminal,
+            first,
+            total,
+            start: Instant::now(),
+            last_line: Instant::now(),
+            estimated: !enabled,
+        }
+    }
+
+    /// Once, after the first block: how many worlds, the memory they take and the time the
+    /// run will take at the first block's pace (it includes the first block's warm-up).
+    fn first_block(&mut self, batch: &Batch, secs: f64, done: u32, stop: u32) {
+        if std::mem::replace(&mut self.estimated, true) {
+            return;
+        }
+        let run = &batch.run;
+        let bytes = batch.worlds.len() as u64 * crate::memory::per_world_of(&batch.grids, run, false);
+        let size = if bytes >= 1 << 30 {
+            format!("{:.1} GiB", bytes as f64 / (1u64 << 30) as f64)
+        } else {
+            format!("{:.1} MiB", bytes as f64 / (1u64 << 20) as f64)
+        };
+        let blocks_left = (stop - done).div_ceil(run.test_every) as f64;
+        let line = format!(
+            "{} worlds, {size} in memory; the first block took {secs:.2} s: about {} for the {} trials to go",
+            crate::report::with_commas(batch.worlds.len() as u64),
+            clock(secs * blocks_left),
+            crate::report::with_commas((stop - done) as u64),
+        );
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None => eprintln!("{line}"),
+        }
     }
 
     fn update(&mut self, done: u32, mean_perf: f64) {
