@@ -27,7 +27,8 @@ pub struct Cli {
 pub enum Command {
     /// Run an experiment (default: the paper's, from the embedded configs/paper.toml).
     Train(TrainArgs),
-    /// Run a sweep: every point of the config's [sweep.axes] grid as worlds of one batch.
+    /// Run a sweep: every point of the config's [sweep] (a grid of [sweep.axes], or points
+    /// sampled from it with method = "random" or "sobol") as worlds of one batch.
     Sweep(TrainArgs),
     /// Run one of the paper's experiments by name (see `--help` for the list).
     Reproduce(ReproduceArgs),

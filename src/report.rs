@@ -82,14 +82,26 @@ pub fn markdown(s: &Summary) -> String {
     out
 }
 
-/// The table `train` prints when a run ends: one line per group, tab-separated.
+/// The table `train` prints when a run ends: one line per group, tab-separated; for a sweep
+/// of more than `FULL_TABLE_GROUPS` groups, the 10 best by final performance.
 pub fn outcome_table(s: &Summary) -> String {
     let mut out = String::from("condition\tfinal perf % (mean [95% CI])\tseeds reaching 50%\n");
-    for g in &s.conditions {
+    let big = s.conditions.len() > FULL_TABLE_GROUPS && s.conditions.iter().any(|g| !g.axes.is_empty());
+    let mut shown: Vec<usize> = if big { ranking(s, Metric::Final) } else { (0..s.conditions.len()).collect() };
+    shown.truncate(if big { 10 } else { shown.len() });
+    for g in shown.iter().map(|&i| &s.conditions[i]) {
         let axes: String = g.axes.iter().map(|(k, v)| format!(" {k}={v}")).collect();
         let diverged = if g.seeds_diverged > 0 { format!("\t({} diverged)", g.seeds_diverged) } else { String::new() };
         writeln!(out, "{}{axes}\t{}\t{}/{}{diverged}", g.condition, g.final_perf, g.seeds_reaching_50, g.seeds)
             .unwrap();
+    }
+    if big {
+        writeln!(
+            out,
+            "(the 10 best of {} groups by final performance: `report --top K` ranks more)",
+            s.conditions.len()
+        )
+        .unwrap();
     }
     out
 }

@@ -196,8 +196,17 @@ impl Figure for FinalVsAxis {
         ticks.dedup();
         let (first, last) = (ticks[0], ticks[ticks.len() - 1]);
         let span = if last > first { last - first } else { 1.0 };
-        // A tick at every swept value, unless they are too many to read.
-        let ticks = (ticks.len() <= 12).then_some(ticks);
+        // A tick at every swept value, unless they are too many to read: then at 1, 2 and 5
+        // times the powers of ten on a log axis, plotters' own on a linear one.
+        let ticks = if ticks.len() <= 12 {
+            Some(ticks)
+        } else if self.log {
+            let decades = first.floor() as i32..=last.ceil() as i32;
+            let nice = decades.flat_map(|k| [1.0, 2.0, 5.0].map(|m: f64| (m * 10f64.powi(k)).log10()));
+            Some(nice.filter(|t| (first..=last).contains(t)).collect())
+        } else {
+            None
+        };
         let x = XAxis { range: (first - 0.08 * span)..(last + 0.08 * span), ticks };
         let value = |p: &f64| format!("{}", if self.log { 10f64.powf(*p) } else { *p } as f32);
         let scale = if self.log { ", log scale" } else { "" };
