@@ -27,7 +27,8 @@ pub struct Cli {
 pub enum Command {
     /// Run an experiment (default: the paper's, from the embedded configs/paper.toml).
     Train(TrainArgs),
-    /// Run a sweep: every point of the config's [sweep.axes] grid as worlds of one batch.
+    /// Run a sweep: every point of the config's [sweep] (a grid of [sweep.axes], or points
+    /// sampled from it with method = "random" or "sobol") as worlds of one batch.
     Sweep(TrainArgs),
     /// Run one of the paper's experiments by name (see `--help` for the list).
     Reproduce(ReproduceArgs),
@@ -76,6 +77,17 @@ pub enum Command {
         /// Run directories (each with a summary.json).
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
+        /// Print the K best groups (condition × sweep point) as a ranked leaderboard; the full
+        /// table then only with --all. A sweep of more than 24 groups gets its top 10 by default.
+        #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+        top: Option<u32>,
+        /// What the leaderboard ranks by: mean final performance, area under the curve (mean
+        /// performance over all blocks), or median trials to 50%.
+        #[arg(long, value_enum, default_value_t = crate::report::Metric::Final, value_name = "METRIC")]
+        by: crate::report::Metric,
+        /// Also print the full table, every group and every seed.
+        #[arg(long)]
+        all: bool,
     },
     /// Whether two groups of seeds learn equally often: `RUN_DIR[:CONDITION[,AXIS=VALUE...]]`
     /// each (e.g. `results/fig6:sub-tasks,learning.Re=45`). Groups with the same seeds are
@@ -395,6 +407,31 @@ pub struct PlotArgs {
     /// Running mean over this many test blocks per seed before averaging (1: none).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     pub smooth: u32,
+    /// Per-point Figs. 3–5 for the K best sweep points by final performance (every point of a
+    /// sweep with no more); the per-axis figures show them all.
+    #[arg(long, value_name = "K", default_value_t = crate::plot::DEFAULT_TOP)]
+    pub top: usize,
+    /// Per-point figures for this point instead of the best, `AXIS=VALUE,...` with the run's
+    /// sweep values (e.g. `learning.Re=5,learning.eta_a_arm=0.1`); repeat for more.
+    #[arg(long, value_name = "AXIS=VALUE,...", value_parser = parse_point)]
+    pub point: Vec<Vec<(String, f64)>>,
+}
+
+impl PlotArgs {
+    pub fn options(&self) -> crate::plot::PlotOptions {
+        crate::plot::PlotOptions { smooth: self.smooth as usize, top: self.top, points: self.point.clone() }
+    }
+}
+
+/// `learning.Re=5,learning.eta_a_arm=0.1` as (axis, value) pairs.
+fn parse_point(s: &str) -> Result<Vec<(String, f64)>, String> {
+    s.split(',')
+        .map(|pair| {
+            let (k, v) = pair.split_once('=').ok_or_else(|| format!("`{pair}`: expected AXIS=VALUE"))?;
+            let v: f64 = v.trim().parse().map_err(|_| format!("`{pair}`: `{v}` is not a number"))?;
+            Ok((k.trim().to_string(), v))
+        })
+        .collect()
 }
 
 #[derive(Debug, Args)]

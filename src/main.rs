@@ -121,12 +121,12 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Plot(args) => {
-            let out = args.out.unwrap_or_else(|| args.run_dir.clone());
-            print_paths(plot::plot(&args.run_dir, &out, args.smooth as usize)?);
+            let out = args.out.clone().unwrap_or_else(|| args.run_dir.clone());
+            print_paths(plot::plot_with(&args.run_dir, &out, &args.options())?);
             Ok(None)
         }
         Command::Render(args) => run_render(args).map(|_| None),
-        Command::Report { dirs } => {
+        Command::Report { dirs, top, by, all } => {
             for dir in dirs {
                 let s = Summary::load(&dir)?;
                 println!(
@@ -137,7 +137,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
                     s.backend,
                     s.wall_seconds
                 );
-                println!("{}", report::markdown(&s));
+                println!("{}", report::report(&s, top.map(|k| k as usize), by, all));
             }
             Ok(None)
         }
