@@ -475,12 +475,13 @@ mod tests {
 
     #[test]
     fn hand_computed_progress_update_and_a_hidden_distractor() {
-        // Progress: the foveated distractor pays its learning progress, 1 - 0.3 / 0.4 = 0.25,
-        // and its error 1 - O(t-1) = 0.7 enters the averages.
+        // Progress: the foveated distractor pays its learning progress,
+        // (0.4 - 0.3) / (0.4 + progress_floor 0.05) = 0.2222, and its error 1 - O(t-1) = 0.7
+        // enters the averages.
         let (p, g, mut s, mut w) = setup(CONDITION_PROGRESS);
         (s.fired, s.error_fast, s.error_slow) = ([0, 100, 0], [0.0, 0.3, 0.0], [0.0, 0.4, 0.0]);
         one_step(&p, &g, &mut s, &mut w);
-        assert!(near(w[EYE_UNIT * 3 + 2], 0.02 * 0.25), "{}", w[EYE_UNIT * 3 + 2]);
+        assert!(near(w[EYE_UNIT * 3 + 2], 0.02 * (0.1 / 0.45)), "{}", w[EYE_UNIT * 3 + 2]);
         assert_eq!(s.fired, [0, 101, 0]);
         assert_eq!(s.error_fast[1], 0.3 + (0.7 - 0.3) / 101.0);
         assert_eq!(s.error_slow[1], 0.4 + (0.7 - 0.4) / 101.0);

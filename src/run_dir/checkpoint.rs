@@ -348,7 +348,7 @@ mod tests {
 
     #[test]
     fn the_committed_fig3_checkpoint_loads() {
-        // results/fig3 was written in the format before the backend identity.
+        // The committed checkpoint `render results/fig3` replays on a fresh clone.
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3");
         let c = Checkpoint::load(&dir).unwrap();
         assert_eq!(c.backend_ids, vec![BackendId::Cpu { isa: Some(Isa::Avx2) }]);

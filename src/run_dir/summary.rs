@@ -248,7 +248,8 @@ mod tests {
 
     #[test]
     fn a_summary_from_before_the_backend_identity_reads() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3");
+        // results/fig6 was written before summaries held the identity.
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig6");
         let s = Summary::load(&dir).unwrap();
         assert_eq!((s.backend.as_str(), s.backend_ids.len()), ("cpu avx2 (2 threads)", 0));
     }
