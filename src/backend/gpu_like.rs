@@ -10,7 +10,7 @@
 //! Test-only: the plain CPU backend never runs this.
 
 use super::Backend;
-use crate::model::kernel::{Kernel, MAX_ROW};
+use crate::model::kernel::{Kernel, Portable, MAX_ROW};
 use crate::model::step::{self, Nets, PrevWindows};
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState, WIN};
 use crate::Result;
@@ -23,14 +23,13 @@ pub struct Fused;
 impl Kernel for Fused {
     type Row = [f32; MAX_ROW];
 
+    // Rows in registers as the reference holds them; only the multiply-adds differ.
     fn load<const N: usize>(self, x: &[[f32; N]; WIN]) -> Self::Row {
-        let mut v = [0.0; MAX_ROW];
-        v[..WIN * N].copy_from_slice(x.as_flattened());
-        v
+        Portable.load(x)
     }
 
     fn store<const N: usize>(self, v: Self::Row, x: &mut [[f32; N]; WIN]) {
-        x.as_flattened_mut().copy_from_slice(&v[..WIN * N]);
+        Portable.store(v, x)
     }
 
     fn add_rows<const N: usize>(
