@@ -29,6 +29,8 @@ fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32
                 r.sensors[k] = a;
             }
         }
+        // Beyond the paper: the distractor's salience (1 leaves the signal as it is).
+        r.sensors[1] *= p.learning.distractor_gain;
     }
     return r;
 }

@@ -181,6 +181,9 @@ fn sense_step(learning: bool) -> Sensed {
     s.saw_food |= u32(sen.fovea_food);
     s.saw_distr |= u32(sen.fovea_distr);
     s.touched |= u32(sen.touch);
+    if !learning {
+        count_trap(sen.fovea_distr);
+    }
     return Sensed(sen, act, r);
 }
 
@@ -277,6 +280,18 @@ fn predictor_update(k: u32, delta: f32) -> PredLearned {
 }
 
 // Counts the finished trial, advances the protocol and resets the world.
+// The trap measures of a test step: a fixation where the distractor comes onto the fovea,
+// and the prediction it had been given where it is on.
+fn count_trap(on_fovea: bool) {
+    let on = u32(on_fovea);
+    m.distr_fixations += on & (1u - m.distr_last);
+    m.distr_last = on;
+    if s.has_prev == 1u && on == 1u {
+        m.distr_steps += 1u;
+        m.distr_predicted += s.pred[PRED_DISTR];
+    }
+}
+
 fn end_trial() {
     if s.phase == PHASE_TRAIN {
         m.train_trials += 1u;
@@ -295,6 +310,7 @@ fn end_trial() {
         m.touch += s.touched;
         s.test_done += 1u;
     }
+    m.distr_last = 0u;
     if s.phase == PHASE_TEST && s.test_done >= spec.test_trials {
         s.phase = PHASE_TRAIN;
         s.block_done = 1u;

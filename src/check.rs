@@ -115,7 +115,7 @@ impl CheckResult {
     }
 }
 
-pub fn counts(m: &BlockMetrics) -> [u32; 10] {
+pub fn counts(m: &BlockMetrics) -> [u32; 12] {
     [
         m.train_steps,
         m.train_trials,
@@ -127,6 +127,8 @@ pub fn counts(m: &BlockMetrics) -> [u32; 10] {
         m.touch,
         m.train_eaten,
         m.train_fell,
+        m.distr_fixations,
+        m.distr_steps,
     ]
 }
 
@@ -232,6 +234,9 @@ pub fn compare(
             let (x, y) = (&ma[i], &mb[i]);
             if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
                 bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
+            }
+            if !close(x.distr_predicted, y.distr_predicted) {
+                bad.push(format!("distractor predictions {} vs {}", x.distr_predicted, y.distr_predicted));
             }
         }
         for net in networks(grids) {

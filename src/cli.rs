@@ -320,8 +320,9 @@ pub struct ReproduceArgs {
     /// Experiment: fig3 (Figs. 3–5), fig6, shoulder-at-mouth (Figs. 3–5 in the earlier
     /// geometry), td-previous and td-previous-at-mouth (the two readings of the TD errors), a
     /// sensitivity study (sens-geometry, sens-eat-radius, sens-hand, sens-fovea,
-    /// sens-test-noise), or noisy-distractor (beyond the paper: the progress condition and a
-    /// flickering distractor).
+    /// sens-test-noise), noisy-distractor (beyond the paper: the progress condition and a
+    /// flickering distractor), or the trap runs beyond it (trap-flicker, trap-salience,
+    /// trap-horizon, sub-tasks-re).
     #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::names()))]
     pub name: String,
     /// Everything `train` takes but --config, layered over the experiment's config (default

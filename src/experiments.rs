@@ -1,4 +1,4 @@
-//! The paper's experiments (and `noisy-distractor`, beyond it) as named configs (in `configs/`, embedded so the binary runs
+//! The paper's experiments (and `noisy-distractor` and the trap runs, beyond it) as named configs (in `configs/`, embedded so the binary runs
 //! them from anywhere): `cumulearn reproduce <name>`.
 
 use crate::config::{parse_override, Config};
@@ -6,7 +6,7 @@ use crate::error::{ConfigError, Result};
 use std::path::PathBuf;
 
 /// (name, config text).
-pub const EXPERIMENTS: [(&str, &str); 11] = [
+pub const EXPERIMENTS: [(&str, &str); 15] = [
     ("fig3", include_str!("../configs/fig3.toml")),
     ("fig6", include_str!("../configs/fig6.toml")),
     ("shoulder-at-mouth", include_str!("../configs/shoulder-at-mouth.toml")),
@@ -18,6 +18,10 @@ pub const EXPERIMENTS: [(&str, &str); 11] = [
     ("sens-fovea", include_str!("../configs/sens-fovea.toml")),
     ("sens-test-noise", include_str!("../configs/sens-test-noise.toml")),
     ("noisy-distractor", include_str!("../configs/noisy-distractor.toml")),
+    ("trap-flicker", include_str!("../configs/trap-flicker.toml")),
+    ("trap-salience", include_str!("../configs/trap-salience.toml")),
+    ("trap-horizon", include_str!("../configs/trap-horizon.toml")),
+    ("sub-tasks-re", include_str!("../configs/sub-tasks-re.toml")),
 ];
 
 /// The experiments' names, in the order of `EXPERIMENTS`.

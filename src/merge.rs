@@ -152,7 +152,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
     if let Some(line) = command {
         files::record_command(out, line, false)?;
     }
-    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes)?;
+    let mut curves =
+        CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes, inputs.iter().all(|i| i.curves.trap))?;
     let mut per_world = Vec::new();
     let mut offset = 0;
     for i in &inputs {
@@ -316,7 +317,8 @@ fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command
     }
     // One config made every shard: the merged run has it, like the batch run at once.
     files::write_file(&out.join(CONFIG), config_text.as_bytes())?;
-    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].0.curves.axes)?;
+    let mut curves =
+        CurvesWriter::create(&out.join(CURVES), &inputs[0].0.curves.axes, inputs.iter().all(|(i, _)| i.curves.trap))?;
     curves.write_rows(&rows)?;
     summary.write(out)?;
     Ok(summary)

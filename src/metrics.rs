@@ -14,6 +14,11 @@ pub struct BlockRow {
     pub r_food: f64,
     pub r_distr: f64,
     pub r_touch: f64,
+    /// The trap measures: fixations of the distractor per test trial, and the mean
+    /// prediction O_distr(t-1) at test steps with the distractor on the fovea (`None` where
+    /// there were no such steps, and both in curves written before they were kept).
+    pub fixations: Option<f64>,
+    pub p_distr: Option<f64>,
 }
 
 impl BlockRow {
@@ -28,6 +33,8 @@ impl BlockRow {
             r_food: per_step(m.r_food),
             r_distr: per_step(m.r_distr),
             r_touch: per_step(m.r_touch),
+            fixations: Some(if m.test_trials == 0 { 0.0 } else { m.distr_fixations as f64 / m.test_trials as f64 }),
+            p_distr: (m.distr_steps > 0).then(|| m.distr_predicted as f64 / m.distr_steps as f64),
         }
     }
 }
@@ -128,11 +135,20 @@ mod tests {
             r_food: 4.0,
             r_distr: 0.0,
             r_touch: 2.0,
+            distr_fixations: 75,
+            distr_steps: 40,
+            distr_predicted: 10.0,
             ..Default::default()
         };
         let r = BlockRow::from_metrics(&m);
         assert_eq!((r.perf, r.l_food, r.l_distr, r.touch), (20.0, 50.0, 100.0, 10.0));
         assert_eq!((r.r_food, r.r_distr, r.r_touch), (0.01, 0.0, 0.005));
+        assert_eq!((r.fixations, r.p_distr), (Some(1.5), Some(0.25)));
+        let unseen = BlockMetrics { test_trials: 50, ..Default::default() };
+        assert_eq!(
+            (BlockRow::from_metrics(&unseen).fixations, BlockRow::from_metrics(&unseen).p_distr),
+            (Some(0.0), None)
+        );
     }
 
     #[test]

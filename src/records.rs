@@ -395,6 +395,9 @@ section! {
         /// `(slow - fast) / (slow + progress_floor)`, so a sensor whose error reaches 0 stops
         /// paying once its slow average falls below this.
         progress_floor: f32 [positive],
+        /// Beyond the paper: a gain on the distractor fovea sensor's part of R_t, in every
+        /// condition (1: the paper's signal).
+        distractor_gain: f32 [nonneg],
     }
 }
 
@@ -535,6 +538,16 @@ shared! {
         /// Training trials that ended by eating, and by falling.
         train_eaten: u32,
         train_fell: u32,
+        /// The trap measures (test steps): fixations of the distractor (steps where the
+        /// distractor comes onto the fovea after a step without it, or at a trial's first
+        /// sensed state), steps after an action with the distractor on the fovea, and the sum
+        /// of the distractor predictor's O(t-1) at those steps.
+        distr_fixations: u32,
+        distr_steps: u32,
+        distr_predicted: f32,
+        /// 1 while the distractor was on the fovea at the last sensed test step of this trial
+        /// (scratch for `distr_fixations`; 0 at each trial's start).
+        distr_last: u32,
     }
 }
 

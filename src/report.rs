@@ -82,6 +82,35 @@ pub fn markdown(s: &Summary) -> String {
     out
 }
 
+/// Per group, how far the distractor holds the eye at the end (the seeds' means over the
+/// last 10 blocks): L-Distr, fixations of the distractor per test trial, and the prediction
+/// O_distr(t-1) at test steps with the distractor on the fovea (what the intrinsic signal
+/// pays there is 1 minus it). `None` where the curves predate these measures.
+pub fn trap_table(s: &Summary) -> Option<String> {
+    if s.conditions.iter().all(|g| g.trap.is_none()) {
+        return None;
+    }
+    let axes: Vec<String> = s.conditions.first().map(|g| g.axes.keys().cloned().collect()).unwrap_or_default();
+    let head: String = axes.iter().map(|a| format!(" {a} |")).collect();
+    let mut out = String::new();
+    writeln!(
+        out,
+        "| condition |{head} L-Distr % | distractor fixations per test trial | O_distr at distractor-on steps |"
+    )
+    .unwrap();
+    writeln!(out, "|---|{}---|---|---|", "---|".repeat(axes.len())).unwrap();
+    for g in &s.conditions {
+        let vals: String = g.axes.values().map(|v| format!(" {v} |")).collect();
+        let Some(t) = g.trap else {
+            writeln!(out, "| {} |{vals} - | - | - |", g.condition).unwrap();
+            continue;
+        };
+        let p = t.p_distr.map_or("-".to_string(), |p| format!("{p:.3}"));
+        writeln!(out, "| {} |{vals} {:.1} | {:.2} | {p} |", g.condition, t.l_distr, t.fixations).unwrap();
+    }
+    Some(out)
+}
+
 /// The table `train` prints when a run ends: one line per group, tab-separated; for a sweep
 /// of more than `FULL_TABLE_GROUPS` groups, the 10 best by final performance.
 pub fn outcome_table(s: &Summary) -> String {
@@ -221,6 +250,10 @@ pub fn report(s: &Summary, top: Option<usize>, by: Metric, all: bool) -> String 
             out += "\n";
         }
         out += &markdown(s);
+        if let Some(t) = trap_table(s) {
+            out += "\n";
+            out += &t;
+        }
     } else if k_hidden(s, top) {
         writeln!(out, "\n({} groups in all: --all prints every one)", s.conditions.len()).unwrap();
     }

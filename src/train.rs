@@ -113,7 +113,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     if !opts.shard.is_whole() {
         opts.shard.save(&opts.out)?;
     }
-    let curves = CurvesWriter::create(&opts.out.join(CURVES), &batch.axes)?;
+    let curves = CurvesWriter::create(&opts.out.join(CURVES), &batch.axes, true)?;
     let start = Checkpoint {
         config: config.to_toml(),
         backend: backend.name(),
@@ -280,7 +280,9 @@ fn run(
     if done < run.trials {
         return Ok(Outcome::Stopped { trials: done });
     }
-    let summary = summarize(batch, &at, wall_before + start.elapsed().as_secs_f64());
+    let mut summary = summarize(batch, &at, wall_before + start.elapsed().as_secs_f64());
+    // The trap measures are in the curves only (the checkpoint keeps performance).
+    summary.fill_from_curves(&opts.out, false)?;
     summary.write(&opts.out)?;
     Ok(Outcome::Finished(summary))
 }

@@ -150,7 +150,11 @@ fn shared_structs_have_the_rust_layout() {
                 r_distr,
                 r_touch,
                 train_eaten,
-                train_fell
+                train_fell,
+                distr_fixations,
+                distr_steps,
+                distr_predicted,
+                distr_last
             }),
         ),
         ("BlockSpec", rust_layout!(BlockSpec { train_target, test_trials })),
@@ -160,7 +164,7 @@ fn shared_structs_have_the_rust_layout() {
         let (wgsl_members, wgsl_size) = wgsl_layout(&m, name);
         assert_eq!(
             wgsl_members, members,
-            "{name}: members (name, offset, type) differ between the WGSL and src/layout.rs"
+            "{name}: members (name, offset, type) differ between the WGSL and src/records.rs"
         );
         assert_eq!(wgsl_size, size, "{name}: size");
     }

@@ -48,6 +48,8 @@ pub fn signal(
                 a
             };
         }
+        // Beyond the paper: the distractor's salience (1 leaves the signal as it is, bit for bit).
+        r.sensors[1] *= p.learning.distractor_gain;
     }
     r
 }
@@ -126,6 +128,28 @@ mod tests {
         assert_eq!(r.sensors, [1.0, 0.0, 1.0]);
         let r = signal(&p(SUB), [false, true, false], [0.0; 3], true, false);
         assert_eq!(r.total(), 16.0);
+    }
+
+    #[test]
+    fn the_distractor_gain_scales_the_distractors_part_only_and_one_changes_nothing() {
+        for c in [SUB, IN] {
+            let mut q = p(c);
+            let base = signal(&q, [true, true, true], [0.25, 0.5, 0.75], true, true);
+            q.learning.distractor_gain = 13.0;
+            let r = signal(&q, [true, true, true], [0.25, 0.5, 0.75], true, true);
+            assert_eq!((r.extrinsic, r.sensors[0], r.sensors[2]), (base.extrinsic, base.sensors[0], base.sensors[2]));
+            assert_eq!(r.sensors[1], 13.0 * base.sensors[1]);
+            assert!(r.sensors[1] > 0.0, "condition {c}");
+            q.learning.distractor_gain = 1.0;
+            assert_eq!(signal(&q, [true, true, true], [0.25, 0.5, 0.75], true, true), base);
+        }
+        let mut q = p(EX);
+        q.learning.distractor_gain = 13.0;
+        assert_eq!(
+            signal(&q, [true, true, true], [0.0; 3], false, false).sensors,
+            [0.0; 3],
+            "extrinsic pays no sensor"
+        );
     }
 
     #[test]

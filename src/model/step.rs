@@ -164,6 +164,9 @@ pub fn step_with<K: Kernel>(
     s.saw_food |= sen.fovea_food as u32;
     s.saw_distr |= sen.fovea_distr as u32;
     s.touched |= sen.touch as u32;
+    if !learning {
+        count_trap(s, m, sen.fovea_distr);
+    }
 
     if s.has_prev == 1 && s.event != EVENT_NONE {
         if learning {
@@ -332,6 +335,19 @@ fn learn_predictor<K: Kernel>(
     c
 }
 
+/// The trap measures of a test step that senses the distractor `on` the fovea or not: a
+/// fixation where it comes on, and the prediction it had been given where it is on.
+#[inline(always)]
+fn count_trap(s: &WorldState, m: &mut BlockMetrics, on: bool) {
+    let on = on as u32;
+    m.distr_fixations += on & (1 - m.distr_last);
+    m.distr_last = on;
+    if s.has_prev == 1 && on == 1 {
+        m.distr_steps += 1;
+        m.distr_predicted += s.pred[PRED_DISTR];
+    }
+}
+
 /// Counts the finished trial, advances the protocol and resets the world.
 fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetrics) {
     if s.phase == PHASE_TRAIN {
@@ -351,6 +367,7 @@ fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetr
         m.touch += s.touched;
         s.test_done += 1;
     }
+    m.distr_last = 0;
     if s.phase == PHASE_TEST && s.test_done >= spec.test_trials {
         s.phase = PHASE_TRAIN;
         s.block_done = 1;
@@ -471,6 +488,38 @@ mod tests {
         assert!(w[..g.pred_offset(0)].iter().all(|&x| x == 0.0));
         // The predictors learn in every condition.
         assert!(w[g.pred_offset(PRED_DISTR) + PRED_UNIT] > 0.0);
+    }
+
+    #[test]
+    fn a_test_step_on_the_distractor_counts_a_fixation_and_its_prediction() {
+        // One test step of `setup`'s world (the distractor on the fovea, predicted at 0.3),
+        // the last sensed test step having been off it (`last` 0) or on it (1).
+        let run = |last: u32, flicker: f32| {
+            let (mut p, g, mut s, mut w) = setup(CONDITION_INTRINSIC);
+            p.world.distractor_flicker = flicker;
+            s.phase = PHASE_TEST;
+            let spec = BlockSpec { train_target: 0, test_trials: 10 };
+            let mut nets = Nets::split(&g, &mut w);
+            let mut prev = PrevWindows::of(&p, &g, &s);
+            let mut m = BlockMetrics { distr_last: last, ..Default::default() };
+            step(Block { p: &p, g: &g, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
+            assert_eq!(m.test_steps, 1);
+            (m.distr_fixations, m.distr_steps, m.distr_predicted, m.distr_last)
+        };
+        assert_eq!(run(0, 0.0), (1, 1, 0.3, 1), "comes onto the fovea");
+        assert_eq!(run(1, 0.0), (0, 1, 0.3, 1), "stays on it: no new fixation");
+        assert_eq!(run(1, 1.0), (0, 0, 0.0, 0), "hidden: off the fovea");
+    }
+
+    #[test]
+    fn the_distractor_gain_scales_what_the_distractor_pays() {
+        // Intrinsic: R = 4 * max(0, 1 - 0.3) = 2.8; the gain 1 is the paper's signal exactly.
+        for (gain, r) in [(4.0, 2.8f32), (1.0, 0.7)] {
+            let (mut p, g, mut s, mut w) = setup(CONDITION_INTRINSIC);
+            p.learning.distractor_gain = gain;
+            one_step(&p, &g, &mut s, &mut w);
+            assert!(near(w[EYE_UNIT * 3 + 2], 0.02 * r), "gain {gain}: {}", w[EYE_UNIT * 3 + 2]);
+        }
     }
 
     #[test]

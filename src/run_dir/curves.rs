@@ -15,16 +15,27 @@ use std::path::{Path, PathBuf};
 pub const COLUMNS: [&str; 11] =
     ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"];
 
+/// The trap measures' columns, next after `COLUMNS` (`BlockRow::fixations`, `p_distr`; the
+/// latter empty in a block without a test step on the distractor). Curves written before
+/// they were kept lack them, and a run continued keeps its file's columns.
+pub const TRAP_COLUMNS: [&str; 2] = ["fixations", "p_distr"];
+
 pub struct CurvesWriter {
     path: PathBuf,
     out: csv::Writer<fs::File>,
+    /// The file has `TRAP_COLUMNS`.
+    trap: bool,
 }
 
 impl CurvesWriter {
-    pub fn create(path: &Path, axes: &[String]) -> Result<CurvesWriter> {
+    /// A new file with the sweep `axes`, with the trap columns where `trap` (training's
+    /// files have them; a merge of runs from before them writes none).
+    pub fn create(path: &Path, axes: &[String], trap: bool) -> Result<CurvesWriter> {
         let file = fs::File::create(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-        let mut w = CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file) };
-        let header: Vec<&str> = COLUMNS.iter().copied().chain(axes.iter().map(|s| s.as_str())).collect();
+        let mut w = CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file), trap };
+        let trap_columns = if trap { &TRAP_COLUMNS[..] } else { &[] };
+        let header: Vec<&str> =
+            COLUMNS.iter().chain(trap_columns).copied().chain(axes.iter().map(|s| s.as_str())).collect();
         w.record(&header)?;
         Ok(w)
     }
@@ -51,7 +62,8 @@ impl CurvesWriter {
             Ok(())
         };
         cut(&file).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-        Ok(CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file) })
+        let trap = has_trap_columns(&read_text(path)?);
+        Ok(CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file), trap })
     }
 
     /// Bytes written so far, on disk before a checkpoint counts them.
@@ -98,6 +110,10 @@ impl CurvesWriter {
             for v in [b.r_food, b.r_distr, b.r_touch] {
                 rec.push(format!("{v:.6}"));
             }
+            if self.trap {
+                rec.push(b.fixations.map_or(String::new(), |v| format!("{v:.4}")));
+                rec.push(b.p_distr.map_or(String::new(), |v| format!("{v:.6}")));
+            }
             rec.extend(r.axes.iter().map(|v| v.to_string()));
             self.record(&rec)?;
         }
@@ -134,6 +150,8 @@ pub struct WorldCurve {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curves {
     pub axes: Vec<String>,
+    /// The file has the trap columns (`TRAP_COLUMNS`).
+    pub trap: bool,
     pub worlds: Vec<WorldCurve>,
 }
 
@@ -176,6 +194,12 @@ fn unpack_gz(path: &Path) -> Result<()> {
     fs::remove_file(&gz).map_err(|source| Error::Write { path: gz, source })
 }
 
+/// Whether a curves text's header has the trap columns after `COLUMNS`.
+fn has_trap_columns(text: &str) -> bool {
+    let header = text.lines().next().unwrap_or("");
+    header.split(',').skip(COLUMNS.len()).take(TRAP_COLUMNS.len()).eq(TRAP_COLUMNS)
+}
+
 /// The text of a curves file, gunzipped where it starts with gzip's magic bytes.
 fn read_text(path: &Path) -> Result<String> {
     let err = |source| Error::Read { path: path.to_path_buf(), source };
@@ -200,12 +224,14 @@ fn read_curves(path: &Path) -> Result<Curves> {
     if header.len() < COLUMNS.len() || header.iter().zip(COLUMNS).any(|(a, b)| a != b) {
         return Err(bad(1, format!("the header must start with {}", COLUMNS.join(","))));
     }
-    let axes: Vec<String> = header.iter().skip(COLUMNS.len()).map(String::from).collect();
+    let trap = header.iter().skip(COLUMNS.len()).take(TRAP_COLUMNS.len()).eq(TRAP_COLUMNS);
+    let first_axis = COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 };
+    let axes: Vec<String> = header.iter().skip(first_axis).map(String::from).collect();
     let mut worlds: Vec<WorldCurve> = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
         let line = record.position().map_or(0, |p| p.line());
-        let (world, row) = parse_row(&record, &header).map_err(|m| bad(line, m))?;
+        let (world, row) = parse_row(&record, &header, trap).map_err(|m| bad(line, m))?;
         match worlds.iter_mut().find(|w| w.world == world.world) {
             None => worlds.push(world),
             Some(w) if (w.condition, w.seed, &w.axes) != (world.condition, world.seed, &world.axes) => {
@@ -223,13 +249,14 @@ fn read_curves(path: &Path) -> Result<Curves> {
     if worlds.is_empty() {
         return Err(bad(1, "no test blocks yet".into()));
     }
-    Ok(Curves { axes, worlds })
+    Ok(Curves { axes, trap, worlds })
 }
 
 /// One record as a world holding that one block.
 fn parse_row(
     rec: &csv::StringRecord,
     header: &csv::StringRecord,
+    trap: bool,
 ) -> std::result::Result<(WorldCurve, BlockRow), String> {
     if rec.len() != header.len() {
         return Err(format!("{} fields where the header has {}", rec.len(), header.len()));
@@ -245,17 +272,34 @@ fn parse_row(
         .into_iter()
         .find(|c| c.name() == &rec[1])
         .ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
-    let v: Vec<f64> = (4..rec.len()).map(|i| num(rec, header, i)).collect::<std::result::Result<_, _>>()?;
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(format!("column `{}`: `{}` is not a finite number", &header[i + 4], &rec[i + 4]));
-    }
-    let row =
-        BlockRow { perf: v[0], l_food: v[1], l_distr: v[2], touch: v[3], r_food: v[4], r_distr: v[5], r_touch: v[6] };
+    let finite = |i: usize| -> std::result::Result<f64, String> {
+        let x: f64 = num(rec, header, i)?;
+        x.is_finite()
+            .then_some(x)
+            .ok_or_else(|| format!("column `{}`: `{}` is not a finite number", &header[i], &rec[i]))
+    };
+    // The trap columns may be empty (no step to measure); every other one holds a number.
+    let trap_at = COLUMNS.len()..COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 };
+    let optional = |i: usize| if trap_at.contains(&i) && rec[i].is_empty() { Ok(None) } else { finite(i).map(Some) };
+    let v: Vec<Option<f64>> = (4..rec.len()).map(optional).collect::<std::result::Result<_, _>>()?;
+    let at = |i: usize| v[i - 4].ok_or_else(|| format!("column `{}` is empty", &header[i]));
+    let row = BlockRow {
+        perf: at(4)?,
+        l_food: at(5)?,
+        l_distr: at(6)?,
+        touch: at(7)?,
+        r_food: at(8)?,
+        r_distr: at(9)?,
+        r_touch: at(10)?,
+        fixations: if trap { v[trap_at.start - 4] } else { None },
+        p_distr: if trap { v[trap_at.start + 1 - 4] } else { None },
+    };
+    let axes = (trap_at.end..rec.len()).map(at).collect::<std::result::Result<_, _>>()?;
     let world = WorldCurve {
         world: num(rec, header, 0)?,
         condition,
         seed: num(rec, header, 2)?,
-        axes: v[7..].to_vec(),
+        axes,
         trials: vec![num(rec, header, 3)?],
         rows: vec![row],
     };
@@ -287,6 +331,47 @@ pub(crate) mod testing {
 mod tests {
     use super::testing::{curves_from, row, HEADER};
     use super::*;
+
+    #[test]
+    fn the_trap_columns_round_trip_and_a_run_continued_keeps_its_files_columns() {
+        use crate::config::Config;
+        let batch = Batch::from_config(&Config::layered(Some(("[run]\nseeds = 1\n", "test")), &[]).unwrap()).unwrap();
+        let rows: Vec<BlockRow> = (0..batch.worlds.len())
+            .map(|i| BlockRow {
+                perf: 10.0 * i as f64,
+                fixations: Some(0.5 * i as f64),
+                p_distr: (i > 0).then_some(0.25),
+                ..Default::default()
+            })
+            .collect();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curves.csv");
+        let mut w = CurvesWriter::create(&path, &[], true).unwrap();
+        w.write_block(&batch, 500, &rows).unwrap();
+        let text = fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with(&format!("{HEADER},fixations,p_distr\n")), "{text}");
+        assert!(text.contains(",0.000000,0.0000,\n"), "no distractor step: empty p_distr\n{text}");
+        let back = Curves::read(&path).unwrap();
+        assert_eq!(back.worlds.iter().map(|c| c.rows[0]).collect::<Vec<_>>(), rows);
+        // A file from before the trap columns, continued: rows as its header says.
+        let old = format!("{HEADER}\n{}", row(0, "extrinsic", 1, 500, 5.0));
+        fs::write(&path, &old).unwrap();
+        let mut w = CurvesWriter::append(&path, old.len() as u64).unwrap();
+        w.write_rows(&[Row {
+            world: 0,
+            condition: Condition::Extrinsic,
+            seed: 1,
+            trial: 1000,
+            block: rows[1],
+            axes: vec![],
+        }])
+        .unwrap();
+        let back = Curves::read(&path).unwrap();
+        assert_eq!(
+            back.worlds[0].rows.iter().map(|r| (r.perf, r.fixations)).collect::<Vec<_>>(),
+            vec![(5.0, None), (10.0, None)]
+        );
+    }
 
     #[test]
     fn reads_worlds_axes_and_drops_an_unfinished_last_row() {
@@ -334,7 +419,7 @@ mod tests {
         let c = curves_from(&text).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("again.csv");
-        let mut w = CurvesWriter::create(&path, &c.axes).unwrap();
+        let mut w = CurvesWriter::create(&path, &c.axes, c.trap).unwrap();
         w.write_rows(&c.rows()).unwrap();
         drop(w);
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);

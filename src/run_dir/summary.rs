@@ -42,6 +42,51 @@ pub struct WorldSummary {
     /// blocks (blocks are `run.test_every` apart). Summaries written before it lack it.
     #[serde(default)]
     pub auc: Option<f64>,
+    /// The trap measures over the last 10 test blocks, from curves.csv; `None` for curves
+    /// written before they were kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trap: Option<Trap>,
+}
+
+/// How far the distractor holds the eye at the end of training: means over the last 10
+/// test blocks (`metrics::FINAL_BLOCKS`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct Trap {
+    /// Test trials with the distractor on the fovea at some step (%, L-Distr).
+    pub l_distr: f64,
+    /// Fixations of the distractor per test trial (`BlockRow::fixations`).
+    pub fixations: f64,
+    /// The distractor predictor's O(t-1) at test steps with the distractor on the fovea,
+    /// over the blocks that had such steps (`None`: none had).
+    pub p_distr: Option<f64>,
+}
+
+impl Trap {
+    /// From one world's curve; `None` if its rows lack the measures.
+    pub fn of(rows: &[crate::metrics::BlockRow]) -> Option<Trap> {
+        let last = &rows[rows.len().saturating_sub(crate::metrics::FINAL_BLOCKS)..];
+        let fixations: Option<Vec<f64>> = last.iter().map(|r| r.fixations).collect();
+        let fixations = fixations.filter(|f| !f.is_empty())?;
+        let p: Vec<f64> = last.iter().filter_map(|r| r.p_distr).collect();
+        Some(Trap {
+            l_distr: crate::metrics::mean(&last.iter().map(|r| r.l_distr).collect::<Vec<_>>()),
+            fixations: crate::metrics::mean(&fixations),
+            p_distr: (!p.is_empty()).then(|| crate::metrics::mean(&p)),
+        })
+    }
+
+    /// The mean over worlds of each measure (of `p_distr`, over those that have one).
+    fn mean(traps: &[Trap]) -> Option<Trap> {
+        let m = |f: &dyn Fn(&Trap) -> Option<f64>| {
+            let v: Vec<f64> = traps.iter().filter_map(f).collect();
+            (!v.is_empty()).then(|| crate::metrics::mean(&v))
+        };
+        Some(Trap {
+            l_distr: m(&|t| Some(t.l_distr))?,
+            fixations: m(&|t| Some(t.fixations))?,
+            p_distr: m(&|t| t.p_distr),
+        })
+    }
 }
 
 impl WorldSummary {
@@ -90,6 +135,9 @@ pub struct GroupSummary {
     /// Fraction of the table the hand can reach at this point (a sweep of the geometry gives
     /// each point its own).
     pub reachable_fraction: f64,
+    /// The seeds' mean trap measures, where every seed has them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trap: Option<Trap>,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -123,19 +171,35 @@ impl Summary {
             .map_err(|e| ConfigError::Parse { origin: path.display().to_string(), message: e.to_string() })?;
         // Written before the peaks were kept: they come from the curves, which hold the same
         // performance series (rounded to the CSV's digits), and the groups are recounted.
+        if s.per_world.iter().any(|w| w.peak_perf.is_none()) {
+            s.fill_from_curves(dir, true)?;
+        }
+        s.conditions = groups(&s.per_world);
+        Ok(s)
+    }
+
+    /// Fills each world's trap measures (and, with `peaks`, its peak) from `dir`'s curves,
+    /// where it has them; the groups are recounted. A run without curves is left as it is.
+    pub fn fill_from_curves(&mut self, dir: &Path, peaks: bool) -> Result<()> {
         let curves_path = files::curves_in(dir);
-        if s.per_world.iter().any(|w| w.peak_perf.is_none()) && curves_path.exists() {
-            let curves = super::curves::Curves::read(&curves_path)?;
-            for w in &mut s.per_world {
-                if let Some(c) = curves.worlds.iter().find(|c| c.world == w.world) {
+        if !curves_path.exists() {
+            return Ok(());
+        }
+        let curves = super::curves::Curves::read(&curves_path)?;
+        let by_world: BTreeMap<usize, &super::curves::WorldCurve> =
+            curves.worlds.iter().map(|c| (c.world, c)).collect();
+        for w in &mut self.per_world {
+            if let Some(c) = by_world.get(&w.world) {
+                if peaks {
                     let perf: Vec<f64> = c.rows.iter().map(|r| r.perf).collect();
                     let p = peak(&perf, &c.trials);
                     (w.peak_perf, w.peak_at) = (p.map(|p| p.0), p.map(|p| p.1));
                 }
+                w.trap = Trap::of(&c.rows);
             }
         }
-        s.conditions = groups(&s.per_world);
-        Ok(s)
+        self.conditions = groups(&self.per_world);
+        Ok(())
     }
 
     /// Writes `dir`'s summary.json.
@@ -164,6 +228,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
             peak_perf: peak(&perf[i], trials).map(|p| p.0),
             peak_at: peak(&perf[i], trials).map(|p| p.1),
             auc: (!perf[i].is_empty()).then(|| crate::metrics::mean(&perf[i])),
+            trap: None,
         })
         .collect();
     Summary {
@@ -216,6 +281,7 @@ pub fn groups(per_world: &[WorldSummary]) -> Vec<GroupSummary> {
             seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
             seeds: members.len(),
             reachable_fraction: w.reachable_fraction,
+            trap: members.iter().map(|v| v.trap).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
         });
         seen.push(k);
     }

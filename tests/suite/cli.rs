@@ -28,7 +28,10 @@ fn short_run_writes_curves_config_and_summary() {
     assert!(o.status.success(), "{}", stderr(&o));
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     let mut lines = curves.lines();
-    assert_eq!(lines.next().unwrap(), "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch");
+    assert_eq!(
+        lines.next().unwrap(),
+        "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch,fixations,p_distr"
+    );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 2 * 6, "2 blocks × 3 conditions × 2 seeds");
     assert!(rows[0].starts_with("0,extrinsic,1,500,"), "{}", rows[0]);
@@ -84,7 +87,7 @@ fn sweep_axes_become_columns() {
     );
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     let lines: Vec<&str> = curves.lines().collect();
-    assert!(lines[0].ends_with(",r_touch,learning.Re"), "{}", lines[0]);
+    assert!(lines[0].ends_with(",r_touch,fixations,p_distr,learning.Re"), "{}", lines[0]);
     assert!(lines[1].ends_with(",5") && lines[2].ends_with(",30"), "{curves}");
 }
 
@@ -186,8 +189,9 @@ fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
 #[test]
 fn the_paper_conditions_give_the_curves_they_gave_before_the_flicker_and_progress() {
     // tests/data/paper-2000-trials-2-seeds.csv was written by cumulearn before the flickering
-    // distractor and the progress condition existed, with the same command: with the flicker
-    // off (the default), the paper's three conditions must not change by a digit.
+    // distractor, the progress condition and the distractor gain existed, with the same
+    // command: with the flicker off and the gain 1 (the defaults), the paper's three
+    // conditions must not change by a digit.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let o = cumulearn(&[
@@ -203,7 +207,12 @@ fn the_paper_conditions_give_the_curves_they_gave_before_the_flicker_and_progres
         "-q",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let now = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    // The columns that file has: the trap measures came later.
+    let now: String = std::fs::read_to_string(out.join("curves.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').take(11).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
     let before = include_str!("../data/paper-2000-trials-2-seeds.csv");
     assert!(now == before, "curves.csv changed:\n{now}\nwas\n{before}");
 }
