@@ -22,6 +22,8 @@ pub struct Batch {
     pub worlds: Vec<World>,
     /// Sweep keys, in column order.
     pub axes: Vec<String>,
+    /// The sweep's successive halving (`[sweep.halving]`), if any.
+    pub halving: Option<crate::sweep::Halving>,
 }
 
 impl Batch {
@@ -32,6 +34,10 @@ impl Batch {
 
     /// The worlds of one shard of the config's batch (crate::shard), numbered as in the whole.
     pub fn shard(c: &Config, shard: Shard) -> Result<Batch> {
+        let halving = c.sweep.halving.clone().filter(|h| !h.rungs.is_empty());
+        if halving.is_some() && !shard.is_whole() {
+            return Err(crate::error::ConfigError::Sweep("halving ranks every point of the sweep at each rung, so it runs as one batch: it cannot be split into shards (--shard, slurm submit --shards); run it whole, or drop [sweep.halving] to shard the full sweep".into()).into());
+        }
         let axes = c.sweep.keys();
         let base = c.params(0, 0);
         let mut points = Vec::new();
@@ -60,7 +66,7 @@ impl Batch {
         if worlds.is_empty() {
             return Err(Error::Shard(format!("shard {shard} holds no worlds: the batch has only {index}")));
         }
-        Ok(Batch { grids: c.grids, run: c.run.clone(), worlds, axes })
+        Ok(Batch { grids: c.grids, run: c.run.clone(), worlds, axes, halving })
     }
 
     pub fn params(&self) -> Vec<Params> {

@@ -234,6 +234,10 @@ pub struct SessionArgs {
     /// Seconds between checkpoints (taken at the end of a test block; 0: every block).
     #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = seconds)]
     pub checkpoint_every: f64,
+    /// Gzip curves.csv into curves.csv.gz when the run finishes (done anyway where it has
+    /// grown past 1 GiB); every reader of the project, pandas and polars read it as it is.
+    #[arg(long)]
+    pub gzip_curves: bool,
     /// On SIGTERM, SIGINT or SIGUSR1, the seconds allowed to finish the block in progress and
     /// checkpoint it before stopping (exit status 75); a block that would take longer is left
     /// and the last checkpoint stands. A second signal stops at once.
@@ -280,6 +284,7 @@ impl SessionArgs {
             checkpoint_every: self.checkpoint_every,
             command: Some(command_line()),
             gpu_kernel: self.gpu_kernel,
+            gzip_curves: self.gzip_curves,
             ..TrainOptions::new(out, self.backend)
         }
     }

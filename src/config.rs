@@ -116,8 +116,19 @@ fn merge_value(base: &mut toml::Value, key: &str, new: toml::Value, origin: &str
             None => *sweep = new,
             Some(rest) => {
                 let mut t = toml::Table::new();
-                t.insert(rest.to_string(), new);
-                merge_tables(sweep, toml::Value::Table(t), origin, "sweep")?;
+                match rest.strip_prefix("halving.") {
+                    // `sweep.halving.rungs=[]`: one field of the halving table.
+                    Some(field) => {
+                        let sweep = sweep.as_table_mut().ok_or_else(|| wrong_table(origin, "sweep"))?;
+                        let halving = sweep.entry("halving").or_insert_with(|| toml::Value::Table(Default::default()));
+                        t.insert(field.to_string(), new);
+                        merge_tables(halving, toml::Value::Table(t), origin, "sweep.halving")?;
+                    }
+                    None => {
+                        t.insert(rest.to_string(), new);
+                        merge_tables(sweep, toml::Value::Table(t), origin, "sweep")?;
+                    }
+                }
             }
         }
         return Ok(());
@@ -159,14 +170,18 @@ fn merge_tables(base: &mut toml::Value, new: toml::Value, origin: &str, prefix: 
         }
         Ok(())
     } else {
-        Err(ConfigError::WrongType {
-            key: prefix.to_string(),
-            origin: origin.to_string(),
-            expected: "a table".into(),
-            got: "something else".into(),
-        }
-        .into())
+        Err(wrong_table(origin, prefix))
     }
+}
+
+fn wrong_table(origin: &str, prefix: &str) -> Error {
+    ConfigError::WrongType {
+        key: prefix.to_string(),
+        origin: origin.to_string(),
+        expected: "a table".into(),
+        got: "something else".into(),
+    }
+    .into()
 }
 
 fn rekey(e: Error, prefix: &str) -> Error {
@@ -303,6 +318,12 @@ impl Config {
                 ),
             }
             .into());
+        }
+        if let Some(h) = &self.sweep.halving {
+            if self.sweep.axes.is_empty() {
+                return Err(ConfigError::Sweep("halving ranks sweep points: give [sweep.axes] too".into()).into());
+            }
+            h.check(r)?;
         }
         if let Some((field, v, why)) = self.grids.check() {
             return Err(out_of_range(&format!("grids.{field}"), v, &why));

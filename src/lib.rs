@@ -21,6 +21,7 @@ pub mod config;
 pub mod error;
 pub mod experiments;
 pub mod font;
+pub mod halving;
 pub mod memory;
 pub mod merge;
 pub mod metrics;

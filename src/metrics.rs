@@ -39,6 +39,29 @@ impl BlockRow {
     }
 }
 
+/// What a leaderboard (`report --top`) and successive halving (`[sweep.halving]`) rank groups by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Metric {
+    /// Mean final performance over seeds (higher first).
+    Final,
+    /// Mean area under the performance curve (mean performance over all test blocks).
+    Auc,
+    /// Median trials to 50% over all seeds, a seed that never got there counting as never
+    /// (fewer first).
+    T50,
+}
+
+impl Metric {
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Final => "final",
+            Metric::Auc => "auc",
+            Metric::T50 => "t50",
+        }
+    }
+}
+
 /// Blocks averaged for the final performance (the last 5,000 trials at test_every = 500).
 pub const FINAL_BLOCKS: usize = 10;
 

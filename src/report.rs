@@ -135,27 +135,7 @@ pub fn outcome_table(s: &Summary) -> String {
     out
 }
 
-/// What a leaderboard ranks groups by.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Metric {
-    /// Mean final performance over seeds (higher first).
-    Final,
-    /// Mean area under the performance curve (mean performance over all test blocks).
-    Auc,
-    /// Median trials to 50% over all seeds, a seed that never got there counting as never
-    /// (fewer first).
-    T50,
-}
-
-impl Metric {
-    pub fn name(self) -> &'static str {
-        match self {
-            Metric::Final => "final",
-            Metric::Auc => "auc",
-            Metric::T50 => "t50",
-        }
-    }
-}
+pub use crate::metrics::Metric;
 
 /// A group's members in `s`.
 fn members<'a>(s: &'a Summary, g: &GroupSummary) -> Vec<&'a WorldSummary> {
@@ -182,16 +162,17 @@ fn score(s: &Summary, g: &GroupSummary, by: Metric) -> Option<f64> {
 }
 
 /// The groups ranked by `by` (ties, and groups without a value, by final performance, then
-/// in the summary's order): indices into `s.conditions`.
+/// in the summary's order): indices into `s.conditions`. Under successive halving the groups
+/// that trained longest come first, each rung's by `by`.
 pub fn ranking(s: &Summary, by: Metric) -> Vec<usize> {
     let key = |i: usize| {
         let g = &s.conditions[i];
-        (score(s, g, by).unwrap_or(f64::NEG_INFINITY), g.final_perf.mean)
+        (g.stopped_at.unwrap_or(u32::MAX), score(s, g, by).unwrap_or(f64::NEG_INFINITY), g.final_perf.mean)
     };
     let mut order: Vec<usize> = (0..s.conditions.len()).collect();
     order.sort_by(|&a, &b| {
         let (ka, kb) = (key(a), key(b));
-        kb.0.total_cmp(&ka.0).then(kb.1.total_cmp(&ka.1)).then(a.cmp(&b))
+        kb.0.cmp(&ka.0).then(kb.1.total_cmp(&ka.1)).then(kb.2.total_cmp(&ka.2)).then(a.cmp(&b))
     });
     order
 }
@@ -206,21 +187,33 @@ pub fn leaderboard(s: &Summary, top: usize, by: Metric) -> String {
     let order = ranking(s, by);
     let shown = top.min(order.len());
     writeln!(out, "Top {shown} of {} groups by {}:\n", order.len(), by.name()).unwrap();
+    // Under successive halving, where each group stopped.
+    let halved = s.conditions.iter().any(|g| g.stopped_at.is_some());
     writeln!(
         out,
         "| rank | condition |{head} final perf % (95% t CI) | learned (final >= 50%) [exact 95% CI, %] | \
-         learners' trials to 50% (median) | AUC % (mean perf over all blocks) |"
+         learners' trials to 50% (median) | AUC % (mean perf over all blocks) |{}",
+        if halved { " trained to |" } else { "" }
     )
     .unwrap();
-    writeln!(out, "|---|---|{}---|---|---|---|", "---|".repeat(axes.len())).unwrap();
+    writeln!(out, "|---|---|{}---|---|---|---|{}", "---|".repeat(axes.len()), if halved { "---|" } else { "" })
+        .unwrap();
     for (rank, &i) in order.iter().take(shown).enumerate() {
         let g = &s.conditions[i];
         let vals: String = g.axes.values().map(|v| format!(" {v} |")).collect();
         let fast = g.learners_trials_to_50.map_or("-".to_string(), |t| thousands(Some(t)));
         let auc = score(s, g, Metric::Auc).map_or("-".to_string(), |a| format!("{a:.1}"));
+        let trained = if halved {
+            format!(
+                " {} |",
+                g.stopped_at.map_or("the end".to_string(), |t| format!("{} (stopped)", with_commas(t as u64)))
+            )
+        } else {
+            String::new()
+        };
         writeln!(
             out,
-            "| {} | {} |{vals} {} | {} | {fast} | {auc} |",
+            "| {} | {} |{vals} {} | {} | {fast} | {auc} |{trained}",
             rank + 1,
             g.condition,
             g.final_perf,

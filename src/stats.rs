@@ -101,6 +101,43 @@ pub fn sign_test(only_first: u64, only_second: u64) -> f64 {
     (2.0 * binomial_cdf(only_first.min(only_second), n, 0.5)).min(1.0)
 }
 
+/// Ranks from 1, ties given the mean of the ranks they span.
+fn ranks(x: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..x.len()).collect();
+    order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
+    let mut r = vec![0.0; x.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && x[order[j + 1]] == x[order[i]] {
+            j += 1;
+        }
+        for &k in &order[i..=j] {
+            r[k] = (i + j) as f64 / 2.0 + 1.0;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's rank correlation of `x` and `y` (the Pearson correlation of their ranks, ties
+/// at mean ranks); `None` for fewer than 2 pairs or a constant side.
+pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
+    assert_eq!(x.len(), y.len());
+    if x.len() < 2 {
+        return None;
+    }
+    let (rx, ry) = (ranks(x), ranks(y));
+    let m = (x.len() as f64 + 1.0) / 2.0;
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in rx.iter().zip(&ry) {
+        sxy += (a - m) * (b - m);
+        sxx += (a - m) * (a - m);
+        syy += (b - m) * (b - m);
+    }
+    (sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,5 +198,19 @@ mod tests {
         assert!(near(sign_test(3, 3), 1.0, 1e-15));
         // 9 against 1: 2 * (1 + 10) / 1024.
         assert!(near(sign_test(9, 1), 22.0 / 1024.0, 1e-15));
+    }
+
+    #[test]
+    fn spearman_known_answers() {
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(spearman(&x, &[10.0, 20.0, 30.0, 40.0, 1000.0]), Some(1.0), "monotone, not linear");
+        assert_eq!(spearman(&x, &[5.0, 4.0, 3.0, 2.0, 1.0]), Some(-1.0));
+        // Ranks 1..5 against 2, 1, 4, 3, 5: sum d^2 = 4, rho = 1 - 6 * 4 / (5 * 24) = 0.8.
+        assert!((spearman(&x, &[2.0, 1.0, 4.0, 3.0, 5.0]).unwrap() - 0.8).abs() < 1e-12);
+        // Ties at mean ranks: y = 0, 0, 1, 1 ranks 1.5, 1.5, 3.5, 3.5; rho = 4 / sqrt(5 * 4).
+        let r = spearman(&[1.0, 2.0, 3.0, 4.0], &[0.0, 0.0, 1.0, 1.0]).unwrap();
+        assert!((r - 4.0 / 20f64.sqrt()).abs() < 1e-12, "{r}");
+        assert_eq!(spearman(&x, &[7.0; 5]), None, "a constant side");
+        assert_eq!(spearman(&[1.0], &[2.0]), None);
     }
 }

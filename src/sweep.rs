@@ -96,6 +96,67 @@ pub struct SweepConfig {
     pub sampled: Option<String>,
     #[serde(default)]
     pub axes: BTreeMap<String, Axis>,
+    /// Successive halving inside the batch (`[sweep.halving]`); `None`: every point runs to
+    /// the end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub halving: Option<Halving>,
+}
+
+/// Successive halving (`[sweep.halving]`, `crate::halving`): at each rung the groups
+/// (condition x point) still training are ranked by `metric` over their seeds' curves so far,
+/// and only the best `keep` of them (at least one) train on; the others' worlds stop there,
+/// their curves ending at the rung.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Halving {
+    /// Training trials at which the groups are ranked: increasing, each a multiple of
+    /// `run.test_every` and below `run.trials`. None (`rungs = []`, e.g. `--set
+    /// sweep.halving.rungs=[]`) turns halving off: the full sweep, for comparison.
+    pub rungs: Vec<u32>,
+    /// The fraction of the groups still training that go on at each rung, in (0, 1).
+    pub keep: f64,
+    /// What the groups are ranked by: `final` (mean over seeds of the last 10 blocks' mean
+    /// performance at the rung), `auc` (of the mean performance over all blocks so far) or
+    /// `t50` (the median trials to 50%, fewer first).
+    #[serde(default = "final_metric")]
+    pub metric: crate::metrics::Metric,
+}
+
+fn final_metric() -> crate::metrics::Metric {
+    crate::metrics::Metric::Final
+}
+
+impl Halving {
+    /// Checks the rungs against the protocol and the fraction, naming the key.
+    pub fn check(&self, run: &crate::config::RunConfig) -> Result<()> {
+        let bad = |m: String| Err(sweep_error(format!("halving: {m}")));
+        if !(self.keep > 0.0 && self.keep < 1.0) {
+            return bad(format!(
+                "keep = {} must lie strictly between 0 and 1 (the fraction of points kept at each rung)",
+                self.keep
+            ));
+        }
+        for (i, &r) in self.rungs.iter().enumerate() {
+            if r == 0 || r % run.test_every != 0 {
+                return bad(format!(
+                    "rung {r} is not a positive multiple of run.test_every = {}: points are ranked at test blocks",
+                    run.test_every
+                ));
+            }
+            if r >= run.trials {
+                return bad(format!("rung {r} is not below run.trials = {}", run.trials));
+            }
+            if i > 0 && r <= self.rungs[i - 1] {
+                return bad(format!("rungs must increase: {} then {r}", self.rungs[i - 1]));
+            }
+        }
+        Ok(())
+    }
+
+    /// How many of `running` groups go on after a rung: `keep` of them, rounded up, at least 1.
+    pub fn kept(&self, running: usize) -> usize {
+        ((self.keep * running as f64).ceil() as usize).clamp(1, running.max(1))
+    }
 }
 
 fn is_grid(m: &Method) -> bool {
@@ -147,6 +208,7 @@ impl SweepConfig {
             seed: None,
             sampled: Some(format!("{}, {} points, seed {seed}", self.method.name(), points.len())),
             axes,
+            halving: self.halving.clone(),
         })
     }
 

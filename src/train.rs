@@ -43,7 +43,13 @@ pub struct TrainOptions {
     pub snapshots: Option<SnapshotPlan>,
     /// Which part of the config's batch to run (crate::shard); a resume reads its own.
     pub shard: Shard,
+    /// Gzip curves.csv when the run finishes, whatever its size (it is from `GZIP_CURVES_AT`).
+    pub gzip_curves: bool,
 }
+
+/// A finished run's curves.csv from this size on is gzipped (`run_dir::curves::gzip`): a
+/// 65,536-world sweep writes about 6 GB of text per 1,000 blocks.
+pub const GZIP_CURVES_AT: u64 = 1 << 30;
 
 /// Which blocks and worlds a run keeps in snapshots.bin.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,6 +75,7 @@ impl TrainOptions {
             command: None,
             snapshots: None,
             shard: Shard::WHOLE,
+            gzip_curves: false,
         }
     }
 
@@ -96,6 +103,12 @@ pub enum Outcome {
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     // A sampled sweep runs, and records, its drawn points.
     let config = &config.resolved()?;
+    if config.sweep.halving.as_ref().is_some_and(|h| !h.rungs.is_empty()) && opts.snapshots.is_some() {
+        return Err(crate::error::ConfigError::Sweep(
+            "snapshots (--snapshot-every) keep every world's early stages; a halving sweep stops worlds, so run one without the other".into(),
+        )
+        .into());
+    }
     crate::memory::check(config, opts.shard, false)?;
     let batch = Batch::shard(config, opts.shard)?;
     files::prepare_dir(&opts.out, opts.force)?;
@@ -123,6 +136,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         block_trials: Vec::new(),
         perf: vec![Vec::new(); batch.worlds.len()],
         diverged: vec![None; batch.worlds.len()],
+        stopped: vec![None; batch.worlds.len()],
         states: Vec::new(),
         weights: Vec::new(),
     };
@@ -183,8 +197,13 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let last = ckpt.backend_ids.last().cloned().expect("a checkpoint names the backend that ran it");
     let kind = opts.backend.unwrap_or(last.kind());
     let kernel = opts.gpu_kernel.or(last.kernel());
-    let mut backend = backend::create_with(kind, kernel, batch.grids, batch.params())?;
-    backend.load(&ckpt.states, &ckpt.weights)?;
+    // Under successive halving only the worlds still training run on.
+    let running = running(&ckpt);
+    let mut backend = backend::create_with(kind, kernel, batch.grids, subset(&batch.params(), &running))?;
+    let per = batch.grids.weights_per_world();
+    let weights: Vec<f32> =
+        running.iter().flat_map(|&i| ckpt.weights[i * per..(i + 1) * per].iter().copied()).collect();
+    backend.load(&subset(&ckpt.states, &running), &weights)?;
     let now = backend.id();
     if !now.same_bits(&last) {
         let (name, was) = (backend.name(), ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string());
@@ -227,6 +246,9 @@ fn run(
     let mut done = at.trials();
     let mut block_cost: Option<f64> = None;
     let mut interrupted = signals::requested();
+    // The worlds the backend runs (indices into batch.worlds), in its order.
+    let mut active = running(&at);
+    let per = batch.grids.weights_per_world();
     while done < stop && interrupted.is_none() {
         let before = done;
         done = (done + run.test_every).min(run.trials);
@@ -238,14 +260,24 @@ fn run(
         block_cost = Some(t.elapsed().as_secs_f64());
         interrupted = signals::requested();
         let rows: Vec<BlockRow> = metrics.iter().map(BlockRow::from_metrics).collect();
-        curves.write_block(batch, done, &rows)?;
-        for (series, r) in at.perf.iter_mut().zip(&rows) {
-            series.push(r.perf);
+        curves.write_block_of(batch, &active, done, &rows)?;
+        for (&i, r) in active.iter().zip(&rows) {
+            at.perf[i].push(r.perf);
         }
         at.block_trials.push(done);
         let states = backend.states()?;
-        let finite: Vec<bool> = states.iter().map(Field::finite).collect();
+        let mut finite = vec![true; batch.worlds.len()];
+        for (&i, s) in active.iter().zip(&states) {
+            finite[i] = s.finite();
+        }
         flag_divergence(batch, &mut at, done, &finite);
+        // A rung of successive halving: the groups ranked, the worlds of the dropped ones
+        // stop here (checkpointed below with this block's states).
+        let rung = run_halving(batch).filter(|h| h.rungs.contains(&done) && done < run.trials);
+        let stopping = rung.map(|h| crate::halving::stopping(h, batch, &at)).unwrap_or_default();
+        for &i in &stopping {
+            at.stopped[i] = Some(done);
+        }
         if let Some(s) = snapshots.as_mut().filter(|s| s.due(before, done)) {
             s.push(done, &states, &backend.weights()?);
             s.save(&opts.out)?;
@@ -255,13 +287,22 @@ fn run(
         progress.update(done, mean);
         let every = if opts.checkpoint_every == 0.0 { 0.0 } else { opts.checkpoint_every.max(10.0 * checkpoint_cost) };
         // The first block of a run is always saved: a run killed early can still resume.
-        let due = last_checkpoint.elapsed().as_secs_f64() >= every || at.states.is_empty();
+        let due = last_checkpoint.elapsed().as_secs_f64() >= every || at.states.is_empty() || !stopping.is_empty();
         if due || done >= stop || interrupted.is_some() {
             let t = Instant::now();
             at.curves_bytes = curves.bytes()?;
             at.wall_seconds = wall_before + start.elapsed().as_secs_f64();
-            at.states = states;
-            at.weights = backend.weights()?;
+            let weights = backend.weights()?;
+            if active.len() == batch.worlds.len() {
+                at.states = states;
+                at.weights = weights;
+            } else {
+                // A stopped world keeps the state and weights of its rung.
+                for (k, &i) in active.iter().enumerate() {
+                    at.states[i] = states[k];
+                    at.weights[i * per..(i + 1) * per].copy_from_slice(&weights[k * per..(k + 1) * per]);
+                }
+            }
             if done == run.trials {
                 // Weights the worlds never read again show only here, at the run's end.
                 let n = batch.grids.weights_per_world();
@@ -271,6 +312,29 @@ fn run(
             at.save(&opts.out)?;
             checkpoint_cost = t.elapsed().as_secs_f64();
             last_checkpoint = Instant::now();
+        }
+        if !stopping.is_empty() {
+            let per_world = summarize(batch, &at, 0.0).per_world;
+            let groups_of = |alive: &dyn Fn(&crate::run_dir::WorldSummary) -> bool| {
+                crate::run_dir::summary::groups(&per_world.iter().filter(|w| alive(w)).cloned().collect::<Vec<_>>())
+                    .len()
+            };
+            let before = groups_of(&|w| w.stopped_at.is_none_or(|t| t == done));
+            let kept = groups_of(&|w| w.stopped_at.is_none());
+            active = running(&at);
+            progress.say(format!(
+                "halving at {} trials: {kept} of {before} groups go on ({} worlds); {} worlds stop",
+                crate::report::with_commas(done as u64),
+                active.len(),
+                stopping.len(),
+            ));
+            if done < stop && interrupted.is_none() {
+                let id = backend.id();
+                backend = backend::create_with(id.kind(), id.kernel(), batch.grids, subset(&batch.params(), &active))?;
+                let w: Vec<f32> =
+                    active.iter().flat_map(|&i| at.weights[i * per..(i + 1) * per].iter().copied()).collect();
+                backend.load(&subset(&at.states, &active), &w)?;
+            }
         }
     }
     progress.finish();
@@ -284,7 +348,37 @@ fn run(
     // The trap measures are in the curves only (the checkpoint keeps performance).
     summary.fill_from_curves(&opts.out, false)?;
     summary.write(&opts.out)?;
+    drop(curves);
+    let path = opts.out.join(CURVES);
+    let size = std::fs::metadata(&path).map_or(0, |m| m.len());
+    if opts.gzip_curves || size >= GZIP_CURVES_AT {
+        let t = Instant::now();
+        let gz = crate::run_dir::curves::gzip(&path)?;
+        if opts.progress {
+            eprintln!(
+                "curves.csv gzipped: {:.1} MB to {:.1} MB in {:.1} s",
+                size as f64 / 1e6,
+                gz as f64 / 1e6,
+                t.elapsed().as_secs_f64()
+            );
+        }
+    }
     Ok(Outcome::Finished(summary))
+}
+
+/// The worlds still training (not stopped by successive halving), in batch order.
+fn running(at: &Checkpoint) -> Vec<usize> {
+    (0..at.stopped.len()).filter(|&i| at.stopped[i].is_none()).collect()
+}
+
+/// The items of `all` at `which`.
+fn subset<T: Copy>(all: &[T], which: &[usize]) -> Vec<T> {
+    which.iter().map(|&i| all[i]).collect()
+}
+
+/// The batch's successive halving, if its sweep has one.
+fn run_halving(batch: &Batch) -> Option<&crate::sweep::Halving> {
+    batch.halving.as_ref()
 }
 
 /// Marks the worlds found non-finite (`finite[i]` false) for the first time: a learning rate
@@ -376,6 +470,15 @@ impl Progress {
         match &self.bar {
             Some(bar) => bar.println(line),
             None => eprintln!("{line}"),
+        }
+    }
+
+    /// A line beside the bar (or on stderr without one).
+    fn say(&self, line: String) {
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None if self.lines => eprintln!("{line}"),
+            None => {}
         }
     }
 

@@ -13,6 +13,7 @@ use crate::run_dir::{Curves, WorldCurve};
 
 mod draw;
 mod figures;
+mod sweep;
 
 use draw::save;
 use figures::{Behaviour, FinalVsAxis, Performance};
@@ -85,6 +86,20 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
             out,
             &Figure::FinalVs.name(&file_safe(&curves.axes[axis])),
         )?);
+    }
+    // Many axes: which matter, and the two that matter most against each other.
+    if curves.axes.len() >= 2 {
+        let importance = sweep::AxisImportance::new(&curves.axes, &groups);
+        written.extend(save(&importance, out, &Figure::Importance.name(""))?);
+        let order = importance.order();
+        let mut conditions: Vec<Condition> = groups.iter().map(|g| g.condition).collect();
+        conditions.sort();
+        conditions.dedup();
+        for c in conditions {
+            if let Some(map) = sweep::Heatmap::new(&curves.axes, [order[0], order[1]], &groups, c) {
+                written.extend(save(&map, out, &Figure::Heatmap.name(c.name()))?);
+            }
+        }
     }
     // What the curves describe, seen: one test trial per condition (a finished run's).
     if run_dir.join(SUMMARY).exists() {

@@ -4,14 +4,16 @@
 //! of curves.csv they account for.
 //!
 //! Format (little-endian; native `WorldState` layout, shared by both backends): the magic
-//! `CUMULCK4`, then sections, each a u64 byte length and its bytes — config (UTF-8), the
+//! `CUMULCK5`, then sections, each a u64 byte length and its bytes — config (UTF-8), the
 //! backends that ran it (UTF-8, for people), the same as data (a JSON list of `BackendId`,
 //! the last the one `resume` continues on), header
 //! (curves bytes u64, wall seconds f64, worlds u64, blocks u64), block trials (u32 each),
-//! performance (f64, world-major), divergence (u32 per world, u32::MAX for none), states,
+//! performance (f64, world-major; NaN after a world stopped), divergence (u32 per world,
+//! u32::MAX for none), the rung a world stopped at under successive halving (likewise), states,
 //! weights (f32) — then an FNV-1a 64 checksum of all
-//! that precedes it. A `CUMULCK3` file (before the backend identity) is read too, its
-//! identity taken from the name that version wrote. Written to a temporary file and renamed, so a crash while writing leaves
+//! that precedes it. A `CUMULCK4` file (before halving) is read too, no world stopped, and a
+//! `CUMULCK3` file (before the backend identity), its identity taken from the name that
+//! version wrote. Written to a temporary file and renamed, so a crash while writing leaves
 //! the previous checkpoint whole.
 
 use super::files::{CHECKPOINT as FILE, CHECKPOINT_TMP as TMP};
@@ -24,7 +26,9 @@ use std::fs;
 use std::io::Write;
 use std::path::Path;
 
-const MAGIC: &[u8; 8] = b"CUMULCK4";
+const MAGIC: &[u8; 8] = b"CUMULCK5";
+/// The format before the halving section, still read.
+const MAGIC_UNHALVED: &[u8; 8] = b"CUMULCK4";
 /// The format before the backend identity section, still read.
 const MAGIC_NAMED: &[u8; 8] = b"CUMULCK3";
 /// Older formats: before the backend and divergence sections (1), and before `WorldState`
@@ -51,6 +55,9 @@ pub struct Checkpoint {
     /// Per world, the training trials at the first test block that found it non-finite
     /// (`train`; `None`: all finite so far).
     pub diverged: Vec<Option<u32>>,
+    /// Per world, the rung of successive halving at which it stopped training (`None`: it
+    /// trains on); its performance series ends there.
+    pub stopped: Vec<Option<u32>>,
     pub states: Vec<WorldState>,
     pub weights: Vec<f32>,
 }
@@ -147,9 +154,17 @@ impl Checkpoint {
         ];
         section(&mut h, header.into_iter())?;
         section(&mut h, self.block_trials.iter().map(|t| t.to_le_bytes()))?;
-        let perf: Vec<[u8; 8]> = self.perf.iter().flatten().map(|p| p.to_le_bytes()).collect();
+        // A rectangle: a stopped world's series padded with NaN.
+        let blocks = self.block_trials.len();
+        let perf: Vec<[u8; 8]> = self
+            .perf
+            .iter()
+            .flat_map(|p| p.iter().copied().chain(std::iter::repeat(f64::NAN)).take(blocks))
+            .map(|p| p.to_le_bytes())
+            .collect();
         section(&mut h, perf.into_iter())?;
         section(&mut h, self.diverged.iter().map(|d| d.unwrap_or(u32::MAX).to_le_bytes()))?;
+        section(&mut h, self.stopped.iter().map(|d| d.unwrap_or(u32::MAX).to_le_bytes()))?;
         section(&mut h, bytemuck::cast_slice::<WorldState, u8>(&self.states).iter().map(|&b| [b]))?;
         section(&mut h, self.weights.iter().map(|w| w.to_le_bytes()))?;
         let sum = h.hash;
@@ -164,7 +179,8 @@ impl Checkpoint {
             );
         }
         let named = bytes.len() >= 8 && &bytes[..8] == MAGIC_NAMED;
-        if bytes.len() < 16 || (&bytes[..8] != MAGIC && !named) {
+        let unhalved = named || (bytes.len() >= 8 && &bytes[..8] == MAGIC_UNHALVED);
+        if bytes.len() < 16 || (&bytes[..8] != MAGIC && !unhalved) {
             return Err("not a cumulearn checkpoint (bad magic)".into());
         }
         let (body, sum) = bytes.split_at(bytes.len() - 8);
@@ -212,10 +228,13 @@ impl Checkpoint {
             section("block trials")?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().unwrap())).collect();
         let flat: Vec<f64> =
             section("performance")?.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
-        let diverged: Vec<Option<u32>> = section("divergence")?
-            .chunks_exact(4)
-            .map(|b| Some(u32::from_le_bytes(b.try_into().unwrap())).filter(|&t| t != u32::MAX))
-            .collect();
+        let trials_or_none = |b: &[u8]| Some(u32::from_le_bytes(b.try_into().unwrap())).filter(|&t| t != u32::MAX);
+        let diverged: Vec<Option<u32>> = section("divergence")?.chunks_exact(4).map(trials_or_none).collect();
+        let stopped: Vec<Option<u32>> = if unhalved {
+            vec![None; worlds]
+        } else {
+            section("halving")?.chunks_exact(4).map(trials_or_none).collect()
+        };
         let state_bytes = section("states")?;
         let weights: Vec<f32> =
             section("weights")?.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
@@ -226,13 +245,15 @@ impl Checkpoint {
         if block_trials.len() != blocks
             || flat.len() != worlds * blocks
             || diverged.len() != worlds
+            || stopped.len() != worlds
             || state_bytes.len() != worlds * state_size
         {
             return Err(format!("sections disagree: {worlds} worlds and {blocks} blocks, but {} block trials, {} performance values, {} state bytes", block_trials.len(), flat.len(), state_bytes.len()));
         }
         let states = bytemuck::pod_collect_to_vec(state_bytes);
-        let perf =
-            if blocks == 0 { vec![Vec::new(); worlds] } else { flat.chunks(blocks).map(|c| c.to_vec()).collect() };
+        // A stopped world's series ends at its first NaN.
+        let series = |c: &[f64]| c.iter().copied().take_while(|p| !p.is_nan()).collect::<Vec<f64>>();
+        let perf = if blocks == 0 { vec![Vec::new(); worlds] } else { flat.chunks(blocks).map(series).collect() };
         Ok(Checkpoint {
             config,
             backend,
@@ -242,6 +263,7 @@ impl Checkpoint {
             block_trials,
             perf,
             diverged,
+            stopped,
             states,
             weights,
         })
@@ -307,14 +329,27 @@ mod tests {
             block_trials: vec![500, 1000],
             perf: vec![vec![0.0, 12.5], vec![50.0, 100.0], vec![1.0, 2.0]],
             diverged: vec![None, Some(1000), None],
+            stopped: vec![None; 3],
             states: vec![s, bytemuck::Zeroable::zeroed(), s],
             weights: vec![0.5, -0.25, 3.0e-7],
         }
     }
 
-    /// `c` in the format before the backend identity: CUMULCK4 without that section.
-    fn as_named(c: &Checkpoint) -> Vec<u8> {
+    /// `c` (no world stopped) in the format before halving: CUMULCK4, without its section.
+    fn as_unhalved(c: &Checkpoint) -> Vec<u8> {
         let bytes = c.to_bytes();
+        let tail = 8 + std::mem::size_of_val(&c.states[..]) + 8 + 4 * c.weights.len() + 8;
+        let halving = 8 + 4 * c.states.len();
+        let mut old = MAGIC_UNHALVED.to_vec();
+        old.extend_from_slice(&bytes[8..bytes.len() - tail - halving]);
+        old.extend_from_slice(&bytes[bytes.len() - tail..bytes.len() - 8]);
+        old.extend_from_slice(&fnv1a(&old).to_le_bytes());
+        old
+    }
+
+    /// `c` in the format before the backend identity: CUMULCK3, without that section either.
+    fn as_named(c: &Checkpoint) -> Vec<u8> {
+        let bytes = as_unhalved(c);
         let name_end = 8 + 8 + c.config.len() + 8 + c.backend.len();
         let id_len = u64::from_le_bytes(bytes[name_end..name_end + 8].try_into().unwrap()) as usize;
         let mut old = MAGIC_NAMED.to_vec();
@@ -344,6 +379,19 @@ mod tests {
         );
         let unknown = Checkpoint { backend: "tpu (one)".into(), ..c };
         assert!(Checkpoint::from_bytes(&as_named(&unknown)).unwrap_err().contains("`tpu (one)`"));
+    }
+
+    #[test]
+    fn a_stopped_world_keeps_its_shorter_series_and_the_format_before_halving_reads() {
+        let c = sample();
+        assert_eq!(Checkpoint::from_bytes(&as_unhalved(&c)).unwrap(), c);
+        // World 1 stopped at the first rung (500 trials): its series ends there.
+        let halved = Checkpoint {
+            stopped: vec![None, Some(500), None],
+            perf: vec![vec![0.0, 12.5], vec![50.0], vec![1.0, 2.0]],
+            ..c
+        };
+        assert_eq!(Checkpoint::from_bytes(&halved.to_bytes()).unwrap(), halved);
     }
 
     #[test]

@@ -82,18 +82,25 @@ impl CurvesWriter {
 
     /// One row per world for the block that ended after `trial` training trials.
     pub fn write_block(&mut self, batch: &Batch, trial: u32, rows: &[BlockRow]) -> Result<()> {
-        let rows: Vec<Row> = batch
-            .worlds
+        let all: Vec<usize> = (0..batch.worlds.len()).collect();
+        self.write_block_of(batch, &all, trial, rows)
+    }
+
+    /// `write_block` for the worlds `which` (indices into `batch.worlds`), `rows` theirs.
+    pub fn write_block_of(&mut self, batch: &Batch, which: &[usize], trial: u32, rows: &[BlockRow]) -> Result<()> {
+        let rows: Vec<Row> = which
             .iter()
             .zip(rows)
-            .enumerate()
-            .map(|(i, (w, r))| Row {
-                world: w.index,
-                condition: w.condition,
-                seed: w.seed,
-                trial,
-                block: *r,
-                axes: batch.axis_values(i),
+            .map(|(&i, r)| {
+                let w = &batch.worlds[i];
+                Row {
+                    world: w.index,
+                    condition: w.condition,
+                    seed: w.seed,
+                    trial,
+                    block: *r,
+                    axes: batch.axis_values(i),
+                }
             })
             .collect();
         self.write_rows(&rows)
@@ -192,6 +199,28 @@ fn unpack_gz(path: &Path) -> Result<()> {
     let text = read_text(&gz)?;
     fs::write(path, text).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
     fs::remove_file(&gz).map_err(|source| Error::Write { path: gz, source })
+}
+
+/// Replaces `path` (a curves.csv) by `path.gz`, streamed at gzip's default level, synced
+/// before the plain file goes; returns the compressed size. Unpacked, it is the same bytes,
+/// so a checkpoint's count still holds for `resume`.
+pub fn gzip(path: &Path) -> Result<u64> {
+    use std::io::Write;
+    let gz = path.with_extension("csv.gz");
+    let wrote = || -> std::io::Result<u64> {
+        let mut input = std::io::BufReader::with_capacity(1 << 20, fs::File::open(path)?);
+        let out = std::io::BufWriter::with_capacity(1 << 20, fs::File::create(&gz)?);
+        let mut enc = flate2::write::GzEncoder::new(out, flate2::Compression::default());
+        std::io::copy(&mut input, &mut enc)?;
+        let mut out = enc.finish()?;
+        out.flush()?;
+        let file = out.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        file.metadata().map(|m| m.len())
+    };
+    let size = wrote().map_err(|source| Error::Write { path: gz.clone(), source })?;
+    fs::remove_file(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
+    Ok(size)
 }
 
 /// Whether a curves text's header has the trap columns after `COLUMNS`.

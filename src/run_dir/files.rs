@@ -41,13 +41,25 @@ pub enum Figure {
     Progress,
     /// Final performance along a sweep axis.
     FinalVs,
+    /// The sweep axes ranked by their rank correlation with final performance.
+    Importance,
+    /// Mean final performance over the two most important axes, per condition.
+    Heatmap,
     /// One rendered test trial of a condition.
     Trial,
 }
 
 impl Figure {
-    pub const ALL: [Figure; 6] =
-        [Figure::Performance, Figure::SubTasks, Figure::Intrinsic, Figure::Progress, Figure::FinalVs, Figure::Trial];
+    pub const ALL: [Figure; 8] = [
+        Figure::Performance,
+        Figure::SubTasks,
+        Figure::Intrinsic,
+        Figure::Progress,
+        Figure::FinalVs,
+        Figure::Importance,
+        Figure::Heatmap,
+        Figure::Trial,
+    ];
 
     /// How the names of this figure's files start.
     pub fn prefix(self) -> &'static str {
@@ -57,6 +69,8 @@ impl Figure {
             Figure::Intrinsic => "fig5_intrinsic",
             Figure::Progress => "fig5_progress",
             Figure::FinalVs => "final_vs_",
+            Figure::Importance => "axis_importance",
+            Figure::Heatmap => "heatmap_",
             Figure::Trial => "trial_",
         }
     }

@@ -46,6 +46,10 @@ pub struct WorldSummary {
     /// written before they were kept.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trap: Option<Trap>,
+    /// The rung of successive halving at which the world stopped training (`None`: it ran
+    /// to the end); its final performance and the rest are then its own at that rung.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_at: Option<u32>,
 }
 
 /// How far the distractor holds the eye at the end of training: means over the last 10
@@ -138,6 +142,9 @@ pub struct GroupSummary {
     /// The seeds' mean trap measures, where every seed has them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trap: Option<Trap>,
+    /// Where successive halving stopped the group's worlds (`None`: they ran to the end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_at: Option<u32>,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -229,6 +236,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
             peak_at: peak(&perf[i], trials).map(|p| p.1),
             auc: (!perf[i].is_empty()).then(|| crate::metrics::mean(&perf[i])),
             trap: None,
+            stopped_at: at.stopped.get(i).copied().flatten(),
         })
         .collect();
     Summary {
@@ -282,6 +290,7 @@ pub fn groups(per_world: &[WorldSummary]) -> Vec<GroupSummary> {
             seeds: members.len(),
             reachable_fraction: w.reachable_fraction,
             trap: members.iter().map(|v| v.trap).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
+            stopped_at: w.stopped_at,
         });
         seen.push(k);
     }
@@ -306,6 +315,7 @@ mod tests {
             block_trials: (1..=10).map(|b| 500 * b).collect(),
             perf: (0..n).map(|i| vec![perf(i); 10]).collect(),
             diverged: vec![None; n],
+            stopped: vec![None; n],
             states: Vec::new(),
             weights: Vec::new(),
         };

@@ -177,6 +177,9 @@ impl std::fmt::Display for Submission {
 pub fn plan(args: &SubmitOptions) -> Result<Plan<'_>> {
     let config = Config::load(args.config.as_deref(), &args.set)?;
     let worlds = Batch::count(&config);
+    if config.sweep.halving.as_ref().is_some_and(|h| !h.rungs.is_empty()) && args.shards > 1 {
+        return Err(crate::error::ConfigError::Sweep("halving ranks every point of the sweep at each rung, so it runs as one batch: submit it with --shards 1, or drop [sweep.halving] to shard the full sweep".into()).into());
+    }
     if args.shards as u64 > worlds {
         return Err(ConfigError::OutOfRange {
             key: "--shards".into(),

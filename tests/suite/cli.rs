@@ -535,3 +535,33 @@ fn resume_continues_on_the_backend_the_checkpoint_records() {
     use cumulearn::backend::{gpu::GpuKernel, BackendKind};
     assert_eq!(kinds, vec![(BackendKind::Gpu, Some(GpuKernel::Workgroup)), (BackendKind::Cpu, None)]);
 }
+
+#[test]
+fn gzip_curves_leaves_the_same_bytes_gzipped_and_a_resume_continues_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, gz) = (dir.path().join("plain"), dir.path().join("gz"));
+    let flags = "--trials 1000 --seeds 1 --set run.test_every=500 --set run.test_trials=5";
+    assert!(train(&plain, flags).status.success());
+    let o = train(&gz, &format!("{flags} --gzip-curves"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!gz.join("curves.csv").exists() && gz.join("curves.csv.gz").exists());
+    let unpacked = {
+        use std::io::Read;
+        let mut text = String::new();
+        flate2::read::GzDecoder::new(std::fs::File::open(gz.join("curves.csv.gz")).unwrap())
+            .read_to_string(&mut text)
+            .unwrap();
+        text
+    };
+    assert_eq!(unpacked, std::fs::read_to_string(plain.join("curves.csv")).unwrap());
+    assert!(cumulearn(&["report", gz.to_str().unwrap()]).status.success());
+    // Trained further, both continue alike.
+    for d in [&plain, &gz] {
+        let o = cumulearn(&["resume", d.to_str().unwrap(), "--trials", "1500", "-q"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(
+        std::fs::read_to_string(gz.join("curves.csv")).unwrap(),
+        std::fs::read_to_string(plain.join("curves.csv")).unwrap()
+    );
+}

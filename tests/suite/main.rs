@@ -7,6 +7,7 @@ mod cli;
 mod configs;
 mod dense;
 mod determinism;
+mod halving;
 mod plot;
 mod render;
 mod shards;

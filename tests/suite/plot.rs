@@ -219,13 +219,19 @@ fn every_file_plot_writes_is_a_figure_the_cleaner_removes() {
     let mut reported = names(&written);
     reported.sort();
     assert_eq!(on_disk, reported, "plot reports the files it writes");
+    // Two axes add the axis ranking and the heatmaps.
+    let two = two_axis_sweep(&[5.0, 15.0], &[0.1, 0.2]);
+    let mut two_written = names(&plot(two.path(), two.path(), 1).unwrap());
+    on_disk.append(&mut two_written);
     let kinds: Vec<Option<Figure>> = on_disk.iter().map(|n| Figure::of(n)).collect();
     assert!(kinds.iter().all(Option::is_some), "{on_disk:?}");
     for kind in Figure::ALL.into_iter().filter(|&f| f != Figure::Trial) {
         assert!(kinds.contains(&Some(kind)), "no {kind:?} among {on_disk:?}");
     }
-    remove_outputs(run.path()).unwrap();
-    assert_eq!(std::fs::read_dir(run.path()).unwrap().count(), 0);
+    for dir in [run.path(), two.path()] {
+        remove_outputs(dir).unwrap();
+        assert_eq!(std::fs::read_dir(dir).unwrap().count(), 0);
+    }
 }
 
 /// Curves of a 2-axis sweep, 2 intrinsic seeds per point, flat at perf = 2 Re + eta + seed.
@@ -273,6 +279,20 @@ fn a_large_sweep_gets_figures_for_its_best_points_and_a_mark_per_world_per_axis(
         "{per_point:?}"
     );
     assert_eq!(written.iter().filter(|n| n.starts_with("final_vs_")).count(), 4);
+    // The axes ranked: Re first (perf rises with it, rho near 1), eta second; the heatmap of
+    // the two, one cell per (Re, eta bin), its mean and its worlds written in it: Re 32 and
+    // 16 at about 65.5 and 33.5.
+    assert!(
+        written.contains(&"axis_importance.svg".to_string()) && written.contains(&"heatmap_intrinsic.png".to_string())
+    );
+    let texts = svg_texts(&out.join("axis_importance.svg"));
+    let at = |t: &str| texts.iter().position(|x| x == t);
+    assert!(at("Re").is_some() && at("Re") < at("eta_a_arm"), "{texts:?}");
+    let cells = svg_texts(&out.join("heatmap_intrinsic.svg"));
+    assert!(
+        cells.iter().any(|t| t == "66") && cells.iter().any(|t| t == "34") && cells.iter().any(|t| t == "n 2"),
+        "{cells:?}"
+    );
     // 9 lines of Re (one per eta) are too many to tell apart: one mark per world instead.
     let texts = svg_texts(&out.join("final_vs_learning_Re.svg"));
     assert!(texts[0].contains("log scale; circles: worlds"), "{}", texts[0]);

@@ -1,0 +1,80 @@
+//! Successive halving inside one batch (`[sweep.halving]`, `crate::sweep::Halving`): at each
+//! rung the groups (condition x sweep point) still training are ranked by the halving's metric
+//! over their seeds' performance so far (`report::ranking`, the leaderboard's order), and the
+//! worlds of all but the best `keep` stop: the backend is rebuilt over the rest (`Backend::load`
+//! of their states and weights), so a stopped world costs nothing after its rung, on the CPU
+//! and on a GPU alike. A world's steps do not depend on the other worlds of its batch, so a
+//! kept world's curve is bit for bit the one it has in a run without halving.
+//!
+//! One batch, not shards: a rung ranks every point, so `--shard` (and `slurm submit`) refuse
+//! a halving sweep (`Batch::shard`).
+
+use crate::batch::Batch;
+use crate::run_dir::summary::{groups, summarize};
+use crate::run_dir::Checkpoint;
+use crate::sweep::Halving;
+
+/// The worlds (indices into `batch.worlds`) that stop at `rung`: those of the groups still
+/// training that rank below the best `h.kept(n)` of the n, by the performance in `at` so far.
+pub fn stopping(h: &Halving, batch: &Batch, at: &Checkpoint) -> Vec<usize> {
+    let mut s = summarize(batch, at, 0.0);
+    let running: Vec<usize> = (0..batch.worlds.len()).filter(|&i| at.stopped[i].is_none()).collect();
+    s.per_world = running.iter().map(|&i| s.per_world[i].clone()).collect();
+    s.conditions = groups(&s.per_world);
+    let order = crate::report::ranking(&s, h.metric);
+    let keep = h.kept(order.len());
+    let dropped: Vec<_> =
+        order[keep..].iter().map(|&g| (s.conditions[g].condition, s.conditions[g].axes.clone())).collect();
+    running
+        .into_iter()
+        .zip(&s.per_world)
+        .filter(|(_, w)| dropped.iter().any(|(c, a)| *c == w.condition && *a == w.axes))
+        .map(|(i, _)| i)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn a_rung_stops_the_worlds_of_the_groups_ranked_last() {
+        // Intrinsic, 4 points x 2 seeds; worlds 2p and 2p + 1 are point p.
+        let text = "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\ntrials = 4000\ntest_every = 500\n\n[sweep.axes]\n\"learning.Re\" = [5.0, 10.0, 15.0, 20.0]\n\n[sweep.halving]\nrungs = [1000, 2000]\nkeep = 0.5\n";
+        let config = Config::layered(Some((text, "test")), &[]).unwrap();
+        let batch = Batch::from_config(&config).unwrap();
+        let h = batch.halving.clone().unwrap();
+        // Two blocks each; final (mean of both) per point: 30, 60, 10, 45 over its seeds.
+        let perf = [[20.0, 40.0], [50.0, 70.0], [0.0, 20.0], [45.0, 45.0]];
+        let at = Checkpoint {
+            config: config.to_toml(),
+            backend: "cpu".into(),
+            backend_ids: vec![crate::backend::BackendId::Cpu { isa: None }],
+            curves_bytes: 0,
+            wall_seconds: 0.0,
+            block_trials: vec![500, 1000],
+            perf: (0..8).map(|i| perf[i / 2].to_vec()).collect(),
+            diverged: vec![None; 8],
+            stopped: vec![None; 8],
+            states: Vec::new(),
+            weights: Vec::new(),
+        };
+        assert_eq!(stopping(&h, &batch, &at), vec![0, 1, 4, 5], "points 0 and 2 are last");
+        // At the next rung only the running groups compete: point 3 (45) falls behind 1 (60),
+        // though a stopped point (0) would rank below it.
+        let mut next = at.clone();
+        for i in [0, 1, 4, 5] {
+            next.stopped[i] = Some(1000);
+        }
+        assert_eq!(stopping(&h, &batch, &next), vec![6, 7]);
+        // By trials to 50%: point 1 reaches it (at 1,000), the others never; ties go by
+        // final performance: 3 (45), then 0 (30), then 2 (10).
+        let t50 = Halving { metric: crate::metrics::Metric::T50, ..h.clone() };
+        let one = Halving { keep: 0.25, ..t50 };
+        assert_eq!(stopping(&one, &batch, &at), vec![0, 1, 4, 5, 6, 7]);
+        assert_eq!(h.kept(4), 2);
+        assert_eq!(h.kept(3), 2);
+        assert_eq!(h.kept(1), 1);
+    }
+}
