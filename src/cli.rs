@@ -90,13 +90,14 @@ pub enum Command {
         all: bool,
     },
     /// Whether two groups of seeds learn equally often: `RUN_DIR[:CONDITION[,AXIS=VALUE...]]`
-    /// each (e.g. `results/fig6:sub-tasks,learning.Re=45`). Groups with the same seeds are
+    /// each (e.g. `results/fig6:sub-tasks,learning.Re=45`), or several joined by `+`, pooled
+    /// (samples of one configuration on disjoint seeds). Groups with the same seeds are
     /// paired (exact sign test); others are independent (Fisher's exact test).
     Compare {
         /// The first group.
-        a: crate::compare::GroupRef,
+        a: crate::compare::Pooled,
         /// The second group.
-        b: crate::compare::GroupRef,
+        b: crate::compare::Pooled,
     },
     /// Run a batch on a Slurm cluster as an array of shards, merged when all have finished
     /// (docs/cluster.md).

@@ -1,5 +1,7 @@
-//! `cumulearn compare RUN[:GROUP] RUN[:GROUP]`: whether two groups of seeds learn the task
-//! equally often, by the exact test that fits how they were sampled.
+//! `cumulearn compare RUN[:GROUP][+RUN[:GROUP]...] RUN[:GROUP][+...]`: whether two groups of
+//! seeds learn the task equally often, by the exact test that fits how they were sampled. A
+//! side may pool groups of several runs (`A+B`): samples of one configuration on disjoint
+//! seeds, counted together.
 //!
 //! A seed learns (final performance >= 50%) or it does not, so each group is k of n. Two
 //! groups with the same seeds share their random placements (the generator's key is the
@@ -59,6 +61,18 @@ impl std::str::FromStr for GroupRef {
     }
 }
 
+/// One side as written: one group, or several joined by `+` and pooled.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pooled(pub Vec<GroupRef>);
+
+impl std::str::FromStr for Pooled {
+    type Err = CompareError;
+
+    fn from_str(spec: &str) -> Result<Pooled, CompareError> {
+        spec.split('+').map(str::parse).collect::<Result<Vec<GroupRef>, _>>().map(Pooled)
+    }
+}
+
 /// One side of a comparison.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Side {
@@ -96,6 +110,32 @@ fn members<'a>(summary: &'a Summary, g: &GroupRef) -> Vec<&'a WorldSummary> {
         .filter(|w| g.condition.is_none_or(|c| w.condition == c))
         .filter(|w| g.axes.iter().all(|(k, v)| w.axes.get(k) == Some(v)))
         .collect()
+}
+
+/// One side, from its runs' summaries: the seeds of every group, counted together (paired
+/// only where no seed repeats).
+pub fn pooled_side(groups: &Pooled) -> crate::Result<Side> {
+    let mut outcomes: Vec<(u32, bool)> = Vec::new();
+    for g in &groups.0 {
+        let s = side(g)?;
+        if s.outcomes.is_empty() {
+            // A group that repeats a seed: only its count is known.
+            outcomes.extend((0..s.seeds).map(|i| (u32::MAX, i < s.learned)));
+        } else {
+            outcomes.extend(s.outcomes);
+        }
+    }
+    let learned = outcomes.iter().filter(|o| o.1).count() as u64;
+    let seeds = outcomes.len() as u64;
+    let (lo, hi) = clopper_pearson(learned, seeds, 0.05);
+    let by_seed: BTreeMap<u32, bool> = outcomes.iter().copied().collect();
+    Ok(Side {
+        spec: groups.0.iter().map(|g| g.spec.as_str()).collect::<Vec<_>>().join(" + "),
+        outcomes: if by_seed.len() as u64 == seeds { by_seed } else { BTreeMap::new() },
+        learned,
+        seeds,
+        interval: (100.0 * lo, 100.0 * hi),
+    })
 }
 
 /// One side, from its run's summary.
@@ -145,9 +185,9 @@ pub fn compare_sides(a: Side, b: Side) -> Comparison {
     Comparison { a, b, test, p }
 }
 
-/// Compares the groups `a` and `b`.
-pub fn compare(a: &GroupRef, b: &GroupRef) -> crate::Result<Comparison> {
-    Ok(compare_sides(side(a)?, side(b)?))
+/// Compares the groups (or pooled groups) `a` and `b`.
+pub fn compare(a: &Pooled, b: &Pooled) -> crate::Result<Comparison> {
+    Ok(compare_sides(pooled_side(a)?, pooled_side(b)?))
 }
 
 impl std::fmt::Display for Comparison {
@@ -220,5 +260,22 @@ mod tests {
         assert_eq!(c.test, Test::Fisher);
         assert!((c.p - 90.0 / 190.0).abs() < 1e-12);
         assert!(c.to_string().contains("Fisher's exact test"), "{c}");
+    }
+
+    #[test]
+    fn pooled_groups_count_together_and_pair_only_without_repeated_seeds() {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let spec = format!("{root}/results/fig3:sub-tasks+{root}/results/fig6:sub-tasks,learning.Re=15");
+        let pooled: Pooled = spec.parse().unwrap();
+        assert_eq!(pooled.0.len(), 2);
+        // Seeds 1-10 and 201-210, each one learner: 2 of 20, every seed once.
+        let s = pooled_side(&pooled).unwrap();
+        assert_eq!((s.learned, s.seeds, s.outcomes.len()), (2, 20, 20));
+        assert!(s.spec.contains(" + "), "{}", s.spec);
+        // The same group twice repeats its seeds: counted, not paired.
+        let twice: Pooled = format!("{root}/results/fig3:sub-tasks+{root}/results/fig3:sub-tasks").parse().unwrap();
+        let t = pooled_side(&twice).unwrap();
+        assert_eq!((t.learned, t.seeds, t.outcomes.len()), (2, 20, 0));
+        assert_eq!(compare_sides(t, s).test, Test::Fisher);
     }
 }
