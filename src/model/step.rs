@@ -512,6 +512,29 @@ mod tests {
     }
 
     #[test]
+    fn every_test_trial_that_saw_the_distractor_counts_a_fixation_of_it() {
+        // L-Distr and the fixations are counted at the same sensed states: a trial in L-Distr
+        // has at least one arrival, and an arrival is a step with the distractor on.
+        let c = Config::paper();
+        for (seed, flicker) in [(1, 0.0), (2, 0.5), (3, 0.9)] {
+            let mut p = c.params(CONDITION_INTRINSIC, seed);
+            p.world.distractor_flicker = flicker;
+            let spec = BlockSpec { train_target: 200, test_trials: 50 };
+            let mut s = init_world(&p);
+            let mut w = vec![0.0f32; c.grids.weights_per_world()];
+            init_weights(&p, &mut w);
+            let mut m = BlockMetrics::default();
+            run_block(WorldBlock { at: Block { p: &p, g: &c.grids, spec: &spec }, s: &mut s, w: &mut w, m: &mut m });
+            assert_eq!(m.test_trials, 50);
+            assert!(m.distr_fixations >= m.l_distr && m.l_distr > 0, "seed {seed}: {m:?}");
+            assert!(m.distr_steps + m.test_trials >= m.distr_fixations, "{m:?}");
+            assert_eq!(m.distr_last, 0, "reset at the trial's end");
+            let mean = m.distr_predicted / m.distr_steps as f32;
+            assert!(mean > 0.0 && mean < 1.0, "a sigmoid's mean: {mean}");
+        }
+    }
+
+    #[test]
     fn the_distractor_gain_scales_what_the_distractor_pays() {
         // Intrinsic: R = 4 * max(0, 1 - 0.3) = 2.8; the gain 1 is the paper's signal exactly.
         for (gain, r) in [(4.0, 2.8f32), (1.0, 0.7)] {
