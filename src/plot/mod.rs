@@ -87,11 +87,18 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
             &Figure::FinalVs.name(&file_safe(&curves.axes[axis])),
         )?);
     }
-    // Many axes: which matter, and the two that matter most against each other.
-    if curves.axes.len() >= 2 {
+    // Many axes and points: which axes matter, and the two that matter most against each other.
+    let distinct = |a: usize| {
+        let mut v: Vec<u64> = groups.iter().map(|g| g.axes[a].to_bits()).collect();
+        v.sort_unstable();
+        v.dedup();
+        v.len()
+    };
+    let varied = (0..curves.axes.len()).filter(|&a| distinct(a) >= 2).count();
+    if varied >= 2 {
         let importance = sweep::AxisImportance::new(&curves.axes, &groups);
         written.extend(save(&importance, out, &Figure::Importance.name(""))?);
-        let order = importance.order();
+        let order: Vec<usize> = importance.order().into_iter().filter(|&a| distinct(a) >= 2).collect();
         let mut conditions: Vec<Condition> = groups.iter().map(|g| g.condition).collect();
         conditions.sort();
         conditions.dedup();
