@@ -111,3 +111,29 @@ fn a_block_longer_than_the_grace_is_left_and_the_last_checkpoint_stands() {
     resume(&out);
     assert!(out.join("summary.json").exists());
 }
+
+#[test]
+fn a_halving_sweep_stopped_by_a_signal_resumes_to_the_same_rungs_and_curves() {
+    // 4 points, ranked at three rungs: the signal lands before, between or at them.
+    let halving = "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\ntrials = 6000\ntest_every = 100\ntest_trials = 5\n\n[sweep.axes]\n\"learning.eta_a_arm\" = [0.02, 0.2, 0.6, 2.0]\n\n[sweep.halving]\nrungs = [500, 1000, 2000]\nkeep = 0.5\n";
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("run.toml");
+    std::fs::write(&cfg, halving).unwrap();
+    let whole = dir.path().join("whole");
+    let (code, e) = finish(start(&cfg, &whole, &[]));
+    assert_eq!(code, Some(0), "{e}");
+    let stopped = dir.path().join("stopped");
+    let child = start(&cfg, &stopped, &["--checkpoint-every", "0"]);
+    first_checkpoint(&stopped);
+    signal(&child, "TERM");
+    let (code, e) = finish(child);
+    assert_eq!(code, Some(75), "{e}");
+    resume(&stopped);
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert!(read(&stopped, "curves.csv") == read(&whole, "curves.csv"), "{e}");
+    let stops = |d: &Path| {
+        let s: serde_json::Value = serde_json::from_str(&read(d, "summary.json")).unwrap();
+        s["per_world"].as_array().unwrap().iter().map(|w| w["stopped_at"].clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(stops(&stopped), stops(&whole));
+}
