@@ -258,3 +258,63 @@ impl Figure for FinalVsAxis {
         Ok(())
     }
 }
+
+/// The trap measures at one point: fixations of the distractor per test trial (top) and the
+/// distractor predictor's O at distractor-on test steps (bottom), per condition, means over
+/// seeds (of O, over the seeds whose block had such a step). Drawn where the curves have them.
+pub(super) struct Trap<'a> {
+    pub(super) groups: &'a [&'a Group<'a>],
+    pub(super) place: &'a Place,
+}
+
+impl Trap<'_> {
+    /// Per block all seeds have: the mean of `get` over the seeds where it is known.
+    fn mean_of(g: &Group, get: fn(&crate::metrics::BlockRow) -> Option<f64>) -> Vec<(f64, f64)> {
+        let blocks = g.worlds.iter().map(|w| w.rows.len()).min().unwrap_or(0);
+        (0..blocks)
+            .filter_map(|b| {
+                let v: Vec<f64> = g.worlds.iter().filter_map(|w| get(&w.rows[b])).collect();
+                (!v.is_empty()).then(|| (g.worlds[0].trials[b] as f64, v.iter().sum::<f64>() / v.len() as f64))
+            })
+            .collect()
+    }
+
+    pub(super) fn has_data(groups: &[&Group]) -> bool {
+        groups.iter().any(|g| g.worlds.iter().any(|w| w.rows.iter().any(|r| r.fixations.is_some())))
+    }
+
+    fn panel<DB: DrawingBackend>(
+        &self,
+        area: &Area<DB>,
+        get: fn(&crate::metrics::BlockRow) -> Option<f64>,
+        y_desc: &str,
+        top: Option<f64>,
+    ) -> Drawn<(), DB> {
+        let lines: Vec<(Condition, Vec<(f64, f64)>)> =
+            self.groups.iter().map(|g| (g.condition, Self::mean_of(g, get))).collect();
+        let highest = lines.iter().flat_map(|(_, l)| l.iter().map(|p| p.1)).fold(0.0, f64::max);
+        let top = top.unwrap_or((1.1 * highest).max(1e-3));
+        let entries: Vec<(String, RGBColor)> =
+            self.groups.iter().map(|g| (g.condition.to_string(), condition_colour(g.condition))).collect();
+        let area = legend(area, &entries)?;
+        let mut chart = axes(&area, trials_axis(self.groups), 0.0..top, ("Trials", y_desc), &whole, None)?;
+        for (c, l) in &lines {
+            chart.draw_series(LineSeries::new(l.iter().copied(), condition_colour(*c).stroke_width(2)))?;
+        }
+        Ok(())
+    }
+}
+
+impl Figure for Trap<'_> {
+    fn size(&self) -> (u32, u32) {
+        STACKED_SIZE
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB> {
+        let heading = self.place.title("Trap measures: mean over seeds");
+        let area = title(root, &heading)?;
+        let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 / 2);
+        self.panel(&top, |r| r.fixations, "Distractor fixations per test trial", None)?;
+        self.panel(&bottom, |r| r.p_distr, "O_distr at distractor-on steps", Some(1.0))
+    }
+}

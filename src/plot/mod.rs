@@ -16,7 +16,7 @@ mod figures;
 mod sweep;
 
 use draw::save;
-use figures::{Behaviour, FinalVsAxis, Performance};
+use figures::{Behaviour, FinalVsAxis, Performance, Trap};
 use std::path::{Path, PathBuf};
 
 /// Pixel size of the single-panel figures (Figs. 3 and 6).
@@ -78,6 +78,10 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
             if let Some(group) = at.iter().find(|g| g.condition == condition) {
                 written.extend(save(&Behaviour { group, place: &place, smooth }, out, &fig.name(&place.suffix))?);
             }
+        }
+        // How far the distractor holds the eye, where the curves measure it.
+        if Trap::has_data(&at) {
+            written.extend(save(&Trap { groups: &at, place: &place }, out, &Figure::Trap.name(&place.suffix))?);
         }
     }
     for axis in 0..curves.axes.len() {

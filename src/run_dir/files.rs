@@ -45,12 +45,14 @@ pub enum Figure {
     Importance,
     /// Mean final performance over the two most important axes, per condition.
     Heatmap,
+    /// The trap measures at a point (fixations of the distractor, its prediction).
+    Trap,
     /// One rendered test trial of a condition.
     Trial,
 }
 
 impl Figure {
-    pub const ALL: [Figure; 8] = [
+    pub const ALL: [Figure; 9] = [
         Figure::Performance,
         Figure::SubTasks,
         Figure::Intrinsic,
@@ -58,6 +60,7 @@ impl Figure {
         Figure::FinalVs,
         Figure::Importance,
         Figure::Heatmap,
+        Figure::Trap,
         Figure::Trial,
     ];
 
@@ -71,6 +74,7 @@ impl Figure {
             Figure::FinalVs => "final_vs_",
             Figure::Importance => "axis_importance",
             Figure::Heatmap => "heatmap_",
+            Figure::Trap => "trap_measures",
             Figure::Trial => "trial_",
         }
     }

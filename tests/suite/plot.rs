@@ -237,7 +237,7 @@ fn every_file_plot_writes_is_a_figure_the_cleaner_removes() {
 /// Curves of a 2-axis sweep, 2 intrinsic seeds per point, flat at perf = 2 Re + eta + seed.
 fn two_axis_sweep(re: &[f64], eta: &[f64]) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
-    let mut text = format!("{HEADER},learning.Re,learning.eta_a_arm\n");
+    let mut text = format!("{HEADER},fixations,p_distr,learning.Re,learning.eta_a_arm\n");
     for block in 1..=12 {
         let mut world = 0;
         for &r in re {
@@ -246,7 +246,7 @@ fn two_axis_sweep(re: &[f64], eta: &[f64]) -> tempfile::TempDir {
                     let perf = (2.0 * r + e + seed as f64).min(100.0);
                     writeln!(
                         text,
-                        "{world},intrinsic,{seed},{},{perf:.2},1.00,2.00,3.00,0.1,0.2,0.3,{r},{e}",
+                        "{world},intrinsic,{seed},{},{perf:.2},1.00,2.00,3.00,0.1,0.2,0.3,1.5,0.25,{r},{e}",
                         500 * block
                     )
                     .unwrap();
