@@ -450,7 +450,7 @@ impl Progress {
     /// Once, after the first block: how many worlds, the memory they take and the time the
     /// run will take at the first block's pace (it includes the first block's warm-up).
     fn first_block(&mut self, batch: &Batch, secs: f64, done: u32, stop: u32) {
-        if std::mem::replace(&mut self.estimated, true) {
+        if std::mem::replace(&mut self.estimated, true) || done >= stop {
             return;
         }
         let run = &batch.run;

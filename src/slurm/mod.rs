@@ -175,7 +175,8 @@ impl std::fmt::Display for Submission {
 
 /// Checks a submission: its config, shard count and time limit.
 pub fn plan(args: &SubmitOptions) -> Result<Plan<'_>> {
-    let config = Config::load(args.config.as_deref(), &args.set)?;
+    // A sampled sweep's drawn points, written out: slurm/config.toml names every world.
+    let config = Config::load(args.config.as_deref(), &args.set)?.resolved()?;
     let worlds = Batch::count(&config);
     if config.sweep.halving.as_ref().is_some_and(|h| !h.rungs.is_empty()) && args.shards > 1 {
         return Err(crate::error::ConfigError::Sweep("halving ranks every point of the sweep at each rung, so it runs as one batch: submit it with --shards 1, or drop [sweep.halving] to shard the full sweep".into()).into());

@@ -230,3 +230,22 @@ fn a_dry_run_writes_scripts_that_call_this_binary_and_submits_nothing() {
     let o = slurm_submit(&cfg, 7, &out, &["--dry-run"]);
     assert!(!o.status.success() && text(&o).contains("the batch has only 6 worlds"), "{}", text(&o));
 }
+
+#[test]
+fn a_sampled_sweep_submitted_names_its_drawn_points_and_halving_is_refused_in_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("sobol.toml");
+    let sweep = "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\ntrials = 1000\n\n[sweep]\nmethod = \"sobol\"\npoints = 4\nseed = 3\n\n[sweep.axes]\n\"learning.Re\" = { log_uniform = [2.0, 50.0] }\n";
+    std::fs::write(&cfg, sweep).unwrap();
+    let out = dir.path().join("cluster");
+    let o = slurm_submit(&cfg, 2, &out, &["--dry-run"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let config = std::fs::read_to_string(out.join("slurm/config.toml")).unwrap();
+    assert!(
+        config.contains("method = \"list\"") && config.contains("sampled = \"sobol, 4 points, seed 3\""),
+        "{config}"
+    );
+    std::fs::write(&cfg, format!("{sweep}\n[sweep.halving]\nrungs = [500]\nkeep = 0.5\n")).unwrap();
+    let o = slurm_submit(&cfg, 2, &dir.path().join("halved"), &["--dry-run"]);
+    assert!(!o.status.success() && text(&o).contains("--shards 1"), "{}", text(&o));
+}
