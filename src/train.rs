@@ -322,19 +322,24 @@ fn run(
             let before = groups_of(&|w| w.stopped_at.is_none_or(|t| t == done));
             let kept = groups_of(&|w| w.stopped_at.is_none());
             active = running(&at);
-            progress.say(format!(
-                "halving at {} trials: {kept} of {before} groups go on ({} worlds); {} worlds stop",
-                crate::report::with_commas(done as u64),
-                active.len(),
-                stopping.len(),
-            ));
+            let mut rebuilt = String::new();
             if done < stop && interrupted.is_none() {
+                // The kept worlds only, on a backend of their size: the stopped ones cost
+                // nothing after this (the GPU's buffers and dispatches shrink with them).
+                let t = Instant::now();
                 let id = backend.id();
                 backend = backend::create_with(id.kind(), id.kernel(), batch.grids, subset(&batch.params(), &active))?;
                 let w: Vec<f32> =
                     active.iter().flat_map(|&i| at.weights[i * per..(i + 1) * per].iter().copied()).collect();
                 backend.load(&subset(&at.states, &active), &w)?;
+                rebuilt = format!("; the backend rebuilt over them in {:.2} s", t.elapsed().as_secs_f64());
             }
+            progress.say(format!(
+                "halving at {} trials: {kept} of {before} groups go on ({} worlds{rebuilt}); {} worlds stop",
+                crate::report::with_commas(done as u64),
+                active.len(),
+                stopping.len(),
+            ));
         }
     }
     progress.finish();
