@@ -323,7 +323,7 @@ impl Config {
             if self.sweep.axes.is_empty() {
                 return Err(ConfigError::Sweep("halving ranks sweep points: give [sweep.axes] too".into()).into());
             }
-            h.check(r)?;
+            h.check(r.trials, r.test_every)?;
         }
         if let Some((field, v, why)) = self.grids.check() {
             return Err(out_of_range(&format!("grids.{field}"), v, &why));

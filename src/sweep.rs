@@ -127,8 +127,9 @@ fn final_metric() -> crate::metrics::Metric {
 }
 
 impl Halving {
-    /// Checks the rungs against the protocol and the fraction, naming the key.
-    pub fn check(&self, run: &crate::config::RunConfig) -> Result<()> {
+    /// Checks the rungs against the protocol (`run.trials`, `run.test_every`) and the
+    /// fraction, naming the key.
+    pub fn check(&self, trials: u32, test_every: u32) -> Result<()> {
         let bad = |m: String| Err(sweep_error(format!("halving: {m}")));
         if !(self.keep > 0.0 && self.keep < 1.0) {
             return bad(format!(
@@ -137,14 +138,13 @@ impl Halving {
             ));
         }
         for (i, &r) in self.rungs.iter().enumerate() {
-            if r == 0 || r % run.test_every != 0 {
+            if r == 0 || r % test_every != 0 {
                 return bad(format!(
-                    "rung {r} is not a positive multiple of run.test_every = {}: points are ranked at test blocks",
-                    run.test_every
+                    "rung {r} is not a positive multiple of run.test_every = {test_every}: points are ranked at test blocks"
                 ));
             }
-            if r >= run.trials {
-                return bad(format!("rung {r} is not below run.trials = {}", run.trials));
+            if r >= trials {
+                return bad(format!("rung {r} is not below run.trials = {trials}"));
             }
             if i > 0 && r <= self.rungs[i - 1] {
                 return bad(format!("rungs must increase: {} then {r}", self.rungs[i - 1]));
