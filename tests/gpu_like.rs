@@ -37,3 +37,28 @@ fn gpu_like_arithmetic_changes_the_weights() {
     eprintln!("{differ} of {} weights differ after 4 trials", wa.len());
     assert!(differ > 0);
 }
+
+/// `dim`'s divisions are GPU-like too: within 2 ulp of the quotient, they move the codes'
+/// factors (the check above holds with them), not the window's place but near a boundary.
+#[test]
+fn gpu_like_division_moves_the_codes_within_their_bounds() {
+    use cumulearn::backend::gpu_like::Fused;
+    use cumulearn::model::rbf::{dims, dims_with};
+    let (mut factors, mut moved, mut starts) = (0, 0, 0);
+    for k in 0..2000 {
+        let x = -7.0 + 14.0 * k as f32 / 1999.0;
+        let [a] = dims([x], [-7.0], [7.0], [21]);
+        let [b] = dims_with(Fused, [x], [-7.0], [7.0], [21]);
+        starts += (a.start != b.start) as u32;
+        if a.start == b.start {
+            for (fa, fb) in a.f.iter().zip(&b.f) {
+                factors += 1;
+                moved += (fa != fb) as u32;
+                assert!((fa - fb).abs() <= 1e-4 * fa.abs().max(1e-30) + 1e-6, "x {x}: {fa} vs {fb}");
+            }
+        }
+    }
+    eprintln!("{moved} of {factors} factors moved; {starts} of 2000 windows start elsewhere");
+    assert!(moved > 0, "the division is perturbed");
+    assert!(starts < 20, "a window moves only where u rounds across a boundary: {starts}");
+}

@@ -5,8 +5,9 @@
 //! state moved by a few ulp within what Vulkan allows the operation that made it (sigmoid
 //! outputs by the bound of `exp` and the division, other read-outs, commands, positions and
 //! error averages by a couple of ulp for a contracted multiply-add), deterministically per
-//! world, trial and step. Not covered: the divisions and `cos`/`sin` inside a step (`dim`'s
-//! code, the hand position), whose last bits the step uses before the state is stored.
+//! world, trial and step; and `dim`'s two divisions (`Kernel::div`) within 2 ulp of the
+//! quotient. Not covered: `cos`/`sin` inside a step (the hand position), whose last bits the
+//! step uses before the state is stored.
 //! Test-only: the plain CPU backend never runs this.
 
 use super::Backend;
@@ -68,6 +69,11 @@ impl Kernel for Fused {
                 row[k] = ar.mul_add(c[k], row[k]);
             }
         }
+    }
+
+    /// Within 2 ulp of the quotient (Vulkan allows 2.5), by a key of the operands.
+    fn div(self, a: f32, b: f32) -> f32 {
+        nudge(a / b, 2, ((a.to_bits() as u64) << 32) | b.to_bits() as u64)
     }
 }
 

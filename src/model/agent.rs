@@ -2,6 +2,7 @@
 //! predictor's weights live, which input units a sensed state activates, and the TD rules.
 //! Mirrored in `shaders/agent.wgsl`.
 
+use super::kernel::{Kernel, Portable};
 use super::rbf::{self, Window};
 use crate::records::{Grids, Params};
 
@@ -71,10 +72,24 @@ pub fn controller_windows(
     arm_in: [f32; 4],
     touch: u32,
 ) -> ([Window<2>; 2], Window<4>) {
+    controller_windows_with(Portable, p, g, eye_in, arm_in, touch)
+}
+
+/// `controller_windows` with `kernel`'s division.
+#[inline(always)]
+pub fn controller_windows_with<K: Kernel>(
+    kernel: K,
+    p: &Params,
+    g: &Grids,
+    eye_in: [f32; 4],
+    arm_in: [f32; 4],
+    touch: u32,
+) -> ([Window<2>; 2], Window<4>) {
     let (ne, na) = (g.eye_grid, g.arm_grid);
     let (jl, jh) = (p.world.joint_min, p.world.joint_max);
     let r = 0.5 * p.world.retina;
-    let [e0, e1, e2, e3, a0, a1, a2, a3] = rbf::dims(
+    let [e0, e1, e2, e3, a0, a1, a2, a3] = rbf::dims_with(
+        kernel,
         [eye_in[0], eye_in[1], eye_in[2], eye_in[3], arm_in[0], arm_in[1], arm_in[2], arm_in[3]],
         [-r, -r, -r, -r, jl, jl, -r, -r],
         [r, r, r, r, jh, jh, r, r],
@@ -93,10 +108,22 @@ pub fn pred_windows(p: &Params, g: &Grids, x: [f32; 4]) -> [Window<2>; 2] {
 /// `pred_windows` of every predictor at once: their twelve 1-D codes in one `rbf::dims`.
 #[inline(always)]
 pub fn all_pred_windows(p: &Params, g: &Grids, x: [[f32; 4]; N_PRED]) -> [[Window<2>; 2]; N_PRED] {
+    all_pred_windows_with(Portable, p, g, x)
+}
+
+/// `all_pred_windows` with `kernel`'s division.
+#[inline(always)]
+pub fn all_pred_windows_with<K: Kernel>(
+    kernel: K,
+    p: &Params,
+    g: &Grids,
+    x: [[f32; 4]; N_PRED],
+) -> [[Window<2>; 2]; N_PRED] {
     let n = g.predictor_grid;
     let r = 0.5 * p.world.retina;
     let m = p.agent.displacement_range;
-    let d = rbf::dims(
+    let d = rbf::dims_with(
+        kernel,
         std::array::from_fn::<f32, { 4 * N_PRED }, _>(|i| x[i / 4][i % 4]),
         std::array::from_fn(|i| if i % 2 == 0 { -r } else { -m }),
         std::array::from_fn(|i| if i % 2 == 0 { r } else { m }),

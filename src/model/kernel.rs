@@ -43,6 +43,12 @@ pub trait Kernel: Copy {
         scale: f32,
         f: &[f32; WIN],
     );
+    /// `a / b` as the step divides in `rbf::dims`: correctly rounded on every CPU path; the
+    /// GPU-like reference (`backend::gpu_like`) divides within Vulkan's 2.5 ulp instead.
+    #[inline(always)]
+    fn div(self, a: f32, b: f32) -> f32 {
+        a / b
+    }
 }
 
 /// The reference: plain loops (which the compiler may vectorise for the target's baseline).

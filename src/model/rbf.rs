@@ -56,12 +56,24 @@ pub fn dim(x: f32, lo: f32, hi: f32, n: u32) -> Dim {
 /// operations per lane as one `dim`), so that the compiler can vectorise across the lanes.
 #[inline(always)]
 pub fn dims<const M: usize>(x: [f32; M], lo: [f32; M], hi: [f32; M], n: [u32; M]) -> [Dim; M] {
+    dims_with(Portable, x, lo, hi, n)
+}
+
+/// `dims` with `kernel`'s division.
+#[inline(always)]
+pub fn dims_with<K: Kernel, const M: usize>(
+    kernel: K,
+    x: [f32; M],
+    lo: [f32; M],
+    hi: [f32; M],
+    n: [u32; M],
+) -> [Dim; M] {
     let mut start = [0u32; M];
     let mut e = [[0.0f32; M]; 2];
     for k in 0..M {
         let top = (n[k] - 1) as f32;
-        let h = (hi[k] - lo[k]) / top;
-        let u = (x[k] - lo[k]) / h;
+        let h = kernel.div(hi[k] - lo[k], top);
+        let u = kernel.div(x[k] - lo[k], h);
         // `clamp`, without its panic on a NaN bound (the bounds are never NaN).
         let u = if u < 0.0 {
             0.0

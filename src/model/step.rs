@@ -189,7 +189,7 @@ pub fn step_with<K: Kernel>(
     let touch = sen.touch as u32;
     let eye_in = eye_inputs(&sen);
     let arm_in = [s.joints[0], s.joints[1], sen.hand_rel[0], sen.hand_rel[1]];
-    let (ew, aw) = agent::controller_windows(p, g, eye_in, arm_in, touch);
+    let (ew, aw) = agent::controller_windows_with(kernel, p, g, eye_in, arm_in, touch);
     let aw = [aw];
     let mut eo: [f32; EYE_OUT] = eval_with(kernel, nets.eye, g.eye_units(), &ew);
     let mut ao: [f32; ARM_OUT] = eval_with(kernel, nets.arm, g.arm_units(), &aw);
@@ -234,7 +234,7 @@ pub fn step_with<K: Kernel>(
 
     // Predictors predict the sensors after a_t.
     let pin = predictor_inputs(p, &sen, s.food, &motion);
-    let pws = agent::all_pred_windows(p, g, pin);
+    let pws = agent::all_pred_windows_with(kernel, p, g, pin);
     for (k, pw) in pws.into_iter().enumerate() {
         let [mut z]: [f32; 1] = eval_with(kernel, nets.pred[k], g.pred_units(), &pw);
         if s.has_prev == 1 && learning {
