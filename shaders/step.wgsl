@@ -279,7 +279,6 @@ fn predictor_update(k: u32, delta: f32) -> PredLearned {
     return PredLearned(p.learning.eta_p * delta, pred_windows(pin_of(k)));
 }
 
-// Counts the finished trial, advances the protocol and resets the world.
 // The trap measures of a test step: a fixation where the distractor comes onto the fovea,
 // and the prediction it had been given where it is on.
 fn count_trap(on_fovea: bool) {
@@ -292,6 +291,7 @@ fn count_trap(on_fovea: bool) {
     }
 }
 
+// Counts the finished trial, advances the protocol and resets the world.
 fn end_trial() {
     if s.phase == PHASE_TRAIN {
         m.train_trials += 1u;

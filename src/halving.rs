@@ -15,13 +15,16 @@ use crate::run_dir::Checkpoint;
 use crate::sweep::Halving;
 
 /// The worlds (indices into `batch.worlds`) that stop at `rung`: those of the groups still
-/// training that rank below the best `h.kept(n)` of the n, by the performance in `at` so far.
+/// training that rank below the best `h.kept(n)` of the n, by the performance in `at` so far
+/// (a group with a diverged seed last).
 pub fn stopping(h: &Halving, batch: &Batch, at: &Checkpoint) -> Vec<usize> {
     let mut s = summarize(batch, at, 0.0);
     let running: Vec<usize> = (0..batch.worlds.len()).filter(|&i| at.stopped[i].is_none()).collect();
     s.per_world = running.iter().map(|&i| s.per_world[i].clone()).collect();
     s.conditions = groups(&s.per_world);
-    let order = crate::report::ranking(&s, h.metric);
+    // A group with a diverged seed ranks last, whatever its score: its numbers mean nothing.
+    let mut order = crate::report::ranking(&s, h.metric);
+    order.sort_by_key(|&g| s.conditions[g].seeds_diverged > 0);
     let keep = h.kept(order.len());
     let dropped: Vec<_> =
         order[keep..].iter().map(|&g| (s.conditions[g].condition, s.conditions[g].axes.clone())).collect();

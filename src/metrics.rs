@@ -34,7 +34,9 @@ impl BlockRow {
             r_distr: per_step(m.r_distr),
             r_touch: per_step(m.r_touch),
             fixations: Some(if m.test_trials == 0 { 0.0 } else { m.distr_fixations as f64 / m.test_trials as f64 }),
-            p_distr: (m.distr_steps > 0).then(|| m.distr_predicted as f64 / m.distr_steps as f64),
+            // Empty, not NaN, where the predictor diverged (the world's `diverged_by` says so).
+            p_distr: (m.distr_steps > 0 && m.distr_predicted.is_finite())
+                .then(|| m.distr_predicted as f64 / m.distr_steps as f64),
         }
     }
 }

@@ -113,13 +113,19 @@ pub struct Halving {
     /// `run.test_every` and below `run.trials`. None (`rungs = []`, e.g. `--set
     /// sweep.halving.rungs=[]`) turns halving off: the full sweep, for comparison.
     pub rungs: Vec<u32>,
-    /// The fraction of the groups still training that go on at each rung, in (0, 1).
+    /// The fraction of the groups still training that go on at each rung, in (0, 1);
+    /// 0.5 when left out.
+    #[serde(default = "half")]
     pub keep: f64,
     /// What the groups are ranked by: `final` (mean over seeds of the last 10 blocks' mean
     /// performance at the rung), `auc` (of the mean performance over all blocks so far) or
     /// `t50` (the median trials to 50%, fewer first).
     #[serde(default = "final_metric")]
     pub metric: crate::metrics::Metric,
+}
+
+fn half() -> f64 {
+    0.5
 }
 
 fn final_metric() -> crate::metrics::Metric {

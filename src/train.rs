@@ -248,6 +248,9 @@ fn run(
     let mut interrupted = signals::requested();
     // The worlds the backend runs (indices into batch.worlds), in its order.
     let mut active = running(&at);
+    // Each world's last `FINAL_BLOCKS` rows of this session, for the summary's trap measures
+    // (which the checkpoint does not keep: a resumed run reads them from curves.csv).
+    let mut tails: Vec<std::collections::VecDeque<BlockRow>> = vec![Default::default(); batch.worlds.len()];
     let per = batch.grids.weights_per_world();
     while done < stop && interrupted.is_none() {
         let before = done;
@@ -263,6 +266,10 @@ fn run(
         curves.write_block_of(batch, &active, done, &rows)?;
         for (&i, r) in active.iter().zip(&rows) {
             at.perf[i].push(r.perf);
+            if tails[i].len() == crate::metrics::FINAL_BLOCKS {
+                tails[i].pop_front();
+            }
+            tails[i].push_back(crate::run_dir::curves::as_written(r));
         }
         at.block_trials.push(done);
         let states = backend.states()?;
@@ -306,7 +313,13 @@ fn run(
             if done == run.trials {
                 // Weights the worlds never read again show only here, at the run's end.
                 let n = batch.grids.weights_per_world();
-                let finite: Vec<bool> = at.weights.chunks(n).map(|w| w.iter().all(Field::finite)).collect();
+                // (A world stopped by halving was judged at its rung.)
+                let finite: Vec<bool> = at
+                    .weights
+                    .chunks(n)
+                    .zip(&at.stopped)
+                    .map(|(w, stopped)| stopped.is_some() || w.iter().all(Field::finite))
+                    .collect();
                 flag_divergence(batch, &mut at, done, &finite);
             }
             at.save(&opts.out)?;
@@ -325,14 +338,21 @@ fn run(
             let mut rebuilt = String::new();
             if done < stop && interrupted.is_none() {
                 // The kept worlds only, on a backend of their size: the stopped ones cost
-                // nothing after this (the GPU's buffers and dispatches shrink with them).
+                // nothing after this (the GPU's buffers and dispatches shrink with them). The
+                // old backend goes first, so that memory never holds both.
                 let t = Instant::now();
                 let id = backend.id();
+                drop(std::mem::replace(
+                    &mut backend,
+                    Box::new(crate::backend::cpu::CpuBackend::new(batch.grids, Vec::new())),
+                ));
                 backend = backend::create_with(id.kind(), id.kernel(), batch.grids, subset(&batch.params(), &active))?;
                 let w: Vec<f32> =
                     active.iter().flat_map(|&i| at.weights[i * per..(i + 1) * per].iter().copied()).collect();
                 backend.load(&subset(&at.states, &active), &w)?;
                 rebuilt = format!("; the backend rebuilt over them in {:.2} s", t.elapsed().as_secs_f64());
+                // A signal that came during the rebuild stops the run now, not a block later.
+                interrupted = interrupted.or(signals::requested());
             }
             progress.say(format!(
                 "halving at {} trials: {kept} of {before} groups go on ({} worlds{rebuilt}); {} worlds stop",
@@ -350,8 +370,18 @@ fn run(
         return Ok(Outcome::Stopped { trials: done });
     }
     let mut summary = summarize(batch, &at, wall_before + start.elapsed().as_secs_f64());
-    // The trap measures are in the curves only (the checkpoint keeps performance).
-    summary.fill_from_curves(&opts.out, false)?;
+    // The trap measures: from this session's last blocks where it ran each world's last
+    // `FINAL_BLOCKS` (or all of them), else from curves.csv; a curves file that cannot be read
+    // leaves them out, said on stderr, rather than the summary.
+    let whole = tails.iter().zip(&at.perf).all(|(t, p)| t.len() == p.len().min(crate::metrics::FINAL_BLOCKS));
+    if whole {
+        for (w, t) in summary.per_world.iter_mut().zip(&mut tails) {
+            w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous());
+        }
+        summary.conditions = crate::run_dir::summary::groups(&summary.per_world);
+    } else if let Err(e) = summary.fill_from_curves(&opts.out, false) {
+        eprintln!("note: no trap measures in summary.json: {e}");
+    }
     summary.write(&opts.out)?;
     drop(curves);
     let path = opts.out.join(CURVES);

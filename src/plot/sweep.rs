@@ -36,6 +36,18 @@ pub(super) struct AxisImportance {
     pub(super) axes: Vec<String>,
     pub(super) rho: Vec<(Condition, Vec<Option<f64>>)>,
     pub(super) worlds: usize,
+    /// Some worlds stopped early (successive halving): their finals are at their rung.
+    pub(super) halved: bool,
+}
+
+/// What a figure of a halved sweep says of its stopped worlds.
+const HALVED_NOTE: &str = "; stopped worlds at their rung";
+
+/// Whether some world's curve ends before the others' (successive halving).
+fn halved(groups: &[Group]) -> bool {
+    let last = |w: &&crate::run_dir::WorldCurve| w.trials.last().copied().unwrap_or(0);
+    let ends: Vec<u32> = groups.iter().flat_map(|g| g.worlds.iter().map(last)).collect();
+    ends.iter().min() != ends.iter().max()
 }
 
 impl AxisImportance {
@@ -52,7 +64,7 @@ impl AxisImportance {
                 (c, per_axis)
             })
             .collect();
-        AxisImportance { axes: axes.to_vec(), rho, worlds }
+        AxisImportance { axes: axes.to_vec(), rho, worlds, halved: halved(groups) }
     }
 
     /// The axes by the largest |rho| over the conditions, most important first.
@@ -68,8 +80,9 @@ impl Figure for AxisImportance {
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB> {
         let order = self.order();
         let heading = format!(
-            "Which axes matter: Spearman's rank correlation with final performance ({} worlds)",
-            crate::report::with_commas(self.worlds as u64)
+            "Which axes matter: Spearman's rank correlation with final performance ({} worlds{})",
+            crate::report::with_commas(self.worlds as u64),
+            if self.halved { HALVED_NOTE } else { "" }
         );
         let entries: Vec<(String, RGBColor)> =
             self.rho.iter().map(|(c, _)| (c.to_string(), condition_colour(*c))).collect();
@@ -150,6 +163,7 @@ pub(super) struct Heatmap {
     bins: [Bins; 2],
     /// Per cell (x bin, y bin): the mean final performance and the worlds in it.
     cells: Vec<(usize, usize, f64, usize)>,
+    halved: bool,
 }
 
 impl Heatmap {
@@ -168,7 +182,7 @@ impl Heatmap {
                 col.iter().enumerate().filter(|(_, v)| !v.is_empty()).map(move |(j, v)| (i, j, mean(v), v.len()))
             })
             .collect();
-        Some(Heatmap { condition, keys: pair.map(|a| axes[a].clone()), bins, cells })
+        Some(Heatmap { condition, keys: pair.map(|a| axes[a].clone()), bins, cells, halved: halved(groups) })
     }
 }
 
@@ -182,10 +196,11 @@ fn tint(colour: RGBColor, perf: f64) -> RGBColor {
 impl Figure for Heatmap {
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB> {
         let heading = format!(
-            "{}: mean final performance (%) over {} and {}; n: worlds per cell",
+            "{}: mean final performance (%) over {} and {}; n: worlds per cell{}",
             self.condition,
             short_name(&self.keys[0]),
-            short_name(&self.keys[1])
+            short_name(&self.keys[1]),
+            if self.halved { HALVED_NOTE } else { "" }
         );
         let area = title(root, &heading)?;
         let (nx, ny) = (self.bins[0].count(), self.bins[1].count());

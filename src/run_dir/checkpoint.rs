@@ -106,10 +106,11 @@ impl Checkpoint {
         self.block_trials.last().copied().unwrap_or(0)
     }
 
-    /// World `world` as the last block left it, of `n` weights per world.
+    /// World `world` as the last block left it (a world stopped by halving: its rung's), of
+    /// `n` weights per world.
     pub fn world(&self, world: usize, n: usize) -> SavedWorld {
         SavedWorld {
-            trials: self.trials(),
+            trials: self.stopped.get(world).copied().flatten().unwrap_or(self.trials()),
             state: self.states[world],
             weights: self.weights[world * n..(world + 1) * n].to_vec(),
         }

@@ -62,7 +62,7 @@ impl CurvesWriter {
             Ok(())
         };
         cut(&file).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-        let trap = has_trap_columns(&read_text(path)?);
+        let trap = has_trap_columns(&first_line(path)?);
         Ok(CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file), trap })
     }
 
@@ -111,6 +111,7 @@ impl CurvesWriter {
         for r in rows {
             let mut rec = vec![r.world.to_string(), r.condition.to_string(), r.seed.to_string(), r.trial.to_string()];
             let b = &r.block;
+            // Digits as `as_written` rounds them.
             for v in [b.perf, b.l_food, b.l_distr, b.touch] {
                 rec.push(format!("{v:.2}"));
             }
@@ -223,6 +224,34 @@ pub fn gzip(path: &Path) -> Result<u64> {
     Ok(size)
 }
 
+/// `row` as curves.csv holds it, each measure rounded to the digits written: what a reader
+/// of the file gets back, so that numbers made from either agree.
+pub fn as_written(row: &BlockRow) -> BlockRow {
+    let at = |v: f64, digits: usize| format!("{v:.digits$}").parse::<f64>().expect("a formatted number parses");
+    BlockRow {
+        perf: at(row.perf, 2),
+        l_food: at(row.l_food, 2),
+        l_distr: at(row.l_distr, 2),
+        touch: at(row.touch, 2),
+        r_food: at(row.r_food, 6),
+        r_distr: at(row.r_distr, 6),
+        r_touch: at(row.r_touch, 6),
+        fixations: row.fixations.map(|v| at(v, 4)),
+        p_distr: row.p_distr.map(|v| at(v, 6)),
+    }
+}
+
+/// The first line of a plain curves file (its header), without reading the rest.
+fn first_line(path: &Path) -> Result<String> {
+    use std::io::BufRead;
+    let file = fs::File::open(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+    let mut line = String::new();
+    std::io::BufReader::new(file)
+        .read_line(&mut line)
+        .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+    Ok(line)
+}
+
 /// Whether a curves text's header has the trap columns after `COLUMNS`.
 fn has_trap_columns(text: &str) -> bool {
     let header = text.lines().next().unwrap_or("");
@@ -257,12 +286,17 @@ fn read_curves(path: &Path) -> Result<Curves> {
     let first_axis = COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 };
     let axes: Vec<String> = header.iter().skip(first_axis).map(String::from).collect();
     let mut worlds: Vec<WorldCurve> = Vec::new();
+    // Each world's place in `worlds`: a lookup per row, not a scan.
+    let mut at: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
     for record in reader.records() {
         let record = record.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
         let line = record.position().map_or(0, |p| p.line());
         let (world, row) = parse_row(&record, &header, trap).map_err(|m| bad(line, m))?;
-        match worlds.iter_mut().find(|w| w.world == world.world) {
-            None => worlds.push(world),
+        match at.get(&world.world).map(|&i| &mut worlds[i]) {
+            None => {
+                at.insert(world.world, worlds.len());
+                worlds.push(world)
+            }
             Some(w) if (w.condition, w.seed, &w.axes) != (world.condition, world.seed, &world.axes) => {
                 return Err(bad(line, format!("world {} changes its condition, seed or sweep values", w.world)));
             }

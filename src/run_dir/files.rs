@@ -139,8 +139,8 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
     let entries = fs::read_dir(dir).map_err(|source| Error::Read { path: dir.to_path_buf(), source })?;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let ours =
-            [COMMAND, CONFIG, CURVES, SUMMARY, CHECKPOINT, CHECKPOINT_TMP, SNAPSHOTS, SHARD].contains(&name.as_str());
+        let ours = [COMMAND, CONFIG, CURVES, CURVES_GZ, SUMMARY, CHECKPOINT, CHECKPOINT_TMP, SNAPSHOTS, SHARD]
+            .contains(&name.as_str());
         if ours || is_figure(&name) {
             remove_file(&e.path())?;
         }

@@ -114,6 +114,25 @@ fn worlds_whose_learning_diverges_are_flagged() {
 }
 
 #[test]
+fn a_diverged_predictor_leaves_its_prediction_empty_and_the_run_finishes() {
+    // The distractor predictor's output turns NaN: its trap measure is written empty, and the
+    // run still ends with its summary, the world flagged.
+    let dir = tempfile::tempdir().unwrap();
+    let (out, o) = one_axis(
+        dir.path(),
+        "sweep",
+        "trials = 500\ntest_every = 250\ntest_trials = 5",
+        "\"learning.eta_p\" = [0.00008, 3e38]",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = cumulearn::run_dir::Summary::load(&out).unwrap();
+    assert_eq!(s.per_world.iter().map(|w| w.diverged_by.is_some()).collect::<Vec<_>>(), vec![false, true]);
+    let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    assert!(!curves.contains("NaN"), "{curves}");
+    assert!(s.per_world[0].trap.is_some_and(|t| t.p_distr.is_some()), "{:?}", s.per_world[0].trap);
+}
+
+#[test]
 fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let run = |out: &Path, extra: &[&str]| {
