@@ -144,15 +144,19 @@ fn members<'a>(s: &'a Summary, g: &GroupSummary) -> Vec<&'a WorldSummary> {
 
 /// The group's value of `by`, oriented so that larger ranks first; `None` where unknown.
 fn score(s: &Summary, g: &GroupSummary, by: Metric) -> Option<f64> {
+    score_of(&members(s, g), g, by)
+}
+
+/// `score` from the group's members.
+fn score_of(members: &[&WorldSummary], g: &GroupSummary, by: Metric) -> Option<f64> {
     match by {
         Metric::Final => Some(g.final_perf.mean),
         Metric::Auc => {
-            let a: Option<Vec<f64>> = members(s, g).iter().map(|w| w.auc).collect();
+            let a: Option<Vec<f64>> = members.iter().map(|w| w.auc).collect();
             a.filter(|a| !a.is_empty()).map(|a| crate::metrics::mean(&a))
         }
         Metric::T50 => {
-            let mut t: Vec<f64> =
-                members(s, g).iter().map(|w| w.trials_to_50.map_or(f64::INFINITY, f64::from)).collect();
+            let mut t: Vec<f64> = members.iter().map(|w| w.trials_to_50.map_or(f64::INFINITY, f64::from)).collect();
             t.sort_by(f64::total_cmp);
             // The median; of an even count the mean of the middle two (never, if one is).
             let n = t.len();
@@ -165,10 +169,23 @@ fn score(s: &Summary, g: &GroupSummary, by: Metric) -> Option<f64> {
 /// in the summary's order): indices into `s.conditions`. Under successive halving the groups
 /// that trained longest come first, each rung's by `by`.
 pub fn ranking(s: &Summary, by: Metric) -> Vec<usize> {
-    let key = |i: usize| {
-        let g = &s.conditions[i];
-        (g.stopped_at.unwrap_or(u32::MAX), score(s, g, by).unwrap_or(f64::NEG_INFINITY), g.final_perf.mean)
+    // Each group's members found in one pass, each score computed once: linear in the worlds.
+    let of = |c: crate::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {
+        (c, axes.values().map(|v| v.to_bits()).collect::<Vec<u64>>())
     };
+    let members: std::collections::HashMap<_, _> = crate::run_dir::summary::group_members(&s.per_world)
+        .into_iter()
+        .map(|m| (of(m[0].condition, &m[0].axes), m))
+        .collect();
+    let keys: Vec<(u32, f64, f64)> = s
+        .conditions
+        .iter()
+        .map(|g| {
+            let m = members.get(&of(g.condition, &g.axes)).map_or(&[][..], |m| &m[..]);
+            (g.stopped_at.unwrap_or(u32::MAX), score_of(m, g, by).unwrap_or(f64::NEG_INFINITY), g.final_perf.mean)
+        })
+        .collect();
+    let key = |i: usize| keys[i];
     let mut order: Vec<usize> = (0..s.conditions.len()).collect();
     order.sort_by(|&a, &b| {
         let (ka, kb) = (key(a), key(b));

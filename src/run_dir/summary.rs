@@ -260,41 +260,51 @@ pub fn common_reach(per_world: &[WorldSummary]) -> Option<f64> {
 /// The worlds grouped by condition and sweep point, in order of first appearance: final
 /// performance over the group's seeds and how many reached 50% or diverged.
 pub fn groups(per_world: &[WorldSummary]) -> Vec<GroupSummary> {
-    let mut groups: Vec<GroupSummary> = Vec::new();
+    group_members(per_world).into_iter().map(group_of).collect()
+}
+
+/// The worlds of each group (condition x sweep point), the groups in order of first
+/// appearance: one pass, so that a sweep of 65,536 points groups in linear time.
+pub fn group_members(per_world: &[WorldSummary]) -> Vec<Vec<&WorldSummary>> {
     let key = |w: &WorldSummary| (w.condition, w.axes.values().map(|v| v.to_bits()).collect::<Vec<_>>());
-    let mut seen: Vec<(Condition, Vec<u64>)> = Vec::new();
+    let mut at: std::collections::HashMap<(Condition, Vec<u64>), usize> = std::collections::HashMap::new();
+    let mut members: Vec<Vec<&WorldSummary>> = Vec::new();
     for w in per_world {
-        let k = key(w);
-        if seen.contains(&k) {
-            continue;
-        }
-        let members: Vec<&WorldSummary> = per_world.iter().filter(|v| key(v) == k).collect();
-        let finals: Vec<f64> = members.iter().map(|v| v.final_perf).collect();
-        let learners: Vec<&&WorldSummary> = members.iter().filter(|v| v.learned()).collect();
-        let (lo, hi) = clopper_pearson(learners.len() as u64, members.len() as u64, 0.05);
-        let mut t50: Vec<u32> = learners.iter().filter_map(|v| v.trials_to_50).collect();
-        t50.sort_unstable();
-        groups.push(GroupSummary {
-            condition: w.condition,
-            axes: w.axes.clone(),
-            final_perf: interval(&finals),
-            seeds_reaching_50: members.iter().filter(|v| v.trials_to_50.is_some()).count(),
-            seeds_learned: learners.len(),
-            learned_interval: [100.0 * lo, 100.0 * hi],
-            learners_final_perf: (!learners.is_empty())
-                .then(|| learners.iter().map(|v| v.final_perf).sum::<f64>() / learners.len() as f64),
-            // The lower median of an even count: a trial count that some seed took.
-            learners_trials_to_50: (!t50.is_empty()).then(|| t50[(t50.len() - 1) / 2]),
-            seeds_lost: members.iter().map(|v| v.lost().map(usize::from)).sum(),
-            seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
-            seeds: members.len(),
-            reachable_fraction: w.reachable_fraction,
-            trap: members.iter().map(|v| v.trap).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
-            stopped_at: w.stopped_at,
+        let i = *at.entry(key(w)).or_insert_with(|| {
+            members.push(Vec::new());
+            members.len() - 1
         });
-        seen.push(k);
+        members[i].push(w);
     }
-    groups
+    members
+}
+
+/// One group's summary from its worlds.
+fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
+    let w = members[0];
+    let finals: Vec<f64> = members.iter().map(|v| v.final_perf).collect();
+    let learners: Vec<&&WorldSummary> = members.iter().filter(|v| v.learned()).collect();
+    let (lo, hi) = clopper_pearson(learners.len() as u64, members.len() as u64, 0.05);
+    let mut t50: Vec<u32> = learners.iter().filter_map(|v| v.trials_to_50).collect();
+    t50.sort_unstable();
+    GroupSummary {
+        condition: w.condition,
+        axes: w.axes.clone(),
+        final_perf: interval(&finals),
+        seeds_reaching_50: members.iter().filter(|v| v.trials_to_50.is_some()).count(),
+        seeds_learned: learners.len(),
+        learned_interval: [100.0 * lo, 100.0 * hi],
+        learners_final_perf: (!learners.is_empty())
+            .then(|| learners.iter().map(|v| v.final_perf).sum::<f64>() / learners.len() as f64),
+        // The lower median of an even count: a trial count that some seed took.
+        learners_trials_to_50: (!t50.is_empty()).then(|| t50[(t50.len() - 1) / 2]),
+        seeds_lost: members.iter().map(|v| v.lost().map(usize::from)).sum(),
+        seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
+        seeds: members.len(),
+        reachable_fraction: w.reachable_fraction,
+        trap: members.iter().map(|v| v.trap).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
+        stopped_at: w.stopped_at,
+    }
 }
 
 #[cfg(test)]
