@@ -34,7 +34,7 @@ impl Batch {
 
     /// The worlds of one shard of the config's batch (crate::shard), numbered as in the whole.
     pub fn shard(c: &Config, shard: Shard) -> Result<Batch> {
-        let halving = c.sweep.halving.clone().filter(|h| !h.rungs.is_empty());
+        let halving = c.sweep.halving().cloned();
         if halving.is_some() && !shard.is_whole() {
             return Err(crate::error::ConfigError::Sweep("halving ranks every point of the sweep at each rung, so it runs as one batch: it cannot be split into shards (--shard, slurm submit --shards); run it whole, or drop [sweep.halving] to shard the full sweep".into()).into());
         }

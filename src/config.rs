@@ -319,7 +319,7 @@ impl Config {
             }
             .into());
         }
-        if let Some(h) = self.sweep.halving.as_ref().filter(|h| !h.rungs.is_empty()) {
+        if let Some(h) = self.sweep.halving() {
             if self.sweep.axes.is_empty() {
                 return Err(ConfigError::Sweep("halving ranks sweep points: give [sweep.axes] too".into()).into());
             }

@@ -14,10 +14,19 @@ use crate::run_dir::summary::{groups, summarize};
 use crate::run_dir::Checkpoint;
 use crate::sweep::Halving;
 
-/// The worlds (indices into `batch.worlds`) that stop at `rung`: those of the groups still
-/// training that rank below the best `h.kept(n)` of the n, by the performance in `at` so far
-/// (a group with a diverged seed last).
-pub fn stopping(h: &Halving, batch: &Batch, at: &Checkpoint) -> Vec<usize> {
+/// What a rung decides.
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub struct Rung {
+    /// The worlds (indices into `batch.worlds`) that stop.
+    pub stopping: Vec<usize>,
+    /// The groups that were still training, and those of them that go on.
+    pub groups: usize,
+    pub kept: usize,
+}
+
+/// The rung at the performance in `at` so far: the worlds of the groups still training that
+/// rank below the best `h.kept(n)` of the n stop (a group with a diverged seed ranks last).
+pub fn rung(h: &Halving, batch: &Batch, at: &Checkpoint) -> Rung {
     let mut s = summarize(batch, at, 0.0);
     let running: Vec<usize> = (0..batch.worlds.len()).filter(|&i| at.stopped[i].is_none()).collect();
     s.per_world = running.iter().map(|&i| s.per_world[i].clone()).collect();
@@ -26,14 +35,23 @@ pub fn stopping(h: &Halving, batch: &Batch, at: &Checkpoint) -> Vec<usize> {
     let mut order = crate::report::ranking(&s, h.metric);
     order.sort_by_key(|&g| s.conditions[g].seeds_diverged > 0);
     let keep = h.kept(order.len());
-    let dropped: Vec<_> =
-        order[keep..].iter().map(|&g| (s.conditions[g].condition, s.conditions[g].axes.clone())).collect();
-    running
+    let key = |c: crate::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {
+        (c, axes.values().map(|v| v.to_bits()).collect::<Vec<u64>>())
+    };
+    let dropped: std::collections::HashSet<_> =
+        order[keep..].iter().map(|&g| key(s.conditions[g].condition, &s.conditions[g].axes)).collect();
+    let stopping = running
         .into_iter()
         .zip(&s.per_world)
-        .filter(|(_, w)| dropped.iter().any(|(c, a)| *c == w.condition && *a == w.axes))
+        .filter(|(_, w)| dropped.contains(&key(w.condition, &w.axes)))
         .map(|(i, _)| i)
-        .collect()
+        .collect();
+    Rung { stopping, groups: order.len(), kept: keep }
+}
+
+/// The worlds that stop at this rung (`rung`'s).
+pub fn stopping(h: &Halving, batch: &Batch, at: &Checkpoint) -> Vec<usize> {
+    rung(h, batch, at).stopping
 }
 
 #[cfg(test)]

@@ -178,6 +178,12 @@ impl SweepConfig {
         self.axes.is_empty()
     }
 
+    /// The successive halving the sweep runs: its `[sweep.halving]`, unless that has no rungs
+    /// (`rungs = []` runs the sweep in full).
+    pub fn halving(&self) -> Option<&Halving> {
+        self.halving.as_ref().filter(|h| !h.rungs.is_empty())
+    }
+
     /// The axis keys, in column order.
     pub fn keys(&self) -> Vec<String> {
         self.axes.keys().cloned().collect()

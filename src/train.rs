@@ -103,7 +103,7 @@ pub enum Outcome {
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     // A sampled sweep runs, and records, its drawn points.
     let config = &config.resolved()?;
-    if config.sweep.halving.as_ref().is_some_and(|h| !h.rungs.is_empty()) && opts.snapshots.is_some() {
+    if config.sweep.halving().is_some() && opts.snapshots.is_some() {
         return Err(crate::error::ConfigError::Sweep(
             "snapshots (--snapshot-every) keep every world's early stages; a halving sweep stops worlds, so run one without the other".into(),
         )
@@ -280,9 +280,10 @@ fn run(
         flag_divergence(batch, &mut at, done, &finite);
         // A rung of successive halving: the groups ranked, the worlds of the dropped ones
         // stop here (checkpointed below with this block's states).
-        let rung = run_halving(batch).filter(|h| h.rungs.contains(&done) && done < run.trials);
-        let stopping = rung.map(|h| crate::halving::stopping(h, batch, &at)).unwrap_or_default();
-        for &i in &stopping {
+        let rung = batch.halving.as_ref().filter(|h| h.rungs.contains(&done) && done < run.trials);
+        let decided = rung.map(|h| crate::halving::rung(h, batch, &at)).unwrap_or_default();
+        let stopping = &decided.stopping;
+        for &i in stopping {
             at.stopped[i] = Some(done);
         }
         if let Some(s) = snapshots.as_mut().filter(|s| s.due(before, done)) {
@@ -327,13 +328,7 @@ fn run(
             last_checkpoint = Instant::now();
         }
         if !stopping.is_empty() {
-            let per_world = summarize(batch, &at, 0.0).per_world;
-            let groups_of = |alive: &dyn Fn(&crate::run_dir::WorldSummary) -> bool| {
-                crate::run_dir::summary::groups(&per_world.iter().filter(|w| alive(w)).cloned().collect::<Vec<_>>())
-                    .len()
-            };
-            let before = groups_of(&|w| w.stopped_at.is_none_or(|t| t == done));
-            let kept = groups_of(&|w| w.stopped_at.is_none());
+            let (before, kept) = (decided.groups, decided.kept);
             active = running(&at);
             let mut rebuilt = String::new();
             if done < stop && interrupted.is_none() {
@@ -409,11 +404,6 @@ fn running(at: &Checkpoint) -> Vec<usize> {
 /// The items of `all` at `which`.
 fn subset<T: Copy>(all: &[T], which: &[usize]) -> Vec<T> {
     which.iter().map(|&i| all[i]).collect()
-}
-
-/// The batch's successive halving, if its sweep has one.
-fn run_halving(batch: &Batch) -> Option<&crate::sweep::Halving> {
-    batch.halving.as_ref()
 }
 
 /// Marks the worlds found non-finite (`finite[i]` false) for the first time: a learning rate

@@ -110,17 +110,10 @@ impl CurvesWriter {
     pub fn write_rows(&mut self, rows: &[Row]) -> Result<()> {
         for r in rows {
             let mut rec = vec![r.world.to_string(), r.condition.to_string(), r.seed.to_string(), r.trial.to_string()];
-            let b = &r.block;
-            // Digits as `as_written` rounds them.
-            for v in [b.perf, b.l_food, b.l_distr, b.touch] {
-                rec.push(format!("{v:.2}"));
-            }
-            for v in [b.r_food, b.r_distr, b.r_touch] {
-                rec.push(format!("{v:.6}"));
-            }
+            let fields = measures(&r.block);
+            rec.extend(fields[..7].iter().cloned());
             if self.trap {
-                rec.push(b.fixations.map_or(String::new(), |v| format!("{v:.4}")));
-                rec.push(b.p_distr.map_or(String::new(), |v| format!("{v:.6}")));
+                rec.extend(fields[7..].iter().cloned());
             }
             rec.extend(r.axes.iter().map(|v| v.to_string()));
             self.record(&rec)?;
@@ -224,20 +217,40 @@ pub fn gzip(path: &Path) -> Result<u64> {
     Ok(size)
 }
 
-/// `row` as curves.csv holds it, each measure rounded to the digits written: what a reader
-/// of the file gets back, so that numbers made from either agree.
+/// A row's measures as curves.csv writes them, in column order (after `COLUMNS`' first four):
+/// percentages to 2 decimals, mean reinforcements and p_distr to 6, fixations to 4, an
+/// unknown trap measure empty.
+fn measures(b: &BlockRow) -> [String; 9] {
+    let opt = |v: Option<f64>, digits: usize| v.map_or(String::new(), |v| format!("{v:.digits$}"));
+    [
+        format!("{:.2}", b.perf),
+        format!("{:.2}", b.l_food),
+        format!("{:.2}", b.l_distr),
+        format!("{:.2}", b.touch),
+        format!("{:.6}", b.r_food),
+        format!("{:.6}", b.r_distr),
+        format!("{:.6}", b.r_touch),
+        opt(b.fixations, 4),
+        opt(b.p_distr, 6),
+    ]
+}
+
+/// `row` as curves.csv holds it: its measures written (`measures`) and read back, what a
+/// reader of the file gets, so that numbers made from either agree.
 pub fn as_written(row: &BlockRow) -> BlockRow {
-    let at = |v: f64, digits: usize| format!("{v:.digits$}").parse::<f64>().expect("a formatted number parses");
+    let f = measures(row);
+    let num = |i: usize| f[i].parse::<f64>().expect("a written measure parses");
+    let opt = |i: usize| (!f[i].is_empty()).then(|| num(i));
     BlockRow {
-        perf: at(row.perf, 2),
-        l_food: at(row.l_food, 2),
-        l_distr: at(row.l_distr, 2),
-        touch: at(row.touch, 2),
-        r_food: at(row.r_food, 6),
-        r_distr: at(row.r_distr, 6),
-        r_touch: at(row.r_touch, 6),
-        fixations: row.fixations.map(|v| at(v, 4)),
-        p_distr: row.p_distr.map(|v| at(v, 6)),
+        perf: num(0),
+        l_food: num(1),
+        l_distr: num(2),
+        touch: num(3),
+        r_food: num(4),
+        r_distr: num(5),
+        r_touch: num(6),
+        fixations: opt(7),
+        p_distr: opt(8),
     }
 }
 

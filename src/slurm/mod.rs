@@ -178,7 +178,7 @@ pub fn plan(args: &SubmitOptions) -> Result<Plan<'_>> {
     // A sampled sweep's drawn points, written out: slurm/config.toml names every world.
     let config = Config::load(args.config.as_deref(), &args.set)?.resolved()?;
     let worlds = Batch::count(&config);
-    if config.sweep.halving.as_ref().is_some_and(|h| !h.rungs.is_empty()) && args.shards > 1 {
+    if config.sweep.halving().is_some() && args.shards > 1 {
         return Err(crate::error::ConfigError::Sweep("halving ranks every point of the sweep at each rung, so it runs as one batch: submit it with --shards 1, or drop [sweep.halving] to shard the full sweep".into()).into());
     }
     if args.shards as u64 > worlds {
