@@ -41,8 +41,9 @@ fn pred_windows(x: array<f32, 4>) -> array<Window2, 2> {
     return array<Window2, 2>(pred_grid(0u, x[0], x[1]), pred_grid(1u, x[2], x[3]));
 }
 
+// exp is transcendental.wgsl's, not the built-in.
 fn sigmoid(x: f32) -> f32 {
-    return 1.0 / (1.0 + exp(-x));
+    return 1.0 / (1.0 + exp_poly(-x));
 }
 
 // The actor's part of the TD update of one output: `(o^n - o) o (1 - o)`.

@@ -8,13 +8,14 @@ fn array_of(v: vec2<f32>) -> array<f32, 2> {
     return array<f32, 2>(v.x, v.y);
 }
 
-// Hand position for joint angles (degrees): beta = 0 is a straight arm.
+// Hand position for joint angles (degrees): beta = 0 is a straight arm. The sine and cosine
+// are transcendental.wgsl's, not the built-ins.
 fn hand_position(w: WorldParams, joints: vec2<f32>) -> vec2<f32> {
-    let a = joints.x * DEG;
-    let ab = (joints.x + joints.y) * DEG;
+    let a = sin_cos(joints.x * DEG);
+    let ab = sin_cos((joints.x + joints.y) * DEG);
     return vec2<f32>(
-        w.shoulder_x + w.upper_arm * cos(a) + w.forearm * cos(ab),
-        w.shoulder_y + w.upper_arm * sin(a) + w.forearm * sin(ab),
+        w.shoulder_x + w.upper_arm * a.y + w.forearm * ab.y,
+        w.shoulder_y + w.upper_arm * a.x + w.forearm * ab.x,
     );
 }
 

@@ -22,7 +22,10 @@ use crate::Result;
 /// the same world (docs/gpu.md).
 pub const RTOL: f32 = 1e-3;
 pub const ATOL: f32 = 1e-4;
-/// Float state and metrics: |a - b| <= STATE_TOL max(1, |a|, |b|).
+/// Float metrics: |a - b| <= STATE_TOL max(1, |a|, |b|). Float state: STATE_TOL per step of a
+/// trial, |a - b| <= STATE_TOL n max(1, |a|, |b|), n the world's `max_steps`: positions add
+/// up the commands' differences step by step and are drawn afresh, identically, at each
+/// trial's start (docs/gpu.md).
 pub const STATE_TOL: f32 = 1e-4;
 
 /// Builds a backend for a batch: the reference or the backend under test.
@@ -49,6 +52,9 @@ pub struct Comparison {
     pub worst_vs_tolerance: f32,
     /// The world of `worst_vs_tolerance`.
     pub worst_world: usize,
+    /// Largest float state difference over its tolerance, among the others, and its world.
+    pub worst_state_vs_tolerance: f32,
+    pub worst_state_world: usize,
 }
 
 /// One check's outcome.
@@ -75,14 +81,16 @@ impl CheckResult {
     pub fn line(&self) -> String {
         let c = &self.comparison;
         let mut s = format!(
-            "{}: {}; {} of {} allowed diverged; worst weight difference {:.2e} S, {:.3} of the tolerance (world {})",
+            "{}: {}; {} of {} allowed diverged; worst weight difference {:.2e} S, {:.3} of the tolerance (world {}); worst state difference {:.3} of its tolerance (world {})",
             self.name,
             self.what,
             c.diverged.len(),
             self.allowed_diverged,
             c.worst_weight,
             c.worst_vs_tolerance,
-            c.worst_world
+            c.worst_world,
+            c.worst_state_vs_tolerance,
+            c.worst_state_world
         );
         if let Some(v) = self.worst_curve_vs_bound {
             s.push_str(&format!("; worst curve difference {v:.3} of its bound (over this many trials worlds may diverge and weights are not judged)"));
@@ -178,6 +186,11 @@ fn close(a: f32, b: f32) -> bool {
     (a - b).abs() <= STATE_TOL * a.abs().max(b.abs()).max(1.0)
 }
 
+/// A float of the state's difference over its tolerance, after up to `steps` steps of a trial.
+fn state_vs_tolerance(a: f32, b: f32, steps: u32) -> f32 {
+    (a - b).abs() / (STATE_TOL * steps.max(1) as f32 * a.abs().max(b.abs()).max(1.0))
+}
+
 /// The networks' ranges in one world's weights.
 fn networks(g: &Grids) -> Vec<std::ops::Range<usize>> {
     let mut r = vec![0..g.arm_offset(), g.arm_offset()..g.pred_offset(0)];
@@ -204,7 +217,7 @@ pub type Blocks = Vec<Vec<BlockMetrics>>;
 
 /// Runs `blocks` on both backends and compares them after the last.
 pub fn compare(
-    grids: &Grids,
+    batch: &Batch,
     reference: &mut dyn Backend,
     other: &mut dyn Backend,
     blocks: &[BlockSpec],
@@ -216,6 +229,7 @@ pub fn compare(
     }
     let (sa, sb) = (reference.states()?, other.states()?);
     let (wa, wb) = (reference.weights()?, other.weights()?);
+    let grids = &batch.grids;
     let per = grids.weights_per_world();
     let mut c = Comparison::default();
     for i in 0..sa.len() {
@@ -227,7 +241,14 @@ pub fn compare(
         }
         let mut bad = Vec::new();
         let (fa, fb) = (floats(&sa[i]), floats(&sb[i]));
-        if let Some(k) = (0..fa.len()).find(|&k| !close(fa[k], fb[k])) {
+        let steps = batch.worlds[i].params.world.max_steps;
+        let vs: Vec<f32> = (0..fa.len()).map(|k| state_vs_tolerance(fa[k], fb[k], steps)).collect();
+        for &v in &vs {
+            if v > c.worst_state_vs_tolerance {
+                (c.worst_state_vs_tolerance, c.worst_state_world) = (v, i);
+            }
+        }
+        if let Some(k) = vs.iter().position(|&v| v > 1.0) {
             bad.push(format!("state float {k}: {} vs {}", fa[k], fb[k]));
         }
         for (ma, mb) in ra.iter().zip(&rb) {
@@ -272,7 +293,7 @@ pub fn short_block(reference: Make, other: Make, scale: Scale) -> Result<CheckRe
     };
     let batch = varied_worlds(n)?;
     let spec = BlockSpec { train_target: 3, test_trials: 1 };
-    let (comparison, _, _) = compare(&batch.grids, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &[spec])?;
+    let (comparison, _, _) = compare(&batch, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &[spec])?;
     let what = format!("{n} worlds, 4 trials");
     Ok(CheckResult {
         name: "short_block",
@@ -294,7 +315,7 @@ pub fn learning_steps(reference: Make, other: Make, scale: Scale) -> Result<Chec
     };
     let batch = varied_worlds(n)?;
     let spec = BlockSpec { train_target: train, test_trials: 5 };
-    let (comparison, m, _) = compare(&batch.grids, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &[spec])?;
+    let (comparison, m, _) = compare(&batch, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &[spec])?;
     let fewest = m[0].iter().map(|m| m.train_steps).min().unwrap_or(0);
     let failure = (fewest < fewest_wanted)
         .then(|| format!("learning_steps: a world learned for only {fewest} steps, under {fewest_wanted}"));
@@ -337,7 +358,7 @@ pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Resul
     a.load(&states, &weights)?;
     b.load(&states, &weights)?;
     let spec = BlockSpec { train_target: train, test_trials: 5 };
-    let (comparison, m, _) = compare(&batch.grids, a.as_mut(), b.as_mut(), &[spec])?;
+    let (comparison, m, _) = compare(&batch, a.as_mut(), b.as_mut(), &[spec])?;
     // The comparison saw progress paid in the tests.
     let progress = |i: usize| batch.worlds[i].condition == Condition::Progress;
     let paid = (0..batch.worlds.len()).any(|i| progress(i) && m[0][i].r_food + m[0][i].r_distr + m[0][i].r_touch > 0.0);
@@ -377,7 +398,7 @@ pub fn curves(reference: Make, other: Make, seeds: u32, trials: u32, every: u32,
     let batch = Batch::from_config(&config)?;
     let blocks: Vec<BlockSpec> =
         (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
-    let (comparison, mc, mg) = compare(&batch.grids, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &blocks)?;
+    let (comparison, mc, mg) = compare(&batch, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &blocks)?;
     type Measure = (&'static str, fn(&BlockMetrics) -> f64);
     let measures: [Measure; 3] = [
         ("perf", |m| BlockRow::from_metrics(m).perf),
@@ -466,11 +487,13 @@ pub fn run(scale: Scale, kernels: &[GpuKernel]) -> Result<Vec<String>> {
     let slow = info.device_type == wgpu::DeviceType::Cpu;
     let reference = |b: &Batch| -> Result<Box<dyn Backend>> { Ok(Box::new(CpuBackend::new(b.grids, b.params()))) };
     let mut failures = Vec::new();
+    // One device for every check: each kernel's shader compiles once (`GpuDevice::cached`).
+    let device = GpuDevice::new()?;
     for kernel in kernels {
+        let device = device.clone();
         let other = move |b: &Batch| -> Result<Box<dyn Backend>> {
-            let device = GpuDevice::new()?;
             let options = GpuOptions { kernel, ..GpuOptions::for_adapter(&device.info) };
-            Ok(Box::new(GpuBackend::on(device, b.grids, b.params(), options)?))
+            Ok(Box::new(GpuBackend::on(device.clone(), b.grids, b.params(), options)?))
         };
         println!("{} kernel against the CPU reference ({scale:?}):", kernel.name());
         let start = std::time::Instant::now();

@@ -334,14 +334,14 @@ fn run(
             if done < stop && interrupted.is_none() {
                 // The kept worlds only, on a backend of their size: the stopped ones cost
                 // nothing after this (the GPU's buffers and dispatches shrink with them). The
-                // old backend goes first, so that memory never holds both.
+                // old batch's memory goes first, so that memory never holds both; a GPU keeps
+                // its device and compiled pipelines.
                 let t = Instant::now();
-                let id = backend.id();
-                drop(std::mem::replace(
+                let old = std::mem::replace(
                     &mut backend,
                     Box::new(crate::backend::cpu::CpuBackend::new(batch.grids, Vec::new())),
-                ));
-                backend = backend::create_with(id.kind(), id.kernel(), batch.grids, subset(&batch.params(), &active))?;
+                );
+                backend = old.for_worlds(subset(&batch.params(), &active))?;
                 let w: Vec<f32> =
                     active.iter().flat_map(|&i| at.weights[i * per..(i + 1) * per].iter().copied()).collect();
                 backend.load(&subset(&at.states, &active), &w)?;

@@ -106,6 +106,62 @@ fn gpu_follows_the_block_protocol(kernel: GpuKernel) {
     follows_the_block_protocol(gpu(kernel));
 }
 
+// ---- a batch resized, for any backend (successive halving's rungs) ----
+
+/// `for_worlds` over a subset, loaded with the subset's states and weights, continues as a
+/// fresh backend of that subset loaded alike: the same bits, and fewer worlds.
+fn resizes_to_a_subset(make: impl Fn(&Batch) -> Box<dyn Backend>) {
+    let batch = worlds(7);
+    let mut b = make(&batch);
+    b.run_block(BlockSpec { train_target: 3, test_trials: 1 }).unwrap();
+    let (states, weights) = (b.states().unwrap(), b.weights().unwrap());
+    let per = batch.grids.weights_per_world();
+    let keep = [1usize, 4, 6];
+    let params = batch.params();
+    let sub_states: Vec<WorldState> = keep.iter().map(|&i| states[i]).collect();
+    let sub_weights: Vec<f32> = keep.iter().flat_map(|&i| weights[i * per..(i + 1) * per].to_vec()).collect();
+    let sub = Batch { worlds: keep.iter().map(|&i| batch.worlds[i].clone()).collect(), ..batch.clone() };
+    assert_eq!(sub.params(), keep.iter().map(|&i| params[i]).collect::<Vec<_>>());
+
+    let mut resized = b.for_worlds(sub.params()).unwrap();
+    resized.load(&sub_states, &sub_weights).unwrap();
+    let mut fresh = make(&sub);
+    fresh.load(&sub_states, &sub_weights).unwrap();
+    let spec = BlockSpec { train_target: 6, test_trials: 2 };
+    let (a, f) = (snapshot(resized.as_mut(), spec), snapshot(fresh.as_mut(), spec));
+    assert_eq!(a.0.len(), 3);
+    assert!(a == f, "the resized backend and a fresh one of the subset differ");
+}
+
+#[test]
+fn cpu_resizes_to_a_subset() {
+    resizes_to_a_subset(cpu);
+}
+
+fn gpu_resizes_to_a_subset(kernel: GpuKernel) {
+    resizes_to_a_subset(gpu(kernel));
+}
+
+/// Backends of any size on one device (or its clones) share each kernel's compiled shader.
+#[test]
+fn gpu_compiles_each_kernel_once_per_device() {
+    let Some(_gpu) = gpu_test("gpu_compiles_each_kernel_once_per_device") else { return };
+    let device = GpuDevice::new().expect("an adapter exists, so it opens");
+    let on = |n: usize, kernel: GpuKernel| {
+        let batch = worlds(n);
+        let options = GpuOptions { kernel, ..GpuOptions::for_adapter(&device.info) };
+        GpuBackend::on(device.clone(), batch.grids, batch.params(), options).expect("the batch fits")
+    };
+    assert_eq!(device.cached_builds(), 0);
+    let (a, b) = (on(3, GpuKernel::Invocation), on(40, GpuKernel::Invocation));
+    assert_eq!(device.cached_builds(), 1, "one shader for both sizes");
+    let resized = Box::new(a).for_worlds(worlds(5).params()).unwrap();
+    assert_eq!(device.cached_builds(), 1, "for_worlds compiles nothing");
+    let _c = on(3, GpuKernel::Workgroup);
+    assert_eq!(device.cached_builds(), 2, "one more for the other kernel");
+    drop((b, resized));
+}
+
 // ---- determinism, for any backend ----
 
 /// Metrics, states and weights after one block.
@@ -286,6 +342,7 @@ fn gpu_runs_more_than_65535_worlds() {
 
 for_each_kernel!(
     gpu_follows_the_block_protocol,
+    gpu_resizes_to_a_subset,
     gpu_is_deterministic,
     gpu_continues_from_a_loaded_snapshot,
     gpu_weights_split_over_buffers_give_the_same_bits,

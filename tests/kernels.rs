@@ -4,6 +4,7 @@
 
 use cumulearn::backend::gpu::{self, GpuDevice, GpuKernel};
 use cumulearn::config::Config;
+use cumulearn::model::transcendental::{self as tr, EXP_ULPS, SIN_COS_ABS};
 use cumulearn::model::{agent, geometry, rbf, rng};
 
 fn device(test: &str) -> Option<GpuDevice> {
@@ -125,22 +126,26 @@ fn xs(lo: f32, hi: f32, n: usize) -> Vec<f32> {
 /// `x / y` within 2.5 ulp, `sin` and `cos` within an absolute 2^-11 on [-pi, pi] (and nothing
 /// promised outside it), `+`, `-` and `*` correctly rounded, and any `a * b + c` fused or not.
 mod vulkan {
+    use super::EXP_ULPS;
+
     /// ulp of relative error, with a factor 2 for the spread between the relative size of an
     /// ulp and the ulp count of a value.
     pub fn sigmoid_ulps(t: f32) -> u32 {
-        // exp(-t): 3 + 2|t|, carried to 1 / (1 + e) at most as it is; 1 + e: 1; the division:
-        // 2.5; the argument `0.4 x + 5` fused or not: |t| more (d sigmoid / dt = s (1 - s)).
-        (2.0 * (3.0 + 2.0 * t.abs() + 1.0 + 2.5 + t.abs() + 1.0)).ceil() as u32
+        // exp(-t): the shaders' polynomial, within EXP_ULPS of libm's, carried to 1 / (1 + e) at
+        // most as it is; 1 + e: 1; the division: 2.5; the argument `0.4 x + 5` fused or not:
+        // |t| more (d sigmoid / dt = s (1 - s)).
+        (2.0 * (EXP_ULPS as f32 + 1.0 + 2.5 + t.abs() + 1.0)).ceil() as u32
     }
 
     /// Relative error of u = (x - lo) / h, h = (hi - lo) / top: two divisions of 2.5 ulp
     /// each and the roundings around them, 6 ulp of u.
     pub const DIM_U_ULPS: f32 = 6.0;
 
-    /// Hand position error in units: each of sin and cos within 2^-11, times the segment
-    /// lengths, on both coordinates; plus a float rounding of the sum.
+    /// Hand position error in units: each of the shaders' sin and cos within SIN_COS_ABS of
+    /// the true value and libm's within half an ulp, times the segment lengths; plus the
+    /// products' and sums' roundings, fused or not (4 ulp of a coordinate below 16).
     pub fn hand_units(upper_arm: f32, forearm: f32) -> f32 {
-        (upper_arm + forearm) * 2f32.powi(-11) + 1e-5
+        (upper_arm + forearm) * (super::SIN_COS_ABS + f32::EPSILON / 2.0) + 4.0 * 8.0 * f32::EPSILON
     }
 }
 
@@ -150,8 +155,22 @@ fn codes_and_activations_agree_within_the_precision_vulkan_requires() {
     let all = gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, gpu::WORKGROUP_SIZE);
     // rbf::exp2 over the code's range, sigmoid over the read-outs' range.
     let x = xs(-60.0, 40.0, 20_001);
-    let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;");
+    let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = bitcast<u32>(exp_poly(x * 0.4 + 5.0)); out[4u * i + 3u] = 0u;");
     let (mut worst, mut worst_vs_bound) = ([0u32; 2], [0f32; 2]);
+    // The shaders' exp against the true value, within its bound on any contraction
+    // (`model::transcendental`); and whether the device computed its mirror's bits.
+    let (mut worst_exp, mut exp_as_mirror) = (0f64, 0);
+    for (i, &x) in x.iter().enumerate() {
+        let t = x * 0.4 + 5.0;
+        let got = f32::from_bits(got[4 * i + 2]);
+        let want = (t as f64).exp();
+        let ulp = f64::from(f32::EPSILON) * 2f64.powi(want.log2().floor() as i32);
+        let e = (got as f64 - want).abs() / ulp;
+        worst_exp = worst_exp.max(e);
+        exp_as_mirror += (got == tr::exp(t)) as usize;
+        assert!(e <= EXP_ULPS as f64 - 0.5, "exp_poly({t}) = {got}, {e:.2} ulp from e^t");
+    }
+    eprintln!("exp_poly: worst {worst_exp:.2} ulp; the mirror's bits on {exp_as_mirror} of {}", x.len());
     for (i, &x) in x.iter().enumerate() {
         let t = x * 0.4 + 5.0;
         // rbf::exp2 is the same arithmetic on both sides, a polynomial of degree 6 by Horner's
@@ -204,7 +223,22 @@ fn codes_and_activations_agree_within_the_precision_vulkan_requires() {
     );
     assert!(at_boundary * 100 <= x.len(), "at most 1% of the inputs lie at a boundary");
 
-    // The hand for joint angles over their range: cos/sin are the GPU's own.
+    // The shaders' sin and cos over the arm's angles (0..2 pi) and beyond, against the true
+    // values, within their bound on any contraction.
+    let a = xs(-8.0, 8.0, 40_001);
+    let got = kernel(&d, &all, &plain(&a, "array<f32>"), "let sc = sin_cos(x); out[4u * i] = bitcast<u32>(sc.x); out[4u * i + 1u] = bitcast<u32>(sc.y); out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;");
+    let (mut worst_sc, mut sc_as_mirror) = (0f64, 0);
+    for (i, &x) in a.iter().enumerate() {
+        let (s, c) = (f32::from_bits(got[4 * i]), f32::from_bits(got[4 * i + 1]));
+        let (ws, wc) = (x as f64).sin_cos();
+        let e = (s as f64 - ws).abs().max((c as f64 - wc).abs());
+        worst_sc = worst_sc.max(e);
+        sc_as_mirror += ([s, c] == tr::sin_cos(x)) as usize;
+        assert!(e <= SIN_COS_ABS as f64, "sin_cos({x}) = ({s}, {c}), {e:e} from the true values");
+    }
+    eprintln!("sin_cos: worst {worst_sc:.3e} absolute; the mirror's bits on {sc_as_mirror} of {}", a.len());
+
+    // The hand for joint angles over their range, with the shaders' sin and cos.
     let w = Config::paper().world;
     let j = xs(0.0, 180.0, 2_001);
     let mut bytes = bytemuck::bytes_of(&w).to_vec();
@@ -228,9 +262,6 @@ fn codes_and_activations_agree_within_the_precision_vulkan_requires() {
     }
     let bound = vulkan::hand_units(w.upper_arm, w.forearm);
     eprintln!("hand_position: worst {worst:e} units, bound {bound:e}");
-    // Vulkan bounds sin and cos on [-pi, pi] only; the elbow's angle (j0 + j1) reaches 2 pi,
-    // where a device's own error is not bounded by the spec. 2^-11 of the 8-unit arm, 4e-3
-    // units, is still below the 0.01-unit scale of the overlap tests' margins.
     assert!(worst <= bound, "hand position {worst} apart, over {bound}");
 }
 

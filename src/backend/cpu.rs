@@ -78,4 +78,10 @@ impl Backend for CpuBackend {
         self.weights = weights.to_vec();
         Ok(())
     }
+
+    fn for_worlds(self: Box<Self>, params: Vec<Params>) -> Result<Box<dyn Backend>> {
+        let (grids, isa) = (self.grids, self.isa);
+        drop(self);
+        Ok(Box::new(CpuBackend::with_isa(grids, params, isa)))
+    }
 }

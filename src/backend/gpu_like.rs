@@ -1,18 +1,25 @@
 //! The CPU reference with the arithmetic a conformant Vulkan device may do instead of
-//! Rust's, for testing the tolerances of `check` without a GPU (`tests/gpu_like.rs`): the
-//! row loops of `rbf::eval` and `rbf::learn` as fused multiply-adds (`Fused`, where a driver
-//! may contract `acc + a * row`), and after every step each carried float of the world's
-//! state moved by a few ulp within what Vulkan allows the operation that made it (sigmoid
-//! outputs by the bound of `exp` and the division, other read-outs, commands, positions and
-//! error averages by a couple of ulp for a contracted multiply-add), deterministically per
-//! world, trial and step; and `dim`'s two divisions (`Kernel::div`) within 2 ulp of the
-//! quotient. Not covered: `cos`/`sin` inside a step (the hand position), whose last bits the
-//! step uses before the state is stored.
+//! Rust's, for testing the tolerances of `check` without a GPU (`tests/gpu_like.rs`).
+//! `Fused` is the step's arithmetic as a shader may compute it:
+//! - the row loops of `rbf::eval` and `rbf::learn` as fused multiply-adds (where a driver may
+//!   contract `acc + a * row`), and the hand position's too;
+//! - `dim`'s two divisions (`Kernel::div`) and the sigmoid's within 2 ulp of the quotient
+//!   (Vulkan allows 2.5);
+//! - the hand position's sine and cosine within `transcendental::SIN_COS_ABS` and the
+//!   sigmoid's `exp` within `transcendental::EXP_ULPS` of libm's: the bounds of the shaders'
+//!   own polynomials on any device (Vulkan's built-ins would be allowed far more).
+//!
+//! After every step each carried float of the world's state is moved by a couple of ulp (a
+//! contracted multiply-add): read-outs, commands, positions and error averages,
+//! deterministically per world, trial and step. Not covered: the hand position inside
+//! `world::reset` (it decides only whether a placement is clear, a discrete event that
+//! `check` counts).
 //! Test-only: the plain CPU backend never runs this.
 
 use super::Backend;
 use crate::model::kernel::{Kernel, Portable, MAX_ROW};
 use crate::model::step::{self, Nets, PrevWindows};
+use crate::model::transcendental::{EXP_ULPS, SIN_COS_ABS};
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState, WIN};
 use crate::Result;
 use rayon::prelude::*;
@@ -75,6 +82,30 @@ impl Kernel for Fused {
     fn div(self, a: f32, b: f32) -> f32 {
         nudge(a / b, 2, ((a.to_bits() as u64) << 32) | b.to_bits() as u64)
     }
+
+    /// libm's values moved within `transcendental::SIN_COS_ABS`, the bound of the shaders'
+    /// `sin_cos` on any device, by a key of the argument.
+    fn sin_cos(self, x: f32) -> [f32; 2] {
+        let key = (x.to_bits() as u64) << 8;
+        [nudge_abs(x.sin(), SIN_COS_ABS, key), nudge_abs(x.cos(), SIN_COS_ABS, key | 1)]
+    }
+
+    fn madd(self, a: f32, b: f32, c: f32) -> f32 {
+        a.mul_add(b, c)
+    }
+
+    /// libm's `exp` moved within `transcendental::EXP_ULPS` (the shaders' `exp`), then the
+    /// division within 2 ulp, as `div`.
+    fn sigmoid(self, x: f32) -> f32 {
+        let e = nudge((-x).exp(), EXP_ULPS, ((x.to_bits() as u64) << 8) | 2);
+        self.div(1.0, 1.0 + e)
+    }
+}
+
+/// `x` moved by one of nine offsets spread over [-bound, bound], chosen by `key`.
+fn nudge_abs(x: f32, bound: f32, key: u64) -> f32 {
+    let off = (splitmix(key) % 9) as f32 - 4.0;
+    x + off * (bound / 4.0)
 }
 
 /// `x` moved by an offset in [-ulps, ulps] ulp chosen by `key` (zero stays zero).
@@ -100,13 +131,6 @@ fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Vulkan's bound for `1 / (1 + exp(-t))` at an output `o`, in ulp: exp within 3 + 2|t|, the
-/// add 1, the division 2.5, a contracted argument |t|, with a factor 2 for ulp counts.
-fn sigmoid_ulps(o: f32) -> u32 {
-    let t = if o > 0.0 && o < 1.0 { (o / (1.0 - o)).ln().abs() } else { 20.0 };
-    (2.0 * (3.0 + 2.0 * t + 1.0 + 2.5 + t + 1.0)).ceil() as u32
-}
-
 /// Moves the carried floats of `s` (see the module header).
 fn perturb(s: &mut WorldState, seed: u32) {
     let base = ((seed as u64) << 40) ^ ((s.trial as u64) << 20) ^ s.step as u64;
@@ -115,9 +139,6 @@ fn perturb(s: &mut WorldState, seed: u32) {
         k += 1;
         base.wrapping_mul(0x1000_0000_01b3) ^ k
     };
-    for o in s.eye_o.iter_mut().chain(s.arm_o.iter_mut()) {
-        *o = nudge(*o, sigmoid_ulps(*o), next());
-    }
     for x in s.eye_on.iter_mut().chain(&mut s.arm_on).chain(&mut s.value).chain(&mut s.pred) {
         *x = nudge(*x, 2, next());
     }
@@ -190,5 +211,11 @@ impl Backend for GpuLikeCpuBackend {
         self.states = states.to_vec();
         self.weights = weights.to_vec();
         Ok(())
+    }
+
+    fn for_worlds(self: Box<Self>, params: Vec<Params>) -> Result<Box<dyn Backend>> {
+        let grids = self.grids;
+        drop(self);
+        Ok(Box::new(GpuLikeCpuBackend::new(grids, params)))
     }
 }

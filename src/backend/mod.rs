@@ -32,6 +32,11 @@ pub trait Backend {
     fn device_seconds(&mut self) -> Option<f64> {
         None
     }
+    /// The same backend over another batch of worlds of the same grids, its worlds as
+    /// `create` starts them (`load` them after): what does not depend on the batch is kept
+    /// (the GPU's opened device and compiled pipelines), and this batch's memory is released
+    /// before the new one's is taken. Successive halving shrinks a run's batch at each rung.
+    fn for_worlds(self: Box<Self>, params: Vec<Params>) -> Result<Box<dyn Backend>>;
 }
 
 /// Refuses states and weights that do not match the batch, naming what differs.

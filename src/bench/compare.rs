@@ -92,11 +92,16 @@ struct Live {
     samples: Vec<(u64, f64, Option<f64>)>,
 }
 
-fn build(setup: Setup, n: usize, peak_gbps: Option<f64>) -> Result<Live> {
+/// `device`: the one GPU every GPU setup runs on, opened once, so that each kernel's shader
+/// compiles once for all batch sizes (`GpuDevice::cached`).
+fn build(setup: Setup, n: usize, peak_gbps: Option<f64>, device: Option<&GpuDevice>) -> Result<Live> {
     let batch = bench_batch(n)?;
     let (backend, kernel, peak): (Box<dyn Backend>, String, Option<f64>) = match (setup.kind, setup.kernel) {
         (BackendKind::Gpu, kernel) => {
-            let device = GpuDevice::new()?;
+            let device = match device {
+                Some(d) => d.clone(),
+                None => GpuDevice::new()?,
+            };
             let peak = peak_gbps.or_else(|| known_peak_gbps(&device.info.name));
             let defaults = GpuOptions::for_adapter(&device.info);
             let options = GpuOptions { kernel: kernel.unwrap_or(defaults.kernel), timing: true, ..defaults };
@@ -157,10 +162,12 @@ pub fn interleaved<E: From<crate::Error>>(
     peak_gbps: Option<f64>,
     mut done: impl FnMut(&[TimedRow]) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
+    let device = if setups.iter().any(|s| s.kind == BackendKind::Gpu) { Some(GpuDevice::new()?) } else { None };
     for &n in worlds {
         // Untrained worlds mostly time out: about 40 steps a trial.
         let trials = ((steps / 40) / n as u64).max(1) as u32;
-        let mut live: Vec<Live> = setups.iter().map(|&s| build(s, n, peak_gbps)).collect::<Result<_>>()?;
+        let mut live: Vec<Live> =
+            setups.iter().map(|&s| build(s, n, peak_gbps, device.as_ref())).collect::<Result<_>>()?;
         for l in &mut live {
             l.run((trials / 4).max(1))?; // warm-up: shader compilation, caches
         }

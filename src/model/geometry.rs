@@ -1,17 +1,24 @@
 //! Kinematics and overlap tests of the simulated robot (paper §2.1, docs/model.md §5).
 //! Mirrored in `shaders/world.wgsl`.
 
+use super::kernel::{Kernel, Portable};
 use crate::records::WorldParams;
 
 pub const DEG: f32 = std::f32::consts::PI / 180.0;
 
 /// Hand position for joint angles (degrees): beta = 0 is a straight arm.
 pub fn hand_position(w: &WorldParams, joints: [f32; 2]) -> [f32; 2] {
-    let a = joints[0] * DEG;
-    let ab = (joints[0] + joints[1]) * DEG;
+    hand_position_with(Portable, w, joints)
+}
+
+/// `hand_position` with the sine, cosine and multiply-adds of `k`.
+#[inline(always)]
+pub fn hand_position_with<K: Kernel>(k: K, w: &WorldParams, joints: [f32; 2]) -> [f32; 2] {
+    let [sa, ca] = k.sin_cos(joints[0] * DEG);
+    let [sab, cab] = k.sin_cos((joints[0] + joints[1]) * DEG);
     [
-        w.shoulder_x + w.upper_arm * a.cos() + w.forearm * ab.cos(),
-        w.shoulder_y + w.upper_arm * a.sin() + w.forearm * ab.sin(),
+        k.madd(w.forearm, cab, k.madd(w.upper_arm, ca, w.shoulder_x)),
+        k.madd(w.forearm, sab, k.madd(w.upper_arm, sa, w.shoulder_y)),
     ]
 }
 

@@ -49,6 +49,23 @@ pub trait Kernel: Copy {
     fn div(self, a: f32, b: f32) -> f32 {
         a / b
     }
+    /// `[sin x, cos x]` of the hand position: libm's on every CPU path; a shader computes
+    /// `transcendental::sin_cos`, which the GPU-like reference stands in for.
+    #[inline(always)]
+    fn sin_cos(self, x: f32) -> [f32; 2] {
+        [x.sin(), x.cos()]
+    }
+    /// `a * b + c` where a shader's compiler may contract it: two roundings on every CPU path.
+    #[inline(always)]
+    fn madd(self, a: f32, b: f32, c: f32) -> f32 {
+        a * b + c
+    }
+    /// The logistic function of the actors and predictors (`agent::sigmoid`, libm's `exp`); a
+    /// shader computes it with `transcendental::exp`.
+    #[inline(always)]
+    fn sigmoid(self, x: f32) -> f32 {
+        crate::model::agent::sigmoid(x)
+    }
 }
 
 /// The reference: plain loops (which the compiler may vectorise for the target's baseline).

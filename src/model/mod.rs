@@ -14,4 +14,5 @@ pub mod reinforcement;
 pub mod rng;
 pub mod simd;
 pub mod step;
+pub mod transcendental;
 pub mod world;

@@ -9,7 +9,7 @@
 //! change that update makes at s_t (`rbf::overlap`): the actors act, and the critics and
 //! predictors remember, with the updated weights, as if evaluated after the update.
 
-use super::agent::{self, actor_gradient, sigmoid, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
+use super::agent::{self, actor_gradient, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
 use super::fpu::Flush;
 use super::kernel::{Kernel, Portable};
 use super::rbf::{eval_with, learn_with, overlap, Window};
@@ -147,7 +147,7 @@ pub fn step_with<K: Kernel>(
     let wp = &p.world;
     let lp = &p.learning;
     let mut learning = s.phase == PHASE_TRAIN;
-    let mut sen = world::observe(p, s);
+    let mut sen = world::observe_with(kernel, p, s);
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     let mut r = 0.0;
     if s.has_prev == 1 {
@@ -180,7 +180,7 @@ pub fn step_with<K: Kernel>(
         if s.block_done == 1 {
             return;
         }
-        sen = world::observe(p, s);
+        sen = world::observe_with(kernel, p, s);
         // The new trial may be of the other phase (the first test trial of a block).
         learning = s.phase == PHASE_TRAIN;
     }
@@ -216,8 +216,8 @@ pub fn step_with<K: Kernel>(
     let scale = if learning { 1.0 } else { ap.test_noise };
     let noise = draw(p.seed, s.trial, s.step, STREAM_ACTION);
     let grasp_noise = draw(p.seed, s.trial, s.step, STREAM_GRASP)[0];
-    let eye_o = [sigmoid(eo[0]), sigmoid(eo[1])];
-    let arm_o = [sigmoid(ao[0]), sigmoid(ao[1]), sigmoid(ao[2])];
+    let eye_o = [kernel.sigmoid(eo[0]), kernel.sigmoid(eo[1])];
+    let arm_o = [kernel.sigmoid(ao[0]), kernel.sigmoid(ao[1]), kernel.sigmoid(ao[2])];
     let eye_on = [
         (eye_o[0] + scale * uniform(noise[0], -ap.eye_noise, ap.eye_noise)).clamp(0.0, 1.0),
         (eye_o[1] + scale * uniform(noise[1], -ap.eye_noise, ap.eye_noise)).clamp(0.0, 1.0),
@@ -230,7 +230,7 @@ pub fn step_with<K: Kernel>(
     let grasp = arm_on[2] > ap.grasp_threshold;
     let eye_move = [(2.0 * eye_on[0] - 1.0) * wp.eye_max_step, (2.0 * eye_on[1] - 1.0) * wp.eye_max_step];
     let joint_move = [(2.0 * arm_on[0] - 1.0) * wp.joint_max_step, (2.0 * arm_on[1] - 1.0) * wp.joint_max_step];
-    let motion = world::plan(wp, s, &sen, eye_move, joint_move);
+    let motion = world::plan_with(kernel, wp, s, &sen, eye_move, joint_move);
 
     // Predictors predict the sensors after a_t.
     let pin = predictor_inputs(p, &sen, s.food, &motion);
@@ -238,14 +238,14 @@ pub fn step_with<K: Kernel>(
     for (k, pw) in pws.into_iter().enumerate() {
         let [mut z]: [f32; 1] = eval_with(kernel, nets.pred[k], g.pred_units(), &pw);
         if s.has_prev == 1 && learning {
-            let delta = active[k] as u32 as f32 + lp.gamma_p * sigmoid(z) - s.pred[k];
+            let delta = active[k] as u32 as f32 + lp.gamma_p * kernel.sigmoid(z) - s.pred[k];
             let pk = &prev.pred[k];
             let c = learn_predictor(kernel, p, nets, pk, k, delta);
             if correct {
                 z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
             }
         }
-        s.pred[k] = sigmoid(z);
+        s.pred[k] = kernel.sigmoid(z);
         prev.pred[k] = pw;
     }
 

@@ -1,7 +1,8 @@
 //! The simulated world (paper §2.1 and §3, docs/model.md §1, §4, §5): what the robot senses,
 //! where a trial starts, and what an action does. Mirrored in `shaders/world.wgsl`.
 
-use super::geometry::{disc_overlaps_square, discs_overlap, hand_position, on_table};
+use super::geometry::{disc_overlaps_square, discs_overlap, hand_position, hand_position_with, on_table};
+use super::kernel::{Kernel, Portable};
 use super::rng::{draw, uniform, unit, STREAM_FLICKER, STREAM_RESET, STREAM_RESET_ARM};
 use crate::records::{Params, WorldParams, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT};
 
@@ -29,7 +30,13 @@ fn on_retina(w: &WorldParams, obj: [f32; 2], eye: [f32; 2]) -> [f32; 2] {
 }
 
 pub fn sense(w: &WorldParams, s: &WorldState) -> Senses {
-    let hand = hand_position(w, s.joints);
+    sense_with(Portable, w, s)
+}
+
+/// `sense` with the hand position of `k` (`Kernel::sin_cos`).
+#[inline(always)]
+pub fn sense_with<K: Kernel>(k: K, w: &WorldParams, s: &WorldState) -> Senses {
+    let hand = hand_position_with(k, w, s.joints);
     let distr = [w.distractor_x, w.distractor_y];
     Senses {
         food: on_retina(w, s.food, s.eye),
@@ -54,7 +61,13 @@ pub fn distractor_hidden(p: &Params, s: &WorldState) -> bool {
 /// it flickers out. The distractor stays where it is: its retina position, the resets and
 /// the food task do not change.
 pub fn observe(p: &Params, s: &WorldState) -> Senses {
-    let mut sen = sense(&p.world, s);
+    observe_with(Portable, p, s)
+}
+
+/// `observe` with the hand position of `k`.
+#[inline(always)]
+pub fn observe_with<K: Kernel>(k: K, p: &Params, s: &WorldState) -> Senses {
+    let mut sen = sense_with(k, &p.world, s);
     sen.fovea_distr &= !distractor_hidden(p, s);
     sen
 }
@@ -107,11 +120,24 @@ pub struct Motion {
 
 /// What an eye displacement and joint changes (degrees) will do from the sensed state.
 pub fn plan(w: &WorldParams, s: &WorldState, sen: &Senses, eye_move: [f32; 2], joint_move: [f32; 2]) -> Motion {
+    plan_with(Portable, w, s, sen, eye_move, joint_move)
+}
+
+/// `plan` with the hand position of `k`.
+#[inline(always)]
+pub fn plan_with<K: Kernel>(
+    k: K,
+    w: &WorldParams,
+    s: &WorldState,
+    sen: &Senses,
+    eye_move: [f32; 2],
+    joint_move: [f32; 2],
+) -> Motion {
     let joints = [
         (s.joints[0] + joint_move[0]).clamp(w.joint_min, w.joint_max),
         (s.joints[1] + joint_move[1]).clamp(w.joint_min, w.joint_max),
     ];
-    let hand = hand_position(w, joints);
+    let hand = hand_position_with(k, w, joints);
     Motion { eye: eye_move, joints, hand: [hand[0] - sen.hand[0], hand[1] - sen.hand[1]] }
 }
 

@@ -219,6 +219,12 @@ impl Summary {
 /// The summary of a finished run from its last checkpoint.
 pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
     let (perf, trials) = (&at.perf, &at.block_trials);
+    // Once per geometry, not per world: 40,000 inverse kinematics each, which a sweep of
+    // 65,536 points at one geometry would otherwise repeat at every rung.
+    let mut reach: std::collections::HashMap<Vec<u8>, f64> = std::collections::HashMap::new();
+    let mut reach_of = |w: &crate::records::WorldParams| {
+        *reach.entry(bytemuck::bytes_of(w).to_vec()).or_insert_with(|| reachable_fraction(w))
+    };
     let per_world: Vec<WorldSummary> = batch
         .worlds
         .iter()
@@ -231,7 +237,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
             final_perf: final_value(&perf[i]),
             trials_to_50: trials_to(&perf[i], trials, 50.0),
             diverged_by: at.diverged[i],
-            reachable_fraction: reachable_fraction(&w.params.world),
+            reachable_fraction: reach_of(&w.params.world),
             peak_perf: peak(&perf[i], trials).map(|p| p.0),
             peak_at: peak(&perf[i], trials).map(|p| p.1),
             auc: (!perf[i].is_empty()).then(|| crate::metrics::mean(&perf[i])),

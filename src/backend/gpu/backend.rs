@@ -18,8 +18,19 @@ struct Chunk {
     bind_group: wgpu::BindGroup,
 }
 
+/// The compiled shader of a grid and kernel: what a batch of any size runs.
+#[derive(Clone)]
+struct Pipelines {
+    grids: Grids,
+    layout: wgpu::BindGroupLayout,
+    begin: wgpu::ComputePipeline,
+    run: wgpu::ComputePipeline,
+    init_weights: wgpu::ComputePipeline,
+}
+
 pub struct GpuBackend {
     gpu: GpuDevice,
+    pipelines: Pipelines,
     n_worlds: usize,
     weights_per_world: usize,
     workgroup_size: u32,
@@ -28,8 +39,6 @@ pub struct GpuBackend {
     max_steps: u32,
     /// Training trials every world has done at least.
     min_train_trials: u32,
-    begin: wgpu::ComputePipeline,
-    run: wgpu::ComputePipeline,
     states: wgpu::Buffer,
     metrics: wgpu::Buffer,
     spec: wgpu::Buffer,
@@ -68,56 +77,17 @@ impl GpuBackend {
     /// Builds the pipelines and buffers for a batch on an opened device. The worlds start as
     /// the CPU reference's do (`step::init_world`); weights are initialised on the device.
     pub fn on(gpu: GpuDevice, grids: Grids, params: Vec<Params>, options: GpuOptions) -> Result<Self> {
+        let pipelines = Pipelines::compile(&gpu, grids, options)?;
+        Self::with(gpu, pipelines, params, options)
+    }
+
+    /// The buffers for a batch, on compiled pipelines.
+    fn with(gpu: GpuDevice, pipelines: Pipelines, params: Vec<Params>, options: GpuOptions) -> Result<Self> {
         let n = params.len();
+        let grids = pipelines.grids;
         let wg = gpu.workgroup_size();
         let plan = split(&grids, n, &gpu.limits, options.max_binding_bytes)?;
         let d = &gpu.device;
-        let source = shader_source(&grids, options.kernel, wg);
-        let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let uniform = |binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let (layout, [begin, run, init_weights]) = gpu.compile("the step shader (shaders/*.wgsl)", |d| {
-            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("step"),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
-            let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("world"),
-                entries: &[
-                    storage(0, true),
-                    storage(1, false),
-                    storage(2, false),
-                    storage(3, false),
-                    uniform(4),
-                    uniform(5),
-                    storage(6, false),
-                ],
-            });
-            let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("world"),
-                bind_group_layouts: &[Some(&layout)],
-                immediate_size: 0,
-            });
-            let pipeline = |entry| compute_pipeline(d, Some(&pl), &module, entry);
-            (layout, ["begin_block", "run_steps", "init_weights"].map(pipeline))
-        })?;
 
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let buffer = |label, contents: &[u8], usage| {
@@ -158,7 +128,7 @@ impl GpuBackend {
                 let dispatch = buffer("dispatch", bytemuck::bytes_of(&ds), U::UNIFORM);
                 let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some("chunk"),
-                    layout: &layout,
+                    layout: &pipelines.layout,
                     entries: &[
                         wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
                         wgpu::BindGroupEntry { binding: 1, resource: states.as_entire_binding() },
@@ -196,14 +166,13 @@ impl GpuBackend {
         });
         let backend = GpuBackend {
             gpu,
+            pipelines,
             n_worlds: n,
             weights_per_world: grids.weights_per_world(),
             workgroup_size: wg,
             options,
             max_steps,
             min_train_trials: 0,
-            begin,
-            run,
             states,
             metrics,
             spec,
@@ -212,7 +181,7 @@ impl GpuBackend {
             timer,
             device_seconds: 0.0,
         };
-        backend.dispatch_all(Entry::PerWorld(&init_weights), 1);
+        backend.dispatch_all(Entry::PerWorld(&backend.pipelines.init_weights), 1);
         Ok(backend)
     }
 
@@ -220,7 +189,7 @@ impl GpuBackend {
     /// after clearing the `running` counter; the steps between the two timestamps of `timer`.
     fn dispatch_all(&self, entry: Entry, rounds: u32) {
         let (pipeline, steps) = match entry {
-            Entry::Steps => (&self.run, true),
+            Entry::Steps => (&self.pipelines.run, true),
             Entry::PerWorld(p) => (p, false),
         };
         let timer = self.timer.as_ref().filter(|_| steps);
@@ -275,6 +244,67 @@ impl GpuBackend {
     }
 }
 
+impl Pipelines {
+    /// The step shader for a grid and kernel, compiled once per device (the slow part of
+    /// starting a backend: about 30 s on llvmpipe without its disk cache).
+    fn compile(gpu: &GpuDevice, grids: Grids, options: GpuOptions) -> Result<Pipelines> {
+        let wg = gpu.workgroup_size();
+        let key = format!("step shader: {grids:?}, {:?} kernel, workgroup {wg}", options.kernel);
+        gpu.cached(&key, || Self::build(gpu, grids, options.kernel, wg))
+    }
+
+    fn build(gpu: &GpuDevice, grids: Grids, kernel: GpuKernel, wg: u32) -> Result<Pipelines> {
+        let source = shader_source(&grids, kernel, wg);
+        let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let uniform = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let (layout, [begin, run, init_weights]) = gpu.compile("the step shader (shaders/*.wgsl)", |d| {
+            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("step"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+            let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("world"),
+                entries: &[
+                    storage(0, true),
+                    storage(1, false),
+                    storage(2, false),
+                    storage(3, false),
+                    uniform(4),
+                    uniform(5),
+                    storage(6, false),
+                ],
+            });
+            let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("world"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+            let pipeline = |entry| compute_pipeline(d, Some(&pl), &module, entry);
+            (layout, ["begin_block", "run_steps", "init_weights"].map(pipeline))
+        })?;
+
+        Ok(Pipelines { grids, layout, begin, run, init_weights })
+    }
+}
+
 impl Backend for GpuBackend {
     fn name(&self) -> String {
         format!("gpu ({}, {:?}, {} kernel)", self.gpu.info.name, self.gpu.info.backend, self.options.kernel)
@@ -298,7 +328,7 @@ impl Backend for GpuBackend {
             return Ok(Vec::new());
         }
         self.gpu.queue.write_buffer(&self.spec, 0, bytemuck::bytes_of(&spec));
-        self.dispatch_all(Entry::PerWorld(&self.begin), 1);
+        self.dispatch_all(Entry::PerWorld(&self.pipelines.begin), 1);
         // No world needs more steps than its trials in this block at their longest.
         let after = spec.train_target.max(self.min_train_trials + 1);
         let trials = (after - self.min_train_trials) as u64 + spec.test_trials as u64 + 1;
@@ -354,5 +384,12 @@ impl Backend for GpuBackend {
         }
         self.min_train_trials = states.iter().map(|s| s.train_trials).min().unwrap_or(0);
         Ok(())
+    }
+
+    /// The opened device and compiled pipelines kept: no shader compiles again.
+    fn for_worlds(self: Box<Self>, params: Vec<Params>) -> Result<Box<dyn Backend>> {
+        let GpuBackend { gpu, pipelines, options, states, metrics, spec, running, chunks, timer, .. } = *self;
+        drop((states, metrics, spec, running, chunks, timer));
+        Ok(Box::new(GpuBackend::with(gpu, pipelines, params, options)?))
     }
 }

@@ -4,6 +4,9 @@
 
 use super::{CPU_WORKGROUP_SIZE, WORKGROUP_SIZE};
 use crate::{Error, Result};
+use std::any::Any;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 /// Set to 1 to make GPU tests fail instead of skipping when there is no adapter.
 pub const REQUIRE_GPU_ENV: &str = "CUMULEARN_REQUIRE_GPU";
@@ -67,12 +70,15 @@ pub fn compute_pipeline(
     })
 }
 
-/// An opened device and what it is.
+/// An opened device and what it is. Clones share the device, its queue and what `cached`
+/// built on it.
+#[derive(Clone)]
 pub struct GpuDevice {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    cache: Arc<Mutex<HashMap<String, Arc<dyn Any + Send + Sync>>>>,
 }
 
 impl GpuDevice {
@@ -90,7 +96,25 @@ impl GpuDevice {
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
             .map_err(|e| Error::Gpu(format!("cannot open adapter {}: {e}", info.name)))?;
-        Ok(GpuDevice { device, queue, info, limits })
+        Ok(GpuDevice { device, queue, info, limits, cache: Default::default() })
+    }
+
+    /// What `build` makes for `key`, built once per device: every backend of a grid and
+    /// kernel on this device (or a clone of it) shares one compiled shader, whatever its
+    /// number of worlds.
+    pub fn cached<T: Any + Clone + Send + Sync>(&self, key: &str, build: impl FnOnce() -> Result<T>) -> Result<T> {
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(t) = cache.get(key).and_then(|v| v.downcast_ref::<T>()) {
+            return Ok(t.clone());
+        }
+        let t = build()?;
+        cache.insert(key.to_string(), Arc::new(t.clone()));
+        Ok(t)
+    }
+
+    /// How many things `cached` has built on this device.
+    pub fn cached_builds(&self) -> usize {
+        self.cache.lock().unwrap_or_else(|e| e.into_inner()).len()
     }
 
     /// Adapter name, driver and graphics API, for logs.

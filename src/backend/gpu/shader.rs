@@ -2,7 +2,7 @@
 //! a prelude of constants and struct declarations generated from the Rust definitions.
 
 use crate::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
-use crate::model::{geometry, rbf, rng, world};
+use crate::model::{geometry, rbf, rng, transcendental as tr, world};
 use crate::records::{self, Grids, WIN};
 use std::fmt::Write as _;
 
@@ -28,8 +28,9 @@ macro_rules! stage {
 
 /// The stages, in the order they are concatenated after the generated prelude: the data flow
 /// of a step (random numbers, the world, the networks, the reinforcement, the step itself).
-pub const STAGES: [Stage; 7] = [
+pub const STAGES: [Stage; 8] = [
     stage!("rng"),
+    stage!("transcendental"),
     stage!("geometry"),
     stage!("world"),
     stage!("rbf"),
@@ -45,7 +46,6 @@ pub const NOT_MIRRORED: &[(&str, &str)] = &[
     ("fpu.rs", "the CPU's floating-point control (subnormals flushed for a block); a shader sets none"),
     ("kernel.rs", "the CPU's row loops of rbf per instruction set, which rbf.wgsl runs as plain loops"),
     ("simd.rs", "the CPU step compiled once per instruction set, which the GPU does not choose"),
-    ("fpu.rs", "the CPU's floating-point control word; a shader cannot set its device's subnormal mode"),
 ];
 
 /// Invocations per workgroup on a GPU. On a CPU adapter (llvmpipe) each workgroup runs on one
@@ -110,6 +110,26 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("EXP2_C3", Constant::F32(rbf::EXP2_POLY[3])),
         ("EXP2_C4", Constant::F32(rbf::EXP2_POLY[4])),
         ("EXP2_C5", Constant::F32(rbf::EXP2_POLY[5])),
+        ("FRAC_2_PI", Constant::F32(tr::FRAC_2_PI)),
+        ("PIO2_1", Constant::F32(tr::PIO2[0])),
+        ("PIO2_2", Constant::F32(tr::PIO2[1])),
+        ("PIO2_3", Constant::F32(tr::PIO2[2])),
+        ("SIN_C0", Constant::F32(tr::SIN_POLY[0])),
+        ("SIN_C1", Constant::F32(tr::SIN_POLY[1])),
+        ("SIN_C2", Constant::F32(tr::SIN_POLY[2])),
+        ("COS_C0", Constant::F32(tr::COS_POLY[0])),
+        ("COS_C1", Constant::F32(tr::COS_POLY[1])),
+        ("COS_C2", Constant::F32(tr::COS_POLY[2])),
+        ("LOG2E", Constant::F32(tr::LOG2E)),
+        ("LN2_0", Constant::F32(tr::LN2[0])),
+        ("LN2_1", Constant::F32(tr::LN2[1])),
+        ("EXP_C0", Constant::F32(tr::EXP_POLY[0])),
+        ("EXP_C1", Constant::F32(tr::EXP_POLY[1])),
+        ("EXP_C2", Constant::F32(tr::EXP_POLY[2])),
+        ("EXP_C3", Constant::F32(tr::EXP_POLY[3])),
+        ("EXP_C4", Constant::F32(tr::EXP_POLY[4])),
+        ("EXP_C5", Constant::F32(tr::EXP_POLY[5])),
+        ("EXP_CLAMP", Constant::F32(tr::EXP_CLAMP)),
         ("CONDITION_EXTRINSIC", U32(records::CONDITION_EXTRINSIC)),
         ("CONDITION_SUB_TASKS", U32(records::CONDITION_SUB_TASKS)),
         ("CONDITION_INTRINSIC", U32(records::CONDITION_INTRINSIC)),
