@@ -4,6 +4,7 @@ use crate::backend::gpu::GpuKernel;
 use crate::backend::BackendKind;
 use crate::config::Condition;
 use crate::run_dir::files::command_line;
+use crate::run_dir::CurvesFormat;
 use crate::shard::Shard;
 use crate::train::{SnapshotPlan, TrainOptions};
 use clap::{Args, Parser, Subcommand};
@@ -48,6 +49,10 @@ pub enum Command {
         /// Write into a non-empty directory, replacing a previous run's files.
         #[arg(long)]
         force: bool,
+        /// What the merged curves.csv becomes, as for `train --curves` [default: parquet from
+        /// 1 GiB of text, else csv].
+        #[arg(long, value_enum, value_name = "FORMAT")]
+        curves: Option<CurvesFormat>,
     },
     /// Measure world-steps per second of training.
     Bench(BenchArgs),
@@ -235,9 +240,15 @@ pub struct SessionArgs {
     /// Seconds between checkpoints (taken at the end of a test block; 0: every block).
     #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = seconds)]
     pub checkpoint_every: f64,
-    /// Gzip curves.csv into curves.csv.gz when the run finishes (done anyway where it has
-    /// grown past 1 GiB); every reader of the project, pandas and polars read it as it is.
-    #[arg(long)]
+    /// What curves.csv becomes when the run finishes: kept as it is, gzipped into
+    /// curves.csv.gz (the same bytes), or converted to curves.parquet (zstd, 7 to 12 times
+    /// smaller than the text) [default: parquet from 1 GiB of text, else csv]. Every reader of
+    /// the project reads each, pandas and polars in one call; `resume` turns either back into
+    /// curves.csv first.
+    #[arg(long, value_enum, value_name = "FORMAT")]
+    pub curves: Option<CurvesFormat>,
+    /// The same as --curves gz.
+    #[arg(long, conflicts_with = "curves")]
     pub gzip_curves: bool,
     /// On SIGTERM, SIGINT or SIGUSR1, the seconds allowed to finish the block in progress and
     /// checkpoint it before stopping (exit status 75); a block that would take longer is left
@@ -285,7 +296,7 @@ impl SessionArgs {
             checkpoint_every: self.checkpoint_every,
             command: Some(command_line()),
             gpu_kernel: self.gpu_kernel,
-            gzip_curves: self.gzip_curves,
+            curves: if self.gzip_curves { Some(CurvesFormat::Gz) } else { self.curves },
             ..TrainOptions::new(out, self.backend)
         }
     }

@@ -112,8 +112,8 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             println!("check passed");
             Ok(None)
         }
-        Command::Merge { dirs, out, force } => {
-            let summary = merge::merge(&dirs, &out, force, Some(&command_line()))
+        Command::Merge { dirs, out, force, curves } => {
+            let summary = merge::merge_with(&dirs, &out, force, Some(&command_line()), curves)
                 .with_context(|| format!("merging into {}", out.display()))?;
             eprintln!("{} worlds from {} runs", summary.worlds, dirs.len());
             println!("{}", report::markdown(&summary));

@@ -1,15 +1,16 @@
 //! `cumulearn merge`: one run directory from several runs of the same experiment made apart —
 //! other seeds (`run.first_seed`), other conditions or other sweep values, on other machines
 //! or backends — so that `plot` and `report` see them as one batch. The merged directory holds
-//! curves.csv, summary.json and COMMAND; it has no config.toml (no single config made it), so
-//! merge the original runs, not a merged one.
+//! curves.csv (or what it becomes, as for a finished run: `run_dir::curves::finish`),
+//! summary.json and COMMAND; it has no config.toml (no single config made it), so merge the
+//! original runs, not a merged one.
 
 use crate::backend::BackendId;
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::run_dir::files::{self, CONFIG, CURVES, CURVES_GZ, SHARD, SUMMARY};
+use crate::run_dir::files::{self, CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SHARD, SUMMARY};
 use crate::run_dir::summary::{common_reach, groups};
-use crate::run_dir::{Curves, CurvesWriter, Row, Summary};
+use crate::run_dir::{Curves, CurvesFormat, CurvesWriter, Row, Summary};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -62,9 +63,21 @@ fn block_trials(c: &Curves) -> &[u32] {
 /// (`--shard`), given as their directories or the one that holds them, are joined into the
 /// run the batch would have been at once.
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -> Result<Summary> {
+    merge_with(dirs, out, force, command, None)
+}
+
+/// `merge`, its curves.csv left as `curves` says (`run_dir::curves::finish`; `None`: Parquet
+/// from `run_dir::curves::PARQUET_AT` on).
+pub fn merge_with(
+    dirs: &[PathBuf],
+    out: &Path,
+    force: bool,
+    command: Option<&str>,
+    curves: Option<CurvesFormat>,
+) -> Result<Summary> {
     let dirs = &shard_dirs(dirs)?;
     if let Some(first) = dirs.iter().find(|d| d.join(SHARD).exists()) {
-        return merge_shards(dirs, first, out, force, command);
+        return merge_shards(dirs, first, out, force, command, curves);
     }
     if dirs.len() < 2 {
         return Err(merge_error("name at least two run directories".into()));
@@ -152,13 +165,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
     if let Some(line) = command {
         files::record_command(out, line, false)?;
     }
-    let mut curves =
+    let mut writer =
         CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes, inputs.iter().all(|i| i.curves.trap))?;
     let mut per_world = Vec::new();
     let mut offset = 0;
     for i in &inputs {
         let rows: Vec<Row> = i.curves.rows().into_iter().map(|r| Row { world: r.world + offset, ..r }).collect();
-        curves.write_rows(&rows)?;
+        writer.write_rows(&rows)?;
         per_world.extend(i.summary.per_world.iter().cloned().map(|mut w| {
             w.world += offset;
             w
@@ -176,7 +189,19 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
         per_world,
     };
     summary.write(out)?;
+    drop(writer);
+    finish_curves(out, curves)?;
     Ok(summary)
+}
+
+/// The merged curves.csv left as `format` says, said on stderr where it changes.
+fn finish_curves(out: &Path, format: Option<CurvesFormat>) -> Result<()> {
+    if let Some(f) = crate::run_dir::curves::finish(&out.join(CURVES), format)? {
+        if f.format != CurvesFormat::Csv {
+            eprintln!("{f}");
+        }
+    }
+    Ok(())
 }
 
 /// The run directories named, each directory that holds shards (a `slurm submit` DIR, its
@@ -184,7 +209,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -
 fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for dir in dirs {
-        let is_run = [SUMMARY, CURVES, CURVES_GZ, CONFIG, SHARD].iter().any(|f| dir.join(f).exists());
+        let is_run = [SUMMARY, CURVES, CURVES_GZ, CURVES_PARQUET, CONFIG, SHARD].iter().any(|f| dir.join(f).exists());
         if is_run {
             out.push(dir.clone());
             continue;
@@ -215,7 +240,14 @@ fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
 /// Joins the shards of one batch: all N parts, each once, of one config. Rows and worlds keep
 /// the whole batch's numbers, so ordering them by test block and world gives the one-batch
 /// curves.csv and summary.json (its wall time the shards' sum).
-fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command: Option<&str>) -> Result<Summary> {
+fn merge_shards(
+    dirs: &[PathBuf],
+    first: &Path,
+    out: &Path,
+    force: bool,
+    command: Option<&str>,
+    format: Option<CurvesFormat>,
+) -> Result<Summary> {
     use crate::shard::Shard;
     let text = |dir: &Path| {
         let path = dir.join(CONFIG);
@@ -321,6 +353,8 @@ fn merge_shards(dirs: &[PathBuf], first: &Path, out: &Path, force: bool, command
         CurvesWriter::create(&out.join(CURVES), &inputs[0].0.curves.axes, inputs.iter().all(|(i, _)| i.curves.trap))?;
     curves.write_rows(&rows)?;
     summary.write(out)?;
+    drop(curves);
+    finish_curves(out, format)?;
     Ok(summary)
 }
 

@@ -12,7 +12,7 @@ use crate::records::{BlockSpec, Field};
 use crate::run_dir::files::{self, CHECKPOINT, CURVES, SUMMARY};
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::summary::{summarize, Summary};
-use crate::run_dir::{Checkpoint, CurvesWriter};
+use crate::run_dir::{Checkpoint, CurvesFormat, CurvesWriter};
 use crate::shard::Shard;
 use crate::signals;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -43,13 +43,10 @@ pub struct TrainOptions {
     pub snapshots: Option<SnapshotPlan>,
     /// Which part of the config's batch to run (crate::shard); a resume reads its own.
     pub shard: Shard,
-    /// Gzip curves.csv when the run finishes, whatever its size (it is from `GZIP_CURVES_AT`).
-    pub gzip_curves: bool,
+    /// What curves.csv becomes when the run finishes; `None`: Parquet from
+    /// `run_dir::curves::PARQUET_AT` on, else it stays (`run_dir::curves::finish`).
+    pub curves: Option<CurvesFormat>,
 }
-
-/// A finished run's curves.csv from this size on is gzipped (`run_dir::curves::gzip`): a
-/// 65,536-world sweep writes about 6 GB of text per 1,000 blocks.
-pub const GZIP_CURVES_AT: u64 = 1 << 30;
 
 /// Which blocks and worlds a run keeps in snapshots.bin.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,7 +72,7 @@ impl TrainOptions {
             command: None,
             snapshots: None,
             shard: Shard::WHOLE,
-            gzip_curves: false,
+            curves: None,
         }
     }
 
@@ -379,18 +376,11 @@ fn run(
     }
     summary.write(&opts.out)?;
     drop(curves);
-    let path = opts.out.join(CURVES);
-    let size = std::fs::metadata(&path).map_or(0, |m| m.len());
-    if opts.gzip_curves || size >= GZIP_CURVES_AT {
-        let t = Instant::now();
-        let gz = crate::run_dir::curves::gzip(&path)?;
-        if opts.progress {
-            eprintln!(
-                "curves.csv gzipped: {:.1} MB to {:.1} MB in {:.1} s",
-                size as f64 / 1e6,
-                gz as f64 / 1e6,
-                t.elapsed().as_secs_f64()
-            );
+    let finished = crate::run_dir::curves::finish(&opts.out.join(CURVES), opts.curves)?;
+    if let Some(f) = finished.filter(|f| f.format != CurvesFormat::Csv) {
+        // (Said anyway where the format is not the one asked for.)
+        if opts.progress || f.note.is_some() {
+            eprintln!("{f}");
         }
     }
     Ok(Outcome::Finished(summary))

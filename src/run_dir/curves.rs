@@ -1,8 +1,10 @@
 //! A run's `curves.csv`: one row per world per test block, written block by block as blocks
 //! end (flushed, so a crash loses nothing written) and read back by `plot`, `merge` and
 //! `resume`. Columns: `COLUMNS`, then one per sweep axis. Percentages have 2 decimals, mean
-//! reinforcements 6, sweep values their shortest decimal. Committed runs keep it gzipped
-//! (`curves.csv.gz`): the reader takes either, and `resume` unpacks a gzipped one first.
+//! reinforcements 6, sweep values their shortest decimal (`DIGITS`). When a run ends the file
+//! stays, or becomes `curves.csv.gz` (the same bytes gzipped) or `curves.parquet`
+//! (`run_dir::parquet`), by `--curves` or by its size (`finish`). The reader takes all three,
+//! and `resume` turns either back into the same curves.csv first.
 
 use crate::batch::Batch;
 use crate::config::Condition;
@@ -19,6 +21,26 @@ pub const COLUMNS: [&str; 11] =
 /// latter empty in a block without a test step on the distractor). Curves written before
 /// they were kept lack them, and a run continued keeps its file's columns.
 pub const TRAP_COLUMNS: [&str; 2] = ["fixations", "p_distr"];
+
+/// The decimals of each measure as curves.csv writes it, in column order (after `COLUMNS`'
+/// first four): percentages 2, mean reinforcements 6, fixations 4, p_distr 6.
+pub const DIGITS: [usize; 9] = [2, 2, 2, 2, 6, 6, 6, 4, 6];
+
+/// What a finished run's curves become (`--curves`): without a choice, Parquet from
+/// `PARQUET_AT` on, else the text as it is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CurvesFormat {
+    /// curves.csv as it is.
+    Csv,
+    /// curves.csv.gz: the same bytes gzipped.
+    Gz,
+    /// curves.parquet (zstd), 7 to 12 times smaller than the text (src/run_dir/parquet.rs).
+    Parquet,
+}
+
+/// A finished run's curves.csv from this size on becomes curves.parquet unless `--curves`
+/// says otherwise: a 65,536-world run writes about 8 GB of text per 1,000 blocks.
+pub const PARQUET_AT: u64 = 1 << 30;
 
 pub struct CurvesWriter {
     path: PathBuf,
@@ -43,7 +65,7 @@ impl CurvesWriter {
     /// Reopens a run's curves.csv to append after its first `bytes` bytes (a checkpoint's
     /// count), dropping rows written after that checkpoint.
     pub fn append(path: &Path, bytes: u64) -> Result<CurvesWriter> {
-        unpack_gz(path)?;
+        unpack(path)?;
         let file = fs::OpenOptions::new()
             .write(true)
             .open(path)
@@ -179,60 +201,181 @@ impl Curves {
     /// Reads a curves.csv, possibly one that training is still appending to: text after the
     /// last newline is a row not yet complete and is left out.
     pub fn read(path: &Path) -> Result<Curves> {
-        read_curves(path)
+        if super::parquet::is_parquet(path) {
+            read_parquet(path)
+        } else {
+            read_curves(path)
+        }
     }
 }
 
-/// Where `path` is missing and `path.gz` exists (a committed run continued), writes the
-/// unpacked text to `path` and removes `path.gz`, so that the run appends to it.
-fn unpack_gz(path: &Path) -> Result<()> {
-    let gz = path.with_extension("csv.gz");
-    if path.exists() || !gz.exists() {
-        return Ok(());
+/// Where `path` (a curves.csv) is missing and `curves.csv.gz` or `curves.parquet` is beside
+/// it (a finished run trained further), writes their text to `path` and removes them, so that
+/// the run appends to the bytes its checkpoint counted. Where `path` exists, a compressed copy
+/// beside it is what a crash left between writing it and removing `path`: it goes too.
+fn unpack(path: &Path) -> Result<()> {
+    let (gz, pq) = (path.with_extension("csv.gz"), path.with_extension("parquet"));
+    if !path.exists() {
+        let tmp = tmp_path(path);
+        let wrote = if pq.exists() {
+            super::parquet::to_csv(&pq, &tmp)
+        } else if gz.exists() {
+            read_text(&gz)
+                .and_then(|text| fs::write(&tmp, text).map_err(|source| Error::Write { path: tmp.clone(), source }))
+        } else {
+            return Ok(());
+        };
+        if let Err(e) = wrote {
+            let _ = fs::remove_file(&tmp);
+            return Err(e);
+        }
+        commit(&tmp, path)?;
     }
-    let text = read_text(&gz)?;
-    fs::write(path, text).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-    fs::remove_file(&gz).map_err(|source| Error::Write { path: gz, source })
+    super::files::remove_file(&pq)?;
+    super::files::remove_file(&gz)
 }
 
-/// Replaces `path` (a curves.csv) by `path.gz`, streamed at gzip's default level, synced
-/// before the plain file goes; returns the compressed size. Unpacked, it is the same bytes,
-/// so a checkpoint's count still holds for `resume`.
+/// `path` with `.tmp` added: where a file is written before it replaces another.
+fn tmp_path(path: &Path) -> PathBuf {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    PathBuf::from(tmp)
+}
+
+/// Syncs `tmp` and renames it to `to` (so that a crash leaves no part of a file under
+/// `to`); returns its size. On an error `tmp` is removed.
+fn commit(tmp: &Path, to: &Path) -> Result<u64> {
+    let synced = fs::File::open(tmp).and_then(|f| {
+        f.sync_all()?;
+        f.metadata()
+    });
+    let size =
+        synced.map(|m| m.len()).map_err(|source| Error::Write { path: tmp.to_path_buf(), source }).and_then(|size| {
+            fs::rename(tmp, to).map(|_| size).map_err(|source| Error::Write { path: to.to_path_buf(), source })
+        });
+    if size.is_err() {
+        let _ = fs::remove_file(tmp);
+    }
+    size
+}
+
+/// Replaces `path` (a curves.csv) by `curves.csv.gz`, streamed at gzip's default level,
+/// synced and renamed into place before the plain file goes; returns the compressed size.
+/// Unpacked, it is the same bytes, so a checkpoint's count still holds for `resume`.
 pub fn gzip(path: &Path) -> Result<u64> {
     use std::io::Write;
     let gz = path.with_extension("csv.gz");
-    let wrote = || -> std::io::Result<u64> {
+    let tmp = tmp_path(&gz);
+    let wrote = || -> std::io::Result<()> {
         let mut input = std::io::BufReader::with_capacity(1 << 20, fs::File::open(path)?);
-        let out = std::io::BufWriter::with_capacity(1 << 20, fs::File::create(&gz)?);
+        let out = std::io::BufWriter::with_capacity(1 << 20, fs::File::create(&tmp)?);
         let mut enc = flate2::write::GzEncoder::new(out, flate2::Compression::default());
         std::io::copy(&mut input, &mut enc)?;
-        let mut out = enc.finish()?;
-        out.flush()?;
-        let file = out.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        file.metadata().map(|m| m.len())
+        enc.finish()?.flush()
     };
-    let size = wrote().map_err(|source| Error::Write { path: gz.clone(), source })?;
+    if let Err(source) = wrote() {
+        let _ = fs::remove_file(&tmp);
+        return Err(Error::Write { path: tmp, source });
+    }
+    let size = commit(&tmp, &gz)?;
     fs::remove_file(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
     Ok(size)
 }
 
-/// A row's measures as curves.csv writes them, in column order (after `COLUMNS`' first four):
-/// percentages to 2 decimals, mean reinforcements and p_distr to 6, fixations to 4, an
-/// unknown trap measure empty.
+/// What `finish` did to a run's curves.csv.
+#[derive(Debug)]
+pub struct Finished {
+    pub format: CurvesFormat,
+    /// The text's size and the size of what replaced it.
+    pub from: u64,
+    pub to: u64,
+    /// Rows written (Parquet only).
+    pub rows: Option<u64>,
+    pub seconds: f64,
+    /// Why the format is not the one asked for.
+    pub note: Option<String>,
+}
+
+impl std::fmt::Display for Finished {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mb = |b: u64| b as f64 / 1e6;
+        let (from, to, secs) = (mb(self.from), mb(self.to), self.seconds);
+        match self.format {
+            CurvesFormat::Csv => write!(f, "curves.csv kept ({from:.1} MB)")?,
+            CurvesFormat::Gz => write!(f, "curves.csv gzipped: {from:.1} MB to {to:.1} MB in {secs:.1} s")?,
+            CurvesFormat::Parquet => {
+                let rows = self.rows.unwrap_or(0);
+                let per = self.to as f64 / rows.max(1) as f64;
+                write!(
+                    f,
+                    "curves.csv as curves.parquet: {from:.1} MB to {to:.1} MB ({} rows, {per:.2} bytes a row) in {secs:.1} s",
+                    crate::report::with_commas(rows)
+                )?
+            }
+        }
+        if let Some(note) = &self.note {
+            write!(f, " ({note})")?;
+        }
+        Ok(())
+    }
+}
+
+/// Leaves a finished run's curves.csv at `path` as `format` asks, or without a choice as
+/// Parquet from `PARQUET_AT` on: the new file is written beside it, synced and renamed into
+/// place before the text goes, so that a crash leaves the text whole. A text that Parquet
+/// would not give back byte for byte (rows in another form, from another version) is gzipped
+/// instead, said in `Finished::note`. `None` where there is no curves.csv.
+pub fn finish(path: &Path, format: Option<CurvesFormat>) -> Result<Option<Finished>> {
+    let Ok(from) = fs::metadata(path).map(|m| m.len()) else { return Ok(None) };
+    let format = format.unwrap_or(if from >= PARQUET_AT { CurvesFormat::Parquet } else { CurvesFormat::Csv });
+    let t = std::time::Instant::now();
+    let done = |format, to, rows, note| Finished { format, from, to, rows, seconds: t.elapsed().as_secs_f64(), note };
+    match format {
+        CurvesFormat::Csv => Ok(Some(done(CurvesFormat::Csv, from, None, None))),
+        CurvesFormat::Gz => Ok(Some(done(CurvesFormat::Gz, gzip(path)?, None, None))),
+        CurvesFormat::Parquet => {
+            use super::parquet::{from_csv, Converted};
+            let pq = path.with_extension("parquet");
+            let tmp = tmp_path(&pq);
+            match from_csv(path, &tmp) {
+                Ok(Converted::Written { rows, .. }) => {
+                    let size = commit(&tmp, &pq)?;
+                    fs::remove_file(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
+                    Ok(Some(done(CurvesFormat::Parquet, size, Some(rows), None)))
+                }
+                Ok(Converted::Refused { line, column, text }) => {
+                    let _ = fs::remove_file(&tmp);
+                    let note = format!(
+                        "gzipped, not Parquet: line {line}, column `{column}`: `{text}` is not as this version writes it"
+                    );
+                    Ok(Some(done(CurvesFormat::Gz, gzip(path)?, None, Some(note))))
+                }
+                Err(e) => {
+                    let _ = fs::remove_file(&tmp);
+                    Err(e)
+                }
+            }
+        }
+    }
+}
+
+/// A row's measures as curves.csv writes them, in column order (after `COLUMNS`' first four),
+/// each with its `DIGITS`, an unknown trap measure empty.
 fn measures(b: &BlockRow) -> [String; 9] {
-    let opt = |v: Option<f64>, digits: usize| v.map_or(String::new(), |v| format!("{v:.digits$}"));
-    [
-        format!("{:.2}", b.perf),
-        format!("{:.2}", b.l_food),
-        format!("{:.2}", b.l_distr),
-        format!("{:.2}", b.touch),
-        format!("{:.6}", b.r_food),
-        format!("{:.6}", b.r_distr),
-        format!("{:.6}", b.r_touch),
-        opt(b.fixations, 4),
-        opt(b.p_distr, 6),
-    ]
+    let values = [Some(b.perf), Some(b.l_food), Some(b.l_distr), Some(b.touch)].into_iter().chain([
+        Some(b.r_food),
+        Some(b.r_distr),
+        Some(b.r_touch),
+        b.fixations,
+        b.p_distr,
+    ]);
+    let mut out: [String; 9] = Default::default();
+    for ((o, v), digits) in out.iter_mut().zip(values).zip(DIGITS) {
+        if let Some(v) = v {
+            *o = format!("{v:.digits$}");
+        }
+    }
+    out
 }
 
 /// `row` as curves.csv holds it: its measures written (`measures`) and read back, what a
@@ -298,42 +441,76 @@ fn read_curves(path: &Path) -> Result<Curves> {
     let trap = header.iter().skip(COLUMNS.len()).take(TRAP_COLUMNS.len()).eq(TRAP_COLUMNS);
     let first_axis = COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 };
     let axes: Vec<String> = header.iter().skip(first_axis).map(String::from).collect();
-    let mut worlds: Vec<WorldCurve> = Vec::new();
-    // Each world's place in `worlds`: a lookup per row, not a scan.
-    let mut at: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+    let mut gather = Gather::default();
     for record in reader.records() {
         let record = record.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
         let line = record.position().map_or(0, |p| p.line());
-        let (world, row) = parse_row(&record, &header, trap).map_err(|m| bad(line, m))?;
-        match at.get(&world.world).map(|&i| &mut worlds[i]) {
-            None => {
-                at.insert(world.world, worlds.len());
-                worlds.push(world)
-            }
-            Some(w) if (w.condition, w.seed, &w.axes) != (world.condition, world.seed, &world.axes) => {
-                return Err(bad(line, format!("world {} changes its condition, seed or sweep values", w.world)));
-            }
-            Some(w) if w.trials.last() >= world.trials.last() => {
-                return Err(bad(line, format!("world {} goes back to trial {}", w.world, world.trials[0])));
-            }
-            Some(w) => {
-                w.trials.push(world.trials[0]);
-                w.rows.push(row);
-            }
-        }
+        let row = parse_row(&record, &header, trap).map_err(|m| bad(line, m))?;
+        gather.push(row).map_err(|m| bad(line, m))?;
     }
-    if worlds.is_empty() {
-        return Err(bad(1, "no test blocks yet".into()));
-    }
-    Ok(Curves { axes, trap, worlds })
+    gather.curves(axes, trap).ok_or_else(|| bad(1, "no test blocks yet".into()))
 }
 
-/// One record as a world holding that one block.
-fn parse_row(
-    rec: &csv::StringRecord,
-    header: &csv::StringRecord,
-    trap: bool,
-) -> std::result::Result<(WorldCurve, BlockRow), String> {
+fn read_parquet(path: &Path) -> Result<Curves> {
+    let file = super::parquet::ParquetCurves::open(path)?;
+    let mut gather = Gather::default();
+    let mut line = 2;
+    file.for_each(|rows| {
+        for row in rows {
+            gather.push(row).map_err(|message| RunDirError::Curves { path: path.to_path_buf(), line, message })?;
+            line += 1;
+        }
+        Ok(())
+    })?;
+    let empty = || RunDirError::Curves { path: path.to_path_buf(), line: 1, message: "no test blocks yet".into() };
+    Ok(gather.curves(file.axes, file.trap).ok_or_else(empty)?)
+}
+
+/// Rows as they are read, gathered into their worlds.
+#[derive(Default)]
+struct Gather {
+    worlds: Vec<WorldCurve>,
+    /// Each world's place in `worlds`: a lookup per row, not a scan.
+    at: std::collections::HashMap<usize, usize>,
+}
+
+impl Gather {
+    /// One more row: a new world, or the next block of one already read.
+    fn push(&mut self, row: Row) -> std::result::Result<(), String> {
+        match self.at.get(&row.world).map(|&i| &mut self.worlds[i]) {
+            None => {
+                self.at.insert(row.world, self.worlds.len());
+                self.worlds.push(WorldCurve {
+                    world: row.world,
+                    condition: row.condition,
+                    seed: row.seed,
+                    axes: row.axes,
+                    trials: vec![row.trial],
+                    rows: vec![row.block],
+                })
+            }
+            Some(w) if (w.condition, w.seed, &w.axes) != (row.condition, row.seed, &row.axes) => {
+                return Err(format!("world {} changes its condition, seed or sweep values", w.world));
+            }
+            Some(w) if w.trials.last() >= Some(&row.trial) => {
+                return Err(format!("world {} goes back to trial {}", w.world, row.trial));
+            }
+            Some(w) => {
+                w.trials.push(row.trial);
+                w.rows.push(row.block);
+            }
+        }
+        Ok(())
+    }
+
+    /// The curves read, `None` where no row was.
+    fn curves(self, axes: Vec<String>, trap: bool) -> Option<Curves> {
+        (!self.worlds.is_empty()).then_some(Curves { axes, trap, worlds: self.worlds })
+    }
+}
+
+/// One record as a row.
+fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, trap: bool) -> std::result::Result<Row, String> {
     if rec.len() != header.len() {
         return Err(format!("{} fields where the header has {}", rec.len(), header.len()));
     }
@@ -371,15 +548,14 @@ fn parse_row(
         p_distr: if trap { v[trap_at.start + 1 - 4] } else { None },
     };
     let axes = (trap_at.end..rec.len()).map(at).collect::<std::result::Result<_, _>>()?;
-    let world = WorldCurve {
+    Ok(Row {
         world: num(rec, header, 0)?,
         condition,
         seed: num(rec, header, 2)?,
+        trial: num(rec, header, 3)?,
+        block: row,
         axes,
-        trials: vec![num(rec, header, 3)?],
-        rows: vec![row],
-    };
-    Ok((world, row))
+    })
 }
 
 /// curves.csv texts for the tests of its readers.
@@ -400,6 +576,11 @@ pub(crate) mod testing {
     /// One row with the given performance and fixed other measures.
     pub fn row(world: usize, condition: &str, seed: u32, trial: u32, perf: f64) -> String {
         format!("{world},{condition},{seed},{trial},{perf:.2},1.00,2.00,3.00,0.100000,0.200000,0.300000\n")
+    }
+
+    /// The text of a committed run's gzipped curves (`path` from the repository's root).
+    pub fn committed_text(path: &str) -> String {
+        read_text(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap()
     }
 }
 
@@ -535,5 +716,36 @@ mod gz_tests {
         drop(CurvesWriter::append(&plain, text.len() as u64).unwrap());
         assert!(!gz.exists());
         assert_eq!(std::fs::read_to_string(&plain).unwrap(), text);
+    }
+
+    #[test]
+    fn finish_keeps_a_small_file_converts_on_request_and_gzips_what_parquet_would_not_give_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let (plain, pq, gz) =
+            (dir.path().join("curves.csv"), dir.path().join("curves.parquet"), dir.path().join("curves.csv.gz"));
+        let text = format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 12.0), row(0, "intrinsic", 1, 1000, 14.0));
+        std::fs::write(&plain, &text).unwrap();
+        let f = finish(&plain, None).unwrap().unwrap();
+        assert!(f.format == CurvesFormat::Csv && plain.exists() && !pq.exists());
+        let f = finish(&plain, Some(CurvesFormat::Parquet)).unwrap().unwrap();
+        assert!(f.format == CurvesFormat::Parquet && f.rows == Some(2) && f.note.is_none(), "{f}");
+        assert!(!plain.exists() && pq.exists() && !dir.path().join("curves.parquet.tmp").exists());
+        // A resume turns it back into the same text and cuts it at the checkpoint's bytes.
+        let first = HEADER.len() + 1 + row(0, "intrinsic", 1, 500, 12.0).len();
+        drop(CurvesWriter::append(&plain, first as u64).unwrap());
+        assert!(!pq.exists());
+        assert_eq!(std::fs::read_to_string(&plain).unwrap(), text[..first]);
+        // Rows from another version (fewer decimals): gzipped, which keeps the bytes.
+        let old = text.replace("0.300000", "0.3");
+        std::fs::write(&plain, &old).unwrap();
+        let f = finish(&plain, Some(CurvesFormat::Parquet)).unwrap().unwrap();
+        assert!(f.format == CurvesFormat::Gz && f.note.as_deref().unwrap().contains("line 2, column `r_touch`"), "{f}");
+        assert!(!plain.exists() && !pq.exists() && gz.exists());
+        assert_eq!(read_text(&gz).unwrap(), old);
+        // A crash after the compressed file was renamed into place and before the text went:
+        // the text is the journal, the copy goes when the run goes on.
+        std::fs::write(&plain, &old).unwrap();
+        drop(CurvesWriter::append(&plain, old.len() as u64).unwrap());
+        assert!(plain.exists() && !gz.exists());
     }
 }

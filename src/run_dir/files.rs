@@ -12,8 +12,14 @@ pub const COMMAND: &str = "COMMAND";
 pub const CONFIG: &str = "config.toml";
 /// One row per world per test block (`curves`).
 pub const CURVES: &str = "curves.csv";
-/// The same, gzipped: how committed runs keep it (`curves_in` finds either).
+/// The same, gzipped: how committed runs keep it (`curves_in` finds each form).
 pub const CURVES_GZ: &str = "curves.csv.gz";
+/// The same rows as Parquet: what a big run's curves.csv becomes when it ends
+/// (`curves::finish`, `parquet`).
+pub const CURVES_PARQUET: &str = "curves.parquet";
+/// Where each of the three is written before it replaces another (`curves::finish`,
+/// `resume`).
+const CURVES_TMP: [&str; 3] = ["curves.csv.tmp", "curves.csv.gz.tmp", "curves.parquet.tmp"];
 /// Final performance per world and group (`summary`).
 pub const SUMMARY: &str = "summary.json";
 /// States and weights to continue from (`checkpoint`).
@@ -139,8 +145,11 @@ pub fn remove_outputs(dir: &Path) -> Result<()> {
     let entries = fs::read_dir(dir).map_err(|source| Error::Read { path: dir.to_path_buf(), source })?;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let ours = [COMMAND, CONFIG, CURVES, CURVES_GZ, SUMMARY, CHECKPOINT, CHECKPOINT_TMP, SNAPSHOTS, SHARD]
-            .contains(&name.as_str());
+        let ours = [COMMAND, CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SUMMARY, CHECKPOINT, CHECKPOINT_TMP]
+            .iter()
+            .chain(&[SNAPSHOTS, SHARD])
+            .chain(&CURVES_TMP)
+            .any(|&f| f == name);
         if ours || is_figure(&name) {
             remove_file(&e.path())?;
         }
@@ -220,16 +229,12 @@ pub fn read_config(dir: &Path) -> Result<Option<Config>> {
     Config::layered(Some((&text, &path.display().to_string())), &[]).map(Some)
 }
 
-/// A run directory's curves: `curves.csv`, else `curves.csv.gz` where only that exists (a
-/// committed run), else the path `curves.csv` would have.
+/// A run directory's curves: `curves.csv` (a run's journal while it trains), else
+/// `curves.parquet` or `curves.csv.gz` (a finished run's, a committed run's), else the path
+/// `curves.csv` would have.
 pub fn curves_in(dir: &Path) -> PathBuf {
     let plain = dir.join(CURVES);
-    let gz = dir.join(CURVES_GZ);
-    if !plain.exists() && gz.exists() {
-        gz
-    } else {
-        plain
-    }
+    [CURVES_PARQUET, CURVES_GZ].iter().map(|f| dir.join(f)).find(|p| !plain.exists() && p.exists()).unwrap_or(plain)
 }
 
 #[cfg(test)]
@@ -243,6 +248,9 @@ mod tests {
             "COMMAND",
             "config.toml",
             "curves.csv",
+            "curves.csv.gz",
+            "curves.parquet",
+            "curves.parquet.tmp",
             "summary.json",
             "checkpoint.bin",
             "checkpoint.bin.tmp",

@@ -1,15 +1,17 @@
 //! A run directory and every file it holds, each named, written and read here and nowhere
 //! else: `files` (the names, the lock, COMMAND, config.toml, atomic writes), `curves`
-//! (curves.csv), `summary` (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
+//! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `summary`
+//! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
 //! (snapshots.bin). The commands that
 //! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
 
 pub mod checkpoint;
 pub mod curves;
 pub mod files;
+pub mod parquet;
 pub mod snapshots;
 pub mod summary;
 
 pub use checkpoint::{Checkpoint, SavedWorld};
-pub use curves::{Curves, CurvesWriter, Row, WorldCurve};
+pub use curves::{Curves, CurvesFormat, CurvesWriter, Row, WorldCurve};
 pub use summary::{GroupSummary, Summary, WorldSummary};

@@ -386,7 +386,7 @@ pub fn status(dir: &Path) -> Result<String> {
         let shard = Shard { index: k, count: jobs.shards };
         let sdir: PathBuf = dir.join("shards").join(k.to_string());
         // Blocks every world of the shard has finished (curves.csv may be mid-block).
-        let done = crate::run_dir::Curves::read(&sdir.join(output::CURVES))
+        let done = crate::run_dir::Curves::read(&output::curves_in(&sdir))
             .ok()
             .filter(|c| c.worlds.len() as u64 == shard.len(worlds))
             .map_or(0, |c| c.worlds.iter().map(|w| w.trials.len()).min().unwrap_or(0) as u64);
@@ -395,7 +395,7 @@ pub fn status(dir: &Path) -> Result<String> {
             "finished"
         } else if sdir.join(crate::run_dir::files::CHECKPOINT).exists() {
             "checkpointed"
-        } else if sdir.join(output::CURVES).exists() {
+        } else if output::curves_in(&sdir).exists() {
             "started"
         } else {
             "not started"

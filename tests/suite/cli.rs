@@ -584,3 +584,60 @@ fn gzip_curves_leaves_the_same_bytes_gzipped_and_a_resume_continues_them() {
         std::fs::read_to_string(plain.join("curves.csv")).unwrap()
     );
 }
+
+#[test]
+fn curves_as_parquet_read_as_the_csv_and_a_resume_continues_them() {
+    use cumulearn::run_dir::{Curves, Summary};
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name);
+    let flags = "--trials 1000 --seeds 2 --set run.test_every=500 --set run.test_trials=5";
+    assert!(train(&d("plain"), flags).status.success());
+    let o = train(&d("pq"), &format!("{flags} --curves parquet"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!d("pq").join("curves.csv").exists() && d("pq").join("curves.parquet").exists());
+    let plain = Curves::read(&d("plain").join("curves.csv")).unwrap();
+    assert!(Curves::read(&d("pq").join("curves.parquet")).unwrap() == plain, "the Parquet file reads otherwise");
+    // What is made from the curves is the same.
+    let json = |s: &Summary| serde_json::to_string(&(&s.per_world, &s.conditions)).unwrap();
+    let (mut a, mut b) = (Summary::load(&d("plain")).unwrap(), Summary::load(&d("pq")).unwrap());
+    assert_eq!(json(&a), json(&b));
+    a.fill_from_curves(&d("plain"), true).unwrap();
+    b.fill_from_curves(&d("pq"), true).unwrap();
+    assert_eq!(json(&a), json(&b), "trap measures and peaks read from Parquet differ");
+    let o = train(&d("seed3"), &format!("{flags} --set run.first_seed=3 --curves parquet"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (merged_pq, merged) = (d("merged-pq"), d("merged"));
+    for (out, first) in [(&merged_pq, "pq"), (&merged, "plain")] {
+        let (first, seed3) = (d(first), d("seed3"));
+        let args = ["merge", first.to_str().unwrap(), seed3.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        let o = cumulearn(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let text = |p: &Path| std::fs::read_to_string(p).unwrap();
+    assert_eq!(text(&merged_pq.join("curves.csv")), text(&merged.join("curves.csv")));
+    let e = stderr(&train(&d("both"), &format!("{flags} --curves parquet --gzip-curves")));
+    assert!(e.contains("cannot be used with"), "{e}");
+    // Trained further: curves.csv again, the same rows as a run that never stopped.
+    let o = cumulearn(&["resume", d("pq").to_str().unwrap(), "--trials", "1500", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!d("pq").join("curves.parquet").exists());
+    let straight = d("straight");
+    assert!(train(&straight, &flags.replace("--trials 1000", "--trials 1500")).status.success());
+    assert_eq!(text(&d("pq").join("curves.csv")), text(&straight.join("curves.csv")));
+    // A stop before the end leaves the journal; the session that finishes the run converts.
+    let o = train(&d("until"), &format!("{flags} --until 500 --curves parquet"));
+    assert!(o.status.success() && d("until").join("curves.csv").exists(), "{}", stderr(&o));
+    let o = cumulearn(&["resume", d("until").to_str().unwrap(), "--curves", "parquet", "-q"]);
+    assert!(o.status.success() && d("until").join("curves.parquet").exists(), "{}", stderr(&o));
+    assert!(Curves::read(&d("until").join("curves.parquet")).unwrap() == plain);
+    // --force takes a Parquet run's files too.
+    assert!(train(&d("pq"), &format!("{flags} --force --curves gz")).status.success());
+    let mut left: Vec<String> = std::fs::read_dir(d("pq"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("curves"))
+        .collect();
+    left.sort();
+    assert_eq!(left, ["curves.csv.gz"]);
+}
