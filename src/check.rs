@@ -22,10 +22,11 @@ use crate::Result;
 /// the same world (docs/gpu.md).
 pub const RTOL: f32 = 1e-3;
 pub const ATOL: f32 = 1e-4;
-/// Float metrics: |a - b| <= STATE_TOL max(1, |a|, |b|). Float state: STATE_TOL per step of a
-/// trial, |a - b| <= STATE_TOL n max(1, |a|, |b|), n the world's `max_steps`: positions add
-/// up the commands' differences step by step and are drawn afresh, identically, at each
-/// trial's start (docs/gpu.md).
+/// Float metrics and the state's error averages: |a - b| <= STATE_TOL max(1, |a|, |b|). The
+/// rest of the float state: STATE_TOL per step of a trial, |a - b| <= STATE_TOL n max(1, |a|,
+/// |b|), n the world's `max_steps`: positions add up the commands' differences step by step
+/// and are drawn afresh, identically, at each trial's start, and the inputs, read-outs and
+/// commands follow them (docs/gpu.md). A NaN is out of every tolerance.
 pub const STATE_TOL: f32 = 1e-4;
 
 /// Builds a backend for a batch: the reference or the backend under test.
@@ -162,6 +163,8 @@ pub fn discrete(s: &WorldState) -> [u32; 17] {
     ]
 }
 
+/// The float state: positions and what follows them (compared per step of a trial), then
+/// the error averages (`AVERAGES` of them, compared at a fixed tolerance).
 fn floats(s: &WorldState) -> Vec<f32> {
     [
         &s.eye[..],
@@ -186,9 +189,22 @@ fn close(a: f32, b: f32) -> bool {
     (a - b).abs() <= STATE_TOL * a.abs().max(b.abs()).max(1.0)
 }
 
+/// The error averages at the end of `floats`: running over the whole run, never redrawn.
+const AVERAGES: usize = 2 * N_PRED;
+
+/// A difference over its tolerance `tol` (infinite for a NaN).
+fn over(d: f32, tol: f32) -> f32 {
+    let v = d / tol;
+    if v.is_nan() {
+        f32::INFINITY
+    } else {
+        v
+    }
+}
+
 /// A float of the state's difference over its tolerance, after up to `steps` steps of a trial.
 fn state_vs_tolerance(a: f32, b: f32, steps: u32) -> f32 {
-    (a - b).abs() / (STATE_TOL * steps.max(1) as f32 * a.abs().max(b.abs()).max(1.0))
+    over((a - b).abs(), STATE_TOL * steps.max(1) as f32 * a.abs().max(b.abs()).max(1.0))
 }
 
 /// The networks' ranges in one world's weights.
@@ -242,7 +258,9 @@ pub fn compare(
         let mut bad = Vec::new();
         let (fa, fb) = (floats(&sa[i]), floats(&sb[i]));
         let steps = batch.worlds[i].params.world.max_steps;
-        let vs: Vec<f32> = (0..fa.len()).map(|k| state_vs_tolerance(fa[k], fb[k], steps)).collect();
+        let per_step = fa.len() - AVERAGES;
+        let vs: Vec<f32> =
+            (0..fa.len()).map(|k| state_vs_tolerance(fa[k], fb[k], if k < per_step { steps } else { 1 })).collect();
         for &v in &vs {
             if v > c.worst_state_vs_tolerance {
                 (c.worst_state_vs_tolerance, c.worst_state_world) = (v, i);
@@ -267,11 +285,11 @@ pub fn compare(
                 let d = (x - y).abs();
                 let tol = RTOL * x.abs().max(y.abs()) + ATOL * scale;
                 c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
-                let vs = if tol > 0.0 { d / tol } else { d };
+                let vs = if tol > 0.0 { over(d, tol) } else { over(d, 1.0) };
                 if vs > c.worst_vs_tolerance {
                     (c.worst_vs_tolerance, c.worst_world) = (vs, i);
                 }
-                if d > tol {
+                if d > tol || d.is_nan() {
                     bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
                     break;
                 }
@@ -516,4 +534,45 @@ pub fn print_adapter() -> Result<wgpu::AdapterInfo> {
     println!("driver: {} {} (vendor {:#06x}, device {:#06x})", info.driver, info.driver_info, info.vendor, info.device);
     println!("features: {:?}", adapter.features());
     Ok(info)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn state_tolerance_grows_with_a_trials_steps_and_never_passes_a_nan() {
+        // 1e-4 per step, relative above 1: 40 steps allow 4e-3 at 1, 8e-3 at 2.
+        assert!(state_vs_tolerance(1.0, 1.0 + 3.9e-3, 40) < 1.0);
+        assert!(state_vs_tolerance(1.0, 1.0 + 4.1e-3, 40) > 1.0);
+        assert!(state_vs_tolerance(2.0, 2.0 + 7.9e-3, 40) < 1.0);
+        assert!(state_vs_tolerance(0.5, 0.5 + 1.1e-4, 1) > 1.0);
+        assert_eq!(state_vs_tolerance(f32::NAN, 0.0, 40), f32::INFINITY);
+        assert_eq!(over(f32::NAN, 1.0), f32::INFINITY);
+    }
+
+    #[test]
+    fn a_nan_weight_or_state_is_out_of_tolerance() {
+        let batch = varied_worlds(2).unwrap();
+        let spec = BlockSpec { train_target: 1, test_trials: 1 };
+        let plain = |b: &Batch| -> Result<Box<dyn Backend>> { Ok(Box::new(CpuBackend::new(b.grids, b.params()))) };
+        for poison in ["weight", "state"] {
+            let mut a = plain(&batch).unwrap();
+            let mut b = plain(&batch).unwrap();
+            b.run_block(spec).unwrap();
+            let (mut s, mut w) = (b.states().unwrap(), b.weights().unwrap());
+            let mut b = plain(&batch).unwrap();
+            a.run_block(spec).unwrap();
+            if poison == "weight" {
+                w[7] = f32::NAN;
+            } else {
+                s[1].eye[0] = f32::NAN;
+            }
+            // `b` holds the same run with one float poisoned; the comparison runs no block.
+            b.load(&s, &w).unwrap();
+            let (c, _, _) = compare(&batch, a.as_mut(), b.as_mut(), &[]).unwrap();
+            let world = if poison == "weight" { 0 } else { 1 };
+            assert_eq!(c.out_of_tolerance.iter().map(|o| o.0).collect::<Vec<_>>(), vec![world], "{poison}: {c:?}");
+        }
+    }
 }

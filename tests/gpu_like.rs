@@ -1,7 +1,8 @@
 //! The tolerances of `cumulearn check` against deliberately perturbed arithmetic, not only
 //! against one device: every check between the plain CPU reference and the CPU reference with
-//! GPU-like arithmetic (`backend::gpu_like`: fused multiply-adds in the row loops, the
-//! carried state moved within Vulkan's precision after every step). No GPU needed.
+//! GPU-like arithmetic (`backend::gpu_like`: fused multiply-adds, divisions within Vulkan's
+//! 2.5 ulp, sine, cosine and exp within the bounds of the shaders' own, and the carried state
+//! moved by a couple of ulp after every step). No GPU needed.
 
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::gpu_like::GpuLikeCpuBackend;

@@ -122,9 +122,10 @@ fn xs(lo: f32, hi: f32, n: usize) -> Vec<f32> {
 }
 
 /// Bounds from the precision Vulkan requires of a conformant device (the SPIR-V precision
-/// table of the Vulkan specification), not from one device: `exp(x)` within 3 + 2|x| ulp,
-/// `x / y` within 2.5 ulp, `sin` and `cos` within an absolute 2^-11 on [-pi, pi] (and nothing
-/// promised outside it), `+`, `-` and `*` correctly rounded, and any `a * b + c` fused or not.
+/// table of the Vulkan specification), not from one device: `x / y` within 2.5 ulp, `+`, `-`
+/// and `*` correctly rounded, and any `a * b + c` fused or not; with these the shaders' own
+/// `exp` and `sin_cos` keep `model::transcendental`'s bounds (the built-ins, which the shaders
+/// do not use, may be 3 + 2|x| ulp and 2^-11 off).
 mod vulkan {
     use super::EXP_ULPS;
 
@@ -141,11 +142,12 @@ mod vulkan {
     /// each and the roundings around them, 6 ulp of u.
     pub const DIM_U_ULPS: f32 = 6.0;
 
-    /// Hand position error in units: each of the shaders' sin and cos within SIN_COS_ABS of
-    /// the true value and libm's within half an ulp, times the segment lengths; plus the
-    /// products' and sums' roundings, fused or not (4 ulp of a coordinate below 16).
+    /// Hand position error in units: each of the shaders' sin and cos within
+    /// `transcendental::sin_cos_bound` of libm's at angles up to 2 pi, times the segment
+    /// lengths; plus the products' and sums' roundings, fused or not (4 ulp of a coordinate
+    /// below 16).
     pub fn hand_units(upper_arm: f32, forearm: f32) -> f32 {
-        (upper_arm + forearm) * (super::SIN_COS_ABS + f32::EPSILON / 2.0) + 4.0 * 8.0 * f32::EPSILON
+        (upper_arm + forearm) * super::tr::sin_cos_bound(std::f32::consts::TAU) + 4.0 * 8.0 * f32::EPSILON
     }
 }
 
@@ -155,13 +157,13 @@ fn codes_and_activations_agree_within_the_precision_vulkan_requires() {
     let all = gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, gpu::WORKGROUP_SIZE);
     // rbf::exp2 over the code's range, sigmoid over the read-outs' range.
     let x = xs(-60.0, 40.0, 20_001);
-    let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = bitcast<u32>(exp_poly(x * 0.4 + 5.0)); out[4u * i + 3u] = 0u;");
+    let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = bitcast<u32>(exp_poly(x)); out[4u * i + 3u] = 0u;");
     let (mut worst, mut worst_vs_bound) = ([0u32; 2], [0f32; 2]);
-    // The shaders' exp against the true value, within its bound on any contraction
+    // The shaders' exp of the input itself (an argument computed on the device could be
+    // contracted), against the true value, within its bound on any contraction
     // (`model::transcendental`); and whether the device computed its mirror's bits.
     let (mut worst_exp, mut exp_as_mirror) = (0f64, 0);
-    for (i, &x) in x.iter().enumerate() {
-        let t = x * 0.4 + 5.0;
+    for (i, &t) in x.iter().enumerate() {
         let got = f32::from_bits(got[4 * i + 2]);
         let want = (t as f64).exp();
         let ulp = f64::from(f32::EPSILON) * 2f64.powi(want.log2().floor() as i32);

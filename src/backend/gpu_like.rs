@@ -5,7 +5,7 @@
 //!   contract `acc + a * row`), and the hand position's too;
 //! - `dim`'s two divisions (`Kernel::div`) and the sigmoid's within 2 ulp of the quotient
 //!   (Vulkan allows 2.5);
-//! - the hand position's sine and cosine within `transcendental::SIN_COS_ABS` and the
+//! - the hand position's sine and cosine within `transcendental::sin_cos_bound` and the
 //!   sigmoid's `exp` within `transcendental::EXP_ULPS` of libm's: the bounds of the shaders'
 //!   own polynomials on any device (Vulkan's built-ins would be allowed far more).
 //!
@@ -19,7 +19,7 @@
 use super::Backend;
 use crate::model::kernel::{Kernel, Portable, MAX_ROW};
 use crate::model::step::{self, Nets, PrevWindows};
-use crate::model::transcendental::{EXP_ULPS, SIN_COS_ABS};
+use crate::model::transcendental::{sin_cos_bound, EXP_ULPS};
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState, WIN};
 use crate::Result;
 use rayon::prelude::*;
@@ -83,11 +83,11 @@ impl Kernel for Fused {
         nudge(a / b, 2, ((a.to_bits() as u64) << 32) | b.to_bits() as u64)
     }
 
-    /// libm's values moved within `transcendental::SIN_COS_ABS`, the bound of the shaders'
-    /// `sin_cos` on any device, by a key of the argument.
+    /// libm's values moved within `transcendental::sin_cos_bound`, how far the shaders'
+    /// `sin_cos` of the hand's angle may lie from them on any device, by a key of the argument.
     fn sin_cos(self, x: f32) -> [f32; 2] {
-        let key = (x.to_bits() as u64) << 8;
-        [nudge_abs(x.sin(), SIN_COS_ABS, key), nudge_abs(x.cos(), SIN_COS_ABS, key | 1)]
+        let (key, bound) = ((x.to_bits() as u64) << 8, sin_cos_bound(x));
+        [nudge_abs(x.sin(), bound, key), nudge_abs(x.cos(), bound, key | 1)]
     }
 
     fn madd(self, a: f32, b: f32, c: f32) -> f32 {
