@@ -38,6 +38,7 @@ pub mod stats;
 pub mod sweep;
 #[doc(hidden)]
 pub mod testing;
+pub mod text;
 pub mod train;
 
 pub use error::{Error, Result};

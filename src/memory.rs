@@ -111,7 +111,7 @@ fn gigabytes(bytes: u64) -> String {
 }
 
 fn group(n: u64) -> String {
-    crate::report::with_commas(n)
+    crate::text::with_commas(n)
 }
 
 #[cfg(test)]

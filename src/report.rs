@@ -5,20 +5,8 @@
 
 use crate::run_dir::summary::{GroupSummary, WorldSummary};
 use crate::run_dir::Summary;
+use crate::text::with_commas;
 use std::fmt::Write;
-
-/// 1234567 as "1,234,567": numbers in messages and figures.
-pub fn with_commas(n: u64) -> String {
-    let s = n.to_string();
-    let mut out = String::new();
-    for (i, c) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
-}
 
 fn thousands(t: Option<u32>) -> String {
     t.map_or("never".to_string(), |t| format!("{}k", t as f64 / 1000.0))

@@ -348,7 +348,7 @@ fn run(
             }
             progress.say(format!(
                 "halving at {} trials: {kept} of {before} groups go on ({} worlds{rebuilt}); {} worlds stop",
-                crate::report::with_commas(done as u64),
+                crate::text::with_commas(done as u64),
                 active.len(),
                 stopping.len(),
             ));
@@ -478,9 +478,9 @@ impl Progress {
         let blocks_left = (stop - done).div_ceil(run.test_every) as f64;
         let line = format!(
             "{} worlds, {size} in memory; the first block took {secs:.2} s: about {} for the {} trials to go",
-            crate::report::with_commas(batch.worlds.len() as u64),
+            crate::text::with_commas(batch.worlds.len() as u64),
             clock(secs * blocks_left),
-            crate::report::with_commas((stop - done) as u64),
+            crate::text::with_commas((stop - done) as u64),
         );
         match &self.bar {
             Some(bar) => bar.println(line),

@@ -134,9 +134,10 @@ pub fn all_pred_windows_with<K: Kernel>(
     })
 }
 
+/// The logistic function, `1 / (1 + e^-x)`, as the CPU reference computes it (`Kernel::sigmoid`).
 #[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+    Portable.sigmoid(x)
 }
 
 /// The actor's part of the TD update of one output: `(o^n - o) o (1 - o)` (paper §2.4).

@@ -60,11 +60,11 @@ pub trait Kernel: Copy {
     fn madd(self, a: f32, b: f32, c: f32) -> f32 {
         a * b + c
     }
-    /// The logistic function of the actors and predictors (`agent::sigmoid`, libm's `exp`); a
-    /// shader computes it with `transcendental::exp`.
+    /// The logistic function of the actors and predictors (`agent::sigmoid`), with libm's
+    /// `exp`; a shader computes it with `transcendental::exp`.
     #[inline(always)]
     fn sigmoid(self, x: f32) -> f32 {
-        crate::model::agent::sigmoid(x)
+        1.0 / (1.0 + (-x).exp())
     }
 }
 

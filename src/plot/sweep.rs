@@ -81,7 +81,7 @@ impl Figure for AxisImportance {
         let order = self.order();
         let heading = format!(
             "Which axes matter: Spearman's rank correlation with final performance ({} worlds{})",
-            crate::report::with_commas(self.worlds as u64),
+            crate::text::with_commas(self.worlds as u64),
             if self.halved { HALVED_NOTE } else { "" }
         );
         let entries: Vec<(String, RGBColor)> =

@@ -255,7 +255,7 @@ fn short(r: f32) -> String {
 }
 
 fn thousands(n: u32) -> String {
-    crate::report::with_commas(n as u64)
+    crate::text::with_commas(n as u64)
 }
 
 /// The parts that never move: the table, the distractor, the mouth and the shoulder.

@@ -13,18 +13,7 @@ use crate::metrics::BlockRow;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// The columns every curves.csv starts with.
-pub const COLUMNS: [&str; 11] =
-    ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"];
-
-/// The trap measures' columns, next after `COLUMNS` (`BlockRow::fixations`, `p_distr`; the
-/// latter empty in a block without a test step on the distractor). Curves written before
-/// they were kept lack them, and a run continued keeps its file's columns.
-pub const TRAP_COLUMNS: [&str; 2] = ["fixations", "p_distr"];
-
-/// The decimals of each measure as curves.csv writes it, in column order (after `COLUMNS`'
-/// first four): percentages 2, mean reinforcements 6, fixations 4, p_distr 6.
-pub const DIGITS: [usize; 9] = [2, 2, 2, 2, 6, 6, 6, 4, 6];
+pub use super::columns::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
 
 /// What a finished run's curves become (`--curves`): without a choice, Parquet from
 /// `PARQUET_AT` on, else the text as it is.
@@ -142,19 +131,6 @@ impl CurvesWriter {
         }
         self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })
     }
-}
-
-/// One row of curves.csv: one world's measures in one test block.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Row {
-    pub world: usize,
-    pub condition: Condition,
-    pub seed: u32,
-    /// Training trials done before the block.
-    pub trial: u32,
-    pub block: BlockRow,
-    /// Values of the sweep axes, in the header's order.
-    pub axes: Vec<f64>,
 }
 
 /// One world's test blocks, in the order they were written.
@@ -309,7 +285,7 @@ impl std::fmt::Display for Finished {
                 write!(
                     f,
                     "curves.csv as curves.parquet: {from:.1} MB to {to:.1} MB ({} rows, {per:.2} bytes a row) in {secs:.1} s",
-                    crate::report::with_commas(rows)
+                    crate::text::with_commas(rows)
                 )?
             }
         }

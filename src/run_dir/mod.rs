@@ -1,11 +1,13 @@
 //! A run directory and every file it holds, each named, written and read here and nowhere
-//! else: `files` (the names, the lock, COMMAND, config.toml, atomic writes), `curves`
+//! else: `files` (the names, the lock, COMMAND, config.toml, atomic writes), `columns` (the
+//! curves' layout, shared by their two forms), `curves`
 //! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `summary`
 //! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
 //! (snapshots.bin). The commands that
 //! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
 
 pub mod checkpoint;
+pub mod columns;
 pub mod curves;
 pub mod files;
 pub mod parquet;

@@ -32,7 +32,7 @@
 //! exponent, a leading `+` or zero, an axis value not in its shortest form): anything else is
 //! refused, naming the line and the column, so that `to_csv` always gives the bytes back.
 
-use super::curves::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
+use super::columns::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
 use crate::config::Condition;
 use crate::error::{Error, Result, RunDirError};
 use crate::metrics::BlockRow;
