@@ -13,9 +13,14 @@ DIGITS = {"perf": 2, "l_food": 2, "l_distr": 2, "touch": 2, "r_food": 6, "r_dist
 
 
 def _shortest(v):
-    """A sweep value as curves.csv writes it (Rust's shortest form: 5, not 5.0)."""
-    text = repr(float(v))
-    return text[:-2] if text.endswith(".0") else text
+    """A sweep value as curves.csv writes it: Rust's shortest round-trip digits, positional
+    (5, not 5.0; 0.00001, not 1e-05; 10000000000000000, not 1e+16)."""
+    import decimal
+
+    text = format(decimal.Decimal(repr(float(v))), "f")
+    if "." in text:
+        text = text.rstrip("0").rstrip(".")
+    return text
 
 
 def _parquet_rows(path):

@@ -197,7 +197,7 @@ pub fn merge_with(
 /// The merged curves.csv left as `format` says, said on stderr where it changes.
 fn finish_curves(out: &Path, format: Option<CurvesFormat>) -> Result<()> {
     if let Some(f) = crate::run_dir::curves::finish(&out.join(CURVES), format)? {
-        if f.format != CurvesFormat::Csv {
+        if f.format != CurvesFormat::Csv || f.note.is_some() {
             eprintln!("{f}");
         }
     }

@@ -100,6 +100,12 @@ pub enum Outcome {
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     // A sampled sweep runs, and records, its drawn points.
     let config = &config.resolved()?;
+    if let (Some(format), Some(until)) = (opts.curves, opts.until.filter(|&u| u < config.run.trials)) {
+        eprintln!(
+            "note: --curves {} applies when the run finishes, and this session stops at {until} trials: give it to the `resume` that finishes the run (a finished run's curves past 1 GiB become Parquet without it)",
+            format!("{format:?}").to_lowercase()
+        );
+    }
     if config.sweep.halving().is_some() && opts.snapshots.is_some() {
         return Err(crate::error::ConfigError::Sweep(
             "snapshots (--snapshot-every) keep every world's early stages; a halving sweep stops worlds, so run one without the other".into(),
@@ -377,7 +383,7 @@ fn run(
     summary.write(&opts.out)?;
     drop(curves);
     let finished = crate::run_dir::curves::finish(&opts.out.join(CURVES), opts.curves)?;
-    if let Some(f) = finished.filter(|f| f.format != CurvesFormat::Csv) {
+    if let Some(f) = finished.filter(|f| f.format != CurvesFormat::Csv || f.note.is_some()) {
         // (Said anyway where the format is not the one asked for.)
         if opts.progress || f.note.is_some() {
             eprintln!("{f}");

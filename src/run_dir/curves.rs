@@ -225,9 +225,15 @@ fn commit(tmp: &Path, to: &Path) -> Result<u64> {
         f.sync_all()?;
         f.metadata()
     });
+    // The directory synced after the rename, so that the new name is on disk before the
+    // caller removes the text it replaces.
+    let dir = to.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let size =
         synced.map(|m| m.len()).map_err(|source| Error::Write { path: tmp.to_path_buf(), source }).and_then(|size| {
-            fs::rename(tmp, to).map(|_| size).map_err(|source| Error::Write { path: to.to_path_buf(), source })
+            fs::rename(tmp, to)
+                .and_then(|_| fs::File::open(dir)?.sync_all())
+                .map(|_| size)
+                .map_err(|source| Error::Write { path: to.to_path_buf(), source })
         });
     if size.is_err() {
         let _ = fs::remove_file(tmp);
@@ -306,6 +312,28 @@ pub fn finish(path: &Path, format: Option<CurvesFormat>) -> Result<Option<Finish
     let format = format.unwrap_or(if from >= PARQUET_AT { CurvesFormat::Parquet } else { CurvesFormat::Csv });
     let t = std::time::Instant::now();
     let done = |format, to, rows, note| Finished { format, from, to, rows, seconds: t.elapsed().as_secs_f64(), note };
+    // A conversion that fails (a full disk, text that does not read) keeps the text: the run
+    // is finished and its curves whole, so the command still succeeds, with a note.
+    let kept = |e: Error| {
+        for stale in [tmp_path(&path.with_extension("parquet")), tmp_path(&path.with_extension("csv.gz"))] {
+            let _ = fs::remove_file(stale);
+        }
+        Ok(Some(done(CurvesFormat::Csv, from, None, Some(format!("kept as curves.csv: converting it failed: {e}")))))
+    };
+    match convert(path, format, &done) {
+        Ok(f) => Ok(f),
+        Err(e) => kept(e),
+    }
+}
+
+/// `finish`'s conversion (`done` makes its report).
+fn convert(
+    path: &Path,
+    format: CurvesFormat,
+    done: &dyn Fn(CurvesFormat, u64, Option<u64>, Option<String>) -> Finished,
+) -> Result<Option<Finished>> {
+    let from =
+        fs::metadata(path).map(|m| m.len()).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
     match format {
         CurvesFormat::Csv => Ok(Some(done(CurvesFormat::Csv, from, None, None))),
         CurvesFormat::Gz => Ok(Some(done(CurvesFormat::Gz, gzip(path)?, None, None))),
@@ -692,6 +720,21 @@ mod gz_tests {
         drop(CurvesWriter::append(&plain, text.len() as u64).unwrap());
         assert!(!gz.exists());
         assert_eq!(std::fs::read_to_string(&plain).unwrap(), text);
+    }
+
+    #[test]
+    fn a_conversion_that_fails_keeps_the_text_and_says_why() {
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("curves.csv");
+        // A row with a field missing reads as an error, not a refusal.
+        let text = format!("{HEADER}\n{}0,intrinsic,1,1000\n", row(0, "intrinsic", 1, 500, 12.0));
+        std::fs::write(&plain, &text).unwrap();
+        let f = finish(&plain, Some(CurvesFormat::Parquet)).unwrap().unwrap();
+        assert_eq!(f.format, CurvesFormat::Csv);
+        assert!(f.note.as_deref().is_some_and(|n| n.contains("converting it failed")), "{f}");
+        assert_eq!(std::fs::read_to_string(&plain).unwrap(), text);
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("curves.csv")], "nothing left beside it");
     }
 
     #[test]

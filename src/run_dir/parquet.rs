@@ -294,6 +294,7 @@ fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result<Converted>
         Error::from(RunDirError::Curves { path: csv.to_path_buf(), line, message: e.to_string() })
     };
     let file = fs::File::open(csv).map_err(|source| Error::Read { path: csv.to_path_buf(), source })?;
+    let length = file.metadata().map_err(|source| Error::Read { path: csv.to_path_buf(), source })?.len();
     let mut reader =
         csv::ReaderBuilder::new().has_headers(true).from_reader(std::io::BufReader::with_capacity(1 << 20, file));
     let header = reader.byte_headers().map_err(read_err)?.clone();
@@ -323,8 +324,24 @@ fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result<Converted>
     let refuse = |line: u64, i: usize, field: &[u8]| {
         Ok(Converted::Refused { line, column: names[i].clone(), text: String::from_utf8_lossy(field).into_owned() })
     };
+    // Where each line must start if the text is plain fields, commas and "\n" (what `to_csv`
+    // writes back): a quoted field, a "\r\n" or a last line without "\n" is refused, so that
+    // the bytes always come back and a checkpoint's byte count still cuts between lines.
+    let bytes_of = |r: &csv::ByteRecord| r.iter().map(|f| f.len() as u64 + 1).sum::<u64>();
+    let mut next_line_at = bytes_of(&header);
+    let not_plain = |line: u64| {
+        Ok(Converted::Refused {
+            line,
+            column: "(the line)".into(),
+            text: "not plain fields, commas and a newline".into(),
+        })
+    };
     while reader.read_byte_record(&mut record).map_err(read_err)? {
         line = record.position().map_or(line + 1, |p| p.line());
+        if record.position().map(|p| p.byte()) != Some(next_line_at) {
+            return not_plain(line - 1);
+        }
+        next_line_at += bytes_of(&record);
         if record.len() != names.len() {
             let message = format!("{} fields where the header has {}", record.len(), names.len());
             return Err(RunDirError::Curves { path: csv.to_path_buf(), line, message }.into());
@@ -399,6 +416,9 @@ fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result<Converted>
         if cols.rows == group {
             cols.write(&mut w, trap).map_err(write_err)?;
         }
+    }
+    if next_line_at != length {
+        return not_plain(line);
     }
     if cols.rows > 0 {
         cols.write(&mut w, trap).map_err(write_err)?;
@@ -802,5 +822,23 @@ mod tests {
         let axis = format!("{HEADER},learning.Re\n{}", good.replace('\n', ",5.0\n"));
         fs::write(&csv, axis).unwrap();
         assert!(matches!(from_csv(&csv, &pq).unwrap(), Converted::Refused { line: 2, ref text, .. } if text == "5.0"));
+    }
+
+    /// Text that `to_csv` would not give back byte for byte is refused though every field
+    /// reads: "\r\n" line ends, a quoted field, a last line without its newline.
+    #[test]
+    fn text_whose_bytes_would_not_come_back_is_refused() {
+        use super::super::curves::testing::{row, HEADER};
+        let dir = tempfile::tempdir().unwrap();
+        let (csv, pq) = (dir.path().join("curves.csv"), dir.path().join("curves.parquet"));
+        let good = format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 12.0), row(1, "intrinsic", 2, 500, 14.0));
+        fs::write(&csv, &good).unwrap();
+        assert!(matches!(from_csv(&csv, &pq).unwrap(), Converted::Written { rows: 2, .. }));
+        let quoted = good.replacen(",intrinsic,", ",\"intrinsic\",", 2);
+        for (text, line) in [(good.replace('\n', "\r\n"), 1), (quoted, 2), (good.trim_end().to_string(), 3)] {
+            fs::write(&csv, &text).unwrap();
+            let got = from_csv(&csv, &pq).unwrap();
+            assert!(matches!(got, Converted::Refused { line: l, .. } if l == line), "{text:?}: {got:?}");
+        }
     }
 }
