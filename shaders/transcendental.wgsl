@@ -5,8 +5,8 @@
 // [sin x, cos x]: x reduced by k pi/2 in three exact-product parts, then Cephes' sinf/cosf.
 fn sin_cos(x: f32) -> vec2<f32> {
     let k = round(x * FRAC_2_PI);
-    let r = -k * PIO2_2 + (-k * PIO2_1 + x);
-    let rr = -k * PIO2_3 + r;
+    let r = -k * PIO2_1 + (-k * PIO2_0 + x);
+    let rr = -k * PIO2_2 + r;
     let z = rr * rr;
     let s = ((SIN_C0 * z + SIN_C1) * z + SIN_C2) * (rr * z) + rr;
     let c = ((COS_C0 * z + COS_C1) * z + COS_C2) * (z * z) + (-0.5 * z + 1.0);

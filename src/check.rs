@@ -186,7 +186,7 @@ fn floats(s: &WorldState) -> Vec<f32> {
 }
 
 fn close(a: f32, b: f32) -> bool {
-    (a - b).abs() <= STATE_TOL * a.abs().max(b.abs()).max(1.0)
+    state_vs_tolerance(a, b, 1) <= 1.0
 }
 
 /// The error averages at the end of `floats`: running over the whole run, never redrawn.

@@ -180,7 +180,7 @@ fn injected_constants_equal_the_rust_ones() {
         let (_, c) = m
             .constants
             .iter()
-            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .find(|(_, c)| c.name.as_deref() == Some(name.as_str()))
             .unwrap_or_else(|| panic!("constant {name} missing"));
         let got = match m.global_expressions[c.init] {
             naga::Expression::Literal(naga::Literal::U32(v)) => Constant::U32(v),

@@ -320,20 +320,19 @@ pub fn finish(path: &Path, format: Option<CurvesFormat>) -> Result<Option<Finish
         }
         Ok(Some(done(CurvesFormat::Csv, from, None, Some(format!("kept as curves.csv: converting it failed: {e}")))))
     };
-    match convert(path, format, &done) {
+    match convert(path, from, format, &done) {
         Ok(f) => Ok(f),
         Err(e) => kept(e),
     }
 }
 
-/// `finish`'s conversion (`done` makes its report).
+/// `finish`'s conversion of the `from` bytes at `path` (`done` makes its report).
 fn convert(
     path: &Path,
+    from: u64,
     format: CurvesFormat,
     done: &dyn Fn(CurvesFormat, u64, Option<u64>, Option<String>) -> Finished,
 ) -> Result<Option<Finished>> {
-    let from =
-        fs::metadata(path).map(|m| m.len()).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
     match format {
         CurvesFormat::Csv => Ok(Some(done(CurvesFormat::Csv, from, None, None))),
         CurvesFormat::Gz => Ok(Some(done(CurvesFormat::Gz, gzip(path)?, None, None))),

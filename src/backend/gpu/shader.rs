@@ -78,10 +78,19 @@ pub enum Constant {
     F32(f32),
 }
 
-/// Every constant the WGSL needs, taken from the Rust definitions.
-pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)> {
+/// Every constant the WGSL needs, taken from the Rust definitions; a coefficient array `A` of
+/// Rust is `A0`, `A1`, .. in WGSL.
+pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(String, Constant)> {
     use Constant::U32;
     let u = |x: usize| U32(u32::try_from(x).expect("grid sizes fit u32"));
+    let arrays: [(&str, &[f32]); 6] = [
+        ("EXP2_C", &rbf::EXP2_POLY),
+        ("PIO2_", &tr::PIO2),
+        ("SIN_C", &tr::SIN_POLY),
+        ("COS_C", &tr::COS_POLY),
+        ("LN2_", &tr::LN2),
+        ("EXP_C", &tr::EXP_POLY),
+    ];
     vec![
         ("WORKGROUP_SIZE", U32(workgroup_size)),
         ("WORLD_LANES", U32(WORLD_LANES)),
@@ -104,31 +113,8 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("WEIGHTS_PER_WORLD", u(g.weights_per_world())),
         ("WIN", u(WIN)),
         ("DEG", Constant::F32(geometry::DEG)),
-        ("EXP2_C0", Constant::F32(rbf::EXP2_POLY[0])),
-        ("EXP2_C1", Constant::F32(rbf::EXP2_POLY[1])),
-        ("EXP2_C2", Constant::F32(rbf::EXP2_POLY[2])),
-        ("EXP2_C3", Constant::F32(rbf::EXP2_POLY[3])),
-        ("EXP2_C4", Constant::F32(rbf::EXP2_POLY[4])),
-        ("EXP2_C5", Constant::F32(rbf::EXP2_POLY[5])),
         ("FRAC_2_PI", Constant::F32(tr::FRAC_2_PI)),
-        ("PIO2_1", Constant::F32(tr::PIO2[0])),
-        ("PIO2_2", Constant::F32(tr::PIO2[1])),
-        ("PIO2_3", Constant::F32(tr::PIO2[2])),
-        ("SIN_C0", Constant::F32(tr::SIN_POLY[0])),
-        ("SIN_C1", Constant::F32(tr::SIN_POLY[1])),
-        ("SIN_C2", Constant::F32(tr::SIN_POLY[2])),
-        ("COS_C0", Constant::F32(tr::COS_POLY[0])),
-        ("COS_C1", Constant::F32(tr::COS_POLY[1])),
-        ("COS_C2", Constant::F32(tr::COS_POLY[2])),
         ("LOG2E", Constant::F32(tr::LOG2E)),
-        ("LN2_0", Constant::F32(tr::LN2[0])),
-        ("LN2_1", Constant::F32(tr::LN2[1])),
-        ("EXP_C0", Constant::F32(tr::EXP_POLY[0])),
-        ("EXP_C1", Constant::F32(tr::EXP_POLY[1])),
-        ("EXP_C2", Constant::F32(tr::EXP_POLY[2])),
-        ("EXP_C3", Constant::F32(tr::EXP_POLY[3])),
-        ("EXP_C4", Constant::F32(tr::EXP_POLY[4])),
-        ("EXP_C5", Constant::F32(tr::EXP_POLY[5])),
         ("EXP_CLAMP", Constant::F32(tr::EXP_CLAMP)),
         ("CONDITION_EXTRINSIC", U32(records::CONDITION_EXTRINSIC)),
         ("CONDITION_SUB_TASKS", U32(records::CONDITION_SUB_TASKS)),
@@ -152,6 +138,12 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(&'static str, Constant)
         ("MAX_RESET_ATTEMPTS", U32(world::MAX_RESET_ATTEMPTS)),
         ("LOOPS_CUT", U32(LOOPS_CUT)),
     ]
+    .into_iter()
+    .map(|(name, c)| (name.to_string(), c))
+    .chain(arrays.into_iter().flat_map(|(name, values)| {
+        values.iter().enumerate().map(move |(k, &v)| (format!("{name}{k}"), Constant::F32(v)))
+    }))
+    .collect()
 }
 
 /// The WGSL declarations of `constants` and of every shared struct (`records::wgsl_structs`).
