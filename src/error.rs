@@ -14,8 +14,8 @@ pub enum Error {
     Config(#[from] ConfigError),
     #[error(transparent)]
     RunDir(#[from] RunDirError),
-    #[error("GPU: {0}")]
-    Gpu(String),
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
     /// An instruction set asked for (CUMULEARN_ISA) that this machine cannot run.
     #[error("CPU: CUMULEARN_ISA={asked}: not an instruction set this machine runs (it has: {})", available.join(", "))]
     Isa { asked: String, available: Vec<&'static str> },
@@ -43,6 +43,21 @@ pub enum Error {
     /// `compare`: a group that does not parse or matches no world.
     #[error(transparent)]
     Compare(#[from] CompareError),
+}
+
+/// The GPU backend. `--backend auto` falls back to the CPU on `NoAdapter` only: an adapter
+/// that exists and fails is an error naming it, never a silent change of backend.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter at all (no driver, no loader, no device).
+    #[error("no GPU adapter ({reason}); on Linux without a GPU, Mesa's software Vulkan driver (package mesa-vulkan-drivers) provides one")]
+    NoAdapter { reason: String },
+    /// A batch that does not fit the adapter's limits or memory; nothing was run.
+    #[error("GPU: {message}")]
+    Limit { limit: &'static str, message: String },
+    /// The adapter was found but failed: opening it, compiling a shader, running or reading back.
+    #[error("GPU adapter {adapter}: {what}: {message}")]
+    Failed { adapter: String, what: &'static str, message: String },
 }
 
 /// States and weights that a backend cannot continue from.

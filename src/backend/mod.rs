@@ -4,7 +4,7 @@ pub mod cpu;
 pub mod gpu;
 pub mod gpu_like;
 
-use crate::error::{LoadError, Result};
+use crate::error::{Error, GpuError, LoadError, Result};
 use crate::model::simd::Isa;
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
 use serde::{Deserialize, Serialize};
@@ -99,7 +99,8 @@ pub enum BackendKind {
 
 /// Builds the backend for a batch (the CPU one on the instruction set `CUMULEARN_ISA` names,
 /// else the fastest). `Auto` says on stderr which adapter it took, or why it
-/// fell back to the CPU.
+/// fell back to the CPU: only where there is no adapter (or only a software one); an adapter
+/// that fails to open is an error naming it.
 pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Box<dyn Backend>> {
     create_with(kind, None, grids, params)
 }
@@ -128,10 +129,12 @@ pub fn create_with(
                 eprintln!("backend auto: GPU adapter {}", device.describe());
                 on(device)
             }
-            Err(e) => {
+            Err(Error::Gpu(e @ GpuError::NoAdapter { .. })) => {
                 eprintln!("backend auto: {e}; using the CPU backend");
                 Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?)))
             }
+            // An adapter that exists and fails is not a reason to run elsewhere unasked.
+            Err(e) => Err(e),
         },
     }
 }

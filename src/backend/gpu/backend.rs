@@ -4,9 +4,10 @@
 
 use super::{compute_pipeline, dispatch_shape, shader_source, split, GpuDevice, GpuKernel, GpuOptions};
 use crate::backend::Backend;
+use crate::error::GpuError;
 use crate::model::step;
 use crate::records::{BlockMetrics, BlockSpec, DispatchSpec, Grids, Params, WorldState};
-use crate::{Error, Result};
+use crate::Result;
 use wgpu::util::DeviceExt;
 
 /// The bit of the `running` counter a world sets when the device ended its loops early.
@@ -143,11 +144,15 @@ impl GpuBackend {
             })
             .collect();
         if let Some(e) = pollster::block_on(oom.pop()) {
-            return Err(Error::Gpu(format!(
-                "out of device memory for {n} worlds ({} bytes of weights, {per_world} per world) on {}: {e}; run fewer worlds per batch",
-                n as u64 * per_world,
-                gpu.info.name
-            )));
+            return Err(GpuError::Limit {
+                limit: "device memory",
+                message: format!(
+                    "out of device memory for {n} worlds ({} bytes of weights, {per_world} per world) on {}: {e}; run fewer worlds per batch",
+                    n as u64 * per_world,
+                    gpu.info.name
+                ),
+            }
+            .into());
         }
         let max_steps = params.iter().map(|p| p.world.max_steps).max().unwrap_or(0).max(1);
         let timer = (options.timing && d.features().contains(wgpu::Features::TIMESTAMP_QUERY)).then(|| Timer {
@@ -341,16 +346,26 @@ impl Backend for GpuBackend {
             let running: u32 = bytemuck::pod_read_unaligned(&self.gpu.read(&self.running, 0, 4)?);
             self.add_device_time()?;
             if running & LOOPS_CUT != 0 {
-                return Err(Error::Gpu(format!(
-                    "{} ended the step's loops early (llvmpipe stops an invocation's loops after 65,535 iterations in all): run fewer than {} steps per dispatch (GpuOptions::steps_per_dispatch)",
-                    self.gpu.info.name, self.options.steps_per_dispatch
-                )));
+                return Err(GpuError::Failed {
+                    adapter: self.gpu.info.name.clone(),
+                    what: "a block",
+                    message: format!(
+                        "the driver ended the step's loops early (llvmpipe stops an invocation's loops after 65,535 iterations in all): run fewer than {} steps per dispatch (GpuOptions::steps_per_dispatch)",
+                        self.options.steps_per_dispatch
+                    ),
+                }
+                .into());
             }
             if running == 0 {
                 break;
             }
             if steps > bound {
-                return Err(Error::Gpu(format!("{running} worlds still run after {steps} steps of a block that needs at most {bound}: the shader does not end trials")));
+                return Err(GpuError::Failed {
+                    adapter: self.gpu.info.name.clone(),
+                    what: "a block",
+                    message: format!("{running} worlds still run after {steps} steps of a block that needs at most {bound}: the shader does not end trials"),
+                }
+                .into());
             }
         }
         self.min_train_trials = after;

@@ -1,8 +1,9 @@
 //! The device: the adapter wgpu prefers, an opened device with its limits, compilation with
-//! validation errors as `Error::Gpu`, read-back, and the helpers GPU tests use (skipping
+//! validation errors as `GpuError::Failed`, read-back, and the helpers GPU tests use (skipping
 //! without an adapter, running one small kernel).
 
 use super::{CPU_WORKGROUP_SIZE, WORKGROUP_SIZE};
+use crate::error::GpuError;
 use crate::{Error, Result};
 use std::any::Any;
 use std::collections::HashMap;
@@ -20,9 +21,8 @@ pub fn adapter() -> Result<wgpu::Adapter> {
     });
     let options =
         wgpu::RequestAdapterOptions { power_preference: wgpu::PowerPreference::HighPerformance, ..Default::default() };
-    pollster::block_on(instance.request_adapter(&options)).map_err(|e| {
-        Error::Gpu(format!("no GPU adapter ({e}); on Linux without a GPU, Mesa's software Vulkan driver (package mesa-vulkan-drivers) provides one"))
-    })
+    pollster::block_on(instance.request_adapter(&options))
+        .map_err(|e| Error::from(GpuError::NoAdapter { reason: e.to_string() }))
 }
 
 /// Mesa's Vulkan drivers look for a Wayland display while the adapters are enumerated and,
@@ -94,8 +94,11 @@ impl GpuDevice {
             required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             ..Default::default()
         };
-        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
-            .map_err(|e| Error::Gpu(format!("cannot open adapter {}: {e}", info.name)))?;
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc)).map_err(|e| GpuError::Failed {
+            adapter: info.name.clone(),
+            what: "opening the device",
+            message: e.to_string(),
+        })?;
         Ok(GpuDevice { device, queue, info, limits, cache: Default::default() })
     }
 
@@ -117,6 +120,11 @@ impl GpuDevice {
         self.cache.lock().unwrap_or_else(|e| e.into_inner()).len()
     }
 
+    /// This adapter's failure at `what`.
+    pub fn failed(&self, what: &'static str, message: String) -> Error {
+        GpuError::Failed { adapter: self.info.name.clone(), what, message }.into()
+    }
+
     /// Adapter name, driver and graphics API, for logs.
     pub fn describe(&self) -> String {
         let i = &self.info;
@@ -132,13 +140,13 @@ impl GpuDevice {
         }
     }
 
-    /// Compiles WGSL, turning validation errors into `Error::Gpu` instead of a panic.
+    /// Compiles WGSL, turning validation errors into `GpuError::Failed` instead of a panic.
     pub fn compile<T>(&self, what: &str, build: impl FnOnce(&wgpu::Device) -> T) -> Result<T> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let out = build(&self.device);
         match pollster::block_on(scope.pop()) {
             None => Ok(out),
-            Some(e) => Err(Error::Gpu(format!("{what} is not valid: {e}"))),
+            Some(e) => Err(self.failed("compiling a shader", format!("{what} is not valid: {e}"))),
         }
     }
 
@@ -163,11 +171,11 @@ impl GpuDevice {
         });
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+            .map_err(|e| self.failed("waiting for the device", e.to_string()))?;
         rx.recv()
             .expect("map_async calls back during poll")
-            .map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?;
-        let data = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading back a buffer: {e}")))?.to_vec();
+            .map_err(|e| self.failed("reading back a buffer", e.to_string()))?;
+        let data = slice.get_mapped_range().map_err(|e| self.failed("reading back a buffer", e.to_string()))?.to_vec();
         staging.unmap();
         Ok(data)
     }

@@ -3,7 +3,7 @@
 
 use crate::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_OUT};
 use crate::records::{BlockMetrics, Grids, Params, WorldState, WIN};
-use crate::{Error, Result};
+use crate::{error::GpuError, Result};
 
 /// Which compute kernel steps the worlds (docs/gpu.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
@@ -131,18 +131,24 @@ pub fn split(g: &Grids, n: usize, limits: &wgpu::Limits, max_binding_bytes: Opti
     ];
     let largest = sizes.iter().map(|(_, s)| limit / *s as u64).min().expect("three sizes") as usize;
     if let Some((what, size)) = sizes.iter().find(|(_, s)| (n as u64) * (*s as u64) > limit) {
-        return Err(Error::Gpu(format!(
-            "a batch of {n} worlds needs {} bytes of {what} in one storage binding, over {name} of {limit} bytes; the largest batch that fits is {largest} worlds",
-            n as u64 * *size as u64
-        )));
+        return Err(GpuError::Limit {
+            limit: name,
+            message: format!(
+                "a batch of {n} worlds needs {} bytes of {what} in one storage binding, over {name} of {limit} bytes; the largest batch that fits is {largest} worlds",
+                n as u64 * *size as u64
+            ),
+        }
+        .into());
     }
     let per_world = g.weights_per_world() as u64 * 4;
     let by_index = u32::MAX as u64 / g.weights_per_world() as u64;
     let per_chunk = (limit / per_world).min(by_index) as usize;
     if per_chunk == 0 {
-        return Err(Error::Gpu(format!(
-            "one world's weights take {per_world} bytes, over {name} of {limit} bytes: no batch fits"
-        )));
+        return Err(GpuError::Limit {
+            limit: name,
+            message: format!("one world's weights take {per_world} bytes, over {name} of {limit} bytes: no batch fits"),
+        }
+        .into());
     }
     Ok(Split { worlds_per_chunk: per_chunk, chunks: n.div_ceil(per_chunk) })
 }
