@@ -10,7 +10,7 @@
 //!
 //! Prints the text's size, the Parquet's, bytes a row, and the seconds each step took.
 
-use cumulearn::config::Condition;
+use cumulearn::experiment::config::Condition;
 use cumulearn::run_dir::parquet::{self, Converted};
 use cumulearn::run_dir::{files, Curves, CurvesWriter, Row};
 use std::path::Path;

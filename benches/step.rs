@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use cumulearn::backend::{self, BackendKind};
-use cumulearn::bench::bench_batch;
+use cumulearn::commands::bench::bench_batch;
 use cumulearn::records::BlockSpec;
 use std::time::Duration;
 

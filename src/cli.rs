@@ -2,11 +2,11 @@
 
 use crate::backend::gpu::GpuKernel;
 use crate::backend::BackendKind;
-use crate::config::Condition;
+use crate::commands::train::{SnapshotPlan, TrainOptions};
+use crate::experiment::config::Condition;
+use crate::experiment::shard::Shard;
 use crate::run_dir::files::command_line;
 use crate::run_dir::CurvesFormat;
-use crate::shard::Shard;
-use crate::train::{SnapshotPlan, TrainOptions};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -88,8 +88,8 @@ pub enum Command {
         top: Option<u32>,
         /// What the leaderboard ranks by: mean final performance, area under the curve (mean
         /// performance over all blocks), or median trials to 50%.
-        #[arg(long, value_enum, default_value_t = crate::report::Metric::Final, value_name = "METRIC")]
-        by: crate::report::Metric,
+        #[arg(long, value_enum, default_value_t = crate::commands::report::Metric::Final, value_name = "METRIC")]
+        by: crate::commands::report::Metric,
         /// Also print the full table, every group and every seed.
         #[arg(long)]
         all: bool,
@@ -100,9 +100,9 @@ pub enum Command {
     /// paired (exact sign test); others are independent (Fisher's exact test).
     Compare {
         /// The first group.
-        a: crate::compare::Pooled,
+        a: crate::commands::compare::Pooled,
         /// The second group.
-        b: crate::compare::Pooled,
+        b: crate::commands::compare::Pooled,
     },
     /// Run a batch on a Slurm cluster as an array of shards, merged when all have finished
     /// (docs/cluster.md).
@@ -340,7 +340,7 @@ pub struct ReproduceArgs {
     /// sens-test-noise), noisy-distractor (beyond the paper: the progress condition and a
     /// flickering distractor), or the trap runs beyond it (trap-flicker, trap-salience,
     /// trap-horizon, sub-tasks-re).
-    #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiments::names()))]
+    #[arg(value_parser = clap::builder::PossibleValuesParser::new(crate::experiment::catalog::names()))]
     pub name: String,
     /// Everything `train` takes but --config, layered over the experiment's config (default
     /// --out: results/<name>).
@@ -380,8 +380,8 @@ pub struct BenchArgs {
 }
 
 impl BenchArgs {
-    pub fn options(&self) -> crate::bench::BenchOptions {
-        crate::bench::BenchOptions {
+    pub fn options(&self) -> crate::commands::bench::BenchOptions {
+        crate::commands::bench::BenchOptions {
             backend: self.backend.clone(),
             gpu_kernel: self.gpu_kernel.clone(),
             peak_gbps: self.peak_gbps,
@@ -395,8 +395,8 @@ impl BenchArgs {
 }
 
 impl SubmitArgs {
-    pub fn options(&self) -> crate::slurm::SubmitOptions {
-        crate::slurm::SubmitOptions {
+    pub fn options(&self) -> crate::commands::slurm::SubmitOptions {
+        crate::commands::slurm::SubmitOptions {
             config: self.config.clone(),
             set: self.set.clone(),
             shards: self.shards,
@@ -427,7 +427,7 @@ pub struct PlotArgs {
     pub smooth: u32,
     /// Per-point Figs. 3–5 for the K best sweep points by final performance (every point of a
     /// sweep with no more); the per-axis figures show them all.
-    #[arg(long, value_name = "K", default_value_t = crate::plot::DEFAULT_TOP)]
+    #[arg(long, value_name = "K", default_value_t = crate::commands::plot::DEFAULT_TOP)]
     pub top: usize,
     /// Per-point figures for this point instead of the best, `AXIS=VALUE,...` with the run's
     /// sweep values (e.g. `learning.Re=5,learning.eta_a_arm=0.1`); repeat for more.
@@ -436,8 +436,8 @@ pub struct PlotArgs {
 }
 
 impl PlotArgs {
-    pub fn options(&self) -> crate::plot::PlotOptions {
-        crate::plot::PlotOptions { smooth: self.smooth as usize, top: self.top, points: self.point.clone() }
+    pub fn options(&self) -> crate::commands::plot::PlotOptions {
+        crate::commands::plot::PlotOptions { smooth: self.smooth as usize, top: self.top, points: self.point.clone() }
     }
 }
 
@@ -474,7 +474,7 @@ pub struct RenderArgs {
     pub first_trial: u32,
     /// Action noise: as in the test blocks (the trials they ran), or none.
     #[arg(long, value_enum, default_value = "test")]
-    pub noise: crate::render::Noise,
+    pub noise: crate::commands::render::Noise,
     /// Draw the world also as it was at the snapshot after this many training trials and
     /// every later one (train --snapshot-every), side by side, every stage on that block's
     /// test trials (the same starts and noise).
@@ -493,10 +493,10 @@ pub struct RenderArgs {
 }
 
 impl RenderArgs {
-    pub fn world(&self) -> crate::render::WorldChoice {
+    pub fn world(&self) -> crate::commands::render::WorldChoice {
         match (self.world, self.condition, self.seed) {
-            (Some(i), _, _) => crate::render::WorldChoice::Index(i),
-            (None, Some(condition), Some(seed)) => crate::render::WorldChoice::Seed { condition, seed },
+            (Some(i), _, _) => crate::commands::render::WorldChoice::Index(i),
+            (None, Some(condition), Some(seed)) => crate::commands::render::WorldChoice::Seed { condition, seed },
             _ => unreachable!("clap requires --world or --condition with --seed"),
         }
     }

@@ -11,34 +11,25 @@
 // prediction and window), as the WGSL mirror does; iterators over one of them would hide that.
 #![allow(clippy::needless_range_loop)]
 
-pub mod backend;
-pub mod batch;
-pub mod bench;
-pub mod check;
-pub mod cli;
-pub mod compare;
-pub mod config;
+// The layers, bottom to top; nothing below imports anything above.
+// The shared records (buffer structs, parameters with their bounds), errors, numbers in text
+// and the exact tests on seed counts: what every layer uses.
 pub mod error;
-pub mod experiments;
-pub mod font;
-pub mod halving;
-pub mod memory;
-pub mod merge;
-pub mod metrics;
-pub mod model;
-pub mod plot;
 pub mod records;
-pub mod render;
-pub mod report;
-pub mod run_dir;
-pub mod shard;
-pub mod signals;
-pub mod slurm;
 pub mod stats;
-pub mod sweep;
+pub mod text;
+// The paper: geometry, sensors, controllers, reinforcement, learning, one step.
+pub mod model;
+// The run directory and every file format in it, with the measures its curves hold.
+pub mod run_dir;
+// The backends that step a batch: the CPU reference and the WGSL one.
+pub mod backend;
+// An experiment: config, its worlds (batch, sweep, shard), its memory, successive halving.
+pub mod experiment;
+// One module per command, and what only commands share (signals, the figures' font).
+pub mod cli;
+pub mod commands;
 #[doc(hidden)]
 pub mod testing;
-pub mod text;
-pub mod train;
 
 pub use error::{Error, Result};

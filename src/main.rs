@@ -3,11 +3,12 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::cli::{Cli, Command, RenderArgs, RunArgs, SessionArgs, SlurmCommand};
-use cumulearn::config::Config;
+use cumulearn::commands::train::{resume, train, Outcome};
+use cumulearn::commands::{merge, plot, report};
+use cumulearn::experiment::catalog;
+use cumulearn::experiment::config::Config;
 use cumulearn::run_dir::files::{command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
-use cumulearn::train::{resume, train, Outcome};
-use cumulearn::{experiments, merge, plot, report};
 use std::path::{Path, PathBuf};
 
 fn main() {
@@ -25,7 +26,7 @@ fn main() {
 /// signal (resume continues it).
 fn status(outcome: &Outcome) -> i32 {
     match outcome {
-        Outcome::Interrupted { .. } => cumulearn::signals::EXIT_STOPPED,
+        Outcome::Interrupted { .. } => cumulearn::commands::signals::EXIT_STOPPED,
         _ => 0,
     }
 }
@@ -54,9 +55,9 @@ fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// From here on SIGTERM, SIGINT and SIGUSR1 stop a run cleanly (cumulearn::signals).
+/// From here on SIGTERM, SIGINT and SIGUSR1 stop a run cleanly (cumulearn::commands::signals).
 fn take_signals(s: &SessionArgs) -> anyhow::Result<()> {
-    cumulearn::signals::install(std::time::Duration::from_secs_f64(s.grace))
+    cumulearn::commands::signals::install(std::time::Duration::from_secs_f64(s.grace))
         .context("taking SIGTERM, SIGINT and SIGUSR1")
 }
 
@@ -76,8 +77,8 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             run_train(config, &args.run, default_run_dir()).map(Some)
         }
         Command::Reproduce(args) => {
-            let config = experiments::config(&args.name, &args.run.overrides())?;
-            let out = args.run.out.clone().unwrap_or_else(|| experiments::default_dir(&args.name));
+            let config = catalog::config(&args.name, &args.run.overrides())?;
+            let out = args.run.out.clone().unwrap_or_else(|| catalog::default_dir(&args.name));
             let outcome = run_train(config, &args.run, out.clone())?;
             if let Outcome::Finished(_) = outcome {
                 // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
@@ -92,20 +93,21 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(Some(outcome))
         }
         Command::Bench(args) => {
-            cumulearn::bench::run(&args.options(), |table| print!("{table}"))?;
+            cumulearn::commands::bench::run(&args.options(), |table| print!("{table}"))?;
             Ok(None)
         }
         Command::Compare { a, b } => {
-            print!("{}", cumulearn::compare::compare(&a, &b)?);
+            print!("{}", cumulearn::commands::compare::compare(&a, &b)?);
             Ok(None)
         }
         Command::Check { adapter: true, .. } => {
-            cumulearn::check::print_adapter()?;
+            cumulearn::commands::check::print_adapter()?;
             Ok(None)
         }
         Command::Check { quick, gpu_kernel, .. } => {
-            let scale = if quick { cumulearn::check::Scale::Quick } else { cumulearn::check::Scale::Full };
-            let failures = cumulearn::check::run(scale, &gpu_kernel)?;
+            let scale =
+                if quick { cumulearn::commands::check::Scale::Quick } else { cumulearn::commands::check::Scale::Full };
+            let failures = cumulearn::commands::check::run(scale, &gpu_kernel)?;
             if !failures.is_empty() {
                 anyhow::bail!("check failed:\n  {}", failures.join("\n  "));
             }
@@ -143,7 +145,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
         }
         Command::Slurm(SlurmCommand::Submit(args)) => {
             let opts = args.options();
-            let plan = cumulearn::slurm::plan(&opts)?;
+            let plan = cumulearn::commands::slurm::plan(&opts)?;
             for note in &plan.notes {
                 eprintln!("note: {note}");
             }
@@ -151,7 +153,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Slurm(SlurmCommand::Status { dir }) => {
-            print!("{}", cumulearn::slurm::status(&dir)?);
+            print!("{}", cumulearn::commands::slurm::status(&dir)?);
             Ok(None)
         }
     }
@@ -164,7 +166,7 @@ fn print_paths(paths: Vec<PathBuf>) {
 }
 
 fn run_render(args: RenderArgs) -> anyhow::Result<()> {
-    let opts = cumulearn::render::RenderOptions {
+    let opts = cumulearn::commands::render::RenderOptions {
         world: args.world(),
         trials: args.trials,
         first_trial: args.first_trial,
@@ -174,7 +176,7 @@ fn run_render(args: RenderArgs) -> anyhow::Result<()> {
         out: args.out.clone(),
         force: args.force,
     };
-    let r = cumulearn::render::render(&args.run_dir, &opts)
+    let r = cumulearn::commands::render::render(&args.run_dir, &opts)
         .with_context(|| format!("rendering from {}", args.run_dir.display()))?;
     for (trials, traces) in &r.stages {
         for t in traces {
@@ -201,15 +203,15 @@ fn print_outcome(outcome: &Outcome, out: &Path) {
         Outcome::Interrupted { trials: 0, signal } => {
             eprintln!(
                 "stopped by {} before the first test block, no checkpoint (exit status {}); run the command again, with --force",
-                cumulearn::signals::name(*signal),
-                cumulearn::signals::EXIT_STOPPED
+                cumulearn::commands::signals::name(*signal),
+                cumulearn::commands::signals::EXIT_STOPPED
             );
         }
         Outcome::Interrupted { trials, signal } => {
             eprintln!(
                 "stopped by {} with a checkpoint at {trials} trials (exit status {}); `cumulearn resume {}` continues",
-                cumulearn::signals::name(*signal),
-                cumulearn::signals::EXIT_STOPPED,
+                cumulearn::commands::signals::name(*signal),
+                cumulearn::commands::signals::EXIT_STOPPED,
                 out.display()
             );
         }

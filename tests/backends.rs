@@ -5,9 +5,9 @@
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
 use cumulearn::backend::Backend;
-use cumulearn::batch::Batch;
-use cumulearn::bench::bench_batch;
-use cumulearn::check::{self, counts, discrete, Scale};
+use cumulearn::commands::bench::bench_batch;
+use cumulearn::commands::check::{self, counts, discrete, Scale};
+use cumulearn::experiment::batch::Batch;
 use cumulearn::records::{BlockMetrics, BlockSpec, Grids, WorldState, PHASE_TRAIN};
 use std::sync::Mutex;
 
@@ -355,7 +355,7 @@ for_each_kernel!(
     gpu_learning_curves_agree_with_cpu_over_1000_trials,
 );
 
-// ---- the GPU against the CPU reference: the checks of `cumulearn check` (src/check.rs) ----
+// ---- the GPU against the CPU reference: the checks of `cumulearn check` (src/commands/check.rs) ----
 
 fn cpu_ok(batch: &Batch) -> cumulearn::Result<Box<dyn Backend>> {
     Ok(cpu(batch))

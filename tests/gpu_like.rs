@@ -7,8 +7,8 @@
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::gpu_like::GpuLikeCpuBackend;
 use cumulearn::backend::Backend;
-use cumulearn::batch::Batch;
-use cumulearn::check::{self, Scale};
+use cumulearn::commands::check::{self, Scale};
+use cumulearn::experiment::batch::Batch;
 
 fn plain(b: &Batch) -> cumulearn::Result<Box<dyn Backend>> {
     Ok(Box::new(CpuBackend::new(b.grids, b.params())))

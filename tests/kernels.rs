@@ -3,7 +3,7 @@
 //! last-bit differences the backend tolerance of docs/gpu.md is built on.
 
 use cumulearn::backend::gpu::{self, GpuDevice, GpuKernel};
-use cumulearn::config::Config;
+use cumulearn::experiment::config::Config;
 use cumulearn::model::transcendental::{self as tr, EXP_ULPS, SIN_COS_ABS};
 use cumulearn::model::{agent, geometry, rbf, rng};
 

@@ -4,7 +4,7 @@
 //! the WGSL equal the Rust ones.
 
 use cumulearn::backend::gpu::{self, Constant, GpuKernel};
-use cumulearn::config::Config;
+use cumulearn::experiment::config::Config;
 use cumulearn::records::{
     AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState,
 };

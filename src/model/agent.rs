@@ -149,7 +149,7 @@ pub fn actor_gradient(o: f32, on: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
 
     #[test]
     fn paper_unit_counts() {

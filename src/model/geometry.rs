@@ -79,7 +79,7 @@ pub fn reachable_fraction(w: &WorldParams) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
 
     fn world() -> WorldParams {
         Config::paper().world

@@ -97,7 +97,7 @@ pub fn track_errors(lp: &LearningParams, s: &mut WorldState, active: [bool; 3]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
     use crate::model::rng::{draw, unit};
     use crate::records::{
         CONDITION_EXTRINSIC as EX, CONDITION_INTRINSIC as IN, CONDITION_PROGRESS as PR, CONDITION_SUB_TASKS as SUB,

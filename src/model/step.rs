@@ -379,7 +379,7 @@ fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
     use crate::records::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_PROGRESS, CONDITION_SUB_TASKS};
 
     #[test]

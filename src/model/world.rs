@@ -172,7 +172,7 @@ pub fn apply(w: &WorldParams, s: &mut WorldState, sen: &Senses, m: &Motion, gras
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
     use crate::records::{WorldState, CONDITION_INTRINSIC};
     use bytemuck::Zeroable;
 

@@ -6,10 +6,10 @@
 //! (`run_dir::parquet`), by `--curves` or by its size (`finish`). The reader takes all three,
 //! and `resume` turns either back into the same curves.csv first.
 
-use crate::batch::Batch;
-use crate::config::Condition;
 use crate::error::{Error, Result, RunDirError};
-use crate::metrics::BlockRow;
+use crate::experiment::batch::Batch;
+use crate::experiment::config::Condition;
+use crate::run_dir::metrics::BlockRow;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -594,7 +594,7 @@ mod tests {
 
     #[test]
     fn the_trap_columns_round_trip_and_a_run_continued_keeps_its_files_columns() {
-        use crate::config::Config;
+        use crate::experiment::config::Config;
         let batch = Batch::from_config(&Config::layered(Some(("[run]\nseeds = 1\n", "test")), &[]).unwrap()).unwrap();
         let rows: Vec<BlockRow> = (0..batch.worlds.len())
             .map(|i| BlockRow {

@@ -1,8 +1,8 @@
 //! The names of a run directory's files, the lock one writer holds on it, and the small files
 //! (COMMAND, config.toml); every whole-file write is atomic.
 
-use crate::config::Config;
 use crate::error::{Error, Result, RunDirError};
+use crate::experiment::config::Config;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -28,7 +28,7 @@ pub const CHECKPOINT: &str = "checkpoint.bin";
 pub const CHECKPOINT_TMP: &str = "checkpoint.bin.tmp";
 /// Chosen worlds' weights at earlier blocks, for `render --from-block` (`snapshots`).
 pub const SNAPSHOTS: &str = "snapshots.bin";
-/// Which part of a batch the run is (`--shard K/N`; crate::shard reads and writes it).
+/// Which part of a batch the run is (`--shard K/N`; crate::experiment::shard reads and writes it).
 pub const SHARD: &str = "shard.toml";
 /// The lock a process holds on a run directory while it writes it.
 pub const LOCK: &str = ".cumulearn.lock";

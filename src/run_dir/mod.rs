@@ -10,6 +10,7 @@ pub mod checkpoint;
 pub mod columns;
 pub mod curves;
 pub mod files;
+pub mod metrics;
 pub mod parquet;
 pub mod snapshots;
 pub mod summary;

@@ -33,9 +33,9 @@
 //! refused, naming the line and the column, so that `to_csv` always gives the bytes back.
 
 use super::columns::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
-use crate::config::Condition;
 use crate::error::{Error, Result, RunDirError};
-use crate::metrics::BlockRow;
+use crate::experiment::config::Condition;
+use crate::run_dir::metrics::BlockRow;
 use parquet::basic::{Compression, Encoding, LogicalType, Repetition, Type as Physical, ZstdLevel};
 use parquet::column::reader::get_typed_column_reader;
 use parquet::data_type::{ByteArray, ByteArrayType, DataType, DoubleType, Int32Type};

@@ -13,8 +13,8 @@
 
 use super::checkpoint::{fnv1a, SavedWorld};
 use super::files::{self, SNAPSHOTS as FILE};
-use crate::batch::Batch;
 use crate::error::{Error, Result, RunDirError};
+use crate::experiment::batch::Batch;
 use crate::records::WorldState;
 use std::path::Path;
 

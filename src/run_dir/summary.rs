@@ -6,11 +6,11 @@
 use super::checkpoint::Checkpoint;
 use super::files::{self, SUMMARY};
 use crate::backend::BackendId;
-use crate::batch::Batch;
-use crate::config::Condition;
 use crate::error::{ConfigError, Error, Result, RunDirError};
-use crate::metrics::{final_value, interval, peak, trials_to, Interval};
+use crate::experiment::batch::Batch;
+use crate::experiment::config::Condition;
 use crate::model::geometry::reachable_fraction;
+use crate::run_dir::metrics::{final_value, interval, peak, trials_to, Interval};
 use crate::stats::clopper_pearson;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -67,15 +67,15 @@ pub struct Trap {
 
 impl Trap {
     /// From one world's curve; `None` if its rows lack the measures.
-    pub fn of(rows: &[crate::metrics::BlockRow]) -> Option<Trap> {
-        let last = &rows[rows.len().saturating_sub(crate::metrics::FINAL_BLOCKS)..];
+    pub fn of(rows: &[crate::run_dir::metrics::BlockRow]) -> Option<Trap> {
+        let last = &rows[rows.len().saturating_sub(crate::run_dir::metrics::FINAL_BLOCKS)..];
         let fixations: Option<Vec<f64>> = last.iter().map(|r| r.fixations).collect();
         let fixations = fixations.filter(|f| !f.is_empty())?;
         let p: Vec<f64> = last.iter().filter_map(|r| r.p_distr).collect();
         Some(Trap {
-            l_distr: crate::metrics::mean(&last.iter().map(|r| r.l_distr).collect::<Vec<_>>()),
-            fixations: crate::metrics::mean(&fixations),
-            p_distr: (!p.is_empty()).then(|| crate::metrics::mean(&p)),
+            l_distr: crate::run_dir::metrics::mean(&last.iter().map(|r| r.l_distr).collect::<Vec<_>>()),
+            fixations: crate::run_dir::metrics::mean(&fixations),
+            p_distr: (!p.is_empty()).then(|| crate::run_dir::metrics::mean(&p)),
         })
     }
 
@@ -83,7 +83,7 @@ impl Trap {
     fn mean(traps: &[Trap]) -> Option<Trap> {
         let m = |f: &dyn Fn(&Trap) -> Option<f64>| {
             let v: Vec<f64> = traps.iter().filter_map(f).collect();
-            (!v.is_empty()).then(|| crate::metrics::mean(&v))
+            (!v.is_empty()).then(|| crate::run_dir::metrics::mean(&v))
         };
         Some(Trap {
             l_distr: m(&|t| Some(t.l_distr))?,
@@ -240,7 +240,7 @@ pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
             reachable_fraction: reach_of(&w.params.world),
             peak_perf: peak(&perf[i], trials).map(|p| p.0),
             peak_at: peak(&perf[i], trials).map(|p| p.1),
-            auc: (!perf[i].is_empty()).then(|| crate::metrics::mean(&perf[i])),
+            auc: (!perf[i].is_empty()).then(|| crate::run_dir::metrics::mean(&perf[i])),
             trap: None,
             stopped_at: at.stopped.get(i).copied().flatten(),
         })
@@ -316,7 +316,7 @@ fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
 
     /// A finished run of `config` whose worlds performed `perf(world)` in each of 10 blocks.
     fn finished(config: &Config, perf: impl Fn(usize) -> f64) -> Summary {
@@ -358,7 +358,7 @@ mod tests {
         assert_eq!(reach[1], paper, "the paper's shoulder");
         assert!(reach[0] != reach[1], "{reach:?}");
         assert_eq!(s.conditions.iter().map(|g| g.seeds_learned).collect::<Vec<_>>(), vec![1, 1]);
-        let table = crate::report::markdown(&s);
+        let table = crate::commands::report::markdown(&s);
         assert!(
             table.contains(&format!("| 1.5 | {:.1} |", 100.0 * paper)) && table.contains("| 1/2 [1, 99] |"),
             "{table}"
@@ -366,12 +366,12 @@ mod tests {
         // Without a geometry axis the run has one fraction and the table no column for it.
         let plain = finished(&Config::paper(), |_| 0.0);
         assert_eq!(plain.reachable_fraction, Some(paper));
-        assert!(!crate::report::markdown(&plain).contains("reachable"));
+        assert!(!crate::commands::report::markdown(&plain).contains("reachable"));
     }
 
     #[test]
     fn a_leaderboard_ranks_groups_by_the_metric_asked() {
-        use crate::report::{leaderboard, ranking, report, Metric};
+        use crate::commands::report::{leaderboard, ranking, report, Metric};
         let text =
             "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\n[sweep.axes]\n\"learning.Re\" = [5.0, 15.0, 30.0]\n";
         let config = Config::layered(Some((text, "test")), &[]).unwrap();

@@ -40,7 +40,7 @@ fn short_run_writes_curves_config_and_summary() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["conditions"].as_array().unwrap().len(), 3);
     assert_eq!(summary["per_world"].as_array().unwrap().len(), 6);
-    let table = cumulearn::report::markdown(&cumulearn::run_dir::Summary::load(&out).unwrap());
+    let table = cumulearn::commands::report::markdown(&cumulearn::run_dir::Summary::load(&out).unwrap());
     let rows: Vec<&str> = table.lines().skip(2).collect();
     assert_eq!(rows.len(), 3, "{table}");
     assert!(rows[2].starts_with("| intrinsic |"), "{table}");
@@ -109,7 +109,7 @@ fn worlds_whose_learning_diverges_are_flagged() {
     let s = cumulearn::run_dir::Summary::load(&out).unwrap();
     assert_eq!(s.per_world.iter().map(|w| w.diverged_by).collect::<Vec<_>>(), vec![None, Some(250)]);
     assert_eq!(s.conditions.iter().map(|g| g.seeds_diverged).collect::<Vec<_>>(), vec![0, 1]);
-    let table = cumulearn::report::markdown(&s);
+    let table = cumulearn::commands::report::markdown(&s);
     assert!(table.contains("| 0.02 |") && table.contains("(diverged by 0.25k)"), "{table}");
 }
 

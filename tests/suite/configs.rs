@@ -1,7 +1,7 @@
 //! Every config shipped in configs/ parses and validates, and builds a batch.
 
-use cumulearn::batch::Batch;
-use cumulearn::config::Config;
+use cumulearn::experiment::batch::Batch;
+use cumulearn::experiment::config::Config;
 
 #[test]
 fn every_config_file_parses() {

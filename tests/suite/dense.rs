@@ -3,7 +3,7 @@
 //! nearest the input, against faer's dense matrix-vector products over the full grids with
 //! the exact (f64) Gaussian code of paper §2.3, on random inputs and weights.
 
-use cumulearn::config::Config;
+use cumulearn::experiment::config::Config;
 use cumulearn::model::agent::{self, ARM_OUT, EYE_OUT, PRED_OUT};
 use cumulearn::model::rbf::{self, Window};
 use cumulearn::records::{Params, CONDITION_INTRINSIC};

@@ -3,7 +3,7 @@
 
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::Backend;
-use cumulearn::config::Config;
+use cumulearn::experiment::config::Config;
 use cumulearn::records::{BlockMetrics, BlockSpec, CONDITION_INTRINSIC, CONDITION_SUB_TASKS};
 
 fn run(seeds: &[u32], blocks: u32) -> (Vec<Vec<BlockMetrics>>, Vec<f32>) {

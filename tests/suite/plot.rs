@@ -2,7 +2,7 @@
 //! SVG and PNG of the documented sizes, with the legend labels and condition colours, and bad
 //! input is refused with the file named.
 
-use cumulearn::plot::{plot, SIZE, STACKED_SIZE};
+use cumulearn::commands::plot::{plot, SIZE, STACKED_SIZE};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
@@ -261,7 +261,7 @@ fn two_axis_sweep(re: &[f64], eta: &[f64]) -> tempfile::TempDir {
 
 #[test]
 fn a_large_sweep_gets_figures_for_its_best_points_and_a_mark_per_world_per_axis() {
-    use cumulearn::plot::{plot_with, PlotOptions};
+    use cumulearn::commands::plot::{plot_with, PlotOptions};
     let re = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0];
     let eta: Vec<f64> = (0..9).map(|i| 0.01 * (i + 1) as f64).collect();
     let run = two_axis_sweep(&re, &eta);

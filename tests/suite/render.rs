@@ -4,11 +4,11 @@
 
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::Backend;
-use cumulearn::batch::Batch;
-use cumulearn::config::Config;
+use cumulearn::commands::render::{self, block_test_trials, TrialEnd};
+use cumulearn::experiment::batch::Batch;
+use cumulearn::experiment::config::Config;
 use cumulearn::model::step::{self, Nets, PrevWindows};
 use cumulearn::records::{BlockMetrics, BlockSpec, EVENT_NONE, PHASE_TEST};
-use cumulearn::render::{self, block_test_trials, TrialEnd};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

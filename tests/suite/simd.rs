@@ -5,7 +5,7 @@
 
 use cumulearn::backend::cpu::CpuBackend;
 use cumulearn::backend::Backend;
-use cumulearn::bench::bench_batch;
+use cumulearn::commands::bench::bench_batch;
 use cumulearn::model::simd::Isa;
 use cumulearn::records::{BlockMetrics, BlockSpec, WorldState};
 

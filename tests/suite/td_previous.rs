@@ -2,7 +2,7 @@
 //! predictions O_p(t-1) a step leaves behind are those of the current weights; with "stored"
 //! they are the read-outs evaluated before that step's update.
 
-use cumulearn::config::Config;
+use cumulearn::experiment::config::Config;
 use cumulearn::model::agent::{ARM_OUT, EYE_OUT, N_PRED};
 use cumulearn::model::rbf::eval;
 use cumulearn::model::step::{self, Nets, PrevWindows};
@@ -60,8 +60,9 @@ fn td_previous_reads_and_writes_as_a_word() {
     let e = Config::load(None, &["learning.td_previous=sometimes".into()]).unwrap_err().to_string();
     assert!(e.contains("learning.td_previous") && e.contains("sometimes"), "{e}");
     let sweep = "[sweep.axes]\n\"learning.td_previous\" = [0.0, 1.0]\n";
-    let b = cumulearn::batch::Batch::from_config(&Config::layered(Some((sweep, "t")), &[]).unwrap()).unwrap();
+    let b =
+        cumulearn::experiment::batch::Batch::from_config(&Config::layered(Some((sweep, "t")), &[]).unwrap()).unwrap();
     assert_eq!(b.worlds.last().unwrap().params.learning.td_previous, TdPrevious::STORED);
     let bad = "[sweep.axes]\n\"learning.td_previous\" = [0.0, 2.0]\n";
-    assert!(cumulearn::batch::Batch::from_config(&Config::layered(Some((bad, "t")), &[]).unwrap()).is_err());
+    assert!(cumulearn::experiment::batch::Batch::from_config(&Config::layered(Some((bad, "t")), &[]).unwrap()).is_err());
 }

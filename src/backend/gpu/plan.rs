@@ -156,7 +156,7 @@ pub fn split(g: &Grids, n: usize, limits: &wgpu::Limits, max_binding_bytes: Opti
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
 
     fn limits(binding: u64, buffer: u64) -> wgpu::Limits {
         wgpu::Limits { max_storage_buffer_binding_size: binding, max_buffer_size: buffer, ..wgpu::Limits::default() }

@@ -185,7 +185,7 @@ pub fn shader_source(g: &Grids, kernel: GpuKernel, workgroup_size: u32) -> Strin
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
 
     #[test]
     fn stages_concatenate_in_table_order_after_the_prelude() {

@@ -4,11 +4,11 @@
 //! checkpoint also gets one rendered test trial per condition (replayed by `render`). Every
 //! file is named by its `run_dir::files::Figure`.
 
-use crate::config::Condition;
+use crate::commands::render::{self, Noise, TrialChoice};
 use crate::error::{Error, Result};
-use crate::metrics::{mean, BlockRow};
-use crate::render::{self, Noise, TrialChoice};
+use crate::experiment::config::Condition;
 use crate::run_dir::files::{Figure, CHECKPOINT, SUMMARY};
+use crate::run_dir::metrics::{mean, BlockRow};
 use crate::run_dir::{Curves, WorldCurve};
 
 mod draw;
@@ -196,7 +196,9 @@ fn chosen_points<'a>(axes: &[String], groups: &'a [Group], opts: &PlotOptions) -
                 mean(
                     &g.worlds
                         .iter()
-                        .map(|w| crate::metrics::final_value(&w.rows.iter().map(|r| r.perf).collect::<Vec<_>>()))
+                        .map(|w| {
+                            crate::run_dir::metrics::final_value(&w.rows.iter().map(|r| r.perf).collect::<Vec<_>>())
+                        })
                         .collect::<Vec<_>>(),
                 )
             })
@@ -299,8 +301,8 @@ fn running_mean(xs: &[f64], window: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::metrics::interval;
     use crate::run_dir::curves::testing::{curves_from, row, HEADER};
+    use crate::run_dir::metrics::interval;
 
     #[test]
     fn running_mean_and_spread_known_answers() {

@@ -4,17 +4,17 @@
 
 use crate::backend::gpu::GpuKernel;
 use crate::backend::{self, Backend, BackendKind};
-use crate::batch::Batch;
-use crate::config::Config;
+use crate::commands::signals;
 use crate::error::{ConfigError, Result, RunDirError};
-use crate::metrics::BlockRow;
+use crate::experiment::batch::Batch;
+use crate::experiment::config::Config;
+use crate::experiment::shard::Shard;
 use crate::records::{BlockSpec, Field};
 use crate::run_dir::files::{self, CHECKPOINT, CURVES, SUMMARY};
+use crate::run_dir::metrics::BlockRow;
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::summary::{summarize, Summary};
 use crate::run_dir::{Checkpoint, CurvesFormat, CurvesWriter};
-use crate::shard::Shard;
-use crate::signals;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -41,7 +41,7 @@ pub struct TrainOptions {
     pub command: Option<String>,
     /// Keep earlier blocks of some worlds in snapshots.bin (a resume keeps what its run did).
     pub snapshots: Option<SnapshotPlan>,
-    /// Which part of the config's batch to run (crate::shard); a resume reads its own.
+    /// Which part of the config's batch to run (crate::experiment::shard); a resume reads its own.
     pub shard: Shard,
     /// What curves.csv becomes when the run finishes; `None`: Parquet from
     /// `run_dir::curves::PARQUET_AT` on, else it stays (`run_dir::curves::finish`).
@@ -91,7 +91,7 @@ pub enum Outcome {
     Finished(Summary),
     /// Stopped at `until` with this many trials; `resume` continues.
     Stopped { trials: u32 },
-    /// Stopped by `signal` (crate::signals) with a checkpoint at this many trials (0: none,
+    /// Stopped by `signal` (crate::commands::signals) with a checkpoint at this many trials (0: none,
     /// the run stopped before its first block); `resume` continues.
     Interrupted { trials: u32, signal: i32 },
 }
@@ -112,7 +112,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         )
         .into());
     }
-    crate::memory::check(config, opts.shard, false)?;
+    crate::experiment::memory::check(config, opts.shard, false)?;
     let batch = Batch::shard(config, opts.shard)?;
     files::prepare_dir(&opts.out, opts.force)?;
     let _lock = files::lock_dir(&opts.out)?;
@@ -159,7 +159,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);
     // The memory check reads the run's config.toml: the checkpoint itself is as large as the batch.
     if let Ok(Some(config)) = files::read_config(dir) {
-        crate::memory::check(&config, shard, true)?;
+        crate::experiment::memory::check(&config, shard, true)?;
     }
     let _lock = if path.exists() { Some(files::lock_dir(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
@@ -269,7 +269,7 @@ fn run(
         curves.write_block_of(batch, &active, done, &rows)?;
         for (&i, r) in active.iter().zip(&rows) {
             at.perf[i].push(r.perf);
-            if tails[i].len() == crate::metrics::FINAL_BLOCKS {
+            if tails[i].len() == crate::run_dir::metrics::FINAL_BLOCKS {
                 tails[i].pop_front();
             }
             tails[i].push_back(crate::run_dir::curves::as_written(r));
@@ -284,7 +284,7 @@ fn run(
         // A rung of successive halving: the groups ranked, the worlds of the dropped ones
         // stop here (checkpointed below with this block's states).
         let rung = batch.halving.as_ref().filter(|h| h.rungs.contains(&done) && done < run.trials);
-        let decided = rung.map(|h| crate::halving::rung(h, batch, &at)).unwrap_or_default();
+        let decided = rung.map(|h| crate::experiment::halving::rung(h, batch, &at)).unwrap_or_default();
         let stopping = &decided.stopping;
         for &i in stopping {
             at.stopped[i] = Some(done);
@@ -371,7 +371,7 @@ fn run(
     // The trap measures: from this session's last blocks where it ran each world's last
     // `FINAL_BLOCKS` (or all of them), else from curves.csv; a curves file that cannot be read
     // leaves them out, said on stderr, rather than the summary.
-    let whole = tails.iter().zip(&at.perf).all(|(t, p)| t.len() == p.len().min(crate::metrics::FINAL_BLOCKS));
+    let whole = tails.iter().zip(&at.perf).all(|(t, p)| t.len() == p.len().min(crate::run_dir::metrics::FINAL_BLOCKS));
     if whole {
         for (w, t) in summary.per_world.iter_mut().zip(&mut tails) {
             w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous());
@@ -475,7 +475,7 @@ impl Progress {
             return;
         }
         let run = &batch.run;
-        let bytes = batch.worlds.len() as u64 * crate::memory::per_world_of(&batch.grids, run, false);
+        let bytes = batch.worlds.len() as u64 * crate::experiment::memory::per_world_of(&batch.grids, run, false);
         let size = if bytes >= 1 << 30 {
             format!("{:.1} GiB", bytes as f64 / (1u64 << 30) as f64)
         } else {

@@ -3,7 +3,7 @@
 
 use plotters::style::FontStyle;
 
-const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Registers the embedded font for plotters' bitmap backend (once per process).
 pub fn register() {

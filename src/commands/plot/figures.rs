@@ -3,8 +3,8 @@
 
 use super::draw::*;
 use super::{short_name, spread, Group, Place, Spread, STACKED_SIZE};
-use crate::config::Condition;
-use crate::metrics::{final_value, interval, FINAL_BLOCKS};
+use crate::experiment::config::Condition;
+use crate::run_dir::metrics::{final_value, interval, FINAL_BLOCKS};
 use plotters::prelude::*;
 
 /// Fig. 3: performance per condition, mean over seeds with a ±1 SD band.
@@ -121,7 +121,7 @@ pub(super) struct FinalLine {
     pub(super) condition: Condition,
     pub(super) label: String,
     /// (axis value, final performance over seeds)
-    pub(super) points: Vec<(f64, crate::metrics::Interval)>,
+    pub(super) points: Vec<(f64, crate::run_dir::metrics::Interval)>,
     /// Every seed's final performance at each point (a mean hides seeds that never learn).
     pub(super) seeds: Vec<Vec<f64>>,
 }
@@ -232,7 +232,7 @@ impl Figure for FinalVsAxis {
         for (i, (l, &colour)) in self.lines.iter().zip(&colours).enumerate() {
             // Lines side by side, so that their error bars do not hide each other.
             let dodge = (i as f64 - (self.lines.len() - 1) as f64 / 2.0) * 0.012 * span;
-            let at: Vec<(f64, crate::metrics::Interval)> =
+            let at: Vec<(f64, crate::run_dir::metrics::Interval)> =
                 l.points.iter().map(|&(v, iv)| (self.x(v) + dodge, iv)).collect();
             let seeds = at.iter().zip(&l.seeds).flat_map(|(&(x, _), finals)| finals.iter().map(move |&f| (x, f)));
             if self.scatter {
@@ -269,7 +269,7 @@ pub(super) struct Trap<'a> {
 
 impl Trap<'_> {
     /// Per block all seeds have: the mean of `get` over the seeds where it is known.
-    fn mean_of(g: &Group, get: fn(&crate::metrics::BlockRow) -> Option<f64>) -> Vec<(f64, f64)> {
+    fn mean_of(g: &Group, get: fn(&crate::run_dir::metrics::BlockRow) -> Option<f64>) -> Vec<(f64, f64)> {
         let blocks = g.worlds.iter().map(|w| w.rows.len()).min().unwrap_or(0);
         (0..blocks)
             .filter_map(|b| {
@@ -286,7 +286,7 @@ impl Trap<'_> {
     fn panel<DB: DrawingBackend>(
         &self,
         area: &Area<DB>,
-        get: fn(&crate::metrics::BlockRow) -> Option<f64>,
+        get: fn(&crate::run_dir::metrics::BlockRow) -> Option<f64>,
         y_desc: &str,
         top: Option<f64>,
     ) -> Drawn<(), DB> {

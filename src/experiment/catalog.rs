@@ -1,27 +1,27 @@
 //! The paper's experiments (and `noisy-distractor` and the trap runs, beyond it) as named configs (in `configs/`, embedded so the binary runs
 //! them from anywhere): `cumulearn reproduce <name>`.
 
-use crate::config::{parse_override, Config};
 use crate::error::{ConfigError, Result};
+use crate::experiment::config::{parse_override, Config};
 use std::path::PathBuf;
 
 /// (name, config text).
 pub const EXPERIMENTS: [(&str, &str); 15] = [
-    ("fig3", include_str!("../configs/fig3.toml")),
-    ("fig6", include_str!("../configs/fig6.toml")),
-    ("shoulder-at-mouth", include_str!("../configs/shoulder-at-mouth.toml")),
-    ("td-previous", include_str!("../configs/td-previous.toml")),
-    ("td-previous-at-mouth", include_str!("../configs/td-previous-at-mouth.toml")),
-    ("sens-geometry", include_str!("../configs/sens-geometry.toml")),
-    ("sens-eat-radius", include_str!("../configs/sens-eat-radius.toml")),
-    ("sens-hand", include_str!("../configs/sens-hand.toml")),
-    ("sens-fovea", include_str!("../configs/sens-fovea.toml")),
-    ("sens-test-noise", include_str!("../configs/sens-test-noise.toml")),
-    ("noisy-distractor", include_str!("../configs/noisy-distractor.toml")),
-    ("trap-flicker", include_str!("../configs/trap-flicker.toml")),
-    ("trap-salience", include_str!("../configs/trap-salience.toml")),
-    ("trap-horizon", include_str!("../configs/trap-horizon.toml")),
-    ("sub-tasks-re", include_str!("../configs/sub-tasks-re.toml")),
+    ("fig3", include_str!("../../configs/fig3.toml")),
+    ("fig6", include_str!("../../configs/fig6.toml")),
+    ("shoulder-at-mouth", include_str!("../../configs/shoulder-at-mouth.toml")),
+    ("td-previous", include_str!("../../configs/td-previous.toml")),
+    ("td-previous-at-mouth", include_str!("../../configs/td-previous-at-mouth.toml")),
+    ("sens-geometry", include_str!("../../configs/sens-geometry.toml")),
+    ("sens-eat-radius", include_str!("../../configs/sens-eat-radius.toml")),
+    ("sens-hand", include_str!("../../configs/sens-hand.toml")),
+    ("sens-fovea", include_str!("../../configs/sens-fovea.toml")),
+    ("sens-test-noise", include_str!("../../configs/sens-test-noise.toml")),
+    ("noisy-distractor", include_str!("../../configs/noisy-distractor.toml")),
+    ("trap-flicker", include_str!("../../configs/trap-flicker.toml")),
+    ("trap-salience", include_str!("../../configs/trap-salience.toml")),
+    ("trap-horizon", include_str!("../../configs/trap-horizon.toml")),
+    ("sub-tasks-re", include_str!("../../configs/sub-tasks-re.toml")),
 ];
 
 /// The experiments' names, in the order of `EXPERIMENTS`.
@@ -56,7 +56,7 @@ mod tests {
     fn every_experiment_loads() {
         for (name, text) in EXPERIMENTS {
             let c = Config::layered(Some((text, name)), &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
-            crate::batch::Batch::from_config(&c).unwrap_or_else(|e| panic!("{name}: {e}"));
+            crate::experiment::batch::Batch::from_config(&c).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
     }
 }

@@ -78,7 +78,7 @@ fn draw_all(area: &Area, shapes: impl IntoIterator<Item = Shape>) -> Drawn {
 
 /// Every moment as a GIF frame; a trial's last moment is held as in the SVG.
 pub fn write_gif(film: &Film, path: &Path) -> Result<()> {
-    crate::font::register();
+    crate::commands::font::register();
     let delay = (STEP_SECONDS * 1000.0) as u32;
     let root = BitMapBackend::gif(path, film.size(), delay).map_err(|e| failed(path, &e))?.into_drawing_area();
     let background = film.background();
@@ -101,7 +101,7 @@ pub fn write_frame(film: &Film, step: usize, path: &Path) -> Result<()> {
     if step > longest {
         return Err(Error::Render(format!("--step {step}: the trial has {longest} steps (0 is its start)")));
     }
-    crate::font::register();
+    crate::commands::font::register();
     let root = BitMapBackend::new(path, film.size()).into_drawing_area();
     draw_all(&root, film.background())
         .and_then(|()| draw_all(&root, film.moment(Moment { trial: 0, step, last: step == longest })))
@@ -129,7 +129,7 @@ pub fn write_sheet(film: &Film, path: &Path) -> Result<()> {
     let rows = |frames: usize| frames.div_ceil(SHEET_COLUMNS) as f32;
     let height = TOP + blocks.iter().map(|b| ROW_TITLE + rows(b.3.frames.len()) * ch).sum::<f32>() + GAP;
     let width = GAP + SHEET_COLUMNS as f32 * cw;
-    crate::font::register();
+    crate::commands::font::register();
     let root = BitMapBackend::new(path, (width.ceil() as u32, height.ceil() as u32)).into_drawing_area();
     let mut shapes =
         vec![Shape::Rect { x: 0.0, y: 0.0, w: width, h: height, fill: Some((255, 255, 255)), stroke: None }];

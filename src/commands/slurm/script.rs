@@ -3,7 +3,7 @@
 //! per array task and requeues itself when stopped by its time limit; `merge.sbatch` joins the
 //! shards into DIR and draws the figures.
 
-use crate::signals::EXIT_STOPPED;
+use crate::commands::signals::EXIT_STOPPED;
 use std::path::Path;
 
 /// What the scripts are made from.

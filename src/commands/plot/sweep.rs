@@ -4,8 +4,8 @@
 
 use super::draw::*;
 use super::{short_name, Group};
-use crate::config::Condition;
-use crate::metrics::{final_value, mean};
+use crate::experiment::config::Condition;
+use crate::run_dir::metrics::{final_value, mean};
 use crate::stats::spearman;
 use plotters::prelude::*;
 

@@ -2,12 +2,12 @@
 //! before the run directory is touched), so that a batch too large for the machine is refused
 //! with the largest one that fits rather than aborting in an allocation hours in.
 
-use crate::batch::{Batch, World};
-use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::metrics::BlockRow;
+use crate::experiment::batch::{Batch, World};
+use crate::experiment::config::Config;
+use crate::experiment::shard::Shard;
 use crate::records::{BlockMetrics, Params, WorldState};
-use crate::shard::Shard;
+use crate::run_dir::metrics::BlockRow;
 
 /// Host bytes one world of `config`'s batch takes while it trains: its world record and
 /// parameters, its state and weights in the backend, in the checkpoint kept between saves and
@@ -18,7 +18,7 @@ pub fn per_world(config: &Config, resume: bool) -> u64 {
 }
 
 /// `per_world` from a batch's grids and protocol.
-pub fn per_world_of(grids: &crate::records::Grids, run: &crate::config::RunConfig, resume: bool) -> u64 {
+pub fn per_world_of(grids: &crate::records::Grids, run: &crate::experiment::config::RunConfig, resume: bool) -> u64 {
     let weights = grids.weights_per_world() as u64 * 4;
     let state = std::mem::size_of::<WorldState>() as u64;
     let copies = if resume { 4 } else { 3 };

@@ -1,10 +1,10 @@
 //! A batch: the worlds of one run, each with its own condition, seed and parameters.
 //! A sweep is a batch whose worlds differ in more than condition and seed.
 
-use crate::config::{validate_params, Condition, Config, RunConfig};
 use crate::error::{Error, Result};
+use crate::experiment::config::{validate_params, Condition, Config, RunConfig};
+use crate::experiment::shard::Shard;
 use crate::records::{Grids, Params};
-use crate::shard::Shard;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
@@ -23,16 +23,16 @@ pub struct Batch {
     /// Sweep keys, in column order.
     pub axes: Vec<String>,
     /// The sweep's successive halving (`[sweep.halving]`), if any.
-    pub halving: Option<crate::sweep::Halving>,
+    pub halving: Option<crate::experiment::sweep::Halving>,
 }
 
 impl Batch {
-    /// conditions × sweep points (crate::sweep) × seeds, in that nesting order.
+    /// conditions × sweep points (crate::experiment::sweep) × seeds, in that nesting order.
     pub fn from_config(c: &Config) -> Result<Batch> {
         Batch::shard(c, Shard::WHOLE)
     }
 
-    /// The worlds of one shard of the config's batch (crate::shard), numbered as in the whole.
+    /// The worlds of one shard of the config's batch (crate::experiment::shard), numbered as in the whole.
     pub fn shard(c: &Config, shard: Shard) -> Result<Batch> {
         let halving = c.sweep.halving().cloned();
         if halving.is_some() && !shard.is_whole() {
@@ -44,7 +44,7 @@ impl Batch {
         for values in c.sweep.points(&base)? {
             let mut q = base;
             for (key, &v) in axes.iter().zip(&values) {
-                q.set(key, v).expect("crate::sweep checked the value");
+                q.set(key, v).expect("crate::experiment::sweep checked the value");
             }
             validate_params(&q)?;
             points.push(q);
@@ -74,7 +74,7 @@ impl Batch {
     }
 
     /// How many worlds the config's whole batch has, counted without building it (a batch too
-    /// large for memory is refused by this count, crate::memory).
+    /// large for memory is refused by this count, crate::experiment::memory).
     pub fn count(c: &Config) -> u64 {
         c.run.conditions.len() as u64 * c.sweep.count() * c.run.seeds as u64
     }

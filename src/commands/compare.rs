@@ -10,8 +10,8 @@
 //! the seeds where they differ. Groups of different seeds are independent samples: Fisher's
 //! exact test on the 2 × 2 table.
 
-use crate::config::Condition;
 pub use crate::error::CompareError;
+use crate::experiment::config::Condition;
 use crate::run_dir::{Summary, WorldSummary};
 use crate::stats::{clopper_pearson, fisher_exact, sign_test};
 use std::collections::BTreeMap;

@@ -6,7 +6,7 @@
 //! side by side that play in step.
 
 use super::{Frame, Noise, Trace};
-use crate::config::Condition;
+use crate::experiment::config::Condition;
 use crate::records::WorldParams;
 
 pub type Rgb = (u8, u8, u8);
@@ -32,7 +32,7 @@ pub enum Shape {
     Text { at: (f32, f32), text: String, size: f32, colour: Rgb, anchor: Anchor },
 }
 
-// Food red and distractor blue as in the behaviour figures (src/plot.rs), touch green.
+// Food red and distractor blue as in the behaviour figures (src/commands/plot/), touch green.
 pub const FOOD: Rgb = (213, 94, 0);
 pub const DISTRACTOR: Rgb = (86, 150, 233);
 pub const TOUCH: Rgb = (0, 158, 115);
@@ -400,7 +400,7 @@ mod tests {
 
     #[test]
     fn view_maps_the_table_inside_the_picture() {
-        let w = crate::config::Config::paper().world;
+        let w = crate::experiment::config::Config::paper().world;
         let v = View { origin: (0.0, 0.0), scale: SCALE };
         let (width, height) = View::size(SCALE);
         for p in [[w.table_x_min, w.table_y_min], [w.table_x_max, w.table_y_max], [w.mouth_x, w.mouth_y], [9.5, 0.0]] {

@@ -1,10 +1,10 @@
 //! The drawing primitives the figures share: colours, axes, legends, the `Figure` trait and
-//! its SVG + PNG writer (with the embedded font of `crate::font`).
+//! its SVG + PNG writer (with the embedded font of `crate::commands::font`).
 
 use super::{Group, Spread, SIZE};
-use crate::config::Condition;
 use crate::error::{Error, Result};
-use crate::metrics::BlockRow;
+use crate::experiment::config::Condition;
+use crate::run_dir::metrics::BlockRow;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -59,7 +59,7 @@ pub(super) trait Figure {
 
 /// Writes `<name>.svg` and `<name>.png` into `dir`.
 pub(super) fn save(fig: &impl Figure, dir: &Path, name: &str) -> Result<[PathBuf; 2]> {
-    crate::font::register();
+    crate::commands::font::register();
     let (svg, png) = (dir.join(format!("{name}.svg")), dir.join(format!("{name}.png")));
     let failed =
         |path: &Path, e: &dyn std::fmt::Display| Error::Plot { path: path.to_path_buf(), message: e.to_string() };

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The paper's experiment, embedded so `cumulearn train` needs no file.
-pub const PAPER_TOML: &str = include_str!("../configs/paper.toml");
+pub const PAPER_TOML: &str = include_str!("../../configs/paper.toml");
 
 /// A composition of the reinforcement signal: the paper's three (§2.2), and `progress`, which
 /// pays each sensor's learning progress instead of its prediction error (docs/model.md).
@@ -74,7 +74,7 @@ pub struct RunConfig {
     pub test_trials: u32,
 }
 
-pub use crate::sweep::SweepConfig;
+pub use crate::experiment::sweep::SweepConfig;
 
 /// A whole, resolved config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -250,7 +250,8 @@ impl Config {
         }
         if let Some(toml::Value::Table(axes)) = tree.get("sweep").and_then(|s| s.get("axes")) {
             // A distribution is a table too (`{ uniform = [1.0, 5.0] }`): only other tables are dotted names.
-            let dist = |t: &toml::Table| t.keys().all(|k| crate::sweep::DISTRIBUTIONS.contains(&k.as_str()));
+            let dist =
+                |t: &toml::Table| t.keys().all(|k| crate::experiment::sweep::DISTRIBUTIONS.contains(&k.as_str()));
             if let Some((k, toml::Value::Table(inner))) =
                 axes.iter().find(|(_, v)| v.as_table().is_some_and(|t| !dist(t)))
             {
@@ -271,7 +272,7 @@ impl Config {
     }
 
     /// The config with a sampled sweep's points written out (`method = "list"`,
-    /// crate::sweep): what a run records, so `--config` on its config.toml reruns them exactly.
+    /// crate::experiment::sweep): what a run records, so `--config` on its config.toml reruns them exactly.
     pub fn resolved(&self) -> Result<Config> {
         let sweep = self.sweep.resolved(&self.params(0, 0))?;
         Ok(Config { sweep, ..self.clone() })

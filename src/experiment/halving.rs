@@ -1,4 +1,4 @@
-//! Successive halving inside one batch (`[sweep.halving]`, `crate::sweep::Halving`): at each
+//! Successive halving inside one batch (`[sweep.halving]`, `crate::experiment::sweep::Halving`): at each
 //! rung the groups (condition x sweep point) still training are ranked by the halving's metric
 //! over their seeds' performance so far (`report::ranking`, the leaderboard's order), and the
 //! worlds of all but the best `keep` stop: the backend is rebuilt over the rest (`Backend::load`
@@ -9,10 +9,10 @@
 //! One batch, not shards: a rung ranks every point, so `--shard` (and `slurm submit`) refuse
 //! a halving sweep (`Batch::shard`).
 
-use crate::batch::Batch;
+use crate::experiment::batch::Batch;
+use crate::experiment::sweep::Halving;
 use crate::run_dir::summary::{groups, summarize};
 use crate::run_dir::Checkpoint;
-use crate::sweep::Halving;
 
 /// What a rung decides.
 #[derive(Clone, Debug, PartialEq, Eq, Default)]
@@ -32,10 +32,10 @@ pub fn rung(h: &Halving, batch: &Batch, at: &Checkpoint) -> Rung {
     s.per_world = running.iter().map(|&i| s.per_world[i].clone()).collect();
     s.conditions = groups(&s.per_world);
     // A group with a diverged seed ranks last, whatever its score: its numbers mean nothing.
-    let mut order = crate::report::ranking(&s, h.metric);
+    let mut order = crate::commands::report::ranking(&s, h.metric);
     order.sort_by_key(|&g| s.conditions[g].seeds_diverged > 0);
     let keep = h.kept(order.len());
-    let key = |c: crate::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {
+    let key = |c: crate::experiment::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {
         (c, axes.values().map(|v| v.to_bits()).collect::<Vec<u64>>())
     };
     let dropped: std::collections::HashSet<_> =
@@ -57,7 +57,7 @@ pub fn stopping(h: &Halving, batch: &Batch, at: &Checkpoint) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
 
     #[test]
     fn a_rung_stops_the_worlds_of_the_groups_ranked_last() {
@@ -91,7 +91,7 @@ mod tests {
         assert_eq!(stopping(&h, &batch, &next), vec![6, 7]);
         // By trials to 50%: point 1 reaches it (at 1,000), the others never; ties go by
         // final performance: 3 (45), then 0 (30), then 2 (10).
-        let t50 = Halving { metric: crate::metrics::Metric::T50, ..h.clone() };
+        let t50 = Halving { metric: crate::run_dir::metrics::Metric::T50, ..h.clone() };
         let one = Halving { keep: 0.25, ..t50 };
         assert_eq!(stopping(&one, &batch, &at), vec![0, 1, 4, 5, 6, 7]);
         assert_eq!(h.kept(4), 2);

@@ -6,8 +6,8 @@
 //! original runs, not a merged one.
 
 use crate::backend::BackendId;
-use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::experiment::config::Config;
 use crate::run_dir::files::{self, CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SHARD, SUMMARY};
 use crate::run_dir::summary::{common_reach, groups};
 use crate::run_dir::{Curves, CurvesFormat, CurvesWriter, Row, Summary};
@@ -31,7 +31,7 @@ fn protocol(c: &Config) -> String {
         let _ = p.set(&key, 0.0);
     }
     // How the points were chosen may differ too (a grid run merged with a sampled one).
-    c.sweep = crate::sweep::SweepConfig {
+    c.sweep = crate::experiment::sweep::SweepConfig {
         axes: c.sweep.keys().into_iter().map(|k| (k, Vec::new().into())).collect(),
         ..Default::default()
     };
@@ -248,7 +248,7 @@ fn merge_shards(
     command: Option<&str>,
     format: Option<CurvesFormat>,
 ) -> Result<Summary> {
-    use crate::shard::Shard;
+    use crate::experiment::shard::Shard;
     let text = |dir: &Path| {
         let path = dir.join(CONFIG);
         std::fs::read_to_string(&path).map_err(|source| Error::Read { path, source })
@@ -322,7 +322,7 @@ fn merge_shards(
     rows.sort_by_key(|r| (r.trial, r.world));
     let mut per_world: Vec<_> = inputs.iter().flat_map(|(i, _)| i.summary.per_world.iter().cloned()).collect();
     per_world.sort_by_key(|w| w.world);
-    let expected = crate::batch::Batch::count(&inputs[0].1);
+    let expected = crate::experiment::batch::Batch::count(&inputs[0].1);
     if per_world.len() as u64 != expected {
         return Err(merge_error(format!(
             "the shards hold {} worlds, their config's batch {expected}",

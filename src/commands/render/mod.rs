@@ -12,9 +12,9 @@ pub mod bitmap;
 pub mod scene;
 pub mod svg;
 
-use crate::batch::Batch;
-use crate::config::{Condition, Config};
 use crate::error::{Error, Result};
+use crate::experiment::batch::Batch;
+use crate::experiment::config::{Condition, Config};
 use crate::model::geometry::hand_position;
 use crate::model::reinforcement::{learning_progress, signal, Reinforcement};
 use crate::model::step::{self, Nets, PrevWindows};

@@ -102,7 +102,7 @@ pub struct SweepConfig {
     pub halving: Option<Halving>,
 }
 
-/// Successive halving (`[sweep.halving]`, `crate::halving`): at each rung the groups
+/// Successive halving (`[sweep.halving]`, `crate::experiment::halving`): at each rung the groups
 /// (condition x point) still training are ranked by `metric` over their seeds' curves so far,
 /// and only the best `keep` of them (at least one) train on; the others' worlds stop there,
 /// their curves ending at the rung.
@@ -121,15 +121,15 @@ pub struct Halving {
     /// performance at the rung), `auc` (of the mean performance over all blocks so far) or
     /// `t50` (the median trials to 50%, fewer first).
     #[serde(default = "final_metric")]
-    pub metric: crate::metrics::Metric,
+    pub metric: crate::run_dir::metrics::Metric,
 }
 
 fn half() -> f64 {
     0.5
 }
 
-fn final_metric() -> crate::metrics::Metric {
-    crate::metrics::Metric::Final
+fn final_metric() -> crate::run_dir::metrics::Metric {
+    crate::run_dir::metrics::Metric::Final
 }
 
 impl Halving {
@@ -494,7 +494,7 @@ pub fn sobol(i: u32, dim: usize) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crate::experiment::config::Config;
 
     fn sweep(text: &str) -> Result<SweepConfig> {
         let c = Config::layered(Some((text, "test")), &[])?;

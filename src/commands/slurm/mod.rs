@@ -1,20 +1,20 @@
 //! `cumulearn slurm submit|status`: a batch on a Slurm cluster as a job array of shards
-//! (crate::shard), merged into one run when all have finished, on Slurm itself (`sbatch`,
+//! (crate::experiment::shard), merged into one run when all have finished, on Slurm itself (`sbatch`,
 //! `squeue`, `scontrol`) with no scheduler of our own. docs/cluster.md is the user's guide.
 //!
 //! DIR/slurm/ holds `config.toml` (the resolved config every shard runs), `array.sbatch` and
-//! `merge.sbatch` (crate::slurm::script), `jobs.toml` (the shard count and the job ids, read
+//! `merge.sbatch` (crate::commands::slurm::script), `jobs.toml` (the shard count and the job ids, read
 //! by `status`) and the jobs' logs; the shards run in DIR/shards/K/; the merged run lands in
 //! DIR.
 
 pub mod script;
 
 use crate::backend::BackendKind;
-use crate::batch::Batch;
-use crate::config::Config;
 use crate::error::{ConfigError, Error, Result};
+use crate::experiment::batch::Batch;
+use crate::experiment::config::Config;
+use crate::experiment::shard::Shard;
 use crate::run_dir::files as output;
-use crate::shard::Shard;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

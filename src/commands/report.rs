@@ -123,7 +123,7 @@ pub fn outcome_table(s: &Summary) -> String {
     out
 }
 
-pub use crate::metrics::Metric;
+pub use crate::run_dir::metrics::Metric;
 
 /// A group's members in `s`.
 fn members<'a>(s: &'a Summary, g: &GroupSummary) -> Vec<&'a WorldSummary> {
@@ -141,7 +141,7 @@ fn score_of(members: &[&WorldSummary], g: &GroupSummary, by: Metric) -> Option<f
         Metric::Final => Some(g.final_perf.mean),
         Metric::Auc => {
             let a: Option<Vec<f64>> = members.iter().map(|w| w.auc).collect();
-            a.filter(|a| !a.is_empty()).map(|a| crate::metrics::mean(&a))
+            a.filter(|a| !a.is_empty()).map(|a| crate::run_dir::metrics::mean(&a))
         }
         Metric::T50 => {
             let mut t: Vec<f64> = members.iter().map(|w| w.trials_to_50.map_or(f64::INFINITY, f64::from)).collect();
@@ -158,7 +158,7 @@ fn score_of(members: &[&WorldSummary], g: &GroupSummary, by: Metric) -> Option<f
 /// that trained longest come first, each rung's by `by`.
 pub fn ranking(s: &Summary, by: Metric) -> Vec<usize> {
     // Each group's members found in one pass, each score computed once: linear in the worlds.
-    let of = |c: crate::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {
+    let of = |c: crate::experiment::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {
         (c, axes.values().map(|v| v.to_bits()).collect::<Vec<u64>>())
     };
     let members: std::collections::HashMap<_, _> = crate::run_dir::summary::group_members(&s.per_world)

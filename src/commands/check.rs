@@ -8,14 +8,14 @@
 use crate::backend::cpu::CpuBackend;
 use crate::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
 use crate::backend::Backend;
-use crate::batch::Batch;
-use crate::bench::bench_batch;
-use crate::config::{Condition, Config};
-use crate::metrics::BlockRow;
+use crate::commands::bench::bench_batch;
+use crate::experiment::batch::Batch;
+use crate::experiment::config::{Condition, Config};
 use crate::model::agent::N_PRED;
 use crate::model::step;
 use crate::records::Grids;
 use crate::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState};
+use crate::run_dir::metrics::BlockRow;
 use crate::Result;
 
 /// Weights: |a - b| <= RTOL max(|a|, |b|) + ATOL S, S the largest |w| of the same network in

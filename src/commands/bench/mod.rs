@@ -4,9 +4,9 @@
 
 use crate::backend::gpu::GpuKernel;
 use crate::backend::BackendKind;
-use crate::batch::Batch;
-use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::experiment::batch::Batch;
+use crate::experiment::config::Config;
 use crate::run_dir::files;
 use std::path::PathBuf;
 
