@@ -12,7 +12,7 @@
 
 use cumulearn::experiment::config::Condition;
 use cumulearn::run_dir::parquet::{self, Converted};
-use cumulearn::run_dir::{files, Curves, CurvesWriter, Row};
+use cumulearn::run_dir::{Curves, CurvesWriter, Row, RunDir};
 use std::path::Path;
 use std::time::Instant;
 
@@ -26,7 +26,7 @@ fn main() {
     let results = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
     let mut pool = Vec::new();
     for name in SOURCES {
-        let c = Curves::read(&files::curves_in(&results.join(name))).expect("a committed run's curves");
+        let c = Curves::read(&RunDir::read(&results.join(name)).curves()).expect("a committed run's curves");
         pool.extend(c.worlds.iter().flat_map(|w| w.rows.iter().copied()));
     }
     // xorshift64: the same file on every machine.

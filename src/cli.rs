@@ -5,7 +5,7 @@ use crate::backend::BackendKind;
 use crate::commands::train::{SnapshotPlan, TrainOptions};
 use crate::experiment::config::Condition;
 use crate::experiment::shard::Shard;
-use crate::run_dir::files::command_line;
+use crate::run_dir::dir::command_line;
 use crate::run_dir::CurvesFormat;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;

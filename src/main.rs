@@ -7,7 +7,7 @@ use cumulearn::commands::train::{resume, train, Outcome};
 use cumulearn::commands::{merge, plot, report};
 use cumulearn::experiment::catalog;
 use cumulearn::experiment::config::Config;
-use cumulearn::run_dir::files::{command_line, default_run_dir};
+use cumulearn::run_dir::dir::{command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
 use std::path::{Path, PathBuf};
 

@@ -8,8 +8,9 @@
 use crate::backend::BackendId;
 use crate::error::{Error, Result};
 use crate::experiment::config::Config;
-use crate::run_dir::files::{self, CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SHARD, SUMMARY};
+use crate::run_dir::dir::{CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SHARD, SUMMARY};
 use crate::run_dir::summary::{common_reach, groups};
+use crate::run_dir::RunDir;
 use crate::run_dir::{Curves, CurvesFormat, CurvesWriter, Row, Summary};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -46,11 +47,12 @@ struct Input {
 }
 
 fn read_input(dir: &Path) -> Result<(Input, Config)> {
+    let run = RunDir::read(dir);
     let summary = Summary::load(dir)?;
-    let config = files::read_config(dir)?.ok_or_else(|| {
+    let config = Config::of_run(&run)?.ok_or_else(|| {
         merge_error(format!("{} has no config.toml (a merged directory? merge the runs it came from)", dir.display()))
     })?;
-    let curves = Curves::read(&files::curves_in(dir))?;
+    let curves = Curves::read(&run.curves())?;
     Ok((Input { dir: dir.to_path_buf(), summary, curves }, config))
 }
 
@@ -159,11 +161,10 @@ pub fn merge_with(
         }
     }
 
-    files::prepare_dir(out, force)?;
-    let _lock = files::lock_dir(out)?;
-    files::remove_outputs(out)?;
+    let run = RunDir::create(out, force)?;
+    run.clear()?;
     if let Some(line) = command {
-        files::record_command(out, line, false)?;
+        run.record_command(line, false)?;
     }
     let mut writer =
         CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes, inputs.iter().all(|i| i.curves.trap))?;
@@ -341,14 +342,13 @@ fn merge_shards(
         per_world,
     };
 
-    files::prepare_dir(out, force)?;
-    let _lock = files::lock_dir(out)?;
-    files::remove_outputs(out)?;
+    let run = RunDir::create(out, force)?;
+    run.clear()?;
     if let Some(line) = command {
-        files::record_command(out, line, false)?;
+        run.record_command(line, false)?;
     }
     // One config made every shard: the merged run has it, like the batch run at once.
-    files::write_file(&out.join(CONFIG), config_text.as_bytes())?;
+    run.write_config(&config_text)?;
     let mut curves =
         CurvesWriter::create(&out.join(CURVES), &inputs[0].0.curves.axes, inputs.iter().all(|(i, _)| i.curves.trap))?;
     curves.write_rows(&rows)?;

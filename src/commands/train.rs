@@ -10,10 +10,11 @@ use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
 use crate::records::{BlockSpec, Field};
-use crate::run_dir::files::{self, CHECKPOINT, CURVES, SUMMARY};
+use crate::run_dir::dir::{self, CHECKPOINT, CURVES, SUMMARY};
 use crate::run_dir::metrics::BlockRow;
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::summary::{summarize, Summary};
+use crate::run_dir::RunDir;
 use crate::run_dir::{Checkpoint, CurvesFormat, CurvesWriter};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -78,7 +79,7 @@ impl TrainOptions {
 
     fn record_command(&self, append: bool) -> Result<()> {
         match &self.command {
-            Some(line) => files::record_command(&self.out, line, append),
+            Some(line) => RunDir::read(&self.out).record_command(line, append),
             None => Ok(()),
         }
     }
@@ -114,18 +115,15 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     }
     crate::experiment::memory::check(config, opts.shard, false)?;
     let batch = Batch::shard(config, opts.shard)?;
-    files::prepare_dir(&opts.out, opts.force)?;
-    let _lock = files::lock_dir(&opts.out)?;
-    // Checked again under the lock: a run may have filled the directory in between.
-    files::prepare_dir(&opts.out, opts.force)?;
+    let run_dir = RunDir::create(&opts.out, opts.force)?;
     // The backend first: a run that cannot start leaves an earlier run's files alone.
     let backend =
         backend::create_with(opts.backend.unwrap_or(BackendKind::Auto), opts.gpu_kernel, batch.grids, batch.params())?;
     // Under --force, nothing of an earlier run may be taken for this one's: its checkpoint,
     // summary and figures go (other files in the directory stay).
-    files::remove_outputs(&opts.out)?;
+    run_dir.clear()?;
     opts.record_command(false)?;
-    files::write_config(&opts.out, config)?;
+    run_dir.write_config(&config.to_toml())?;
     if !opts.shard.is_whole() {
         opts.shard.save(&opts.out)?;
     }
@@ -153,15 +151,15 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let dir = &opts.out;
     let path = dir.join(CHECKPOINT);
     // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
-    if !path.exists() && crate::run_dir::files::curves_in(dir).exists() {
+    if !path.exists() && RunDir::read(dir).curves().exists() {
         return Err(RunDirError::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() }.into());
     }
     let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);
     // The memory check reads the run's config.toml: the checkpoint itself is as large as the batch.
-    if let Ok(Some(config)) = files::read_config(dir) {
+    if let Ok(Some(config)) = Config::of_run(&RunDir::read(dir)) {
         crate::experiment::memory::check(&config, shard, true)?;
     }
-    let _lock = if path.exists() { Some(files::lock_dir(dir)?) } else { None };
+    let _run_dir = if path.exists() { Some(RunDir::open(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
     let origin = format!("the config in {}", path.display());
     let sets: Vec<(String, toml::Value)> =
@@ -216,9 +214,9 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     }
     let curves = CurvesWriter::append(&dir.join(CURVES), ckpt.curves_bytes)?;
     // The files change only once the checkpoint, the backend and curves.csv have been accepted.
-    files::remove_file(&dir.join(SUMMARY))?;
+    dir::remove_file(&dir.join(SUMMARY))?;
     opts.record_command(true)?;
-    files::write_config(dir, &config)?;
+    RunDir::read(dir).write_config(&config.to_toml())?;
     ckpt.config = config.to_toml();
     ckpt.save(dir)?;
     // Snapshots taken after the checkpoint are taken again.

@@ -236,6 +236,15 @@ impl Config {
     }
 
     /// `file`: (TOML text, where it came from).
+    /// The config a run directory holds in its config.toml, `None` where it has none (a
+    /// merged run).
+    pub fn of_run(run: &crate::run_dir::RunDir) -> Result<Option<Config>> {
+        match run.config_text()? {
+            Some((text, path)) => Config::layered(Some((&text, &path.display().to_string())), &[]).map(Some),
+            None => Ok(None),
+        }
+    }
+
     pub fn layered(file: Option<(&str, &str)>, sets: &[(String, toml::Value)]) -> Result<Config> {
         let mut tree = parse_toml(PAPER_TOML, "configs/paper.toml")?;
         if let Some((text, origin)) = file {

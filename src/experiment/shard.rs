@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The record of a shard in its run directory.
-pub use crate::run_dir::files::SHARD as FILE;
+pub use crate::run_dir::dir::SHARD as FILE;
 
 /// Part `index` of `count` (0 ≤ index < count).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -93,7 +93,7 @@ impl Shard {
             self.count,
             toml::to_string(self).expect("shard serializes")
         );
-        crate::run_dir::files::write_file(&dir.join(FILE), text.as_bytes())
+        crate::run_dir::atomic::write(&dir.join(FILE), text.as_bytes())
     }
 
     /// Reads `dir/shard.toml`; `None` where the run is not a shard.

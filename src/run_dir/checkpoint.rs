@@ -16,7 +16,7 @@
 //! version wrote. Written to a temporary file and renamed, so a crash while writing leaves
 //! the previous checkpoint whole.
 
-use super::files::{CHECKPOINT as FILE, CHECKPOINT_TMP as TMP};
+use super::dir::CHECKPOINT as FILE;
 use crate::backend::gpu::GpuKernel;
 use crate::backend::BackendId;
 use crate::error::{Error, Result, RunDirError};
@@ -270,23 +270,10 @@ impl Checkpoint {
         })
     }
 
-    /// Writes `dir/checkpoint.bin` atomically (temporary file, sync, rename).
+    /// Writes `dir/checkpoint.bin` atomically (`atomic::write_with`: its temporary is
+    /// checkpoint.bin.tmp, `dir::CHECKPOINT_TMP`).
     pub fn save(&self, dir: &Path) -> Result<()> {
-        let path = dir.join(FILE);
-        let tmp = dir.join(TMP);
-        let write = || -> std::io::Result<()> {
-            let mut f = std::io::BufWriter::new(fs::File::create(&tmp)?);
-            self.write_to(&mut f)?;
-            let f = f.into_inner().map_err(|e| e.into_error())?;
-            f.sync_all()?;
-            fs::rename(&tmp, &path)?;
-            // The rename itself reaches the disk with the directory (Unix; elsewhere a
-            // directory cannot be opened as a file).
-            #[cfg(unix)]
-            fs::File::open(dir)?.sync_all()?;
-            Ok(())
-        };
-        write().map_err(|source| Error::Write { path, source })
+        super::atomic::write_with(&dir.join(FILE), |mut w| self.write_to(&mut w)).map(|_| ())
     }
 
     pub fn load(dir: &Path) -> Result<Checkpoint> {

@@ -6,6 +6,7 @@
 //! (`run_dir::parquet`), by `--curves` or by its size (`finish`). The reader takes all three,
 //! and `resume` turns either back into the same curves.csv first.
 
+use super::atomic::{commit, tmp_path};
 use crate::error::{Error, Result, RunDirError};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Condition;
@@ -207,38 +208,8 @@ fn unpack(path: &Path) -> Result<()> {
         }
         commit(&tmp, path)?;
     }
-    super::files::remove_file(&pq)?;
-    super::files::remove_file(&gz)
-}
-
-/// `path` with `.tmp` added: where a file is written before it replaces another.
-fn tmp_path(path: &Path) -> PathBuf {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    PathBuf::from(tmp)
-}
-
-/// Syncs `tmp` and renames it to `to` (so that a crash leaves no part of a file under
-/// `to`); returns its size. On an error `tmp` is removed.
-fn commit(tmp: &Path, to: &Path) -> Result<u64> {
-    let synced = fs::File::open(tmp).and_then(|f| {
-        f.sync_all()?;
-        f.metadata()
-    });
-    // The directory synced after the rename, so that the new name is on disk before the
-    // caller removes the text it replaces.
-    let dir = to.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let size =
-        synced.map(|m| m.len()).map_err(|source| Error::Write { path: tmp.to_path_buf(), source }).and_then(|size| {
-            fs::rename(tmp, to)
-                .and_then(|_| fs::File::open(dir)?.sync_all())
-                .map(|_| size)
-                .map_err(|source| Error::Write { path: to.to_path_buf(), source })
-        });
-    if size.is_err() {
-        let _ = fs::remove_file(tmp);
-    }
-    size
+    super::dir::remove_file(&pq)?;
+    super::dir::remove_file(&gz)
 }
 
 /// Replaces `path` (a curves.csv) by `curves.csv.gz`, streamed at gzip's default level,
@@ -703,10 +674,10 @@ mod gz_tests {
         let text = format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 12.0), row(1, "extrinsic", 1, 500, 0.0));
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("curves.csv.gz"), gzip(&text)).unwrap();
-        assert_eq!(crate::run_dir::files::curves_in(dir.path()), dir.path().join("curves.csv.gz"));
+        assert_eq!(crate::run_dir::dir::curves_in(dir.path()), dir.path().join("curves.csv.gz"));
         let gz = Curves::read(&dir.path().join("curves.csv.gz")).unwrap();
         std::fs::write(dir.path().join("curves.csv"), &text).unwrap();
-        assert_eq!(crate::run_dir::files::curves_in(dir.path()), dir.path().join("curves.csv"));
+        assert_eq!(crate::run_dir::dir::curves_in(dir.path()), dir.path().join("curves.csv"));
         assert_eq!(gz, Curves::read(&dir.path().join("curves.csv")).unwrap());
     }
 

@@ -1,15 +1,17 @@
 //! A run directory and every file it holds, each named, written and read here and nowhere
-//! else: `files` (the names, the lock, COMMAND, config.toml, atomic writes), `columns` (the
+//! else: `dir` (`RunDir`: the names, the lock, COMMAND, config.toml), `atomic` (the one
+//! whole-file write), `columns` (the
 //! curves' layout, shared by their two forms), `curves`
 //! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `summary`
 //! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
 //! (snapshots.bin). The commands that
 //! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
 
+pub mod atomic;
 pub mod checkpoint;
 pub mod columns;
 pub mod curves;
-pub mod files;
+pub mod dir;
 pub mod metrics;
 pub mod parquet;
 pub mod snapshots;
@@ -17,4 +19,5 @@ pub mod summary;
 
 pub use checkpoint::{Checkpoint, SavedWorld};
 pub use curves::{Curves, CurvesFormat, CurvesWriter, Row, WorldCurve};
+pub use dir::RunDir;
 pub use summary::{GroupSummary, Summary, WorldSummary};

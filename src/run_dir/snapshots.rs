@@ -12,7 +12,7 @@
 //! Rewritten whole (a temporary file, then a rename) at each snapshot: a crash keeps the last.
 
 use super::checkpoint::{fnv1a, SavedWorld};
-use super::files::{self, SNAPSHOTS as FILE};
+use super::dir::SNAPSHOTS as FILE;
 use crate::error::{Error, Result, RunDirError};
 use crate::experiment::batch::Batch;
 use crate::records::WorldState;
@@ -138,7 +138,7 @@ impl Snapshots {
 
     /// Writes `dir/snapshots.bin` atomically.
     pub fn save(&self, dir: &Path) -> Result<()> {
-        files::write_file(&dir.join(FILE), &self.to_bytes())
+        super::atomic::write(&dir.join(FILE), &self.to_bytes())
     }
 
     /// Reads `dir/snapshots.bin`, refusing a run without one with the flag that makes it.

@@ -4,7 +4,7 @@
 //! `report` and `merge`.
 
 use super::checkpoint::Checkpoint;
-use super::files::{self, SUMMARY};
+use super::dir::{self, SUMMARY};
 use crate::backend::BackendId;
 use crate::error::{ConfigError, Error, Result, RunDirError};
 use crate::experiment::batch::Batch;
@@ -170,7 +170,7 @@ impl Summary {
     /// Reads `dir`'s summary.json; a run without one but with curves is unfinished.
     pub fn load(dir: &Path) -> Result<Summary> {
         let path = dir.join(SUMMARY);
-        if !path.exists() && crate::run_dir::files::curves_in(dir).exists() {
+        if !path.exists() && crate::run_dir::dir::curves_in(dir).exists() {
             return Err(RunDirError::Unfinished { dir: dir.to_path_buf() }.into());
         }
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
@@ -188,7 +188,7 @@ impl Summary {
     /// Fills each world's trap measures (and, with `peaks`, its peak) from `dir`'s curves,
     /// where it has them; the groups are recounted. A run without curves is left as it is.
     pub fn fill_from_curves(&mut self, dir: &Path, peaks: bool) -> Result<()> {
-        let curves_path = files::curves_in(dir);
+        let curves_path = dir::curves_in(dir);
         if !curves_path.exists() {
             return Ok(());
         }
@@ -212,7 +212,7 @@ impl Summary {
     /// Writes `dir`'s summary.json.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let json = serde_json::to_string_pretty(self).expect("summary serializes");
-        files::write_file(&dir.join(SUMMARY), json.as_bytes())
+        super::atomic::write(&dir.join(SUMMARY), json.as_bytes())
     }
 }
 

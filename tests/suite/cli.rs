@@ -349,7 +349,7 @@ fn a_run_directory_has_one_writer_and_says_when_it_is_unfinished() {
     };
     let drawn = drawings(&out);
     assert!(drawn.iter().any(|n| n.starts_with("trial_")), "{drawn:?}");
-    assert!(drawn.iter().all(|n| cumulearn::run_dir::files::is_figure(n)), "{drawn:?}");
+    assert!(drawn.iter().all(|n| cumulearn::run_dir::dir::is_figure(n)), "{drawn:?}");
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
     let o = train(&out, "--trials 1000 --seeds 1 --set run.test_every=500 --force --until 500");
     assert!(o.status.success(), "{}", stderr(&o));

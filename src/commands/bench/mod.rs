@@ -7,7 +7,7 @@ use crate::backend::BackendKind;
 use crate::error::{Error, Result};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
-use crate::run_dir::files;
+use crate::run_dir::dir;
 use std::path::PathBuf;
 
 pub mod compare;
@@ -56,7 +56,7 @@ pub struct BenchOptions {
 pub fn run(args: &BenchOptions, mut report: impl FnMut(String)) -> Result<()> {
     let mut csv_out = match &args.out {
         Some(path) => {
-            files::check_new_file(path, args.force)?;
+            dir::check_new_file(path, args.force)?;
             let write_err = |e: std::io::Error| Error::Write { path: path.clone(), source: e };
             if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
                 std::fs::create_dir_all(parent).map_err(write_err)?;

@@ -2,12 +2,12 @@
 //! written as SVG and PNG. A file still being written is fine: an unfinished last row is
 //! dropped and each group is cut to the blocks all its seeds have. A finished run with its
 //! checkpoint also gets one rendered test trial per condition (replayed by `render`). Every
-//! file is named by its `run_dir::files::Figure`.
+//! file is named by its `run_dir::dir::Figure`.
 
 use crate::commands::render::{self, Noise, TrialChoice};
 use crate::error::{Error, Result};
 use crate::experiment::config::Condition;
-use crate::run_dir::files::{Figure, CHECKPOINT, SUMMARY};
+use crate::run_dir::dir::{Figure, CHECKPOINT, SUMMARY};
 use crate::run_dir::metrics::{mean, BlockRow};
 use crate::run_dir::{Curves, WorldCurve};
 
@@ -55,7 +55,7 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
 /// its per-axis figures and the figures of a few points, not thousands of files.
 pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>> {
     let smooth = opts.smooth;
-    let curves = Curves::read(&crate::run_dir::files::curves_in(run_dir))?;
+    let curves = Curves::read(&crate::run_dir::dir::curves_in(run_dir))?;
     let groups = groups(&curves);
     let points = chosen_points(&curves.axes, &groups, opts)?;
     std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;

@@ -22,7 +22,7 @@ use crate::model::world;
 use crate::records::{
     BlockMetrics, BlockSpec, Grids, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT, PHASE_TEST,
 };
-use crate::run_dir::files::{self, CHECKPOINT};
+use crate::run_dir::dir::{self, CHECKPOINT};
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::Checkpoint;
 use std::path::{Path, PathBuf};
@@ -391,5 +391,5 @@ fn check_out(out: &Path, opts: &RenderOptions) -> Result<()> {
     if opts.step.is_some() && format != Format::Png {
         return Err(Error::Render(format!("--step draws one PNG; --out {} is not a .png", out.display())));
     }
-    files::check_new_file(out, opts.force)
+    dir::check_new_file(out, opts.force)
 }

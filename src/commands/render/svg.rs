@@ -119,5 +119,5 @@ pub fn document(film: &Film) -> String {
 }
 
 pub fn write(film: &Film, path: &Path) -> Result<()> {
-    crate::run_dir::files::write_file(path, document(film).as_bytes())
+    crate::run_dir::atomic::write(path, document(film).as_bytes())
 }

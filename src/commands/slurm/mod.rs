@@ -14,7 +14,8 @@ use crate::error::{ConfigError, Error, Result};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
-use crate::run_dir::files as output;
+use crate::run_dir::dir as output;
+use crate::run_dir::{atomic, RunDir};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -39,7 +40,7 @@ pub struct Jobs {
 impl Jobs {
     fn save(&self, dir: &Path) -> Result<()> {
         let text = toml::to_string(self).expect("jobs serialize");
-        output::write_file(&dir.join("slurm").join(JOBS), text.as_bytes())
+        atomic::write(&dir.join("slurm").join(JOBS), text.as_bytes())
     }
 
     fn load(dir: &Path) -> Result<Jobs> {
@@ -238,11 +239,11 @@ impl Plan<'_> {
             warn: args.warn,
         };
         let slurm = dir.join("slurm");
-        output::write_file(&slurm.join(output::CONFIG), config.to_toml().as_bytes())?;
+        atomic::write(&slurm.join(output::CONFIG), config.to_toml().as_bytes())?;
         let array = slurm.join("array.sbatch");
         let merge = slurm.join("merge.sbatch");
-        output::write_file(&array, scripts.array().as_bytes())?;
-        output::write_file(&merge, scripts.merge().as_bytes())?;
+        atomic::write(&array, scripts.array().as_bytes())?;
+        atomic::write(&merge, scripts.merge().as_bytes())?;
         let mut jobs = Jobs { shards: args.shards, ..Jobs::default() };
         jobs.save(&dir)?;
         let n = args.shards;
@@ -282,7 +283,8 @@ fn prepare(args: &SubmitOptions) -> Result<PathBuf> {
     let dir = &args.out;
     let shards_dir = dir.join("shards");
     if !args.force {
-        output::prepare_dir(dir, false)?;
+        // Refused if it holds files; the lock goes with this check (jobs take it later).
+        drop(RunDir::create(dir, false)?);
     }
     std::fs::create_dir_all(dir.join("slurm")).map_err(|source| Error::Write { path: dir.join("slurm"), source })?;
     let dir = dir.canonicalize().map_err(|source| Error::Read { path: dir.clone(), source })?;
@@ -294,8 +296,7 @@ fn prepare(args: &SubmitOptions) -> Result<PathBuf> {
     }
     if args.force {
         // An old merge's files and figures are not this submission's.
-        let _lock = output::lock_dir(&dir)?;
-        output::remove_outputs(&dir)?;
+        RunDir::open(&dir)?.clear()?;
     }
     if args.force && shards_dir.is_dir() {
         // An old shard's checkpoint must not be resumed as this submission's.
@@ -303,8 +304,7 @@ fn prepare(args: &SubmitOptions) -> Result<PathBuf> {
             std::fs::read_dir(&shards_dir).map_err(|source| Error::Read { path: shards_dir.clone(), source })?.flatten()
         {
             if e.path().is_dir() {
-                let _lock = output::lock_dir(&e.path())?;
-                output::remove_outputs(&e.path())?;
+                RunDir::open(&e.path())?.clear()?;
             }
         }
     }
@@ -393,7 +393,7 @@ pub fn status(dir: &Path) -> Result<String> {
         let files = if sdir.join(output::SUMMARY).exists() {
             finished += 1;
             "finished"
-        } else if sdir.join(crate::run_dir::files::CHECKPOINT).exists() {
+        } else if sdir.join(crate::run_dir::dir::CHECKPOINT).exists() {
             "checkpointed"
         } else if output::curves_in(&sdir).exists() {
             "started"

@@ -1,8 +1,11 @@
-//! The names of a run directory's files, the lock one writer holds on it, and the small files
-//! (COMMAND, config.toml); every whole-file write is atomic.
+//! A run directory as a type: `RunDir` names every file a run holds, creates the directory
+//! (`create`) or opens an existing one (`open`) under the lock one writer holds on it, and
+//! reads and writes the small files (COMMAND, config.toml); the formats of the others live
+//! beside it (`curves`, `checkpoint`, `summary`, `snapshots`). Every whole-file write goes
+//! through `atomic`.
 
+use super::atomic;
 use crate::error::{Error, Result, RunDirError};
-use crate::experiment::config::Config;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -28,7 +31,7 @@ pub const CHECKPOINT: &str = "checkpoint.bin";
 pub const CHECKPOINT_TMP: &str = "checkpoint.bin.tmp";
 /// Chosen worlds' weights at earlier blocks, for `render --from-block` (`snapshots`).
 pub const SNAPSHOTS: &str = "snapshots.bin";
-/// Which part of a batch the run is (`--shard K/N`; crate::experiment::shard reads and writes it).
+/// Which part of a batch the run is (`--shard K/N`; `experiment::shard` reads and writes it).
 pub const SHARD: &str = "shard.toml";
 /// The lock a process holds on a run directory while it writes it.
 pub const LOCK: &str = ".cumulearn.lock";
@@ -102,46 +105,8 @@ pub fn is_figure(name: &str) -> bool {
     Figure::of(name).is_some()
 }
 
-/// Creates `dir`, refusing one that already holds files unless `force`.
-pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
-    if let Ok(entries) = fs::read_dir(dir) {
-        if let Some(e) = entries.flatten().find(|e| e.file_name() != LOCK) {
-            if !force {
-                return Err(RunDirError::OutputNotEmpty {
-                    path: dir.to_path_buf(),
-                    entry: e.file_name().to_string_lossy().into_owned(),
-                }
-                .into());
-            }
-        }
-    }
-    fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
-    // Fail now, not after hours of training, if the directory is not writable.
-    let probe = dir.join(".cumulearn-write-test");
-    fs::write(&probe, b"").map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
-    let _ = fs::remove_file(probe);
-    Ok(())
-}
-
-/// Locks `dir` for this process (an advisory lock the OS drops when the process ends, crash
-/// or not): two runs writing one directory would interleave their files.
-pub fn lock_dir(dir: &Path) -> Result<fs::File> {
-    let path = dir.join(LOCK);
-    let file = fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .map_err(|source| Error::Write { path: path.clone(), source })?;
-    match file.try_lock() {
-        Ok(()) => Ok(file),
-        Err(fs::TryLockError::WouldBlock) => Err(RunDirError::Busy { dir: dir.to_path_buf(), lock: LOCK }.into()),
-        Err(fs::TryLockError::Error(source)) => Err(Error::Write { path, source }),
-    }
-}
-
 /// Removes what a run writes — config, curves, checkpoint, summary, figures — from `dir`.
-pub fn remove_outputs(dir: &Path) -> Result<()> {
+fn remove_outputs(dir: &Path) -> Result<()> {
     let entries = fs::read_dir(dir).map_err(|source| Error::Read { path: dir.to_path_buf(), source })?;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
@@ -163,17 +128,6 @@ pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
         return Err(RunDirError::OutputExists { path: path.to_path_buf() }.into());
     }
     Ok(())
-}
-
-/// Writes a whole file atomically: a temporary file beside it, then a rename, so a crash
-/// leaves the old file or the new one, never half of one.
-pub fn write_file(path: &Path, contents: &[u8]) -> Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    fs::write(&tmp, contents)
-        .and_then(|_| fs::rename(&tmp, path))
-        .map_err(|source| Error::Write { path: path.to_path_buf(), source })
 }
 
 /// Removes a file if it is there.
@@ -207,34 +161,136 @@ pub fn default_run_dir() -> PathBuf {
     PathBuf::from(format!("runs/train-{t}"))
 }
 
-/// Records `line` in `dir`'s COMMAND, after the lines already there if `append`.
-pub fn record_command(dir: &Path, line: &str, append: bool) -> Result<()> {
-    let path = dir.join(COMMAND);
-    let before = if append { fs::read_to_string(&path).unwrap_or_default() } else { String::new() };
-    write_file(&path, format!("{before}{line}\n").as_bytes())
-}
-
-/// Writes the resolved config as `dir`'s config.toml.
-pub fn write_config(dir: &Path, config: &Config) -> Result<()> {
-    write_file(&dir.join(CONFIG), config.to_toml().as_bytes())
-}
-
-/// The config in `dir`'s config.toml, `None` where there is none (a merged directory).
-pub fn read_config(dir: &Path) -> Result<Option<Config>> {
-    let path = dir.join(CONFIG);
-    if !path.exists() {
-        return Ok(None);
-    }
-    let text = fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-    Config::layered(Some((&text, &path.display().to_string())), &[]).map(Some)
-}
-
 /// A run directory's curves: `curves.csv` (a run's journal while it trains), else
 /// `curves.parquet` or `curves.csv.gz` (a finished run's, a committed run's), else the path
 /// `curves.csv` would have.
 pub fn curves_in(dir: &Path) -> PathBuf {
     let plain = dir.join(CURVES);
     [CURVES_PARQUET, CURVES_GZ].iter().map(|f| dir.join(f)).find(|p| !plain.exists() && p.exists()).unwrap_or(plain)
+}
+
+/// A run directory: its path and, for a writer, the lock it holds until it is dropped.
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    /// An advisory lock the OS drops when the process ends, crash or not: two processes
+    /// writing one directory would interleave their files.
+    _lock: Option<fs::File>,
+}
+
+impl RunDir {
+    /// A new run in `path`: created if missing, refused if it holds files unless `force`,
+    /// locked, and checked again under the lock (a run may have filled it in between). A
+    /// previous run's files stay until `clear`, so a run that cannot start leaves them alone.
+    pub fn create(path: &Path, force: bool) -> Result<RunDir> {
+        prepare(path, force)?;
+        let lock = lock(path)?;
+        prepare(path, force)?;
+        Ok(RunDir { path: path.to_path_buf(), _lock: Some(lock) })
+    }
+
+    /// An existing run to write (`resume`, a Slurm array's folders): locked.
+    pub fn open(path: &Path) -> Result<RunDir> {
+        if !path.is_dir() {
+            return Err(Error::Read {
+                path: path.to_path_buf(),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such run directory"),
+            });
+        }
+        let lock = lock(path)?;
+        Ok(RunDir { path: path.to_path_buf(), _lock: Some(lock) })
+    }
+
+    /// An existing run to read only (`plot`, `report`, `merge`'s inputs): no lock, so a
+    /// running run can be looked at.
+    pub fn read(path: &Path) -> RunDir {
+        RunDir { path: path.to_path_buf(), _lock: None }
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The path of the file `name` (one of this module's names) in the run.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// Whether the run holds the file `name`.
+    pub fn has(&self, name: &str) -> bool {
+        self.file(name).exists()
+    }
+
+    /// The run's curves in whichever form it holds them (`curves_in`).
+    pub fn curves(&self) -> PathBuf {
+        curves_in(&self.path)
+    }
+
+    /// Removes what a run writes — config, curves, checkpoint, summary, figures — so that
+    /// nothing of an earlier run (under `--force`) is taken for this one's; other files stay.
+    pub fn clear(&self) -> Result<()> {
+        remove_outputs(&self.path)
+    }
+
+    /// Records `line` in COMMAND, after the lines already there if `append`.
+    pub fn record_command(&self, line: &str, append: bool) -> Result<()> {
+        let path = self.file(COMMAND);
+        let before = if append { fs::read_to_string(&path).unwrap_or_default() } else { String::new() };
+        atomic::write(&path, format!("{before}{line}\n").as_bytes())
+    }
+
+    /// Writes the resolved config (its TOML) as config.toml.
+    pub fn write_config(&self, toml: &str) -> Result<()> {
+        atomic::write(&self.file(CONFIG), toml.as_bytes())
+    }
+
+    /// The text of config.toml and its path, `None` where there is none (a merged run);
+    /// `experiment::config::Config::of_run` parses it.
+    pub fn config_text(&self) -> Result<Option<(String, PathBuf)>> {
+        let path = self.file(CONFIG);
+        match fs::read_to_string(&path) {
+            Ok(text) => Ok(Some((text, path))),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(source) => Err(Error::Read { path, source }),
+        }
+    }
+}
+
+/// Creates `dir`, refusing one that already holds files unless `force`.
+fn prepare(dir: &Path, force: bool) -> Result<()> {
+    if let Ok(entries) = fs::read_dir(dir) {
+        if let Some(e) = entries.flatten().find(|e| e.file_name() != LOCK) {
+            if !force {
+                return Err(RunDirError::OutputNotEmpty {
+                    path: dir.to_path_buf(),
+                    entry: e.file_name().to_string_lossy().into_owned(),
+                }
+                .into());
+            }
+        }
+    }
+    fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
+    // Fail now, not after hours of training, if the directory is not writable.
+    let probe = dir.join(".cumulearn-write-test");
+    fs::write(&probe, b"").map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
+    let _ = fs::remove_file(probe);
+    Ok(())
+}
+
+/// Locks `dir` for this process.
+fn lock(dir: &Path) -> Result<fs::File> {
+    let path = dir.join(LOCK);
+    let file = fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|source| Error::Write { path: path.clone(), source })?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(fs::TryLockError::WouldBlock) => Err(RunDirError::Busy { dir: dir.to_path_buf(), lock: LOCK }.into()),
+        Err(fs::TryLockError::Error(source)) => Err(Error::Write { path, source }),
+    }
 }
 
 #[cfg(test)]
@@ -270,5 +326,45 @@ mod tests {
             fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
         left.sort();
         assert_eq!(left, vec!["fig3_performance.txt", "my_plot.png", "notes.txt"]);
+    }
+}
+
+#[cfg(test)]
+mod lock_tests {
+    use super::*;
+
+    #[test]
+    fn a_second_writer_of_a_run_is_refused_until_the_first_drops_its_lock() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = RunDir::create(dir.path(), false).unwrap();
+        assert!(matches!(RunDir::open(dir.path()), Err(Error::RunDir(RunDirError::Busy { .. }))));
+        assert!(matches!(RunDir::create(dir.path(), true), Err(Error::RunDir(RunDirError::Busy { .. }))));
+        drop(first);
+        assert!(RunDir::open(dir.path()).is_ok());
+    }
+
+    #[test]
+    fn create_refuses_a_directory_with_files_unless_forced_and_clear_keeps_other_files() {
+        let dir = tempfile::tempdir().unwrap();
+        fs::write(dir.path().join(SUMMARY), b"{}").unwrap();
+        fs::write(dir.path().join("notes.txt"), b"mine").unwrap();
+        let refused = RunDir::create(dir.path(), false).unwrap_err();
+        assert!(matches!(refused, Error::RunDir(RunDirError::OutputNotEmpty { .. })), "{refused}");
+        let run = RunDir::create(dir.path(), true).unwrap();
+        assert!(run.has(SUMMARY), "create leaves an earlier run's files until clear");
+        run.clear().unwrap();
+        assert!(!run.has(SUMMARY) && run.has("notes.txt"));
+    }
+
+    #[test]
+    fn command_lines_accumulate_and_the_config_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunDir::create(dir.path(), false).unwrap();
+        assert_eq!(run.config_text().unwrap(), None);
+        run.record_command("cumulearn train", false).unwrap();
+        run.record_command("cumulearn resume x", true).unwrap();
+        assert_eq!(fs::read_to_string(run.file(COMMAND)).unwrap(), "cumulearn train\ncumulearn resume x\n");
+        run.write_config("[run]\nseeds = 2\n").unwrap();
+        assert_eq!(run.config_text().unwrap().unwrap().0, "[run]\nseeds = 2\n");
     }
 }
