@@ -20,7 +20,7 @@
 //! the least with 2^-b ≤ 10^-d, 20 for 6 decimals (`grid_bits`). |q − m/10^d| ≤ 2^-(b+1) =
 //! 2^-21, under half the CSV's own step (never equal to it: 2^-b is not 10^-d). q has its low
 //! mantissa bits zero, and byte-stream-split puts those zero bytes together for zstd: 2.1 to
-//! 2.6 bytes a row for each such column, 13 bytes a row in all (README, "Outputs"). A reader
+//! 2.6 bytes a row for each such column, 13 bytes a row in all (docs/outputs.md). A reader
 //! outside the project sees q; `round(q, 6)` is the CSV's value. This module's reader gives
 //! back exactly the double the CSV's text parses to, round(q·10^d) / 10^d (q·10^d is within
 //! 0.48 of the integer m), so curves read from either file are equal bit for bit, and written
