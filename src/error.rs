@@ -25,21 +25,26 @@ pub enum Error {
     #[error("cannot draw {path}: {message}")]
     Plot { path: PathBuf, message: String },
     /// A `plot --point` that names no point of the run.
-    #[error("plot: {0}")]
-    PlotPoint(String),
+    #[error("plot: --point {point}: {why}")]
+    PlotPoint { point: String, why: String },
+    // The three commands below refuse in many ways, each sentence naming its flag or file;
+    // a caller acts on them all alike (fix the command line), so each keeps one message.
+    /// `render`: a world, block, step or output that the run or the format cannot give.
     #[error("render: {0}")]
     Render(String),
+    /// `merge`: inputs that are not parts of one experiment.
     #[error("merge: {0}")]
     Merge(String),
-    /// A `--shard` that names no part of the batch.
-    #[error("shard: {0}")]
-    Shard(String),
-    /// A batch larger than the machine's memory: run it in shards.
-    #[error("{0}")]
-    Memory(String),
     /// sbatch or squeue failed, or a submission directory is not what `slurm` needs.
     #[error("slurm: {0}")]
     Slurm(String),
+    /// A `--shard` that names no world of the batch.
+    #[error("shard {shard} holds no worlds: the batch has only {worlds}")]
+    EmptyShard { shard: String, worlds: usize },
+    /// A job larger than the machine's memory, refused before anything scaled with it was
+    /// allocated; `message` names the option, what it needs, what is available and what fits.
+    #[error("{message}")]
+    Memory { need: u64, available: u64, message: String },
     /// `compare`: a group that does not parse or matches no world.
     #[error(transparent)]
     Compare(#[from] CompareError),
@@ -103,6 +108,13 @@ pub enum RunDirError {
     Curves { path: PathBuf, line: u64, message: String },
     #[error("checkpoint {path}: {message}")]
     Checkpoint { path: PathBuf, message: String },
+    /// A run's file (summary.json, shard.toml, snapshots.bin, a Slurm submission's jobs
+    /// file) that does not parse as its format.
+    #[error("{path} is not a valid {format}: {message}")]
+    Parse { path: PathBuf, format: &'static str, message: String },
+    /// `render --from-block` asks for a world or block that snapshots.bin does not keep.
+    #[error("{path}: {message}")]
+    Snapshots { path: PathBuf, message: String },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

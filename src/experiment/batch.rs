@@ -64,7 +64,7 @@ impl Batch {
             }
         }
         if worlds.is_empty() {
-            return Err(Error::Shard(format!("shard {shard} holds no worlds: the batch has only {index}")));
+            return Err(Error::EmptyShard { shard: shard.to_string(), worlds: index });
         }
         Ok(Batch { grids: c.grids, run: c.run.clone(), worlds, axes, halving })
     }

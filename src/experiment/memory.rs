@@ -93,7 +93,7 @@ fn verdict(batch: u64, shard: Shard, per_world: u64, have: u64, source: &str) ->
         let n = batch.div_ceil(fit);
         format!("split it into shards that fit, e.g. `--shard K/{n}` for K = 0 to {} (docs/cluster.md; `cumulearn slurm submit --shards {n}` on a Slurm cluster)", n - 1)
     };
-    Err(Error::Memory(format!(
+    Err(Error::Memory { need, available: have, message: format!(
         "the batch of {} worlds{what} needs {} bytes ({}; {} per world: weights, states, checkpoint copies), but {} bytes are available ({}, {source}); at most {} worlds fit: {suggestion}",
         group(worlds),
         group(need),
@@ -102,7 +102,7 @@ fn verdict(batch: u64, shard: Shard, per_world: u64, have: u64, source: &str) ->
         group(have),
         gigabytes(have),
         group(fit)
-    )))
+    ) })
 }
 
 /// Bytes in GB (10^9), for a reader.

@@ -11,7 +11,7 @@
 //!
 //! A shard's run directory records which part it is in `shard.toml`, written and read here.
 
-use crate::error::{ConfigError, Error, Result};
+use crate::error::{Error, Result, RunDirError};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -104,15 +104,18 @@ impl Shard {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(source) => return Err(Error::Read { path, source }),
         };
-        let shard: Shard = toml::from_str(&text)
-            .map_err(|e| ConfigError::Parse { origin: path.display().to_string(), message: e.message().to_string() })?;
+        let shard: Shard = toml::from_str(&text).map_err(|e| RunDirError::Parse {
+            path: path.clone(),
+            format: "shard file",
+            message: e.message().to_string(),
+        })?;
         if shard.count == 0 || shard.index >= shard.count {
-            return Err(Error::Shard(format!(
-                "{}: index {} is not below count {}",
-                path.display(),
-                shard.index,
-                shard.count
-            )));
+            return Err(RunDirError::Parse {
+                path,
+                format: "shard file",
+                message: format!("index {} is not below count {}", shard.index, shard.count),
+            }
+            .into());
         }
         Ok(Some(shard))
     }

@@ -145,13 +145,16 @@ impl Snapshots {
     pub fn load(dir: &Path) -> Result<Snapshots> {
         let path = dir.join(FILE);
         if !path.exists() {
-            return Err(Error::Render(format!(
-                "{} has no {FILE}: --from-block needs the earlier blocks that `train --snapshot-every TRIALS` keeps",
-                dir.display()
-            )));
+            return Err(RunDirError::Snapshots {
+                path,
+                message: "missing: --from-block needs the earlier blocks that `train --snapshot-every TRIALS` keeps"
+                    .into(),
+            }
+            .into());
         }
         let bytes = std::fs::read(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        Snapshots::from_bytes(&bytes).map_err(|message| RunDirError::Checkpoint { path, message }.into())
+        Snapshots::from_bytes(&bytes)
+            .map_err(|message| RunDirError::Parse { path, format: "snapshots file", message }.into())
     }
 
     /// `dir/snapshots.bin` if the run keeps one.
@@ -163,17 +166,22 @@ impl Snapshots {
         }
     }
 
+    /// A request for what this file does not keep.
+    fn refuse(&self, message: String) -> Error {
+        RunDirError::Snapshots { path: FILE.into(), message }.into()
+    }
+
     /// World `world` at the snapshot of `from` trials and every later one before `latest`.
     pub fn stages_from(&self, world: usize, from: u32, latest: u32) -> Result<Vec<SavedWorld>> {
         let Some(k) = self.worlds.iter().position(|&w| w as usize == world) else {
-            return Err(Error::Render(format!(
+            return Err(self.refuse(format!(
                 "world {world} has no snapshots; the run keeps those of worlds {:?} (train --snapshot-seeds)",
                 self.worlds
             )));
         };
         if !self.blocks.iter().any(|b| b.trials == from) {
             let have: Vec<String> = self.blocks.iter().map(|b| b.trials.to_string()).collect();
-            return Err(Error::Render(format!(
+            return Err(self.refuse(format!(
                 "--from-block {from}: no snapshot after {from} training trials; the run has snapshots after {} trials (and the checkpoint after {latest})",
                 if have.is_empty() { "no".to_string() } else { have.join(", ") }
             )));

@@ -6,7 +6,7 @@
 use super::checkpoint::Checkpoint;
 use super::dir::{self, SUMMARY};
 use crate::backend::BackendId;
-use crate::error::{ConfigError, Error, Result, RunDirError};
+use crate::error::{Error, Result, RunDirError};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Condition;
 use crate::model::geometry::reachable_fraction;
@@ -174,8 +174,11 @@ impl Summary {
             return Err(RunDirError::Unfinished { dir: dir.to_path_buf() }.into());
         }
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        let mut s: Summary = serde_json::from_str(&text)
-            .map_err(|e| ConfigError::Parse { origin: path.display().to_string(), message: e.to_string() })?;
+        let mut s: Summary = serde_json::from_str(&text).map_err(|e| RunDirError::Parse {
+            path: path.clone(),
+            format: "summary",
+            message: e.to_string(),
+        })?;
         // Written before the peaks were kept: they come from the curves, which hold the same
         // performance series (rounded to the CSV's digits), and the groups are recounted.
         if s.per_world.iter().any(|w| w.peak_perf.is_none()) {
@@ -317,6 +320,18 @@ fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
 mod tests {
     use super::*;
     use crate::experiment::config::Config;
+
+    #[test]
+    fn a_broken_summary_is_refused_naming_the_file_not_a_config() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join(SUMMARY), b"{\"trials\": ").unwrap();
+        match Summary::load(dir.path()) {
+            Err(Error::RunDir(RunDirError::Parse { path, format: "summary", .. })) => {
+                assert_eq!(path, dir.path().join(SUMMARY))
+            }
+            other => panic!("expected a parse error of summary.json, got {other:?}"),
+        }
+    }
 
     /// A finished run of `config` whose worlds performed `perf(world)` in each of 10 blocks.
     fn finished(config: &Config, perf: impl Fn(usize) -> f64) -> Summary {

@@ -162,11 +162,10 @@ fn chosen_points<'a>(axes: &[String], groups: &'a [Group], opts: &PlotOptions) -
         for named in &opts.points {
             let describe = || named.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(",");
             if let Some((k, _)) = named.iter().find(|(k, _)| !axes.contains(k)) {
-                return Err(Error::PlotPoint(format!(
-                    "--point {}: `{k}` is not a sweep axis of the run ({})",
-                    describe(),
-                    axes.join(", ")
-                )));
+                return Err(Error::PlotPoint {
+                    point: describe(),
+                    why: format!("`{k}` is not a sweep axis of the run ({})", axes.join(", ")),
+                });
             }
             let hit = points
                 .iter()
@@ -174,10 +173,10 @@ fn chosen_points<'a>(axes: &[String], groups: &'a [Group], opts: &PlotOptions) -
             match hit {
                 Some(i) => chosen.push(i),
                 None => {
-                    return Err(Error::PlotPoint(format!(
-                        "--point {}: no such point in the run (`report --top` lists the best)",
-                        describe()
-                    )))
+                    return Err(Error::PlotPoint {
+                        point: describe(),
+                        why: "no such point in the run (`report --top` lists the best)".into(),
+                    })
                 }
             }
         }

@@ -10,7 +10,7 @@
 pub mod script;
 
 use crate::backend::BackendKind;
-use crate::error::{ConfigError, Error, Result};
+use crate::error::{ConfigError, Error, Result, RunDirError};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
@@ -47,7 +47,8 @@ impl Jobs {
         let path = dir.join("slurm").join(JOBS);
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
         toml::from_str(&text).map_err(|e| {
-            ConfigError::Parse { origin: path.display().to_string(), message: e.message().to_string() }.into()
+            RunDirError::Parse { path: path.clone(), format: "Slurm jobs file", message: e.message().to_string() }
+                .into()
         })
     }
 }
