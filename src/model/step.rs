@@ -17,8 +17,8 @@ use super::reinforcement::{learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
 use super::world::{self, Senses};
 use crate::records::{
-    BlockMetrics, BlockSpec, Grids, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, PHASE_TEST,
-    PHASE_TRAIN,
+    BlockMetrics, BlockSpec, Grids, LearningParams, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL,
+    EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
 };
 
 /// A world's weights, split into its networks.
@@ -144,29 +144,9 @@ pub fn step_with<K: Kernel>(
     m: &mut BlockMetrics,
 ) {
     let Block { p, g, spec } = at;
-    let wp = &p.world;
     let lp = &p.learning;
     let mut learning = s.phase == PHASE_TRAIN;
-    let mut sen = world::observe_with(kernel, p, s);
-    let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
-    let mut r = 0.0;
-    if s.has_prev == 1 {
-        let parts = signal(p, active, s.pred, learning_progress(lp, s), s.event == EVENT_EATEN, s.grasp == 1);
-        r = parts.total();
-        if learning {
-            track_errors(lp, s, active);
-        } else {
-            m.r_food += parts.sensors[PRED_FOOD];
-            m.r_distr += parts.sensors[PRED_DISTR];
-            m.r_touch += parts.sensors[PRED_TOUCH];
-        }
-    }
-    s.saw_food |= sen.fovea_food as u32;
-    s.saw_distr |= sen.fovea_distr as u32;
-    s.touched |= sen.touch as u32;
-    if !learning {
-        count_trap(s, m, sen.fovea_distr);
-    }
+    let Sensed { mut sen, active, r } = sense_step(kernel, p, s, m, learning);
 
     if s.has_prev == 1 && s.event != EVENT_NONE {
         if learning {
@@ -193,25 +173,121 @@ pub fn step_with<K: Kernel>(
     let aw = [aw];
     let mut eo: [f32; EYE_OUT] = eval_with(kernel, nets.eye, g.eye_units(), &ew);
     let mut ao: [f32; ARM_OUT] = eval_with(kernel, nets.arm, g.arm_units(), &aw);
-    // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
-    let correct = lp.td_previous == TdPrevious::UPDATED;
     if s.has_prev == 1 && learning {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
-        let (ce, ca) = learn_controllers(kernel, p, s, nets, prev, delta);
-        if correct {
-            let ke = overlap(&prev.eye[0], &ew[0]) + overlap(&prev.eye[1], &ew[1]) + 1.0;
-            let ka = overlap(&prev.arm[0], &aw[0]) + 1.0;
-            for j in 0..EYE_OUT {
-                eo[j] += ce[j] * ke;
-            }
-            for j in 0..ARM_OUT {
-                ao[j] += ca[j] * ka;
-            }
-        }
+        let learned = learn_controllers(kernel, p, s, nets, prev, delta);
+        correct(lp, prev, learned, &ew, &aw, &mut eo, &mut ao);
     }
     s.value = [eo[2], ao[3]];
 
     // Actors choose a_t.
+    let a = choose(kernel, p, s, &sen, eo, ao, learning);
+
+    // Predictors predict the sensors after a_t.
+    let pin = predictor_inputs(p, &sen, s.food, &a.motion);
+    let pws = agent::all_pred_windows_with(kernel, p, g, pin);
+    for (k, pw) in pws.into_iter().enumerate() {
+        let [mut z]: [f32; 1] = eval_with(kernel, nets.pred[k], g.pred_units(), &pw);
+        if s.has_prev == 1 && learning {
+            let delta = active[k] as u32 as f32 + lp.gamma_p * kernel.sigmoid(z) - s.pred[k];
+            let pk = &prev.pred[k];
+            let c = learn_predictor(kernel, p, nets, pk, k, delta);
+            if lp.td_previous == TdPrevious::UPDATED {
+                z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
+            }
+        }
+        s.pred[k] = kernel.sigmoid(z);
+        prev.pred[k] = pw;
+    }
+    prev.eye = ew;
+    prev.arm = aw;
+    finish(p, s, m, &sen, &a, Inputs { eye: eye_in, arm: arm_in, touch, pred: pin }, learning);
+}
+
+/// What a step senses at s_t, and the reinforcement R_t of the transition into it (0 at a
+/// trial's first step).
+struct Sensed {
+    sen: Senses,
+    active: [bool; N_PRED],
+    r: f32,
+}
+
+/// Senses s_t, computes R_t (adding the test block's sums) and notes what the trial saw.
+#[inline(always)]
+fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut BlockMetrics, learning: bool) -> Sensed {
+    let lp = &p.learning;
+    let sen = world::observe_with(kernel, p, s);
+    let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
+    let mut r = 0.0;
+    if s.has_prev == 1 {
+        let parts = signal(p, active, s.pred, learning_progress(lp, s), s.event == EVENT_EATEN, s.grasp == 1);
+        r = parts.total();
+        if learning {
+            track_errors(lp, s, active);
+        } else {
+            m.r_food += parts.sensors[PRED_FOOD];
+            m.r_distr += parts.sensors[PRED_DISTR];
+            m.r_touch += parts.sensors[PRED_TOUCH];
+        }
+    }
+    s.saw_food |= sen.fovea_food as u32;
+    s.saw_distr |= sen.fovea_distr as u32;
+    s.touched |= sen.touch as u32;
+    if !learning {
+        count_trap(s, m, sen.fovea_distr);
+    }
+    Sensed { sen, active, r }
+}
+
+/// The read-outs at s_t (windows `ew`, `aw`) corrected by the change the update at s_{t-1}
+/// (its coefficients `learned`, at the windows in `prev`) made there (rbf::overlap).
+#[inline(always)]
+fn correct(
+    lp: &LearningParams,
+    prev: &PrevWindows,
+    learned: ([f32; EYE_OUT], [f32; ARM_OUT]),
+    ew: &[Window<2>; 2],
+    aw: &[Window<4>; 1],
+    eo: &mut [f32; EYE_OUT],
+    ao: &mut [f32; ARM_OUT],
+) {
+    // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
+    if lp.td_previous != TdPrevious::UPDATED {
+        return;
+    }
+    let (ce, ca) = learned;
+    let ke = overlap(&prev.eye[0], &ew[0]) + overlap(&prev.eye[1], &ew[1]) + 1.0;
+    let ka = overlap(&prev.arm[0], &aw[0]) + 1.0;
+    for j in 0..EYE_OUT {
+        eo[j] += ce[j] * ke;
+    }
+    for j in 0..ARM_OUT {
+        ao[j] += ca[j] * ka;
+    }
+}
+
+/// The actors' outputs, their noisy versions and the planned motion for a_t.
+struct Action {
+    eye_o: [f32; 2],
+    eye_on: [f32; 2],
+    arm_o: [f32; 3],
+    arm_on: [f32; 3],
+    grasp: bool,
+    motion: world::Motion,
+}
+
+/// The actors choose a_t from their read-outs at s_t.
+#[inline(always)]
+fn choose<K: Kernel>(
+    kernel: K,
+    p: &Params,
+    s: &WorldState,
+    sen: &Senses,
+    eo: [f32; EYE_OUT],
+    ao: [f32; ARM_OUT],
+    learning: bool,
+) -> Action {
+    let wp = &p.world;
     let ap = &p.agent;
     let scale = if learning { 1.0 } else { ap.test_noise };
     let noise = draw(p.seed, s.trial, s.step, STREAM_ACTION);
@@ -230,39 +306,32 @@ pub fn step_with<K: Kernel>(
     let grasp = arm_on[2] > ap.grasp_threshold;
     let eye_move = [(2.0 * eye_on[0] - 1.0) * wp.eye_max_step, (2.0 * eye_on[1] - 1.0) * wp.eye_max_step];
     let joint_move = [(2.0 * arm_on[0] - 1.0) * wp.joint_max_step, (2.0 * arm_on[1] - 1.0) * wp.joint_max_step];
-    let motion = world::plan_with(kernel, wp, s, &sen, eye_move, joint_move);
+    let motion = world::plan_with(kernel, wp, s, sen, eye_move, joint_move);
+    Action { eye_o, eye_on, arm_o, arm_on, grasp, motion }
+}
 
-    // Predictors predict the sensors after a_t.
-    let pin = predictor_inputs(p, &sen, s.food, &motion);
-    let pws = agent::all_pred_windows_with(kernel, p, g, pin);
-    for (k, pw) in pws.into_iter().enumerate() {
-        let [mut z]: [f32; 1] = eval_with(kernel, nets.pred[k], g.pred_units(), &pw);
-        if s.has_prev == 1 && learning {
-            let delta = active[k] as u32 as f32 + lp.gamma_p * kernel.sigmoid(z) - s.pred[k];
-            let pk = &prev.pred[k];
-            let c = learn_predictor(kernel, p, nets, pk, k, delta);
-            if correct {
-                z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
-            }
-        }
-        s.pred[k] = kernel.sigmoid(z);
-        prev.pred[k] = pw;
-    }
+/// The inputs at s_t that the updates at t+1 read back from the state.
+struct Inputs {
+    eye: [f32; 4],
+    arm: [f32; 4],
+    touch: u32,
+    pred: [[f32; 4]; N_PRED],
+}
 
-    // Remember what the updates at t+1 need, then act.
-    prev.eye = ew;
-    prev.arm = aw;
-    s.eye_in = eye_in;
-    s.arm_in = arm_in;
-    s.touch_in = touch;
+/// Remembers what the updates at t+1 need, then acts.
+#[inline(always)]
+fn finish(p: &Params, s: &mut WorldState, m: &mut BlockMetrics, sen: &Senses, a: &Action, at: Inputs, learning: bool) {
+    s.eye_in = at.eye;
+    s.arm_in = at.arm;
+    s.touch_in = at.touch;
     for k in 0..N_PRED {
-        s.pred_in[4 * k..4 * k + 4].copy_from_slice(&pin[k]);
+        s.pred_in[4 * k..4 * k + 4].copy_from_slice(&at.pred[k]);
     }
-    s.eye_o = eye_o;
-    s.eye_on = eye_on;
-    s.arm_o = arm_o;
-    s.arm_on = arm_on;
-    world::apply(wp, s, &sen, &motion, grasp);
+    s.eye_o = a.eye_o;
+    s.eye_on = a.eye_on;
+    s.arm_o = a.arm_o;
+    s.arm_on = a.arm_on;
+    world::apply(&p.world, s, sen, &a.motion, a.grasp);
     s.has_prev = 1;
     if learning {
         m.train_steps += 1;
