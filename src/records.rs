@@ -408,6 +408,50 @@ pub const CONDITION_SUB_TASKS: u32 = 1;
 pub const CONDITION_INTRINSIC: u32 = 2;
 pub const CONDITION_PROGRESS: u32 = 3;
 
+/// A composition of the reinforcement signal: the paper's three (§2.2), and `progress`, which
+/// pays each sensor's learning progress instead of its prediction error (docs/model.md).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    Extrinsic,
+    SubTasks,
+    Intrinsic,
+    Progress,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 4] =
+        [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic, Condition::Progress];
+    /// The paper's conditions (the default `run.conditions`).
+    pub const PAPER: [Condition; 3] = [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic];
+
+    pub fn id(self) -> u32 {
+        match self {
+            Condition::Extrinsic => CONDITION_EXTRINSIC,
+            Condition::SubTasks => CONDITION_SUB_TASKS,
+            Condition::Intrinsic => CONDITION_INTRINSIC,
+            Condition::Progress => CONDITION_PROGRESS,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::Extrinsic => "extrinsic",
+            Condition::SubTasks => "sub-tasks",
+            Condition::Intrinsic => "intrinsic",
+            Condition::Progress => "progress",
+        }
+    }
+}
+
+impl std::fmt::Display for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 shared! {
     /// Everything one world needs: a sweep is a batch of these.
     #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]

@@ -228,8 +228,14 @@ fn every_shader_pairs_with_the_model_file_of_its_name() {
     // Every shader is a stage, and every stage has its shader and its model file.
     assert_eq!(names("shaders", ".wgsl"), staged, "shaders/*.wgsl against the STAGES table");
     for st in &gpu::STAGES {
-        assert_eq!(st.mirrors, format!("src/model/{}.rs", st.name));
         assert!(root.join(st.mirrors).is_file(), "shaders/{}.wgsl mirrors {}, which is missing", st.name, st.mirrors);
+        // Each file names the other in its opening lines, so a reader of either finds its mirror.
+        let wgsl = format!("shaders/{}.wgsl", st.name);
+        let opening = |path: &str| -> String {
+            std::fs::read_to_string(root.join(path)).unwrap().lines().take(6).collect::<Vec<_>>().join("\n")
+        };
+        assert!(opening(&wgsl).contains(st.mirrors), "{wgsl} does not name {} in its opening lines", st.mirrors);
+        assert!(opening(st.mirrors).contains(&wgsl), "{} does not name {wgsl} in its opening lines", st.mirrors);
     }
     // Every model file has its shader, or is listed with the reason it has none.
     for name in names("src/model", ".rs") {

@@ -9,14 +9,15 @@ use crate::error::{ConfigError, Result, RunDirError};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
-use crate::records::{BlockSpec, Field};
+use crate::records::{BlockSpec, Field, WorldState};
 use crate::run_dir::dir::{self, CHECKPOINT, CURVES, SUMMARY};
-use crate::run_dir::metrics::BlockRow;
+use crate::run_dir::metrics::{BlockRow, FINAL_BLOCKS};
 use crate::run_dir::snapshots::Snapshots;
-use crate::run_dir::summary::{summarize, Summary};
+use crate::run_dir::summary::Summary;
 use crate::run_dir::RunDir;
 use crate::run_dir::{Checkpoint, CurvesFormat, CurvesWriter};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::collections::VecDeque;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -141,7 +142,9 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         states: Vec::new(),
         weights: Vec::new(),
     };
-    let snapshots = opts.snapshots.map(|s| Snapshots::for_batch(&batch, s.every, s.until, s.seeds));
+    let snapshots = opts
+        .snapshots
+        .map(|s| Snapshots::new(batch.first_seeds(s.seeds), batch.grids.weights_per_world() as u32, s.every, s.until));
     run(&batch, backend, curves, start, snapshots, opts)
 }
 
@@ -228,166 +231,241 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     run(&batch, backend, curves, ckpt, snapshots, opts)
 }
 
-/// The protocol from the blocks already in `at` to `run.trials` (or `opts.until`).
+/// The protocol from the blocks already in `at` to `run.trials` (or `opts.until`): a block
+/// on every world still training, its rows and divergence, a rung of successive halving,
+/// snapshots, a checkpoint when due, and the backend rebuilt over the worlds a rung kept.
 fn run(
     batch: &Batch,
     mut backend: Box<dyn Backend>,
-    mut curves: CurvesWriter,
-    mut at: Checkpoint,
-    mut snapshots: Option<Snapshots>,
+    curves: CurvesWriter,
+    at: Checkpoint,
+    snapshots: Option<Snapshots>,
     opts: &TrainOptions,
 ) -> Result<Outcome> {
     let run = &batch.run;
     let stop = opts.until.map_or(run.trials, |u| u.min(run.trials));
     let mut progress = Progress::new(opts.progress, at.trials(), run.trials);
-    let start = Instant::now();
-    let wall_before = at.wall_seconds;
-    let mut last_checkpoint = Instant::now();
-    let mut checkpoint_cost = 0.0f64;
-    let mut done = at.trials();
-    let mut block_cost: Option<f64> = None;
+    let mut session = Session::new(batch, curves, at, snapshots, opts);
+    let mut done = session.at.trials();
     let mut interrupted = signals::requested();
-    // The worlds the backend runs (indices into batch.worlds), in its order.
-    let mut active = running(&at);
-    // Each world's last `FINAL_BLOCKS` rows of this session, for the summary's trap measures
-    // (which the checkpoint does not keep: a resumed run reads them from curves.csv).
-    let mut tails: Vec<std::collections::VecDeque<BlockRow>> = vec![Default::default(); batch.worlds.len()];
-    let per = batch.grids.weights_per_world();
     while done < stop && interrupted.is_none() {
         let before = done;
         done = (done + run.test_every).min(run.trials);
-        let t = Instant::now();
-        signals::block_started(block_cost.map(|b| std::time::Duration::from_secs_f64(b + checkpoint_cost)));
-        let metrics = backend.run_block(BlockSpec { train_target: done, test_trials: run.test_trials });
-        signals::block_ended();
-        let metrics = metrics?;
-        block_cost = Some(t.elapsed().as_secs_f64());
+        let (rows, states) = session.block(backend.as_mut(), done)?;
         interrupted = signals::requested();
-        let rows: Vec<BlockRow> = metrics.iter().map(BlockRow::from_metrics).collect();
-        curves.write_block_of(batch, &active, done, &rows)?;
-        for (&i, r) in active.iter().zip(&rows) {
-            at.perf[i].push(r.perf);
-            if tails[i].len() == crate::run_dir::metrics::FINAL_BLOCKS {
-                tails[i].pop_front();
-            }
-            tails[i].push_back(crate::run_dir::curves::as_written(r));
-        }
-        at.block_trials.push(done);
-        let states = backend.states()?;
-        let mut finite = vec![true; batch.worlds.len()];
-        for (&i, s) in active.iter().zip(&states) {
-            finite[i] = s.finite();
-        }
-        flag_divergence(batch, &mut at, done, &finite);
-        // A rung of successive halving: the groups ranked, the worlds of the dropped ones
-        // stop here (checkpointed below with this block's states).
+        session.flag_divergence(&states, done);
         let rung = batch.halving.as_ref().filter(|h| h.rungs.contains(&done) && done < run.trials);
-        let decided = rung.map(|h| crate::experiment::halving::rung(h, batch, &at)).unwrap_or_default();
-        let stopping = &decided.stopping;
-        for &i in stopping {
-            at.stopped[i] = Some(done);
+        let decided = rung.map(|h| crate::experiment::halving::rung(h, batch, &session.at)).unwrap_or_default();
+        for &i in &decided.stopping {
+            session.at.stopped[i] = Some(done);
         }
-        if let Some(s) = snapshots.as_mut().filter(|s| s.due(before, done)) {
-            s.push(done, &states, &backend.weights()?);
-            s.save(&opts.out)?;
-        }
+        session.snapshot(backend.as_mut(), before, done, &states)?;
         let mean = rows.iter().map(|r| r.perf).sum::<f64>() / rows.len() as f64;
-        progress.first_block(batch, block_cost.unwrap_or(0.0), done, stop);
+        progress.first_block(batch, session.block_cost.unwrap_or(0.0), done, stop);
         progress.update(done, mean);
-        let every = if opts.checkpoint_every == 0.0 { 0.0 } else { opts.checkpoint_every.max(10.0 * checkpoint_cost) };
-        // The first block of a run is always saved: a run killed early can still resume.
-        let due = last_checkpoint.elapsed().as_secs_f64() >= every || at.states.is_empty() || !stopping.is_empty();
-        if due || done >= stop || interrupted.is_some() {
-            let t = Instant::now();
-            at.curves_bytes = curves.bytes()?;
-            at.wall_seconds = wall_before + start.elapsed().as_secs_f64();
-            let weights = backend.weights()?;
-            if active.len() == batch.worlds.len() {
-                at.states = states;
-                at.weights = weights;
-            } else {
-                // A stopped world keeps the state and weights of its rung.
-                for (k, &i) in active.iter().enumerate() {
-                    at.states[i] = states[k];
-                    at.weights[i * per..(i + 1) * per].copy_from_slice(&weights[k * per..(k + 1) * per]);
-                }
-            }
-            if done == run.trials {
-                // Weights the worlds never read again show only here, at the run's end.
-                let n = batch.grids.weights_per_world();
-                // (A world stopped by halving was judged at its rung.)
-                let finite: Vec<bool> = at
-                    .weights
-                    .chunks(n)
-                    .zip(&at.stopped)
-                    .map(|(w, stopped)| stopped.is_some() || w.iter().all(Field::finite))
-                    .collect();
-                flag_divergence(batch, &mut at, done, &finite);
-            }
-            at.save(&opts.out)?;
-            checkpoint_cost = t.elapsed().as_secs_f64();
-            last_checkpoint = Instant::now();
+        if session.checkpoint_due(!decided.stopping.is_empty()) || done >= stop || interrupted.is_some() {
+            session.checkpoint(backend.as_mut(), states, done)?;
         }
-        if !stopping.is_empty() {
-            let (before, kept) = (decided.groups, decided.kept);
-            active = running(&at);
+        if !decided.stopping.is_empty() {
+            session.active = running(&session.at);
             let mut rebuilt = String::new();
             if done < stop && interrupted.is_none() {
-                // The kept worlds only, on a backend of their size: the stopped ones cost
-                // nothing after this (the GPU's buffers and dispatches shrink with them). The
-                // old batch's memory goes first, so that memory never holds both; a GPU keeps
-                // its device and compiled pipelines.
                 let t = Instant::now();
-                let old = std::mem::replace(
-                    &mut backend,
-                    Box::new(crate::backend::cpu::CpuBackend::new(batch.grids, Vec::new())),
-                );
-                backend = old.for_worlds(subset(&batch.params(), &active))?;
-                let w: Vec<f32> =
-                    active.iter().flat_map(|&i| at.weights[i * per..(i + 1) * per].iter().copied()).collect();
-                backend.load(&subset(&at.states, &active), &w)?;
+                backend = session.rebuild(backend)?;
                 rebuilt = format!("; the backend rebuilt over them in {:.2} s", t.elapsed().as_secs_f64());
                 // A signal that came during the rebuild stops the run now, not a block later.
                 interrupted = interrupted.or(signals::requested());
             }
             progress.say(format!(
-                "halving at {} trials: {kept} of {before} groups go on ({} worlds{rebuilt}); {} worlds stop",
+                "halving at {} trials: {} of {} groups go on ({} worlds{rebuilt}); {} worlds stop",
                 crate::text::with_commas(done as u64),
-                active.len(),
-                stopping.len(),
+                decided.kept,
+                decided.groups,
+                session.active.len(),
+                decided.stopping.len(),
             ));
         }
     }
     progress.finish();
     if let Some(signal) = interrupted.filter(|_| done < run.trials) {
-        return Ok(Outcome::Interrupted { trials: at.trials(), signal });
+        return Ok(Outcome::Interrupted { trials: session.at.trials(), signal });
     }
     if done < run.trials {
         return Ok(Outcome::Stopped { trials: done });
     }
-    let mut summary = summarize(batch, &at, wall_before + start.elapsed().as_secs_f64());
-    // The trap measures: from this session's last blocks where it ran each world's last
-    // `FINAL_BLOCKS` (or all of them), else from curves.csv; a curves file that cannot be read
-    // leaves them out, said on stderr, rather than the summary.
-    let whole = tails.iter().zip(&at.perf).all(|(t, p)| t.len() == p.len().min(crate::run_dir::metrics::FINAL_BLOCKS));
-    if whole {
-        for (w, t) in summary.per_world.iter_mut().zip(&mut tails) {
-            w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous());
+    session.finish().map(Outcome::Finished)
+}
+
+/// A run in progress between its blocks: what its checkpoint holds (`at`, also the run's
+/// record of every world's performance, divergence and stop), its curves and snapshots, the
+/// worlds the backend runs, and the clocks that pace checkpoints and signals.
+struct Session<'a> {
+    batch: &'a Batch,
+    opts: &'a TrainOptions,
+    curves: CurvesWriter,
+    at: Checkpoint,
+    snapshots: Option<Snapshots>,
+    /// The worlds the backend runs (indices into batch.worlds), in its order.
+    active: Vec<usize>,
+    /// Each world's last `FINAL_BLOCKS` rows of this session, for the summary's trap measures
+    /// (which the checkpoint does not keep: a resumed run reads them from curves.csv).
+    tails: Vec<VecDeque<BlockRow>>,
+    start: Instant,
+    wall_before: f64,
+    last_checkpoint: Instant,
+    checkpoint_cost: f64,
+    block_cost: Option<f64>,
+}
+
+impl<'a> Session<'a> {
+    fn new(
+        batch: &'a Batch,
+        curves: CurvesWriter,
+        at: Checkpoint,
+        snapshots: Option<Snapshots>,
+        opts: &'a TrainOptions,
+    ) -> Self {
+        Session {
+            batch,
+            opts,
+            curves,
+            active: running(&at),
+            tails: vec![VecDeque::new(); batch.worlds.len()],
+            wall_before: at.wall_seconds,
+            at,
+            snapshots,
+            start: Instant::now(),
+            last_checkpoint: Instant::now(),
+            checkpoint_cost: 0.0,
+            block_cost: None,
         }
-        summary.conditions = crate::run_dir::summary::groups(&summary.per_world);
-    } else if let Err(e) = summary.fill_from_curves(&opts.out, false) {
-        eprintln!("note: no trap measures in summary.json: {e}");
     }
-    summary.write(&opts.out)?;
-    drop(curves);
-    let finished = crate::run_dir::curves::finish(&opts.out.join(CURVES), opts.curves)?;
-    if let Some(f) = finished.filter(|f| f.format != CurvesFormat::Csv || f.note.is_some()) {
-        // (Said anyway where the format is not the one asked for.)
-        if opts.progress || f.note.is_some() {
-            eprintln!("{f}");
+
+    /// One test block up to `done` training trials on the worlds still training: its rows
+    /// go to curves.csv and the record; returns them and the states after it.
+    fn block(&mut self, backend: &mut dyn Backend, done: u32) -> Result<(Vec<BlockRow>, Vec<WorldState>)> {
+        let t = Instant::now();
+        let grace = self.block_cost.map(|b| std::time::Duration::from_secs_f64(b + self.checkpoint_cost));
+        signals::block_started(grace);
+        let metrics = backend.run_block(BlockSpec { train_target: done, test_trials: self.batch.run.test_trials });
+        signals::block_ended();
+        let metrics = metrics?;
+        self.block_cost = Some(t.elapsed().as_secs_f64());
+        let rows: Vec<BlockRow> = metrics.iter().map(BlockRow::from_metrics).collect();
+        self.curves.write_rows(&self.batch.rows(&self.active, done, &rows))?;
+        for (&i, r) in self.active.iter().zip(&rows) {
+            self.at.perf[i].push(r.perf);
+            if self.tails[i].len() == FINAL_BLOCKS {
+                self.tails[i].pop_front();
+            }
+            self.tails[i].push_back(crate::run_dir::curves::as_written(r));
         }
+        self.at.block_trials.push(done);
+        Ok((rows, backend.states()?))
     }
-    Ok(Outcome::Finished(summary))
+
+    /// Marks the worlds whose state went non-finite in this block.
+    fn flag_divergence(&mut self, states: &[WorldState], done: u32) {
+        let mut finite = vec![true; self.batch.worlds.len()];
+        for (&i, s) in self.active.iter().zip(states) {
+            finite[i] = s.finite();
+        }
+        flag_divergence(self.batch, &mut self.at, done, &finite);
+    }
+
+    /// Keeps this block in snapshots.bin where the run keeps one and it is due.
+    fn snapshot(&mut self, backend: &mut dyn Backend, before: u32, done: u32, states: &[WorldState]) -> Result<()> {
+        if let Some(s) = self.snapshots.as_mut().filter(|s| s.due(before, done)) {
+            s.push(done, states, &backend.weights()?);
+            s.save(&self.opts.out)?;
+        }
+        Ok(())
+    }
+
+    /// Whether a checkpoint is due after this block: `--checkpoint-every` seconds since the
+    /// last (never more often than ten times its cost, except at 0), the run's first block
+    /// (a run killed early can still resume), or a rung that stopped worlds.
+    fn checkpoint_due(&self, stopped_some: bool) -> bool {
+        let e = self.opts.checkpoint_every;
+        let every = if e == 0.0 { 0.0 } else { e.max(10.0 * self.checkpoint_cost) };
+        self.last_checkpoint.elapsed().as_secs_f64() >= every || self.at.states.is_empty() || stopped_some
+    }
+
+    /// Writes checkpoint.bin with `states` (of the worlds still training; a stopped world
+    /// keeps the state and weights of its rung).
+    fn checkpoint(&mut self, backend: &mut dyn Backend, states: Vec<WorldState>, done: u32) -> Result<()> {
+        let t = Instant::now();
+        let per = self.batch.grids.weights_per_world();
+        self.at.curves_bytes = self.curves.bytes()?;
+        self.at.wall_seconds = self.wall_before + self.start.elapsed().as_secs_f64();
+        let weights = backend.weights()?;
+        if self.active.len() == self.batch.worlds.len() {
+            self.at.states = states;
+            self.at.weights = weights;
+        } else {
+            for (k, &i) in self.active.iter().enumerate() {
+                self.at.states[i] = states[k];
+                self.at.weights[i * per..(i + 1) * per].copy_from_slice(&weights[k * per..(k + 1) * per]);
+            }
+        }
+        if done == self.batch.run.trials {
+            // Weights the worlds never read again show only here, at the run's end (a world
+            // stopped by halving was judged at its rung).
+            let finite: Vec<bool> = self
+                .at
+                .weights
+                .chunks(per)
+                .zip(&self.at.stopped)
+                .map(|(w, stopped)| stopped.is_some() || w.iter().all(Field::finite))
+                .collect();
+            flag_divergence(self.batch, &mut self.at, done, &finite);
+        }
+        self.at.save(&self.opts.out)?;
+        self.checkpoint_cost = t.elapsed().as_secs_f64();
+        self.last_checkpoint = Instant::now();
+        Ok(())
+    }
+
+    /// The backend over the worlds still training only, so that stopped ones cost nothing
+    /// after their rung (the GPU's buffers and dispatches shrink with them). The old
+    /// backend's batch goes first, so memory never holds both; a GPU keeps its device and
+    /// compiled pipelines.
+    fn rebuild(&self, backend: Box<dyn Backend>) -> Result<Box<dyn Backend>> {
+        let per = self.batch.grids.weights_per_world();
+        let mut backend = backend.for_worlds(subset(&self.batch.params(), &self.active))?;
+        let w: Vec<f32> =
+            self.active.iter().flat_map(|&i| self.at.weights[i * per..(i + 1) * per].iter().copied()).collect();
+        backend.load(&subset(&self.at.states, &self.active), &w)?;
+        Ok(backend)
+    }
+
+    /// The finished run's summary.json, then its curves in their final form.
+    fn finish(mut self) -> Result<Summary> {
+        let out = &self.opts.out;
+        let mut summary = self.batch.summarize(&self.at, self.wall_before + self.start.elapsed().as_secs_f64());
+        // The trap measures: from this session's last blocks where it ran each world's last
+        // `FINAL_BLOCKS` (or all of them), else from curves.csv; a curves file that cannot be
+        // read leaves them out, said on stderr, rather than the summary.
+        let whole = self.tails.iter().zip(&self.at.perf).all(|(t, p)| t.len() == p.len().min(FINAL_BLOCKS));
+        if whole {
+            for (w, t) in summary.per_world.iter_mut().zip(&mut self.tails) {
+                w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous());
+            }
+            summary.conditions = crate::run_dir::summary::groups(&summary.per_world);
+        } else if let Err(e) = summary.fill_from_curves(out, false) {
+            eprintln!("note: no trap measures in summary.json: {e}");
+        }
+        summary.write(out)?;
+        drop(self.curves);
+        let finished = crate::run_dir::curves::finish(&out.join(CURVES), self.opts.curves)?;
+        if let Some(f) = finished.filter(|f| f.format != CurvesFormat::Csv || f.note.is_some()) {
+            // (Said anyway where the format is not the one asked for.)
+            if self.opts.progress || f.note.is_some() {
+                eprintln!("{f}");
+            }
+        }
+        Ok(summary)
+    }
 }
 
 /// The worlds still training (not stopped by successive halving), in batch order.

@@ -5,6 +5,9 @@ use crate::error::{Error, Result};
 use crate::experiment::config::{validate_params, Condition, Config, RunConfig};
 use crate::experiment::shard::Shard;
 use crate::records::{Grids, Params};
+use crate::run_dir::metrics::{final_value, mean, peak, trials_to, BlockRow};
+use crate::run_dir::summary::{common_reach, groups, Summary, WorldSummary};
+use crate::run_dir::{Checkpoint, Row};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
@@ -82,6 +85,77 @@ impl Batch {
     /// The values of the sweep axes for one world.
     pub fn axis_values(&self, world: usize) -> Vec<f64> {
         self.axes.iter().map(|k| self.worlds[world].params.get(k).expect("axis key")).collect()
+    }
+
+    /// The curves' rows of the worlds `which` (indices into `worlds`) for the block that
+    /// ended after `trial` training trials, `rows` theirs.
+    pub fn rows(&self, which: &[usize], trial: u32, rows: &[BlockRow]) -> Vec<Row> {
+        which
+            .iter()
+            .zip(rows)
+            .map(|(&i, r)| {
+                let w = &self.worlds[i];
+                Row {
+                    world: w.index,
+                    condition: w.condition,
+                    seed: w.seed,
+                    trial,
+                    block: *r,
+                    axes: self.axis_values(i),
+                }
+            })
+            .collect()
+    }
+
+    /// The worlds (indices into `worlds`) of the first `seeds` seeds of every condition and
+    /// sweep point: those `train --snapshot-seeds` keeps.
+    pub fn first_seeds(&self, seeds: u32) -> Vec<u32> {
+        let first = self.run.first_seed;
+        (0..self.worlds.len() as u32).filter(|&i| self.worlds[i as usize].seed.wrapping_sub(first) < seeds).collect()
+    }
+
+    /// The summary of a finished run from its last checkpoint.
+    pub fn summarize(&self, at: &Checkpoint, wall: f64) -> Summary {
+        let batch = self;
+        let (perf, trials) = (&at.perf, &at.block_trials);
+        // Once per geometry, not per world: 40,000 inverse kinematics each, which a sweep of
+        // 65,536 points at one geometry would otherwise repeat at every rung.
+        let mut reach: std::collections::HashMap<Vec<u8>, f64> = std::collections::HashMap::new();
+        let mut reach_of = |w: &crate::records::WorldParams| {
+            *reach
+                .entry(bytemuck::bytes_of(w).to_vec())
+                .or_insert_with(|| crate::model::geometry::reachable_fraction(w))
+        };
+        let per_world: Vec<WorldSummary> = batch
+            .worlds
+            .iter()
+            .enumerate()
+            .map(|(i, w)| WorldSummary {
+                world: w.index,
+                condition: w.condition,
+                seed: w.seed,
+                axes: batch.axes.iter().cloned().zip(batch.axis_values(i)).collect(),
+                final_perf: final_value(&perf[i]),
+                trials_to_50: trials_to(&perf[i], trials, 50.0),
+                diverged_by: at.diverged[i],
+                reachable_fraction: reach_of(&w.params.world),
+                peak_perf: peak(&perf[i], trials).map(|p| p.0),
+                peak_at: peak(&perf[i], trials).map(|p| p.1),
+                auc: (!perf[i].is_empty()).then(|| mean(&perf[i])),
+                trap: None,
+                stopped_at: at.stopped.get(i).copied().flatten(),
+            })
+            .collect();
+        Summary {
+            backend: at.backend.clone(),
+            backend_ids: at.backend_ids.clone(),
+            trials: batch.run.trials,
+            worlds: batch.worlds.len(),
+            wall_seconds: wall,
+            reachable_fraction: common_reach(&per_world),
+            conditions: groups(&per_world),
+            per_world,
+        }
     }
 }
 

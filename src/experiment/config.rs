@@ -4,57 +4,16 @@
 
 use crate::error::{ConfigError, Error, Result};
 use crate::model::geometry;
-use crate::records::{
-    AgentParams, Grids, LearningParams, Params, WorldParams, CONDITION_EXTRINSIC, CONDITION_INTRINSIC,
-    CONDITION_PROGRESS, CONDITION_SUB_TASKS,
-};
+use crate::records::{AgentParams, Grids, LearningParams, Params, WorldParams, CONDITION_INTRINSIC};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The paper's experiment, embedded so `cumulearn train` needs no file.
 pub const PAPER_TOML: &str = include_str!("../../configs/paper.toml");
 
-/// A composition of the reinforcement signal: the paper's three (§2.2), and `progress`, which
-/// pays each sensor's learning progress instead of its prediction error (docs/model.md).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Condition {
-    Extrinsic,
-    SubTasks,
-    Intrinsic,
-    Progress,
-}
-
-impl Condition {
-    pub const ALL: [Condition; 4] =
-        [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic, Condition::Progress];
-    /// The paper's conditions (the default `run.conditions`).
-    pub const PAPER: [Condition; 3] = [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic];
-
-    pub fn id(self) -> u32 {
-        match self {
-            Condition::Extrinsic => CONDITION_EXTRINSIC,
-            Condition::SubTasks => CONDITION_SUB_TASKS,
-            Condition::Intrinsic => CONDITION_INTRINSIC,
-            Condition::Progress => CONDITION_PROGRESS,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Condition::Extrinsic => "extrinsic",
-            Condition::SubTasks => "sub-tasks",
-            Condition::Intrinsic => "intrinsic",
-            Condition::Progress => "progress",
-        }
-    }
-}
-
-impl std::fmt::Display for Condition {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
+/// The condition of a world: a record of its own (`records`), which the run directory's
+/// formats read and write too.
+pub use crate::records::Condition;
 
 /// The protocol of a run (paper §3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -11,7 +11,7 @@
 
 use crate::experiment::batch::Batch;
 use crate::experiment::sweep::Halving;
-use crate::run_dir::summary::{groups, summarize};
+use crate::run_dir::summary::groups;
 use crate::run_dir::Checkpoint;
 
 /// What a rung decides.
@@ -27,7 +27,7 @@ pub struct Rung {
 /// The rung at the performance in `at` so far: the worlds of the groups still training that
 /// rank below the best `h.kept(n)` of the n stop (a group with a diverged seed ranks last).
 pub fn rung(h: &Halving, batch: &Batch, at: &Checkpoint) -> Rung {
-    let mut s = summarize(batch, at, 0.0);
+    let mut s = batch.summarize(at, 0.0);
     let running: Vec<usize> = (0..batch.worlds.len()).filter(|&i| at.stopped[i].is_none()).collect();
     s.per_world = running.iter().map(|&i| s.per_world[i].clone()).collect();
     s.conditions = groups(&s.per_world);

@@ -1,5 +1,5 @@
 //! Kinematics and overlap tests of the simulated robot (paper §2.1, docs/model.md §5).
-//! Mirrored in `shaders/world.wgsl`.
+//! Mirrored in `shaders/geometry.wgsl`.
 
 use super::kernel::{Kernel, Portable};
 use crate::records::WorldParams;

@@ -1,5 +1,5 @@
 //! Gaussian population codes over product grids (paper §2.3, docs/model.md §1), evaluated where
-//! they are not zero in single precision. Mirrored in `shaders/agent.wgsl`.
+//! they are not zero in single precision. Mirrored in `shaders/rbf.wgsl`.
 //!
 //! Per dimension the factor is `2^(-(2 d / h)^2)` (0.5 half-way between preferred values);
 //! a unit's activation is the product over its dimensions. Each dimension keeps the `WIN`

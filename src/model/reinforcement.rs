@@ -1,6 +1,6 @@
 //! The one reinforcement signal of each condition (paper §2.2, docs/model.md §3), and the
 //! learning progress the `progress` condition pays instead (beyond the paper; docs/model.md).
-//! Mirrored in `shaders/agent.wgsl`.
+//! Mirrored in `shaders/reinforcement.wgsl`.
 
 use crate::records::{
     LearningParams, Params, WorldState, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_PROGRESS,

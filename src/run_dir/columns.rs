@@ -1,7 +1,7 @@
 //! The layout of a run's curves, which curves.csv and curves.parquet share: the columns, the
 //! decimals each measure is written with, and one row.
 
-use crate::experiment::config::Condition;
+use crate::records::Condition;
 use crate::run_dir::metrics::BlockRow;
 
 /// The columns every curves.csv starts with.

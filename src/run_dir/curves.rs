@@ -8,8 +8,7 @@
 
 use super::atomic::{commit, tmp_path};
 use crate::error::{Error, Result, RunDirError};
-use crate::experiment::batch::Batch;
-use crate::experiment::config::Condition;
+use crate::records::Condition;
 use crate::run_dir::metrics::BlockRow;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -90,32 +89,6 @@ impl CurvesWriter {
 
     fn record<I: IntoIterator<Item = T>, T: AsRef<[u8]>>(&mut self, rec: I) -> Result<()> {
         self.out.write_record(rec).map_err(|e| Error::Write { path: self.path.clone(), source: e.into() })
-    }
-
-    /// One row per world for the block that ended after `trial` training trials.
-    pub fn write_block(&mut self, batch: &Batch, trial: u32, rows: &[BlockRow]) -> Result<()> {
-        let all: Vec<usize> = (0..batch.worlds.len()).collect();
-        self.write_block_of(batch, &all, trial, rows)
-    }
-
-    /// `write_block` for the worlds `which` (indices into `batch.worlds`), `rows` theirs.
-    pub fn write_block_of(&mut self, batch: &Batch, which: &[usize], trial: u32, rows: &[BlockRow]) -> Result<()> {
-        let rows: Vec<Row> = which
-            .iter()
-            .zip(rows)
-            .map(|(&i, r)| {
-                let w = &batch.worlds[i];
-                Row {
-                    world: w.index,
-                    condition: w.condition,
-                    seed: w.seed,
-                    trial,
-                    block: *r,
-                    axes: batch.axis_values(i),
-                }
-            })
-            .collect();
-        self.write_rows(&rows)
     }
 
     /// Rows as they are, then a flush.
@@ -565,6 +538,7 @@ mod tests {
 
     #[test]
     fn the_trap_columns_round_trip_and_a_run_continued_keeps_its_files_columns() {
+        use crate::experiment::batch::Batch;
         use crate::experiment::config::Config;
         let batch = Batch::from_config(&Config::layered(Some(("[run]\nseeds = 1\n", "test")), &[]).unwrap()).unwrap();
         let rows: Vec<BlockRow> = (0..batch.worlds.len())
@@ -578,7 +552,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("curves.csv");
         let mut w = CurvesWriter::create(&path, &[], true).unwrap();
-        w.write_block(&batch, 500, &rows).unwrap();
+        let all: Vec<usize> = (0..batch.worlds.len()).collect();
+        w.write_rows(&batch.rows(&all, 500, &rows)).unwrap();
         let text = fs::read_to_string(&path).unwrap();
         assert!(text.starts_with(&format!("{HEADER},fixations,p_distr\n")), "{text}");
         assert!(text.contains(",0.000000,0.0000,\n"), "no distractor step: empty p_distr\n{text}");

@@ -34,7 +34,7 @@
 
 use super::columns::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
 use crate::error::{Error, Result, RunDirError};
-use crate::experiment::config::Condition;
+use crate::records::Condition;
 use crate::run_dir::metrics::BlockRow;
 use parquet::basic::{Compression, Encoding, LogicalType, Repetition, Type as Physical, ZstdLevel};
 use parquet::column::reader::get_typed_column_reader;

@@ -14,7 +14,6 @@
 use super::checkpoint::{fnv1a, SavedWorld};
 use super::dir::SNAPSHOTS as FILE;
 use crate::error::{Error, Result, RunDirError};
-use crate::experiment::batch::Batch;
 use crate::records::WorldState;
 use std::path::Path;
 
@@ -44,13 +43,8 @@ pub struct Snapshots {
 }
 
 impl Snapshots {
-    /// Snapshots of the first `seeds` seeds of every condition and sweep point of `batch`.
-    pub fn for_batch(batch: &Batch, every: u32, until: u32, seeds: u32) -> Snapshots {
-        let first = batch.run.first_seed;
-        let worlds = (0..batch.worlds.len() as u32)
-            .filter(|&i| batch.worlds[i as usize].seed.wrapping_sub(first) < seeds)
-            .collect();
-        let weights_per_world = batch.grids.weights_per_world() as u32;
+    /// Snapshots of the worlds `worlds` (batch indices), none taken yet.
+    pub fn new(worlds: Vec<u32>, weights_per_world: u32, every: u32, until: u32) -> Snapshots {
         Snapshots { every, until, worlds, weights_per_world, blocks: Vec::new() }
     }
 

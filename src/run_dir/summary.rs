@@ -3,14 +3,11 @@
 //! divergence, wall time, backend. Written when a run finishes (or is merged) and read by
 //! `report` and `merge`.
 
-use super::checkpoint::Checkpoint;
 use super::dir::{self, SUMMARY};
 use crate::backend::BackendId;
 use crate::error::{Error, Result, RunDirError};
-use crate::experiment::batch::Batch;
-use crate::experiment::config::Condition;
-use crate::model::geometry::reachable_fraction;
-use crate::run_dir::metrics::{final_value, interval, peak, trials_to, Interval};
+use crate::records::Condition;
+use crate::run_dir::metrics::{interval, peak, Interval};
 use crate::stats::clopper_pearson;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -219,47 +216,6 @@ impl Summary {
     }
 }
 
-/// The summary of a finished run from its last checkpoint.
-pub fn summarize(batch: &Batch, at: &Checkpoint, wall: f64) -> Summary {
-    let (perf, trials) = (&at.perf, &at.block_trials);
-    // Once per geometry, not per world: 40,000 inverse kinematics each, which a sweep of
-    // 65,536 points at one geometry would otherwise repeat at every rung.
-    let mut reach: std::collections::HashMap<Vec<u8>, f64> = std::collections::HashMap::new();
-    let mut reach_of = |w: &crate::records::WorldParams| {
-        *reach.entry(bytemuck::bytes_of(w).to_vec()).or_insert_with(|| reachable_fraction(w))
-    };
-    let per_world: Vec<WorldSummary> = batch
-        .worlds
-        .iter()
-        .enumerate()
-        .map(|(i, w)| WorldSummary {
-            world: w.index,
-            condition: w.condition,
-            seed: w.seed,
-            axes: batch.axes.iter().cloned().zip(batch.axis_values(i)).collect(),
-            final_perf: final_value(&perf[i]),
-            trials_to_50: trials_to(&perf[i], trials, 50.0),
-            diverged_by: at.diverged[i],
-            reachable_fraction: reach_of(&w.params.world),
-            peak_perf: peak(&perf[i], trials).map(|p| p.0),
-            peak_at: peak(&perf[i], trials).map(|p| p.1),
-            auc: (!perf[i].is_empty()).then(|| crate::run_dir::metrics::mean(&perf[i])),
-            trap: None,
-            stopped_at: at.stopped.get(i).copied().flatten(),
-        })
-        .collect();
-    Summary {
-        backend: at.backend.clone(),
-        backend_ids: at.backend_ids.clone(),
-        trials: batch.run.trials,
-        worlds: batch.worlds.len(),
-        wall_seconds: wall,
-        reachable_fraction: common_reach(&per_world),
-        conditions: groups(&per_world),
-        per_world,
-    }
-}
-
 /// The reachable fraction every world shares, if they do.
 pub fn common_reach(per_world: &[WorldSummary]) -> Option<f64> {
     let first = per_world.first()?.reachable_fraction;
@@ -319,7 +275,10 @@ fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiment::batch::Batch;
     use crate::experiment::config::Config;
+    use crate::model::geometry::reachable_fraction;
+    use crate::run_dir::Checkpoint;
 
     #[test]
     fn a_broken_summary_is_refused_naming_the_file_not_a_config() {
@@ -350,7 +309,7 @@ mod tests {
             states: Vec::new(),
             weights: Vec::new(),
         };
-        summarize(&batch, &at, 1.0)
+        batch.summarize(&at, 1.0)
     }
 
     #[test]
