@@ -525,14 +525,26 @@ pub fn run(scale: Scale, kernels: &[GpuKernel]) -> Result<Vec<String>> {
     Ok(failures)
 }
 
-/// Prints the adapter wgpu picks (name, type, graphics API), its driver and features; an
-/// error when there is none.
+/// Prints the adapter wgpu picks (name, type, graphics API), its driver, features, the limits
+/// a batch's size meets, the subgroup size and the kernel it runs by default; an error when
+/// there is none. The bundle's run.sh reads the `adapter: ` and `default kernel: ` lines.
 pub fn print_adapter() -> Result<wgpu::AdapterInfo> {
     let adapter = gpu::adapter()?;
     let info = adapter.get_info();
+    let l = adapter.limits();
     println!("adapter: {} ({:?}, {:?})", info.name, info.device_type, info.backend);
     println!("driver: {} {} (vendor {:#06x}, device {:#06x})", info.driver, info.driver_info, info.vendor, info.device);
     println!("features: {:?}", adapter.features());
+    println!(
+        "limits: max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}, max_compute_invocations_per_workgroup {}, max_compute_workgroup_storage_size {}",
+        l.max_storage_buffer_binding_size,
+        l.max_buffer_size,
+        l.max_compute_workgroups_per_dimension,
+        l.max_compute_invocations_per_workgroup,
+        l.max_compute_workgroup_storage_size
+    );
+    println!("subgroup size: {} to {}", info.subgroup_min_size, info.subgroup_max_size);
+    println!("default kernel: {}", GpuKernel::for_adapter(&info).name());
     Ok(info)
 }
 

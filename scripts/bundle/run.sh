@@ -2,23 +2,37 @@
 # The first run on a GPU machine, from the bundle scripts/gpu-bundle.sh builds; needs no
 # cargo and no network:
 #   DIR/run.sh OUTDIR [--quick]
-# 1. records the environment (os-release, glibc, nvidia-smi, the Vulkan loader and ICDs);
-# 2. unpacks the binary, and the loader's .debs (dpkg -x) when there is no libvulkan.so.1;
-# 3. finds an adapter: as found, else with VK_DRIVER_FILES at the usual NVIDIA ICD paths;
-#    without one, stops with the loader's debug output (VK_LOADER_DEBUG=all);
-# 4. `cumulearn check`: both kernels against the CPU reference;
-# 5. the benchmarks: the CPU backend at 64 worlds beside both kernels, both kernels' latency
-#    at 30 worlds and throughput at 1,024 to 65,536 worlds, repeats interleaved.
-# Writes OUTDIR/<gpu>.csv (every bench row) and OUTDIR/<gpu>.log (everything else), and
-# nothing outside OUTDIR but one folder in /tmp. Every phase has its own time limit, all
-# within 7 minutes; a phase that fails or runs out of time leaves what the earlier ones
-# wrote, and the CSV is rewritten after each benchmark phase. --quick (or CUMULEARN_QUICK=1):
-# the same phases at a scale of seconds per phase on a GPU, for testing the bundle itself.
-# CUMULEARN_GPU_KERNELS=invocation (or workgroup) checks and times one kernel instead of
-# both; CUMULEARN_STOP_AFTER=adapter stops once the adapter is found (tests of the bundle).
-# The drivers' shader caches live in CUMULEARN_SHADER_CACHE (default
-# /tmp/cumulearn-shader-cache-<uid>), kept for a second run.
-# Exit status: 0 when every phase passed, 2 without an adapter, 1 when a later phase failed.
+# Phases, in the order that matters (a cut loses only the later ones):
+# 1. the environment: os-release, glibc, nvidia-smi, the Vulkan loader (and why
+#    libvulkan.so.1 does not load, when it does not), every ICD json and the driver's Vulkan
+#    libraries (libGLX_nvidia, libnvidia-glvkspirv, ...); the loader's .debs are unpacked
+#    (dpkg -x) where there is no libvulkan.so.1;
+# 2. the driver without its json: where the driver's libraries exist but no NVIDIA ICD json
+#    does, one is written; the driver's library folders go on LD_LIBRARY_PATH;
+# 3. the adapter, with its limits and subgroup size: as found, else with VK_DRIVER_FILES and
+#    VK_ICD_FILENAMES (loaders before 1.3.207 read only the latter) at each NVIDIA ICD json;
+#    a software adapter while `nvidia-smi -L` lists a GPU is refused (exit 3) unless
+#    CUMULEARN_ALLOW_SOFTWARE=1: a GPU run spent timing llvmpipe is lost;
+# 4. `cumulearn check` of the default kernel, then `check --big`, each its own process;
+# 5. the default kernel at 16,384 and 65,536 worlds, the CPU backend at 4,096;
+# 6. each switch of a kernel against its old form at 16,384 worlds, where `bench --help`
+#    offers a variant flag (skipped, saying so, where it does not);
+# 7. the other kernel's check; both kernels from 30 to 65,536 worlds;
+# 8. the arithmetic probes (`check --probes`, where the binary has them);
+# 9. nvidia-smi's clocks and throttle reasons after the benchmarks.
+# Writes OUTDIR/<gpu>.csv (every bench row, rewritten as each phase ends) and OUTDIR/<gpu>.log
+# (everything else), and nothing outside OUTDIR but one folder in /tmp and the shader cache.
+# Every phase has its own time limit, cut to what is left of 400 s; the last phase takes at
+# most 15 s more: 7 minutes in all. A phase that fails or runs out of time is marked in the
+# log and the exit status, and the later phases still run.
+# --quick (or CUMULEARN_QUICK=1): the same phases at a scale of seconds each on a GPU, for
+# testing the bundle itself. CUMULEARN_GPU_KERNELS=K[,K2]: K as the default kernel (and K2
+# as the other) instead of the adapter's default; CUMULEARN_STOP_AFTER=adapter stops once the
+# adapter is chosen; CUMULEARN_DRIVER_DIRS=DIR[:DIR...]: more folders to look in for the
+# driver's libraries (searched first). The drivers' shader caches live in
+# CUMULEARN_SHADER_CACHE (default /tmp/cumulearn-shader-cache-<uid>), kept for a second run.
+# Exit status: 0 when every phase passed, 1 when one failed, 2 without an adapter, 3 for a
+# software adapter refused.
 set -uo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="${1:?usage: run.sh OUTDIR [--quick]}"
@@ -28,12 +42,12 @@ mkdir -p "$out" || exit 1
 out="$(cd "$out" && pwd)"
 tmp="$(mktemp -d /tmp/cumulearn-run.XXXXXX)" || exit 1
 start=$SECONDS
-deadline=$((start + 420))
+deadline=$((start + 400))
 failed=0
 log="$tmp/run.log" # moved to OUTDIR/<gpu>.log once the adapter has a name
 say() { echo "== $* ($((SECONDS - start)) s)" | tee -a "$log"; }
 # phase LIMIT CMD...: runs CMD with its output in the log, within LIMIT seconds and what is
-# left of the 7 minutes; returns CMD's status (124: out of time).
+# left of the 400; returns CMD's status (124: out of time).
 phase() {
     local limit=$1 left=$((deadline - SECONDS))
     shift
@@ -44,8 +58,12 @@ phase() {
     fi
     timeout --kill-after=5 "$limit" "$@" >>"$log" 2>&1
 }
+# fail WHAT STATUS: marks the run failed.
+fail() {
+    failed=1
+    say "$1 FAILED (status $2$([ "$2" = 124 ] && echo ': out of time'))"
+}
 
-kernels="${CUMULEARN_GPU_KERNELS:-invocation,workgroup}"
 # The drivers' shader caches in /tmp: each kernel's pipeline is compiled once, not again for
 # every check, batch size and process.
 cache="${CUMULEARN_SHADER_CACHE:-/tmp/cumulearn-shader-cache-$(id -u)}"
@@ -53,6 +71,7 @@ export __GL_SHADER_DISK_CACHE=1 __GL_SHADER_DISK_CACHE_PATH="$cache" __GL_SHADER
 export MESA_SHADER_CACHE_DIR="$cache" XDG_CACHE_HOME="$cache" TMPDIR="$tmp"
 mkdir -p "$cache"
 
+# ---- 1. the environment ----
 say "environment"
 {
     echo "quick=$quick bundle=$here"
@@ -61,9 +80,10 @@ say "environment"
     uname -a
     ldd --version 2>&1 | head -n 1
     nproc
-    timeout 20 nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.memory --format=csv 2>&1
+    timeout 20 nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm,clocks.max.memory --format=csv 2>&1
     timeout 20 nvidia-smi 2>&1 | head -n 20
-    echo "libvulkan.so.1: $( (ldconfig -p 2>/dev/null | grep -F 'libvulkan.so.1 ') || echo 'not in ldconfig')"
+    echo "nvidia-smi -L: $(timeout 20 nvidia-smi -L 2>&1)"
+    echo "libvulkan.so.1 in ldconfig: $( (ldconfig -p 2>/dev/null | grep -F 'libvulkan.so.1 ') || echo none)"
 } >>"$log" 2>&1
 icds=()
 for d in /usr/local/nvidia/share/vulkan/icd.d /usr/local/nvidia/icd.d /usr/share/vulkan/icd.d /etc/vulkan/icd.d \
@@ -73,12 +93,37 @@ for d in /usr/local/nvidia/share/vulkan/icd.d /usr/local/nvidia/icd.d /usr/share
     done
 done
 {
-    echo "ICDs found: ${icds[*]:-none}"
+    echo "ICD jsons found: ${icds[*]:-none}"
     for f in "${icds[@]}"; do echo "--- $f"; sed -n '1,20p' "$f"; done
+} >>"$log" 2>&1
+# The driver's Vulkan libraries: libGLX_nvidia.so.0 is the ICD itself; the others are what it
+# loads (the SPIR-V compiler, the GL core, ...). Container runtimes often mount them without
+# the json that names them.
+driver_dirs=()
+IFS=: read -r -a extra <<<"${CUMULEARN_DRIVER_DIRS:-}"
+for d in ${extra[@]+"${extra[@]}"} /usr/local/nvidia/lib64 /usr/local/nvidia/lib /usr/lib/x86_64-linux-gnu \
+    /usr/lib64 /usr/lib /lib/x86_64-linux-gnu /usr/lib/wsl/lib; do
+    [ -d "$d" ] && driver_dirs+=("$d")
+done
+driver_libs=()
+for d in "${driver_dirs[@]}"; do
+    for f in "$d"/libGLX_nvidia.so* "$d"/libnvidia-glvkspirv.so* "$d"/libnvidia-glcore.so* "$d"/libnvidia-gpucomp.so* \
+        "$d"/libnvidia-tls.so* "$d"/libEGL_nvidia.so* "$d"/libnvidia-vulkan-producer.so* "$d"/libnvidia-ml.so*; do
+        [ -e "$f" ] && driver_libs+=("$f")
+    done
+done
+{
+    echo "the driver's Vulkan libraries: ${driver_libs[*]:-none}"
+    for f in "${driver_libs[@]}"; do ls -l "$f"; done
+    echo "in ldconfig: $( (ldconfig -p 2>/dev/null | grep -E 'nvidia|vulkan' | sed 's/^[[:space:]]*//' | tr '\n' ';') || true)"
 } >>"$log" 2>&1
 
 bin="$tmp/cumulearn"
-gzip -dc "$here/cumulearn.gz" >"$bin" && chmod +x "$bin" || { say "cannot unpack the binary"; cp "$log" "$out/run.log"; exit 1; }
+if ! { gzip -dc "$here/cumulearn.gz" >"$bin" && chmod +x "$bin"; }; then
+    say "cannot unpack the binary"
+    cp "$log" "$out/run.log"
+    exit 1
+fi
 if ! "$bin" --version >>"$log" 2>&1; then
     # /tmp mounted noexec: the binary and the loader go to OUTDIR/.work instead (removed at
     # the end).
@@ -118,6 +163,24 @@ while pos < len(data):
 PY
     fi
 }
+# Whether libvulkan.so.1 loads, and if not why, in the dynamic linker's words (dlerror).
+loader_loads() {
+    if command -v python3 >/dev/null; then
+        python3 -c 'import ctypes
+try:
+    ctypes.CDLL("libvulkan.so.1"); print("libvulkan.so.1 loads")
+except OSError as e:
+    print("libvulkan.so.1 does not load:", e)' 2>&1
+    else
+        echo "no python3 to try loading libvulkan.so.1 alone"
+    fi
+}
+# That, and where the dynamic linker looked for it on the binary's behalf.
+loader_status() {
+    loader_loads
+    LD_DEBUG=libs timeout 30 "$bin" check --adapter 2>&1 | grep -E 'libvulkan|cannot open|error' | head -n 40
+}
+echo "the system's loader: $(loader_loads)" >>"$log"
 if [ "${CUMULEARN_FORCE_UNPACK:-0}" = 1 ] || ! have_loader; then
     say "no libvulkan.so.1: unpacking the carried loader into $tmp/loader"
     for deb in "$here"/*.deb; do
@@ -126,10 +189,38 @@ if [ "${CUMULEARN_FORCE_UNPACK:-0}" = 1 ] || ! have_loader; then
     lib="$(dirname "$(find "$tmp/loader" -name 'libvulkan.so.1' | head -n 1)")"
     export LD_LIBRARY_PATH="$lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
     echo "LD_LIBRARY_PATH=$LD_LIBRARY_PATH" >>"$log"
+    echo "the carried loader: $(loader_loads)" >>"$log"
 fi
 
-# The adapter: as found; where that is none or only a software one while nvidia-smi sees a
-# GPU, with VK_DRIVER_FILES at each NVIDIA ICD found (the usual path first).
+# ---- 2. the driver without its json ----
+nvidia_icds=()
+for f in "${icds[@]}"; do
+    grep -qi 'nvidia' "$f" && nvidia_icds+=("$f")
+done
+glx=""
+for f in "${driver_libs[@]}"; do
+    case "$f" in */libGLX_nvidia.so.0) glx="$f" && break ;; */libGLX_nvidia.so*) [ -z "$glx" ] && glx="$f" ;; esac
+done
+if [ ${#driver_libs[@]} -gt 0 ]; then
+    say "the driver's libraries"
+    dirs=""
+    for f in "${driver_libs[@]}"; do
+        d="$(dirname "$f")"
+        case ":$dirs:" in *":$d:"*) ;; *) dirs="${dirs:+$dirs:}$d" ;; esac
+    done
+    export LD_LIBRARY_PATH="$dirs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+    echo "LD_LIBRARY_PATH=$LD_LIBRARY_PATH" >>"$log"
+    if [ ${#nvidia_icds[@]} = 0 ] && [ -n "$glx" ]; then
+        mkdir -p "$tmp/icd.d"
+        written="$tmp/icd.d/nvidia_icd.json"
+        printf '{\n    "file_format_version": "1.0.1",\n    "ICD": {\n        "library_path": "%s",\n        "api_version": "1.3.0"\n    }\n}\n' "$glx" >"$written"
+        nvidia_icds+=("$written")
+        say "no NVIDIA ICD json beside the driver's libraries: wrote $written"
+        cat "$written" >>"$log"
+    fi
+fi
+
+# ---- 3. the adapter ----
 say "adapter"
 probe() {
     local rc
@@ -139,46 +230,68 @@ probe() {
     [ $rc = 0 ] && grep -q '^adapter: ' "$tmp/probe"
 }
 software() { grep '^adapter: ' "$tmp/probe" | grep -q '(Cpu, '; }
-if ! probe || { software && timeout 20 nvidia-smi -L >/dev/null 2>&1; }; then
-    candidates=(/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json)
-    for f in "${icds[@]}"; do
-        case "$f" in *nvidia*) candidates+=("$f") ;; esac
-    done
-    found=0
-    for f in "${candidates[@]}"; do
-        [ -f "$f" ] || continue
-        say "trying VK_DRIVER_FILES=$f"
-        if VK_DRIVER_FILES="$f" probe && ! software; then
-            export VK_DRIVER_FILES="$f"
-            found=1
+gpu_listed=0
+timeout 20 nvidia-smi -L 2>/dev/null | grep -q '^GPU ' && gpu_listed=1
+chosen=""
+if ! probe || { software && [ $gpu_listed = 1 ]; }; then
+    candidates=("${nvidia_icds[@]}")
+    [ -f /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json ] && candidates+=(/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json)
+    for f in ${candidates[@]+"${candidates[@]}"}; do
+        say "trying VK_DRIVER_FILES=$f VK_ICD_FILENAMES=$f"
+        if VK_DRIVER_FILES="$f" VK_ICD_FILENAMES="$f" probe && { ! software || [ $gpu_listed = 0 ]; }; then
+            export VK_DRIVER_FILES="$f" VK_ICD_FILENAMES="$f"
+            chosen="$f"
             break
         fi
+        # The loader's reasons for passing over this driver.
+        VK_DRIVER_FILES="$f" VK_ICD_FILENAMES="$f" VK_LOADER_DEBUG=error,warn,driver timeout 30 "$bin" check --adapter 2>&1 |
+            grep -E 'ERROR|WARNING|DRIVER' | head -n 20 >>"$log"
     done
-    if [ $found = 0 ] && ! probe; then
-        say "no adapter; the loader's debug output follows"
+    if [ -z "$chosen" ] && ! probe; then
+        say "no adapter; why libvulkan.so.1 does or does not load, then the loader's debug output"
+        loader_status >>"$log"
         VK_LOADER_DEBUG=all phase 30 "$bin" check --adapter
         cp "$log" "$out/no-adapter.log"
+        rm -rf "$tmp"
         exit 2
     fi
 fi
-name="$(grep '^adapter: ' "$tmp/probe" | sed 's/^adapter: //; s/ (.*//' | tr 'A-Z' 'a-z' | tr -cs 'a-z0-9' '-' | sed 's/^-*//; s/-*$//')"
+if software && [ $gpu_listed = 1 ]; then
+    if [ "${CUMULEARN_ALLOW_SOFTWARE:-0}" != 1 ]; then
+        say "refusing the software adapter $(grep '^adapter: ' "$tmp/probe" | sed 's/^adapter: //') while nvidia-smi -L lists a GPU: timing it would spend the GPU's run for nothing (CUMULEARN_ALLOW_SOFTWARE=1 goes on); the log is $out/software-adapter.log"
+        VK_LOADER_DEBUG=error,warn,driver timeout 30 "$bin" check --adapter >>"$log" 2>&1
+        cp "$log" "$out/software-adapter.log"
+        rm -rf "$tmp"
+        exit 3
+    fi
+    say "only a software adapter while nvidia-smi -L lists a GPU; going on (CUMULEARN_ALLOW_SOFTWARE=1)"
+fi
+name="$(grep '^adapter: ' "$tmp/probe" | sed 's/^adapter: //; s/ (.*//' | tr '[:upper:]' '[:lower:]' | tr -cs 'a-z0-9' '-' | sed 's/^-*//; s/-*$//')"
 name="${name:-unknown-gpu}"
 csv="$out/$name.csv"
 mv "$log" "$out/$name.log" && log="$out/$name.log"
-say "adapter $name (VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset})"
+say "adapter $name (VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset} VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-unset})"
 if [ "${CUMULEARN_STOP_AFTER:-}" = adapter ]; then
     rm -rf "$tmp"
     exit 0
 fi
 
-say "cumulearn check"
-if [ "$quick" = 1 ]; then
-    phase 150 "$bin" check --quick --gpu-kernel "$kernels" || { rc=$?; failed=1; say "check failed (status $rc)"; }
+# The kernels: the adapter's default first, then the other.
+if [ -n "${CUMULEARN_GPU_KERNELS:-}" ]; then
+    default="${CUMULEARN_GPU_KERNELS%%,*}"
+    other="$(echo "$CUMULEARN_GPU_KERNELS" | cut -s -d, -f2)"
 else
-    phase 150 "$bin" check --gpu-kernel "$kernels" || { rc=$?; failed=1; say "check failed (status $rc)"; }
+    default="$(sed -n 's/^default kernel: //p' "$tmp/probe")"
+    default="${default:-workgroup}"
+    other=$([ "$default" = workgroup ] && echo invocation || echo workgroup)
 fi
+both="$default${other:+,$other}"
+q=()
+[ "$quick" = 1 ] && q=(--quick)
+# size FULL QUICK: the full or the quick value.
+size() { [ "$quick" = 1 ] && echo "$2" || echo "$1"; }
 
-# The benchmarks, one CSV: the header once, then every row, rewritten after each phase.
+# The benchmarks, one CSV: the header once, then every row, rewritten as each phase ends.
 merge_csv() {
     local first=1 f
     for f in "$tmp"/bench-*.csv; do
@@ -188,27 +301,81 @@ merge_csv() {
 }
 peak=()
 [ -n "${PEAK_GBPS:-}" ] && peak=(--peak-gbps "$PEAK_GBPS")
+n_bench=0
+# bench LIMIT ARGS...: one bench phase into its own CSV, merged as it ends.
 bench() {
-    local limit=$1 n=$2
-    shift 2
-    phase "$limit" "$bin" bench "$@" ${peak[@]+"${peak[@]}"} --out "$tmp/bench-$n.csv" || { rc=$?; failed=1; say "bench $n failed (status $rc)"; }
+    local limit=$1 rc
+    shift
+    n_bench=$((n_bench + 1))
+    phase "$limit" "$bin" bench "$@" ${peak[@]+"${peak[@]}"} --out "$tmp/bench-$n_bench.csv" || { rc=$?; fail "bench $*" $rc; }
     merge_csv
 }
-if [ "$quick" = 1 ]; then
-    say "bench 1: CPU and both kernels at 64 worlds"
-    bench 60 1 --backend cpu,gpu --gpu-kernel "$kernels" --worlds 64 --steps 3000 --repeats 1
-    say "bench 2: both kernels, latency at 30 worlds"
-    bench 60 2 --backend gpu --gpu-kernel "$kernels" --worlds 30 --steps 1000 --repeats 1
-    say "bench 3: both kernels, throughput"
-    bench 60 3 --backend gpu --gpu-kernel "$kernels" --worlds 96 --steps 3000 --repeats 1
+check() {
+    local limit=$1 rc
+    shift
+    phase "$limit" "$bin" check "$@" || { rc=$?; fail "check $*" $rc; }
+}
+
+# ---- 4. the default kernel's check ----
+say "4. cumulearn check, $default kernel"
+check 120 ${q[@]+"${q[@]}"} --gpu-kernel "$default"
+if "$bin" check --help 2>/dev/null | grep -q -- '--big'; then
+    say "4. cumulearn check --big, $default kernel"
+    check 90 ${q[@]+"${q[@]}"} --big --gpu-kernel "$default"
 else
-    say "bench 1: CPU and both kernels at 64 worlds"
-    bench 40 1 --backend cpu,gpu --gpu-kernel "$kernels" --worlds 64 --steps 500000 --repeats 3
-    say "bench 2: both kernels, latency at 30 worlds"
-    bench 50 2 --backend gpu --gpu-kernel "$kernels" --worlds 30 --steps 150000 --repeats 3
-    say "bench 3: both kernels, throughput"
-    bench 100 3 --backend gpu --gpu-kernel "$kernels" --worlds 1024,4096,16384,65536 --steps 8000000 --repeats 3
+    say "4. skipped check --big: this binary's check has no --big"
 fi
+
+# ---- 5. the default kernel at scale, the CPU beside it ----
+say "5. $default kernel at $(size '16,384 and 65,536' '64 and 256') worlds"
+bench 75 --backend gpu --gpu-kernel "$default" --worlds "$(size 16384,65536 64,256)" --steps "$(size 20000000 3000)" --repeats "$(size 3 1)"
+say "5. the CPU backend at $(size 4,096 64) worlds"
+bench 45 --backend cpu --worlds "$(size 4096 64)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
+
+# ---- 6. each switch against its old form ----
+# The first bench flag whose name holds "variant", and the values its help lists.
+help="$("$bin" bench --help 2>/dev/null)"
+flag="$(echo "$help" | grep -o -- '--[a-z0-9-]*variant[a-z0-9-]*' | head -n 1)"
+values="$(echo "$help" | awk -v f="$flag" '!on && /^ *-/ { for (i = 1; i <= NF; i++) if ($i == f || index($i, f "=") == 1) on = 1; if (on) next }
+    on && /^ *--?[a-zA-Z]/ { exit } on && /^ *- [a-z0-9-]+/ { sub(/^ *- /, ""); sub(/:.*/, ""); print }' | paste -sd, -)"
+if [ -z "$flag" ]; then
+    say "6. skipped: this binary's bench has no variant flag (bench --help names none)"
+elif [ -z "$values" ]; then
+    say "6. skipped: bench's $flag lists no values in bench --help"
+else
+    say "6. $default kernel, $flag $values at $(size 16,384 64) worlds"
+    bench 90 --backend gpu --gpu-kernel "$default" "$flag" "$values" --worlds "$(size 16384 64)" --steps "$(size 20000000 3000)" --repeats "$(size 3 1)"
+fi
+
+# ---- 7. the other kernel ----
+if [ -n "$other" ]; then
+    say "7. cumulearn check, $other kernel"
+    check 120 ${q[@]+"${q[@]}"} --gpu-kernel "$other"
+fi
+say "7. $both kernel, latency at 30 worlds"
+bench 50 --backend gpu --gpu-kernel "$both" --worlds 30 --steps "$(size 150000 1000)" --repeats "$(size 3 1)"
+say "7. $both kernel, throughput at $(size '1,024 to 65,536' 96) worlds"
+bench 100 --backend gpu --gpu-kernel "$both" --worlds "$(size 1024,4096,16384,65536 96)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
+
+# ---- 8. arithmetic probes ----
+if "$bin" check --help 2>/dev/null | grep -q -- '--probes'; then
+    say "8. arithmetic probes"
+    check 30 --probes --gpu-kernel "$default"
+else
+    say "8. skipped: this binary has no arithmetic probes (check --help names no --probes)"
+fi
+
+# ---- 9. clocks and throttle reasons after the benchmarks ----
+say "9. clocks and throttle reasons"
+if command -v nvidia-smi >/dev/null; then
+    {
+        timeout 5 nvidia-smi --query-gpu=clocks.sm,clocks.mem,clocks.max.sm,clocks.max.mem,temperature.gpu,power.draw,clocks_throttle_reasons.active,clocks_throttle_reasons.hw_slowdown,clocks_throttle_reasons.sw_thermal_slowdown,clocks_throttle_reasons.sw_power_cap --format=csv
+        timeout 5 nvidia-smi -q -d CLOCK,PERFORMANCE
+    } >>"$log" 2>&1
+else
+    echo "no nvidia-smi" >>"$log"
+fi
+
 rows=$(($(wc -l <"$csv" 2>/dev/null || echo 1) - 1))
 say "done: $((rows > 0 ? rows : 0)) rows in $csv; $([ $failed = 0 ] && echo 'every phase passed' || echo 'a phase FAILED')"
 rm -rf "$tmp"
