@@ -10,12 +10,13 @@ use crate::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
 use crate::backend::Backend;
 use crate::batch::Batch;
 use crate::bench::bench_batch;
+use crate::check_sweep::{self, bits, state_words, CpuStepper, GpuStepper, Stepper};
 use crate::config::{Condition, Config};
 use crate::metrics::BlockRow;
 use crate::model::agent::N_PRED;
 use crate::model::step;
 use crate::records::Grids;
-use crate::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, Params, TdPrevious, WorldState};
 use crate::Result;
 
 /// Weights: |a - b| <= RTOL max(|a|, |b|) + ATOL S, S the largest |w| of the same network in
@@ -56,6 +57,72 @@ pub struct Comparison {
     /// Largest float state difference over its tolerance, among the others, and its world.
     pub worst_state_vs_tolerance: f32,
     pub worst_state_world: usize,
+    /// What replaying the failing worlds alone needs (`None`: none failed, or a check too long
+    /// to replay step by step).
+    pub replay: Option<Replay>,
+}
+
+/// Failing worlds of a check replayed alone, at most.
+pub const REPLAYED: usize = 4;
+
+/// What replaying some worlds of a check alone needs: each one's parameters, state and weights
+/// at the check's start, and the check's blocks (`check_sweep::locate`).
+#[derive(Clone)]
+pub struct Replay {
+    pub grids: Grids,
+    /// The worlds' numbers in the check's batch.
+    pub worlds: Vec<usize>,
+    pub params: Vec<Params>,
+    pub start: Vec<WorldState>,
+    pub start_weights: Vec<Vec<f32>>,
+    pub blocks: Vec<BlockSpec>,
+}
+
+impl std::fmt::Debug for Replay {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Replay {{ worlds: {:?}, blocks: {:?} }}", self.worlds, self.blocks)
+    }
+}
+
+impl Replay {
+    /// The first `REPLAYED` failing worlds of `c`; `batch`'s world k is the check's world
+    /// `index[k]`, and `start` holds `batch`'s states and weights at the check's start.
+    pub fn of(
+        batch: &Batch,
+        c: &Comparison,
+        index: &[usize],
+        start: &(Vec<WorldState>, Vec<f32>),
+        blocks: &[BlockSpec],
+    ) -> Option<Replay> {
+        let failing = c.diverged.iter().chain(c.out_of_tolerance.iter().map(|o| &o.0)).take(REPLAYED);
+        let ks: Vec<usize> =
+            failing.map(|i| index.iter().position(|x| x == i).expect("a failing world was compared")).collect();
+        (!ks.is_empty()).then(|| Replay::worlds(batch, &ks, index, start, blocks))
+    }
+
+    /// Every world of `batch`, from `start`.
+    pub fn all(batch: &Batch, start: &(Vec<WorldState>, Vec<f32>), blocks: &[BlockSpec]) -> Replay {
+        let n = batch.worlds.len();
+        Replay::worlds(batch, &(0..n).collect::<Vec<_>>(), &(0..n).collect::<Vec<_>>(), start, blocks)
+    }
+
+    fn worlds(
+        batch: &Batch,
+        ks: &[usize],
+        index: &[usize],
+        start: &(Vec<WorldState>, Vec<f32>),
+        blocks: &[BlockSpec],
+    ) -> Replay {
+        let per = batch.grids.weights_per_world();
+        Replay {
+            grids: batch.grids,
+            worlds: ks.iter().map(|&k| index[k]).collect(),
+            params: ks.iter().map(|&k| batch.worlds[k].params).collect(),
+            start: ks.iter().map(|&k| start.0[k]).collect(),
+            start_weights: ks.iter().map(|&k| start.1[k * per..][..per].to_vec()).collect(),
+            blocks: blocks.to_vec(),
+        }
+    }
 }
 
 /// One check's outcome.
@@ -103,7 +170,7 @@ impl CheckResult {
         s
     }
 
-    fn judge(mut self) -> Self {
+    pub(crate) fn judge(mut self) -> Self {
         let c = &self.comparison;
         if self.failure.is_none() && c.diverged.len() > self.allowed_diverged {
             self.failure = Some(format!(
@@ -163,34 +230,9 @@ pub fn discrete(s: &WorldState) -> [u32; 17] {
     ]
 }
 
-/// The float state: positions and what follows them (compared per step of a trial), then
-/// the error averages (`AVERAGES` of them, compared at a fixed tolerance).
-fn floats(s: &WorldState) -> Vec<f32> {
-    [
-        &s.eye[..],
-        &s.food[..],
-        &s.joints[..],
-        &s.eye_in[..],
-        &s.arm_in[..],
-        &s.pred_in[..],
-        &s.eye_o[..],
-        &s.eye_on[..],
-        &s.arm_o[..],
-        &s.arm_on[..],
-        &s.value[..],
-        &s.pred[..],
-        &s.error_fast[..],
-        &s.error_slow[..],
-    ]
-    .concat()
-}
-
 fn close(a: f32, b: f32) -> bool {
     state_vs_tolerance(a, b, 1) <= 1.0
 }
-
-/// The error averages at the end of `floats`: running over the whole run, never redrawn.
-const AVERAGES: usize = 2 * N_PRED;
 
 /// A difference over its tolerance `tol` (infinite for a NaN).
 fn over(d: f32, tol: f32) -> f32 {
@@ -203,7 +245,7 @@ fn over(d: f32, tol: f32) -> f32 {
 }
 
 /// A float of the state's difference over its tolerance, after up to `steps` steps of a trial.
-fn state_vs_tolerance(a: f32, b: f32, steps: u32) -> f32 {
+pub(crate) fn state_vs_tolerance(a: f32, b: f32, steps: u32) -> f32 {
     over((a - b).abs(), STATE_TOL * steps.max(1) as f32 * a.abs().max(b.abs()).max(1.0))
 }
 
@@ -238,6 +280,8 @@ pub fn compare(
     other: &mut dyn Backend,
     blocks: &[BlockSpec],
 ) -> Result<(Comparison, Blocks, Blocks)> {
+    // The reference's start, to replay failing worlds from.
+    let start = (reference.states()?, reference.weights()?);
     let (mut ra, mut rb) = (Vec::new(), Vec::new());
     for &spec in blocks {
         ra.push(reference.run_block(spec)?);
@@ -245,61 +289,90 @@ pub fn compare(
     }
     let (sa, sb) = (reference.states()?, other.states()?);
     let (wa, wb) = (reference.weights()?, other.weights()?);
-    let grids = &batch.grids;
-    let per = grids.weights_per_world();
+    let per = batch.grids.weights_per_world();
     let mut c = Comparison::default();
     for i in 0..sa.len() {
-        let events_a: Vec<_> = ra.iter().map(|m| counts(&m[i])).collect();
-        let events_b: Vec<_> = rb.iter().map(|m| counts(&m[i])).collect();
-        if events_a != events_b || discrete(&sa[i]) != discrete(&sb[i]) {
-            c.diverged.push(i);
-            continue;
-        }
-        let mut bad = Vec::new();
-        let (fa, fb) = (floats(&sa[i]), floats(&sb[i]));
+        let (ma, mb): (Vec<_>, Vec<_>) = ra.iter().zip(&rb).map(|(a, b)| (a[i], b[i])).unzip();
         let steps = batch.worlds[i].params.world.max_steps;
-        let per_step = fa.len() - AVERAGES;
-        let vs: Vec<f32> =
-            (0..fa.len()).map(|k| state_vs_tolerance(fa[k], fb[k], if k < per_step { steps } else { 1 })).collect();
-        for &v in &vs {
-            if v > c.worst_state_vs_tolerance {
-                (c.worst_state_vs_tolerance, c.worst_state_world) = (v, i);
-            }
+        let w = (&wa[i * per..][..per], &wb[i * per..][..per]);
+        compare_world(&mut c, i, &batch.grids, steps, (&ma, &mb), (&sa[i], &sb[i]), w);
+    }
+    c.replay = Replay::of(batch, &c, &(0..sa.len()).collect::<Vec<_>>(), &start, blocks);
+    Ok((c, ra, rb))
+}
+
+/// Compares world `i` of two runs, its metrics of each block (`m`), final state and weights,
+/// by the tolerances above; adds it to `c` as diverged or out of tolerance where it is, and to
+/// the worst differences. `steps`: the world's `max_steps`.
+pub(crate) fn compare_world(
+    c: &mut Comparison,
+    i: usize,
+    grids: &Grids,
+    steps: u32,
+    m: (&[BlockMetrics], &[BlockMetrics]),
+    s: (&WorldState, &WorldState),
+    w: (&[f32], &[f32]),
+) {
+    let events_a: Vec<_> = m.0.iter().map(counts).collect();
+    let events_b: Vec<_> = m.1.iter().map(counts).collect();
+    if events_a != events_b || discrete(s.0) != discrete(s.1) {
+        c.diverged.push(i);
+        return;
+    }
+    let mut bad = Vec::new();
+    let (fa, fb) = (bits(s.0), bits(s.1));
+    for (k, word) in state_words().iter().enumerate().filter(|(_, w)| w.float) {
+        let (x, y) = (f32::from_bits(fa[k]), f32::from_bits(fb[k]));
+        let v = state_vs_tolerance(x, y, if word.average { 1 } else { steps });
+        if v > c.worst_state_vs_tolerance {
+            (c.worst_state_vs_tolerance, c.worst_state_world) = (v, i);
         }
-        if let Some(k) = vs.iter().position(|&v| v > 1.0) {
-            bad.push(format!("state float {k}: {} vs {}", fa[k], fb[k]));
-        }
-        for (ma, mb) in ra.iter().zip(&rb) {
-            let (x, y) = (&ma[i], &mb[i]);
-            if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
-                bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
-            }
-            if !close(x.distr_predicted, y.distr_predicted) {
-                bad.push(format!("distractor predictions {} vs {}", x.distr_predicted, y.distr_predicted));
-            }
-        }
-        for net in networks(grids) {
-            let (a, b) = (&wa[i * per..][net.clone()], &wb[i * per..][net.clone()]);
-            let scale = a.iter().fold(0f32, |m, x| m.max(x.abs()));
-            for (k, (&x, &y)) in a.iter().zip(b).enumerate() {
-                let d = (x - y).abs();
-                let tol = RTOL * x.abs().max(y.abs()) + ATOL * scale;
-                c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
-                let vs = if tol > 0.0 { over(d, tol) } else { over(d, 1.0) };
-                if vs > c.worst_vs_tolerance {
-                    (c.worst_vs_tolerance, c.worst_world) = (vs, i);
-                }
-                if d > tol || d.is_nan() {
-                    bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
-                    break;
-                }
-            }
-        }
-        if !bad.is_empty() {
-            c.out_of_tolerance.push((i, bad.join("; ")));
+        if v > 1.0 && !bad.iter().any(|b: &String| b.starts_with("state")) {
+            bad.push(format!("state `{}`: {x} vs {y}", word.name));
         }
     }
-    Ok((c, ra, rb))
+    for (x, y) in m.0.iter().zip(m.1) {
+        if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
+            bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
+        }
+        if !close(x.distr_predicted, y.distr_predicted) {
+            bad.push(format!("distractor predictions {} vs {}", x.distr_predicted, y.distr_predicted));
+        }
+    }
+    for net in networks(grids) {
+        let (a, b) = (&w.0[net.clone()], &w.1[net.clone()]);
+        let scale = a.iter().fold(0f32, |m, x| m.max(x.abs()));
+        for (k, (&x, &y)) in a.iter().zip(b).enumerate() {
+            let d = (x - y).abs();
+            let tol = RTOL * x.abs().max(y.abs()) + ATOL * scale;
+            c.worst_weight = c.worst_weight.max(if scale > 0.0 { d / scale } else { d });
+            let vs = if tol > 0.0 { over(d, tol) } else { over(d, 1.0) };
+            if vs > c.worst_vs_tolerance {
+                (c.worst_vs_tolerance, c.worst_world) = (vs, i);
+            }
+            if d > tol || d.is_nan() {
+                bad.push(format!("weight {} of network {net:?}: {x} vs {y} (S = {scale})", net.start + k));
+                break;
+            }
+        }
+    }
+    if !bad.is_empty() {
+        c.out_of_tolerance.push((i, bad.join("; ")));
+    }
+}
+
+/// The first weight of one world out of tolerance between `a` and `b`, by network; `None`
+/// where every one is within.
+pub(crate) fn weight_difference(g: &Grids, a: &[f32], b: &[f32]) -> Option<String> {
+    networks(g).into_iter().find_map(|net| {
+        let scale = a[net.clone()].iter().fold(0f32, |m, x| m.max(x.abs()));
+        (net.clone()).find_map(|k| {
+            let (x, y) = (a[k], b[k]);
+            let d = (x - y).abs();
+            (d > RTOL * x.abs().max(y.abs()) + ATOL * scale || d.is_nan())
+                .then(|| format!("weight {k} (network {net:?}) {x} vs {y} (S = {scale})"))
+        })
+    })
 }
 
 /// After one short block (4 trials) every world's events are identical and its weights within
@@ -416,7 +489,9 @@ pub fn curves(reference: Make, other: Make, seeds: u32, trials: u32, every: u32,
     let batch = Batch::from_config(&config)?;
     let blocks: Vec<BlockSpec> =
         (1..=trials / every).map(|k| BlockSpec { train_target: k * every, test_trials: test }).collect();
-    let (comparison, mc, mg) = compare(&batch, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &blocks)?;
+    let (mut comparison, mc, mg) = compare(&batch, reference(&batch)?.as_mut(), other(&batch)?.as_mut(), &blocks)?;
+    // Over this many trials a step-by-step replay would take minutes a world.
+    comparison.replay = None;
     type Measure = (&'static str, fn(&BlockMetrics) -> f64);
     let measures: [Measure; 3] = [
         ("perf", |m| BlockRow::from_metrics(m).perf),
@@ -480,10 +555,11 @@ pub fn all(
     slow: bool,
     mut each: impl FnMut(&CheckResult),
 ) -> Result<Vec<CheckResult>> {
-    let checks: [&dyn Fn() -> Result<CheckResult>; 4] = [
+    let checks: [&dyn Fn() -> Result<CheckResult>; 5] = [
         &|| short_block(reference, other, scale),
         &|| learning_steps(reference, other, scale),
         &|| progress_and_flicker(reference, other, scale),
+        &|| check_sweep::trained(reference, other, scale),
         &|| curves_at(reference, other, scale, slow),
     ];
     let mut out = Vec::new();
@@ -496,10 +572,13 @@ pub fn all(
 }
 
 /// `cumulearn check`: prints the adapter, driver and features, then every check of each
-/// kernel against the CPU reference, one line each, as it finishes. Returns the failures, one
-/// line each naming the kernel, the check and the world; an adapter that cannot be opened or a
+/// kernel against the CPU reference (`big`: the big check alone, `check_sweep::big`), one line
+/// each, as it finishes. Returns the failures, one line each naming the kernel, the check and
+/// the world, and for a failed world (at most `REPLAYED` a check) the trial, step and state
+/// field where it first differed when replayed alone, and the file in the current directory
+/// that holds both backends' state and weights there; an adapter that cannot be opened or a
 /// batch that cannot run is an error.
-pub fn run(scale: Scale, kernels: &[GpuKernel]) -> Result<Vec<String>> {
+pub fn run(scale: Scale, kernels: &[GpuKernel], big: bool) -> Result<Vec<String>> {
     let info = print_adapter()?;
     let kernels = if kernels.is_empty() { vec![GpuKernel::Invocation, GpuKernel::Workgroup] } else { kernels.to_vec() };
     let slow = info.device_type == wgpu::DeviceType::Cpu;
@@ -508,19 +587,35 @@ pub fn run(scale: Scale, kernels: &[GpuKernel]) -> Result<Vec<String>> {
     // One device for every check: each kernel's shader compiles once (`GpuDevice::cached`).
     let device = GpuDevice::new()?;
     for kernel in kernels {
-        let device = device.clone();
-        let other = move |b: &Batch| -> Result<Box<dyn Backend>> {
+        let other = |b: &Batch| -> Result<Box<dyn Backend>> {
             let options = GpuOptions { kernel, ..GpuOptions::for_adapter(&device.info) };
             Ok(Box::new(GpuBackend::on(device.clone(), b.grids, b.params(), options)?))
         };
-        println!("{} kernel against the CPU reference ({scale:?}):", kernel.name());
+        println!("{} kernel against the CPU reference ({scale:?}{}):", kernel.name(), if big { ", big" } else { "" });
         let start = std::time::Instant::now();
-        let results = all(&reference, &other, scale, slow && kernel == GpuKernel::Workgroup, |r| {
-            println!("  {} ({:.1} s)", r.line(), start.elapsed().as_secs_f64());
-        })?;
-        failures.extend(
-            results.iter().filter_map(|r| r.failure.as_ref().map(|f| format!("{} kernel: {f}", kernel.name()))),
-        );
+        let print = |r: &CheckResult| println!("  {} ({:.1} s)", r.line(), start.elapsed().as_secs_f64());
+        let results = if big {
+            let r = check_sweep::big(&device, kernel, scale)?;
+            print(&r);
+            vec![r]
+        } else {
+            all(&reference, &other, scale, slow && kernel == GpuKernel::Workgroup, print)?
+        };
+        let on_gpu = |g: &Grids, p: Params, s: &WorldState, w: &[f32]| -> Result<Box<dyn Stepper>> {
+            Ok(Box::new(GpuStepper::new(&device, kernel, g, p, s, w)?))
+        };
+        let here = std::env::current_dir().unwrap_or_else(|_| ".".into());
+        let names = ["cpu", &format!("gpu ({}, {} kernel)", device.info.name, kernel.name())];
+        for r in results.iter().filter(|r| !r.passed()) {
+            let mut line = format!("{} kernel: {}", kernel.name(), r.failure.as_deref().unwrap_or(""));
+            let label = format!("{}-{}", kernel.name(), r.name);
+            match check_sweep::explain(r, &label, &here, names, &CpuStepper::make, &on_gpu) {
+                Ok(Some(why)) => line.push_str(&format!("; {why}")),
+                Ok(None) => {}
+                Err(e) => line.push_str(&format!("; replaying the failing worlds alone failed: {e}")),
+            }
+            failures.push(line);
+        }
     }
     Ok(failures)
 }

@@ -59,7 +59,8 @@ pub enum Command {
     /// Check the GPU backend against the CPU reference on the adapter present: events
     /// exactly, weights and state within tolerance, learning curves within the seeds' spread
     /// (docs/gpu.md). Run it on any new GPU, driver or build before trusting it with a sweep;
-    /// exit status 1 names the failed check and world.
+    /// exit status 1 names the failed check, the world and the trial, step and state field where
+    /// it first differed, and writes both backends' state there to check-failure-*.json.
     Check {
         /// Smaller batches and fewer trials: seconds on a GPU instead of a minute.
         #[arg(long)]
@@ -70,6 +71,10 @@ pub enum Command {
         /// Only print the adapter, its driver and features (exit status 1 without one).
         #[arg(long)]
         adapter: bool,
+        /// Only the big check: 65,536 worlds in binding chunks, one short block, the worlds at
+        /// each chunk boundary against CPU runs of those worlds (with --quick: 1,024 in 4 chunks).
+        #[arg(long)]
+        big: bool,
     },
     /// Draw a run's figures (the paper's Figs. 3–6) from its curves.csv as SVG and PNG.
     Plot(PlotArgs),

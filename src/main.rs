@@ -103,9 +103,9 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             cumulearn::check::print_adapter()?;
             Ok(None)
         }
-        Command::Check { quick, gpu_kernel, .. } => {
+        Command::Check { quick, gpu_kernel, big, .. } => {
             let scale = if quick { cumulearn::check::Scale::Quick } else { cumulearn::check::Scale::Full };
-            let failures = cumulearn::check::run(scale, &gpu_kernel)?;
+            let failures = cumulearn::check::run(scale, &gpu_kernel, big)?;
             if !failures.is_empty() {
                 anyhow::bail!("check failed:\n  {}", failures.join("\n  "));
             }

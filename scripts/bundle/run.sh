@@ -21,7 +21,9 @@
 # 8. the arithmetic probes (`check --probes`, where the binary has them);
 # 9. nvidia-smi's clocks and throttle reasons after the benchmarks.
 # Writes OUTDIR/<gpu>.csv (every bench row, rewritten as each phase ends) and OUTDIR/<gpu>.log
-# (everything else), and nothing outside OUTDIR but one folder in /tmp and the shader cache.
+# (everything else), and nothing outside OUTDIR but one folder in /tmp and the shader cache;
+# a failed check adds OUTDIR/check-failure-<kernel>-<check>.json (both backends' state and
+# weights of its failing worlds where they first differed).
 # Every phase has its own time limit, cut to what is left of 400 s; the last phase takes at
 # most 15 s more: 7 minutes in all. A phase that fails or runs out of time is marked in the
 # log and the exit status, and the later phases still run.
@@ -40,6 +42,8 @@ quick="${CUMULEARN_QUICK:-0}"
 [ "${2:-}" = "--quick" ] && quick=1
 mkdir -p "$out" || exit 1
 out="$(cd "$out" && pwd)"
+# A failed check writes its failing worlds to check-failure-<kernel>-<check>.json here.
+cd "$out" || exit 1
 tmp="$(mktemp -d /tmp/cumulearn-run.XXXXXX)" || exit 1
 start=$SECONDS
 deadline=$((start + 400))

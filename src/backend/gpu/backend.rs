@@ -243,6 +243,24 @@ impl GpuBackend {
         Ok(())
     }
 
+    /// Begins a block of `spec` (`None`: goes on with the one begun) and submits `dispatches`
+    /// dispatches of it, waiting for no end: `cumulearn check` steps one world so, a step per
+    /// dispatch, beside the CPU, to name the step where the two part.
+    pub fn steps_into_block(&mut self, begin: Option<BlockSpec>, dispatches: u32) {
+        if let Some(spec) = begin {
+            self.gpu.queue.write_buffer(&self.spec, 0, bytemuck::bytes_of(&spec));
+            self.dispatch_all(Entry::PerWorld(&self.pipelines.begin), 1);
+        }
+        self.dispatch_all(Entry::Steps, dispatches);
+    }
+
+    /// One world's weights, read back alone (a big batch's need not fit the host twice).
+    pub fn world_weights(&self, world: usize) -> Result<Vec<f32>> {
+        let (per, chunk) = (self.weights_per_world, world / self.chunks[0].worlds as usize);
+        let at = (world - chunk * self.chunks[0].worlds as usize) * per * 4;
+        Ok(bytemuck::pod_collect_to_vec(&self.gpu.read(&self.chunks[chunk].weights, at as u64, per as u64 * 4)?))
+    }
+
     fn read_vec<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer) -> Result<Vec<T>> {
         let bytes = self.gpu.read(buffer, 0, (self.n_worlds * std::mem::size_of::<T>()) as u64)?;
         Ok(bytemuck::pod_collect_to_vec(&bytes))
