@@ -71,6 +71,10 @@ pub enum Command {
         /// Only print the adapter, its driver and features (exit status 1 without one).
         #[arg(long)]
         adapter: bool,
+        /// Only the arithmetic probes: whether the driver fuses multiply-adds, its division's
+        /// error, the shaders' exp and sin/cos against their Rust mirrors.
+        #[arg(long)]
+        probes: bool,
         /// Only the big check: 65,536 worlds in binding chunks, one short block, the worlds at
         /// each chunk boundary against CPU runs of those worlds (with --quick: 1,024 in 4 chunks).
         #[arg(long)]

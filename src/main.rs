@@ -103,6 +103,10 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             cumulearn::check::print_adapter()?;
             Ok(None)
         }
+        Command::Check { probes: true, .. } => {
+            cumulearn::check_probes::run()?;
+            Ok(None)
+        }
         Command::Check { quick, gpu_kernel, big, .. } => {
             let scale = if quick { cumulearn::check::Scale::Quick } else { cumulearn::check::Scale::Full };
             let failures = cumulearn::check::run(scale, &gpu_kernel, big)?;

@@ -89,6 +89,8 @@ fn the_bundle_runs_without_cargo_and_writes_a_row_per_phase() {
         order.iter().map(|p| log.find(p).unwrap_or_else(|| panic!("no phase {p:?} in\n{log}"))).collect();
     assert!(at.windows(2).all(|w| w[0] < w[1]), "phases out of order {at:?}:\n{log}");
     assert!(log.contains("limits: max_storage_buffer_binding_size") && log.contains("subgroup size: "), "{log}");
+    assert!(log.contains("big: 1024 worlds in 4 chunks of 256 worlds"), "check --big --quick:\n{log}");
+    assert!(log.contains("a * b + c: fused in ") && log.contains("a / b: the correctly rounded quotient in "), "{log}");
 }
 
 /// A directory holding `nvidia-smi`, a shell script that lists one GPU for `-L`.

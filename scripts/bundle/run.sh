@@ -364,7 +364,7 @@ bench 100 --backend gpu --gpu-kernel "$both" --worlds "$(size 1024,4096,16384,65
 # ---- 8. arithmetic probes ----
 if "$bin" check --help 2>/dev/null | grep -q -- '--probes'; then
     say "8. arithmetic probes"
-    check 30 --probes --gpu-kernel "$default"
+    check 30 --probes
 else
     say "8. skipped: this binary has no arithmetic probes (check --help names no --probes)"
 fi
