@@ -4,13 +4,18 @@
 //! world: discrete events exactly, weights, float state and reinforcement sums within the
 //! tolerances below, learning curves within the spread between seeds. Why the tolerances
 //! are what they are: docs/gpu.md.
+//!
+//! `sweep`: the checks of what a sweep meets (trained worlds, `--big`) and the replay that
+//! names where a failed world first differs; `probes`: the device's arithmetic (`--probes`).
+
+pub mod probes;
+pub mod sweep;
 
 use crate::backend::cpu::CpuBackend;
 use crate::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
 use crate::backend::Backend;
 use crate::batch::Batch;
 use crate::bench::bench_batch;
-use crate::check_sweep::{self, bits, state_words, CpuStepper, GpuStepper, Stepper};
 use crate::config::{Condition, Config};
 use crate::metrics::BlockRow;
 use crate::model::agent::N_PRED;
@@ -18,6 +23,7 @@ use crate::model::step;
 use crate::records::Grids;
 use crate::records::{BlockMetrics, BlockSpec, Params, TdPrevious, WorldState};
 use crate::Result;
+use sweep::{bits, state_words, CpuStepper, GpuStepper, Stepper};
 
 /// Weights: |a - b| <= RTOL max(|a|, |b|) + ATOL S, S the largest |w| of the same network in
 /// the same world (docs/gpu.md).
@@ -66,7 +72,7 @@ pub struct Comparison {
 pub const REPLAYED: usize = 4;
 
 /// What replaying some worlds of a check alone needs: each one's parameters, state and weights
-/// at the check's start, and the check's blocks (`check_sweep::locate`).
+/// at the check's start, and the check's blocks (`sweep::locate`).
 #[derive(Clone)]
 pub struct Replay {
     pub grids: Grids,
@@ -559,7 +565,7 @@ pub fn all(
         &|| short_block(reference, other, scale),
         &|| learning_steps(reference, other, scale),
         &|| progress_and_flicker(reference, other, scale),
-        &|| check_sweep::trained(reference, other, scale),
+        &|| sweep::trained(reference, other, scale),
         &|| curves_at(reference, other, scale, slow),
     ];
     let mut out = Vec::new();
@@ -572,7 +578,7 @@ pub fn all(
 }
 
 /// `cumulearn check`: prints the adapter, driver and features, then every check of each
-/// kernel against the CPU reference (`big`: the big check alone, `check_sweep::big`), one line
+/// kernel against the CPU reference (`big`: the big check alone, `sweep::big`), one line
 /// each, as it finishes. Returns the failures, one line each naming the kernel, the check and
 /// the world, and for a failed world (at most `REPLAYED` a check) the trial, step and state
 /// field where it first differed when replayed alone, and the file in the current directory
@@ -595,7 +601,7 @@ pub fn run(scale: Scale, kernels: &[GpuKernel], big: bool) -> Result<Vec<String>
         let start = std::time::Instant::now();
         let print = |r: &CheckResult| println!("  {} ({:.1} s)", r.line(), start.elapsed().as_secs_f64());
         let results = if big {
-            let r = check_sweep::big(&device, kernel, scale)?;
+            let r = sweep::big(&device, kernel, scale)?;
             print(&r);
             vec![r]
         } else {
@@ -609,7 +615,7 @@ pub fn run(scale: Scale, kernels: &[GpuKernel], big: bool) -> Result<Vec<String>
         for r in results.iter().filter(|r| !r.passed()) {
             let mut line = format!("{} kernel: {}", kernel.name(), r.failure.as_deref().unwrap_or(""));
             let label = format!("{}-{}", kernel.name(), r.name);
-            match check_sweep::explain(r, &label, &here, names, &CpuStepper::make, &on_gpu) {
+            match sweep::explain(r, &label, &here, names, &CpuStepper::make, &on_gpu) {
                 Ok(Some(why)) => line.push_str(&format!("; {why}")),
                 Ok(None) => {}
                 Err(e) => line.push_str(&format!("; replaying the failing worlds alone failed: {e}")),

@@ -15,8 +15,6 @@ pub mod backend;
 pub mod batch;
 pub mod bench;
 pub mod check;
-pub mod check_probes;
-pub mod check_sweep;
 pub mod cli;
 pub mod compare;
 pub mod config;

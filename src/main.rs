@@ -104,7 +104,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Check { probes: true, .. } => {
-            cumulearn::check_probes::run()?;
+            cumulearn::check::probes::run()?;
             Ok(None)
         }
         Command::Check { quick, gpu_kernel, big, .. } => {

@@ -3,7 +3,8 @@
 //! exact events), a batch big enough to split into binding chunks (`big`, `check --big`),
 //! and for a failed world the trial, step and state field where the backends first part,
 //! with both backends' state and weights there in a file (`locate`, `write_failure`). A module
-//! of its own because `check.rs`, the comparison and the first four checks, was past 450 lines.
+//! of its own, under `check`, because `check.rs` (the comparison and the first four checks)
+//! was past 450 lines.
 
 use crate::backend::cpu::CpuBackend;
 use crate::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};

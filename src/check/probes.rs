@@ -4,7 +4,7 @@
 //! correctly rounded quotient, and the shaders' own `exp_poly` and `sin_cos`
 //! (`shaders/transcendental.wgsl`) against their Rust mirrors (`model::transcendental`). It
 //! reports and judges nothing: `tests/kernels.rs` holds the bounds; docs/gpu.md says why they
-//! matter. Beside `check.rs`, which was past 450 lines.
+//! matter. A module of its own, under `check`, because `check.rs` was past 450 lines.
 
 use crate::backend::gpu::{self, GpuDevice};
 use crate::config::Config;
