@@ -24,8 +24,8 @@
 # (everything else), and nothing outside OUTDIR but one folder in /tmp and the shader cache;
 # a failed check adds OUTDIR/check-failure-<kernel>-<check>.json (both backends' state and
 # weights of its failing worlds where they first differed).
-# Every phase has its own time limit, cut to what is left of 400 s; the last phase takes at
-# most 15 s more: 7 minutes in all. A phase that fails or runs out of time is marked in the
+# Phases 4 to 7 each have their own time limit, cut to what is left of 385 s; the probes then
+# take at most 15 s and the clocks 10 s, whatever is left: 7 minutes in all. A phase that fails or runs out of time is marked in the
 # log and the exit status, and the later phases still run.
 # --quick (or CUMULEARN_QUICK=1): the same phases at a scale of seconds each on a GPU, for
 # testing the bundle itself. CUMULEARN_GPU_KERNELS=K[,K2]: K as the default kernel (and K2
@@ -46,12 +46,12 @@ out="$(cd "$out" && pwd)"
 cd "$out" || exit 1
 tmp="$(mktemp -d /tmp/cumulearn-run.XXXXXX)" || exit 1
 start=$SECONDS
-deadline=$((start + 400))
+deadline=$((start + 385))
 failed=0
 log="$tmp/run.log" # moved to OUTDIR/<gpu>.log once the adapter has a name
 say() { echo "== $* ($((SECONDS - start)) s)" | tee -a "$log"; }
 # phase LIMIT CMD...: runs CMD with its output in the log, within LIMIT seconds and what is
-# left of the 400; returns CMD's status (124: out of time).
+# left of the 385; returns CMD's status (124: out of time).
 phase() {
     local limit=$1 left=$((deadline - SECONDS))
     shift
@@ -361,10 +361,10 @@ bench 50 --backend gpu --gpu-kernel "$both" --worlds 30 --steps "$(size 150000 1
 say "7. $both kernel, throughput at $(size '1,024 to 65,536' 96) worlds"
 bench 100 --backend gpu --gpu-kernel "$both" --worlds "$(size 1024,4096,16384,65536 96)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
 
-# ---- 8. arithmetic probes ----
+# ---- 8. arithmetic probes: a second at most, so they keep their own 15 s ----
 if "$bin" check --help 2>/dev/null | grep -q -- '--probes'; then
     say "8. arithmetic probes"
-    check 30 --probes
+    timeout --kill-after=2 15 "$bin" check --probes >>"$log" 2>&1 || { rc=$?; fail "check --probes" $rc; }
 else
     say "8. skipped: this binary has no arithmetic probes (check --help names no --probes)"
 fi
