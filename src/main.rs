@@ -104,10 +104,14 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             cumulearn::commands::check::print_adapter()?;
             Ok(None)
         }
-        Command::Check { quick, gpu_kernel, .. } => {
+        Command::Check { probes: true, .. } => {
+            cumulearn::commands::check::probes::run()?;
+            Ok(None)
+        }
+        Command::Check { quick, gpu_kernel, big, .. } => {
             let scale =
                 if quick { cumulearn::commands::check::Scale::Quick } else { cumulearn::commands::check::Scale::Full };
-            let failures = cumulearn::commands::check::run(scale, &gpu_kernel)?;
+            let failures = cumulearn::commands::check::run(scale, &gpu_kernel, big)?;
             if !failures.is_empty() {
                 anyhow::bail!("check failed:\n  {}", failures.join("\n  "));
             }
