@@ -1,11 +1,11 @@
 //! cumulearn: the robot of "Cumulative learning through intrinsic reinforcements", trained
 //! as batches of independent worlds on the CPU (reference) or a GPU (WGSL compute).
 //!
-//! Data flow: `config` → `batch` (one `records::Params` per world) → `backend` steps every
-//! world through `model::step` (sense, reinforce, learn, act) → test blocks → `metrics` →
-//! `run_dir` (curves.csv, summary.json, checkpoint.bin) → `plot` (the paper's figures) and
-//! `report`; `train` (the protocol), `merge`, `plot`, `report`, `render` (a world's test
-//! trials replayed from its checkpoint and drawn) and `bench` sit side by side above `run_dir`.
+//! Data flow: `experiment::config` → `experiment::batch` (one `records::Params` per world)
+//! → `backend` steps every world through `model::step` (sense, reinforce, learn, act) → test
+//! blocks → `run_dir::metrics` → `run_dir` (`RunDir`: curves, summary.json, checkpoint.bin)
+//! → `commands` (`train`, `merge`, `plot`, `report`, `compare`, `render`, `check`, `bench`,
+//! `slurm`), side by side above the rest.
 
 // The model's loops index several parallel arrays by one index (predictor k: its sensor,
 // prediction and window), as the WGSL mirror does; iterators over one of them would hide that.

@@ -135,52 +135,9 @@ fn score(s: &Summary, g: &GroupSummary, by: Metric) -> Option<f64> {
     score_of(&members(s, g), g, by)
 }
 
-/// `score` from the group's members.
-fn score_of(members: &[&WorldSummary], g: &GroupSummary, by: Metric) -> Option<f64> {
-    match by {
-        Metric::Final => Some(g.final_perf.mean),
-        Metric::Auc => {
-            let a: Option<Vec<f64>> = members.iter().map(|w| w.auc).collect();
-            a.filter(|a| !a.is_empty()).map(|a| crate::run_dir::metrics::mean(&a))
-        }
-        Metric::T50 => {
-            let mut t: Vec<f64> = members.iter().map(|w| w.trials_to_50.map_or(f64::INFINITY, f64::from)).collect();
-            t.sort_by(f64::total_cmp);
-            // The median; of an even count the mean of the middle two (never, if one is).
-            let n = t.len();
-            (n > 0).then(|| -(t[(n - 1) / 2] + t[n / 2]) / 2.0)
-        }
-    }
-}
-
-/// The groups ranked by `by` (ties, and groups without a value, by final performance, then
-/// in the summary's order): indices into `s.conditions`. Under successive halving the groups
-/// that trained longest come first, each rung's by `by`.
-pub fn ranking(s: &Summary, by: Metric) -> Vec<usize> {
-    // Each group's members found in one pass, each score computed once: linear in the worlds.
-    let of = |c: crate::experiment::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {
-        (c, axes.values().map(|v| v.to_bits()).collect::<Vec<u64>>())
-    };
-    let members: std::collections::HashMap<_, _> = crate::run_dir::summary::group_members(&s.per_world)
-        .into_iter()
-        .map(|m| (of(m[0].condition, &m[0].axes), m))
-        .collect();
-    let keys: Vec<(u32, f64, f64)> = s
-        .conditions
-        .iter()
-        .map(|g| {
-            let m = members.get(&of(g.condition, &g.axes)).map_or(&[][..], |m| &m[..]);
-            (g.stopped_at.unwrap_or(u32::MAX), score_of(m, g, by).unwrap_or(f64::NEG_INFINITY), g.final_perf.mean)
-        })
-        .collect();
-    let key = |i: usize| keys[i];
-    let mut order: Vec<usize> = (0..s.conditions.len()).collect();
-    order.sort_by(|&a, &b| {
-        let (ka, kb) = (key(a), key(b));
-        kb.0.cmp(&ka.0).then(kb.1.total_cmp(&ka.1)).then(kb.2.total_cmp(&ka.2)).then(a.cmp(&b))
-    });
-    order
-}
+/// The groups ranked by `by`: `run_dir::summary::ranking` (the summary's own order, which
+/// successive halving ranks by too).
+pub use crate::run_dir::summary::{ranking, score_of};
 
 /// The `top` best groups by `by`, one row each: rank, condition, sweep values, mean final
 /// performance with its interval, how many seeds learned with the exact interval, the

@@ -1,6 +1,6 @@
 //! Successive halving inside one batch (`[sweep.halving]`, `crate::experiment::sweep::Halving`): at each
 //! rung the groups (condition x sweep point) still training are ranked by the halving's metric
-//! over their seeds' performance so far (`report::ranking`, the leaderboard's order), and the
+//! over their seeds' performance so far (`run_dir::summary::ranking`, the leaderboard's order), and the
 //! worlds of all but the best `keep` stop: the backend is rebuilt over the rest (`Backend::load`
 //! of their states and weights), so a stopped world costs nothing after its rung, on the CPU
 //! and on a GPU alike. A world's steps do not depend on the other worlds of its batch, so a
@@ -32,7 +32,7 @@ pub fn rung(h: &Halving, batch: &Batch, at: &Checkpoint) -> Rung {
     s.per_world = running.iter().map(|&i| s.per_world[i].clone()).collect();
     s.conditions = groups(&s.per_world);
     // A group with a diverged seed ranks last, whatever its score: its numbers mean nothing.
-    let mut order = crate::commands::report::ranking(&s, h.metric);
+    let mut order = crate::run_dir::summary::ranking(&s, h.metric);
     order.sort_by_key(|&g| s.conditions[g].seeds_diverged > 0);
     let keep = h.kept(order.len());
     let key = |c: crate::experiment::config::Condition, axes: &std::collections::BTreeMap<String, f64>| {

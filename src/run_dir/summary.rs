@@ -7,7 +7,7 @@ use super::dir::{self, SUMMARY};
 use crate::backend::BackendId;
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
-use crate::run_dir::metrics::{interval, peak, Interval};
+use crate::run_dir::metrics::{interval, peak, Interval, Metric};
 use crate::stats::clopper_pearson;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -216,6 +216,53 @@ impl Summary {
     }
 }
 
+/// `score` from the group's members.
+pub fn score_of(members: &[&WorldSummary], g: &GroupSummary, by: Metric) -> Option<f64> {
+    match by {
+        Metric::Final => Some(g.final_perf.mean),
+        Metric::Auc => {
+            let a: Option<Vec<f64>> = members.iter().map(|w| w.auc).collect();
+            a.filter(|a| !a.is_empty()).map(|a| crate::run_dir::metrics::mean(&a))
+        }
+        Metric::T50 => {
+            let mut t: Vec<f64> = members.iter().map(|w| w.trials_to_50.map_or(f64::INFINITY, f64::from)).collect();
+            t.sort_by(f64::total_cmp);
+            // The median; of an even count the mean of the middle two (never, if one is).
+            let n = t.len();
+            (n > 0).then(|| -(t[(n - 1) / 2] + t[n / 2]) / 2.0)
+        }
+    }
+}
+
+/// The groups ranked by `by` (ties, and groups without a value, by final performance, then
+/// in the summary's order): indices into `s.conditions`. Under successive halving the groups
+/// that trained longest come first, each rung's by `by`.
+pub fn ranking(s: &Summary, by: Metric) -> Vec<usize> {
+    // Each group's members found in one pass, each score computed once: linear in the worlds.
+    let of = |c: Condition, axes: &std::collections::BTreeMap<String, f64>| {
+        (c, axes.values().map(|v| v.to_bits()).collect::<Vec<u64>>())
+    };
+    let members: std::collections::HashMap<_, _> = group_members(&s.per_world)
+        .into_iter()
+        .map(|m| (of(m[0].condition, &m[0].axes), m))
+        .collect();
+    let keys: Vec<(u32, f64, f64)> = s
+        .conditions
+        .iter()
+        .map(|g| {
+            let m = members.get(&of(g.condition, &g.axes)).map_or(&[][..], |m| &m[..]);
+            (g.stopped_at.unwrap_or(u32::MAX), score_of(m, g, by).unwrap_or(f64::NEG_INFINITY), g.final_perf.mean)
+        })
+        .collect();
+    let key = |i: usize| keys[i];
+    let mut order: Vec<usize> = (0..s.conditions.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ka, kb) = (key(a), key(b));
+        kb.0.cmp(&ka.0).then(kb.1.total_cmp(&ka.1)).then(kb.2.total_cmp(&ka.2)).then(a.cmp(&b))
+    });
+    order
+}
+
 /// The reachable fraction every world shares, if they do.
 pub fn common_reach(per_world: &[WorldSummary]) -> Option<f64> {
     let first = per_world.first()?.reachable_fraction;
@@ -345,7 +392,7 @@ mod tests {
 
     #[test]
     fn a_leaderboard_ranks_groups_by_the_metric_asked() {
-        use crate::commands::report::{leaderboard, ranking, report, Metric};
+        use crate::commands::report::{leaderboard, report};
         let text =
             "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\n[sweep.axes]\n\"learning.Re\" = [5.0, 15.0, 30.0]\n";
         let config = Config::layered(Some((text, "test")), &[]).unwrap();
