@@ -141,7 +141,7 @@ impl Snapshots {
         if !path.exists() {
             return Err(RunDirError::Snapshots {
                 path,
-                message: "missing: --from-block needs the earlier blocks that `train --snapshot-every TRIALS` keeps"
+                message: "no snapshots.bin in the run: --from-block needs the earlier blocks that `train --snapshot-every TRIALS` keeps"
                     .into(),
             }
             .into());
