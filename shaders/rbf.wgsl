@@ -39,6 +39,7 @@ fn dim(x: f32, lo: f32, hi: f32, n: u32) -> Dim {
     var d = Dim(start, array<f32, WIN>());
     d.f[0] = rbf_exp2(-4.0 * z0 * z0);
     var r = rbf_exp2(8.0 * z0 - 4.0);
+    // Bound: WIN - 1 factors after the first.
     for (var i = 1u; i < WIN; i++) {
         d.f[i] = d.f[i - 1u] * r;
         r *= 1.0 / 256.0;
@@ -101,6 +102,7 @@ fn dim_dot(da: Dim, db: Dim) -> f32 {
     let lo = max(da.start, db.start);
     let hi = min(da.start + WIN, db.start + WIN);
     var dot = 0.0;
+    // Bound: hi - lo <= WIN, the units both windows cover.
     for (var i = lo; i < hi; i++) {
         dot += da.f[i - da.start] * db.f[i - db.start];
     }
@@ -134,6 +136,7 @@ struct Net {
 // The biases: the read-outs before any unit is added.
 fn eval_bias(net: Net) -> vec4<f32> {
     var acc = vec4<f32>(0.0);
+    // Bound: net.outs <= 4 outputs (a constant once inlined).
     for (var j = 0u; j < net.outs; j++) {
         acc[j] = weights[net.off + net.units * net.outs + j];
     }
@@ -146,7 +149,9 @@ alias RowSums = array<vec4<f32>, WIN>;
 // Adds `a w_ji` over one row's units to the row sums.
 fn eval_row(net: Net, row: Row, acc: ptr<function, RowSums>) {
     let w = net.off + row.u * net.outs;
+    // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
+        // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
             (*acc)[i][j] += row.a * weights[w + i * net.outs + j];
         }
@@ -157,7 +162,9 @@ fn eval_row(net: Net, row: Row, acc: ptr<function, RowSums>) {
 fn eval_last(net: Net, last: array<f32, WIN>, acc: RowSums, out: ptr<function, vec4<f32>>) {
     var f = last;
     var sums = acc;
+    // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
+        // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
             (*out)[j] += f[i] * sums[i][j];
         }
@@ -168,6 +175,7 @@ fn eval_last(net: Net, last: array<f32, WIN>, acc: RowSums, out: ptr<function, v
 fn learn_factors(c: vec4<f32>, last: array<f32, WIN>) -> RowSums {
     var f = last;
     var cf = RowSums();
+    // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
         cf[i] = c * f[i];
     }
@@ -178,7 +186,9 @@ fn learn_factors(c: vec4<f32>, last: array<f32, WIN>) -> RowSums {
 fn learn_row(net: Net, row: Row, cf: RowSums) {
     var k = cf;
     let w = net.off + row.u * net.outs;
+    // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
+        // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
             weights[w + i * net.outs + j] += row.a * k[i][j];
         }
@@ -187,6 +197,7 @@ fn learn_row(net: Net, row: Row, cf: RowSums) {
 
 // `b_j += c_j` for the biases.
 fn learn_bias(net: Net, c: vec4<f32>) {
+    // Bound: net.outs <= 4 outputs (a constant once inlined).
     for (var j = 0u; j < net.outs; j++) {
         weights[net.off + net.units * net.outs + j] += c[j];
     }
@@ -195,6 +206,7 @@ fn learn_bias(net: Net, c: vec4<f32>) {
 // rbf::eval over two 2-D windows (eye, predictors) and over one 4-D window (arm).
 fn eval_window2(net: Net, win: Window2, out: ptr<function, vec4<f32>>) {
     var acc = RowSums();
+    // Bound: ROWS2 = WIN rows of a 2-D window.
     for (var r = 0u; r < ROWS2; r++) {
         eval_row(net, row2(win, r), &acc);
     }
@@ -211,6 +223,7 @@ fn eval2(net: Net, a: Window2, b: Window2) -> vec4<f32> {
 fn eval4(net: Net, a: Window4) -> vec4<f32> {
     var out = eval_bias(net);
     var acc = RowSums();
+    // Bound: ROWS4 = WIN^3 rows of a 4-D window.
     for (var r = 0u; r < ROWS4; r++) {
         eval_row(net, row4(a, r), &acc);
     }
@@ -221,6 +234,7 @@ fn eval4(net: Net, a: Window4) -> vec4<f32> {
 // rbf::learn over the same windows.
 fn learn_window2(net: Net, win: Window2, c: vec4<f32>) {
     let cf = learn_factors(c, win.d[1].f);
+    // Bound: ROWS2 = WIN rows of a 2-D window.
     for (var r = 0u; r < ROWS2; r++) {
         learn_row(net, row2(win, r), cf);
     }
@@ -234,6 +248,7 @@ fn learn2(net: Net, a: Window2, b: Window2, c: vec4<f32>) {
 
 fn learn4(net: Net, a: Window4, c: vec4<f32>) {
     let cf = learn_factors(c, a.d[3].f);
+    // Bound: ROWS4 = WIN^3 rows of a 4-D window.
     for (var r = 0u; r < ROWS4; r++) {
         learn_row(net, row4(a, r), cf);
     }

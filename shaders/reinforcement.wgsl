@@ -19,6 +19,7 @@ fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32
     var lp = progress;
     var r = Reinforcement(select(0.0, p.learning.Re, eaten) - select(0.0, p.agent.grasp_cost, grasp), array<f32, 3>());
     if p.condition != CONDITION_EXTRINSIC {
+        // Bound: the 3 sensors.
         for (var k = 0u; k < 3u; k++) {
             let a = f32(act[k]);
             if p.condition == CONDITION_INTRINSIC {
@@ -66,6 +67,7 @@ fn learning_progress() -> array<f32, 3> {
 fn track_errors(sensors: array<bool, 3>) {
     let lp = p.learning;
     var act = sensors;
+    // Bound: the 3 sensors.
     for (var k = 0u; k < 3u; k++) {
         if act[k] {
             s.fired[k] += 1u;

@@ -51,6 +51,7 @@ fn step() {
         if learning {
             // Terminal: V and O after the trial's end are 0.
             learn_controllers(vec2<f32>(r - s.value[0], r - s.value[1]));
+            // Bound: N_PRED predictors.
             for (var k = 0u; k < N_PRED; k++) {
                 learn_predictor(k, f32(act[k]) - s.pred[k]);
             }
@@ -83,6 +84,7 @@ fn step() {
 
     // Predictors predict the sensors after a_t.
     var pin = predictor_inputs(sen, vec2_of(s.food), a.motion);
+    // Bound: N_PRED predictors.
     for (var k = 0u; k < N_PRED; k++) {
         let pw = pred_windows(pin[k]);
         var z = eval2(pred_net(k), pw[0], pw[1]).x;
@@ -136,7 +138,9 @@ fn finish(sen: Senses, a: Action, eye_in: array<f32, 4>, arm_in: array<f32, 4>, 
     s.arm_in = arm_in;
     s.touch_in = touch;
     var q = pin;
+    // Bound: N_PRED predictors.
     for (var k = 0u; k < N_PRED; k++) {
+        // Bound: 4 inputs of a predictor.
         for (var i = 0u; i < 4u; i++) {
             s.pred_in[4u * k + i] = q[k][i];
         }
@@ -231,9 +235,11 @@ fn correct(l: Learned, ew: array<Window2, 2>, aw: Window4, eo: ptr<function, vec
     }
     let ke = overlap2(l.pe[0], ew[0]) + overlap2(l.pe[1], ew[1]) + 1.0;
     let ka = overlap4(l.pa, aw) + 1.0;
+    // Bound: EYE_OUT outputs.
     for (var j = 0u; j < EYE_OUT; j++) {
         (*eo)[j] += l.ce[j] * ke;
     }
+    // Bound: ARM_OUT outputs.
     for (var j = 0u; j < ARM_OUT; j++) {
         (*ao)[j] += l.ca[j] * ka;
     }
@@ -332,6 +338,7 @@ fn group_index(wg: vec3<u32>, n: vec3<u32>) -> u32 {
 // instead of `chunk.check` times, and the host refuses the results.
 fn check_loops() {
     var turns = 0u;
+    // Bound: the uniform chunk.check (2).
     for (var i = 0u; i < chunk.check; i++) {
         turns += 1u;
     }
@@ -362,6 +369,7 @@ fn init_weights(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n
     let q = params[chunk.first_world + i];
     let at = i * WEIGHTS_PER_WORLD;
     let a = q.agent.init_weights;
+    // Bound: WEIGHTS_PER_WORLD weights of a world.
     for (var k = 0u; k < WEIGHTS_PER_WORLD; k++) {
         var x = 0.0;
         if a > 0.0 {

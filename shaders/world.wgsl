@@ -61,6 +61,7 @@ fn reset() -> u32 {
     let w = p.world;
     let distr = vec2<f32>(w.distractor_x, w.distractor_y);
     var attempt = 0u;
+    // Bound: MAX_RESET_ATTEMPTS draws (the break at its end).
     loop {
         let r = draw(p.seed, s.trial, attempt, STREAM_RESET);
         let q = draw(p.seed, s.trial, attempt, STREAM_RESET_ARM);

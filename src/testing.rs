@@ -1,7 +1,7 @@
 //! Support for the project's own tests and benchmarks, kept out of the library's interface:
 //! skipping a GPU test where there is no adapter, and running one shader function alone.
 
-use crate::backend::gpu::{compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
+use crate::backend::gpu::{compute_pipeline, GpuDevice, GpuVariant, REQUIRE_GPU_ENV};
 use crate::Result;
 use wgpu::util::DeviceExt;
 
@@ -18,11 +18,13 @@ pub fn adapter_or_skip(test: &str) -> bool {
     }
 }
 
-/// Runs `entry` of a small compute shader over `workgroups` workgroups with `input` at
-/// binding 0 (read-only storage) and an output of `output_bytes` at binding 1; returns the
-/// output. For tests of single shader functions against their Rust mirror.
+/// Runs `entry` of a small compute shader, built as `variant` builds the step shader, over
+/// `workgroups` workgroups with `input` at binding 0 (read-only storage) and an output of
+/// `output_bytes` at binding 1; returns the output. For tests of single shader functions
+/// against their Rust mirror.
 pub fn run_kernel(
     gpu: &GpuDevice,
+    variant: GpuVariant,
     source: &str,
     entry: &str,
     input: &[u8],
@@ -31,10 +33,9 @@ pub fn run_kernel(
 ) -> Result<Vec<u8>> {
     let d = &gpu.device;
     let pipeline = gpu.compile("the kernel", |d| {
-        let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(entry),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
-        });
+        let desc = wgpu::ShaderModuleDescriptor { label: Some(entry), source: wgpu::ShaderSource::Wgsl(source.into()) };
+        // SAFETY: bounds checks stay; the tests' kernels loop only where the step shader does.
+        let module = unsafe { d.create_shader_module_trusted(desc, variant.runtime_checks()) };
         compute_pipeline(d, None, &module, entry)
     })?;
     let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;

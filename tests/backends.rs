@@ -3,7 +3,7 @@
 //! they are what they are: docs/gpu.md.
 
 use cumulearn::backend::cpu::CpuBackend;
-use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
+use cumulearn::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions, GpuVariant};
 use cumulearn::backend::Backend;
 use cumulearn::batch::Batch;
 use cumulearn::bench::bench_batch;
@@ -18,36 +18,60 @@ fn cpu(batch: &Batch) -> Box<dyn Backend> {
     Box::new(CpuBackend::new(batch.grids, batch.params()))
 }
 
-fn gpu_with(batch: &Batch, kernel: GpuKernel, options: impl FnOnce(GpuOptions) -> GpuOptions) -> Box<dyn Backend> {
+/// A kernel in one of its variants: what each GPU test runs on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Kernel {
+    kernel: GpuKernel,
+    variant: GpuVariant,
+}
+
+impl std::fmt::Display for Kernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}, {} variant", self.kernel, self.variant)
+    }
+}
+
+fn gpu_with(batch: &Batch, k: Kernel, options: impl FnOnce(GpuOptions) -> GpuOptions) -> Box<dyn Backend> {
     let device = GpuDevice::new().expect("an adapter exists, so it opens");
-    let options = options(GpuOptions { kernel, ..GpuOptions::for_adapter(&device.info) });
+    let options = options(GpuOptions { kernel: k.kernel, variant: k.variant, ..GpuOptions::for_adapter(&device.info) });
     Box::new(GpuBackend::on(device, batch.grids, batch.params(), options).expect("the batch fits"))
 }
 
-fn gpu(kernel: GpuKernel) -> impl Fn(&Batch) -> Box<dyn Backend> {
-    move |batch| gpu_with(batch, kernel, |o| o)
+fn gpu(k: Kernel) -> impl Fn(&Batch) -> Box<dyn Backend> {
+    move |batch| gpu_with(batch, k, |o| o)
 }
 
-/// A GPU test per kernel: `name::invocation` and `name::workgroup` run `name(kernel)`, each
-/// skipping (saying why) without an adapter.
+/// A GPU test per kernel and variant: `name::workgroup::old` runs `name` on the workgroup
+/// kernel's old variant, each skipping (saying why) without an adapter. A variant is one
+/// line of `for_each_variant`.
 macro_rules! for_each_kernel {
     ($($name:ident),* $(,)?) => {$(
         mod $name {
-            use super::*;
-
-            #[test]
-            fn invocation() {
-                let Some(_gpu) = gpu_test(concat!(stringify!($name), "::invocation")) else { return };
-                super::$name(GpuKernel::Invocation);
-            }
-
-            #[test]
-            fn workgroup() {
-                let Some(_gpu) = gpu_test(concat!(stringify!($name), "::workgroup")) else { return };
-                super::$name(GpuKernel::Workgroup);
-            }
+            for_each_variant!($name, invocation, Invocation);
+            for_each_variant!($name, workgroup, Workgroup);
         }
     )*};
+}
+
+macro_rules! for_each_variant {
+    ($name:ident, $kernel_mod:ident, $kernel:ident) => {
+        mod $kernel_mod {
+            variant_test!($name, $kernel, old, Old);
+            variant_test!($name, $kernel, unbounded_loops, UnboundedLoops);
+        }
+    };
+}
+
+macro_rules! variant_test {
+    ($name:ident, $kernel:ident, $variant_fn:ident, $variant:ident) => {
+        #[test]
+        fn $variant_fn() {
+            use cumulearn::backend::gpu::{GpuKernel, GpuVariant};
+            let k = crate::Kernel { kernel: GpuKernel::$kernel, variant: GpuVariant::$variant };
+            let Some(_gpu) = crate::gpu_test(&format!("{} ({k})", stringify!($name))) else { return };
+            crate::$name(k);
+        }
+    };
 }
 
 /// `None` (after saying why) when there is no adapter; else the lock that serializes GPU tests.
@@ -102,8 +126,8 @@ fn cpu_follows_the_block_protocol() {
     follows_the_block_protocol(cpu);
 }
 
-fn gpu_follows_the_block_protocol(kernel: GpuKernel) {
-    follows_the_block_protocol(gpu(kernel));
+fn gpu_follows_the_block_protocol(k: Kernel) {
+    follows_the_block_protocol(gpu(k));
 }
 
 // ---- a batch resized, for any backend (successive halving's rungs) ----
@@ -138,27 +162,31 @@ fn cpu_resizes_to_a_subset() {
     resizes_to_a_subset(cpu);
 }
 
-fn gpu_resizes_to_a_subset(kernel: GpuKernel) {
-    resizes_to_a_subset(gpu(kernel));
+fn gpu_resizes_to_a_subset(k: Kernel) {
+    resizes_to_a_subset(gpu(k));
 }
 
-/// Backends of any size on one device (or its clones) share each kernel's compiled shader.
+/// Backends of any size on one device (or its clones) share each kernel and variant's
+/// compiled shader.
 #[test]
 fn gpu_compiles_each_kernel_once_per_device() {
     let Some(_gpu) = gpu_test("gpu_compiles_each_kernel_once_per_device") else { return };
     let device = GpuDevice::new().expect("an adapter exists, so it opens");
-    let on = |n: usize, kernel: GpuKernel| {
+    let on = |n: usize, kernel: GpuKernel, variant: GpuVariant| {
         let batch = worlds(n);
-        let options = GpuOptions { kernel, ..GpuOptions::for_adapter(&device.info) };
+        let options = GpuOptions { kernel, variant, ..GpuOptions::for_adapter(&device.info) };
         GpuBackend::on(device.clone(), batch.grids, batch.params(), options).expect("the batch fits")
     };
+    let newest = GpuVariant::default();
     assert_eq!(device.cached_builds(), 0);
-    let (a, b) = (on(3, GpuKernel::Invocation), on(40, GpuKernel::Invocation));
+    let (a, b) = (on(3, GpuKernel::Invocation, newest), on(40, GpuKernel::Invocation, newest));
     assert_eq!(device.cached_builds(), 1, "one shader for both sizes");
     let resized = Box::new(a).for_worlds(worlds(5).params()).unwrap();
     assert_eq!(device.cached_builds(), 1, "for_worlds compiles nothing");
-    let _c = on(3, GpuKernel::Workgroup);
+    let _c = on(3, GpuKernel::Workgroup, newest);
     assert_eq!(device.cached_builds(), 2, "one more for the other kernel");
+    let _d = on(3, GpuKernel::Workgroup, GpuVariant::Old);
+    assert_eq!(device.cached_builds(), 3, "one more for another variant");
     drop((b, resized));
 }
 
@@ -185,8 +213,8 @@ fn cpu_is_deterministic() {
     is_deterministic(cpu);
 }
 
-fn gpu_is_deterministic(kernel: GpuKernel) {
-    is_deterministic(gpu(kernel));
+fn gpu_is_deterministic(k: Kernel) {
+    is_deterministic(gpu(k));
 }
 
 /// A fresh backend loaded with another's state at a block end continues exactly as the
@@ -220,41 +248,41 @@ fn cpu_continues_from_a_loaded_snapshot() {
     continues_from_a_loaded_snapshot(cpu, cpu);
 }
 
-fn gpu_continues_from_a_loaded_snapshot(kernel: GpuKernel) {
+fn gpu_continues_from_a_loaded_snapshot(k: Kernel) {
     // Loaded into weights split over three buffers.
     let two_worlds = |b: &Batch| 2 * b.grids.weights_per_world() as u64 * 4;
-    continues_from_a_loaded_snapshot(gpu(kernel), |b| {
-        gpu_with(b, kernel, |o| GpuOptions { max_binding_bytes: Some(two_worlds(b)), ..o })
+    continues_from_a_loaded_snapshot(gpu(k), |b| {
+        gpu_with(b, k, |o| GpuOptions { max_binding_bytes: Some(two_worlds(b)), ..o })
     });
     // A CPU checkpoint goes on on the device (the state layout is shared).
     let batch = varied_worlds(5);
     let (_, states, weights) = snapshot(cpu(&batch).as_mut(), BlockSpec { train_target: 3, test_trials: 2 });
-    let mut g = gpu(kernel)(&batch);
+    let mut g = gpu(k)(&batch);
     g.load(&states, &weights).unwrap();
     assert!(g.states().unwrap() == states && g.weights().unwrap() == weights);
     g.run_block(BlockSpec { train_target: 6, test_trials: 2 }).unwrap();
     assert!(g.states().unwrap().iter().all(|s| s.train_trials == 6 && s.block_done == 1));
 }
 
-fn gpu_weights_split_over_buffers_give_the_same_bits(kernel: GpuKernel) {
+fn gpu_weights_split_over_buffers_give_the_same_bits(k: Kernel) {
     let batch = worlds(7);
     let three_worlds = 3 * batch.grids.weights_per_world() as u64 * 4;
     let limits = GpuDevice::new().unwrap().limits;
     let split = gpu::split(&batch.grids, 7, &limits, Some(three_worlds)).unwrap();
     assert_eq!((split.worlds_per_chunk, split.chunks), (3, 3));
     let spec = BlockSpec { train_target: 3, test_trials: 1 };
-    let whole = snapshot(gpu(kernel)(&batch).as_mut(), spec);
+    let whole = snapshot(gpu(k)(&batch).as_mut(), spec);
     // Also fewer steps per dispatch: the same block in more submissions.
     let parts =
         |o| GpuOptions { max_binding_bytes: Some(three_worlds), steps_per_dispatch: 5, dispatches_per_submit: 3, ..o };
-    let parts = snapshot(gpu_with(&batch, kernel, parts).as_mut(), spec);
+    let parts = snapshot(gpu_with(&batch, k, parts).as_mut(), spec);
     assert!(whole == parts, "splitting the weights over three buffers, or the dispatch size, changed the results");
 }
 
-fn gpu_refuses_results_when_the_device_cut_its_loops_short(kernel: GpuKernel) {
+fn gpu_refuses_results_when_the_device_cut_its_loops_short(k: Kernel) {
     let batch = worlds(2);
     let cpu_adapter = GpuDevice::new().unwrap().info.device_type == wgpu::DeviceType::Cpu;
-    let mut b = gpu_with(&batch, kernel, |o| GpuOptions { steps_per_dispatch: 1000, dispatches_per_submit: 1, ..o });
+    let mut b = gpu_with(&batch, k, |o| GpuOptions { steps_per_dispatch: 1000, dispatches_per_submit: 1, ..o });
     let r = b.run_block(BlockSpec { train_target: 30, test_trials: 0 });
     if cpu_adapter {
         let msg = r.expect_err("1,000 steps take more than llvmpipe's 65,535 loop iterations").to_string();
@@ -264,16 +292,21 @@ fn gpu_refuses_results_when_the_device_cut_its_loops_short(kernel: GpuKernel) {
     }
 }
 
-fn gpu_runs_an_empty_batch(kernel: GpuKernel) {
-    let mut b = gpu(kernel)(&worlds(0));
+fn gpu_runs_an_empty_batch(k: Kernel) {
+    let mut b = gpu(k)(&worlds(0));
     assert!(b.run_block(BlockSpec { train_target: 1, test_trials: 1 }).unwrap().is_empty());
     assert!(b.states().unwrap().is_empty() && b.weights().unwrap().is_empty());
 }
 
-fn gpu_refuses_a_batch_over_the_binding_limit(kernel: GpuKernel) {
+fn gpu_refuses_a_batch_over_the_binding_limit(k: Kernel) {
     let batch = worlds(600);
     let device = GpuDevice::new().unwrap();
-    let options = GpuOptions { kernel, max_binding_bytes: Some(120_000), ..GpuOptions::for_adapter(&device.info) };
+    let options = GpuOptions {
+        kernel: k.kernel,
+        variant: k.variant,
+        max_binding_bytes: Some(120_000),
+        ..GpuOptions::for_adapter(&device.info)
+    };
     let err = GpuBackend::on(device, batch.grids, batch.params(), options)
         .err()
         .expect("600 worlds' states need 153,600 bytes");
@@ -285,16 +318,14 @@ fn gpu_refuses_a_batch_over_the_binding_limit(kernel: GpuKernel) {
     );
 }
 
-fn gpu_dispatches_in_2d_beyond_the_per_dimension_limit(kernel: GpuKernel) {
+fn gpu_dispatches_in_2d_beyond_the_per_dimension_limit(k: Kernel) {
     // 20 worlds: 3 workgroups of the invocation kernel on llvmpipe, 20 of the workgroup
     // kernel; at most 2 per dimension they go 2-D, with groups to spare in the last row.
     let batch = varied_worlds(20);
     let spec = BlockSpec { train_target: 2, test_trials: 1 };
-    let flat = snapshot(gpu(kernel)(&batch).as_mut(), spec);
-    let tiled = snapshot(
-        gpu_with(&batch, kernel, |o| GpuOptions { max_workgroups_per_dimension: Some(2), ..o }).as_mut(),
-        spec,
-    );
+    let flat = snapshot(gpu(k)(&batch).as_mut(), spec);
+    let tiled =
+        snapshot(gpu_with(&batch, k, |o| GpuOptions { max_workgroups_per_dimension: Some(2), ..o }).as_mut(), spec);
     assert!(flat == tiled, "a 2-D dispatch changed the results");
 }
 
@@ -307,7 +338,7 @@ fn gpu_dispatches_in_2d_beyond_the_per_dimension_limit(kernel: GpuKernel) {
 #[test]
 fn gpu_runs_more_than_65535_worlds() {
     let Some(_gpu) = gpu_test("gpu_runs_more_than_65535_worlds") else { return };
-    let kernel = GpuKernel::Workgroup;
+    let k = Kernel { kernel: GpuKernel::Workgroup, variant: GpuVariant::default() };
     let n = 65_536 + 64;
     let mut batch = worlds(n);
     batch.grids = Grids { eye_grid: 5, arm_grid: 5, predictor_grid: 5 };
@@ -324,7 +355,7 @@ fn gpu_runs_more_than_65535_worlds() {
     // One trial of one step per world, one dispatch per submission: on llvmpipe every
     // workgroup of a dispatch costs its start even when its world is done.
     let spec = BlockSpec { train_target: 1, test_trials: 0 };
-    let mut g = gpu_with(&batch, kernel, |o| GpuOptions { dispatches_per_submit: 1, ..o });
+    let mut g = gpu_with(&batch, k, |o| GpuOptions { dispatches_per_submit: 1, ..o });
     let m = g.run_block(spec).unwrap();
     let s = g.states().unwrap();
     let tail: Vec<usize> = (n - 64..n).collect();
@@ -367,32 +398,37 @@ fn assert_passes(r: cumulearn::Result<check::CheckResult>) {
     assert!(r.passed(), "{}", r.line());
 }
 
-fn gpu_matches_cpu_exactly_on_events_after_a_short_block(kernel: GpuKernel) {
-    let g = gpu(kernel);
+fn gpu_matches_cpu_exactly_on_events_after_a_short_block(k: Kernel) {
+    let g = gpu(k);
     assert_passes(check::short_block(&cpu_ok, &|b| Ok(g(b)), Scale::Full));
 }
 
-fn gpu_matches_cpu_after_2000_learning_steps(kernel: GpuKernel) {
-    let g = gpu(kernel);
+fn gpu_matches_cpu_after_2000_learning_steps(k: Kernel) {
+    let g = gpu(k);
     assert_passes(check::learning_steps(&cpu_ok, &|b| Ok(g(b)), Scale::Full));
 }
 
 for_each_kernel!(gpu_matches_cpu_with_progress_and_a_flickering_distractor);
 
-fn gpu_matches_cpu_with_progress_and_a_flickering_distractor(kernel: GpuKernel) {
-    let g = gpu(kernel);
+fn gpu_matches_cpu_with_progress_and_a_flickering_distractor(k: Kernel) {
+    let g = gpu(k);
     assert_passes(check::progress_and_flicker(&cpu_ok, &|b| Ok(g(b)), Scale::Full));
 }
 
 // ---- learning curves ----
 
-fn gpu_learning_curves_agree_with_cpu_over_1000_trials(kernel: GpuKernel) {
+fn gpu_learning_curves_agree_with_cpu_over_1000_trials(k: Kernel) {
     // 15 worlds: two workgroups of the invocation kernel on llvmpipe, one per core. The
     // workgroup kernel runs about 6 times slower there (docs/gpu.md): 300 trials on a CPU
     // adapter keep CI short.
     let cpu_adapter = GpuDevice::new().unwrap().info.device_type == wgpu::DeviceType::Cpu;
-    let g = gpu(kernel);
-    assert_passes(check::curves_at(&cpu_ok, &|b| Ok(g(b)), Scale::Full, kernel == GpuKernel::Workgroup && cpu_adapter));
+    let g = gpu(k);
+    assert_passes(check::curves_at(
+        &cpu_ok,
+        &|b| Ok(g(b)),
+        Scale::Full,
+        k.kernel == GpuKernel::Workgroup && cpu_adapter,
+    ));
 }
 
 #[test]
@@ -400,7 +436,7 @@ fn gpu_learning_curves_agree_with_cpu_over_1000_trials(kernel: GpuKernel) {
 fn gpu_learning_curves_agree_with_cpu_over_20000_trials() {
     let Some(_gpu) = gpu_test("gpu_learning_curves_agree_with_cpu_over_20000_trials") else { return };
     for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
-        let g = gpu(kernel);
+        let g = gpu(Kernel { kernel, variant: GpuVariant::default() });
         assert_passes(check::curves(&cpu_ok, &|b| Ok(g(b)), 6, 20_000, 500, 50));
     }
 }

@@ -2,7 +2,7 @@
 //! random numbers bit for bit (shaders/rng.wgsl vs src/model/rng.rs), and the float functions whose
 //! last-bit differences the backend tolerance of docs/gpu.md is built on.
 
-use cumulearn::backend::gpu::{self, GpuDevice, GpuKernel};
+use cumulearn::backend::gpu::{self, GpuDevice, GpuKernel, GpuVariant};
 use cumulearn::config::Config;
 use cumulearn::model::transcendental::{self as tr, EXP_ULPS, SIN_COS_ABS};
 use cumulearn::model::{agent, geometry, rbf, rng};
@@ -32,8 +32,18 @@ fn plain<T: bytemuck::Pod>(items: &[T], ty: &'static str) -> Input<'static> {
 }
 
 /// Runs `body` (WGSL statements reading `x`, the input's item `i`, and writing
-/// `out[4i..4i+4]`) after `shader`, for every item.
+/// `out[4i..4i+4]`) after `shader`, for every item, built as each variant of the step shader
+/// is (`GpuVariant::runtime_checks`): every variant must give the same bits.
 fn kernel(d: &GpuDevice, shader: &str, input: &Input, body: &str) -> Vec<u32> {
+    let mut outs = GpuVariant::ALL.map(|v| (v, kernel_as(d, v, shader, input, body)));
+    let (newest, out) = outs.last_mut().map(|(v, o)| (*v, std::mem::take(o))).expect("a variant");
+    for (v, o) in &outs[..outs.len() - 1] {
+        assert!(*o == out, "the {v} variant gives other bits than the {newest} variant");
+    }
+    out
+}
+
+fn kernel_as(d: &GpuDevice, variant: GpuVariant, shader: &str, input: &Input, body: &str) -> Vec<u32> {
     let src = format!(
         "{}\nstruct Hand {{ w: WorldParams, j: array<f32> }}\n@group(0) @binding(0) var<storage, read> input: {};\n@group(0) @binding(1) var<storage, read_write> out: array<u32>;\n\
          @compute @workgroup_size(64)\nfn kernel(@builtin(global_invocation_id) id: vec3<u32>) {{\n    let i = id.x;\n    if i >= {} {{ return; }}\n    let x = {};\n    {body}\n}}\n",
@@ -44,6 +54,7 @@ fn kernel(d: &GpuDevice, shader: &str, input: &Input, body: &str) -> Vec<u32> {
     );
     let out = cumulearn::testing::run_kernel(
         d,
+        variant,
         &src,
         "kernel",
         &input.bytes,

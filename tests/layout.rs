@@ -250,3 +250,57 @@ fn both_kernels_validate_with_the_same_entry_points() {
         assert_eq!(entries, ["begin_block", "init_weights", "run_steps"], "{kernel}");
     }
 }
+
+/// Every statement of a block, nested ones included, in order.
+fn statements<'a>(block: &'a naga::Block, out: &mut Vec<&'a naga::Statement>) {
+    use naga::Statement as S;
+    for st in block.iter() {
+        out.push(st);
+        match st {
+            S::Block(b) => statements(b, out),
+            S::If { accept, reject, .. } => {
+                statements(accept, out);
+                statements(reject, out);
+            }
+            S::Switch { cases, .. } => cases.iter().for_each(|c| statements(&c.body, out)),
+            S::Loop { body, continuing, .. } => {
+                statements(body, out);
+                statements(continuing, out);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The step shader is created without naga's loop countdown (`GpuVariant::UnboundedLoops`),
+/// which is sound only where every loop ends: each loop of shaders/ says on the line above it
+/// what bounds it, and naga finds no loop the text search missed.
+#[test]
+fn every_loop_says_what_bounds_it() {
+    let header = |l: &str| ["for (", "loop {", "while "].iter().any(|k| l.trim_start().starts_with(k));
+    let loops_in = |path: &str, text: &str| -> usize {
+        let lines: Vec<&str> = text.lines().collect();
+        let mut n = 0;
+        for (i, l) in lines.iter().enumerate().filter(|(_, l)| header(l)) {
+            let above = if i > 0 { lines[i - 1].trim_start() } else { "" };
+            assert!(
+                above.starts_with("// Bound: "),
+                "{path}:{}: `{}` has no `// Bound: ` line above it",
+                i + 1,
+                l.trim()
+            );
+            n += 1;
+        }
+        n
+    };
+    let staged: usize = gpu::STAGES.iter().map(|s| loops_in(&format!("shaders/{}.wgsl", s.name), s.source)).sum();
+    for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
+        let (path, text) = gpu::kernel_file(kernel);
+        let m = kernel_module(kernel);
+        let mut all = Vec::new();
+        m.functions.iter().for_each(|(_, f)| statements(&f.body, &mut all));
+        m.entry_points.iter().for_each(|e| statements(&e.function.body, &mut all));
+        let naga_loops = all.iter().filter(|s| matches!(s, naga::Statement::Loop { .. })).count();
+        assert_eq!(staged + loops_in(path, text), naga_loops, "{kernel}: loops in the text against naga's");
+    }
+}

@@ -22,6 +22,7 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
     p = params[world];
     m = metrics[world];
     base = i * WEIGHTS_PER_WORLD;
+    // Bound: the uniform chunk.steps (steps_per_dispatch).
     for (var k = 0u; k < chunk.steps && s.block_done == 0u; k++) {
         step();
     }

@@ -41,6 +41,7 @@ fn sync() {
 // Element e of every row of a window, weighted by the row's activation, summed in row order.
 fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
     var acc = 0.0;
+    // Bound: ROWS2 = WIN rows of a 2-D window.
     for (var r = 0u; r < ROWS2; r++) {
         let row = row2(w, r);
         acc += row.a * weights[net.off + row.u * net.outs + e];
@@ -50,6 +51,7 @@ fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
 
 fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
     var acc = 0.0;
+    // Bound: ROWS4 = WIN^3 rows of a 4-D window.
     for (var r = 0u; r < ROWS4; r++) {
         let row = row4(w, r);
         acc += row.a * weights[net.off + row.u * net.outs + e];
@@ -60,7 +62,9 @@ fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
 // The lanes' sums of window k as rbf.wgsl's row sums.
 fn gathered(net: Net, k: u32) -> RowSums {
     var acc = RowSums();
+    // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
+        // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
             acc[i][j] = sums[k][i * net.outs + j];
         }
@@ -106,9 +110,11 @@ fn co_learn2(net: Net, lane: u32) {
     sync();
     if lane < WIN * net.outs {
         let c = handoff.c[lane % net.outs];
+        // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
             let w = handoff.w2[k];
             let cf = c * handoff.w2[k].d[1].f[lane / net.outs];
+            // Bound: ROWS2 = WIN rows of a 2-D window.
             for (var r = 0u; r < ROWS2; r++) {
                 let row = row2(w, r);
                 let at = net.off + row.u * net.outs + lane;
@@ -127,6 +133,7 @@ fn co_learn4(net: Net, lane: u32) {
     if lane < WIN * net.outs {
         let w = handoff.w4;
         let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[lane / net.outs];
+        // Bound: ROWS4 = WIN^3 rows of a 4-D window.
         for (var r = 0u; r < ROWS4; r++) {
             let row = row4(w, r);
             let at = net.off + row.u * net.outs + lane;
@@ -196,6 +203,7 @@ fn co_step(lane: u32) {
                 delta = vec2<f32>(r - s.value[0], r - s.value[1]);
             }
             co_learn_controllers(lane, delta);
+            // Bound: N_PRED predictors.
             for (var k = 0u; k < N_PRED; k++) {
                 var dp = 0.0;
                 if lead {
@@ -256,6 +264,7 @@ fn co_step(lane: u32) {
         a = choose(sen, eo, ao, learning);
         pin = predictor_inputs(sen, vec2_of(s.food), a.motion);
     }
+    // Bound: N_PRED predictors.
     for (var k = 0u; k < N_PRED; k++) {
         var pw: array<Window2, 2>;
         if lead {
@@ -300,6 +309,7 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
     if (workgroupUniformLoad(&flags) & GO_DONE) != 0u {
         return;
     }
+    // Bound: the uniform chunk.steps (steps_per_dispatch).
     for (var k = 0u; k < chunk.steps; k++) {
         co_step(lane);
         if lane == 0u {

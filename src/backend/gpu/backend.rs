@@ -2,7 +2,7 @@
 //! block writes the `BlockSpec` uniform, resets the block on the device, then submits rounds
 //! of dispatches until a 4-byte counter says every world is done.
 
-use super::{compute_pipeline, dispatch_shape, shader_source, split, GpuDevice, GpuKernel, GpuOptions};
+use super::{compute_pipeline, dispatch_shape, shader_source, split, GpuDevice, GpuKernel, GpuOptions, GpuVariant};
 use crate::backend::Backend;
 use crate::error::GpuError;
 use crate::model::step;
@@ -254,11 +254,12 @@ impl Pipelines {
     /// starting a backend: about 30 s on llvmpipe without its disk cache).
     fn compile(gpu: &GpuDevice, grids: Grids, options: GpuOptions) -> Result<Pipelines> {
         let wg = gpu.workgroup_size();
-        let key = format!("step shader: {grids:?}, {:?} kernel, workgroup {wg}", options.kernel);
-        gpu.cached(&key, || Self::build(gpu, grids, options.kernel, wg))
+        let key =
+            format!("step shader: {grids:?}, {:?} kernel, {} variant, workgroup {wg}", options.kernel, options.variant);
+        gpu.cached(&key, || Self::build(gpu, grids, options.kernel, options.variant, wg))
     }
 
-    fn build(gpu: &GpuDevice, grids: Grids, kernel: GpuKernel, wg: u32) -> Result<Pipelines> {
+    fn build(gpu: &GpuDevice, grids: Grids, kernel: GpuKernel, variant: GpuVariant, wg: u32) -> Result<Pipelines> {
         let source = shader_source(&grids, kernel, wg);
         let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
             binding,
@@ -281,10 +282,13 @@ impl Pipelines {
             count: None,
         };
         let (layout, [begin, run, init_weights]) = gpu.compile("the step shader (shaders/*.wgsl)", |d| {
-            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("step"),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
+            let desc =
+                wgpu::ShaderModuleDescriptor { label: Some("step"), source: wgpu::ShaderSource::Wgsl(source.into()) };
+            // SAFETY: the checks dropped from the variant's are naga's loop countdown alone
+            // (bounds checks stay), and every loop of shaders/ ends: each is bounded by a
+            // constant or a uniform, as the comment above it says (tests/layout.rs checks
+            // that every loop has one).
+            let module = unsafe { d.create_shader_module_trusted(desc, variant.runtime_checks()) };
             let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("world"),
                 entries: &[
@@ -312,7 +316,12 @@ impl Pipelines {
 
 impl Backend for GpuBackend {
     fn name(&self) -> String {
-        format!("gpu ({}, {:?}, {} kernel)", self.gpu.info.name, self.gpu.info.backend, self.options.kernel)
+        let (info, o) = (&self.gpu.info, &self.options);
+        if o.variant == GpuVariant::default() {
+            format!("gpu ({}, {:?}, {} kernel)", info.name, info.backend, o.kernel)
+        } else {
+            format!("gpu ({}, {:?}, {} kernel, {} variant)", info.name, info.backend, o.kernel, o.variant)
+        }
     }
 
     fn id(&self) -> crate::backend::BackendId {

@@ -46,11 +46,71 @@ impl std::fmt::Display for GpuKernel {
     }
 }
 
+/// A rung of the ladder of changes toward the memory roofline (docs/gpu.md, "Cost model per
+/// world-step"): each rung is the one below it plus one change, chosen when the pipelines are
+/// built, so that one GPU run times every change against its old form (`bench
+/// --gpu-variant`). Every rung gives the same bits. A rung is kept only while a hardware GPU
+/// has not compared it: once measured, one form remains.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum GpuVariant {
+    /// The kernels before any of the changes: `create_shader_module`, which wraps every loop
+    /// in naga's 64-bit countdown (`ShaderRuntimeChecks::force_loop_bounding`).
+    Old,
+    /// Loops as written (`create_shader_module_trusted` with bounds checks kept and
+    /// `force_loop_bounding` off): every loop of `shaders/` is bounded by a constant or a
+    /// uniform, as the comment on each says, so the driver may unroll the WIN = 5 loops.
+    #[default]
+    UnboundedLoops,
+}
+
+impl GpuVariant {
+    /// Every rung, from the oldest.
+    pub const ALL: [GpuVariant; 2] = [GpuVariant::Old, GpuVariant::UnboundedLoops];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            GpuVariant::Old => "old",
+            GpuVariant::UnboundedLoops => "unbounded-loops",
+        }
+    }
+
+    /// The runtime checks the shader module is created with: bounds checks always, naga's
+    /// loop countdown only on the old rung.
+    pub fn runtime_checks(self) -> wgpu::ShaderRuntimeChecks {
+        wgpu::ShaderRuntimeChecks {
+            force_loop_bounding: self < GpuVariant::UnboundedLoops,
+            ..wgpu::ShaderRuntimeChecks::checked()
+        }
+    }
+}
+
+impl std::fmt::Display for GpuVariant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// How the backend runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GpuOptions {
     /// The kernel that steps the worlds.
     pub kernel: GpuKernel,
+    /// The form of its shader (the newest by default).
+    pub variant: GpuVariant,
     /// Most steps a world runs per dispatch (bounds the time of one dispatch).
     pub steps_per_dispatch: u32,
     /// Dispatches recorded per submission before the host reads how many worlds still run.
@@ -74,6 +134,7 @@ impl GpuOptions {
             if info.device_type == wgpu::DeviceType::Cpu { (32, 16) } else { (256, 8) };
         GpuOptions {
             kernel: GpuKernel::for_adapter(info),
+            variant: GpuVariant::default(),
             steps_per_dispatch,
             dispatches_per_submit,
             max_binding_bytes: None,
@@ -201,6 +262,20 @@ mod tests {
         assert!(err.contains("max_buffer_size"), "{err}");
         let err = split(&g, 1, &limits(100_000, 1 << 30), None).unwrap_err().to_string();
         assert!(err.contains("one world's weights take 108624 bytes") && err.contains("no batch fits"), "{err}");
+    }
+
+    #[test]
+    fn variants_keep_bounds_checks_and_drop_the_loop_countdown_from_the_second_rung() {
+        let checks = GpuVariant::ALL.map(|v| v.runtime_checks());
+        assert!(checks.iter().all(|c| c.bounds_checks && c.int_div_checks));
+        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false]);
+        assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
+        let names = GpuVariant::ALL.map(|v| v.name());
+        for v in GpuVariant::ALL {
+            use clap::ValueEnum;
+            assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
+        }
+        assert_eq!(names, ["old", "unbounded-loops"]);
     }
 
     #[test]
