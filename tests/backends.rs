@@ -58,6 +58,7 @@ macro_rules! for_each_variant {
         mod $kernel_mod {
             variant_test!($name, $kernel, old, Old);
             variant_test!($name, $kernel, unbounded_loops, UnboundedLoops);
+            variant_test!($name, $kernel, batched_rows, BatchedRows);
         }
     };
 }
@@ -215,6 +216,24 @@ fn cpu_is_deterministic() {
 
 fn gpu_is_deterministic(k: Kernel) {
     is_deterministic(gpu(k));
+}
+
+/// Every variant of a kernel gives the old variant's bits (metrics, states, weights) over
+/// training and test trials, terminal updates included: the changes reorder memory traffic,
+/// never arithmetic. (Each check against the CPU runs per variant too: `name::kernel::variant`.)
+#[test]
+fn gpu_variants_give_the_old_variants_bits() {
+    let Some(_gpu) = gpu_test("gpu_variants_give_the_old_variants_bits") else { return };
+    let batch = varied_worlds(9);
+    let spec = BlockSpec { train_target: 6, test_trials: 2 };
+    for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
+        let old = snapshot(gpu(Kernel { kernel, variant: GpuVariant::Old })(&batch).as_mut(), spec);
+        assert!(old.2.iter().any(|&w| w != 0.0) && old.0.iter().all(|m| m.train_steps > 0), "the block learned");
+        for variant in GpuVariant::ALL.into_iter().skip(1) {
+            let k = Kernel { kernel, variant };
+            assert!(snapshot(gpu(k)(&batch).as_mut(), spec) == old, "{k}: other bits than the old variant");
+        }
+    }
 }
 
 /// A fresh backend loaded with another's state at a block end continues exactly as the

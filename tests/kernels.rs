@@ -34,8 +34,8 @@ fn plain<T: bytemuck::Pod>(items: &[T], ty: &'static str) -> Input<'static> {
 /// Runs `body` (WGSL statements reading `x`, the input's item `i`, and writing
 /// `out[4i..4i+4]`) after `shader`, for every item, built as each variant of the step shader
 /// is (`GpuVariant::runtime_checks`): every variant must give the same bits.
-fn kernel(d: &GpuDevice, shader: &str, input: &Input, body: &str) -> Vec<u32> {
-    let mut outs = GpuVariant::ALL.map(|v| (v, kernel_as(d, v, shader, input, body)));
+fn kernel(d: &GpuDevice, shader: &dyn Fn(GpuVariant) -> String, input: &Input, body: &str) -> Vec<u32> {
+    let mut outs = GpuVariant::ALL.map(|v| (v, kernel_as(d, v, &shader(v), input, body)));
     let (newest, out) = outs.last_mut().map(|(v, o)| (*v, std::mem::take(o))).expect("a variant");
     for (v, o) in &outs[..outs.len() - 1] {
         assert!(*o == out, "the {v} variant gives other bits than the {newest} variant");
@@ -65,8 +65,8 @@ fn kernel_as(d: &GpuDevice, variant: GpuVariant, shader: &str, input: &Input, bo
     bytemuck::pod_collect_to_vec(&out)
 }
 
-/// The prelude and the random numbers alone.
-fn rng_only() -> String {
+/// The prelude and the random numbers alone (the same in every variant).
+fn rng_only(_: GpuVariant) -> String {
     gpu::source(&Config::paper().grids, gpu::WORKGROUP_SIZE, &["rng"])
 }
 
@@ -91,7 +91,7 @@ fn keys() -> Vec<[u32; 4]> {
 fn rng_draws_the_same_words_as_rust() {
     let Some(d) = device("rng_draws_the_same_words_as_rust") else { return };
     let keys = keys();
-    let got = kernel(&d, &rng_only(), &plain(&keys, "array<vec4<u32>>"), "let v = draw(x.x, x.y, x.z, x.w); out[4u * i] = v.x; out[4u * i + 1u] = v.y; out[4u * i + 2u] = v.z; out[4u * i + 3u] = v.w;");
+    let got = kernel(&d, &rng_only, &plain(&keys, "array<vec4<u32>>"), "let v = draw(x.x, x.y, x.z, x.w); out[4u * i] = v.x; out[4u * i + 1u] = v.y; out[4u * i + 2u] = v.z; out[4u * i + 3u] = v.w;");
     for (i, k) in keys.iter().enumerate() {
         assert_eq!(&got[4 * i..4 * i + 4], &rng::draw(k[0], k[1], k[2], k[3]), "key {k:?}");
     }
@@ -104,7 +104,7 @@ fn rng_uniform_floats_are_bit_identical() {
     // Ranges of the model's draws: table, joints, noise.
     let got = kernel(
         &d,
-        &rng_only(),
+        &rng_only,
         &plain(&keys, "array<vec4<u32>>"),
         "out[4u * i] = bitcast<u32>(unit(x.x)); out[4u * i + 1u] = bitcast<u32>(uniform_in(x.y, -3.5, 3.5)); \
          out[4u * i + 2u] = bitcast<u32>(uniform_in(x.z, 0.0, 180.0)); out[4u * i + 3u] = bitcast<u32>(uniform_in(x.w, -0.2, 0.2));",
@@ -165,7 +165,7 @@ mod vulkan {
 #[test]
 fn codes_and_activations_agree_within_the_precision_vulkan_requires() {
     let Some(d) = device("codes_and_activations_agree_within_the_precision_vulkan_requires") else { return };
-    let all = gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, gpu::WORKGROUP_SIZE);
+    let all = |v| gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, v, gpu::WORKGROUP_SIZE);
     // rbf::exp2 over the code's range, sigmoid over the read-outs' range.
     let x = xs(-60.0, 40.0, 20_001);
     let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = bitcast<u32>(exp_poly(x)); out[4u * i + 3u] = 0u;");
@@ -301,7 +301,7 @@ fn reports_whether_the_driver_fuses_multiply_add() {
     }
     let got = kernel(
         &d,
-        &rng_only(),
+        &rng_only,
         &plain(&triples, "array<vec4<f32>>"),
         "out[4u * i] = bitcast<u32>(x.x * x.y + x.z); out[4u * i + 1u] = bitcast<u32>(fma(x.x, x.y, x.z)); \
          out[4u * i + 2u] = bitcast<u32>(uniform_in(bitcast<u32>(x.x), -3.5, 3.5)); out[4u * i + 3u] = 0u;",
@@ -367,7 +367,7 @@ fn uniform_in_is_exact_over_the_models_ranges() {
         let body = format!(
             "out[4u * i] = bitcast<u32>(uniform_in(x, {lo:?}, {hi:?})); out[4u * i + 1u] = 0u; out[4u * i + 2u] = 0u; out[4u * i + 3u] = 0u;"
         );
-        let got = kernel(&d, &rng_only(), &plain(&words, "array<u32>"), &body);
+        let got = kernel(&d, &rng_only, &plain(&words, "array<u32>"), &body);
         let bad = words.iter().enumerate().filter(|&(i, &w)| got[4 * i] != rng::uniform(w, lo, hi).to_bits()).count();
         let first = words.iter().enumerate().find(|&(i, &w)| got[4 * i] != rng::uniform(w, lo, hi).to_bits());
         assert_eq!(bad, 0, "[{lo}, {hi}): {bad} of {n} words differ, e.g. {first:?}");

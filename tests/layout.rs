@@ -3,7 +3,7 @@
 //! members in the same order, same types, offsets and sizes; and the constants injected into
 //! the WGSL equal the Rust ones.
 
-use cumulearn::backend::gpu::{self, Constant, GpuKernel};
+use cumulearn::backend::gpu::{self, Constant, GpuKernel, GpuVariant};
 use cumulearn::config::Config;
 use cumulearn::records::{
     AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState,
@@ -81,11 +81,11 @@ fn wgsl_layout(m: &Module, name: &str) -> Layout {
 /// The backend's shader (the invocation kernel), parsed and validated as wgpu would (no
 /// adapter needed).
 fn module() -> Module {
-    kernel_module(GpuKernel::Invocation)
+    kernel_module(GpuKernel::Invocation, GpuVariant::default())
 }
 
-fn kernel_module(kernel: GpuKernel) -> Module {
-    let src = gpu::shader_source(&Config::paper().grids, kernel, gpu::WORKGROUP_SIZE);
+fn kernel_module(kernel: GpuKernel, variant: GpuVariant) -> Module {
+    let src = gpu::shader_source(&Config::paper().grids, kernel, variant, gpu::WORKGROUP_SIZE);
     let m = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
     naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
         .validate(&m)
@@ -244,10 +244,12 @@ fn every_shader_pairs_with_the_model_file_of_its_name() {
 #[test]
 fn both_kernels_validate_with_the_same_entry_points() {
     for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
-        let m = kernel_module(kernel);
-        let mut entries: Vec<&str> = m.entry_points.iter().map(|e| e.name.as_str()).collect();
-        entries.sort();
-        assert_eq!(entries, ["begin_block", "init_weights", "run_steps"], "{kernel}");
+        for variant in GpuVariant::ALL {
+            let m = kernel_module(kernel, variant);
+            let mut entries: Vec<&str> = m.entry_points.iter().map(|e| e.name.as_str()).collect();
+            entries.sort();
+            assert_eq!(entries, ["begin_block", "init_weights", "run_steps"], "{kernel}, {variant}");
+        }
     }
 }
 
@@ -296,7 +298,7 @@ fn every_loop_says_what_bounds_it() {
     let staged: usize = gpu::STAGES.iter().map(|s| loops_in(&format!("shaders/{}.wgsl", s.name), s.source)).sum();
     for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
         let (path, text) = gpu::kernel_file(kernel);
-        let m = kernel_module(kernel);
+        let m = kernel_module(kernel, GpuVariant::default());
         let mut all = Vec::new();
         m.functions.iter().for_each(|(_, f)| statements(&f.body, &mut all));
         m.entry_points.iter().for_each(|e| statements(&e.function.body, &mut all));

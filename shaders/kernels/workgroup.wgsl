@@ -38,9 +38,26 @@ fn sync() {
     workgroupBarrier();
 }
 
+// Rows of a 4-D window per batch of ROW_BATCHES: a plane (i0 fixed) of WIN x WIN rows.
+const PLANE4: u32 = WIN * WIN;
+
 // Element e of every row of a window, weighted by the row's activation, summed in row order.
+// With ROW_BATCHES (GpuVariant::BatchedRows) a batch of rows is loaded before the first is
+// used, so the loads are in flight together; the same sums in the same order.
 fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
     var acc = 0.0;
+    if ROW_BATCHES {
+        var x: array<f32, ROWS2>;
+        // Bound: ROWS2 = WIN rows of a 2-D window.
+        for (var r = 0u; r < ROWS2; r++) {
+            x[r] = weights[net.off + row2(w, r).u * net.outs + e];
+        }
+        // Bound: ROWS2 = WIN rows of a 2-D window.
+        for (var r = 0u; r < ROWS2; r++) {
+            acc += row2(w, r).a * x[r];
+        }
+        return acc;
+    }
     // Bound: ROWS2 = WIN rows of a 2-D window.
     for (var r = 0u; r < ROWS2; r++) {
         let row = row2(w, r);
@@ -51,6 +68,21 @@ fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
 
 fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
     var acc = 0.0;
+    if ROW_BATCHES {
+        // Bound: WIN planes of a 4-D window.
+        for (var b = 0u; b < WIN; b++) {
+            var x: array<f32, PLANE4>;
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + e];
+            }
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                acc += row4(w, b * PLANE4 + q).a * x[q];
+            }
+        }
+        return acc;
+    }
     // Bound: ROWS4 = WIN^3 rows of a 4-D window.
     for (var r = 0u; r < ROWS4; r++) {
         let row = row4(w, r);
@@ -105,10 +137,34 @@ fn co_eval4(net: Net, lane: u32) -> vec4<f32> {
 }
 
 // learn2 of rbf.wgsl with handoff.w2 and handoff.c: lane e adds `a c_j f_i` to element e of
-// every row (learn_factors' product), the lead updates the biases.
+// every row (learn_factors' product), the lead updates the biases. One row at a time, each
+// load waits for the store before it (the compiler cannot tell that the addresses differ);
+// with ROW_BATCHES a lane loads its element of a batch of rows (both windows here, a plane in
+// co_learn4), then adds and stores each: one wait for memory per batch. No two rows of a
+// batch share a weight, so every weight still gets its one `+ a * cf`.
 fn co_learn2(net: Net, lane: u32) {
     sync();
-    if lane < WIN * net.outs {
+    if ROW_BATCHES && lane < WIN * net.outs {
+        let c = handoff.c[lane % net.outs];
+        var x: array<f32, 2 * ROWS2>;
+        // Bound: the 2 windows of a 2-D network.
+        for (var k = 0u; k < 2u; k++) {
+            // Bound: ROWS2 = WIN rows of a 2-D window.
+            for (var r = 0u; r < ROWS2; r++) {
+                x[k * ROWS2 + r] = weights[net.off + row2(handoff.w2[k], r).u * net.outs + lane];
+            }
+        }
+        // Bound: the 2 windows of a 2-D network.
+        for (var k = 0u; k < 2u; k++) {
+            let w = handoff.w2[k];
+            let cf = c * handoff.w2[k].d[1].f[lane / net.outs];
+            // Bound: ROWS2 = WIN rows of a 2-D window.
+            for (var r = 0u; r < ROWS2; r++) {
+                let row = row2(w, r);
+                weights[net.off + row.u * net.outs + lane] = x[k * ROWS2 + r] + row.a * cf;
+            }
+        }
+    } else if lane < WIN * net.outs {
         let c = handoff.c[lane % net.outs];
         // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
@@ -130,7 +186,23 @@ fn co_learn2(net: Net, lane: u32) {
 
 fn co_learn4(net: Net, lane: u32) {
     sync();
-    if lane < WIN * net.outs {
+    if ROW_BATCHES && lane < WIN * net.outs {
+        let w = handoff.w4;
+        let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[lane / net.outs];
+        // Bound: WIN planes of a 4-D window.
+        for (var b = 0u; b < WIN; b++) {
+            var x: array<f32, PLANE4>;
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + lane];
+            }
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                let row = row4(w, b * PLANE4 + q);
+                weights[net.off + row.u * net.outs + lane] = x[q] + row.a * cf;
+            }
+        }
+    } else if lane < WIN * net.outs {
         let w = handoff.w4;
         let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[lane / net.outs];
         // Bound: ROWS4 = WIN^3 rows of a 4-D window.

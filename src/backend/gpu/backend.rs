@@ -260,7 +260,7 @@ impl Pipelines {
     }
 
     fn build(gpu: &GpuDevice, grids: Grids, kernel: GpuKernel, variant: GpuVariant, wg: u32) -> Result<Pipelines> {
-        let source = shader_source(&grids, kernel, wg);
+        let source = shader_source(&grids, kernel, variant, wg);
         let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,

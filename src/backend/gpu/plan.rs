@@ -73,19 +73,31 @@ pub enum GpuVariant {
     /// Loops as written (`create_shader_module_trusted` with bounds checks kept and
     /// `force_loop_bounding` off): every loop of `shaders/` is bounded by a constant or a
     /// uniform, as the comment on each says, so the driver may unroll the WIN = 5 loops.
-    #[default]
     UnboundedLoops,
+    /// Rows updated in batches (`ROW_BATCHES` in the WGSL): the learn loops load a batch of
+    /// rows (a 2-D network's 10, a plane of 25 of the arm's, a row of the invocation
+    /// kernel's), then add and store, instead of waiting for each weight's store before the
+    /// next load; the eval loops load a batch before they sum it. Every weight still gets its
+    /// one `w += a * cf` and every sum its row order.
+    #[default]
+    BatchedRows,
 }
 
 impl GpuVariant {
     /// Every rung, from the oldest.
-    pub const ALL: [GpuVariant; 2] = [GpuVariant::Old, GpuVariant::UnboundedLoops];
+    pub const ALL: [GpuVariant; 3] = [GpuVariant::Old, GpuVariant::UnboundedLoops, GpuVariant::BatchedRows];
 
     pub fn name(self) -> &'static str {
         match self {
             GpuVariant::Old => "old",
             GpuVariant::UnboundedLoops => "unbounded-loops",
+            GpuVariant::BatchedRows => "batched-rows",
         }
+    }
+
+    /// Whether the row loops run in batches (the WGSL's `ROW_BATCHES`).
+    pub fn row_batches(self) -> bool {
+        self >= GpuVariant::BatchedRows
     }
 
     /// The runtime checks the shader module is created with: bounds checks always, naga's
@@ -268,14 +280,15 @@ mod tests {
     fn variants_keep_bounds_checks_and_drop_the_loop_countdown_from_the_second_rung() {
         let checks = GpuVariant::ALL.map(|v| v.runtime_checks());
         assert!(checks.iter().all(|c| c.bounds_checks && c.int_div_checks));
-        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false]);
+        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true]);
         assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
         let names = GpuVariant::ALL.map(|v| v.name());
         for v in GpuVariant::ALL {
             use clap::ValueEnum;
             assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
         }
-        assert_eq!(names, ["old", "unbounded-loops"]);
+        assert_eq!(names, ["old", "unbounded-loops", "batched-rows"]);
     }
 
     #[test]
