@@ -357,6 +357,10 @@ pub struct BenchArgs {
     /// GPU kernels to time, comma-separated, each as its own setup [default: the adapter's].
     #[arg(long, value_enum, value_delimiter = ',')]
     pub gpu_kernel: Vec<GpuKernel>,
+    /// Variants of each GPU kernel to time, comma-separated, each as its own setup
+    /// (docs/gpu.md, "Cost model per world-step") [default: the newest].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub gpu_variant: Vec<crate::backend::gpu::GpuVariant>,
     /// The device's peak memory bandwidth in GB/s, for the fraction of it the weight traffic
     /// reaches [default: known for H100, H200 and A100 80GB by the adapter's name].
     #[arg(long, value_name = "GBPS")]
@@ -384,6 +388,7 @@ impl BenchArgs {
         crate::bench::BenchOptions {
             backend: self.backend.clone(),
             gpu_kernel: self.gpu_kernel.clone(),
+            gpu_variant: self.gpu_variant.clone(),
             peak_gbps: self.peak_gbps,
             worlds: self.worlds.clone(),
             steps: self.steps,

@@ -1,33 +1,42 @@
-//! Backends and GPU kernels timed side by side: `cumulearn bench --backend cpu,gpu
-//! --gpu-kernel invocation,workgroup`. Each batch size builds every setup once, warms each up,
+//! Backends, GPU kernels and their variants timed side by side: `cumulearn bench --backend
+//! cpu,gpu --gpu-kernel invocation,workgroup --gpu-variant old,batched-rows`. Each batch size builds every setup once, warms each up,
 //! then interleaves their timed repeats (A B A B …, so a drifting machine hits all alike) and
 //! reports each setup's median, its device time (timestamp queries) where the adapter has
 //! them, the weight bandwidth that implies, and its ratio to the first setup.
 
 use super::bench_batch;
-use crate::backend::gpu::{weight_bytes_per_step, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
+use crate::backend::gpu::{weight_bytes_per_step, GpuBackend, GpuDevice, GpuKernel, GpuOptions, GpuVariant};
 use crate::backend::{self, Backend, BackendKind};
 use crate::error::Result;
 use crate::records::BlockSpec;
 use serde::Serialize;
 use std::time::Instant;
 
-/// One thing to time: a backend, and for the GPU its kernel (`None`: the adapter's default).
+/// One thing to time: a backend, and for the GPU its kernel (`None`: the adapter's default)
+/// and the kernel's variant (`None`: the newest).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Setup {
     pub kind: BackendKind,
     pub kernel: Option<GpuKernel>,
+    pub variant: Option<GpuVariant>,
 }
 
-/// Every backend asked for, a GPU backend once per kernel asked for.
-pub fn setups(kinds: &[BackendKind], kernels: &[GpuKernel]) -> Vec<Setup> {
+/// Every backend asked for, a GPU backend once per kernel and variant asked for (variants
+/// within each kernel, so each variant's ratio to the first setup reads off the table).
+pub fn setups(kinds: &[BackendKind], kernels: &[GpuKernel], variants: &[GpuVariant]) -> Vec<Setup> {
+    let kernels: Vec<Option<GpuKernel>> =
+        if kernels.is_empty() { vec![None] } else { kernels.iter().copied().map(Some).collect() };
+    let variants: Vec<Option<GpuVariant>> =
+        if variants.is_empty() { vec![None] } else { variants.iter().copied().map(Some).collect() };
     let mut out = Vec::new();
     for &kind in kinds {
         match kind {
-            BackendKind::Gpu if !kernels.is_empty() => {
-                out.extend(kernels.iter().map(|&k| Setup { kind, kernel: Some(k) }));
+            BackendKind::Gpu => {
+                for &kernel in &kernels {
+                    out.extend(variants.iter().map(|&variant| Setup { kind, kernel, variant }));
+                }
             }
-            _ => out.push(Setup { kind, kernel: None }),
+            _ => out.push(Setup { kind, kernel: None, variant: None }),
         }
     }
     out.dedup();
@@ -40,6 +49,8 @@ pub struct TimedRow {
     pub backend: String,
     /// The GPU kernel; empty for the CPU backend.
     pub kernel: String,
+    /// The kernel's variant (`GpuVariant`); empty for the CPU backend.
+    pub variant: String,
     pub n_worlds: usize,
     pub steps: u64,
     /// Wall time of the median repeat (the device synchronised: the block's metrics are read).
@@ -85,6 +96,7 @@ pub fn known_peak_gbps(adapter: &str) -> Option<f64> {
 struct Live {
     backend: Box<dyn Backend>,
     kernel: String,
+    variant: String,
     /// Peak bandwidth for `peak_fraction`.
     peak: Option<f64>,
     /// Training trials done so far (each repeat trains the next `trials`).
@@ -96,20 +108,27 @@ struct Live {
 /// compiles once for all batch sizes (`GpuDevice::cached`).
 fn build(setup: Setup, n: usize, peak_gbps: Option<f64>, device: Option<&GpuDevice>) -> Result<Live> {
     let batch = bench_batch(n)?;
-    let (backend, kernel, peak): (Box<dyn Backend>, String, Option<f64>) = match (setup.kind, setup.kernel) {
-        (BackendKind::Gpu, kernel) => {
-            let device = match device {
-                Some(d) => d.clone(),
-                None => GpuDevice::new()?,
-            };
-            let peak = peak_gbps.or_else(|| known_peak_gbps(&device.info.name));
-            let defaults = GpuOptions::for_adapter(&device.info);
-            let options = GpuOptions { kernel: kernel.unwrap_or(defaults.kernel), timing: true, ..defaults };
-            (Box::new(GpuBackend::on(device, batch.grids, batch.params(), options)?), options.kernel.to_string(), peak)
-        }
-        (kind, _) => (backend::create(kind, batch.grids, batch.params())?, String::new(), None),
-    };
-    Ok(Live { backend, kernel, peak, done: 0, samples: Vec::new() })
+    let (backend, kernel, variant, peak): (Box<dyn Backend>, String, String, Option<f64>) =
+        match (setup.kind, setup.kernel) {
+            (BackendKind::Gpu, kernel) => {
+                let device = match device {
+                    Some(d) => d.clone(),
+                    None => GpuDevice::new()?,
+                };
+                let peak = peak_gbps.or_else(|| known_peak_gbps(&device.info.name));
+                let defaults = GpuOptions::for_adapter(&device.info);
+                let options = GpuOptions {
+                    kernel: kernel.unwrap_or(defaults.kernel),
+                    variant: setup.variant.unwrap_or(defaults.variant),
+                    timing: true,
+                    ..defaults
+                };
+                let b = GpuBackend::on(device, batch.grids, batch.params(), options)?;
+                (Box::new(b), options.kernel.to_string(), options.variant.to_string(), peak)
+            }
+            (kind, _) => (backend::create(kind, batch.grids, batch.params())?, String::new(), String::new(), None),
+        };
+    Ok(Live { backend, kernel, variant, peak, done: 0, samples: Vec::new() })
 }
 
 impl Live {
@@ -134,6 +153,7 @@ impl Live {
         TimedRow {
             backend: self.backend.name(),
             kernel: self.kernel.clone(),
+            variant: self.variant.clone(),
             n_worlds: n,
             steps,
             seconds,
@@ -188,9 +208,10 @@ pub fn interleaved<E: From<crate::Error>>(
 /// first's.
 pub fn table(rows: &[TimedRow]) -> String {
     let mut out = format!(
-        "{:<44} {:>10} {:>7} {:>7} {:>7} {:>9} {:>11} {:>8} {:>10} {:>14} {:>23} {:>12} {:>8} {:>6}\n",
+        "{:<44} {:>10} {:>15} {:>7} {:>7} {:>7} {:>9} {:>11} {:>8} {:>10} {:>14} {:>23} {:>12} {:>8} {:>6}\n",
         "backend",
         "kernel",
+        "variant",
         "isa",
         "flush",
         "threads",
@@ -207,9 +228,10 @@ pub fn table(rows: &[TimedRow]) -> String {
     let opt = |x: Option<f64>, f: fn(f64) -> String| x.map(f).unwrap_or_else(|| "-".into());
     for r in rows {
         out += &format!(
-            "{:<44} {:>10} {:>7} {:>7} {:>7} {:>9} {:>11} {:>8.3} {:>10} {:>14.0} {:>23} {:>12.0} {:>8.2} {:>6}\n",
+            "{:<44} {:>10} {:>15} {:>7} {:>7} {:>7} {:>9} {:>11} {:>8.3} {:>10} {:>14.0} {:>23} {:>12.0} {:>8.2} {:>6}\n",
             r.backend,
             if r.kernel.is_empty() { "-" } else { &r.kernel },
+            if r.variant.is_empty() { "-" } else { &r.variant },
             if r.isa.is_empty() { "-" } else { &r.isa },
             if r.flush.is_empty() { "-" } else { &r.flush },
             r.threads,
@@ -229,8 +251,13 @@ pub fn table(rows: &[TimedRow]) -> String {
     for n in sizes {
         let at: Vec<&TimedRow> = rows.iter().filter(|r| r.n_worlds == n).collect();
         for r in &at[1..] {
-            let label =
-                |r: &TimedRow| if r.kernel.is_empty() { r.backend.clone() } else { format!("{} kernel", r.kernel) };
+            let label = |r: &TimedRow| {
+                if r.kernel.is_empty() {
+                    r.backend.clone()
+                } else {
+                    format!("{} kernel ({})", r.kernel, r.variant)
+                }
+            };
             out += &format!(
                 "{n} worlds: {} / {} = {:.2}x\n",
                 label(r),
@@ -250,16 +277,37 @@ mod tests {
     fn a_gpu_backend_is_timed_once_per_kernel() {
         use BackendKind::{Cpu, Gpu};
         use GpuKernel::{Invocation, Workgroup};
-        let s = setups(&[Cpu, Gpu], &[Invocation, Workgroup]);
+        let s = setups(&[Cpu, Gpu], &[Invocation, Workgroup], &[]);
         assert_eq!(
             s,
             [
-                Setup { kind: Cpu, kernel: None },
-                Setup { kind: Gpu, kernel: Some(Invocation) },
-                Setup { kind: Gpu, kernel: Some(Workgroup) }
+                Setup { kind: Cpu, kernel: None, variant: None },
+                Setup { kind: Gpu, kernel: Some(Invocation), variant: None },
+                Setup { kind: Gpu, kernel: Some(Workgroup), variant: None }
             ]
         );
-        assert_eq!(setups(&[Gpu], &[]), [Setup { kind: Gpu, kernel: None }]);
+        assert_eq!(setups(&[Gpu], &[], &[]), [Setup { kind: Gpu, kernel: None, variant: None }]);
+    }
+
+    #[test]
+    fn a_gpu_backend_is_timed_once_per_kernel_and_variant() {
+        use BackendKind::{Cpu, Gpu};
+        use GpuKernel::{Invocation, Workgroup};
+        use GpuVariant::{BatchedRows, Old};
+        let s = setups(&[Cpu, Gpu], &[Workgroup, Invocation], &[Old, BatchedRows]);
+        let gpu = |k, v| Setup { kind: Gpu, kernel: Some(k), variant: Some(v) };
+        assert_eq!(
+            s,
+            [
+                Setup { kind: Cpu, kernel: None, variant: None },
+                gpu(Workgroup, Old),
+                gpu(Workgroup, BatchedRows),
+                gpu(Invocation, Old),
+                gpu(Invocation, BatchedRows)
+            ]
+        );
+        // The adapter's kernel, in each variant.
+        assert_eq!(setups(&[Gpu], &[], &[Old]), [Setup { kind: Gpu, kernel: None, variant: Some(Old) }]);
     }
 
     #[test]

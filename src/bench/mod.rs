@@ -2,7 +2,7 @@
 //! the median and the range of several timed repeats, with what ran them (the instruction
 //! set the CPU step dispatched to, the thread count).
 
-use crate::backend::gpu::GpuKernel;
+use crate::backend::gpu::{GpuKernel, GpuVariant};
 use crate::backend::BackendKind;
 use crate::batch::Batch;
 use crate::config::Config;
@@ -36,6 +36,8 @@ pub struct BenchOptions {
     pub backend: Vec<BackendKind>,
     /// GPU kernels, each timed as its own setup (empty: the adapter's default).
     pub gpu_kernel: Vec<GpuKernel>,
+    /// Variants of each GPU kernel, each timed as its own setup (empty: the newest).
+    pub gpu_variant: Vec<GpuVariant>,
     /// The device's peak memory bandwidth in GB/s (`None`: known by the adapter's name, or none).
     pub peak_gbps: Option<f64>,
     /// Batch sizes to time.
@@ -65,7 +67,7 @@ pub fn run(args: &BenchOptions, mut report: impl FnMut(String)) -> Result<()> {
         }
         None => None,
     };
-    let setups = compare::setups(&args.backend, &args.gpu_kernel);
+    let setups = compare::setups(&args.backend, &args.gpu_kernel, &args.gpu_variant);
     compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
         report(compare::table(rows));
         if let Some((w, path)) = &mut csv_out {

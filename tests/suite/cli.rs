@@ -388,15 +388,15 @@ fn bench_writes_csv_and_keeps_existing_files() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
         lines[0],
-        "backend,kernel,n_worlds,steps,seconds,kernel_seconds,world_steps_per_s,gbps,peak_fraction,isa,flush,threads,min_world_steps_per_s,max_world_steps_per_s,repeats"
+        "backend,kernel,variant,n_worlds,steps,seconds,kernel_seconds,world_steps_per_s,gbps,peak_fraction,isa,flush,threads,min_world_steps_per_s,max_world_steps_per_s,repeats"
     );
     assert_eq!(lines.len(), 3);
     let row: Vec<&str> = lines[2].split(',').collect();
-    assert_eq!((row[11], row[2], row[14]), ("1", "4", "3"), "threads, worlds, repeats: {}", lines[2]);
-    assert!(!row[9].is_empty(), "the instruction set is named");
-    assert_eq!(row[10], cumulearn::model::fpu::MODE, "how subnormals are treated");
+    assert_eq!((row[12], row[3], row[15]), ("1", "4", "3"), "threads, worlds, repeats: {}", lines[2]);
+    assert!(!row[10].is_empty() && row[2].is_empty(), "the instruction set is named, no GPU variant");
+    assert_eq!(row[11], cumulearn::model::fpu::MODE, "how subnormals are treated");
     let rate = |i: usize| row[i].parse::<f64>().unwrap();
-    assert!(rate(12) <= rate(6) && rate(6) <= rate(13), "min <= median <= max: {}", lines[2]);
+    assert!(rate(13) <= rate(7) && rate(7) <= rate(14), "min <= median <= max: {}", lines[2]);
     let o =
         cumulearn(&["bench", "--backend", "cpu", "--worlds", "1", "--steps", "1000", "--out", csv.to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("exists"));
