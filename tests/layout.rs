@@ -306,3 +306,153 @@ fn every_loop_says_what_bounds_it() {
         assert_eq!(staged + loops_in(path, text), naga_loops, "{kernel}: loops in the text against naga's");
     }
 }
+
+/// Barriers by kind that one path through the workgroup kernel's step executes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Barriers {
+    storage: u32,
+    workgroup: u32,
+    uniform_loads: u32,
+}
+
+/// Whether `block` (or a function it calls) holds a barrier.
+fn has_barrier(m: &Module, block: &naga::Block) -> bool {
+    let mut all = Vec::new();
+    statements(block, &mut all);
+    all.iter().any(|s| match s {
+        naga::Statement::ControlBarrier(_)
+        | naga::Statement::MemoryBarrier(_)
+        | naga::Statement::WorkGroupUniformLoad { .. } => true,
+        naga::Statement::Call { function, .. } => has_barrier(m, &m.functions[*function].body),
+        _ => false,
+    })
+}
+
+/// The trip count of a `for (var i = 0u; i < N; i++)` loop whose N is a constant: its body's
+/// first `if` breaks unless `i < N`.
+fn trip_count(m: &Module, f: &naga::Function, body: &naga::Block) -> Option<u32> {
+    use naga::{BinaryOperator, Expression as E, Literal, Statement as S};
+    let cond = body.iter().find_map(|s| match s {
+        S::If { condition, accept, reject } if accept.is_empty() && matches!(reject.first(), Some(S::Break)) => {
+            Some(*condition)
+        }
+        _ => None,
+    })?;
+    let E::Binary { op: BinaryOperator::Less, right, .. } = f.expressions[cond] else { return None };
+    let literal = match &f.expressions[right] {
+        E::Literal(l) => *l,
+        E::Constant(c) => match m.global_expressions[m.constants[*c].init] {
+            E::Literal(l) => l,
+            _ => return None,
+        },
+        _ => return None,
+    };
+    match literal {
+        Literal::U32(n) => Some(n),
+        _ => None,
+    }
+}
+
+/// Walks one path through `block`, `times` over, adding its barriers to `n`. Calls are
+/// followed; a loop holding barriers runs its constant trip count; an `if` holding barriers
+/// (in its first branch only) is entered as `taken`, in the order the ifs come.
+fn walk(
+    m: &Module,
+    f: &naga::Function,
+    block: &naga::Block,
+    times: u32,
+    taken: &mut std::slice::Iter<bool>,
+    n: &mut Barriers,
+) {
+    use naga::{Barrier, Statement as S};
+    for st in block.iter() {
+        match st {
+            S::ControlBarrier(b) | S::MemoryBarrier(b) if b.contains(Barrier::STORAGE) => n.storage += times,
+            S::ControlBarrier(b) | S::MemoryBarrier(b) if b.contains(Barrier::WORK_GROUP) => n.workgroup += times,
+            S::WorkGroupUniformLoad { .. } => n.uniform_loads += times,
+            S::Call { function, .. } => {
+                let g = &m.functions[*function];
+                walk(m, g, &g.body, times, taken, n);
+            }
+            S::Block(b) => walk(m, f, b, times, taken, n),
+            S::If { accept, reject, .. } if has_barrier(m, accept) || has_barrier(m, reject) => {
+                assert!(!has_barrier(m, reject), "a barrier in an else branch: give the walk a way to choose");
+                if *taken.next().expect("a choice for every if that holds a barrier") {
+                    walk(m, f, accept, times, taken, n);
+                }
+            }
+            S::Loop { body, continuing, .. } if has_barrier(m, body) || has_barrier(m, continuing) => {
+                let trips = trip_count(m, f, body).expect("a loop holding barriers runs a constant count");
+                walk(m, f, body, times * trips, taken, n);
+                walk(m, f, continuing, times * trips, taken, n);
+            }
+            S::Switch { cases, .. } => assert!(cases.iter().all(|c| !has_barrier(m, &c.body))),
+            _ => {}
+        }
+    }
+}
+
+/// One turn of `run_steps`' step loop in the workgroup kernel, the ifs that hold barriers
+/// entered as `taken` says (in co_step: the trial's end, then the two TD updates).
+fn step_barriers(m: &Module, taken: &[bool]) -> Barriers {
+    let run = &m.entry_points.iter().find(|e| e.name == "run_steps").expect("run_steps").function;
+    let steps = run
+        .body
+        .iter()
+        .find_map(|s| match s {
+            naga::Statement::Loop { body, .. } if has_barrier(m, body) => Some(body),
+            _ => None,
+        })
+        .expect("the step loop");
+    let (mut n, mut taken) = (Barriers::default(), taken.iter());
+    walk(m, run, steps, 1, &mut taken, &mut n);
+    assert!(taken.next().is_none(), "every choice was used");
+    n
+}
+
+/// Words (4 bytes) of co_step's variables: what the lead keeps across the step's barriers
+/// (at least; its `let`s add to it).
+fn co_step_words(m: &Module) -> u32 {
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(m.to_ctx()).expect("layouts");
+    let (_, f) = m.functions.iter().find(|(_, f)| f.name.as_deref() == Some("co_step")).expect("co_step");
+    f.local_variables.iter().map(|(_, v)| layouter[v.ty].size / 4).sum()
+}
+
+/// The cost model's table in docs/gpu.md ("Cost model per world-step"): a column per variant,
+/// in `GpuVariant::ALL`'s order; the rows counted from the WGSL hold the counts (the others
+/// are reasoned, and say so).
+#[test]
+fn the_cost_models_counts_are_the_wgsls() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/gpu.md")).unwrap();
+    let section = doc.split("## Cost model per world-step").nth(1).expect("the section in docs/gpu.md");
+    let table: Vec<Vec<String>> = section
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    let names: Vec<String> = GpuVariant::ALL.iter().map(|v| format!("`{v}`")).collect();
+    assert_eq!(table[0][1..], names[..], "a column per variant, oldest first");
+    let row = |name: &str| -> Vec<String> {
+        let r = table.iter().find(|r| r[0] == name).unwrap_or_else(|| panic!("no row `{name}` in the cost model"));
+        r[1..].iter().map(|c| c.split_whitespace().next().unwrap_or("").replace(',', "")).collect()
+    };
+    let learning = [false, true, true];
+    let testing = [false, false, false];
+    for (i, variant) in GpuVariant::ALL.into_iter().enumerate() {
+        let m = kernel_module(GpuKernel::Workgroup, variant);
+        let (l, t) = (step_barriers(&m, &learning), step_barriers(&m, &testing));
+        let counted = [
+            ("storageBarrier, learning step", l.storage),
+            ("workgroupBarrier, learning step", l.workgroup),
+            ("workgroupUniformLoad, learning step", l.uniform_loads),
+            ("storageBarrier, test step", t.storage),
+            ("workgroupBarrier, test step", t.workgroup),
+            ("words in co_step's variables", co_step_words(&m)),
+        ];
+        for (name, n) in counted {
+            assert_eq!(row(name)[i], n.to_string(), "{name}, {variant}: docs/gpu.md against the WGSL");
+        }
+    }
+}
