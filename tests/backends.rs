@@ -59,6 +59,7 @@ macro_rules! for_each_variant {
             variant_test!($name, $kernel, old, Old);
             variant_test!($name, $kernel, unbounded_loops, UnboundedLoops);
             variant_test!($name, $kernel, batched_rows, BatchedRows);
+            variant_test!($name, $kernel, owned_weights, OwnedWeights);
         }
     };
 }

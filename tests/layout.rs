@@ -353,9 +353,25 @@ fn trip_count(m: &Module, f: &naga::Function, body: &naga::Block) -> Option<u32>
     }
 }
 
+/// The value of a condition made of constants (a variant's switch), if it is one.
+fn const_bool(m: &Module, f: &naga::Function, e: naga::Handle<naga::Expression>) -> Option<bool> {
+    use naga::{Expression as E, Literal, UnaryOperator};
+    let global = |e: &E| match e {
+        E::Literal(Literal::Bool(b)) => Some(*b),
+        _ => None,
+    };
+    match &f.expressions[e] {
+        E::Literal(Literal::Bool(b)) => Some(*b),
+        E::Constant(c) => global(&m.global_expressions[m.constants[*c].init]),
+        E::Unary { op: UnaryOperator::LogicalNot, expr } => const_bool(m, f, *expr).map(|b| !b),
+        _ => None,
+    }
+}
+
 /// Walks one path through `block`, `times` over, adding its barriers to `n`. Calls are
 /// followed; a loop holding barriers runs its constant trip count; an `if` holding barriers
-/// (in its first branch only) is entered as `taken`, in the order the ifs come.
+/// takes its branch where its condition is a constant, else (barriers in its first branch
+/// only) is entered as `taken`, in the order the ifs come.
 fn walk(
     m: &Module,
     f: &naga::Function,
@@ -375,7 +391,11 @@ fn walk(
                 walk(m, g, &g.body, times, taken, n);
             }
             S::Block(b) => walk(m, f, b, times, taken, n),
-            S::If { accept, reject, .. } if has_barrier(m, accept) || has_barrier(m, reject) => {
+            S::If { condition, accept, reject } if has_barrier(m, accept) || has_barrier(m, reject) => {
+                if let Some(c) = const_bool(m, f, *condition) {
+                    walk(m, f, if c { accept } else { reject }, times, taken, n);
+                    continue;
+                }
                 assert!(!has_barrier(m, reject), "a barrier in an else branch: give the walk a way to choose");
                 if *taken.next().expect("a choice for every if that holds a barrier") {
                     walk(m, f, accept, times, taken, n);

@@ -33,9 +33,26 @@ const GO_UPDATE: u32 = 4u;
 const GO_DONE: u32 = 8u;
 
 // The lead's writes to workgroup memory and every lane's weight updates, visible to all lanes.
+// With OWNED_WEIGHTS (GpuVariant::OwnedWeights) each weight is read and written by one lane
+// alone (`element`), so no lane reads another's global writes and no device-scope fence is
+// needed: the workgroup barrier orders the workgroup memory.
 fn sync() {
-    storageBarrier();
+    if !OWNED_WEIGHTS {
+        storageBarrier();
+    }
     workgroupBarrier();
+}
+
+// The element of each row of a window (last dimension from `start`) that lane `lane` takes:
+// element `lane`; with OWNED_WEIGHTS the unit whose last coordinate is `lane / outs` mod WIN
+// (a window's WIN consecutive coordinates have each residue once), so a weight always has the
+// same lane, whatever the window. A lane still takes one position of every row of a window,
+// so its sum over the rows is the same sum, in the same order.
+fn element(lane: u32, start: u32, outs: u32) -> u32 {
+    if !OWNED_WEIGHTS {
+        return lane;
+    }
+    return (lane / outs + WIN - start % WIN) % WIN * outs + lane % outs;
 }
 
 // Rows of a 4-D window per batch of ROW_BATCHES: a plane (i0 fixed) of WIN x WIN rows.
@@ -108,8 +125,10 @@ fn gathered(net: Net, k: u32) -> RowSums {
 fn co_eval2(net: Net, lane: u32) -> vec4<f32> {
     sync();
     if lane < WIN * net.outs {
-        sums[0][lane] = rows2_sum(net, handoff.w2[0], lane);
-        sums[1][lane] = rows2_sum(net, handoff.w2[1], lane);
+        let e0 = element(lane, handoff.w2[0].d[1].start, net.outs);
+        let e1 = element(lane, handoff.w2[1].d[1].start, net.outs);
+        sums[0][e0] = rows2_sum(net, handoff.w2[0], e0);
+        sums[1][e1] = rows2_sum(net, handoff.w2[1], e1);
     }
     workgroupBarrier();
     var out = vec4<f32>(0.0);
@@ -125,7 +144,8 @@ fn co_eval2(net: Net, lane: u32) -> vec4<f32> {
 fn co_eval4(net: Net, lane: u32) -> vec4<f32> {
     sync();
     if lane < WIN * net.outs {
-        sums[0][lane] = rows4_sum(net, handoff.w4, lane);
+        let e = element(lane, handoff.w4.d[3].start, net.outs);
+        sums[0][e] = rows4_sum(net, handoff.w4, e);
     }
     workgroupBarrier();
     var out = vec4<f32>(0.0);
@@ -149,19 +169,21 @@ fn co_learn2(net: Net, lane: u32) {
         var x: array<f32, 2 * ROWS2>;
         // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
+            let e = element(lane, handoff.w2[k].d[1].start, net.outs);
             // Bound: ROWS2 = WIN rows of a 2-D window.
             for (var r = 0u; r < ROWS2; r++) {
-                x[k * ROWS2 + r] = weights[net.off + row2(handoff.w2[k], r).u * net.outs + lane];
+                x[k * ROWS2 + r] = weights[net.off + row2(handoff.w2[k], r).u * net.outs + e];
             }
         }
         // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
             let w = handoff.w2[k];
-            let cf = c * handoff.w2[k].d[1].f[lane / net.outs];
+            let e = element(lane, w.d[1].start, net.outs);
+            let cf = c * handoff.w2[k].d[1].f[e / net.outs];
             // Bound: ROWS2 = WIN rows of a 2-D window.
             for (var r = 0u; r < ROWS2; r++) {
                 let row = row2(w, r);
-                weights[net.off + row.u * net.outs + lane] = x[k * ROWS2 + r] + row.a * cf;
+                weights[net.off + row.u * net.outs + e] = x[k * ROWS2 + r] + row.a * cf;
             }
         }
     } else if lane < WIN * net.outs {
@@ -188,18 +210,19 @@ fn co_learn4(net: Net, lane: u32) {
     sync();
     if ROW_BATCHES && lane < WIN * net.outs {
         let w = handoff.w4;
-        let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[lane / net.outs];
+        let e = element(lane, w.d[3].start, net.outs);
+        let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[e / net.outs];
         // Bound: WIN planes of a 4-D window.
         for (var b = 0u; b < WIN; b++) {
             var x: array<f32, PLANE4>;
             // Bound: PLANE4 = WIN^2 rows of a plane.
             for (var q = 0u; q < PLANE4; q++) {
-                x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + lane];
+                x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + e];
             }
             // Bound: PLANE4 = WIN^2 rows of a plane.
             for (var q = 0u; q < PLANE4; q++) {
                 let row = row4(w, b * PLANE4 + q);
-                weights[net.off + row.u * net.outs + lane] = x[q] + row.a * cf;
+                weights[net.off + row.u * net.outs + e] = x[q] + row.a * cf;
             }
         }
     } else if lane < WIN * net.outs {

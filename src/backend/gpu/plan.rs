@@ -79,20 +79,34 @@ pub enum GpuVariant {
     /// kernel's), then add and store, instead of waiting for each weight's store before the
     /// next load; the eval loops load a batch before they sum it. Every weight still gets its
     /// one `w += a * cf` and every sum its row order.
-    #[default]
     BatchedRows,
+    /// Each weight owned by one lane of the workgroup kernel (`OWNED_WEIGHTS`): lane e takes
+    /// the unit whose last coordinate is `e / outs` mod WIN, not element e of the row, so no
+    /// lane reads another's global writes and `sync()` is a `workgroupBarrier` alone, without
+    /// the device-scope `storageBarrier` (10 a learning step). The invocation kernel is
+    /// `batched-rows`'.
+    #[default]
+    OwnedWeights,
 }
 
 impl GpuVariant {
     /// Every rung, from the oldest.
-    pub const ALL: [GpuVariant; 3] = [GpuVariant::Old, GpuVariant::UnboundedLoops, GpuVariant::BatchedRows];
+    pub const ALL: [GpuVariant; 4] =
+        [GpuVariant::Old, GpuVariant::UnboundedLoops, GpuVariant::BatchedRows, GpuVariant::OwnedWeights];
 
     pub fn name(self) -> &'static str {
         match self {
             GpuVariant::Old => "old",
             GpuVariant::UnboundedLoops => "unbounded-loops",
             GpuVariant::BatchedRows => "batched-rows",
+            GpuVariant::OwnedWeights => "owned-weights",
         }
+    }
+
+    /// Whether each weight has one lane and `sync()` no `storageBarrier` (the WGSL's
+    /// `OWNED_WEIGHTS`).
+    pub fn owned_weights(self) -> bool {
+        self >= GpuVariant::OwnedWeights
     }
 
     /// Whether the row loops run in batches (the WGSL's `ROW_BATCHES`).
@@ -280,15 +294,16 @@ mod tests {
     fn variants_keep_bounds_checks_and_drop_the_loop_countdown_from_the_second_rung() {
         let checks = GpuVariant::ALL.map(|v| v.runtime_checks());
         assert!(checks.iter().all(|c| c.bounds_checks && c.int_div_checks));
-        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true]);
+        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true]);
         assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
         let names = GpuVariant::ALL.map(|v| v.name());
         for v in GpuVariant::ALL {
             use clap::ValueEnum;
             assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
         }
-        assert_eq!(names, ["old", "unbounded-loops", "batched-rows"]);
+        assert_eq!(names, ["old", "unbounded-loops", "batched-rows", "owned-weights"]);
     }
 
     #[test]

@@ -182,8 +182,9 @@ pub fn shader_source(g: &Grids, kernel: GpuKernel, variant: GpuVariant, workgrou
     let mut s = source(g, workgroup_size, &names);
     write!(
         s,
-        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\n\n// ---- {path} ----\n{text}",
-        variant.row_batches()
+        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\n\n// ---- {path} ----\n{text}",
+        variant.row_batches(),
+        variant.owned_weights()
     )
     .expect("writing to a String");
     s
