@@ -33,14 +33,49 @@ const GO_UPDATE: u32 = 4u;
 const GO_DONE: u32 = 8u;
 
 // The lead's writes to workgroup memory and every lane's weight updates, visible to all lanes.
+// With OWNED_WEIGHTS (GpuVariant::OwnedWeights) each weight is read and written by one lane
+// alone (`element`), so no lane reads another's global writes and no device-scope fence is
+// needed: the workgroup barrier orders the workgroup memory.
 fn sync() {
-    storageBarrier();
+    if !OWNED_WEIGHTS {
+        storageBarrier();
+    }
     workgroupBarrier();
 }
 
+// The element of each row of a window (last dimension from `start`) that lane `lane` takes:
+// element `lane`; with OWNED_WEIGHTS the unit whose last coordinate is `lane / outs` mod WIN
+// (a window's WIN consecutive coordinates have each residue once), so a weight always has the
+// same lane, whatever the window. A lane still takes one position of every row of a window,
+// so its sum over the rows is the same sum, in the same order.
+fn element(lane: u32, start: u32, outs: u32) -> u32 {
+    if !OWNED_WEIGHTS {
+        return lane;
+    }
+    return (lane / outs + WIN - start % WIN) % WIN * outs + lane % outs;
+}
+
+// Rows of a 4-D window per batch of ROW_BATCHES: a plane (i0 fixed) of WIN x WIN rows.
+const PLANE4: u32 = WIN * WIN;
+
 // Element e of every row of a window, weighted by the row's activation, summed in row order.
+// With ROW_BATCHES (GpuVariant::BatchedRows) a batch of rows is loaded before the first is
+// used, so the loads are in flight together; the same sums in the same order.
 fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
     var acc = 0.0;
+    if ROW_BATCHES {
+        var x: array<f32, ROWS2>;
+        // Bound: ROWS2 = WIN rows of a 2-D window.
+        for (var r = 0u; r < ROWS2; r++) {
+            x[r] = weights[net.off + row2(w, r).u * net.outs + e];
+        }
+        // Bound: ROWS2 = WIN rows of a 2-D window.
+        for (var r = 0u; r < ROWS2; r++) {
+            acc += row2(w, r).a * x[r];
+        }
+        return acc;
+    }
+    // Bound: ROWS2 = WIN rows of a 2-D window.
     for (var r = 0u; r < ROWS2; r++) {
         let row = row2(w, r);
         acc += row.a * weights[net.off + row.u * net.outs + e];
@@ -50,6 +85,22 @@ fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
 
 fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
     var acc = 0.0;
+    if ROW_BATCHES {
+        // Bound: WIN planes of a 4-D window.
+        for (var b = 0u; b < WIN; b++) {
+            var x: array<f32, PLANE4>;
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + e];
+            }
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                acc += row4(w, b * PLANE4 + q).a * x[q];
+            }
+        }
+        return acc;
+    }
+    // Bound: ROWS4 = WIN^3 rows of a 4-D window.
     for (var r = 0u; r < ROWS4; r++) {
         let row = row4(w, r);
         acc += row.a * weights[net.off + row.u * net.outs + e];
@@ -60,7 +111,9 @@ fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
 // The lanes' sums of window k as rbf.wgsl's row sums.
 fn gathered(net: Net, k: u32) -> RowSums {
     var acc = RowSums();
+    // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
+        // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
             acc[i][j] = sums[k][i * net.outs + j];
         }
@@ -72,8 +125,10 @@ fn gathered(net: Net, k: u32) -> RowSums {
 fn co_eval2(net: Net, lane: u32) -> vec4<f32> {
     sync();
     if lane < WIN * net.outs {
-        sums[0][lane] = rows2_sum(net, handoff.w2[0], lane);
-        sums[1][lane] = rows2_sum(net, handoff.w2[1], lane);
+        let e0 = element(lane, handoff.w2[0].d[1].start, net.outs);
+        let e1 = element(lane, handoff.w2[1].d[1].start, net.outs);
+        sums[0][e0] = rows2_sum(net, handoff.w2[0], e0);
+        sums[1][e1] = rows2_sum(net, handoff.w2[1], e1);
     }
     workgroupBarrier();
     var out = vec4<f32>(0.0);
@@ -89,7 +144,8 @@ fn co_eval2(net: Net, lane: u32) -> vec4<f32> {
 fn co_eval4(net: Net, lane: u32) -> vec4<f32> {
     sync();
     if lane < WIN * net.outs {
-        sums[0][lane] = rows4_sum(net, handoff.w4, lane);
+        let e = element(lane, handoff.w4.d[3].start, net.outs);
+        sums[0][e] = rows4_sum(net, handoff.w4, e);
     }
     workgroupBarrier();
     var out = vec4<f32>(0.0);
@@ -101,14 +157,42 @@ fn co_eval4(net: Net, lane: u32) -> vec4<f32> {
 }
 
 // learn2 of rbf.wgsl with handoff.w2 and handoff.c: lane e adds `a c_j f_i` to element e of
-// every row (learn_factors' product), the lead updates the biases.
+// every row (learn_factors' product), the lead updates the biases. One row at a time, each
+// load waits for the store before it (the compiler cannot tell that the addresses differ);
+// with ROW_BATCHES a lane loads its element of a batch of rows (both windows here, a plane in
+// co_learn4), then adds and stores each: one wait for memory per batch. No two rows of a
+// batch share a weight, so every weight still gets its one `+ a * cf`.
 fn co_learn2(net: Net, lane: u32) {
     sync();
-    if lane < WIN * net.outs {
+    if ROW_BATCHES && lane < WIN * net.outs {
         let c = handoff.c[lane % net.outs];
+        var x: array<f32, 2 * ROWS2>;
+        // Bound: the 2 windows of a 2-D network.
+        for (var k = 0u; k < 2u; k++) {
+            let e = element(lane, handoff.w2[k].d[1].start, net.outs);
+            // Bound: ROWS2 = WIN rows of a 2-D window.
+            for (var r = 0u; r < ROWS2; r++) {
+                x[k * ROWS2 + r] = weights[net.off + row2(handoff.w2[k], r).u * net.outs + e];
+            }
+        }
+        // Bound: the 2 windows of a 2-D network.
+        for (var k = 0u; k < 2u; k++) {
+            let w = handoff.w2[k];
+            let e = element(lane, w.d[1].start, net.outs);
+            let cf = c * handoff.w2[k].d[1].f[e / net.outs];
+            // Bound: ROWS2 = WIN rows of a 2-D window.
+            for (var r = 0u; r < ROWS2; r++) {
+                let row = row2(w, r);
+                weights[net.off + row.u * net.outs + e] = x[k * ROWS2 + r] + row.a * cf;
+            }
+        }
+    } else if lane < WIN * net.outs {
+        let c = handoff.c[lane % net.outs];
+        // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
             let w = handoff.w2[k];
             let cf = c * handoff.w2[k].d[1].f[lane / net.outs];
+            // Bound: ROWS2 = WIN rows of a 2-D window.
             for (var r = 0u; r < ROWS2; r++) {
                 let row = row2(w, r);
                 let at = net.off + row.u * net.outs + lane;
@@ -124,9 +208,27 @@ fn co_learn2(net: Net, lane: u32) {
 
 fn co_learn4(net: Net, lane: u32) {
     sync();
-    if lane < WIN * net.outs {
+    if ROW_BATCHES && lane < WIN * net.outs {
+        let w = handoff.w4;
+        let e = element(lane, w.d[3].start, net.outs);
+        let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[e / net.outs];
+        // Bound: WIN planes of a 4-D window.
+        for (var b = 0u; b < WIN; b++) {
+            var x: array<f32, PLANE4>;
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + e];
+            }
+            // Bound: PLANE4 = WIN^2 rows of a plane.
+            for (var q = 0u; q < PLANE4; q++) {
+                let row = row4(w, b * PLANE4 + q);
+                weights[net.off + row.u * net.outs + e] = x[q] + row.a * cf;
+            }
+        }
+    } else if lane < WIN * net.outs {
         let w = handoff.w4;
         let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[lane / net.outs];
+        // Bound: ROWS4 = WIN^3 rows of a 4-D window.
         for (var r = 0u; r < ROWS4; r++) {
             let row = row4(w, r);
             let at = net.off + row.u * net.outs + lane;
@@ -196,6 +298,7 @@ fn co_step(lane: u32) {
                 delta = vec2<f32>(r - s.value[0], r - s.value[1]);
             }
             co_learn_controllers(lane, delta);
+            // Bound: N_PRED predictors.
             for (var k = 0u; k < N_PRED; k++) {
                 var dp = 0.0;
                 if lead {
@@ -256,6 +359,7 @@ fn co_step(lane: u32) {
         a = choose(sen, eo, ao, learning);
         pin = predictor_inputs(sen, vec2_of(s.food), a.motion);
     }
+    // Bound: N_PRED predictors.
     for (var k = 0u; k < N_PRED; k++) {
         var pw: array<Window2, 2>;
         if lead {
@@ -300,6 +404,7 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
     if (workgroupUniformLoad(&flags) & GO_DONE) != 0u {
         return;
     }
+    // Bound: the uniform chunk.steps (steps_per_dispatch).
     for (var k = 0u; k < chunk.steps; k++) {
         co_step(lane);
         if lane == 0u {

@@ -242,10 +242,8 @@ pub fn ranking(s: &Summary, by: Metric) -> Vec<usize> {
     let of = |c: Condition, axes: &std::collections::BTreeMap<String, f64>| {
         (c, axes.values().map(|v| v.to_bits()).collect::<Vec<u64>>())
     };
-    let members: std::collections::HashMap<_, _> = group_members(&s.per_world)
-        .into_iter()
-        .map(|m| (of(m[0].condition, &m[0].axes), m))
-        .collect();
+    let members: std::collections::HashMap<_, _> =
+        group_members(&s.per_world).into_iter().map(|m| (of(m[0].condition, &m[0].axes), m)).collect();
     let keys: Vec<(u32, f64, f64)> = s
         .conditions
         .iter()

@@ -80,6 +80,7 @@ pub fn measure(d: &GpuDevice) -> Result<Probes> {
     let input = inputs();
     let out = crate::testing::run_kernel(
         d,
+        crate::backend::gpu::GpuVariant::default(),
         &src,
         "probes",
         bytemuck::cast_slice(&input),
