@@ -100,6 +100,9 @@ pub enum Outcome {
 
 /// Runs the config's batch from the start into a new run directory.
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
+    // The batch's size is known from the counts (points x seeds x conditions) before a
+    // sampled sweep draws a point: a sweep too large for memory is refused at once.
+    crate::experiment::memory::check(config, opts.shard, false)?;
     // A sampled sweep runs, and records, its drawn points.
     let config = &config.resolved()?;
     if let (Some(format), Some(until)) = (opts.curves, opts.until.filter(|&u| u < config.run.trials)) {
@@ -114,7 +117,6 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         )
         .into());
     }
-    crate::experiment::memory::check(config, opts.shard, false)?;
     let batch = Batch::shard(config, opts.shard)?;
     let run_dir = RunDir::create(&opts.out, opts.force)?;
     // The backend first: a run that cannot start leaves an earlier run's files alone.

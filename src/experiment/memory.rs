@@ -72,6 +72,51 @@ fn cgroup_room() -> Option<u64> {
     None
 }
 
+/// Host bytes one world of a benchmark batch takes in one setup: its world record and
+/// parameters (twice: the batch and the backend's copy), state and block metrics, and its
+/// weights four times (the backend's or the upload's, the read-backs a block may make).
+pub fn bench_per_world(grids: &crate::records::Grids) -> u64 {
+    let weights = grids.weights_per_world() as u64 * 4;
+    2 * (std::mem::size_of::<World>() + std::mem::size_of::<Params>()) as u64
+        + std::mem::size_of::<WorldState>() as u64
+        + std::mem::size_of::<BlockMetrics>() as u64
+        + 4 * weights
+}
+
+/// The batch sizes of `bench --worlds` that fit the memory `have` when `setups` backends of
+/// each size live at once, and a sentence for each that does not (its need, what is
+/// available, the largest size that fits). Nothing is allocated here.
+pub fn bench_sizes(
+    worlds: &[usize],
+    setups: usize,
+    per_world: u64,
+    have: Option<(u64, &str)>,
+) -> (Vec<usize>, Vec<String>) {
+    let Some((have, source)) = have else { return (worlds.to_vec(), Vec::new()) };
+    let per = per_world.saturating_mul(setups.max(1) as u64);
+    let fit = have / per;
+    let (mut ok, mut refused) = (Vec::new(), Vec::new());
+    for &n in worlds {
+        let need = (n as u64).saturating_mul(per);
+        if need <= have {
+            ok.push(n);
+        } else {
+            refused.push(format!(
+                "--worlds {}: needs {} bytes ({}; {} per world and setup, {setups} setup{} at once), but {} bytes are available ({}, {source}); at most {} worlds fit",
+                group(n as u64),
+                group(need),
+                gigabytes(need),
+                group(per_world),
+                if setups == 1 { "" } else { "s" },
+                group(have),
+                gigabytes(have),
+                group(fit)
+            ));
+        }
+    }
+    (ok, refused)
+}
+
 /// Refuses `shard` of `config`'s batch where it needs more than the machine has.
 pub fn check(config: &Config, shard: Shard, resume: bool) -> Result<()> {
     let Some((have, source)) = available() else { return Ok(()) };
@@ -117,6 +162,19 @@ fn group(n: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bench_sizes_keep_what_fits_all_setups_at_once_and_size_the_rest() {
+        let (ok, refused) = bench_sizes(&[100, 1000, 250], 2, 1000, Some((500_000, "test")));
+        assert_eq!(ok, vec![100, 250], "250 worlds x 2 setups x 1,000 bytes fit 500,000");
+        assert_eq!(refused.len(), 1);
+        let e = &refused[0];
+        assert!(e.starts_with("--worlds 1,000: needs 2,000,000 bytes"), "{e}");
+        assert!(e.contains("2 setups at once") && e.contains("500,000 bytes are available"), "{e}");
+        assert!(e.ends_with("at most 250 worlds fit"), "{e}");
+        // Where the memory is not known, nothing is refused.
+        assert_eq!(bench_sizes(&[1 << 30], 1, 1000, None), (vec![1 << 30], Vec::new()));
+    }
 
     #[test]
     fn a_batch_that_fits_passes_and_one_that_does_not_is_sized() {

@@ -3,6 +3,7 @@
 //! GPU's own tests (`tests/layout.rs`, `tests/kernels.rs`, `tests/backends.rs`) stay binaries
 //! of their own, which `cargo test --test NAME` runs alone on a GPU machine.
 
+mod budgets;
 mod cli;
 mod configs;
 mod dense;

@@ -7,6 +7,7 @@ use crate::backend::BackendKind;
 use crate::error::{Error, Result};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
+use crate::experiment::memory;
 use crate::run_dir::dir;
 use std::path::PathBuf;
 
@@ -68,7 +69,24 @@ pub fn run(args: &BenchOptions, mut report: impl FnMut(String)) -> Result<()> {
         None => None,
     };
     let setups = compare::setups(&args.backend, &args.gpu_kernel, &args.gpu_variant);
-    compare::interleaved(&setups, &args.worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
+    // Each size is judged before its batch is built: those that do not fit are refused by
+    // name, the rest run; where none fits, nothing runs.
+    let have = memory::available();
+    let per_world = memory::bench_per_world(&Config::paper().grids);
+    let (worlds, refused) = memory::bench_sizes(&args.worlds, setups.len(), per_world, have);
+    if worlds.is_empty() && !refused.is_empty() {
+        let (need, available) = (
+            per_world
+                .saturating_mul(setups.len() as u64)
+                .saturating_mul(*args.worlds.iter().min().unwrap_or(&0) as u64),
+            have.map_or(0, |h| h.0),
+        );
+        return Err(Error::Memory { need, available, message: format!("bench: {}", refused.join("; ")) });
+    }
+    for r in &refused {
+        eprintln!("bench: not timed: {r}");
+    }
+    compare::interleaved(&setups, &worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
         report(compare::table(rows));
         if let Some((w, path)) = &mut csv_out {
             let write_err = |e: std::io::Error| Error::Write { path: path.clone(), source: e };
