@@ -215,7 +215,8 @@ fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             out.push(dir.clone());
             continue;
         }
-        let parent = if dir.join("shards").is_dir() { dir.join("shards") } else { dir.clone() };
+        let sub = crate::run_dir::submission::Layout::at(dir);
+        let parent = if sub.is_submission() { sub.shards() } else { dir.clone() };
         let mut shards: Vec<PathBuf> = std::fs::read_dir(&parent)
             .map_err(|source| Error::Read { path: parent.clone(), source })?
             .flatten()

@@ -4,7 +4,7 @@
 //! curves' layout, shared by their two forms), `curves`
 //! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `summary`
 //! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
-//! (snapshots.bin). The commands that
+//! (snapshots.bin), `submission` (a Slurm submission's folders). The commands that
 //! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
 
 pub mod atomic;
@@ -15,6 +15,7 @@ pub mod dir;
 pub mod metrics;
 pub mod parquet;
 pub mod snapshots;
+pub mod submission;
 pub mod summary;
 
 pub use checkpoint::{Checkpoint, SavedWorld};

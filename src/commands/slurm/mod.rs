@@ -15,14 +15,12 @@ use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
 use crate::run_dir::dir as output;
+use crate::run_dir::submission::{Layout, ARRAY_SCRIPT, JOBS, MERGE_SCRIPT};
 use crate::run_dir::{atomic, RunDir};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-/// The submission's record in DIR/slurm/.
-pub const JOBS: &str = "jobs.toml";
 
 #[derive(Debug, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -40,11 +38,11 @@ pub struct Jobs {
 impl Jobs {
     fn save(&self, dir: &Path) -> Result<()> {
         let text = toml::to_string(self).expect("jobs serialize");
-        atomic::write(&dir.join("slurm").join(JOBS), text.as_bytes())
+        atomic::write(&Layout::at(dir).slurm_file(JOBS), text.as_bytes())
     }
 
     fn load(dir: &Path) -> Result<Jobs> {
-        let path = dir.join("slurm").join(JOBS);
+        let path = Layout::at(dir).slurm_file(JOBS);
         let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
         toml::from_str(&text).map_err(|e| {
             RunDirError::Parse { path: path.clone(), format: "Slurm jobs file", message: e.message().to_string() }
@@ -239,10 +237,10 @@ impl Plan<'_> {
             sbatch_args: &args.sbatch_arg,
             warn: args.warn,
         };
-        let slurm = dir.join("slurm");
-        atomic::write(&slurm.join(output::CONFIG), config.to_toml().as_bytes())?;
-        let array = slurm.join("array.sbatch");
-        let merge = slurm.join("merge.sbatch");
+        let sub = Layout::at(&dir);
+        atomic::write(&sub.slurm_file(output::CONFIG), config.to_toml().as_bytes())?;
+        let array = sub.slurm_file(ARRAY_SCRIPT);
+        let merge = sub.slurm_file(MERGE_SCRIPT);
         atomic::write(&array, scripts.array().as_bytes())?;
         atomic::write(&merge, scripts.merge().as_bytes())?;
         let mut jobs = Jobs { shards: args.shards, ..Jobs::default() };
@@ -253,7 +251,7 @@ impl Plan<'_> {
             shards: n,
             per_shard: Shard { index: 0, count: n }.len(worlds),
             dir: dir.clone(),
-            slurm,
+            slurm: sub.slurm(),
             array,
             merge,
             jobs: None,
@@ -282,12 +280,13 @@ impl Plan<'_> {
 /// and its shards; returns DIR as an absolute path the #SBATCH lines can carry.
 fn prepare(args: &SubmitOptions) -> Result<PathBuf> {
     let dir = &args.out;
-    let shards_dir = dir.join("shards");
+    let shards_dir = Layout::at(dir).shards();
     if !args.force {
         // Refused if it holds files; the lock goes with this check (jobs take it later).
         drop(RunDir::create(dir, false)?);
     }
-    std::fs::create_dir_all(dir.join("slurm")).map_err(|source| Error::Write { path: dir.join("slurm"), source })?;
+    let slurm = Layout::at(dir).slurm();
+    std::fs::create_dir_all(&slurm).map_err(|source| Error::Write { path: slurm.clone(), source })?;
     let dir = dir.canonicalize().map_err(|source| Error::Read { path: dir.clone(), source })?;
     let shown = dir.display().to_string();
     if shown.chars().any(|c| c.is_whitespace() || "'\"\\$`".contains(c)) {
@@ -372,7 +371,7 @@ fn states(ids: &[&str]) -> Vec<(String, String)> {
 /// has; its job's state) and one for the merge.
 pub fn status(dir: &Path) -> Result<String> {
     let jobs = Jobs::load(dir)?;
-    let path = dir.join("slurm").join(output::CONFIG);
+    let path = Layout::at(dir).slurm_file(output::CONFIG);
     let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
     let config = Config::layered(Some((&text, &path.display().to_string())), &[])?;
     let worlds = Batch::count(&config);
@@ -385,7 +384,7 @@ pub fn status(dir: &Path) -> Result<String> {
     let mut finished = 0;
     for k in 0..jobs.shards {
         let shard = Shard { index: k, count: jobs.shards };
-        let sdir: PathBuf = dir.join("shards").join(k.to_string());
+        let sdir: PathBuf = Layout::at(dir).shard(k);
         // Blocks every world of the shard has finished (curves.csv may be mid-block).
         let done = crate::run_dir::Curves::read(&output::curves_in(&sdir))
             .ok()

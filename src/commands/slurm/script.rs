@@ -4,6 +4,8 @@
 //! shards into DIR and draws the figures.
 
 use crate::commands::signals::EXIT_STOPPED;
+use crate::run_dir::dir::{CHECKPOINT, CONFIG, SUMMARY};
+use crate::run_dir::submission::{ARRAY_SCRIPT, MERGE_SCRIPT, SHARDS, SLURM};
 use std::path::Path;
 
 /// What the scripts are made from.
@@ -54,10 +56,10 @@ impl Scripts<'_> {
             "#!/bin/bash".to_string(),
             "# One shard of the batch per array task: `--shard slurm/N` takes the shard from".into(),
             "# $SLURM_ARRAY_TASK_ID (world i runs in shard i mod N). Written by `cumulearn slurm submit`;".into(),
-            format!("# resubmit by hand with `sbatch {dir}/slurm/array.sbatch` (finished shards exit at once)."),
+            format!("# resubmit by hand with `sbatch {dir}/{SLURM}/{ARRAY_SCRIPT}` (finished shards exit at once)."),
             "#SBATCH --job-name=cumulearn-shards".into(),
             format!("#SBATCH --array=0-{}", n - 1),
-            format!("#SBATCH --output={dir}/slurm/shard-%a.out"),
+            format!("#SBATCH --output={dir}/{SLURM}/shard-%a.out"),
             "#SBATCH --open-mode=append".into(),
             "# Stopped by its time limit or preempted, a shard checkpoints and is requeued.".into(),
             "#SBATCH --requeue".into(),
@@ -80,16 +82,16 @@ impl Scripts<'_> {
             r#"{head}
 set -u
 {paths}k=$SLURM_ARRAY_TASK_ID
-shard="$dir/shards/$k"
+shard="$dir/{SHARDS}/$k"
 echo "$(date -u +%FT%TZ) shard $k/{n} on $(hostname), job ${{SLURM_ARRAY_JOB_ID}}_$k, start $((${{SLURM_RESTART_COUNT:-0}} + 1))"
-if [ -e "$shard/summary.json" ]; then
+if [ -e "$shard/{SUMMARY}" ]; then
     echo "shard $k/{n} has finished before"
     exit 0
-elif [ -e "$shard/checkpoint.bin" ]; then
+elif [ -e "$shard/{CHECKPOINT}" ]; then
     "$bin" resume "$shard" --grace {grace} &
 else
     mkdir -p "$shard"
-    "$bin" train --config "$dir/slurm/config.toml" --shard slurm/{n} --out "$shard" --force --backend {backend} --grace {grace} &
+    "$bin" train --config "$dir/{SLURM}/{CONFIG}" --shard slurm/{n} --out "$shard" --force --backend {backend} --grace {grace} &
 fi
 pid=$!
 # Slurm signals this shell (USR1 ahead of the time limit, TERM at it or on preemption):
@@ -121,16 +123,16 @@ exit "$status"
             "#!/bin/bash".to_string(),
             "# Once every shard has finished: the merged run (curves.csv, summary.json, config.toml)".into(),
             "# and its figures in DIR, as if the batch had run at once. Written by `cumulearn slurm".into(),
-            format!("# submit`; by hand: `sbatch --dependency=afterok:ARRAY_JOB_ID {dir}/slurm/merge.sbatch`."),
+            format!("# submit`; by hand: `sbatch --dependency=afterok:ARRAY_JOB_ID {dir}/{SLURM}/{MERGE_SCRIPT}`."),
             "#SBATCH --job-name=cumulearn-merge".into(),
-            format!("#SBATCH --output={dir}/slurm/merge.out"),
+            format!("#SBATCH --output={dir}/{SLURM}/merge.out"),
             "#SBATCH --open-mode=append".into(),
         ];
         self.common(&mut l);
         format!(
             r#"{head}
 set -eu
-{paths}"$bin" merge "$dir/shards" --out "$dir" --force
+{paths}"$bin" merge "$dir/{SHARDS}" --out "$dir" --force
 "$bin" plot "$dir"
 "#,
             head = l.join("\n"),
