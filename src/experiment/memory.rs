@@ -72,15 +72,19 @@ fn cgroup_room() -> Option<u64> {
     None
 }
 
+/// A world's records without its weights: the world and its parameters twice (a batch and a
+/// backend's copy), its state and its block metrics.
+pub fn records_per_world() -> u64 {
+    2 * (std::mem::size_of::<World>() + std::mem::size_of::<Params>()) as u64
+        + std::mem::size_of::<WorldState>() as u64
+        + std::mem::size_of::<BlockMetrics>() as u64
+}
+
 /// Host bytes one world of a benchmark batch takes in one setup: its world record and
 /// parameters (twice: the batch and the backend's copy), state and block metrics, and its
 /// weights four times (the backend's or the upload's, the read-backs a block may make).
 pub fn bench_per_world(grids: &crate::records::Grids) -> u64 {
-    let weights = grids.weights_per_world() as u64 * 4;
-    2 * (std::mem::size_of::<World>() + std::mem::size_of::<Params>()) as u64
-        + std::mem::size_of::<WorldState>() as u64
-        + std::mem::size_of::<BlockMetrics>() as u64
-        + 4 * weights
+    records_per_world() + 4 * grids.weights_per_world() as u64 * 4
 }
 
 /// The batch sizes of `bench --worlds` that fit the memory `have` when `setups` backends of
@@ -115,6 +119,30 @@ pub fn bench_sizes(
         }
     }
     (ok, refused)
+}
+
+/// Refuses `worlds` worlds of `per_world` host bytes each where they need more than the
+/// machine has; `what` names the option or check that asked for them.
+pub fn refuse_over(what: &str, worlds: u64, per_world: u64) -> Result<()> {
+    let Some((have, source)) = available() else { return Ok(()) };
+    let need = worlds.saturating_mul(per_world);
+    if need <= have {
+        return Ok(());
+    }
+    Err(Error::Memory {
+        need,
+        available: have,
+        message: format!(
+            "{what}: {} worlds need {} bytes ({}; {} per world), but {} bytes are available ({}, {source}); at most {} worlds fit",
+            group(worlds),
+            group(need),
+            gigabytes(need),
+            group(per_world),
+            group(have),
+            gigabytes(have),
+            group(have / per_world.max(1))
+        ),
+    })
 }
 
 /// Refuses `shard` of `config`'s batch where it needs more than the machine has.
@@ -173,6 +201,11 @@ mod tests {
         assert!(e.contains("2 setups at once") && e.contains("500,000 bytes are available"), "{e}");
         assert!(e.ends_with("at most 250 worlds fit"), "{e}");
         // Where the memory is not known, nothing is refused.
+        // A request of a million terabytes is refused by name on any machine that says what
+        // it has (Linux's MemAvailable).
+        assert!(available().is_some(), "/proc/meminfo gives MemAvailable");
+        let e = refuse_over("check --big", 1 << 30, 1 << 30).unwrap_err().to_string();
+        assert!(e.starts_with("check --big: 1,073,741,824 worlds need") && e.contains("worlds fit"), "{e}");
         assert_eq!(bench_sizes(&[1 << 30], 1, 1000, None), (vec![1 << 30], Vec::new()));
     }
 

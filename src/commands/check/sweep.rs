@@ -443,6 +443,12 @@ pub fn big(device: &GpuDevice, kernel: GpuKernel, scale: Scale) -> Result<CheckR
         Scale::Full => BIG_WORLDS,
         Scale::Quick => 1024,
     };
+    // Judged before the batch is built: the CPU's copy of every world's weights and the GPU's
+    // read-backs (about 111,000 bytes a world resident at 65,536 worlds; counted as twice the
+    // weights and the records, to leave room).
+    let grids = crate::experiment::config::Config::paper().grids;
+    let host = 2 * (grids.weights_per_world() as u64 * 4) + crate::experiment::memory::records_per_world();
+    crate::experiment::memory::refuse_over("check --big", n as u64, host)?;
     let batch = check::varied_worlds(n)?;
     let per_world = batch.grids.weights_per_world() as u64 * 4;
     let natural = gpu::split(&batch.grids, n, &device.limits, None)?;
