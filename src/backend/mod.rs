@@ -7,7 +7,8 @@ pub mod gpu_like;
 use crate::error::{Error, GpuError, LoadError, Result};
 use crate::model::simd::Isa;
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
-use serde::{Deserialize, Serialize};
+/// The identity of a backend, which the run directory records (`run_dir::backend_id`).
+pub use crate::run_dir::backend_id::{BackendId, BackendKind};
 
 pub trait Backend {
     /// What runs the worlds, for logs and benchmark tables.
@@ -49,52 +50,6 @@ pub fn check_load(n_worlds: usize, weights_per_world: usize, states: &[WorldStat
         return Err(LoadError::MidBlock { world }.into());
     }
     Ok(())
-}
-
-/// Which backend ran a run, as data: checkpoint.bin and summary.json store it and `resume`
-/// picks its backend from it, so that rewording `Backend::name` (for people) changes nothing.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
-pub enum BackendId {
-    /// The CPU backend, on an instruction set (`None`: not recorded, a run of a version
-    /// before there was a choice).
-    Cpu { isa: Option<Isa> },
-    /// A GPU: the adapter and graphics API as wgpu names them, and the kernel that ran.
-    Gpu { adapter: String, api: String, kernel: gpu::GpuKernel },
-}
-
-impl BackendId {
-    pub fn kind(&self) -> BackendKind {
-        match self {
-            BackendId::Cpu { .. } => BackendKind::Cpu,
-            BackendId::Gpu { .. } => BackendKind::Gpu,
-        }
-    }
-
-    /// The GPU kernel that ran; `None` for the CPU.
-    pub fn kernel(&self) -> Option<gpu::GpuKernel> {
-        match self {
-            BackendId::Cpu { .. } => None,
-            BackendId::Gpu { kernel, .. } => Some(*kernel),
-        }
-    }
-
-    /// Whether two backends give the same bits: the CPU backend does on every instruction
-    /// set and thread count (`tests/suite/simd.rs`); a GPU only matches itself (docs/gpu.md: the CPU
-    /// and a GPU agree within tolerances).
-    pub fn same_bits(&self, other: &BackendId) -> bool {
-        self.kind() == BackendKind::Cpu && other.kind() == BackendKind::Cpu || self == other
-    }
-}
-
-/// Which backend a command asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum BackendKind {
-    Cpu,
-    Gpu,
-    /// A hardware GPU adapter when there is one, else the CPU backend (a software adapter
-    /// such as llvmpipe runs the shaders several times slower than the CPU backend).
-    Auto,
 }
 
 /// Builds the backend for a batch (the CPU one on the instruction set `CUMULEARN_ISA` names,

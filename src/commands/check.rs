@@ -645,7 +645,7 @@ pub fn print_adapter() -> Result<wgpu::AdapterInfo> {
         l.max_compute_workgroup_storage_size
     );
     println!("subgroup size: {} to {}", info.subgroup_min_size, info.subgroup_max_size);
-    println!("default kernel: {}", GpuKernel::for_adapter(&info).name());
+    println!("default kernel: {}", gpu::kernel_for_adapter(&info).name());
     Ok(info)
 }
 

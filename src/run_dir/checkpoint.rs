@@ -16,9 +16,8 @@
 //! version wrote. Written to a temporary file and renamed, so a crash while writing leaves
 //! the previous checkpoint whole.
 
+use super::backend_id::{BackendId, GpuKernel};
 use super::dir::CHECKPOINT as FILE;
-use crate::backend::gpu::GpuKernel;
-use crate::backend::BackendId;
 use crate::error::{Error, Result, RunDirError};
 use crate::model::simd::Isa;
 use crate::records::WorldState;

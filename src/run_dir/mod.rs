@@ -8,6 +8,7 @@
 //! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
 
 pub mod atomic;
+pub mod backend_id;
 pub mod checkpoint;
 pub mod columns;
 pub mod curves;

@@ -3,8 +3,8 @@
 //! divergence, wall time, backend. Written when a run finishes (or is merged) and read by
 //! `report` and `merge`.
 
+use super::backend_id::BackendId;
 use super::dir::{self, SUMMARY};
-use crate::backend::BackendId;
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
 use crate::run_dir::metrics::{interval, peak, Interval, Metric};

@@ -5,44 +5,21 @@ use crate::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_OUT};
 use crate::records::{BlockMetrics, Grids, Params, WorldState, WIN};
 use crate::{error::GpuError, Result};
 
-/// Which compute kernel steps the worlds (docs/gpu.md).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GpuKernel {
-    /// One invocation per world (`shaders/kernels/invocation.wgsl`): each walks its windows
-    /// alone; the lanes of a SIMD group read rows of different worlds.
-    Invocation,
-    /// One workgroup per world (`shaders/kernels/workgroup.wgsl`): the lanes share each
-    /// window's rows and read neighbouring addresses; the scalar parts run on one lane.
-    Workgroup,
-}
+/// Which compute kernel steps the worlds: a record of the run directory's
+/// (`run_dir::backend_id`), since checkpoints name the kernel that ran.
+pub use crate::run_dir::backend_id::GpuKernel;
 
-impl GpuKernel {
-    pub fn name(self) -> &'static str {
-        match self {
-            GpuKernel::Invocation => "invocation",
-            GpuKernel::Workgroup => "workgroup",
-        }
-    }
-
-    /// The default for an adapter, by reasoning until a hardware GPU has measured both
-    /// (docs/gpu.md). On a GPU the workgroup kernel: a warp per world reads each row of the
-    /// arm in 3 sectors and 4,096 worlds are 4,096 warps, where one invocation per world
-    /// spreads each load over 32 worlds' sectors and 4,096 worlds are 128 warps. On a CPU
-    /// adapter (llvmpipe) the invocation kernel, measured 6 times faster there: its SIMD
-    /// lanes run eight worlds' scalar parts at once.
-    pub fn for_adapter(info: &wgpu::AdapterInfo) -> Self {
-        if info.device_type == wgpu::DeviceType::Cpu {
-            GpuKernel::Invocation
-        } else {
-            GpuKernel::Workgroup
-        }
-    }
-}
-
-impl std::fmt::Display for GpuKernel {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+/// The default kernel for an adapter, by reasoning until a hardware GPU has measured both
+/// (docs/gpu.md). On a GPU the workgroup kernel: a warp per world reads each row of the arm
+/// in 3 sectors and 4,096 worlds are 4,096 warps, where one invocation per world spreads each
+/// load over 32 worlds' sectors and 4,096 worlds are 128 warps. On a CPU adapter (llvmpipe)
+/// the invocation kernel, measured 6 times faster there: its SIMD lanes run eight worlds'
+/// scalar parts at once.
+pub fn kernel_for_adapter(info: &wgpu::AdapterInfo) -> GpuKernel {
+    if info.device_type == wgpu::DeviceType::Cpu {
+        GpuKernel::Invocation
+    } else {
+        GpuKernel::Workgroup
     }
 }
 
@@ -159,7 +136,7 @@ impl GpuOptions {
         let (steps_per_dispatch, dispatches_per_submit) =
             if info.device_type == wgpu::DeviceType::Cpu { (32, 16) } else { (256, 8) };
         GpuOptions {
-            kernel: GpuKernel::for_adapter(info),
+            kernel: kernel_for_adapter(info),
             variant: GpuVariant::default(),
             steps_per_dispatch,
             dispatches_per_submit,

@@ -578,7 +578,7 @@ mod tests {
             return;
         }
         let device = GpuDevice::new().unwrap();
-        let kernel = GpuKernel::for_adapter(&device.info);
+        let kernel = gpu::kernel_for_adapter(&device.info);
         let batch = check::varied_worlds(300).unwrap();
         let per_world = batch.grids.weights_per_world() as u64 * 4;
         let r = big_on(&device, kernel, &batch, Some(64 * per_world)).unwrap();

@@ -1,0 +1,79 @@
+//! Which backend ran a run, as the run directory records it (checkpoint.bin, summary.json):
+//! the kind, the CPU's instruction set or the GPU's adapter, API and kernel. Here, below the
+//! backends, so that the formats that store it do not depend on the code that runs it.
+
+use crate::model::simd::Isa;
+use serde::{Deserialize, Serialize};
+
+/// Which compute kernel steps the worlds (docs/gpu.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GpuKernel {
+    /// One invocation per world (`shaders/kernels/invocation.wgsl`): each walks its windows
+    /// alone; the lanes of a SIMD group read rows of different worlds.
+    Invocation,
+    /// One workgroup per world (`shaders/kernels/workgroup.wgsl`): the lanes share each
+    /// window's rows and read neighbouring addresses; the scalar parts run on one lane.
+    Workgroup,
+}
+
+impl GpuKernel {
+    pub fn name(self) -> &'static str {
+        match self {
+            GpuKernel::Invocation => "invocation",
+            GpuKernel::Workgroup => "workgroup",
+        }
+    }
+}
+
+impl std::fmt::Display for GpuKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Which backend ran a run, as data: checkpoint.bin and summary.json store it and `resume`
+/// picks its backend from it, so that rewording `Backend::name` (for people) changes nothing.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum BackendId {
+    /// The CPU backend, on an instruction set (`None`: not recorded, a run of a version
+    /// before there was a choice).
+    Cpu { isa: Option<Isa> },
+    /// A GPU: the adapter and graphics API as wgpu names them, and the kernel that ran.
+    Gpu { adapter: String, api: String, kernel: GpuKernel },
+}
+
+impl BackendId {
+    pub fn kind(&self) -> BackendKind {
+        match self {
+            BackendId::Cpu { .. } => BackendKind::Cpu,
+            BackendId::Gpu { .. } => BackendKind::Gpu,
+        }
+    }
+
+    /// The GPU kernel that ran; `None` for the CPU.
+    pub fn kernel(&self) -> Option<GpuKernel> {
+        match self {
+            BackendId::Cpu { .. } => None,
+            BackendId::Gpu { kernel, .. } => Some(*kernel),
+        }
+    }
+
+    /// Whether two backends give the same bits: the CPU backend does on every instruction
+    /// set and thread count (`tests/suite/simd.rs`); a GPU only matches itself (docs/gpu.md: the CPU
+    /// and a GPU agree within tolerances).
+    pub fn same_bits(&self, other: &BackendId) -> bool {
+        self.kind() == BackendKind::Cpu && other.kind() == BackendKind::Cpu || self == other
+    }
+}
+
+/// Which backend a command asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendKind {
+    Cpu,
+    Gpu,
+    /// A hardware GPU adapter when there is one, else the CPU backend (a software adapter
+    /// such as llvmpipe runs the shaders several times slower than the CPU backend).
+    Auto,
+}
