@@ -1,4 +1,6 @@
 //! The command line, in one place (checked by a test).
+//!
+//! Over 450 lines on purpose: the whole command line in one file, checked by one test.
 
 use crate::backend::gpu::GpuKernel;
 use crate::backend::BackendKind;

@@ -8,6 +8,9 @@
 //! and arrays of them (so WGSL's layout rules add no padding). Their WGSL declarations are
 //! generated (`wgsl_structs`, part of the shader prelude); `tests/layout.rs` checks with naga
 //! that WGSL lays them out at the same offsets.
+//!
+//! Over 450 lines on purpose: every record and parameter is declared here once, with its bound,
+//! and the schema, the checks and the WGSL come from that one place.
 
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};

@@ -7,6 +7,9 @@
 //!
 //! `sweep`: the checks of what a sweep meets (trained worlds, `--big`) and the replay that
 //! names where a failed world first differs; `probes`: the device's arithmetic (`--probes`).
+//!
+//! Over 450 lines: every check and its tolerance beside the comparison they share; the
+//! sweep-scale checks and the probes are submodules.
 
 pub mod probes;
 pub mod sweep;

@@ -1,24 +1,29 @@
 //! The protocol of paper §3 over a batch: training trials, a test block every
 //! `test_every`, rows to curves.csv as blocks end, a checkpoint every minute (`resume`
-//! continues from it bit for bit), a summary at the end.
+//! continues from it bit for bit), a summary at the end. What a run says on stderr as it goes
+//! is `progress`.
+
+mod progress;
+mod resume;
+
+use progress::Progress;
+pub use resume::resume;
 
 use crate::backend::gpu::GpuKernel;
 use crate::backend::{self, Backend, BackendKind};
 use crate::commands::signals;
-use crate::error::{ConfigError, Result, RunDirError};
+use crate::error::Result;
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
 use crate::records::{BlockSpec, Field, WorldState};
-use crate::run_dir::dir::{self, CHECKPOINT, CURVES, SUMMARY};
+use crate::run_dir::dir::CURVES;
 use crate::run_dir::metrics::{BlockRow, FINAL_BLOCKS};
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::summary::Summary;
 use crate::run_dir::RunDir;
 use crate::run_dir::{Checkpoint, CurvesFormat, CurvesWriter};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -148,89 +153,6 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         .snapshots
         .map(|s| Snapshots::new(batch.first_seeds(s.seeds), batch.grids.weights_per_world() as u32, s.every, s.until));
     run(&batch, backend, curves, start, snapshots, opts)
-}
-
-/// Continues the run in `opts.out` from its checkpoint.bin, with `trials` (run.trials) changed
-/// if given: curves.csv is cut back to the checkpoint and the run goes on as if never stopped.
-pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
-    let dir = &opts.out;
-    let path = dir.join(CHECKPOINT);
-    // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
-    if !path.exists() && RunDir::read(dir).curves().exists() {
-        return Err(RunDirError::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() }.into());
-    }
-    let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);
-    // The memory check reads the run's config.toml: the checkpoint itself is as large as the batch.
-    if let Ok(Some(config)) = Config::of_run(&RunDir::read(dir)) {
-        crate::experiment::memory::check(&config, shard, true)?;
-    }
-    let _run_dir = if path.exists() { Some(RunDir::open(dir)?) } else { None };
-    let mut ckpt = Checkpoint::load(dir)?;
-    let origin = format!("the config in {}", path.display());
-    let sets: Vec<(String, toml::Value)> =
-        trials.map(|t| ("run.trials".to_string(), toml::Value::Integer(t as i64))).into_iter().collect();
-    let config = Config::layered(Some((&ckpt.config, &origin)), &sets)?;
-    let done = ckpt.trials();
-    let was = Config::layered(Some((&ckpt.config, &origin)), &[])?.run.trials;
-    if config.run.trials < done {
-        return Err(ConfigError::OutOfRange {
-            key: "run.trials".into(),
-            value: config.run.trials.to_string(),
-            why: format!("the run in {} already has {done} training trials", dir.display()),
-        }
-        .into());
-    }
-    // (Complete but without a summary: killed between the last checkpoint and the summary.)
-    if config.run.trials == done && dir.join(SUMMARY).exists() {
-        return Err(RunDirError::Checkpoint {
-            path,
-            message: format!("the run is complete at {done} trials; pass --trials with more to train further"),
-        }
-        .into());
-    }
-    if let Some(u) = opts.until.filter(|&u| u <= done) {
-        return Err(ConfigError::OutOfRange {
-            key: "--until".into(),
-            value: u.to_string(),
-            why: format!("the run already has {done} training trials; nothing to do"),
-        }
-        .into());
-    }
-    if done == was && done % config.run.test_every != 0 {
-        eprintln!("note: the run ended off the test_every grid ({done} trials, test_every {}); its blocks from here on differ from a fresh run of {} trials", config.run.test_every, config.run.trials);
-    }
-    let batch = Batch::shard(&config, shard)?;
-    let last = ckpt.backend_ids.last().cloned().expect("a checkpoint names the backend that ran it");
-    let kind = opts.backend.unwrap_or(last.kind());
-    let kernel = opts.gpu_kernel.or(last.kernel());
-    // Under successive halving only the worlds still training run on.
-    let running = running(&ckpt);
-    let mut backend = backend::create_with(kind, kernel, batch.grids, subset(&batch.params(), &running))?;
-    let per = batch.grids.weights_per_world();
-    let weights: Vec<f32> =
-        running.iter().flat_map(|&i| ckpt.weights[i * per..(i + 1) * per].iter().copied()).collect();
-    backend.load(&subset(&ckpt.states, &running), &weights)?;
-    let now = backend.id();
-    if !now.same_bits(&last) {
-        let (name, was) = (backend.name(), ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string());
-        eprintln!("note: resuming on {name}, the run so far ran on {was}; the two agree within the tolerances of docs/gpu.md, not bit for bit (--backend picks one)");
-        ckpt.backend = format!("{}, then {name}", ckpt.backend);
-        ckpt.backend_ids.push(now);
-    }
-    let curves = CurvesWriter::append(&dir.join(CURVES), ckpt.curves_bytes)?;
-    // The files change only once the checkpoint, the backend and curves.csv have been accepted.
-    dir::remove_file(&dir.join(SUMMARY))?;
-    opts.record_command(true)?;
-    RunDir::read(dir).write_config(&config.to_toml())?;
-    ckpt.config = config.to_toml();
-    ckpt.save(dir)?;
-    // Snapshots taken after the checkpoint are taken again.
-    let mut snapshots = Snapshots::load_if_any(dir)?;
-    if let Some(s) = &mut snapshots {
-        s.truncate(ckpt.trials());
-        s.save(dir)?;
-    }
-    run(&batch, backend, curves, ckpt, snapshots, opts)
 }
 
 /// The protocol from the blocks already in `at` to `run.trials` (or `opts.until`): a block
@@ -503,115 +425,4 @@ fn flag_divergence(batch: &Batch, at: &mut Checkpoint, trials: u32, finite: &[bo
     let named: Vec<String> = new.iter().take(5).map(|&i| describe(i)).collect();
     let more = if new.len() > 5 { format!(" and {} more", new.len() - 5) } else { String::new() };
     eprintln!("warning: non-finite values by {trials} trials in {}{more}: learning diverged there, its performance means nothing (summary.json: diverged_by)", named.join(", "));
-}
-
-/// A bar on a terminal; where stderr is a file or a pipe (batch jobs, CI), a line a minute.
-struct Progress {
-    bar: Option<ProgressBar>,
-    lines: bool,
-    first: u32,
-    total: u32,
-    start: Instant,
-    last_line: Instant,
-    /// The size and estimated time, said once after this session's first block.
-    estimated: bool,
-}
-
-impl Progress {
-    fn new(enabled: bool, first: u32, total: u32) -> Progress {
-        let terminal = std::io::stderr().is_terminal();
-        let bar = (enabled && terminal).then(|| {
-            let bar = ProgressBar::new(total as u64).with_position(first as u64);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:40}] {pos}/{len} trials ({rate}, {eta} left) {msg}",
-                )
-                .unwrap()
-                .with_key("rate", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                    write!(w, "{:.0} trials/s", s.per_sec()).unwrap()
-                })
-                .progress_chars("=> "),
-            );
-            bar.reset_eta();
-            bar
-        });
-        Progress {
-            bar,
-            lines: enabled && !terminal,
-            first,
-            total,
-            start: Instant::now(),
-            last_line: Instant::now(),
-            estimated: !enabled,
-        }
-    }
-
-    /// Once, after the first block: how many worlds, the memory they take and the time the
-    /// run will take at the first block's pace (it includes the first block's warm-up).
-    fn first_block(&mut self, batch: &Batch, secs: f64, done: u32, stop: u32) {
-        if std::mem::replace(&mut self.estimated, true) || done >= stop {
-            return;
-        }
-        let run = &batch.run;
-        let bytes = batch.worlds.len() as u64 * crate::experiment::memory::per_world_of(&batch.grids, run, false);
-        let size = if bytes >= 1 << 30 {
-            format!("{:.1} GiB", bytes as f64 / (1u64 << 30) as f64)
-        } else {
-            format!("{:.1} MiB", bytes as f64 / (1u64 << 20) as f64)
-        };
-        let blocks_left = (stop - done).div_ceil(run.test_every) as f64;
-        let line = format!(
-            "{} worlds, {size} in memory; the first block took {secs:.2} s: about {} for the {} trials to go",
-            crate::text::with_commas(batch.worlds.len() as u64),
-            clock(secs * blocks_left),
-            crate::text::with_commas((stop - done) as u64),
-        );
-        match &self.bar {
-            Some(bar) => bar.println(line),
-            None => eprintln!("{line}"),
-        }
-    }
-
-    /// A line beside the bar (or on stderr without one).
-    fn say(&self, line: String) {
-        match &self.bar {
-            Some(bar) => bar.println(line),
-            None if self.lines => eprintln!("{line}"),
-            None => {}
-        }
-    }
-
-    fn update(&mut self, done: u32, mean_perf: f64) {
-        if let Some(bar) = &self.bar {
-            bar.set_message(format!("mean perf {mean_perf:.1}%"));
-            bar.set_position(done as u64);
-        } else if self.lines && (self.last_line.elapsed().as_secs() >= 60 || done == self.total) {
-            let secs = self.start.elapsed().as_secs_f64();
-            let rate = (done - self.first) as f64 / secs.max(1e-9);
-            let eta = if rate > 0.0 { (self.total - done) as f64 / rate } else { f64::INFINITY };
-            eprintln!(
-                "{} {done}/{} trials ({:.0}%), {rate:.0} trials/s, {} left, mean perf {mean_perf:.1}%",
-                clock(secs),
-                self.total,
-                100.0 * done as f64 / self.total as f64,
-                clock(eta)
-            );
-            self.last_line = Instant::now();
-        }
-    }
-
-    fn finish(&self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
-        }
-    }
-}
-
-/// Seconds as h:mm:ss.
-fn clock(secs: f64) -> String {
-    if !secs.is_finite() {
-        return "?".into();
-    }
-    let s = secs.round() as u64;
-    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
 }

@@ -1,6 +1,8 @@
 //! Configs: the embedded `configs/paper.toml` is the default; a user file and `--set`
 //! overrides are layered on it key by key (unknown keys and wrong types refused with the key
 //! named), then deserialized and validated before any work starts.
+//!
+//! Over 450 lines with its unit tests of layering and refusals.
 
 use crate::error::{ConfigError, Error, Result};
 use crate::model::geometry;

@@ -11,6 +11,9 @@
 //! 2N-point sweep with the same seed are the N-point sweep, so a search can be widened and
 //! merged with what already ran. The seed is a digital shift (an XOR of each coordinate with
 //! seed-derived bits), which keeps those properties.
+//!
+//! Over 450 lines: the spec, its check against each key's bound and the three ways of drawing
+//! points, which share that check.
 
 use crate::error::{ConfigError, Result};
 use crate::records::{Bound, Params};

@@ -7,6 +7,8 @@
 //! is more than 2.5 spacings away, where the factor is below 2^-25, under f32 resolution next
 //! to the nearest value's factor (at least 0.5). A fixed window makes every loop a fixed
 //! length, which vectorizes on the CPU and does not diverge on the GPU.
+//!
+//! Over 450 lines with its unit tests, which check each evaluation against a dense reference.
 
 use super::kernel::{Kernel, Portable};
 use crate::records::WIN;

@@ -8,6 +8,8 @@
 //! Read-outs at s_t are computed once, before the update for t-1, and then corrected by the
 //! change that update makes at s_t (`rbf::overlap`): the actors act, and the critics and
 //! predictors remember, with the updated weights, as if evaluated after the update.
+//!
+//! Over 450 lines with its unit tests: the hand-computed updates of every condition.
 
 use super::agent::{self, actor_gradient, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
 use super::fpu::Flush;

@@ -5,6 +5,9 @@
 //! stays, or becomes `curves.csv.gz` (the same bytes gzipped) or `curves.parquet`
 //! (`run_dir::parquet`), by `--curves` or by its size (`finish`). The reader takes all three,
 //! and `resume` turns either back into the same curves.csv first.
+//!
+//! Over 450 lines on purpose: curves.csv, its gzip and its end-of-run conversion are one format
+//! with one home.
 
 use super::atomic::{commit, tmp_path};
 use crate::error::{Error, Result, RunDirError};

@@ -31,6 +31,9 @@
 //! Only text in the form this version writes converts (a field with other decimals, an
 //! exponent, a leading `+` or zero, an axis value not in its shortest form): anything else is
 //! refused, naming the line and the column, so that `to_csv` always gives the bytes back.
+//!
+//! Over 450 lines on purpose: one format's writer, reader and the checks that its bytes come
+//! back, in its one home.
 
 use super::columns::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
 use crate::error::{Error, Result, RunDirError};

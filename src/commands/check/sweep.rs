@@ -5,6 +5,9 @@
 //! with both backends' state and weights there in a file (`locate`, `write_failure`). A module
 //! of its own, under `check`, because `check.rs` (the comparison and the first four checks)
 //! was past 450 lines.
+//!
+//! Over 450 lines: the trained and the big check share the steppers that locate a first
+//! difference.
 
 use crate::backend::cpu::CpuBackend;
 use crate::backend::gpu::{self, GpuBackend, GpuDevice, GpuKernel, GpuOptions};
