@@ -83,9 +83,9 @@ impl TrainOptions {
         }
     }
 
-    fn record_command(&self, append: bool) -> Result<()> {
+    fn record_command(&self, run: &RunDir, append: bool) -> Result<()> {
         match &self.command {
-            Some(line) => RunDir::read(&self.out).record_command(line, append),
+            Some(line) => run.record_command(line, append),
             None => Ok(()),
         }
     }
@@ -130,7 +130,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     // Under --force, nothing of an earlier run may be taken for this one's: its checkpoint,
     // summary and figures go (other files in the directory stay).
     run_dir.clear()?;
-    opts.record_command(false)?;
+    opts.record_command(&run_dir, false)?;
     run_dir.write_config(&config.to_toml())?;
     if !opts.shard.is_whole() {
         opts.shard.save(&opts.out)?;

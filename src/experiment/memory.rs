@@ -97,27 +97,18 @@ pub fn bench_sizes(
     have: Option<(u64, &str)>,
 ) -> (Vec<usize>, Vec<String>) {
     let Some((have, source)) = have else { return (worlds.to_vec(), Vec::new()) };
-    let per = per_world.saturating_mul(setups.max(1) as u64);
-    let fit = have / per;
-    let (mut ok, mut refused) = (Vec::new(), Vec::new());
-    for &n in worlds {
-        let need = (n as u64).saturating_mul(per);
-        if need <= have {
-            ok.push(n);
-        } else {
-            refused.push(format!(
-                "--worlds {}: needs {} bytes ({}; {} per world and setup, {setups} setup{} at once), but {} bytes are available ({}, {source}); at most {} worlds fit",
-                group(n as u64),
-                group(need),
-                gigabytes(need),
-                group(per_world),
-                if setups == 1 { "" } else { "s" },
-                group(have),
-                gigabytes(have),
-                group(fit)
-            ));
-        }
-    }
+    let setups = setups.max(1);
+    // Every setup's backend of a size lives at once: a world costs that many times its bytes.
+    let per = per_world.saturating_mul(setups as u64);
+    let note = format!(" and setup, {setups} setup{} at once", if setups == 1 { "" } else { "s" });
+    let (ok, too_big): (Vec<usize>, Vec<usize>) = worlds.iter().partition(|&&n| (n as u64).saturating_mul(per) <= have);
+    let refused = too_big
+        .into_iter()
+        .map(|n| {
+            let need = (n as u64).saturating_mul(per);
+            format!("--worlds {}: {}", group(n as u64), shortfall(need, per_world, &note, have, source, have / per))
+        })
+        .collect();
     (ok, refused)
 }
 
@@ -129,20 +120,12 @@ pub fn refuse_over(what: &str, worlds: u64, per_world: u64) -> Result<()> {
     if need <= have {
         return Ok(());
     }
-    Err(Error::Memory {
-        need,
-        available: have,
-        message: format!(
-            "{what}: {} worlds need {} bytes ({}; {} per world), but {} bytes are available ({}, {source}); at most {} worlds fit",
-            group(worlds),
-            group(need),
-            gigabytes(need),
-            group(per_world),
-            group(have),
-            gigabytes(have),
-            group(have / per_world.max(1))
-        ),
-    })
+    let message = format!(
+        "{what}: {} worlds {}",
+        group(worlds),
+        shortfall(need, per_world, "", have, source, have / per_world.max(1))
+    );
+    Err(Error::Memory { need, available: have, message })
 }
 
 /// Refuses `shard` of `config`'s batch where it needs more than the machine has.
@@ -166,16 +149,26 @@ fn verdict(batch: u64, shard: Shard, per_world: u64, have: u64, source: &str) ->
         let n = batch.div_ceil(fit);
         format!("split it into shards that fit, e.g. `--shard K/{n}` for K = 0 to {} (docs/cluster.md; `cumulearn slurm submit --shards {n}` on a Slurm cluster)", n - 1)
     };
-    Err(Error::Memory { need, available: have, message: format!(
-        "the batch of {} worlds{what} needs {} bytes ({}; {} per world: weights, states, checkpoint copies), but {} bytes are available ({}, {source}); at most {} worlds fit: {suggestion}",
-        group(worlds),
+    let short = shortfall(need, per_world, ": weights, states, checkpoint copies", have, source, fit);
+    Err(Error::Memory {
+        need,
+        available: have,
+        message: format!("the batch of {} worlds{what} {short}: {suggestion}", group(worlds)),
+    })
+}
+
+/// What a shortfall is, in one sentence's middle: "needs N bytes (G GB; P per world...),
+/// but H bytes are available (G GB, SOURCE); at most F worlds fit".
+fn shortfall(need: u64, per_world: u64, per: &str, have: u64, source: &str, fit: u64) -> String {
+    format!(
+        "needs {} bytes ({}; {} per world{per}), but {} bytes are available ({}, {source}); at most {} worlds fit",
         group(need),
         gigabytes(need),
         group(per_world),
         group(have),
         gigabytes(have),
         group(fit)
-    ) })
+    )
 }
 
 /// Bytes in GB (10^9), for a reader.

@@ -24,7 +24,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     if let Ok(Some(config)) = Config::of_run(&RunDir::read(dir)) {
         crate::experiment::memory::check(&config, shard, true)?;
     }
-    let _run_dir = if path.exists() { Some(RunDir::open(dir)?) } else { None };
+    let locked = if path.exists() { Some(RunDir::open(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
     let origin = format!("the config in {}", path.display());
     let sets: Vec<(String, toml::Value)> =
@@ -80,8 +80,13 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let curves = CurvesWriter::append(&dir.join(CURVES), ckpt.curves_bytes)?;
     // The files change only once the checkpoint, the backend and curves.csv have been accepted.
     dir::remove_file(&dir.join(SUMMARY))?;
-    opts.record_command(true)?;
-    RunDir::read(dir).write_config(&config.to_toml())?;
+    // (A checkpoint was read, so the directory was there to lock.)
+    let run_dir = match locked {
+        Some(run) => run,
+        None => RunDir::open(dir)?,
+    };
+    opts.record_command(&run_dir, true)?;
+    run_dir.write_config(&config.to_toml())?;
     ckpt.config = config.to_toml();
     ckpt.save(dir)?;
     // Snapshots taken after the checkpoint are taken again.
