@@ -55,7 +55,7 @@ fn main() {
     let (csv, out) = (dir.path().join("curves.csv"), dir.path().join("curves.parquet"));
 
     let t = Instant::now();
-    let mut w = CurvesWriter::create(&csv, &names, true).expect("curves.csv");
+    let mut w = CurvesWriter::create(&csv, &names, cumulearn::run_dir::measures::Group::NEWEST).expect("curves.csv");
     for b in 0..blocks {
         let rows: Vec<Row> = (0..worlds)
             .map(|i| Row {

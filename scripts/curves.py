@@ -7,9 +7,14 @@ import gzip
 import os
 
 FIXED = ["world", "condition", "seed", "trial", "perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch"]
-TRAP = ["fixations", "p_distr"]
-# Each measure's decimals in curves.csv (src/run_dir/curves.rs, DIGITS).
-DIGITS = {"perf": 2, "l_food": 2, "l_distr": 2, "touch": 2, "r_food": 6, "r_distr": 6, "r_touch": 6, "fixations": 4, "p_distr": 6}
+# The later groups' measures (trap, then gaze), which older curves lack.
+TRAP = ["fixations", "p_distr", "arrivals", "arrival_rate", "dwell", "o_arrival", "o_held", "distr_pay"]
+# Each measure's decimals in curves.csv: the table of src/run_dir/measures.rs (MEASURES).
+DIGITS = {
+    "perf": 2, "l_food": 2, "l_distr": 2, "touch": 2, "r_food": 6, "r_distr": 6, "r_touch": 6,
+    "fixations": 4, "p_distr": 6,
+    "arrivals": 4, "arrival_rate": 6, "dwell": 4, "o_arrival": 6, "o_held": 6, "distr_pay": 6,
+}
 
 
 def _shortest(v):

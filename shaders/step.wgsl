@@ -186,7 +186,7 @@ fn sense_step(learning: bool) -> Sensed {
     s.saw_distr |= u32(sen.fovea_distr);
     s.touched |= u32(sen.touch);
     if !learning {
-        count_trap(sen.fovea_distr);
+        count_trap(sen.fovea_distr, sen.gaze_distr);
     }
     return Sensed(sen, act, r);
 }
@@ -285,16 +285,31 @@ fn predictor_update(k: u32, delta: f32) -> PredLearned {
     return PredLearned(p.learning.eta_p * delta, pred_windows(pin_of(k)));
 }
 
-// The trap measures of a test step: a fixation where the distractor comes onto the fovea,
-// and the prediction it had been given where it is on.
-fn count_trap(on_fovea: bool) {
+// The trap measures of a test step: a fixation where the distractor comes onto the fovea, an
+// arrival where the eye's gaze does (seen or hidden), and the prediction it had been given
+// where it is seen, split into steps the eye had just arrived at and steps it was held there.
+fn count_trap(on_fovea: bool, gaze_distr: bool) {
     let on = u32(on_fovea);
+    let gaze = u32(gaze_distr);
     m.distr_fixations += on & (1u - m.distr_last);
     m.distr_last = on;
-    if s.has_prev == 1u && on == 1u {
-        m.distr_steps += 1u;
-        m.distr_predicted += s.pred[PRED_DISTR];
+    m.gaze_arrivals += gaze & (1u - m.gaze_last);
+    if s.has_prev == 1u {
+        m.gaze_steps += gaze;
+        if on == 1u {
+            let o = s.pred[PRED_DISTR];
+            m.distr_steps += 1u;
+            m.distr_predicted += o;
+            if m.gaze_last == 0u {
+                m.arrival_steps += 1u;
+                m.arrival_predicted += o;
+            } else {
+                m.held_steps += 1u;
+                m.held_predicted += o;
+            }
+        }
     }
+    m.gaze_last = gaze;
 }
 
 // Counts the finished trial, advances the protocol and resets the world.
@@ -317,6 +332,7 @@ fn end_trial() {
         s.test_done += 1u;
     }
     m.distr_last = 0u;
+    m.gaze_last = 0u;
     if s.phase == PHASE_TEST && s.test_done >= spec.test_trials {
         s.phase = PHASE_TRAIN;
         s.block_done = 1u;

@@ -13,6 +13,8 @@ struct Senses {
     fovea_food: bool,
     fovea_distr: bool,
     touch: bool,
+    // The distractor on the fovea whether or not it is seen: the eye's gaze.
+    gaze_distr: bool,
 }
 
 fn on_retina(w: WorldParams, obj: vec2<f32>, eye: vec2<f32>) -> vec2<f32> {
@@ -25,14 +27,16 @@ fn sense(w: WorldParams) -> Senses {
     let food = vec2_of(s.food);
     let hand = hand_position(w, vec2_of(s.joints));
     let distr = vec2<f32>(w.distractor_x, w.distractor_y);
+    let gaze_distr = disc_overlaps_square(distr, w.distractor_diameter, eye, w.fovea);
     return Senses(
         on_retina(w, food, eye),
         on_retina(w, distr, eye),
         on_retina(w, hand, eye),
         hand,
         disc_overlaps_square(food, w.food_diameter, eye, w.fovea),
-        disc_overlaps_square(distr, w.distractor_diameter, eye, w.fovea),
+        gaze_distr,
         discs_overlap(hand, w.hand_diameter, food, w.food_diameter),
+        gaze_distr,
     );
 }
 

@@ -595,6 +595,20 @@ shared! {
         /// 1 while the distractor was on the fovea at the last sensed test step of this trial
         /// (scratch for `distr_fixations`; 0 at each trial's start).
         distr_last: u32,
+        /// The gaze measures (test steps), which the flicker cannot fake: arrivals of the eye
+        /// on the distractor (steps where the fovea comes onto it, seen or hidden), steps after
+        /// an action with the eye on it, and the distractor predictor's O(t-1) at the steps
+        /// with the distractor seen, split by whether the eye had just arrived (off it at the
+        /// last sensed step) or was held there: their counts and sums.
+        gaze_arrivals: u32,
+        gaze_steps: u32,
+        arrival_steps: u32,
+        arrival_predicted: f32,
+        held_steps: u32,
+        held_predicted: f32,
+        /// 1 while the eye was on the distractor at the last sensed test step of this trial
+        /// (scratch for `gaze_arrivals`; 0 at each trial's start).
+        gaze_last: u32,
     }
 }
 

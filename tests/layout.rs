@@ -154,7 +154,14 @@ fn shared_structs_have_the_rust_layout() {
                 distr_fixations,
                 distr_steps,
                 distr_predicted,
-                distr_last
+                distr_last,
+                gaze_arrivals,
+                gaze_steps,
+                arrival_steps,
+                arrival_predicted,
+                held_steps,
+                held_predicted,
+                gaze_last
             }),
         ),
         ("BlockSpec", rust_layout!(BlockSpec { train_target, test_trials })),

@@ -348,7 +348,7 @@ elif [ -z "$values" ]; then
     say "6. skipped: bench's $flag lists no values in bench --help"
 else
     say "6. $default kernel, $flag $values at $(size 16,384 64) worlds"
-    bench 90 --backend gpu --gpu-kernel "$default" "$flag" "$values" --worlds "$(size 16384 64)" --steps "$(size 20000000 3000)" --repeats "$(size 3 1)"
+    bench 90 --backend gpu --gpu-kernel "$default" "$flag" "$values" --worlds "$(size 16384 64)" --steps "$(size 20000000 1000)" --repeats "$(size 3 1)"
 fi
 
 # ---- 7. the other kernel ----

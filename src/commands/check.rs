@@ -200,7 +200,7 @@ impl CheckResult {
     }
 }
 
-pub fn counts(m: &BlockMetrics) -> [u32; 12] {
+pub fn counts(m: &BlockMetrics) -> [u32; 16] {
     [
         m.train_steps,
         m.train_trials,
@@ -214,6 +214,10 @@ pub fn counts(m: &BlockMetrics) -> [u32; 12] {
         m.train_fell,
         m.distr_fixations,
         m.distr_steps,
+        m.gaze_arrivals,
+        m.gaze_steps,
+        m.arrival_steps,
+        m.held_steps,
     ]
 }
 
@@ -344,8 +348,9 @@ pub(crate) fn compare_world(
         if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
             bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
         }
-        if !close(x.distr_predicted, y.distr_predicted) {
-            bad.push(format!("distractor predictions {} vs {}", x.distr_predicted, y.distr_predicted));
+        let predicted = |m: &BlockMetrics| [m.distr_predicted, m.arrival_predicted, m.held_predicted];
+        if predicted(x).into_iter().zip(predicted(y)).any(|(a, b)| !close(a, b)) {
+            bad.push(format!("distractor predictions {:?} vs {:?}", predicted(x), predicted(y)));
         }
     }
     for net in networks(grids) {

@@ -9,6 +9,7 @@ use crate::backend::BackendId;
 use crate::error::{Error, Result};
 use crate::experiment::config::Config;
 use crate::run_dir::dir::{CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SHARD, SUMMARY};
+use crate::run_dir::measures::Group;
 use crate::run_dir::summary::{common_reach, groups};
 use crate::run_dir::RunDir;
 use crate::run_dir::{Curves, CurvesFormat, CurvesWriter, Row, Summary};
@@ -84,11 +85,7 @@ pub fn merge_with(
     if dirs.len() < 2 {
         return Err(merge_error("name at least two run directories".into()));
     }
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
-    if let Some(d) = dirs.iter().find(|d| same(d, out)) {
+    if let Some(d) = dirs.iter().find(|d| same_dir(d, out)) {
         return Err(merge_error(format!("--out {} is one of the runs to merge; choose a new directory", d.display())));
     }
     let mut inputs = Vec::new();
@@ -160,38 +157,65 @@ pub fn merge_with(
             }
         }
     }
-
-    let run = RunDir::create(out, force)?;
-    run.clear()?;
-    if let Some(line) = command {
-        run.record_command(line, false)?;
-    }
-    let mut writer =
-        CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes, inputs.iter().all(|i| i.curves.trap))?;
-    let mut per_world = Vec::new();
-    let mut offset = 0;
+    // Each run's worlds after the last's: renumbered, rows in the runs' order.
+    let (mut rows, mut per_world, mut offset) = (Vec::new(), Vec::new(), 0);
     for i in &inputs {
-        let rows: Vec<Row> = i.curves.rows().into_iter().map(|r| Row { world: r.world + offset, ..r }).collect();
-        writer.write_rows(&rows)?;
+        rows.extend(i.curves.rows().into_iter().map(|r| Row { world: r.world + offset, ..r }));
         per_world.extend(i.summary.per_world.iter().cloned().map(|mut w| {
             w.world += offset;
             w
         }));
         offset += i.summary.worlds;
     }
+    // Separate runs may differ in seeds, conditions and sweep values: no one config made them.
+    write(&inputs, Merged { rows, per_world, config: None }, out, force, command, curves)
+}
+
+/// What a merge writes, the same for runs and for shards: the rows in the order curves.csv
+/// holds them, every world's summary in world order, and the config that made them all
+/// (shards only).
+struct Merged {
+    rows: Vec<Row>,
+    per_world: Vec<crate::run_dir::WorldSummary>,
+    config: Option<String>,
+}
+
+/// Writes the merged run: one RunDir (created and locked, an earlier run's outputs cleared),
+/// its COMMAND, config, curves (the measures every input carries), summary.json, and the
+/// curves in their final form. The one path both kinds of merge take.
+fn write(
+    inputs: &[Input],
+    merged: Merged,
+    out: &Path,
+    force: bool,
+    command: Option<&str>,
+    format: Option<CurvesFormat>,
+) -> Result<Summary> {
+    let Merged { rows, per_world, config } = merged;
     let summary = Summary {
         backend: backends(inputs.iter().map(|i| &i.summary)),
         backend_ids: backend_ids(inputs.iter().map(|i| &i.summary)),
         trials: inputs[0].summary.trials,
-        worlds: offset,
+        worlds: per_world.len(),
         wall_seconds: inputs.iter().map(|i| i.summary.wall_seconds).sum(),
         reachable_fraction: common_reach(&per_world),
         conditions: groups(&per_world),
         per_world,
     };
+    let run = RunDir::create(out, force)?;
+    run.clear()?;
+    if let Some(line) = command {
+        run.record_command(line, false)?;
+    }
+    if let Some(text) = &config {
+        run.write_config(text)?;
+    }
+    let kept = inputs.iter().map(|i| i.curves.kept).min().unwrap_or(Group::Paper);
+    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes, kept)?;
+    curves.write_rows(&rows)?;
     summary.write(out)?;
-    drop(writer);
-    finish_curves(out, curves)?;
+    drop(curves);
+    finish_curves(out, format)?;
     Ok(summary)
 }
 
@@ -331,32 +355,9 @@ fn merge_shards(
             per_world.len()
         )));
     }
-    let s0 = &inputs[0].0.summary;
-    let summary = Summary {
-        backend: backends(inputs.iter().map(|(i, _)| &i.summary)),
-        backend_ids: backend_ids(inputs.iter().map(|(i, _)| &i.summary)),
-        trials: s0.trials,
-        worlds: per_world.len(),
-        wall_seconds: inputs.iter().map(|(i, _)| i.summary.wall_seconds).sum(),
-        reachable_fraction: common_reach(&per_world),
-        conditions: groups(&per_world),
-        per_world,
-    };
-
-    let run = RunDir::create(out, force)?;
-    run.clear()?;
-    if let Some(line) = command {
-        run.record_command(line, false)?;
-    }
     // One config made every shard: the merged run has it, like the batch run at once.
-    run.write_config(&config_text)?;
-    let mut curves =
-        CurvesWriter::create(&out.join(CURVES), &inputs[0].0.curves.axes, inputs.iter().all(|(i, _)| i.curves.trap))?;
-    curves.write_rows(&rows)?;
-    summary.write(out)?;
-    drop(curves);
-    finish_curves(out, format)?;
-    Ok(summary)
+    let inputs: Vec<Input> = inputs.into_iter().map(|(i, _)| i).collect();
+    write(&inputs, Merged { rows, per_world, config: Some(config_text) }, out, force, command, format)
 }
 
 /// The backends that ran the runs, each once, in order, joined by " + ".

@@ -71,30 +71,36 @@ pub fn markdown(s: &Summary) -> String {
 }
 
 /// Per group, how far the distractor holds the eye at the end (the seeds' means over the
-/// last 10 blocks): L-Distr, fixations of the distractor per test trial, and the prediction
-/// O_distr(t-1) at test steps with the distractor on the fovea (what the intrinsic signal
-/// pays there is 1 minus it). `None` where the curves predate these measures.
+/// last 10 blocks): a column for each measure the table shows (`Measure::shown`) that the
+/// curves carry: L-Distr, fixations of the distractor per test trial and the prediction
+/// O_distr(t-1) at test steps with the distractor seen (what the intrinsic signal pays there
+/// is 1 minus it), then the eye's arrivals, dwell, the prediction at arrivals and at held
+/// steps, and what the distractor pays per step on it. `None` where the curves predate these
+/// measures.
 pub fn trap_table(s: &Summary) -> Option<String> {
-    if s.conditions.iter().all(|g| g.trap.is_none()) {
+    use crate::run_dir::measures::MEASURES;
+    let kept =
+        |name: &str| s.conditions.iter().any(|g| g.trap.as_ref().is_some_and(|t| t.0.iter().any(|(n, _)| *n == name)));
+    let columns: Vec<_> = MEASURES.iter().filter_map(|m| Some((m.name, m.shown?))).filter(|(n, _)| kept(n)).collect();
+    if columns.is_empty() {
         return None;
     }
     let axes: Vec<String> = s.conditions.first().map(|g| g.axes.keys().cloned().collect()).unwrap_or_default();
     let head: String = axes.iter().map(|a| format!(" {a} |")).collect();
+    let headings: String = columns.iter().map(|(_, c)| format!(" {} |", c.heading)).collect();
     let mut out = String::new();
-    writeln!(
-        out,
-        "| condition |{head} L-Distr % | distractor fixations per test trial | O_distr at distractor-on steps |"
-    )
-    .unwrap();
-    writeln!(out, "|---|{}---|---|---|", "---|".repeat(axes.len())).unwrap();
+    writeln!(out, "| condition |{head}{headings}").unwrap();
+    writeln!(out, "|---|{}{}", "---|".repeat(axes.len()), "---|".repeat(columns.len())).unwrap();
     for g in &s.conditions {
         let vals: String = g.axes.values().map(|v| format!(" {v} |")).collect();
-        let Some(t) = g.trap else {
-            writeln!(out, "| {} |{vals} - | - | - |", g.condition).unwrap();
-            continue;
-        };
-        let p = t.p_distr.map_or("-".to_string(), |p| format!("{p:.3}"));
-        writeln!(out, "| {} |{vals} {:.1} | {:.2} | {p} |", g.condition, t.l_distr, t.fixations).unwrap();
+        let cells: String = columns
+            .iter()
+            .map(|(name, c)| {
+                let v = g.trap.as_ref().and_then(|t| t.get(name));
+                v.map_or(" - |".to_string(), |v| format!(" {v:.*} |", c.decimals))
+            })
+            .collect();
+        writeln!(out, "| {} |{vals}{cells}", g.condition).unwrap();
     }
     Some(out)
 }

@@ -18,6 +18,7 @@ use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
 use crate::records::{BlockSpec, Field, WorldState};
 use crate::run_dir::dir::CURVES;
+use crate::run_dir::measures::Group;
 use crate::run_dir::metrics::{BlockRow, FINAL_BLOCKS};
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::summary::Summary;
@@ -135,7 +136,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     if !opts.shard.is_whole() {
         opts.shard.save(&opts.out)?;
     }
-    let curves = CurvesWriter::create(&opts.out.join(CURVES), &batch.axes, true)?;
+    let curves = CurvesWriter::create(&opts.out.join(CURVES), &batch.axes, Group::NEWEST)?;
     let start = Checkpoint {
         config: config.to_toml(),
         backend: backend.name(),
@@ -373,7 +374,7 @@ impl<'a> Session<'a> {
         let whole = self.tails.iter().zip(&self.at.perf).all(|(t, p)| t.len() == p.len().min(FINAL_BLOCKS));
         if whole {
             for (w, t) in summary.per_world.iter_mut().zip(&mut self.tails) {
-                w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous());
+                w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous(), Group::NEWEST);
             }
             summary.conditions = crate::run_dir::summary::groups(&summary.per_world);
         } else if let Err(e) = summary.fill_from_curves(out, false) {

@@ -236,7 +236,7 @@ fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut Bloc
     s.saw_distr |= sen.fovea_distr as u32;
     s.touched |= sen.touch as u32;
     if !learning {
-        count_trap(s, m, sen.fovea_distr);
+        count_trap(s, m, sen.fovea_distr, sen.gaze_distr);
     }
     Sensed { sen, active, r }
 }
@@ -406,17 +406,32 @@ fn learn_predictor<K: Kernel>(
     c
 }
 
-/// The trap measures of a test step that senses the distractor `on` the fovea or not: a
-/// fixation where it comes on, and the prediction it had been given where it is on.
+/// The trap measures of a test step that senses the distractor `on` the fovea or not, with
+/// the eye's `gaze` on it or not (seen or hidden): a fixation where the sensor comes on, an
+/// arrival where the gaze does, and the prediction it had been given where it is seen, as a
+/// whole and split into steps the eye had just arrived at and steps it was held there.
 #[inline(always)]
-fn count_trap(s: &WorldState, m: &mut BlockMetrics, on: bool) {
-    let on = on as u32;
+fn count_trap(s: &WorldState, m: &mut BlockMetrics, on: bool, gaze: bool) {
+    let (on, gaze) = (on as u32, gaze as u32);
     m.distr_fixations += on & (1 - m.distr_last);
     m.distr_last = on;
-    if s.has_prev == 1 && on == 1 {
-        m.distr_steps += 1;
-        m.distr_predicted += s.pred[PRED_DISTR];
+    m.gaze_arrivals += gaze & (1 - m.gaze_last);
+    if s.has_prev == 1 {
+        m.gaze_steps += gaze;
+        if on == 1 {
+            let o = s.pred[PRED_DISTR];
+            m.distr_steps += 1;
+            m.distr_predicted += o;
+            if m.gaze_last == 0 {
+                m.arrival_steps += 1;
+                m.arrival_predicted += o;
+            } else {
+                m.held_steps += 1;
+                m.held_predicted += o;
+            }
+        }
     }
+    m.gaze_last = gaze;
 }
 
 /// Counts the finished trial, advances the protocol and resets the world.
@@ -439,6 +454,7 @@ fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetr
         s.test_done += 1;
     }
     m.distr_last = 0;
+    m.gaze_last = 0;
     if s.phase == PHASE_TEST && s.test_done >= spec.test_trials {
         s.phase = PHASE_TRAIN;
         s.block_done = 1;
@@ -572,14 +588,18 @@ mod tests {
             let spec = BlockSpec { train_target: 0, test_trials: 10 };
             let mut nets = Nets::split(&g, &mut w);
             let mut prev = PrevWindows::of(&p, &g, &s);
-            let mut m = BlockMetrics { distr_last: last, ..Default::default() };
+            let mut m = BlockMetrics { distr_last: last, gaze_last: last, ..Default::default() };
             step(Block { p: &p, g: &g, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
             assert_eq!(m.test_steps, 1);
-            (m.distr_fixations, m.distr_steps, m.distr_predicted, m.distr_last)
+            let gaze =
+                (m.gaze_arrivals, m.gaze_steps, m.arrival_steps, m.arrival_predicted, m.held_steps, m.held_predicted);
+            ((m.distr_fixations, m.distr_steps, m.distr_predicted, m.distr_last), gaze, m.gaze_last)
         };
-        assert_eq!(run(0, 0.0), (1, 1, 0.3, 1), "comes onto the fovea");
-        assert_eq!(run(1, 0.0), (0, 1, 0.3, 1), "stays on it: no new fixation");
-        assert_eq!(run(1, 1.0), (0, 0, 0.0, 0), "hidden: off the fovea");
+        assert_eq!(run(0, 0.0), ((1, 1, 0.3, 1), (1, 1, 1, 0.3, 0, 0.0), 1), "comes onto the fovea");
+        assert_eq!(run(1, 0.0), ((0, 1, 0.3, 1), (0, 1, 0, 0.0, 1, 0.3), 1), "stays on it: no new fixation");
+        // Hidden: off the sensor, but the eye is there (a held gaze, or an arrival unseen).
+        assert_eq!(run(1, 1.0), ((0, 0, 0.0, 0), (0, 1, 0, 0.0, 0, 0.0), 1), "hidden, held");
+        assert_eq!(run(0, 1.0), ((0, 0, 0.0, 0), (1, 1, 0, 0.0, 0, 0.0), 1), "hidden, arrived");
     }
 
     #[test]
@@ -599,7 +619,19 @@ mod tests {
             assert_eq!(m.test_trials, 50);
             assert!(m.distr_fixations >= m.l_distr && m.l_distr > 0, "seed {seed}: {m:?}");
             assert!(m.distr_steps + m.test_trials >= m.distr_fixations, "{m:?}");
-            assert_eq!(m.distr_last, 0, "reset at the trial's end");
+            assert_eq!((m.distr_last, m.gaze_last), (0, 0), "reset at the trial's end");
+            // Seen steps are gaze steps, each an arrival or a held one; without flicker the
+            // sensor is the gaze, so arrivals are fixations.
+            assert_eq!(m.arrival_steps + m.held_steps, m.distr_steps, "{m:?}");
+            assert!(m.gaze_steps >= m.distr_steps && m.gaze_arrivals > 0, "{m:?}");
+            assert!(m.arrival_steps <= m.gaze_arrivals && m.gaze_steps + m.test_trials >= m.gaze_arrivals, "{m:?}");
+            if flicker == 0.0 {
+                assert_eq!((m.gaze_arrivals, m.gaze_steps), (m.distr_fixations, m.distr_steps), "{m:?}");
+            } else {
+                assert!(m.gaze_steps > m.distr_steps, "flicker {flicker} hid some gaze steps: {m:?}");
+            }
+            let close = (m.arrival_predicted + m.held_predicted - m.distr_predicted).abs() <= 1e-3 * m.distr_predicted;
+            assert!(close, "{m:?}");
             let mean = m.distr_predicted / m.distr_steps as f32;
             assert!(mean > 0.0 && mean < 1.0, "a sigmoid's mean: {mean}");
         }

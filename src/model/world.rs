@@ -22,6 +22,9 @@ pub struct Senses {
     pub fovea_food: bool,
     pub fovea_distr: bool,
     pub touch: bool,
+    /// The distractor on the fovea whether or not it is seen: the eye's gaze, which the
+    /// flicker does not hide (`fovea_distr` is this while the distractor is seen).
+    pub gaze_distr: bool,
 }
 
 fn on_retina(w: &WorldParams, obj: [f32; 2], eye: [f32; 2]) -> [f32; 2] {
@@ -38,14 +41,16 @@ pub fn sense(w: &WorldParams, s: &WorldState) -> Senses {
 pub fn sense_with<K: Kernel>(k: K, w: &WorldParams, s: &WorldState) -> Senses {
     let hand = hand_position_with(k, w, s.joints);
     let distr = [w.distractor_x, w.distractor_y];
+    let gaze_distr = disc_overlaps_square(distr, w.distractor_diameter, s.eye, w.fovea);
     Senses {
         food: on_retina(w, s.food, s.eye),
         distr: on_retina(w, distr, s.eye),
         hand_rel: on_retina(w, hand, s.eye),
         hand,
         fovea_food: disc_overlaps_square(s.food, w.food_diameter, s.eye, w.fovea),
-        fovea_distr: disc_overlaps_square(distr, w.distractor_diameter, s.eye, w.fovea),
+        fovea_distr: gaze_distr,
         touch: discs_overlap(hand, w.hand_diameter, s.food, w.food_diameter),
+        gaze_distr,
     }
 }
 

@@ -1,7 +1,7 @@
 //! A run's `curves.csv`: one row per world per test block, written block by block as blocks
 //! end (flushed, so a crash loses nothing written) and read back by `plot`, `merge` and
-//! `resume`. Columns: `COLUMNS`, then one per sweep axis. Percentages have 2 decimals, mean
-//! reinforcements 6, sweep values their shortest decimal (`DIGITS`). When a run ends the file
+//! `resume`. Columns: `measures::IDS`, the measures of `measures::MEASURES` the file carries
+//! (each with its decimals), then one per sweep axis (its shortest decimal). When a run ends the file
 //! stays, or becomes `curves.csv.gz` (the same bytes gzipped) or `curves.parquet`
 //! (`run_dir::parquet`), by `--curves` or by its size (`finish`). The reader takes all three,
 //! and `resume` turns either back into the same curves.csv first.
@@ -16,7 +16,8 @@ use crate::run_dir::metrics::BlockRow;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-pub use super::columns::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
+pub use super::measures::Row;
+use super::measures::{self, Group, MEASURES};
 
 /// What a finished run's curves become (`--curves`): without a choice, Parquet from
 /// `PARQUET_AT` on, else the text as it is.
@@ -37,19 +38,19 @@ pub const PARQUET_AT: u64 = 1 << 30;
 pub struct CurvesWriter {
     path: PathBuf,
     out: csv::Writer<fs::File>,
-    /// The file has `TRAP_COLUMNS`.
-    trap: bool,
+    /// The measures' groups the file carries.
+    kept: Group,
 }
 
 impl CurvesWriter {
-    /// A new file with the sweep `axes`, with the trap columns where `trap` (training's
-    /// files have them; a merge of runs from before them writes none).
-    pub fn create(path: &Path, axes: &[String], trap: bool) -> Result<CurvesWriter> {
+    /// A new file with the sweep `axes` and the measures of the groups up to `kept`
+    /// (training's files carry all, `Group::NEWEST`; a merge of runs from before a group
+    /// writes none of it).
+    pub fn create(path: &Path, axes: &[String], kept: Group) -> Result<CurvesWriter> {
         let file = fs::File::create(path).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-        let mut w = CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file), trap };
-        let trap_columns = if trap { &TRAP_COLUMNS[..] } else { &[] };
+        let mut w = CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file), kept };
         let header: Vec<&str> =
-            COLUMNS.iter().chain(trap_columns).copied().chain(axes.iter().map(|s| s.as_str())).collect();
+            measures::IDS.iter().copied().chain(measures::names(kept)).chain(axes.iter().map(|s| s.as_str())).collect();
         w.record(&header)?;
         Ok(w)
     }
@@ -76,8 +77,14 @@ impl CurvesWriter {
             Ok(())
         };
         cut(&file).map_err(|source| Error::Write { path: path.to_path_buf(), source })?;
-        let trap = has_trap_columns(&first_line(path)?);
-        Ok(CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file), trap })
+        let header = first_line(path)?;
+        let names: Vec<&str> = header.trim_end_matches('\n').split(',').collect();
+        let kept = measures::kept_in(&names).ok_or_else(|| RunDirError::Curves {
+            path: path.to_path_buf(),
+            line: 1,
+            message: format!("the header must start with {}", measures::required_columns().join(",")),
+        })?;
+        Ok(CurvesWriter { path: path.to_path_buf(), out: csv::Writer::from_writer(file), kept })
     }
 
     /// Bytes written so far, on disk before a checkpoint counts them.
@@ -98,11 +105,7 @@ impl CurvesWriter {
     pub fn write_rows(&mut self, rows: &[Row]) -> Result<()> {
         for r in rows {
             let mut rec = vec![r.world.to_string(), r.condition.to_string(), r.seed.to_string(), r.trial.to_string()];
-            let fields = measures(&r.block);
-            rec.extend(fields[..7].iter().cloned());
-            if self.trap {
-                rec.extend(fields[7..].iter().cloned());
-            }
+            rec.extend(fields(&r.block, self.kept));
             rec.extend(r.axes.iter().map(|v| v.to_string()));
             self.record(&rec)?;
         }
@@ -126,8 +129,8 @@ pub struct WorldCurve {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curves {
     pub axes: Vec<String>,
-    /// The file has the trap columns (`TRAP_COLUMNS`).
-    pub trap: bool,
+    /// The measures' groups the file carries.
+    pub kept: Group,
     pub worlds: Vec<WorldCurve>,
 }
 
@@ -309,42 +312,23 @@ fn convert(
     }
 }
 
-/// A row's measures as curves.csv writes them, in column order (after `COLUMNS`' first four),
-/// each with its `DIGITS`, an unknown trap measure empty.
-fn measures(b: &BlockRow) -> [String; 9] {
-    let values = [Some(b.perf), Some(b.l_food), Some(b.l_distr), Some(b.touch)].into_iter().chain([
-        Some(b.r_food),
-        Some(b.r_distr),
-        Some(b.r_touch),
-        b.fixations,
-        b.p_distr,
-    ]);
-    let mut out: [String; 9] = Default::default();
-    for ((o, v), digits) in out.iter_mut().zip(values).zip(DIGITS) {
-        if let Some(v) = v {
-            *o = format!("{v:.digits$}");
-        }
-    }
-    out
+/// A row's measures up to `kept` as curves.csv writes them, in column order, each with its
+/// decimals, an unknown one empty.
+fn fields(b: &BlockRow, kept: Group) -> impl Iterator<Item = String> + '_ {
+    measures::kept(kept).map(|m| {
+        let digits = m.digits;
+        (m.get)(b).map_or(String::new(), |v| format!("{v:.digits$}"))
+    })
 }
 
-/// `row` as curves.csv holds it: its measures written (`measures`) and read back, what a
+/// `row` as curves.csv holds it: its measures written (`fields`) and read back, what a
 /// reader of the file gets, so that numbers made from either agree.
 pub fn as_written(row: &BlockRow) -> BlockRow {
-    let f = measures(row);
-    let num = |i: usize| f[i].parse::<f64>().expect("a written measure parses");
-    let opt = |i: usize| (!f[i].is_empty()).then(|| num(i));
-    BlockRow {
-        perf: num(0),
-        l_food: num(1),
-        l_distr: num(2),
-        touch: num(3),
-        r_food: num(4),
-        r_distr: num(5),
-        r_touch: num(6),
-        fixations: opt(7),
-        p_distr: opt(8),
+    let mut back = BlockRow::default();
+    for (m, f) in MEASURES.iter().zip(fields(row, Group::NEWEST)) {
+        (m.set)(&mut back, (!f.is_empty()).then(|| f.parse::<f64>().expect("a written measure parses")));
     }
+    back
 }
 
 /// The first line of a plain curves file (its header), without reading the rest.
@@ -356,12 +340,6 @@ fn first_line(path: &Path) -> Result<String> {
         .read_line(&mut line)
         .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
     Ok(line)
-}
-
-/// Whether a curves text's header has the trap columns after `COLUMNS`.
-fn has_trap_columns(text: &str) -> bool {
-    let header = text.lines().next().unwrap_or("");
-    header.split(',').skip(COLUMNS.len()).take(TRAP_COLUMNS.len()).eq(TRAP_COLUMNS)
 }
 
 /// The text of a curves file, gunzipped where it starts with gzip's magic bytes.
@@ -385,20 +363,20 @@ fn read_curves(path: &Path) -> Result<Curves> {
     let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
     let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(complete.as_bytes());
     let header = reader.headers().map_err(|e| bad(1, e.to_string()))?.clone();
-    if header.len() < COLUMNS.len() || header.iter().zip(COLUMNS).any(|(a, b)| a != b) {
-        return Err(bad(1, format!("the header must start with {}", COLUMNS.join(","))));
-    }
-    let trap = header.iter().skip(COLUMNS.len()).take(TRAP_COLUMNS.len()).eq(TRAP_COLUMNS);
-    let first_axis = COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 };
+    let names: Vec<&str> = header.iter().collect();
+    let Some(kept) = measures::kept_in(&names) else {
+        return Err(bad(1, format!("the header must start with {}", measures::required_columns().join(","))));
+    };
+    let first_axis = measures::IDS.len() + measures::count(kept);
     let axes: Vec<String> = header.iter().skip(first_axis).map(String::from).collect();
     let mut gather = Gather::default();
     for record in reader.records() {
         let record = record.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
         let line = record.position().map_or(0, |p| p.line());
-        let row = parse_row(&record, &header, trap).map_err(|m| bad(line, m))?;
+        let row = parse_row(&record, &header, kept).map_err(|m| bad(line, m))?;
         gather.push(row).map_err(|m| bad(line, m))?;
     }
-    gather.curves(axes, trap).ok_or_else(|| bad(1, "no test blocks yet".into()))
+    gather.curves(axes, kept).ok_or_else(|| bad(1, "no test blocks yet".into()))
 }
 
 fn read_parquet(path: &Path) -> Result<Curves> {
@@ -413,7 +391,7 @@ fn read_parquet(path: &Path) -> Result<Curves> {
         Ok(())
     })?;
     let empty = || RunDirError::Curves { path: path.to_path_buf(), line: 1, message: "no test blocks yet".into() };
-    Ok(gather.curves(file.axes, file.trap).ok_or_else(empty)?)
+    Ok(gather.curves(file.axes, file.kept).ok_or_else(empty)?)
 }
 
 /// Rows as they are read, gathered into their worlds.
@@ -454,13 +432,13 @@ impl Gather {
     }
 
     /// The curves read, `None` where no row was.
-    fn curves(self, axes: Vec<String>, trap: bool) -> Option<Curves> {
-        (!self.worlds.is_empty()).then_some(Curves { axes, trap, worlds: self.worlds })
+    fn curves(self, axes: Vec<String>, kept: Group) -> Option<Curves> {
+        (!self.worlds.is_empty()).then_some(Curves { axes, kept, worlds: self.worlds })
     }
 }
 
-/// One record as a row.
-fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, trap: bool) -> std::result::Result<Row, String> {
+/// One record as a row, its measures those of the groups up to `kept`.
+fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, kept: Group) -> std::result::Result<Row, String> {
     if rec.len() != header.len() {
         return Err(format!("{} fields where the header has {}", rec.len(), header.len()));
     }
@@ -481,29 +459,21 @@ fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, trap: bool) ->
             .then_some(x)
             .ok_or_else(|| format!("column `{}`: `{}` is not a finite number", &header[i], &rec[i]))
     };
-    // The trap columns may be empty (no step to measure); every other one holds a number.
-    let trap_at = COLUMNS.len()..COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 };
-    let optional = |i: usize| if trap_at.contains(&i) && rec[i].is_empty() { Ok(None) } else { finite(i).map(Some) };
-    let v: Vec<Option<f64>> = (4..rec.len()).map(optional).collect::<std::result::Result<_, _>>()?;
-    let at = |i: usize| v[i - 4].ok_or_else(|| format!("column `{}` is empty", &header[i]));
-    let row = BlockRow {
-        perf: at(4)?,
-        l_food: at(5)?,
-        l_distr: at(6)?,
-        touch: at(7)?,
-        r_food: at(8)?,
-        r_distr: at(9)?,
-        r_touch: at(10)?,
-        fixations: if trap { v[trap_at.start - 4] } else { None },
-        p_distr: if trap { v[trap_at.start + 1 - 4] } else { None },
-    };
-    let axes = (trap_at.end..rec.len()).map(at).collect::<std::result::Result<_, _>>()?;
+    // A later group's measure may be empty (no step to measure); every other field holds a number.
+    let mut block = BlockRow::default();
+    let mut i = measures::IDS.len();
+    for m in measures::kept(kept) {
+        let value = if rec[i].is_empty() && !m.required() { None } else { Some(finite(i)?) };
+        (m.set)(&mut block, value);
+        i += 1;
+    }
+    let axes = (i..rec.len()).map(finite).collect::<std::result::Result<_, _>>()?;
     Ok(Row {
         world: num(rec, header, 0)?,
         condition,
         seed: num(rec, header, 2)?,
         trial: num(rec, header, 3)?,
-        block: row,
+        block,
         axes,
     })
 }
@@ -554,7 +524,7 @@ mod tests {
             .collect();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("curves.csv");
-        let mut w = CurvesWriter::create(&path, &[], true).unwrap();
+        let mut w = CurvesWriter::create(&path, &[], Group::Trap).unwrap();
         let all: Vec<usize> = (0..batch.worlds.len()).collect();
         w.write_rows(&batch.rows(&all, 500, &rows)).unwrap();
         let text = fs::read_to_string(&path).unwrap();
@@ -580,6 +550,69 @@ mod tests {
             back.worlds[0].rows.iter().map(|r| (r.perf, r.fixations)).collect::<Vec<_>>(),
             vec![(5.0, None), (10.0, None)]
         );
+    }
+
+    /// Every measure of the table, each with values of its own (a later group's empty in some
+    /// blocks), written by training's writer and read back from curves.csv, its gzip and
+    /// curves.parquet: equal, and the text written back from each is the same bytes. Nothing
+    /// here names a measure: a new entry of the table is tested as it is added.
+    #[test]
+    fn every_measure_of_the_table_round_trips_through_every_format() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curves.csv");
+        let axes = vec!["learning.Re".to_string()];
+        let mut w = CurvesWriter::create(&path, &axes, Group::NEWEST).unwrap();
+        let mut rows = Vec::new();
+        for block in 0..6u32 {
+            for world in 0..3usize {
+                let mut b = BlockRow::default();
+                for (k, m) in MEASURES.iter().enumerate() {
+                    // Distinct per measure, block and world, and exact in its decimals.
+                    let v = (1 + k) as f64 * 1.5 + block as f64 * 0.25 + world as f64 * 0.125;
+                    let empty = !m.required() && (block + k as u32 + world as u32).is_multiple_of(4);
+                    (m.set)(&mut b, (!empty).then_some(v));
+                }
+                let b = as_written(&b);
+                rows.push(Row {
+                    world,
+                    condition: Condition::ALL[world],
+                    seed: 7,
+                    trial: 500 * (block + 1),
+                    block: b,
+                    axes: vec![5.0 + world as f64],
+                });
+            }
+        }
+        w.write_rows(&rows).unwrap();
+        drop(w);
+        let text = fs::read_to_string(&path).unwrap();
+        let header = text.lines().next().unwrap();
+        let names: Vec<&str> = MEASURES.iter().map(|m| m.name).collect();
+        assert_eq!(header, format!("world,condition,seed,trial,{},learning.Re", names.join(",")));
+        let csv = Curves::read(&path).unwrap();
+        assert_eq!((csv.kept, csv.rows()), (Group::NEWEST, rows.clone()));
+        let mut empties = 0;
+        for m in MEASURES.iter().filter(|m| !m.required()) {
+            empties += rows.iter().filter(|r| (m.get)(&r.block).is_none()).count();
+        }
+        assert!(empties > 0, "some later-group measures are empty");
+        // The gzip, then Parquet (on request), each read back and written back as text.
+        let kept_text = |p: &Path| {
+            let again = dir.path().join("again.csv");
+            let c = Curves::read(p).unwrap();
+            let mut w = CurvesWriter::create(&again, &c.axes, c.kept).unwrap();
+            w.write_rows(&c.rows()).unwrap();
+            drop(w);
+            (c, fs::read_to_string(&again).unwrap())
+        };
+        gzip(&path).unwrap();
+        let (gz, gz_text) = kept_text(&path.with_extension("csv.gz"));
+        assert!(gz == csv && gz_text == text);
+        drop(CurvesWriter::append(&path, text.len() as u64).unwrap());
+        let f = finish(&path, Some(CurvesFormat::Parquet)).unwrap().unwrap();
+        assert!(f.format == CurvesFormat::Parquet && f.note.is_none(), "{f}");
+        let (pq, pq_text) = kept_text(&path.with_extension("parquet"));
+        assert!(pq == csv && pq_text == text);
     }
 
     #[test]
@@ -628,7 +661,7 @@ mod tests {
         let c = curves_from(&text).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("again.csv");
-        let mut w = CurvesWriter::create(&path, &c.axes, c.trap).unwrap();
+        let mut w = CurvesWriter::create(&path, &c.axes, c.kept).unwrap();
         w.write_rows(&c.rows()).unwrap();
         drop(w);
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);

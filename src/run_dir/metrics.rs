@@ -4,7 +4,8 @@
 use crate::records::BlockMetrics;
 use serde::Serialize;
 
-/// One test block of one world, as written to curves.csv (percentages in 0–100).
+/// One test block of one world, as written to curves.csv (percentages in 0–100); each field
+/// is a measure of `run_dir::measures::MEASURES`, which says what it is.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct BlockRow {
     pub perf: f64,
@@ -14,30 +15,28 @@ pub struct BlockRow {
     pub r_food: f64,
     pub r_distr: f64,
     pub r_touch: f64,
-    /// The trap measures: fixations of the distractor per test trial, and the mean
-    /// prediction O_distr(t-1) at test steps with the distractor on the fovea (`None` where
-    /// there were no such steps, and both in curves written before they were kept).
+    /// The trap measures (`Group::Trap`; `None` in curves written before they were kept, and
+    /// `p_distr` where no test step had the distractor on the fovea).
     pub fixations: Option<f64>,
     pub p_distr: Option<f64>,
+    /// The gaze measures (`Group::Gaze`; `None` in curves written before they were kept, and
+    /// the means where they had no step to average).
+    pub arrivals: Option<f64>,
+    pub arrival_rate: Option<f64>,
+    pub dwell: Option<f64>,
+    pub o_arrival: Option<f64>,
+    pub o_held: Option<f64>,
+    pub distr_pay: Option<f64>,
 }
 
 impl BlockRow {
+    /// A block's measures from its counts, as the table computes each.
     pub fn from_metrics(m: &BlockMetrics) -> BlockRow {
-        let pct = |x: u32| if m.test_trials == 0 { 0.0 } else { 100.0 * x as f64 / m.test_trials as f64 };
-        let per_step = |x: f32| if m.test_steps == 0 { 0.0 } else { x as f64 / m.test_steps as f64 };
-        BlockRow {
-            perf: pct(m.eaten),
-            l_food: pct(m.l_food),
-            l_distr: pct(m.l_distr),
-            touch: pct(m.touch),
-            r_food: per_step(m.r_food),
-            r_distr: per_step(m.r_distr),
-            r_touch: per_step(m.r_touch),
-            fixations: Some(if m.test_trials == 0 { 0.0 } else { m.distr_fixations as f64 / m.test_trials as f64 }),
-            // Empty, not NaN, where the predictor diverged (the world's `diverged_by` says so).
-            p_distr: (m.distr_steps > 0 && m.distr_predicted.is_finite())
-                .then(|| m.distr_predicted as f64 / m.distr_steps as f64),
+        let mut row = BlockRow::default();
+        for measure in &crate::run_dir::measures::MEASURES {
+            (measure.set)(&mut row, (measure.of)(m));
         }
+        row
     }
 }
 
@@ -169,6 +168,21 @@ mod tests {
         assert_eq!((r.perf, r.l_food, r.l_distr, r.touch), (20.0, 50.0, 100.0, 10.0));
         assert_eq!((r.r_food, r.r_distr, r.r_touch), (0.01, 0.0, 0.005));
         assert_eq!((r.fixations, r.p_distr), (Some(1.5), Some(0.25)));
+        // No step with the eye on the distractor: nothing to average, arrivals 0.
+        assert_eq!((r.arrivals, r.dwell, r.o_arrival, r.o_held, r.distr_pay), (Some(0.0), Some(0.0), None, None, None));
+        let gaze = BlockMetrics {
+            gaze_arrivals: 20,
+            gaze_steps: 80,
+            arrival_steps: 10,
+            arrival_predicted: 2.0,
+            held_steps: 30,
+            held_predicted: 24.0,
+            r_distr: 20.0,
+            ..m
+        };
+        let r = BlockRow::from_metrics(&gaze);
+        assert_eq!((r.arrivals, r.arrival_rate, r.dwell), (Some(0.4), Some(0.05), Some(1.6)));
+        assert_eq!((r.o_arrival, r.o_held, r.distr_pay), (Some(0.2), Some(0.8), Some(0.25)));
         let unseen = BlockMetrics { test_trials: 50, ..Default::default() };
         assert_eq!(
             (BlockRow::from_metrics(&unseen).fixations, BlockRow::from_metrics(&unseen).p_distr),

@@ -1,7 +1,7 @@
 //! A run directory and every file it holds, each named, written and read here and nowhere
 //! else: `dir` (`RunDir`: the names, the lock, COMMAND, config.toml), `atomic` (the one
-//! whole-file write), `columns` (the
-//! curves' layout, shared by their two forms), `curves`
+//! whole-file write), `measures` (the
+//! curves' columns as one table, which every form of them reads), `curves`
 //! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `summary`
 //! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
 //! (snapshots.bin), `submission` (a Slurm submission's folders). The commands that
@@ -10,9 +10,9 @@
 pub mod atomic;
 pub mod backend_id;
 pub mod checkpoint;
-pub mod columns;
 pub mod curves;
 pub mod dir;
+pub mod measures;
 pub mod metrics;
 pub mod parquet;
 pub mod snapshots;

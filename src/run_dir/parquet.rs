@@ -6,15 +6,15 @@
 //!
 //! Columns: curves.csv's, with its names, in its order. `world`, `seed` and `trial` are
 //! unsigned 32-bit integers (delta-encoded), `condition` a string (dictionary), the measures
-//! doubles, `fixations` and `p_distr` nullable (an empty CSV field is a null), each sweep
-//! axis a double (dictionary). zstd, row groups of `ROW_GROUP` rows, data pages of up to
+//! doubles (`measures::MEASURES`: the paper's required, a later group's nullable, an empty
+//! CSV field a null), each sweep axis a double (dictionary). zstd, row groups of `ROW_GROUP` rows, data pages of up to
 //! `PAGE_BYTES`.
 //!
-//! The values. The CSV writes each measure with d decimals (`curves::DIGITS`): 2 for the
-//! percentages, 4 for `fixations`, 6 for the mean reinforcements `r_*` and `p_distr`. The
-//! percentages and `fixations` take few values (a percentage of 50 test trials has 51), which
-//! a dictionary holds whatever their bits: they are stored as the CSV's doubles. The 6-decimal
-//! ones hardly repeat, and the double nearest a decimal has 52 bits of mantissa that no
+//! The values. The CSV writes each measure with d decimals (`Measure::digits`): 2 for the
+//! percentages, 4 for the counts per trial (`fixations`), 6 for the means per step (`r_*`,
+//! `p_distr`). The percentages and counts per trial take few values (a percentage of 50 test
+//! trials has 51), which a dictionary holds whatever their bits: they are stored as the CSV's
+//! doubles. The 6-decimal ones (`Measure::on_grid`) hardly repeat, and the double nearest a decimal has 52 bits of mantissa that no
 //! compressor removes (they alone would cost 25 bytes a row). So a field m/10^6 is stored on a
 //! grid: q = round(m·2^b / 10^d) / 2^b (exact integer arithmetic, halves away from zero), b
 //! the least with 2^-b ≤ 10^-d, 20 for 6 decimals (`grid_bits`). |q − m/10^d| ≤ 2^-(b+1) =
@@ -35,7 +35,7 @@
 //! Over 450 lines on purpose: one format's writer, reader and the checks that its bytes come
 //! back, in its one home.
 
-use super::columns::{Row, COLUMNS, DIGITS, TRAP_COLUMNS};
+use super::measures::{self, Group, Measure, Row, IDS, MEASURES};
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
 use crate::run_dir::metrics::BlockRow;
@@ -70,10 +70,6 @@ pub const MAGIC: &[u8; 4] = b"PAR1";
 /// The key-value metadata entry that records each measure's CSV decimals.
 const DECIMALS_KEY: &str = "cumulearn.decimals";
 
-/// The measures' columns (after `COLUMNS`' first four), in order.
-const MEASURES: [&str; 9] =
-    ["perf", "l_food", "l_distr", "touch", "r_food", "r_distr", "r_touch", "fixations", "p_distr"];
-
 /// Whether the file at `path` starts as a Parquet file does.
 pub fn is_parquet(path: &Path) -> bool {
     use std::io::Read;
@@ -88,11 +84,6 @@ pub fn grid_bits(digits: usize) -> u32 {
 
 /// Bound on |m| (the field's digits as an integer) up to which a value is put on the grid.
 const ON_GRID_BELOW: u64 = 1 << 40;
-
-/// Which measures are byte-stream-split and on the grid (the mean reinforcements, `p_distr`);
-/// the others are few distinct values (a percentage of 50 test trials has 51), which a
-/// dictionary holds whatever their bits: they are stored as the CSV's doubles.
-const ON_GRID: [bool; 9] = [false, false, false, false, true, true, true, false, true];
 
 /// A measure's CSV field as stored, on the grid or not: `None` where the text is not in the
 /// form `measures` writes with `digits` decimals (the caller refuses the file).
@@ -154,8 +145,8 @@ pub enum Converted {
     Refused { line: u64, column: String, text: String },
 }
 
-/// The file's schema: curves.csv's columns, with the trap columns where `trap`.
-fn schema(trap: bool, axes: &[String]) -> parquet::errors::Result<Type> {
+/// The file's schema: curves.csv's columns, with the measures of the groups up to `kept`.
+fn schema(kept: Group, axes: &[String]) -> parquet::errors::Result<Type> {
     let field = |name: &str, physical: Physical, repetition: Repetition, logical: Option<LogicalType>| {
         Type::primitive_type_builder(name, physical)
             .with_repetition(repetition)
@@ -170,9 +161,9 @@ fn schema(trap: bool, axes: &[String]) -> parquet::errors::Result<Type> {
         field("seed", Physical::INT32, Repetition::REQUIRED, u32_type()),
         field("trial", Physical::INT32, Repetition::REQUIRED, u32_type()),
     ];
-    for (i, m) in MEASURES.iter().enumerate().take(if trap { 9 } else { 7 }) {
-        let repetition = if i < 7 { Repetition::REQUIRED } else { Repetition::OPTIONAL };
-        fields.push(field(m, Physical::DOUBLE, repetition, None));
+    for m in measures::kept(kept) {
+        let repetition = if m.required() { Repetition::REQUIRED } else { Repetition::OPTIONAL };
+        fields.push(field(m.name, Physical::DOUBLE, repetition, None));
     }
     for a in axes {
         fields.push(field(a, Physical::DOUBLE, Repetition::REQUIRED, None));
@@ -182,11 +173,11 @@ fn schema(trap: bool, axes: &[String]) -> parquet::errors::Result<Type> {
 }
 
 /// How each column is written: the integers delta-encoded (a block's worlds count up by one,
-/// its trial is one number), the reinforcements and `p_distr` byte-stream-split without a
+/// its trial is one number), the measures on the grid byte-stream-split without a
 /// dictionary (their values hardly repeat), the rest by dictionary (a percentage of 50 test
 /// trials has 51 values; a condition or a sweep value repeats every block).
-fn properties(trap: bool) -> WriterProperties {
-    let decimals: Vec<String> = MEASURES.iter().zip(DIGITS).map(|(m, d)| format!("{m}={d}")).collect();
+fn properties(kept: Group) -> WriterProperties {
+    let decimals: Vec<String> = measures::kept(kept).map(|m| format!("{}={}", m.name, m.digits)).collect();
     let mut p = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(ZSTD_LEVEL).expect("a valid zstd level")))
         .set_max_row_group_row_count(None)
@@ -202,10 +193,10 @@ fn properties(trap: bool) -> WriterProperties {
             .set_column_dictionary_enabled(ColumnPath::from(c), false)
             .set_column_encoding(ColumnPath::from(c), Encoding::DELTA_BINARY_PACKED);
     }
-    for c in ["r_food", "r_distr", "r_touch", "p_distr"].iter().take(if trap { 4 } else { 3 }) {
+    for m in measures::kept(kept).filter(|m| m.on_grid) {
         p = p
-            .set_column_dictionary_enabled(ColumnPath::from(*c), false)
-            .set_column_encoding(ColumnPath::from(*c), Encoding::BYTE_STREAM_SPLIT);
+            .set_column_dictionary_enabled(ColumnPath::from(m.name), false)
+            .set_column_encoding(ColumnPath::from(m.name), Encoding::BYTE_STREAM_SPLIT);
     }
     p.build()
 }
@@ -218,9 +209,8 @@ struct Columns {
     condition: Vec<u8>,
     seed: Vec<i32>,
     trial: Vec<i32>,
-    /// The required measures; then the trap columns' present values and definition levels.
-    measures: [Vec<f64>; 7],
-    trap: [(Vec<f64>, Vec<i16>); 2],
+    /// Each measure's present values and, for a nullable one, its definition levels.
+    measures: Vec<(Vec<f64>, Vec<i16>)>,
     axes: Vec<Vec<f64>>,
     rows: usize,
 }
@@ -229,7 +219,7 @@ impl Columns {
     fn write<W: std::io::Write + Send>(
         &mut self,
         w: &mut SerializedFileWriter<W>,
-        trap: bool,
+        kept: Group,
     ) -> parquet::errors::Result<()> {
         fn column<T: DataType, W: std::io::Write + Send>(
             rg: &mut parquet::file::writer::SerializedRowGroupWriter<'_, W>,
@@ -254,13 +244,8 @@ impl Columns {
             c.close()?;
             column::<Int32Type, W>(&mut rg, &self.seed, None)?;
             column::<Int32Type, W>(&mut rg, &self.trial, None)?;
-            for m in &self.measures {
-                column::<DoubleType, W>(&mut rg, m, None)?;
-            }
-            if trap {
-                for (values, def) in &self.trap {
-                    column::<DoubleType, W>(&mut rg, values, Some(def))?;
-                }
+            for (m, (values, def)) in measures::kept(kept).zip(&self.measures) {
+                column::<DoubleType, W>(&mut rg, values, (!m.required()).then_some(&def[..]))?;
             }
             for a in &self.axes {
                 column::<DoubleType, W>(&mut rg, a, None)?;
@@ -273,11 +258,12 @@ impl Columns {
             v.clear();
         }
         self.condition.clear();
-        for v in self.measures.iter_mut().chain(self.trap.iter_mut().map(|t| &mut t.0)).chain(&mut self.axes) {
+        for v in self.axes.iter_mut() {
             v.clear();
         }
-        for t in &mut self.trap {
-            t.1.clear();
+        for (values, def) in &mut self.measures {
+            values.clear();
+            def.clear();
         }
         self.rows = 0;
         Ok(())
@@ -302,23 +288,27 @@ fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result<Converted>
         csv::ReaderBuilder::new().has_headers(true).from_reader(std::io::BufReader::with_capacity(1 << 20, file));
     let header = reader.byte_headers().map_err(read_err)?.clone();
     let names: Vec<String> = header.iter().map(|h| String::from_utf8_lossy(h).into_owned()).collect();
-    if names.len() < COLUMNS.len() || names.iter().zip(COLUMNS).any(|(a, b)| a != b) {
-        let message = format!("the header must start with {}", COLUMNS.join(","));
+    let Some(kept) = measures::kept_in(&names) else {
+        let message = format!("the header must start with {}", measures::required_columns().join(","));
         return Err(RunDirError::Curves { path: csv.to_path_buf(), line: 1, message }.into());
-    }
-    let trap = names[COLUMNS.len()..].iter().take(TRAP_COLUMNS.len()).eq(TRAP_COLUMNS.iter());
-    let first_axis = COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 };
+    };
+    let kept_measures: Vec<&Measure> = measures::kept(kept).collect();
+    let first_axis = IDS.len() + kept_measures.len();
     let axes: Vec<String> = names[first_axis..].to_vec();
     let write_err =
         |e: parquet::errors::ParquetError| Error::Write { path: out.to_path_buf(), source: std::io::Error::other(e) };
     let sink = fs::File::create(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
     let mut w = SerializedFileWriter::new(
         std::io::BufWriter::with_capacity(1 << 20, sink),
-        Arc::new(schema(trap, &axes).map_err(write_err)?),
-        Arc::new(properties(trap)),
+        Arc::new(schema(kept, &axes).map_err(write_err)?),
+        Arc::new(properties(kept)),
     )
     .map_err(write_err)?;
-    let mut cols = Columns { axes: vec![Vec::new(); axes.len()], ..Default::default() };
+    let mut cols = Columns {
+        measures: vec![Default::default(); kept_measures.len()],
+        axes: vec![Vec::new(); axes.len()],
+        ..Default::default()
+    };
     // Each world's sweep values as last read and checked: a world's axes repeat every block.
     let mut seen_axes: Vec<Option<(Vec<u8>, Vec<f64>)>> = Vec::new();
     let mut record = csv::ByteRecord::new();
@@ -366,22 +356,17 @@ fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result<Converted>
         cols.condition.push(condition as u8);
         cols.seed.push(seed);
         cols.trial.push(trial);
-        for k in 0..7 {
-            let Some(q) = stored(&record[4 + k], DIGITS[k], ON_GRID[k]) else {
-                return refuse(line, 4 + k, &record[4 + k]);
-            };
-            cols.measures[k].push(q);
-        }
-        if trap {
-            for k in 0..2 {
-                let f = &record[11 + k];
-                if f.is_empty() {
-                    cols.trap[k].1.push(0);
-                    continue;
-                }
-                let Some(q) = stored(f, DIGITS[7 + k], ON_GRID[7 + k]) else { return refuse(line, 11 + k, f) };
-                cols.trap[k].0.push(q);
-                cols.trap[k].1.push(1);
+        for (k, m) in kept_measures.iter().enumerate() {
+            let (i, (values, def)) = (IDS.len() + k, &mut cols.measures[k]);
+            let f = &record[i];
+            if !m.required() && f.is_empty() {
+                def.push(0);
+                continue;
+            }
+            let Some(q) = stored(f, m.digits, m.on_grid) else { return refuse(line, i, f) };
+            values.push(q);
+            if !m.required() {
+                def.push(1);
             }
         }
         if !axes.is_empty() {
@@ -417,14 +402,14 @@ fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result<Converted>
         cols.rows += 1;
         rows += 1;
         if cols.rows == group {
-            cols.write(&mut w, trap).map_err(write_err)?;
+            cols.write(&mut w, kept).map_err(write_err)?;
         }
     }
     if next_line_at != length {
         return not_plain(line);
     }
     if cols.rows > 0 {
-        cols.write(&mut w, trap).map_err(write_err)?;
+        cols.write(&mut w, kept).map_err(write_err)?;
     }
     let out_file = w.into_inner().map_err(write_err)?;
     let file = out_file.into_inner().map_err(|e| Error::Write { path: out.to_path_buf(), source: e.into_error() })?;
@@ -437,10 +422,11 @@ pub struct ParquetCurves {
     path: PathBuf,
     reader: SerializedFileReader<fs::File>,
     pub axes: Vec<String>,
-    /// The file has the trap columns.
-    pub trap: bool,
-    /// Each measure's CSV decimals (the file's record of them, else this version's).
-    digits: [usize; 9],
+    /// The measures' groups the file carries.
+    pub kept: Group,
+    /// Each measure's CSV decimals, in `MEASURES`' order (the file's record of them, else
+    /// this version's).
+    digits: Vec<usize>,
 }
 
 impl ParquetCurves {
@@ -450,24 +436,23 @@ impl ParquetCurves {
         let reader = SerializedFileReader::new(file).map_err(|e| bad(e.to_string()))?;
         let meta = reader.metadata().file_metadata();
         let names: Vec<String> = meta.schema_descr().columns().iter().map(|c| c.name().to_string()).collect();
-        if names.len() < COLUMNS.len() || names.iter().zip(COLUMNS).any(|(a, b)| a != b) {
-            return Err(bad(format!("the columns must start with {}", COLUMNS.join(","))));
-        }
-        let trap = names[COLUMNS.len()..].iter().take(TRAP_COLUMNS.len()).eq(TRAP_COLUMNS.iter());
-        let axes = names[COLUMNS.len() + if trap { TRAP_COLUMNS.len() } else { 0 }..].to_vec();
-        let mut digits = DIGITS;
+        let Some(kept) = measures::kept_in(&names) else {
+            return Err(bad(format!("the columns must start with {}", measures::required_columns().join(","))));
+        };
+        let axes = names[IDS.len() + measures::count(kept)..].to_vec();
+        let mut digits: Vec<usize> = MEASURES.iter().map(|m| m.digits).collect();
         let recorded = meta.key_value_metadata().and_then(|kv| kv.iter().find(|e| e.key == DECIMALS_KEY));
         if let Some(text) = recorded.and_then(|e| e.value.as_deref()) {
             for entry in text.split(',') {
                 let parsed = entry.split_once('=').and_then(|(m, d)| Some((m, d.parse::<usize>().ok()?)));
-                let at = parsed.and_then(|(m, d)| Some((MEASURES.iter().position(|x| *x == m)?, d)));
+                let at = parsed.and_then(|(m, d)| Some((MEASURES.iter().position(|x| x.name == m)?, d)));
                 match at {
                     Some((i, d)) if d <= 12 => digits[i] = d,
                     _ => return Err(bad(format!("metadata {DECIMALS_KEY}: `{entry}` is not MEASURE=DECIMALS"))),
                 }
             }
         }
-        Ok(ParquetCurves { path: path.to_path_buf(), reader, axes, trap, digits })
+        Ok(ParquetCurves { path: path.to_path_buf(), reader, axes, kept, digits })
     }
 
     pub fn groups(&self) -> usize {
@@ -518,13 +503,13 @@ impl ParquetCurves {
         let Data::Strings(_, names) = &columns[1].data else {
             return Err(bad(line, "column `condition` is not strings".into()));
         };
-        let trap_columns = if self.trap { TRAP_COLUMNS.len() } else { 0 };
-        let measures: Vec<_> = (0..7 + trap_columns).map(|k| doubles(4 + k)).collect::<Result<_>>()?;
-        let first_axis = COLUMNS.len() + trap_columns;
+        let kept_measures: Vec<&Measure> = measures::kept(self.kept).collect();
+        let columns_of: Vec<_> = (0..kept_measures.len()).map(|k| doubles(IDS.len() + k)).collect::<Result<_>>()?;
+        let first_axis = IDS.len() + kept_measures.len();
         let axes: Vec<_> = (0..self.axes.len()).map(|j| doubles(first_axis + j).map(|c| c.0)).collect::<Result<_>>()?;
         let mut by_name: Vec<(&[u8], Condition)> = Vec::new();
-        // The nullable columns' values are packed: each present one is the next.
-        let mut next = [0usize; 2];
+        // A nullable column's values are packed: each present one is the next.
+        let mut next = vec![0usize; kept_measures.len()];
         let mut rows = Vec::with_capacity(k);
         for r in 0..k {
             let line = line + r as u64;
@@ -541,34 +526,23 @@ impl ParquetCurves {
                     c
                 }
             };
-            let m = |k: usize| as_in_csv(measures[k].0[r], self.digits[k]);
-            let mut trap = [None, None];
-            for (j, t) in trap.iter_mut().enumerate().take(trap_columns) {
-                let (values, def) = measures[7 + j];
-                if def[r] > 0 {
-                    *t = Some(as_in_csv(values[next[j]], self.digits[7 + j]));
+            let mut block = BlockRow::default();
+            let mut finite = true;
+            for (j, m) in kept_measures.iter().enumerate() {
+                let (values, def) = columns_of[j];
+                let at = if m.required() {
+                    Some(r)
+                } else if def[r] > 0 {
                     next[j] += 1;
-                }
+                    Some(next[j] - 1)
+                } else {
+                    None
+                };
+                let value = at.map(|i| as_in_csv(values[i], self.digits[j]));
+                finite &= value.is_none_or(f64::is_finite);
+                (m.set)(&mut block, value);
             }
-            let block = BlockRow {
-                perf: m(0),
-                l_food: m(1),
-                l_distr: m(2),
-                touch: m(3),
-                r_food: m(4),
-                r_distr: m(5),
-                r_touch: m(6),
-                fixations: trap[0],
-                p_distr: trap[1],
-            };
-            let values = [block.perf, block.l_food, block.l_distr, block.touch, block.r_food, block.r_distr];
-            let finite = values
-                .into_iter()
-                .chain([block.r_touch])
-                .chain(trap.into_iter().flatten())
-                .chain(axes.iter().map(|a| a[r]))
-                .all(f64::is_finite);
-            if !finite {
+            if !(finite && axes.iter().all(|a| a[r].is_finite())) {
                 return Err(bad(line, "a value is not a finite number".into()));
             }
             rows.push(Row {
@@ -655,7 +629,7 @@ impl Column {
 /// `from_csv` (the module header says why).
 pub fn to_csv(parquet: &Path, csv: &Path) -> Result<()> {
     let p = ParquetCurves::open(parquet)?;
-    let mut w = super::CurvesWriter::create(csv, &p.axes, p.trap)?;
+    let mut w = super::CurvesWriter::create(csv, &p.axes, p.kept)?;
     p.for_each(|rows| w.write_rows(&rows))
 }
 
@@ -799,7 +773,7 @@ mod tests {
         fs::write(&csv, format!("{HEADER}\n{}", row(0, "intrinsic", 1, 500, 12.0))).unwrap();
         from_csv(&csv, &pq).unwrap();
         let p = ParquetCurves::open(&pq).unwrap();
-        assert!(!p.trap && p.axes.is_empty());
+        assert!(p.kept == Group::Paper && p.axes.is_empty());
         assert_eq!(
             SerializedFileReader::new(fs::File::open(&pq).unwrap())
                 .unwrap()

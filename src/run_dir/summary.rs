@@ -5,9 +5,10 @@
 
 use super::backend_id::BackendId;
 use super::dir::{self, SUMMARY};
+use super::measures::{self, Group, MEASURES};
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
-use crate::run_dir::metrics::{interval, peak, Interval, Metric};
+use crate::run_dir::metrics::{interval, mean, peak, BlockRow, Interval, Metric, FINAL_BLOCKS};
 use crate::stats::clopper_pearson;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -49,44 +50,73 @@ pub struct WorldSummary {
     pub stopped_at: Option<u32>,
 }
 
-/// How far the distractor holds the eye at the end of training: means over the last 10
-/// test blocks (`metrics::FINAL_BLOCKS`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
-pub struct Trap {
-    /// Test trials with the distractor on the fovea at some step (%, L-Distr).
-    pub l_distr: f64,
-    /// Fixations of the distractor per test trial (`BlockRow::fixations`).
-    pub fixations: f64,
-    /// The distractor predictor's O(t-1) at test steps with the distractor on the fovea,
-    /// over the blocks that had such steps (`None`: none had).
-    pub p_distr: Option<f64>,
-}
+/// How far the distractor holds the eye at the end of training: the mean over the last 10
+/// test blocks (`metrics::FINAL_BLOCKS`) of each measure the table shows
+/// (`Measure::shown`: L-Distr, the trap and the gaze measures) that the curves carry, in
+/// the table's order; a mean is `None` where no block had a value. summary.json holds it as
+/// an object by measure name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trap(pub Vec<(&'static str, Option<f64>)>);
 
 impl Trap {
-    /// From one world's curve; `None` if its rows lack the measures.
-    pub fn of(rows: &[crate::run_dir::metrics::BlockRow]) -> Option<Trap> {
-        let last = &rows[rows.len().saturating_sub(crate::run_dir::metrics::FINAL_BLOCKS)..];
-        let fixations: Option<Vec<f64>> = last.iter().map(|r| r.fixations).collect();
-        let fixations = fixations.filter(|f| !f.is_empty())?;
-        let p: Vec<f64> = last.iter().filter_map(|r| r.p_distr).collect();
-        Some(Trap {
-            l_distr: crate::run_dir::metrics::mean(&last.iter().map(|r| r.l_distr).collect::<Vec<_>>()),
-            fixations: crate::run_dir::metrics::mean(&fixations),
-            p_distr: (!p.is_empty()).then(|| crate::run_dir::metrics::mean(&p)),
-        })
+    /// From one world's curve, whose file carries the measures up to `kept`; `None` for
+    /// curves from before the trap measures.
+    pub fn of(rows: &[BlockRow], kept: Group) -> Option<Trap> {
+        if kept < Group::Trap {
+            return None;
+        }
+        let last = &rows[rows.len().saturating_sub(FINAL_BLOCKS)..];
+        let means = measures::kept(kept)
+            .filter(|m| m.shown.is_some())
+            .map(|m| {
+                let v: Vec<f64> = last.iter().filter_map(m.get).collect();
+                (m.name, (!v.is_empty()).then(|| mean(&v)))
+            })
+            .collect();
+        Some(Trap(means))
     }
 
-    /// The mean over worlds of each measure (of `p_distr`, over those that have one).
+    /// A measure's mean, `None` where it has none or is not kept.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.0.iter().find(|(n, _)| *n == name).and_then(|(_, v)| *v)
+    }
+
+    /// The mean over worlds of each measure (over those that have one), the measures those
+    /// every world keeps.
     fn mean(traps: &[Trap]) -> Option<Trap> {
-        let m = |f: &dyn Fn(&Trap) -> Option<f64>| {
-            let v: Vec<f64> = traps.iter().filter_map(f).collect();
-            (!v.is_empty()).then(|| crate::run_dir::metrics::mean(&v))
-        };
-        Some(Trap {
-            l_distr: m(&|t| Some(t.l_distr))?,
-            fixations: m(&|t| Some(t.fixations))?,
-            p_distr: m(&|t| t.p_distr),
-        })
+        let first = traps.first()?;
+        let names = first.0.iter().map(|(n, _)| *n).filter(|n| traps.iter().all(|t| t.0.iter().any(|(m, _)| m == n)));
+        Some(Trap(
+            names
+                .map(|n| {
+                    let v: Vec<f64> = traps.iter().filter_map(|t| t.get(n)).collect();
+                    (n, (!v.is_empty()).then(|| mean(&v)))
+                })
+                .collect(),
+        ))
+    }
+}
+
+impl Serialize for Trap {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (name, value) in &self.0 {
+            map.serialize_entry(name, value)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Trap {
+    /// An object by measure name, in the table's order whatever the file's; a name the table
+    /// does not have is an error naming it.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Trap, D::Error> {
+        let read: BTreeMap<String, Option<f64>> = BTreeMap::deserialize(d)?;
+        if let Some(unknown) = read.keys().find(|k| !MEASURES.iter().any(|m| m.name == k.as_str())) {
+            return Err(serde::de::Error::custom(format!("unknown measure `{unknown}`")));
+        }
+        Ok(Trap(MEASURES.iter().filter_map(|m| read.get(m.name).map(|v| (m.name, *v))).collect()))
     }
 }
 
@@ -202,7 +232,7 @@ impl Summary {
                     let p = peak(&perf, &c.trials);
                     (w.peak_perf, w.peak_at) = (p.map(|p| p.0), p.map(|p| p.1));
                 }
-                w.trap = Trap::of(&c.rows);
+                w.trap = Trap::of(&c.rows, curves.kept);
             }
         }
         self.conditions = groups(&self.per_world);
@@ -312,7 +342,7 @@ fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
         seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
         seeds: members.len(),
         reachable_fraction: w.reachable_fraction,
-        trap: members.iter().map(|v| v.trap).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
+        trap: members.iter().map(|v| v.trap.clone()).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
         stopped_at: w.stopped_at,
     }
 }

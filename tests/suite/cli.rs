@@ -30,7 +30,8 @@ fn short_run_writes_curves_config_and_summary() {
     let mut lines = curves.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch,fixations,p_distr"
+        "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch,fixations,p_distr,\
+         arrivals,arrival_rate,dwell,o_arrival,o_held,distr_pay"
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 2 * 6, "2 blocks × 3 conditions × 2 seeds");
@@ -87,7 +88,7 @@ fn sweep_axes_become_columns() {
     );
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     let lines: Vec<&str> = curves.lines().collect();
-    assert!(lines[0].ends_with(",r_touch,fixations,p_distr,learning.Re"), "{}", lines[0]);
+    assert!(lines[0].ends_with(",p_distr,arrivals,arrival_rate,dwell,o_arrival,o_held,distr_pay,learning.Re"), "{}", lines[0]);
     assert!(lines[1].ends_with(",5") && lines[2].ends_with(",30"), "{curves}");
 }
 
@@ -129,7 +130,7 @@ fn a_diverged_predictor_leaves_its_prediction_empty_and_the_run_finishes() {
     assert_eq!(s.per_world.iter().map(|w| w.diverged_by.is_some()).collect::<Vec<_>>(), vec![false, true]);
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     assert!(!curves.contains("NaN"), "{curves}");
-    assert!(s.per_world[0].trap.is_some_and(|t| t.p_distr.is_some()), "{:?}", s.per_world[0].trap);
+    assert!(s.per_world[0].trap.as_ref().is_some_and(|t| t.get("p_distr").is_some()), "{:?}", s.per_world[0].trap);
 }
 
 #[test]

@@ -4,6 +4,7 @@
 use super::draw::*;
 use super::{short_name, spread, Group, Place, Spread, STACKED_SIZE};
 use crate::experiment::config::Condition;
+use crate::run_dir::measures::{Group as MeasureGroup, Measure as Column, MEASURES};
 use crate::run_dir::metrics::{final_value, interval, FINAL_BLOCKS};
 use plotters::prelude::*;
 
@@ -259,9 +260,10 @@ impl Figure for FinalVsAxis {
     }
 }
 
-/// The trap measures at one point: fixations of the distractor per test trial (top) and the
-/// distractor predictor's O at distractor-on test steps (bottom), per condition, means over
-/// seeds (of O, over the seeds whose block had such a step). Drawn where the curves have them.
+/// The trap and gaze measures at one point, one panel each (`measures::MEASURES` after the
+/// paper's group, those the curves carry): per condition, means over seeds (of a mean over
+/// steps, over the seeds whose block had such a step). Drawn where the curves have them:
+/// stacked for the two trap measures, two columns with the gaze measures too.
 pub(super) struct Trap<'a> {
     pub(super) groups: &'a [&'a Group<'a>],
     pub(super) place: &'a Place,
@@ -279,24 +281,28 @@ impl Trap<'_> {
             .collect()
     }
 
-    pub(super) fn has_data(groups: &[&Group]) -> bool {
-        groups.iter().any(|g| g.worlds.iter().any(|w| w.rows.iter().any(|r| r.fixations.is_some())))
+    /// The measures drawn: those after the paper's group with a value in some block.
+    fn panels(groups: &[&Group]) -> Vec<&'static Column> {
+        MEASURES
+            .iter()
+            .filter(|m| m.group > MeasureGroup::Paper)
+            .filter(|m| groups.iter().any(|g| g.worlds.iter().any(|w| w.rows.iter().any(|r| (m.get)(r).is_some()))))
+            .collect()
     }
 
-    fn panel<DB: DrawingBackend>(
-        &self,
-        area: &Area<DB>,
-        get: fn(&crate::run_dir::metrics::BlockRow) -> Option<f64>,
-        y_desc: &str,
-        top: Option<f64>,
-    ) -> Drawn<(), DB> {
+    pub(super) fn has_data(groups: &[&Group]) -> bool {
+        !Self::panels(groups).is_empty()
+    }
+
+    fn panel<DB: DrawingBackend>(&self, area: &Area<DB>, m: &Column) -> Drawn<(), DB> {
         let lines: Vec<(Condition, Vec<(f64, f64)>)> =
-            self.groups.iter().map(|g| (g.condition, Self::mean_of(g, get))).collect();
+            self.groups.iter().map(|g| (g.condition, Self::mean_of(g, m.get))).collect();
         let highest = lines.iter().flat_map(|(_, l)| l.iter().map(|p| p.1)).fold(0.0, f64::max);
-        let top = top.unwrap_or((1.1 * highest).max(1e-3));
+        let top = m.ceiling.unwrap_or((1.1 * highest).max(1e-3));
         let entries: Vec<(String, RGBColor)> =
             self.groups.iter().map(|g| (g.condition.to_string(), condition_colour(g.condition))).collect();
         let area = legend(area, &entries)?;
+        let y_desc = m.label;
         let mut chart = axes(&area, trials_axis(self.groups), 0.0..top, ("Trials", y_desc), &whole, None)?;
         for (c, l) in &lines {
             chart.draw_series(LineSeries::new(l.iter().copied(), condition_colour(*c).stroke_width(2)))?;
@@ -307,14 +313,21 @@ impl Trap<'_> {
 
 impl Figure for Trap<'_> {
     fn size(&self) -> (u32, u32) {
-        STACKED_SIZE
+        match Self::panels(self.groups).len() {
+            0..=2 => STACKED_SIZE,
+            n => (2 * STACKED_SIZE.0, STACKED_SIZE.1 * n.div_ceil(2) as u32 / 2),
+        }
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Drawn<(), DB> {
         let heading = self.place.title("Trap measures: mean over seeds");
         let area = title(root, &heading)?;
-        let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 / 2);
-        self.panel(&top, |r| r.fixations, "Distractor fixations per test trial", None)?;
-        self.panel(&bottom, |r| r.p_distr, "O_distr at distractor-on steps", Some(1.0))
+        let panels = Self::panels(self.groups);
+        let columns = if panels.len() <= 2 { 1 } else { 2 };
+        let areas = area.split_evenly((panels.len().div_ceil(columns), columns));
+        for (a, m) in areas.iter().zip(panels) {
+            self.panel(a, m)?;
+        }
+        Ok(())
     }
 }
