@@ -111,9 +111,15 @@ pub enum Command {
     /// paired (exact sign test); others are independent (Fisher's exact test).
     Compare {
         /// The first group.
-        a: crate::commands::compare::Pooled,
+        #[arg(required_unless_present = "family")]
+        a: Option<crate::commands::compare::Pooled>,
         /// The second group.
-        b: crate::commands::compare::Pooled,
+        #[arg(required_unless_present = "family")]
+        b: Option<crate::commands::compare::Pooled>,
+        /// A family of comparisons (a TOML file: `name`, then `[[test]]` tables of `name`, `a`,
+        /// `b`), each with its raw p and its p adjusted by Holm within the family.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["a", "b"])]
+        family: Option<PathBuf>,
     },
     /// Run a batch on a Slurm cluster as an array of shards, merged when all have finished
     /// (docs/cluster.md).

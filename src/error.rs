@@ -126,4 +126,6 @@ pub enum CompareError {
     BadGroup { spec: String, why: String },
     #[error("{spec}: no worlds match in {dir} (its groups: {have})")]
     NoWorlds { spec: String, dir: PathBuf, have: String },
+    #[error("{path}: {why} (a family is `name = \"...\"` and one [[test]] per comparison: name, a, b)")]
+    Family { path: PathBuf, why: String },
 }

@@ -96,8 +96,12 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             cumulearn::commands::bench::run(&args.options(), |table| print!("{table}"))?;
             Ok(None)
         }
-        Command::Compare { a, b } => {
-            print!("{}", cumulearn::commands::compare::compare(&a, &b)?);
+        Command::Compare { a, b, family } => {
+            match (family, a, b) {
+                (Some(path), _, _) => print!("{}", cumulearn::commands::compare::family(&path)?),
+                (None, Some(a), Some(b)) => print!("{}", cumulearn::commands::compare::compare(&a, &b)?),
+                _ => unreachable!("clap requires both groups without --family"),
+            }
             Ok(None)
         }
         Command::Check { adapter: true, .. } => {

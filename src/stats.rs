@@ -101,6 +101,22 @@ pub fn sign_test(only_first: u64, only_second: u64) -> f64 {
     (2.0 * binomial_cdf(only_first.min(only_second), n, 0.5)).min(1.0)
 }
 
+/// Holm's step-down adjustment of a family's p-values, in their order: the i-th smallest
+/// becomes max over j <= i of min(1, (m - j + 1) p_(j)). A test survives the family at alpha
+/// where its adjusted p is at most alpha.
+pub fn holm(p: &[f64]) -> Vec<f64> {
+    let m = p.len();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&a, &b| p[a].total_cmp(&p[b]));
+    let mut adjusted = vec![0.0; m];
+    let mut running = 0.0f64;
+    for (j, &i) in order.iter().enumerate() {
+        running = running.max(((m - j) as f64 * p[i]).min(1.0));
+        adjusted[i] = running;
+    }
+    adjusted
+}
+
 /// Ranks from 1, ties given the mean of the ranks they span.
 fn ranks(x: &[f64]) -> Vec<f64> {
     let mut order: Vec<usize> = (0..x.len()).collect();
@@ -188,6 +204,18 @@ mod tests {
         assert!(near(fisher_exact(5, 5, 5, 5), 1.0, 1e-12));
         // 10 of 10 against 0 of 10: 2 / C(20, 10).
         assert!(near(fisher_exact(10, 0, 0, 10), 2.0 / 184_756.0, 1e-15));
+    }
+
+    #[test]
+    fn holm_known_answers() {
+        // m = 4: 0.01 * 4, then max(0.04, 0.02 * 3), 0.03 * 2 = 0.06, 0.5 * 1.
+        let a = holm(&[0.03, 0.01, 0.5, 0.02]);
+        let want = [0.06, 0.04, 0.5, 0.06];
+        assert!(a.iter().zip(want).all(|(x, y)| (x - y).abs() < 1e-12), "{a:?}");
+        // Monotone in the order of the raw values, capped at 1, one test unchanged.
+        assert!(holm(&[0.4, 0.3, 0.9]).iter().all(|x| (x - 0.9).abs() < 1e-12));
+        assert_eq!(holm(&[0.2]), vec![0.2]);
+        assert!(holm(&[]).is_empty());
     }
 
     #[test]
