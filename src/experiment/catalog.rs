@@ -6,7 +6,7 @@ use crate::experiment::config::{parse_override, Config};
 use std::path::PathBuf;
 
 /// (name, config text).
-pub const EXPERIMENTS: [(&str, &str); 15] = [
+pub const EXPERIMENTS: [(&str, &str); 17] = [
     ("fig3", include_str!("../../configs/fig3.toml")),
     ("fig6", include_str!("../../configs/fig6.toml")),
     ("shoulder-at-mouth", include_str!("../../configs/shoulder-at-mouth.toml")),
@@ -21,6 +21,8 @@ pub const EXPERIMENTS: [(&str, &str); 15] = [
     ("trap-flicker", include_str!("../../configs/trap-flicker.toml")),
     ("trap-salience", include_str!("../../configs/trap-salience.toml")),
     ("trap-horizon", include_str!("../../configs/trap-horizon.toml")),
+    ("trap-progress", include_str!("../../configs/trap-progress.toml")),
+    ("trap-progress-rising", include_str!("../../configs/trap-progress-rising.toml")),
     ("sub-tasks-re", include_str!("../../configs/sub-tasks-re.toml")),
 ];
 
