@@ -104,6 +104,10 @@ pub enum Command {
         /// Also print the full table, every group and every seed.
         #[arg(long)]
         all: bool,
+        /// Print the trap table only, its measures averaged over the test blocks at FROM to TO
+        /// training trials (inclusive) instead of the last 10: a window of training.
+        #[arg(long, value_name = "FROM..TO", value_parser = parse_window)]
+        trials: Option<(u32, u32)>,
     },
     /// Whether two groups of seeds learn equally often: `RUN_DIR[:CONDITION[,AXIS=VALUE...]]`
     /// each (e.g. `results/fig6:sub-tasks,learning.Re=45`), or several joined by `+`, pooled
@@ -522,6 +526,17 @@ impl RenderArgs {
             _ => unreachable!("clap requires --world or --condition with --seed"),
         }
     }
+}
+
+/// `FROM..TO` training trials, FROM at most TO.
+fn parse_window(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("`{s}` is not FROM..TO (training trials, e.g. 7500..20000)");
+    let (a, b) = s.split_once("..").ok_or_else(bad)?;
+    let (a, b): (u32, u32) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if a > b {
+        return Err(format!("`{s}`: FROM is past TO"));
+    }
+    Ok((a, b))
 }
 
 #[cfg(test)]

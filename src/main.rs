@@ -136,9 +136,19 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Render(args) => run_render(args).map(|_| None),
-        Command::Report { dirs, top, by, all } => {
+        Command::Report { dirs, top, by, all, trials } => {
             for dir in dirs {
-                let s = Summary::load(&dir)?;
+                let mut s = Summary::load(&dir)?;
+                if let Some((from, to)) = trials {
+                    s.trap_over_trials(&dir, from, to)?;
+                    let table = report::trap_table(&s)
+                        .unwrap_or_else(|| "(its curves predate the trap measures)\n".to_string());
+                    println!(
+                        "{}: trap measures over the test blocks at {from} to {to} trials\n\n{table}",
+                        dir.display()
+                    );
+                    continue;
+                }
                 println!(
                     "{}: {} worlds, {} trials, {} ({:.0} s)\n",
                     dir.display(),

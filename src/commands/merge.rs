@@ -213,7 +213,7 @@ fn write(
     let kept = inputs.iter().map(|i| i.curves.kept).min().unwrap_or(Group::Paper);
     let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes, kept)?;
     curves.write_rows(&rows)?;
-    summary.write(out)?;
+    summary.write(&run)?;
     drop(curves);
     finish_curves(out, format)?;
     Ok(summary)

@@ -153,7 +153,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     let snapshots = opts
         .snapshots
         .map(|s| Snapshots::new(batch.first_seeds(s.seeds), batch.grids.weights_per_world() as u32, s.every, s.until));
-    run(&batch, backend, curves, start, snapshots, opts)
+    run(&batch, &run_dir, backend, curves, start, snapshots, opts)
 }
 
 /// The protocol from the blocks already in `at` to `run.trials` (or `opts.until`): a block
@@ -161,6 +161,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
 /// snapshots, a checkpoint when due, and the backend rebuilt over the worlds a rung kept.
 fn run(
     batch: &Batch,
+    run_dir: &RunDir,
     mut backend: Box<dyn Backend>,
     curves: CurvesWriter,
     at: Checkpoint,
@@ -170,7 +171,7 @@ fn run(
     let run = &batch.run;
     let stop = opts.until.map_or(run.trials, |u| u.min(run.trials));
     let mut progress = Progress::new(opts.progress, at.trials(), run.trials);
-    let mut session = Session::new(batch, curves, at, snapshots, opts);
+    let mut session = Session::new(batch, run_dir, curves, at, snapshots, opts);
     let mut done = session.at.trials();
     let mut interrupted = signals::requested();
     while done < stop && interrupted.is_none() {
@@ -226,6 +227,8 @@ fn run(
 /// worlds the backend runs, and the clocks that pace checkpoints and signals.
 struct Session<'a> {
     batch: &'a Batch,
+    /// The run's directory, locked: every file of the session is written through it.
+    run_dir: &'a RunDir,
     opts: &'a TrainOptions,
     curves: CurvesWriter,
     at: Checkpoint,
@@ -245,6 +248,7 @@ struct Session<'a> {
 impl<'a> Session<'a> {
     fn new(
         batch: &'a Batch,
+        run_dir: &'a RunDir,
         curves: CurvesWriter,
         at: Checkpoint,
         snapshots: Option<Snapshots>,
@@ -252,6 +256,7 @@ impl<'a> Session<'a> {
     ) -> Self {
         Session {
             batch,
+            run_dir,
             opts,
             curves,
             active: running(&at),
@@ -302,7 +307,7 @@ impl<'a> Session<'a> {
     fn snapshot(&mut self, backend: &mut dyn Backend, before: u32, done: u32, states: &[WorldState]) -> Result<()> {
         if let Some(s) = self.snapshots.as_mut().filter(|s| s.due(before, done)) {
             s.push(done, states, &backend.weights()?);
-            s.save(&self.opts.out)?;
+            s.save(self.run_dir)?;
         }
         Ok(())
     }
@@ -345,7 +350,7 @@ impl<'a> Session<'a> {
                 .collect();
             flag_divergence(self.batch, &mut self.at, done, &finite);
         }
-        self.at.save(&self.opts.out)?;
+        self.at.save(self.run_dir)?;
         self.checkpoint_cost = t.elapsed().as_secs_f64();
         self.last_checkpoint = Instant::now();
         Ok(())
@@ -380,7 +385,7 @@ impl<'a> Session<'a> {
         } else if let Err(e) = summary.fill_from_curves(out, false) {
             eprintln!("note: no trap measures in summary.json: {e}");
         }
-        summary.write(out)?;
+        summary.write(self.run_dir)?;
         drop(self.curves);
         let finished = crate::run_dir::curves::finish(&out.join(CURVES), self.opts.curves)?;
         if let Some(f) = finished.filter(|f| f.format != CurvesFormat::Csv || f.note.is_some()) {

@@ -271,8 +271,8 @@ impl Checkpoint {
 
     /// Writes `dir/checkpoint.bin` atomically (`atomic::write_with`: its temporary is
     /// checkpoint.bin.tmp, `dir::CHECKPOINT_TMP`).
-    pub fn save(&self, dir: &Path) -> Result<()> {
-        super::atomic::write_with(&dir.join(FILE), |mut w| self.write_to(&mut w)).map(|_| ())
+    pub fn save(&self, run: &super::RunDir) -> Result<()> {
+        super::atomic::write_with(&run.file(FILE), |mut w| self.write_to(&mut w)).map(|_| ())
     }
 
     pub fn load(dir: &Path) -> Result<Checkpoint> {
@@ -422,9 +422,10 @@ mod tests {
     fn save_replaces_atomically() {
         let dir = tempfile::tempdir().unwrap();
         let mut c = sample();
-        c.save(dir.path()).unwrap();
+        let run = crate::run_dir::RunDir::open(dir.path()).unwrap();
+        c.save(&run).unwrap();
         c.wall_seconds = 9.0;
-        c.save(dir.path()).unwrap();
+        c.save(&run).unwrap();
         assert_eq!(Checkpoint::load(dir.path()).unwrap(), c);
         assert!(!dir.path().join("checkpoint.bin.tmp").exists());
         let err = Checkpoint::load(&dir.path().join("missing")).unwrap_err().to_string();

@@ -131,8 +131,8 @@ impl Snapshots {
     }
 
     /// Writes `dir/snapshots.bin` atomically.
-    pub fn save(&self, dir: &Path) -> Result<()> {
-        super::atomic::write(&dir.join(FILE), &self.to_bytes())
+    pub fn save(&self, run: &super::RunDir) -> Result<()> {
+        super::atomic::write(&run.file(FILE), &self.to_bytes())
     }
 
     /// Reads `dir/snapshots.bin`, refusing a run without one with the flag that makes it.

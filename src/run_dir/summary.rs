@@ -59,13 +59,17 @@ pub struct WorldSummary {
 pub struct Trap(pub Vec<(&'static str, Option<f64>)>);
 
 impl Trap {
-    /// From one world's curve, whose file carries the measures up to `kept`; `None` for
-    /// curves from before the trap measures.
+    /// From one world's curve, whose file carries the measures up to `kept`: its last
+    /// `FINAL_BLOCKS` blocks; `None` for curves from before the trap measures.
     pub fn of(rows: &[BlockRow], kept: Group) -> Option<Trap> {
+        Trap::over(&rows[rows.len().saturating_sub(FINAL_BLOCKS)..], kept)
+    }
+
+    /// The means over the blocks `rows` (`report --trials`: a window of training).
+    pub fn over(last: &[BlockRow], kept: Group) -> Option<Trap> {
         if kept < Group::Trap {
             return None;
         }
-        let last = &rows[rows.len().saturating_sub(FINAL_BLOCKS)..];
         let means = measures::kept(kept)
             .filter(|m| m.shown.is_some())
             .map(|m| {
@@ -239,10 +243,28 @@ impl Summary {
         Ok(())
     }
 
-    /// Writes `dir`'s summary.json.
-    pub fn write(&self, dir: &Path) -> Result<()> {
+    /// Each world's trap measures over the test blocks at `from` to `to` training trials
+    /// (inclusive) instead of its last blocks, from `dir`'s curves; the groups are recounted.
+    /// A world without a block there has none (`report --trials`).
+    pub fn trap_over_trials(&mut self, dir: &Path, from: u32, to: u32) -> Result<()> {
+        let curves = super::curves::Curves::read(&dir::curves_in(dir))?;
+        let by_world: BTreeMap<usize, &super::curves::WorldCurve> =
+            curves.worlds.iter().map(|c| (c.world, c)).collect();
+        for w in &mut self.per_world {
+            w.trap = by_world.get(&w.world).and_then(|c| {
+                let rows: Vec<BlockRow> =
+                    c.trials.iter().zip(&c.rows).filter(|(t, _)| (from..=to).contains(*t)).map(|(_, r)| *r).collect();
+                (!rows.is_empty()).then(|| Trap::over(&rows, curves.kept)).flatten()
+            });
+        }
+        self.conditions = groups(&self.per_world);
+        Ok(())
+    }
+
+    /// Writes the run's summary.json (a writer holds the run's lock: `RunDir::create`, `open`).
+    pub fn write(&self, run: &super::RunDir) -> Result<()> {
         let json = serde_json::to_string_pretty(self).expect("summary serializes");
-        super::atomic::write(&dir.join(SUMMARY), json.as_bytes())
+        super::atomic::write(&run.file(SUMMARY), json.as_bytes())
     }
 }
 
@@ -350,6 +372,36 @@ fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trap_measures_over_a_window_of_trials_are_the_means_of_its_blocks() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/trap-horizon");
+        let mut s = Summary::load(&dir).unwrap();
+        s.trap_over_trials(&dir, 7500, 20000).unwrap();
+        let curves = super::super::curves::Curves::read(&dir::curves_in(&dir)).unwrap();
+        let c = curves.worlds.iter().find(|c| c.world == s.per_world[3].world).unwrap();
+        let window: Vec<f64> = c
+            .trials
+            .iter()
+            .zip(&c.rows)
+            .filter(|(t, _)| (7500..=20000).contains(*t))
+            .map(|(_, r)| r.fixations.unwrap())
+            .collect();
+        assert_eq!(window.len(), 26, "blocks at 7,500, 8,000, ..., 20,000 trials");
+        assert_eq!(s.per_world[3].trap.as_ref().unwrap().get("fixations"), Some(mean(&window)));
+        // The groups are the seeds' means of those.
+        let g = &s.conditions[0];
+        let members: Vec<f64> = s
+            .per_world
+            .iter()
+            .filter(|w| w.condition == g.condition && w.axes == g.axes)
+            .map(|w| w.trap.as_ref().unwrap().get("fixations").unwrap())
+            .collect();
+        assert!((g.trap.as_ref().unwrap().get("fixations").unwrap() - mean(&members)).abs() < 1e-12);
+        // No block in the window: no measures.
+        s.trap_over_trials(&dir, 1, 2).unwrap();
+        assert!(s.per_world.iter().all(|w| w.trap.is_none()) && s.conditions.iter().all(|g| g.trap.is_none()));
+    }
     use crate::experiment::batch::Batch;
     use crate::experiment::config::Config;
     use crate::model::geometry::reachable_fraction;

@@ -88,12 +88,12 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     opts.record_command(&run_dir, true)?;
     run_dir.write_config(&config.to_toml())?;
     ckpt.config = config.to_toml();
-    ckpt.save(dir)?;
+    ckpt.save(&run_dir)?;
     // Snapshots taken after the checkpoint are taken again.
     let mut snapshots = Snapshots::load_if_any(dir)?;
     if let Some(s) = &mut snapshots {
         s.truncate(ckpt.trials());
-        s.save(dir)?;
+        s.save(&run_dir)?;
     }
-    run(&batch, backend, curves, ckpt, snapshots, opts)
+    run(&batch, &run_dir, backend, curves, ckpt, snapshots, opts)
 }
