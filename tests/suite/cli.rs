@@ -88,7 +88,11 @@ fn sweep_axes_become_columns() {
     );
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     let lines: Vec<&str> = curves.lines().collect();
-    assert!(lines[0].ends_with(",p_distr,arrivals,arrival_rate,dwell,o_arrival,o_held,distr_pay,learning.Re"), "{}", lines[0]);
+    assert!(
+        lines[0].ends_with(",p_distr,arrivals,arrival_rate,dwell,o_arrival,o_held,distr_pay,learning.Re"),
+        "{}",
+        lines[0]
+    );
     assert!(lines[1].ends_with(",5") && lines[2].ends_with(",30"), "{curves}");
 }
 
