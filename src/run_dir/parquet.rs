@@ -433,7 +433,9 @@ impl ParquetCurves {
     pub fn open(path: &Path) -> Result<ParquetCurves> {
         let bad = |message: String| Error::from(RunDirError::Curves { path: path.to_path_buf(), line: 0, message });
         let file = fs::File::open(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+        let length = file.metadata().map_err(|source| Error::Read { path: path.to_path_buf(), source })?.len();
         let reader = SerializedFileReader::new(file).map_err(|e| bad(e.to_string()))?;
+        check_footer(reader.metadata(), length).map_err(bad)?;
         let meta = reader.metadata().file_metadata();
         let names: Vec<String> = meta.schema_descr().columns().iter().map(|c| c.name().to_string()).collect();
         let Some(kept) = measures::kept_in(&names) else {
@@ -477,7 +479,11 @@ impl ParquetCurves {
             while done < n {
                 let k = SLICE.min(n - done);
                 for c in &mut columns {
-                    c.read(k).map_err(|e| bad(line, e))?;
+                    // The parquet crate panics on some damaged pages (a dictionary index
+                    // without its dictionary): a refusal of the file, not a crash.
+                    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| c.read(k)));
+                    read.unwrap_or_else(|p| Err(format!("column `{}`: a damaged page ({})", c.name, panic_text(&p))))
+                        .map_err(|e| bad(line, e))?;
                 }
                 each(self.rows(&columns, k, line)?)?;
                 done += k;
@@ -556,6 +562,43 @@ impl ParquetCurves {
         }
         Ok(rows)
     }
+}
+
+/// What a file's footer claims, checked against the file before any of it is read: every
+/// column chunk starts and ends inside the file, no row group holds more bytes than the file
+/// or a negative count of rows, and the rows claimed are the row groups' sum. (The parquet
+/// crate panics on a negative offset, and would read a row group longer than the file until
+/// it failed.)
+fn check_footer(meta: &parquet::file::metadata::ParquetMetaData, length: u64) -> std::result::Result<(), String> {
+    let mut rows = 0i64;
+    for (g, rg) in meta.row_groups().iter().enumerate() {
+        if rg.num_rows() < 0 {
+            return Err(format!("its footer claims {} rows in row group {g}", rg.num_rows()));
+        }
+        rows = rows.saturating_add(rg.num_rows());
+        for c in rg.columns() {
+            let start = c.dictionary_page_offset().unwrap_or(c.data_page_offset());
+            let size = c.compressed_size();
+            let inside = start >= 0 && size >= 0 && (start as u64).saturating_add(size as u64) <= length;
+            if !inside {
+                return Err(format!(
+                    "its footer puts column `{}` of row group {g} at bytes {start} to {} of a {length}-byte file",
+                    c.column_descr().name(),
+                    start.saturating_add(size)
+                ));
+            }
+        }
+    }
+    let claimed = meta.file_metadata().num_rows();
+    if claimed != rows {
+        return Err(format!("its footer claims {claimed} rows, its row groups {rows}"));
+    }
+    Ok(())
+}
+
+/// A caught panic's message.
+fn panic_text(p: &Box<dyn std::any::Any + Send>) -> String {
+    p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
 }
 
 /// Rows read from every column at a time.
