@@ -43,6 +43,19 @@ pub fn requested() -> Option<i32> {
     Some(REQUESTED.load(Ordering::SeqCst)).filter(|&s| s != 0)
 }
 
+/// Asks the run in progress to stop after its block with a checkpoint, as a first signal
+/// does, for a caller that takes the signals itself (the Python module, whose interpreter
+/// owns SIGINT): the training loop reads it after every block.
+pub fn request(signal: i32) {
+    REQUESTED.store(signal, Ordering::SeqCst);
+}
+
+/// Forgets a `request`, so that the next run in this process trains: a caller that takes
+/// the signals itself clears it before and after each run it asked to stop.
+pub fn clear() {
+    REQUESTED.store(0, Ordering::SeqCst);
+}
+
 /// The signal's name, for messages.
 pub fn name(signal: i32) -> &'static str {
     match signal {

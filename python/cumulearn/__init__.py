@@ -1,0 +1,200 @@
+"""cumulearn from Python: the robot of "Cumulative learning through intrinsic reinforcements",
+trained as batches of independent worlds on the CPU or a GPU.
+
+Everything here calls the Rust library that the ``cumulearn`` command line is built on, so a
+run made from Python is the run the CLI makes of the same config, byte for byte::
+
+    import cumulearn
+
+    config = cumulearn.Config.paper()
+    config.set("run.trials", 20_000)
+    config.set("learning.Re", 10)
+    run = cumulearn.train(config, out="runs/re10")
+    print(run.report())
+    run.curves.to_pandas()
+
+``cumulearn.optuna`` runs an Optuna study's trials as the worlds of one batch.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Union
+
+from . import _cumulearn
+from ._cumulearn import Config, CumulearnError
+
+__all__ = ["Config", "CumulearnError", "Run", "train", "open", "__version__"]
+__version__ = _cumulearn.__version__
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+class Run:
+    """A run directory: a finished run, one stopped (``until=``, Ctrl-C) or one still training.
+
+    Made by :func:`train` and :func:`open`. Reading it never changes it; :meth:`resume`
+    trains it further.
+    """
+
+    def __init__(self, path: PathLike, stopped_at: Optional[int] = None):
+        self.path = Path(path)
+        #: Training trials at which the run stopped at ``until``; ``None`` otherwise.
+        self.stopped_at = stopped_at
+
+    def __repr__(self) -> str:
+        state = "finished" if self.finished else "unfinished"
+        return f"Run({str(self.path)!r}, {state})"
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run has its summary.json (it trained all its trials)."""
+        return (self.path / "summary.json").exists()
+
+    @property
+    def curves(self):
+        """The run's curves as a ``pyarrow.Table``: one row per world and test block, in the
+        order of curves.csv, with its columns (``condition`` dictionary-encoded). Read from
+        whichever of curves.csv, curves.csv.gz or curves.parquet the run holds, straight into
+        Arrow's buffers."""
+        import pyarrow as pa
+
+        rows, columns = _cumulearn.curves_columns(str(self.path))
+        arrays = []
+        for _name, kind, data, extra in columns:
+            if kind == "dictionary":
+                codes = pa.Array.from_buffers(pa.int32(), rows, [None, pa.py_buffer(data)])
+                arrays.append(pa.DictionaryArray.from_arrays(codes, pa.array(extra, pa.string())))
+            else:
+                typ = pa.int64() if kind == "int64" else pa.float64()
+                validity = None if extra is None else pa.py_buffer(extra)
+                arrays.append(pa.Array.from_buffers(typ, rows, [validity, pa.py_buffer(data)]))
+        return pa.Table.from_arrays(arrays, names=[c[0] for c in columns])
+
+    def to_pandas(self):
+        """The curves as a pandas DataFrame (pandas must be installed)."""
+        _need("pandas")
+        return self.curves.to_pandas()
+
+    def to_polars(self):
+        """The curves as a polars DataFrame (polars must be installed)."""
+        polars = _need("polars")
+        return polars.from_arrow(self.curves)
+
+    @property
+    def summary(self) -> Dict[str, Any]:
+        """The run's summary.json as a dict, as ``cumulearn report`` reads it."""
+        return json.loads(_cumulearn.summary_json(str(self.path)))
+
+    @property
+    def config(self) -> Optional[Config]:
+        """The run's config.toml as a :class:`Config` (``None`` for a merged run)."""
+        return _cumulearn.run_config(str(self.path))
+
+    def scores(self, by: str = "final") -> List[Dict[str, Any]]:
+        """Each group (condition x sweep point), in the summary's order, with its score by
+        ``by`` (``"final"``, ``"auc"`` or ``"t50"``) as ``cumulearn report --by`` ranks it:
+        higher is better (``t50``'s score is minus the median trials to 50%)."""
+        return _cumulearn.scores(str(self.path), by)
+
+    def report(self, top: Optional[int] = None, by: str = "final", all: bool = False) -> str:
+        """What ``cumulearn report`` prints for the run: its table of groups, or with
+        ``top`` the leaderboard of the best ``top`` groups by ``by``."""
+        return _cumulearn.report(str(self.path), top, by, all)
+
+    def plot(self, out: Optional[PathLike] = None, smooth: int = 1, top: int = 4) -> List[Path]:
+        """Draws the run's figures as ``cumulearn plot`` does, into ``out`` (default: the run
+        directory); returns the files written."""
+        paths = _cumulearn.plot(str(self.path), None if out is None else str(out), smooth, top)
+        return [Path(p) for p in paths]
+
+    def resume(
+        self,
+        trials: Optional[int] = None,
+        *,
+        backend: Optional[str] = None,
+        threads: Optional[int] = None,
+        progress: bool = True,
+        until: Optional[int] = None,
+        checkpoint_every: float = 60.0,
+    ) -> "Run":
+        """Continues the run from its checkpoint, as ``cumulearn resume``: to ``trials``
+        training trials if given (else the run's own), on the backend kind that ran it so
+        far unless ``backend``. Ctrl-C stops it as it stops :func:`train`."""
+        path, stopped = _cumulearn.resume(
+            str(self.path),
+            trials=trials,
+            backend=backend,
+            threads=threads,
+            progress=progress,
+            until=until,
+            checkpoint_every=checkpoint_every,
+        )
+        return Run(path, stopped)
+
+
+def train(
+    config: Config,
+    *,
+    backend: str = "auto",
+    out: Optional[PathLike] = None,
+    threads: Optional[int] = None,
+    progress: bool = True,
+    force: bool = False,
+    until: Optional[int] = None,
+    checkpoint_every: float = 60.0,
+) -> Run:
+    """Trains ``config``'s batch into the run directory ``out``, as ``cumulearn train``.
+
+    ``backend``: ``"auto"`` (a hardware GPU where there is one, else the CPU), ``"cpu"`` or
+    ``"gpu"``. ``out``: default ``runs/train-<unix time>``; it must be new or empty unless
+    ``force``. ``threads``: the CPU backend's threads (default: one per core). ``progress``:
+    a bar on stderr where it is a terminal, else a line a minute; ``False`` is silent.
+    ``until``: stop after the block that reaches this many trials, leaving a checkpoint
+    (:meth:`Run.resume` continues).
+
+    The GIL is released while the worlds train. Ctrl-C stops the run after the block in
+    progress, with a checkpoint, and raises ``KeyboardInterrupt`` naming the run directory.
+    A bad config or argument raises ``ValueError`` before any work.
+    """
+    if not isinstance(config, Config):
+        raise TypeError(f"train: config must be a cumulearn.Config, got {type(config).__name__}")
+    path, stopped = _cumulearn.train(
+        config,
+        backend=backend,
+        out=None if out is None else str(out),
+        threads=threads,
+        progress=progress,
+        force=force,
+        until=until,
+        checkpoint_every=checkpoint_every,
+    )
+    return Run(path, stopped)
+
+
+def open(run_dir: PathLike) -> Run:  # noqa: A001 - the module's verb, as cumulearn.open(path)
+    """Opens a run directory made by ``cumulearn train`` (CLI or Python), ``merge`` or a
+    Slurm array: one with a summary.json, curves or a checkpoint."""
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise FileNotFoundError(f"cannot read {path}: no such run directory")
+    names = ("summary.json", "curves.csv", "curves.csv.gz", "curves.parquet", "checkpoint.bin")
+    if not any((path / n).exists() for n in names):
+        raise FileNotFoundError(
+            f"{path} is not a run directory: it has none of {', '.join(names)}"
+        )
+    return Run(path)
+
+
+def _need(module: str):
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise ImportError(f"this needs {module}: pip install {module}") from e
