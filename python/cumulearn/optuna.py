@@ -1,0 +1,169 @@
+"""Optuna studies run as batches: the trials asked from a study are the points of one sweep,
+so that a batch of them trains as the worlds of one run, on the CPU or a GPU.
+
+Each batch asks ``trials`` trials from the study (any sampler: TPE, CMA-ES, random), writes
+their parameters as the points of a ``list`` sweep (``[sweep] method = "list"``: point i is the
+i-th value of every axis) over ``config``, trains it, and tells the study each trial's value,
+its group's score as ``cumulearn report --by`` computes it: ``"final"`` (the mean over its
+seeds of the final performance, %), ``"auc"`` (the mean area under the performance curve, %)
+or ``"t50"`` (the median trials to 50%; ``inf`` where fewer than half the seeds got there).
+Maximize ``final`` and ``auc``, minimize ``t50``.
+
+The parameters' names are config keys (``"learning.Re"``); a value the config's bound for
+that key refuses raises ``ValueError`` before the batch trains. Optuna is needed only here::
+
+    import optuna, cumulearn, cumulearn.optuna as co
+
+    study = optuna.create_study(direction="maximize")
+    space = {"learning.Re": optuna.distributions.FloatDistribution(2.0, 50.0, log=True)}
+    runs = co.optimize(study, space, config=cumulearn.Config.paper(), batches=4, trials=64)
+
+Trials are not pruned: a batch runs its worlds to the end and tells every trial.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import cumulearn
+
+__all__ = ["optimize", "batch_config", "leaderboard", "VALUE_OF"]
+
+#: What each ``by`` tells the study, from a group's score (``Run.scores``, higher is better).
+VALUE_OF = {
+    "final": lambda score: score,
+    "auc": lambda score: score,
+    "t50": lambda score: -score,
+}
+
+
+def batch_config(config: "cumulearn.Config", points: Sequence[Mapping[str, float]], seeds: int) -> "cumulearn.Config":
+    """``config`` with ``points`` (each a dict of config key to value, every point with the
+    same keys) as a ``list`` sweep, each run with ``seeds`` seeds; the config's own
+    ``[sweep]`` is replaced."""
+    if not points:
+        raise ValueError("a batch needs at least one point")
+    keys = sorted(points[0])
+    for p in points:
+        if sorted(p) != keys:
+            raise ValueError(f"every point needs the same keys: {keys} and {sorted(p)}")
+    axes = {k: [float(p[k]) for p in points] for k in keys}
+    out = config.copy()
+    out.set("run.seeds", int(seeds))
+    out.set("sweep", {"method": "list", "axes": axes})
+    return out
+
+
+def _numbers(params: Mapping[str, Any]) -> Dict[str, float]:
+    out = {}
+    for k, v in params.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"parameter `{k}` = {v!r}: a sweep axis takes numbers only")
+        out[k] = float(v)
+    return out
+
+
+def _close(a: float, b: float) -> bool:
+    # A sweep's values are kept as the config's f64; an f32 field may round them.
+    return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b))
+
+
+def _group_of(point: Mapping[str, float], groups: List[Dict[str, Any]]) -> Dict[str, Any]:
+    for g in groups:
+        if g["axes"].keys() == point.keys() and all(_close(point[k], g["axes"][k]) for k in point):
+            return g
+    raise RuntimeError(f"the run has no group at {dict(point)}")
+
+
+def optimize(
+    study,
+    space: Mapping[str, Any],
+    *,
+    config: "cumulearn.Config",
+    batches: int = 1,
+    trials: int = 8,
+    seeds: int = 1,
+    by: str = "final",
+    out: str = "runs/optuna",
+    backend: str = "auto",
+    threads: Optional[int] = None,
+    progress: bool = False,
+    force: bool = False,
+) -> List["cumulearn.Run"]:
+    """Runs ``batches`` batches of ``trials`` trials of ``study`` over ``space`` (config key
+    to Optuna distribution), each trial ``seeds`` worlds of ``config``'s one condition;
+    batch b trains into ``out/batch-b``. Returns the runs, in order; each told trial has user
+    attributes ``cumulearn_run`` (its run directory) and ``cumulearn_worlds`` (its worlds)."""
+    if by not in VALUE_OF:
+        raise ValueError(f"`by` = {by!r} is out of range: choose \"final\", \"auc\" or \"t50\"")
+    if batches < 1 or trials < 1 or seeds < 1:
+        raise ValueError("batches, trials and seeds must each be at least 1")
+    conditions = config["run.conditions"]
+    if len(conditions) != 1:
+        raise ValueError(
+            f"`run.conditions` = {conditions}: a study's trial is one group, so run one condition"
+        )
+    if not space:
+        raise ValueError("the space has no parameters")
+    runs = []
+    for b in range(batches):
+        asked = [study.ask(dict(space)) for _ in range(trials)]
+        # Trials at the same point share its worlds: a list sweep's points are its groups.
+        points: List[Dict[str, float]] = []
+        index: List[int] = []
+        for t in asked:
+            p = _numbers(t.params)
+            at = next((i for i, q in enumerate(points) if q == p), None)
+            if at is None:
+                points.append(p)
+                at = len(points) - 1
+            index.append(at)
+        try:
+            # A point out of a key's bound is refused here, before the batch trains.
+            run = cumulearn.train(
+                batch_config(config, points, seeds),
+                backend=backend,
+                out=Path(out) / f"batch-{b}",
+                threads=threads,
+                progress=progress,
+                force=force,
+            )
+        except BaseException:
+            # (KeyboardInterrupt included: the batch's trials end failed, the run resumable.)
+            for t in asked:
+                study.tell(t, state=_fail())
+            raise
+        groups = run.scores(by)
+        for t, i in zip(asked, index):
+            g = _group_of(points[i], groups)
+            t.set_user_attr("cumulearn_run", str(run.path))
+            t.set_user_attr("cumulearn_worlds", g["worlds"])
+            if g["score"] is None:
+                study.tell(t, state=_fail())
+            else:
+                study.tell(t, _value(by, g["score"]))
+        runs.append(run)
+    return runs
+
+
+def _value(by: str, score: float) -> float:
+    v = VALUE_OF[by](score)
+    return math.inf if v == math.inf else float(v)
+
+
+def _fail():
+    import optuna
+
+    return optuna.trial.TrialState.FAIL
+
+
+def leaderboard(study, top: int = 10) -> List[Tuple[int, float, Dict[str, Any]]]:
+    """The ``top`` best complete trials of ``study`` as (number, value, params), best first."""
+    import optuna
+
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    maximize = study.direction == optuna.study.StudyDirection.MAXIMIZE
+    done.sort(key=lambda t: t.value, reverse=maximize)
+    return [(t.number, t.value, dict(t.params)) for t in done[:top]]

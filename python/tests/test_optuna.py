@@ -1,0 +1,70 @@
+"""An Optuna study run as batches: every trial told its group's value from the run's summary."""
+
+import json
+import math
+
+import pytest
+
+import cumulearn
+
+optuna = pytest.importorskip("optuna")
+import cumulearn.optuna as co  # noqa: E402
+
+
+def study_config():
+    # A wide mouth makes eating easy: performance is above 0 within a few blocks, so the
+    # trials' values differ.
+    return cumulearn.Config(
+        {
+            "run": {"conditions": ["intrinsic"], "trials": 3000, "test_every": 500, "test_trials": 20},
+            "world": {"eat_radius": 2.0},
+        }
+    )
+
+
+SPACE = {
+    "learning.Re": optuna.distributions.FloatDistribution(2.0, 50.0, log=True),
+    "learning.eta_a_arm": optuna.distributions.FloatDistribution(0.01, 0.5, log=True),
+}
+
+
+def test_two_batches_of_eight_trials_tell_the_summary_values(tmp_path):
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="maximize", sampler=optuna.samplers.TPESampler(seed=3, n_startup_trials=8))
+    runs = co.optimize(study, SPACE, config=study_config(), batches=2, trials=8, seeds=2, by="auc",
+                       out=tmp_path, backend="cpu")
+    assert [r.path for r in runs] == [tmp_path / "batch-0", tmp_path / "batch-1"]
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) == 16
+    values = set()
+    for t in done:
+        summary = json.loads((tmp_path / f"batch-{t.number // 8}" / "summary.json").read_text())
+        assert t.user_attrs["cumulearn_run"] == str(tmp_path / f"batch-{t.number // 8}")
+        worlds = [w for w in summary["per_world"] if w["world"] in t.user_attrs["cumulearn_worlds"]]
+        assert len(worlds) == 2, "two seeds a trial"
+        for w in worlds:
+            for key, value in t.params.items():
+                assert math.isclose(w["axes"][key], value, rel_tol=1e-6)
+        # auc as report --by auc computes it: the mean over the trial's seeds.
+        assert t.value == pytest.approx(sum(w["auc"] for w in worlds) / 2, abs=1e-12)
+        values.add(t.value)
+    assert len(values) > 1, "the trials' values differ"
+    best = co.leaderboard(study, 3)
+    assert [b[1] for b in best] == sorted((t.value for t in done), reverse=True)[:3]
+    # The second batch's points came from the sampler after it was told the first's.
+    assert runs[1].config["sweep.method"] == "list"
+    assert runs[1].config["sweep.axes"]["learning.Re"] == pytest.approx([t.params["learning.Re"] for t in done[8:]])
+
+
+def test_a_point_out_of_the_configs_bounds_is_refused_before_training(tmp_path):
+    study = optuna.create_study()
+    space = {"learning.eta_p": optuna.distributions.FloatDistribution(-1.0, -0.5)}
+    with pytest.raises(ValueError, match="`learning.eta_p` = -0.[0-9]+ is out of range: must not be negative"):
+        co.optimize(study, space, config=study_config(), trials=2, out=tmp_path, backend="cpu")
+    assert not (tmp_path / "batch-0").exists()
+    assert [t.state for t in study.trials] == [optuna.trial.TrialState.FAIL] * 2
+
+
+def test_a_study_runs_one_condition(tmp_path):
+    with pytest.raises(ValueError, match="run one condition"):
+        co.optimize(optuna.create_study(), SPACE, config=cumulearn.Config.paper(), out=tmp_path)

@@ -1,0 +1,104 @@
+"""A run's curves, summary, report, figures, stop and resume, and Ctrl-C."""
+
+import gzip
+import os
+import signal
+import threading
+
+import pyarrow as pa
+import pyarrow.csv
+import pyarrow.parquet
+import pytest
+
+from conftest import REPO, short_config
+
+import cumulearn
+
+
+def committed_runs():
+    return sorted(p for p in (REPO / "results").iterdir() if (p / "summary.json").exists())
+
+
+def test_curves_are_the_file_read_by_pyarrow(tmp_path):
+    run = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "run", progress=False)
+    table = run.curves
+    text = pa.csv.read_csv(run.path / "curves.csv")
+    assert table.column_names == text.column_names
+    assert table.num_rows == text.num_rows == 12
+    for name in table.column_names:
+        assert table[name].to_pylist() == text[name].to_pylist(), name
+    assert table.schema.field("condition").type == pa.dictionary(pa.int32(), pa.string())
+    assert table.schema.field("trial").type == pa.int64()
+    frame = run.to_pandas()
+    assert list(frame["trial"].unique()) == [500, 1000]
+    assert frame.groupby("condition", observed=True).size().to_dict() == {"extrinsic": 4, "sub-tasks": 4, "intrinsic": 4}
+    polars = pytest.importorskip("polars")
+    assert run.to_polars().shape == (12, 13) and isinstance(run.to_polars(), polars.DataFrame)
+
+
+def test_summary_report_and_figures(tmp_path):
+    run = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "run", progress=False)
+    s = run.summary
+    assert s["worlds"] == 6 and s["trials"] == 1000
+    assert [g["condition"] for g in s["conditions"]] == ["extrinsic", "sub-tasks", "intrinsic"]
+    report = run.report()
+    assert report.splitlines()[2].startswith("| extrinsic |") and "| intrinsic |" in report
+    assert [g["score"] for g in run.scores("final")] == [g["final_perf"]["mean"] for g in s["conditions"]]
+    figures = run.plot(out=tmp_path / "figs")
+    assert {p.name for p in figures} >= {"fig3_performance.svg", "fig3_performance.png"}
+    assert all(p.exists() and p.parent == tmp_path / "figs" for p in figures)
+    assert run.config.to_toml() == short_config().to_toml()
+
+
+@pytest.mark.parametrize("run_dir", committed_runs(), ids=lambda p: p.name)
+def test_every_committed_run_opens(run_dir):
+    run = cumulearn.open(run_dir)
+    table = run.curves
+    if (run_dir / "curves.parquet").exists():
+        rows = pa.parquet.ParquetFile(run_dir / "curves.parquet").metadata.num_rows
+    else:
+        with gzip.open(run_dir / "curves.csv.gz", "rt") as f:
+            rows = sum(1 for _ in f) - 1
+    assert table.num_rows == rows
+    summary = run.summary
+    assert len(set(table["world"].to_pylist())) == summary["worlds"] == len(summary["per_world"])
+    assert run.report().count("\n") > 2
+
+
+def test_until_then_resume_is_the_run_in_one_go(tmp_path):
+    whole = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "whole", progress=False)
+    half = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "half", progress=False, until=500)
+    assert half.stopped_at == 500 and half.curves.num_rows == 6
+    done = half.resume(progress=False)
+    assert done.finished
+    assert (done.path / "curves.csv").read_bytes() == (whole.path / "curves.csv").read_bytes()
+    lines = (done.path / "COMMAND").read_text().splitlines()
+    assert lines == [
+        f"cumulearn train --config {half.path}/config.toml --backend cpu --out {half.path} --force --until 500",
+        f"cumulearn resume {half.path}",
+    ]
+    longer = done.resume(trials=1500, progress=False)
+    assert longer.summary["trials"] == 1500 and longer.curves.num_rows == 18
+
+
+def test_ctrl_c_stops_after_the_block_with_a_checkpoint(tmp_path):
+    config = short_config()
+    config.update({"run.trials": 200_000, "run.seeds": 1, "run.conditions": ["intrinsic"]})
+    out = tmp_path / "run"
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt) as e:
+        cumulearn.train(config, backend="cpu", out=out, progress=False, threads=1)
+    timer.join()
+    assert f'cumulearn.open("{out}").resume() continues the run in {out}' in str(e.value)
+    assert (out / "checkpoint.bin").exists() and not (out / "summary.json").exists()
+    stopped = cumulearn.open(out)
+    blocks = stopped.curves.num_rows
+    assert 0 < blocks < 400
+    # The stop request is gone: the run resumes, here to the blocks it has and two more.
+    trials = (blocks + 2) * 500
+    done = stopped.resume(trials=trials, progress=False)
+    assert done.summary["trials"] == trials
+    config.set("run.trials", trials)
+    again = cumulearn.train(config, backend="cpu", out=tmp_path / "whole", progress=False)
+    assert (done.path / "curves.csv").read_bytes() == (again.path / "curves.csv").read_bytes()
