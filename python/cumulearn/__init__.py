@@ -96,6 +96,23 @@ class Run:
         """The run's config.toml as a :class:`Config` (``None`` for a merged run)."""
         return _cumulearn.run_config(str(self.path))
 
+    def weights(self, world: int) -> Dict[str, Any]:
+        """World ``world``'s weights from the run's checkpoint.bin (its last checkpoint: the
+        end of a finished run; a world stopped by halving keeps those of its rung), as float32
+        numpy arrays that are views of one buffer: ``eye`` (units x 3 outputs: x, y, critic),
+        ``arm`` (units x 4: alpha, beta, grasp, critic), ``predictor_food``,
+        ``predictor_distr``, ``predictor_touch`` (units x 1), each with its ``*_bias`` row;
+        ``trials`` is the training trials they were saved at."""
+        import numpy as np
+
+        trials, data, parts = _cumulearn.world_weights(str(self.path), world)
+        flat = np.frombuffer(data, dtype=np.float32)
+        out: Dict[str, Any] = {"trials": trials}
+        for name, offset, shape in parts:
+            size = int(np.prod(shape))
+            out[name] = flat[offset : offset + size].reshape(shape)
+        return out
+
     def scores(self, by: str = "final") -> List[Dict[str, Any]]:
         """Each group (condition x sweep point), in the summary's order, with its score by
         ``by`` (``"final"``, ``"auc"`` or ``"t50"``) as ``cumulearn report --by`` ranks it:

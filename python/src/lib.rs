@@ -60,6 +60,7 @@ fn _cumulearn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::scores, m)?)?;
     m.add_function(wrap_pyfunction!(run::plot, m)?)?;
     m.add_function(wrap_pyfunction!(run::run_config, m)?)?;
+    m.add_function(wrap_pyfunction!(run::world_weights, m)?)?;
     m.add_function(wrap_pyfunction!(curves::curves_columns, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

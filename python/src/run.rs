@@ -271,3 +271,53 @@ pub fn run_config(run_dir: PathBuf) -> PyResult<Option<PyConfig>> {
         None => Ok(None),
     }
 }
+
+/// A named part of a world's weights: (name, offset, shape).
+type Part = (String, usize, Vec<usize>);
+
+/// One world's weights from the run's checkpoint.bin (its last checkpoint; a world stopped
+/// by halving keeps those of its rung): (the trials they were saved at, their f32 bytes, each
+/// named part as (name, offset, shape)). A network's part is unit-major, one row per input
+/// unit and a column per output; its bias, the row after, is a part of its own.
+#[pyfunction]
+pub fn world_weights(
+    py: Python<'_>,
+    run_dir: PathBuf,
+    world: usize,
+) -> PyResult<(u32, Py<pyo3::types::PyBytes>, Vec<Part>)> {
+    use cumulearn::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
+    let run = cumulearn::run_dir::RunDir::read(&run_dir);
+    let config = cumulearn::experiment::config::Config::of_run(&run).map_err(to_py)?.ok_or_else(|| {
+        invalid(
+            "run_dir",
+            &run_dir.display().to_string(),
+            "has no config.toml (a merged run): open the runs it came from",
+        )
+    })?;
+    let ckpt = cumulearn::run_dir::Checkpoint::load(&run_dir).map_err(to_py)?;
+    let g = config.grids;
+    let worlds = ckpt.states.len();
+    if world >= worlds {
+        return Err(invalid(
+            "world",
+            &world.to_string(),
+            &format!("the run has {worlds} worlds (0 to {})", worlds - 1),
+        ));
+    }
+    let per = g.weights_per_world();
+    let w = &ckpt.weights[world * per..(world + 1) * per];
+    let bytes: Vec<u8> = w.iter().flat_map(|x| x.to_ne_bytes()).collect();
+    let mut parts = Vec::new();
+    let mut net = |name: &str, offset: usize, units: usize, outputs: usize| {
+        parts.push((name.to_string(), offset, vec![units, outputs]));
+        parts.push((format!("{name}_bias"), offset + units * outputs, vec![outputs]));
+    };
+    net("eye", 0, g.eye_units(), EYE_OUT);
+    net("arm", g.arm_offset(), g.arm_units(), ARM_OUT);
+    let predictors = [(PRED_FOOD, "predictor_food"), (PRED_DISTR, "predictor_distr"), (PRED_TOUCH, "predictor_touch")];
+    debug_assert_eq!(predictors.len(), N_PRED);
+    for (p, name) in predictors {
+        net(name, g.pred_offset(p), g.pred_units(), PRED_OUT);
+    }
+    Ok((ckpt.trials(), pyo3::types::PyBytes::new(py, &bytes).unbind(), parts))
+}

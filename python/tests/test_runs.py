@@ -102,3 +102,26 @@ def test_ctrl_c_stops_after_the_block_with_a_checkpoint(tmp_path):
     config.set("run.trials", trials)
     again = cumulearn.train(config, backend="cpu", out=tmp_path / "whole", progress=False)
     assert (done.path / "curves.csv").read_bytes() == (again.path / "curves.csv").read_bytes()
+
+
+def test_weights_are_the_checkpoints_in_named_parts(tmp_path):
+    import numpy as np
+
+    run = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "run", progress=False)
+    w = run.weights(5)
+    assert w["trials"] == 1000
+    grids = run.config.to_dict()["grids"]
+    eye, arm, pred = grids["eye_grid"], grids["arm_grid"], grids["predictor_grid"]
+    # The layout of src/model/agent.rs: units x outputs, then a bias row, network by network.
+    assert w["eye"].shape == (2 * eye * eye * 2, 3) and w["eye_bias"].shape == (3,)
+    assert w["arm"].shape == (arm**4 * 2, 4) and w["arm_bias"].shape == (4,)
+    for name in ("predictor_food", "predictor_distr", "predictor_touch"):
+        assert w[name].shape == (2 * pred * pred, 1) and w[name + "_bias"].shape == (1,)
+    sizes = sum(v.size for k, v in w.items() if k != "trials")
+    assert w["eye"].base is w["arm"].base and w["eye"].base.size == sizes
+    assert all(np.isfinite(v).all() for k, v in w.items() if k != "trials")
+    assert np.abs(w["arm"]).sum() > 0, "the arm learned something"
+    # Worlds differ (their seeds do), and world 6 does not exist.
+    assert not np.array_equal(run.weights(4)["arm"], w["arm"])
+    with pytest.raises(ValueError, match="`world` = 6 is out of range: the run has 6 worlds"):
+        run.weights(6)
