@@ -18,7 +18,8 @@ that key refuses raises ``ValueError`` before the batch trains. Optuna is needed
     space = {"learning.Re": optuna.distributions.FloatDistribution(2.0, 50.0, log=True)}
     runs = co.optimize(study, space, config=cumulearn.Config.paper(), batches=4, trials=64)
 
-Trials are not pruned: a batch runs its worlds to the end and tells every trial.
+With ``prune=True`` the study's pruner (``optuna.pruners.MedianPruner``, say) sees each
+trial's score at every test block and the worlds of a pruned trial stop there.
 """
 
 from __future__ import annotations
@@ -91,11 +92,18 @@ def optimize(
     threads: Optional[int] = None,
     progress: bool = False,
     force: bool = False,
+    prune: bool = False,
 ) -> List["cumulearn.Run"]:
     """Runs ``batches`` batches of ``trials`` trials of ``study`` over ``space`` (config key
     to Optuna distribution), each trial ``seeds`` worlds of ``config``'s one condition;
     batch b trains into ``out/batch-b``. Returns the runs, in order; each told trial has user
-    attributes ``cumulearn_run`` (its run directory) and ``cumulearn_worlds`` (its worlds)."""
+    attributes ``cumulearn_run`` (its run directory) and ``cumulearn_worlds`` (its worlds).
+
+    With ``prune``, the batch trains one test block at a time (``until``, then ``resume``):
+    after each, every trial still training reports its score at that block (as a rung of
+    successive halving scores it, from the checkpoint) to the study, and the worlds of the
+    trials the study's pruner prunes stop there, as halving stops worlds; those trials end
+    PRUNED. Every block is then checkpointed, and the backend made again for the next."""
     if by not in VALUE_OF:
         raise ValueError(f"`by` = {by!r} is out of range: choose \"final\", \"auc\" or \"t50\"")
     if batches < 1 or trials < 1 or seeds < 1:
@@ -120,6 +128,8 @@ def optimize(
                 points.append(p)
                 at = len(points) - 1
             index.append(at)
+        every, total = config["run.test_every"], config["run.trials"]
+        pruned: Dict[int, int] = {}
         try:
             # A point out of a key's bound is refused here, before the batch trains.
             run = cumulearn.train(
@@ -129,28 +139,69 @@ def optimize(
                 threads=threads,
                 progress=progress,
                 force=force,
+                until=min(every, total) if prune else None,
             )
+            while not run.finished:
+                if _prune_block(run, study, asked, index, points, pruned, by) == 0:
+                    break
+                run = run.resume(threads=threads, progress=progress, until=min(run.stopped_at + every, total))
         except BaseException:
             # (KeyboardInterrupt included: the batch's trials end failed, the run resumable.)
             for t in asked:
                 study.tell(t, state=_fail())
             raise
-        groups = run.scores(by)
+        groups = run.scores(by) if run.finished else []
         for t, i in zip(asked, index):
-            g = _group_of(points[i], groups)
             t.set_user_attr("cumulearn_run", str(run.path))
+            if t.number in pruned:
+                study.tell(t, state=_pruned())
+                continue
+            g = _group_of(points[i], groups)
             t.set_user_attr("cumulearn_worlds", g["worlds"])
             if g["score"] is None:
                 study.tell(t, state=_fail())
             else:
+                if prune:
+                    # The last block's report, as every block before it had one.
+                    t.report(_value(by, g["score"]), total)
                 study.tell(t, _value(by, g["score"]))
         runs.append(run)
     return runs
 
 
+def _prune_block(run, study, asked, index, points, pruned, by) -> int:
+    """Reports every live trial's score at the run's last block, prunes what the study's
+    pruner prunes and stops the worlds of the points left without a live trial; returns how
+    many worlds still train."""
+    from . import _cumulearn
+
+    trials, groups = _cumulearn.checkpoint_scores(str(run.path), by)
+    live = [(t, i) for t, i in zip(asked, index) if t.number not in pruned]
+    for t, i in live:
+        g = _group_of(points[i], groups)
+        t.set_user_attr("cumulearn_worlds", g["worlds"])
+        if g["score"] is not None:
+            t.report(_value(by, g["score"]), trials)
+            if t.should_prune():
+                pruned[t.number] = trials
+    alive = {i for t, i in zip(asked, index) if t.number not in pruned}
+    stopping = []
+    for i in {i for _, i in live} - alive:
+        stopping += _group_of(points[i], groups)["worlds"]
+    if not stopping:
+        return len([w for g in groups for w in g["worlds"]])
+    return _cumulearn.stop_worlds(str(run.path), sorted(stopping))
+
+
 def _value(by: str, score: float) -> float:
     v = VALUE_OF[by](score)
     return math.inf if v == math.inf else float(v)
+
+
+def _pruned():
+    import optuna
+
+    return optuna.trial.TrialState.PRUNED
 
 
 def _fail():

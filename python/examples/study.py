@@ -1,13 +1,13 @@
 """A small Optuna study of the arm's learning rate and Re, run as batches of worlds.
 
     pip install ./python optuna matplotlib    # from the repository's root
-    python python/examples/study.py           # about a minute on two cores
+    python python/examples/study.py           # about half a minute on two cores
 
 Two batches of 16 trials (two seeds each) of the intrinsic condition, 6,000 trials per world
 with a wide mouth so that performance rises within the run; TPE picks the second batch from
-the first's values. Prints a leaderboard and saves a figure of every trial's curve,
-runs/study/curves.png (runs/study/curves.svg, by cumulearn's own plot, where matplotlib is
-not installed).
+the first's values and a median pruner stops the worlds of the trials that fall behind. Prints
+a leaderboard and saves a figure of every trial's curve, runs/study/curves.png (where
+matplotlib is not installed, cumulearn's own figures of the last batch, runs/study/figures/).
 """
 
 import sys
@@ -36,9 +36,18 @@ space = {
 }
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
-study = optuna.create_study(direction="maximize", sampler=optuna.samplers.TPESampler(seed=1, n_startup_trials=16))
-runs = co.optimize(study, space, config=config, batches=2, trials=16, seeds=2, by="auc", out=OUT, force=True)
+# TPE picks the second batch from the first's values; the median pruner stops, from 2,000
+# trials on, the second batch's trials whose curves fall below the median of the first's.
+study = optuna.create_study(
+    direction="maximize",
+    sampler=optuna.samplers.TPESampler(seed=1, n_startup_trials=16),
+    pruner=optuna.pruners.MedianPruner(n_startup_trials=8, n_warmup_steps=2000),
+)
+runs = co.optimize(study, space, config=config, batches=2, trials=16, seeds=2, by="auc", out=OUT, force=True,
+                   prune=True)
 
+pruned = [t.number for t in study.trials if t.state == optuna.trial.TrialState.PRUNED]
+print(f"{len(pruned)} trials pruned: {pruned}")
 print("rank  trial  AUC %   learning.Re  learning.eta_a_arm")
 for rank, (number, value, params) in enumerate(co.leaderboard(study, 10), 1):
     print(f"{rank:>4}  {number:>5}  {value:5.2f}  {params['learning.Re']:11.3f}  {params['learning.eta_a_arm']:18.4f}")

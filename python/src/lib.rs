@@ -61,6 +61,8 @@ fn _cumulearn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::plot, m)?)?;
     m.add_function(wrap_pyfunction!(run::run_config, m)?)?;
     m.add_function(wrap_pyfunction!(run::world_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(run::checkpoint_scores, m)?)?;
+    m.add_function(wrap_pyfunction!(run::stop_worlds, m)?)?;
     m.add_function(wrap_pyfunction!(curves::curves_columns, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -227,7 +227,11 @@ pub fn report(run_dir: PathBuf, top: Option<usize>, by: &str, all: bool) -> PyRe
 #[pyo3(signature = (run_dir, by="final"))]
 pub fn scores(py: Python<'_>, run_dir: PathBuf, by: &str) -> PyResult<Vec<PyObject>> {
     let by = metric(by)?;
-    let s = summary(&run_dir)?;
+    group_scores(py, &summary(&run_dir)?, by)
+}
+
+/// `s`'s groups, each a dict of its condition, axes, score by `by`, seeds, worlds and rung.
+fn group_scores(py: Python<'_>, s: &Summary, by: Metric) -> PyResult<Vec<PyObject>> {
     let members = group_members(&s.per_world);
     let mut out = Vec::with_capacity(s.conditions.len());
     for (g, m) in s.conditions.iter().zip(&members) {
@@ -320,4 +324,57 @@ pub fn world_weights(
         net(name, g.pred_offset(p), g.pred_units(), PRED_OUT);
     }
     Ok((ckpt.trials(), pyo3::types::PyBytes::new(py, &bytes).unbind(), parts))
+}
+
+/// The config and the checkpoint of the run in `run_dir`, with the batch they run.
+fn checkpointed(run_dir: &Path) -> PyResult<(cumulearn::experiment::batch::Batch, cumulearn::run_dir::Checkpoint)> {
+    let run = cumulearn::run_dir::RunDir::read(run_dir);
+    let config = cumulearn::experiment::config::Config::of_run(&run).map_err(to_py)?.ok_or_else(|| {
+        invalid(
+            "run_dir",
+            &run_dir.display().to_string(),
+            "has no config.toml (a merged run): open the runs it came from",
+        )
+    })?;
+    let shard = cumulearn::experiment::shard::Shard::load(run_dir)
+        .map_err(to_py)?
+        .unwrap_or(cumulearn::experiment::shard::Shard::WHOLE);
+    let batch = cumulearn::experiment::batch::Batch::shard(&config, shard).map_err(to_py)?;
+    Ok((batch, cumulearn::run_dir::Checkpoint::load(run_dir).map_err(to_py)?))
+}
+
+/// The groups still training at the run's last checkpoint with their scores by `by` there, as
+/// a rung of successive halving ranks them (`Batch::summarize` over the checkpoint): (the
+/// checkpoint's trials, the groups as `scores` gives them).
+#[pyfunction]
+#[pyo3(signature = (run_dir, by="final"))]
+pub fn checkpoint_scores(py: Python<'_>, run_dir: PathBuf, by: &str) -> PyResult<(u32, Vec<PyObject>)> {
+    let by = metric(by)?;
+    let (batch, at) = checkpointed(&run_dir)?;
+    let mut s = batch.summarize(&at, at.wall_seconds);
+    let running: Vec<usize> = (0..batch.worlds.len()).filter(|&i| at.stopped[i].is_none()).collect();
+    s.per_world = running.iter().map(|&i| s.per_world[i].clone()).collect();
+    s.conditions = cumulearn::run_dir::summary::groups(&s.per_world);
+    Ok((at.trials(), group_scores(py, &s, by)?))
+}
+
+/// Stops `worlds` of the unfinished run in `run_dir` at its last checkpoint, as a rung of
+/// successive halving stops them: their curves end there, `resume` trains the others only,
+/// and the summary gives them `stopped_at`. Returns how many worlds still train.
+#[pyfunction]
+pub fn stop_worlds(run_dir: PathBuf, worlds: Vec<usize>) -> PyResult<usize> {
+    let locked = cumulearn::run_dir::RunDir::open(&run_dir).map_err(to_py)?;
+    if locked.has(cumulearn::run_dir::dir::SUMMARY) {
+        return Err(invalid("run_dir", &run_dir.display().to_string(), "the run has finished: no world trains on"));
+    }
+    let (_, mut at) = checkpointed(&run_dir)?;
+    let trials = at.trials();
+    for &w in &worlds {
+        if w >= at.stopped.len() {
+            return Err(invalid("world", &w.to_string(), &format!("the run has {} worlds", at.stopped.len())));
+        }
+        at.stopped[w].get_or_insert(trials);
+    }
+    at.save(&run_dir).map_err(to_py)?;
+    Ok(at.stopped.iter().filter(|s| s.is_none()).count())
 }

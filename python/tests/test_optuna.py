@@ -68,3 +68,39 @@ def test_a_point_out_of_the_configs_bounds_is_refused_before_training(tmp_path):
 def test_a_study_runs_one_condition(tmp_path):
     with pytest.raises(ValueError, match="run one condition"):
         co.optimize(optuna.create_study(), SPACE, config=cumulearn.Config.paper(), out=tmp_path)
+
+
+def test_a_median_pruner_stops_the_worlds_of_the_trials_it_prunes(tmp_path):
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(
+        direction="maximize",
+        sampler=optuna.samplers.TPESampler(seed=3, n_startup_trials=8),
+        pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=1000),
+    )
+    runs = co.optimize(study, SPACE, config=study_config(), batches=2, trials=8, seeds=2, by="auc",
+                       out=tmp_path, backend="cpu", prune=True)
+    states = [t.state for t in study.trials]
+    pruned = [t for t in study.trials if t.state == optuna.trial.TrialState.PRUNED]
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(states) == 16 and len(pruned) >= 1 and len(pruned) + len(complete) == 16
+    assert all(t.number >= 8 for t in pruned), "the first batch has no complete trials to compare with"
+    for t in study.trials:
+        run = cumulearn.open(t.user_attrs["cumulearn_run"])
+        summary = run.summary
+        worlds = [w for w in summary["per_world"] if w["world"] in t.user_attrs["cumulearn_worlds"]]
+        assert len(worlds) == 2
+        steps = sorted(t.intermediate_values)
+        assert steps[0] == 500 and all(b - a == 500 for a, b in zip(steps, steps[1:]))
+        if t in pruned:
+            # Its worlds stopped at the last block it reported, and their curves end there.
+            assert {w["stopped_at"] for w in worlds} == {steps[-1]}
+            curves = run.to_pandas()
+            assert curves[curves.world.isin(t.user_attrs["cumulearn_worlds"])].trial.max() == steps[-1]
+        else:
+            assert all("stopped_at" not in w for w in worlds) and steps[-1] == 3000
+            assert t.value == pytest.approx(sum(w["auc"] for w in worlds) / 2, abs=1e-12)
+            # The value reported at the last block is the value told.
+            assert t.intermediate_values[3000] == pytest.approx(t.value, abs=1e-12)
+    # A batch trained block by block is the batch trained in one go, but for its stopped worlds.
+    whole = cumulearn.train(runs[0].config, backend="cpu", out=tmp_path / "whole", progress=False)
+    assert (whole.path / "curves.csv").read_bytes() == (runs[0].path / "curves.csv").read_bytes()
