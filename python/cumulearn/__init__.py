@@ -43,6 +43,9 @@ class Run:
         self.path = Path(path)
         #: Training trials at which the run stopped at ``until``; ``None`` otherwise.
         self.stopped_at = stopped_at
+        #: What the last :meth:`render` replayed: per stage, (training trials, [(trial,
+        #: outcome, steps)]).
+        self.last_render: Optional[list] = None
 
     def __repr__(self) -> str:
         state = "finished" if self.finished else "unfinished"
@@ -112,6 +115,41 @@ class Run:
             size = int(np.prod(shape))
             out[name] = flat[offset : offset + size].reshape(shape)
         return out
+
+    def render(
+        self,
+        world: Optional[int] = None,
+        *,
+        condition: Optional[str] = None,
+        seed: Optional[int] = None,
+        out: Optional[PathLike] = None,
+        trials: int = 1,
+        first_trial: int = 0,
+        noise: str = "test",
+        from_block: Optional[int] = None,
+        step: Optional[int] = None,
+        force: bool = False,
+    ) -> Path:
+        """Replays and draws test trials of one world, as ``cumulearn render``: the world by
+        its index or by ``condition`` and ``seed``; ``out``'s extension picks .svg, .gif or
+        .png (default ``CONDITION-seedS.svg`` here). Returns the file written; each replayed
+        trial's end is in ``Run.last_render`` as (training trials, [(trial, outcome,
+        steps)]) per stage."""
+        path, stages = _cumulearn.render(
+            str(self.path),
+            world,
+            condition=condition,
+            seed=seed,
+            out=None if out is None else str(out),
+            trials=trials,
+            first_trial=first_trial,
+            noise=noise,
+            from_block=from_block,
+            step=step,
+            force=force,
+        )
+        self.last_render = stages
+        return Path(path)
 
     def scores(self, by: str = "final") -> List[Dict[str, Any]]:
         """Each group (condition x sweep point), in the summary's order, with its score by

@@ -60,3 +60,17 @@ def curves_columns(run_dir: str) -> Tuple[int, List[Tuple[str, str, bytes, Any]]
 def world_weights(run_dir: str, world: int) -> Tuple[int, bytes, List[Tuple[str, int, List[int]]]]: ...
 def checkpoint_scores(run_dir: str, by: str = "final") -> Tuple[int, List[Dict[str, Any]]]: ...
 def stop_worlds(run_dir: str, worlds: List[int]) -> int: ...
+def render(
+    run_dir: str,
+    world: Optional[int] = None,
+    *,
+    condition: Optional[str] = None,
+    seed: Optional[int] = None,
+    out: Optional[str] = None,
+    trials: int = 1,
+    first_trial: int = 0,
+    noise: str = "test",
+    from_block: Optional[int] = None,
+    step: Optional[int] = None,
+    force: bool = False,
+) -> Tuple[str, List[Tuple[int, List[Tuple[int, str, int]]]]]: ...

@@ -378,3 +378,53 @@ pub fn stop_worlds(run_dir: PathBuf, worlds: Vec<usize>) -> PyResult<usize> {
     at.save(&run_dir).map_err(to_py)?;
     Ok(at.stopped.iter().filter(|s| s.is_none()).count())
 }
+
+/// One stage of a rendering: its training trials and each replayed trial as (its random key,
+/// how it ended, its steps).
+type Stage = (u32, Vec<(u32, String, usize)>);
+
+/// Replays test trials of one world of the run from its checkpoint (or its snapshots from
+/// `from_block` on) and draws them, as `cumulearn render`: the world by its index, or by
+/// `condition` and `seed`. Returns the file written and, per stage (training trials), each
+/// replayed trial as (its random key, how it ended, its steps).
+#[pyfunction]
+#[pyo3(signature = (run_dir, world=None, *, condition=None, seed=None, out=None, trials=1, first_trial=0, noise="test", from_block=None, step=None, force=false))]
+#[allow(clippy::too_many_arguments)]
+pub fn render(
+    py: Python<'_>,
+    run_dir: PathBuf,
+    world: Option<usize>,
+    condition: Option<&str>,
+    seed: Option<u32>,
+    out: Option<PathBuf>,
+    trials: u32,
+    first_trial: u32,
+    noise: &str,
+    from_block: Option<u32>,
+    step: Option<usize>,
+    force: bool,
+) -> PyResult<(PathBuf, Vec<Stage>)> {
+    use cumulearn::commands::render::{Noise, RenderOptions, WorldChoice};
+    let world = match (world, condition, seed) {
+        (Some(i), None, None) => WorldChoice::Index(i),
+        (None, Some(c), Some(seed)) => {
+            let condition = <cumulearn::records::Condition as clap::ValueEnum>::from_str(c, false)
+                .map_err(|_| invalid("condition", &format!("\"{c}\""), "not one of the conditions"))?;
+            WorldChoice::Seed { condition, seed }
+        }
+        _ => return Err(invalid("world", "?", "give the world's index, or its condition and seed")),
+    };
+    if trials == 0 {
+        return Err(invalid("trials", "0", "must be at least 1"));
+    }
+    let noise = <Noise as clap::ValueEnum>::from_str(noise, false)
+        .map_err(|_| invalid("noise", &format!("\"{noise}\""), "choose \"test\" or \"off\""))?;
+    let opts = RenderOptions { world, trials, first_trial, noise, from_block, step, out, force };
+    let r = py.allow_threads(|| cumulearn::commands::render::render(&run_dir, &opts)).map_err(to_py)?;
+    let stages = r
+        .stages
+        .iter()
+        .map(|(t, traces)| (*t, traces.iter().map(|x| (x.trial, x.outcome.name().to_string(), x.steps())).collect()))
+        .collect();
+    Ok((r.out, stages))
+}

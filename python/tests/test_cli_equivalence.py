@@ -60,3 +60,17 @@ def test_a_dict_a_toml_file_and_sets_layer_alike(tmp_path):
     assert by_set["run.conditions"] == ["extrinsic", "sub-tasks", "intrinsic"]
     assert cumulearn.Config.paper()["run.trials"] == 500_000
     assert by_set.worlds == 6
+
+
+def test_render_draws_what_the_cli_draws(tmp_path, cli):
+    run = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "run", progress=False)
+    done = cli("render", run.path, "--world", "5", "--trials", "2", "--out", tmp_path / "cli.svg")
+    svg = run.render(5, trials=2, out=tmp_path / "py.svg")
+    assert svg == tmp_path / "py.svg"
+    assert svg.read_bytes() == (tmp_path / "cli.svg").read_bytes()
+    # The CLI's stderr says each replayed trial's end; the module returns the same.
+    said = [f"after {t} trials, trial {k}: {outcome} in {steps} steps" for t, traces in run.last_render
+            for k, outcome, steps in traces]
+    assert said == done.stderr.strip().splitlines() and len(said) == 2
+    by_seed = run.render(condition="intrinsic", seed=2, trials=2, out=tmp_path / "again.svg")
+    assert by_seed.read_bytes() == svg.read_bytes(), "world 5 is intrinsic's seed 2"

@@ -82,3 +82,17 @@ def test_reading_what_is_not_a_run(tmp_path):
     done = run.resume(progress=False)
     with pytest.raises(cumulearn.CumulearnError, match="the run is complete at 1000 trials"):
         done.resume(progress=False)
+
+
+def test_bad_arguments_of_render_and_weights(tmp_path):
+    run = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "run", progress=False)
+    with pytest.raises(ValueError, match="give the world's index, or its condition and seed"):
+        run.render()
+    with pytest.raises(ValueError, match='`noise` = "loud" is out of range'):
+        run.render(0, noise="loud", out=tmp_path / "a.svg")
+    with pytest.raises(ValueError, match='`condition` = "curious" is out of range'):
+        run.render(condition="curious", seed=1, out=tmp_path / "b.svg")
+    run.render(0, out=tmp_path / "c.svg")
+    with pytest.raises(FileExistsError, match="exists; choose another path or pass --force"):
+        run.render(0, out=tmp_path / "c.svg")
+    assert not (tmp_path / "a.svg").exists() and not (tmp_path / "b.svg").exists()
