@@ -116,6 +116,27 @@ class Run:
             out[name] = flat[offset : offset + size].reshape(shape)
         return out
 
+    def states(self):
+        """Every world's state from the run's checkpoint.bin as a numpy structured array,
+        one record per world, with the fields the library declares for it (``eye``,
+        ``food``, ``joints``, ``held``, ``trial``, ``train_trials``, ..., ``error_slow``)."""
+        import numpy as np
+
+        _trials, data, fields = _cumulearn.world_states(str(self.path))
+        dtype = np.dtype([(n, "<f4" if k == "f32" else "<u4", (c,) if c else ()) for n, k, c in fields])
+        return np.frombuffer(data, dtype=dtype)
+
+    def state(self, world: int) -> Dict[str, Any]:
+        """World ``world``'s state from the run's checkpoint.bin: each field by name (numpy
+        values), with ``trials``, the training trials it was saved at."""
+        states = self.states()
+        if not 0 <= world < len(states):
+            raise ValueError(f"`world` = {world} is out of range: the run has {len(states)} worlds")
+        record = states[world]
+        out: Dict[str, Any] = {"trials": _cumulearn.world_states(str(self.path))[0]}
+        out.update({name: record[name] for name in states.dtype.names})
+        return out
+
     def render(
         self,
         world: Optional[int] = None,

@@ -64,6 +64,7 @@ fn _cumulearn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::checkpoint_scores, m)?)?;
     m.add_function(wrap_pyfunction!(run::stop_worlds, m)?)?;
     m.add_function(wrap_pyfunction!(run::render, m)?)?;
+    m.add_function(wrap_pyfunction!(run::world_states, m)?)?;
     m.add_function(wrap_pyfunction!(curves::curves_columns, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

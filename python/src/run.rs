@@ -428,3 +428,34 @@ pub fn render(
         .collect();
     Ok((r.out, stages))
 }
+
+/// A field of the world state: (name, "f32" or "u32", how many: 0 for a scalar).
+type StateField = (String, String, usize);
+
+/// Every world's state from the run's checkpoint.bin: (the trials it was saved at, the
+/// states' bytes, world after world, and the fields of one, in order). The fields are the
+/// library's declaration of `WorldState` (`WorldState::wgsl_struct`, the layout the GPU
+/// shares), all 4 bytes wide, so a state is their values back to back.
+#[pyfunction]
+pub fn world_states(py: Python<'_>, run_dir: PathBuf) -> PyResult<(u32, Py<pyo3::types::PyBytes>, Vec<StateField>)> {
+    use cumulearn::records::WorldState;
+    let at = cumulearn::run_dir::Checkpoint::load(&run_dir).map_err(to_py)?;
+    let declared = WorldState::wgsl_struct();
+    let mut fields = Vec::new();
+    for line in declared.lines().filter_map(|l| l.trim().strip_suffix(',')) {
+        let (name, ty) = line.split_once(": ").expect("a WGSL field is `name: type`");
+        let (kind, count) = match ty.strip_prefix("array<").and_then(|t| t.strip_suffix('>')) {
+            Some(inner) => {
+                let (kind, n) = inner.split_once(", ").expect("an array is `array<T, N>`");
+                (kind, n.parse::<usize>().expect("an array's length is a number"))
+            }
+            None => (ty, 0),
+        };
+        assert!(kind == "f32" || kind == "u32", "WorldState field {name}: {kind}");
+        fields.push((name.to_string(), kind.to_string(), count));
+    }
+    let bytes: usize = fields.iter().map(|f| 4 * f.2.max(1)).sum();
+    assert_eq!(bytes, std::mem::size_of::<WorldState>(), "WorldState's fields are 4 bytes wide, unpadded");
+    let data: &[u8] = bytemuck::cast_slice(&at.states);
+    Ok((at.trials(), pyo3::types::PyBytes::new(py, data).unbind(), fields))
+}

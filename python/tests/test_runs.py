@@ -125,3 +125,22 @@ def test_weights_are_the_checkpoints_in_named_parts(tmp_path):
     assert not np.array_equal(run.weights(4)["arm"], w["arm"])
     with pytest.raises(ValueError, match="`world` = 6 is out of range: the run has 6 worlds"):
         run.weights(6)
+
+
+def test_states_are_the_checkpoints_by_field(tmp_path):
+    import numpy as np
+
+    run = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "run", progress=False)
+    states = run.states()
+    assert states.shape == (6,)
+    # Every world has trained 1,000 trials and run 2 blocks of 5 test trials; its random key
+    # counts the trials it started.
+    assert list(states["train_trials"]) == [1000] * 6
+    assert list(states["trial"]) == [1010] * 6
+    assert list(states["block_done"]) == [1] * 6
+    assert states["joints"].shape == (6, 2) and states["pred_in"].shape == (6, 12)
+    assert states.dtype.itemsize == 4 * sum(max(1, int(np.prod(states.dtype[n].shape))) for n in states.dtype.names)
+    s = run.state(5)
+    assert s["trials"] == 1000 and s["train_trials"] == 1000 and np.array_equal(s["eye"], states["eye"][5])
+    with pytest.raises(ValueError, match="`world` = 6 is out of range: the run has 6 worlds"):
+        run.state(6)
