@@ -198,10 +198,12 @@ class Run:
         progress: bool = True,
         until: Optional[int] = None,
         checkpoint_every: float = 60.0,
+        curves: Optional[str] = None,
     ) -> "Run":
         """Continues the run from its checkpoint, as ``cumulearn resume``: to ``trials``
         training trials if given (else the run's own), on the backend kind that ran it so
-        far unless ``backend``. Ctrl-C stops it as it stops :func:`train`."""
+        far unless ``backend``; ``until`` and ``curves`` as for :func:`train`. Ctrl-C stops it
+        as it stops :func:`train`."""
         path, stopped = _cumulearn.resume(
             str(self.path),
             trials=trials,
@@ -210,6 +212,7 @@ class Run:
             progress=progress,
             until=until,
             checkpoint_every=checkpoint_every,
+            curves=curves,
         )
         return Run(path, stopped)
 
@@ -224,6 +227,7 @@ def train(
     force: bool = False,
     until: Optional[int] = None,
     checkpoint_every: float = 60.0,
+    curves: Optional[str] = None,
 ) -> Run:
     """Trains ``config``'s batch into the run directory ``out``, as ``cumulearn train``.
 
@@ -232,7 +236,8 @@ def train(
     ``force``. ``threads``: the CPU backend's threads (default: one per core). ``progress``:
     a bar on stderr where it is a terminal, else a line a minute; ``False`` is silent.
     ``until``: stop after the block that reaches this many trials, leaving a checkpoint
-    (:meth:`Run.resume` continues).
+    (:meth:`Run.resume` continues). ``curves``: what curves.csv becomes when the run
+    finishes, ``"csv"``, ``"gz"`` or ``"parquet"`` (default: Parquet from 1 GiB of text).
 
     The GIL is released while the worlds train. Ctrl-C stops the run after the block in
     progress, with a checkpoint, and raises ``KeyboardInterrupt`` naming the run directory.
@@ -249,6 +254,7 @@ def train(
         force=force,
         until=until,
         checkpoint_every=checkpoint_every,
+        curves=curves,
     )
     return Run(path, stopped)
 

@@ -40,6 +40,7 @@ def train(
     force: bool = False,
     until: Optional[int] = None,
     checkpoint_every: float = 60.0,
+    curves: Optional[str] = None,
 ) -> Tuple[str, Optional[int]]: ...
 def resume(
     run_dir: str,
@@ -50,6 +51,7 @@ def resume(
     progress: bool = True,
     until: Optional[int] = None,
     checkpoint_every: float = 60.0,
+    curves: Optional[str] = None,
 ) -> Tuple[str, Optional[int]]: ...
 def summary_json(run_dir: str) -> str: ...
 def report(run_dir: str, top: Optional[int] = None, by: str = "final", all: bool = False) -> str: ...

@@ -93,10 +93,12 @@ def optimize(
     progress: bool = False,
     force: bool = False,
     prune: bool = False,
+    curves: Optional[str] = None,
 ) -> List["cumulearn.Run"]:
     """Runs ``batches`` batches of ``trials`` trials of ``study`` over ``space`` (config key
     to Optuna distribution), each trial ``seeds`` worlds of ``config``'s one condition;
-    batch b trains into ``out/batch-b``. Returns the runs, in order; each told trial has user
+    batch b trains into ``out/batch-b`` (its curves finished as ``curves``, as for
+    :func:`cumulearn.train`). Returns the runs, in order; each told trial has user
     attributes ``cumulearn_run`` (its run directory) and ``cumulearn_worlds`` (its worlds).
 
     With ``prune``, the batch trains one test block at a time (``until``, then ``resume``):
@@ -140,11 +142,13 @@ def optimize(
                 progress=progress,
                 force=force,
                 until=min(every, total) if prune else None,
+                curves=curves,
             )
             while not run.finished:
                 if _prune_block(run, study, asked, index, points, pruned, by) == 0:
                     break
-                run = run.resume(threads=threads, progress=progress, until=min(run.stopped_at + every, total))
+                until = min(run.stopped_at + every, total)
+                run = run.resume(threads=threads, progress=progress, until=until, curves=curves)
         except BaseException:
             # (KeyboardInterrupt included: the batch's trials end failed, the run resumable.)
             for t in asked:

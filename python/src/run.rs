@@ -36,6 +36,15 @@ fn metric(name: &str) -> PyResult<Metric> {
         .map_err(|_| invalid("by", &format!("\"{name}\""), "choose \"final\", \"auc\" or \"t50\""))
 }
 
+/// What a finished run's curves become, as `--curves` takes it (`None`: the library's default).
+fn curves_format(name: Option<&str>) -> PyResult<Option<cumulearn::run_dir::CurvesFormat>> {
+    name.map(|n| {
+        <cumulearn::run_dir::CurvesFormat as clap::ValueEnum>::from_str(n, false)
+            .map_err(|_| invalid("curves", &format!("\"{n}\""), "choose \"csv\", \"gz\" or \"parquet\""))
+    })
+    .transpose()
+}
+
 /// `path` quoted for a shell where it needs to be, as COMMAND quotes the CLI's arguments.
 fn shell(path: &Path) -> String {
     let a = path.display().to_string();
@@ -125,7 +134,7 @@ fn outcome(outcome: Outcome, asked: bool, out: &Path) -> PyResult<(PathBuf, Opti
 /// Trains `config` into `out` (default: runs/train-<unix time>, as the CLI's); returns the
 /// run directory and, for a run stopped at `until`, its trials.
 #[pyfunction]
-#[pyo3(signature = (config, *, backend="auto", out=None, threads=None, progress=true, force=false, until=None, checkpoint_every=60.0))]
+#[pyo3(signature = (config, *, backend="auto", out=None, threads=None, progress=true, force=false, until=None, checkpoint_every=60.0, curves=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn train(
     py: Python<'_>,
@@ -137,8 +146,10 @@ pub fn train(
     force: bool,
     until: Option<u32>,
     checkpoint_every: f64,
+    curves: Option<&str>,
 ) -> PyResult<(PathBuf, Option<u32>)> {
     let kind = backend_kind(backend)?;
+    let format = curves_format(curves)?;
     if !(checkpoint_every.is_finite() && checkpoint_every >= 0.0) {
         return Err(invalid("checkpoint_every", &checkpoint_every.to_string(), "a number of seconds, 0 or more"));
     }
@@ -148,10 +159,11 @@ pub fn train(
     let out = out.unwrap_or_else(cumulearn::run_dir::dir::default_run_dir);
     // COMMAND holds the CLI's line for the same run: its config.toml is the config resolved.
     let command = format!(
-        "cumulearn train --config {} --backend {backend} --out {} --force{}",
+        "cumulearn train --config {} --backend {backend} --out {} --force{}{}",
         shell(&out.join(cumulearn::run_dir::dir::CONFIG)),
         shell(&out),
-        until.map_or(String::new(), |u| format!(" --until {u}"))
+        until.map_or(String::new(), |u| format!(" --until {u}")),
+        curves.map_or(String::new(), |c| format!(" --curves {c}"))
     );
     let opts = TrainOptions {
         force,
@@ -159,6 +171,7 @@ pub fn train(
         until,
         checkpoint_every,
         command: Some(command),
+        curves: format,
         ..TrainOptions::new(out.clone(), kind)
     };
     let config = &config.config;
@@ -169,7 +182,7 @@ pub fn train(
 /// Continues the run in `run_dir` from its checkpoint, to `trials` if given, as `cumulearn
 /// resume` does; the backend is the kind that ran it so far unless `backend` is given.
 #[pyfunction]
-#[pyo3(signature = (run_dir, *, trials=None, backend=None, threads=None, progress=true, until=None, checkpoint_every=60.0))]
+#[pyo3(signature = (run_dir, *, trials=None, backend=None, threads=None, progress=true, until=None, checkpoint_every=60.0, curves=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn resume(
     py: Python<'_>,
@@ -180,23 +193,27 @@ pub fn resume(
     progress: bool,
     until: Option<u32>,
     checkpoint_every: f64,
+    curves: Option<&str>,
 ) -> PyResult<(PathBuf, Option<u32>)> {
+    let format = curves_format(curves)?;
     let kind = match backend {
         Some(b) => backend_kind(b)?,
         None => None,
     };
     let command = format!(
-        "cumulearn resume {}{}{}{}",
+        "cumulearn resume {}{}{}{}{}",
         shell(&run_dir),
         trials.map_or(String::new(), |t| format!(" --trials {t}")),
         backend.map_or(String::new(), |b| format!(" --backend {b}")),
-        until.map_or(String::new(), |u| format!(" --until {u}"))
+        until.map_or(String::new(), |u| format!(" --until {u}")),
+        curves.map_or(String::new(), |c| format!(" --curves {c}"))
     );
     let opts = TrainOptions {
         progress,
         until,
         checkpoint_every,
         command: Some(command),
+        curves: format,
         ..TrainOptions::new(run_dir.clone(), kind)
     };
     let (result, asked) = supervised(py, threads, || cumulearn::commands::train::resume(trials, &opts))?;

@@ -74,3 +74,16 @@ def test_render_draws_what_the_cli_draws(tmp_path, cli):
     assert said == done.stderr.strip().splitlines() and len(said) == 2
     by_seed = run.render(condition="intrinsic", seed=2, trials=2, out=tmp_path / "again.svg")
     assert by_seed.read_bytes() == svg.read_bytes(), "world 5 is intrinsic's seed 2"
+
+
+def test_curves_finish_as_asked_as_the_cli_finishes_them(tmp_path, cli):
+    import gzip
+
+    cli("train", "--backend", "cpu", *SHORT, "--curves", "gz", "--out", tmp_path / "cli", "-q")
+    run = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "py", progress=False, curves="gz")
+    assert not (run.path / "curves.csv").exists()
+    text = gzip.decompress((run.path / "curves.csv.gz").read_bytes())
+    assert text == gzip.decompress((tmp_path / "cli" / "curves.csv.gz").read_bytes())
+    assert run.curves.num_rows == 12
+    pq = cumulearn.train(short_config(), backend="cpu", out=tmp_path / "pq", progress=False, curves="parquet")
+    assert (pq.path / "curves.parquet").exists() and pq.curves.equals(run.curves)

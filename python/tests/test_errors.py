@@ -54,9 +54,11 @@ def test_bad_arguments_of_train(tmp_path):
         cumulearn.train(config, backend="tpu", out=tmp_path / "a")
     with pytest.raises(ValueError, match="`threads` = 0"):
         cumulearn.train(config, backend="cpu", out=tmp_path / "b", threads=0)
+    with pytest.raises(ValueError, match='`curves` = "zip" is out of range'):
+        cumulearn.train(config, backend="cpu", out=tmp_path / "d", curves="zip")
     with pytest.raises(TypeError, match="must be a cumulearn.Config"):
         cumulearn.train({"run.trials": 10}, out=tmp_path / "c")
-    assert not any((tmp_path / n).exists() for n in "abc")
+    assert not any((tmp_path / n).exists() for n in "abcd")
 
 
 def test_a_non_empty_output_directory_is_refused(tmp_path):
