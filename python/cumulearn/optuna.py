@@ -30,7 +30,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import cumulearn
 
-__all__ = ["optimize", "batch_config", "leaderboard", "VALUE_OF"]
+__all__ = ["optimize", "batch_config", "leaderboard", "space_of", "VALUE_OF"]
 
 #: What each ``by`` tells the study, from a group's score (``Run.scores``, higher is better).
 VALUE_OF = {
@@ -38,6 +38,30 @@ VALUE_OF = {
     "auc": lambda score: score,
     "t50": lambda score: -score,
 }
+
+
+def space_of(config: "cumulearn.Config") -> Dict[str, Any]:
+    """The search space a config's ``[sweep.axes]`` declares, as Optuna distributions:
+    ``uniform`` and ``log_uniform`` become ``FloatDistribution`` (``log=True``), ``int``
+    ``IntDistribution``, ``choice`` and a value list ``CategoricalDistribution``."""
+    from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
+    axes = config.to_dict().get("sweep", {}).get("axes", {})
+    if not axes:
+        raise ValueError("the config has no [sweep.axes] to take a space from")
+    space: Dict[str, Any] = {}
+    for key, axis in axes.items():
+        if isinstance(axis, list):
+            space[key] = CategoricalDistribution(axis)
+        elif "uniform" in axis:
+            space[key] = FloatDistribution(*axis["uniform"])
+        elif "log_uniform" in axis:
+            space[key] = FloatDistribution(*axis["log_uniform"], log=True)
+        elif "int" in axis:
+            space[key] = IntDistribution(*axis["int"])
+        else:
+            space[key] = CategoricalDistribution(axis["choice"])
+    return space
 
 
 def batch_config(config: "cumulearn.Config", points: Sequence[Mapping[str, float]], seeds: int) -> "cumulearn.Config":
@@ -142,7 +166,8 @@ def optimize(
                 progress=progress,
                 force=force,
                 until=min(every, total) if prune else None,
-                curves=curves,
+                # (A run stopped at `until` takes its curves' format at its last resume.)
+                curves=curves if not prune or every >= total else None,
             )
             while not run.finished:
                 if _prune_block(run, study, asked, index, points, pruned, by) == 0:

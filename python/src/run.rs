@@ -88,11 +88,10 @@ fn supervised<T: Send>(
         });
         loop {
             match py.allow_threads(|| wait.lock().expect("one waiter").recv_timeout(Duration::from_millis(50))) {
-                Ok(result) => return result,
+                Ok(result) => return Some(result),
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    unreachable!("the training thread sends its result before it ends (a panic ends the scope)")
-                }
+                // The training thread panicked: the scope re-raises its panic when it ends.
+                Err(mpsc::RecvTimeoutError::Disconnected) => return None,
             }
             if py.check_signals().is_err() {
                 if !asked {
@@ -106,6 +105,7 @@ fn supervised<T: Send>(
         }
     });
     signals::clear();
+    let result = result.expect("a training thread that ended without its result panicked, and the scope re-raised it");
     Ok((result.map_err(to_py)?, asked))
 }
 

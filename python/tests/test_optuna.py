@@ -6,6 +6,7 @@ import math
 import pytest
 
 import cumulearn
+from conftest import REPO
 
 optuna = pytest.importorskip("optuna")
 import cumulearn.optuna as co  # noqa: E402
@@ -104,3 +105,20 @@ def test_a_median_pruner_stops_the_worlds_of_the_trials_it_prunes(tmp_path):
     # A batch trained block by block is the batch trained in one go, but for its stopped worlds.
     whole = cumulearn.train(runs[0].config, backend="cpu", out=tmp_path / "whole", progress=False)
     assert (whole.path / "curves.csv").read_bytes() == (runs[0].path / "curves.csv").read_bytes()
+
+
+def test_the_space_is_the_one_the_config_declares():
+    config = cumulearn.Config.from_toml(REPO / "configs" / "sweep-example.toml")
+    space = co.space_of(config)
+    assert space == {
+        "learning.Re": optuna.distributions.FloatDistribution(2.0, 50.0, log=True),
+        "learning.eta_a_arm": optuna.distributions.FloatDistribution(0.01, 0.5, log=True),
+        "learning.eta_c_arm": optuna.distributions.FloatDistribution(0.005, 0.2, log=True),
+    }
+    grid = cumulearn.Config({"sweep": {"axes": {"learning.Re": [5.0, 15.0], "world.max_steps": {"int": [20, 40]}}}})
+    assert co.space_of(grid) == {
+        "learning.Re": optuna.distributions.CategoricalDistribution([5.0, 15.0]),
+        "world.max_steps": optuna.distributions.IntDistribution(20, 40),
+    }
+    with pytest.raises(ValueError, match="no \\[sweep.axes\\]"):
+        co.space_of(cumulearn.Config.paper())

@@ -16,7 +16,7 @@ import cumulearn
 
 
 def committed_runs():
-    return sorted(p for p in (REPO / "results").iterdir() if (p / "summary.json").exists())
+    return sorted(p.parent for p in (REPO / "results").rglob("summary.json"))
 
 
 def test_curves_are_the_file_read_by_pyarrow(tmp_path):
@@ -50,7 +50,7 @@ def test_summary_report_and_figures(tmp_path):
     assert run.config.to_toml() == short_config().to_toml()
 
 
-@pytest.mark.parametrize("run_dir", committed_runs(), ids=lambda p: p.name)
+@pytest.mark.parametrize("run_dir", committed_runs(), ids=lambda p: str(p.relative_to(REPO / "results")))
 def test_every_committed_run_opens(run_dir):
     run = cumulearn.open(run_dir)
     table = run.curves
