@@ -3,11 +3,13 @@
 //! (`cumulearn` at the repository's root) as the CLI does; none computes anything of its own.
 //!
 //! `config`: `Config`, layered as `--config`/`--set` layer it. `run`: training and resuming
-//! (the GIL released, Ctrl-C turned into the library's stop after the block), and what a run
-//! directory holds (summary, report, scores, figures). `curves`: a run's curves as columns.
+//! (the GIL released, Ctrl-C turned into the library's stop after the block). `dir`: what a
+//! run directory holds (summary, report, scores, figures, weights, states, a replay).
+//! `curves`: a run's curves as columns.
 
 mod config;
 mod curves;
+mod dir;
 mod run;
 
 use cumulearn::error::{ConfigError, Error, RunDirError};
@@ -55,16 +57,16 @@ fn _cumulearn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<config::PyConfig>()?;
     m.add_function(wrap_pyfunction!(run::train, m)?)?;
     m.add_function(wrap_pyfunction!(run::resume, m)?)?;
-    m.add_function(wrap_pyfunction!(run::summary_json, m)?)?;
-    m.add_function(wrap_pyfunction!(run::report, m)?)?;
-    m.add_function(wrap_pyfunction!(run::scores, m)?)?;
-    m.add_function(wrap_pyfunction!(run::plot, m)?)?;
-    m.add_function(wrap_pyfunction!(run::run_config, m)?)?;
-    m.add_function(wrap_pyfunction!(run::world_weights, m)?)?;
-    m.add_function(wrap_pyfunction!(run::checkpoint_scores, m)?)?;
-    m.add_function(wrap_pyfunction!(run::stop_worlds, m)?)?;
-    m.add_function(wrap_pyfunction!(run::render, m)?)?;
-    m.add_function(wrap_pyfunction!(run::world_states, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::summary_json, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::report, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::scores, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::plot, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::run_config, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::world_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::checkpoint_scores, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::stop_worlds, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::render, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::world_states, m)?)?;
     m.add_function(wrap_pyfunction!(curves::curves_columns, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
