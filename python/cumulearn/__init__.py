@@ -26,7 +26,7 @@ from typing import Any, Dict, List, Optional, Union
 from . import _cumulearn
 from ._cumulearn import Config, CumulearnError
 
-__all__ = ["Config", "CumulearnError", "Run", "train", "open", "__version__"]
+__all__ = ["Config", "CumulearnError", "Run", "Session", "train", "open", "__version__"]
 __version__ = _cumulearn.__version__
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -257,6 +257,118 @@ def train(
         curves=curves,
     )
     return Run(path, stopped)
+
+
+class Session:
+    """A run under step-by-step control: :meth:`step` trains one test block (or ``blocks``)
+    and stops with a checkpoint; between steps the caller reads the curves so far
+    (:attr:`curves`), the groups' scores at the last block (:meth:`scores`, as a rung of
+    successive halving scores them) and stops chosen worlds (:meth:`stop`): the next step
+    trains the others only, on a backend made over them, as halving's rungs do.
+
+    Each step is :func:`train` (the first) or :meth:`Run.resume` with ``until`` one block
+    on, so a session's run is the run :func:`train` makes of the config in one go, bit for
+    bit, but for the worlds it stopped; it pays a checkpoint and a new backend every step.
+    """
+
+    def __init__(
+        self,
+        config: Config,
+        *,
+        out: Optional[PathLike] = None,
+        backend: str = "auto",
+        threads: Optional[int] = None,
+        progress: bool = False,
+        force: bool = False,
+        curves: Optional[str] = None,
+    ):
+        if not isinstance(config, Config):
+            raise TypeError(f"Session: config must be a cumulearn.Config, got {type(config).__name__}")
+        self.config = config.copy()
+        self._out, self._backend, self._threads = out, backend, threads
+        self._progress, self._force, self._curves = progress, force, curves
+        #: The run directory's :class:`Run`, once the first step has trained.
+        self.run: Optional[Run] = None
+        #: Training trials done so far.
+        self.trials = 0
+        self._every = config["run.test_every"]
+        self._total = config["run.trials"]
+        self._left: Optional[int] = None
+
+    def __repr__(self) -> str:
+        where = "not started" if self.run is None else str(self.run.path)
+        return f"Session({where}, {self.trials} of {self._total} trials)"
+
+    @property
+    def done(self) -> bool:
+        """Whether the run has trained all its trials (its summary is written)."""
+        return self.run is not None and self.run.finished
+
+    def step(self, blocks: int = 1) -> int:
+        """Trains ``blocks`` more test blocks (fewer at the run's end); returns the training
+        trials done. Ctrl-C stops it as it stops :func:`train`."""
+        if blocks < 1:
+            raise ValueError(f"`blocks` = {blocks} is out of range: must be at least 1")
+        if self.done:
+            raise ValueError(f"the run in {self.run.path} is complete at {self.trials} trials")
+        if self._left == 0:
+            raise ValueError(f"every world of the run in {self.run.path} is stopped: nothing trains on")
+        until = min(self.trials + blocks * self._every, self._total)
+        last = until >= self._total
+        curves = self._curves if last else None
+        if self.run is None:
+            self.run = train(
+                self.config,
+                backend=self._backend,
+                out=self._out,
+                threads=self._threads,
+                progress=self._progress,
+                force=self._force,
+                until=until,
+                curves=curves,
+            )
+        else:
+            self.run = self.run.resume(threads=self._threads, progress=self._progress, until=until, curves=curves)
+        self.trials = self._total if self.run.finished else self.run.stopped_at
+        return self.trials
+
+    def finish(self) -> Run:
+        """Trains the rest of the run in one go; returns it."""
+        if self.run is None:
+            self.run = train(
+                self.config,
+                backend=self._backend,
+                out=self._out,
+                threads=self._threads,
+                progress=self._progress,
+                force=self._force,
+                curves=self._curves,
+            )
+        elif not self.done and self._left != 0:
+            self.run = self.run.resume(threads=self._threads, progress=self._progress, curves=self._curves)
+            self.trials = self._total
+        return self.run
+
+    @property
+    def curves(self):
+        """The curves so far, as :attr:`Run.curves`."""
+        return self._started().curves
+
+    def scores(self, by: str = "final") -> List[Dict[str, Any]]:
+        """The groups still training with their scores at the last block, as
+        :meth:`Run.scores` gives them (a rung of successive halving scores them so)."""
+        return _cumulearn.checkpoint_scores(str(self._started().path), by)[1]
+
+    def stop(self, worlds) -> int:
+        """Stops ``worlds`` (indices, the curves' ``world``) at the last block, as a rung of
+        successive halving stops them; returns how many worlds still train."""
+        self._left = _cumulearn.stop_worlds(str(self._started().path), sorted(int(w) for w in worlds))
+        return self._left
+
+    def _started(self) -> Run:
+        if self.run is None:
+            raise ValueError("the session has not trained a block yet: call step() first")
+        return self.run
 
 
 def open(run_dir: PathLike) -> Run:  # noqa: A001 - the module's verb, as cumulearn.open(path)

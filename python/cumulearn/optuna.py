@@ -125,7 +125,7 @@ def optimize(
     :func:`cumulearn.train`). Returns the runs, in order; each told trial has user
     attributes ``cumulearn_run`` (its run directory) and ``cumulearn_worlds`` (its worlds).
 
-    With ``prune``, the batch trains one test block at a time (``until``, then ``resume``):
+    With ``prune``, the batch trains one test block at a time (a :class:`cumulearn.Session`):
     after each, every trial still training reports its score at that block (as a rung of
     successive halving scores it, from the checkpoint) to the study, and the worlds of the
     trials the study's pruner prunes stop there, as halving stops worlds; those trials end
@@ -154,31 +154,31 @@ def optimize(
                 points.append(p)
                 at = len(points) - 1
             index.append(at)
-        every, total = config["run.test_every"], config["run.trials"]
+        total = config["run.trials"]
         pruned: Dict[int, int] = {}
         try:
-            # A point out of a key's bound is refused here, before the batch trains.
-            run = cumulearn.train(
+            # A point out of a key's bound is refused at the first step, before any training.
+            session = cumulearn.Session(
                 batch_config(config, points, seeds),
-                backend=backend,
                 out=Path(out) / f"batch-{b}",
+                backend=backend,
                 threads=threads,
                 progress=progress,
                 force=force,
-                until=min(every, total) if prune else None,
-                # (A run stopped at `until` takes its curves' format at its last resume.)
-                curves=curves if not prune or every >= total else None,
+                curves=curves,
             )
-            while not run.finished:
-                if _prune_block(run, study, asked, index, points, pruned, by) == 0:
-                    break
-                until = min(run.stopped_at + every, total)
-                run = run.resume(threads=threads, progress=progress, until=until, curves=curves)
+            if prune:
+                while session.step() < total:
+                    if _prune_block(session, study, asked, index, points, pruned, by) == 0:
+                        break
+            else:
+                session.finish()
         except BaseException:
             # (KeyboardInterrupt included: the batch's trials end failed, the run resumable.)
             for t in asked:
                 study.tell(t, state=_fail())
             raise
+        run = session.run
         groups = run.scores(by) if run.finished else []
         for t, i in zip(asked, index):
             t.set_user_attr("cumulearn_run", str(run.path))
@@ -198,28 +198,26 @@ def optimize(
     return runs
 
 
-def _prune_block(run, study, asked, index, points, pruned, by) -> int:
-    """Reports every live trial's score at the run's last block, prunes what the study's
-    pruner prunes and stops the worlds of the points left without a live trial; returns how
-    many worlds still train."""
-    from . import _cumulearn
-
-    trials, groups = _cumulearn.checkpoint_scores(str(run.path), by)
+def _prune_block(session, study, asked, index, points, pruned, by) -> int:
+    """Reports every live trial's score at the session's last block, prunes what the
+    study's pruner prunes and stops the worlds of the points left without a live trial;
+    returns how many worlds still train."""
+    groups = session.scores(by)
     live = [(t, i) for t, i in zip(asked, index) if t.number not in pruned]
     for t, i in live:
         g = _group_of(points[i], groups)
         t.set_user_attr("cumulearn_worlds", g["worlds"])
         if g["score"] is not None:
-            t.report(_value(by, g["score"]), trials)
+            t.report(_value(by, g["score"]), session.trials)
             if t.should_prune():
-                pruned[t.number] = trials
+                pruned[t.number] = session.trials
     alive = {i for t, i in zip(asked, index) if t.number not in pruned}
     stopping = []
     for i in {i for _, i in live} - alive:
         stopping += _group_of(points[i], groups)["worlds"]
     if not stopping:
         return len([w for g in groups for w in g["worlds"]])
-    return _cumulearn.stop_worlds(str(run.path), sorted(stopping))
+    return session.stop(stopping)
 
 
 def _value(by: str, score: float) -> float:

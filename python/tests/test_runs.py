@@ -144,3 +144,36 @@ def test_states_are_the_checkpoints_by_field(tmp_path):
     assert s["trials"] == 1000 and s["train_trials"] == 1000 and np.array_equal(s["eye"], states["eye"][5])
     with pytest.raises(ValueError, match="`world` = 6 is out of range: the run has 6 worlds"):
         run.state(6)
+
+
+def test_a_session_steps_block_by_block_and_stops_chosen_worlds(tmp_path):
+    config = short_config()
+    config.set("run.trials", 2000)
+    whole = cumulearn.train(config, backend="cpu", out=tmp_path / "whole", progress=False)
+    session = cumulearn.Session(config, backend="cpu", out=tmp_path / "steps")
+    with pytest.raises(ValueError, match="call step\\(\\) first"):
+        session.scores()
+    assert session.step() == 500 and not session.done
+    assert session.curves.num_rows == 6
+    scores = session.scores("final")
+    assert [g["worlds"] for g in scores] == [[0, 1], [2, 3], [4, 5]]
+    assert session.step(2) == 1500 and session.curves.num_rows == 18
+    # Sub-tasks' two worlds stop at 1,500 trials; the others train to the end.
+    assert session.stop([2, 3]) == 4
+    assert [g["worlds"] for g in session.scores()] == [[0, 1], [4, 5]]
+    assert session.step() == 2000 and session.done
+    run = session.run
+    with pytest.raises(ValueError, match="is complete at 2000 trials"):
+        session.step()
+    table = run.to_pandas()
+    assert table[table.world.isin([2, 3])].trial.max() == 1500
+    assert len(table) == 6 * 3 + 4
+    stopped = {w["world"]: w.get("stopped_at") for w in run.summary["per_world"]}
+    assert stopped == {0: None, 1: None, 2: 1500, 3: 1500, 4: None, 5: None}
+    # The worlds that trained on are the run in one go, row for row.
+    lines = lambda p: [l for l in (p / "curves.csv").read_text().splitlines() if not l.startswith(("2,", "3,"))]
+    assert lines(run.path) == lines(whole.path)
+    # finish() trains a new session's run in one go: the same curves.
+    again = cumulearn.Session(config, backend="cpu", out=tmp_path / "again").finish()
+    assert (again.path / "curves.csv").read_bytes() == (whole.path / "curves.csv").read_bytes()
+    assert (again.path / "COMMAND").read_text().count("\n") == 1
