@@ -362,6 +362,8 @@ class Session:
     def stop(self, worlds) -> int:
         """Stops ``worlds`` (indices, the curves' ``world``) at the last block, as a rung of
         successive halving stops them; returns how many worlds still train."""
+        if self.done:
+            raise ValueError(f"the run in {self.run.path} is complete at {self.trials} trials: no world trains on")
         self._left = _cumulearn.stop_worlds(str(self._started().path), sorted(int(w) for w in worlds))
         return self._left
 

@@ -165,6 +165,8 @@ def test_a_session_steps_block_by_block_and_stops_chosen_worlds(tmp_path):
     run = session.run
     with pytest.raises(ValueError, match="is complete at 2000 trials"):
         session.step()
+    with pytest.raises(ValueError, match="is complete at 2000 trials: no world trains on"):
+        session.stop([0])
     table = run.to_pandas()
     assert table[table.world.isin([2, 3])].trial.max() == 1500
     assert len(table) == 6 * 3 + 4
