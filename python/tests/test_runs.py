@@ -179,3 +179,29 @@ def test_a_session_steps_block_by_block_and_stops_chosen_worlds(tmp_path):
     again = cumulearn.Session(config, backend="cpu", out=tmp_path / "again").finish()
     assert (again.path / "curves.csv").read_bytes() == (whole.path / "curves.csv").read_bytes()
     assert (again.path / "COMMAND").read_text().count("\n") == 1
+
+
+def test_training_releases_the_gil(tmp_path):
+    import time
+
+    config = short_config()
+    config.update({"run.trials": 20_000, "run.seeds": 1, "run.conditions": ["intrinsic"], "run.test_every": 1000})
+    ticks = []
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(time.monotonic())
+            time.sleep(0.005)
+
+    counter = threading.Thread(target=count)
+    counter.start()
+    start = time.monotonic()
+    cumulearn.train(config, backend="cpu", out=tmp_path / "run", progress=False, threads=1)
+    took = time.monotonic() - start
+    stop.set()
+    counter.join()
+    during = [t for t in ticks if start <= t <= start + took]
+    assert took > 0.5, "a run long enough to tell"
+    # Python code ran all along beside the training: a tick every few milliseconds.
+    assert len(during) > took / 0.05, (len(during), took)
