@@ -185,7 +185,7 @@ pub fn stop_worlds(run_dir: PathBuf, worlds: Vec<usize>) -> PyResult<usize> {
         }
         at.stopped[w].get_or_insert(trials);
     }
-    at.save(&run_dir).map_err(to_py)?;
+    at.save(&locked).map_err(to_py)?;
     Ok(at.stopped.iter().filter(|s| s.is_none()).count())
 }
 

@@ -33,7 +33,7 @@ def test_curves_are_the_file_read_by_pyarrow(tmp_path):
     assert list(frame["trial"].unique()) == [500, 1000]
     assert frame.groupby("condition", observed=True).size().to_dict() == {"extrinsic": 4, "sub-tasks": 4, "intrinsic": 4}
     polars = pytest.importorskip("polars")
-    assert run.to_polars().shape == (12, 13) and isinstance(run.to_polars(), polars.DataFrame)
+    assert run.to_polars().shape == (12, text.num_columns) and isinstance(run.to_polars(), polars.DataFrame)
 
 
 def test_summary_report_and_figures(tmp_path):

@@ -5,9 +5,10 @@
 
 use super::backend_id::BackendId;
 use super::dir::{self, SUMMARY};
+use super::measures::{self, Group, MEASURES};
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
-use crate::run_dir::metrics::{interval, peak, Interval, Metric};
+use crate::run_dir::metrics::{interval, mean, peak, BlockRow, Interval, Metric, FINAL_BLOCKS};
 use crate::stats::clopper_pearson;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -49,44 +50,77 @@ pub struct WorldSummary {
     pub stopped_at: Option<u32>,
 }
 
-/// How far the distractor holds the eye at the end of training: means over the last 10
-/// test blocks (`metrics::FINAL_BLOCKS`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
-pub struct Trap {
-    /// Test trials with the distractor on the fovea at some step (%, L-Distr).
-    pub l_distr: f64,
-    /// Fixations of the distractor per test trial (`BlockRow::fixations`).
-    pub fixations: f64,
-    /// The distractor predictor's O(t-1) at test steps with the distractor on the fovea,
-    /// over the blocks that had such steps (`None`: none had).
-    pub p_distr: Option<f64>,
-}
+/// How far the distractor holds the eye at the end of training: the mean over the last 10
+/// test blocks (`metrics::FINAL_BLOCKS`) of each measure the table shows
+/// (`Measure::shown`: L-Distr, the trap and the gaze measures) that the curves carry, in
+/// the table's order; a mean is `None` where no block had a value. summary.json holds it as
+/// an object by measure name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trap(pub Vec<(&'static str, Option<f64>)>);
 
 impl Trap {
-    /// From one world's curve; `None` if its rows lack the measures.
-    pub fn of(rows: &[crate::run_dir::metrics::BlockRow]) -> Option<Trap> {
-        let last = &rows[rows.len().saturating_sub(crate::run_dir::metrics::FINAL_BLOCKS)..];
-        let fixations: Option<Vec<f64>> = last.iter().map(|r| r.fixations).collect();
-        let fixations = fixations.filter(|f| !f.is_empty())?;
-        let p: Vec<f64> = last.iter().filter_map(|r| r.p_distr).collect();
-        Some(Trap {
-            l_distr: crate::run_dir::metrics::mean(&last.iter().map(|r| r.l_distr).collect::<Vec<_>>()),
-            fixations: crate::run_dir::metrics::mean(&fixations),
-            p_distr: (!p.is_empty()).then(|| crate::run_dir::metrics::mean(&p)),
-        })
+    /// From one world's curve, whose file carries the measures up to `kept`: its last
+    /// `FINAL_BLOCKS` blocks; `None` for curves from before the trap measures.
+    pub fn of(rows: &[BlockRow], kept: Group) -> Option<Trap> {
+        Trap::over(&rows[rows.len().saturating_sub(FINAL_BLOCKS)..], kept)
     }
 
-    /// The mean over worlds of each measure (of `p_distr`, over those that have one).
+    /// The means over the blocks `rows` (`report --trials`: a window of training).
+    pub fn over(last: &[BlockRow], kept: Group) -> Option<Trap> {
+        if kept < Group::Trap {
+            return None;
+        }
+        let means = measures::kept(kept)
+            .filter(|m| m.shown.is_some())
+            .map(|m| {
+                let v: Vec<f64> = last.iter().filter_map(m.get).collect();
+                (m.name, (!v.is_empty()).then(|| mean(&v)))
+            })
+            .collect();
+        Some(Trap(means))
+    }
+
+    /// A measure's mean, `None` where it has none or is not kept.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.0.iter().find(|(n, _)| *n == name).and_then(|(_, v)| *v)
+    }
+
+    /// The mean over worlds of each measure (over those that have one), the measures those
+    /// every world keeps.
     fn mean(traps: &[Trap]) -> Option<Trap> {
-        let m = |f: &dyn Fn(&Trap) -> Option<f64>| {
-            let v: Vec<f64> = traps.iter().filter_map(f).collect();
-            (!v.is_empty()).then(|| crate::run_dir::metrics::mean(&v))
-        };
-        Some(Trap {
-            l_distr: m(&|t| Some(t.l_distr))?,
-            fixations: m(&|t| Some(t.fixations))?,
-            p_distr: m(&|t| t.p_distr),
-        })
+        let first = traps.first()?;
+        let names = first.0.iter().map(|(n, _)| *n).filter(|n| traps.iter().all(|t| t.0.iter().any(|(m, _)| m == n)));
+        Some(Trap(
+            names
+                .map(|n| {
+                    let v: Vec<f64> = traps.iter().filter_map(|t| t.get(n)).collect();
+                    (n, (!v.is_empty()).then(|| mean(&v)))
+                })
+                .collect(),
+        ))
+    }
+}
+
+impl Serialize for Trap {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (name, value) in &self.0 {
+            map.serialize_entry(name, value)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Trap {
+    /// An object by measure name, in the table's order whatever the file's; a name the table
+    /// does not have is an error naming it.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Trap, D::Error> {
+        let read: BTreeMap<String, Option<f64>> = BTreeMap::deserialize(d)?;
+        if let Some(unknown) = read.keys().find(|k| !MEASURES.iter().any(|m| m.name == k.as_str())) {
+            return Err(serde::de::Error::custom(format!("unknown measure `{unknown}`")));
+        }
+        Ok(Trap(MEASURES.iter().filter_map(|m| read.get(m.name).map(|v| (m.name, *v))).collect()))
     }
 }
 
@@ -202,17 +236,35 @@ impl Summary {
                     let p = peak(&perf, &c.trials);
                     (w.peak_perf, w.peak_at) = (p.map(|p| p.0), p.map(|p| p.1));
                 }
-                w.trap = Trap::of(&c.rows);
+                w.trap = Trap::of(&c.rows, curves.kept);
             }
         }
         self.conditions = groups(&self.per_world);
         Ok(())
     }
 
-    /// Writes `dir`'s summary.json.
-    pub fn write(&self, dir: &Path) -> Result<()> {
+    /// Each world's trap measures over the test blocks at `from` to `to` training trials
+    /// (inclusive) instead of its last blocks, from `dir`'s curves; the groups are recounted.
+    /// A world without a block there has none (`report --trials`).
+    pub fn trap_over_trials(&mut self, dir: &Path, from: u32, to: u32) -> Result<()> {
+        let curves = super::curves::Curves::read(&dir::curves_in(dir))?;
+        let by_world: BTreeMap<usize, &super::curves::WorldCurve> =
+            curves.worlds.iter().map(|c| (c.world, c)).collect();
+        for w in &mut self.per_world {
+            w.trap = by_world.get(&w.world).and_then(|c| {
+                let rows: Vec<BlockRow> =
+                    c.trials.iter().zip(&c.rows).filter(|(t, _)| (from..=to).contains(*t)).map(|(_, r)| *r).collect();
+                (!rows.is_empty()).then(|| Trap::over(&rows, curves.kept)).flatten()
+            });
+        }
+        self.conditions = groups(&self.per_world);
+        Ok(())
+    }
+
+    /// Writes the run's summary.json (a writer holds the run's lock: `RunDir::create`, `open`).
+    pub fn write(&self, run: &super::RunDir) -> Result<()> {
         let json = serde_json::to_string_pretty(self).expect("summary serializes");
-        super::atomic::write(&dir.join(SUMMARY), json.as_bytes())
+        super::atomic::write(&run.file(SUMMARY), json.as_bytes())
     }
 }
 
@@ -312,7 +364,7 @@ fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
         seeds_diverged: members.iter().filter(|v| v.diverged_by.is_some()).count(),
         seeds: members.len(),
         reachable_fraction: w.reachable_fraction,
-        trap: members.iter().map(|v| v.trap).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
+        trap: members.iter().map(|v| v.trap.clone()).collect::<Option<Vec<Trap>>>().and_then(|t| Trap::mean(&t)),
         stopped_at: w.stopped_at,
     }
 }
@@ -320,6 +372,36 @@ fn group_of(members: Vec<&WorldSummary>) -> GroupSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trap_measures_over_a_window_of_trials_are_the_means_of_its_blocks() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/trap-horizon");
+        let mut s = Summary::load(&dir).unwrap();
+        s.trap_over_trials(&dir, 7500, 20000).unwrap();
+        let curves = super::super::curves::Curves::read(&dir::curves_in(&dir)).unwrap();
+        let c = curves.worlds.iter().find(|c| c.world == s.per_world[3].world).unwrap();
+        let window: Vec<f64> = c
+            .trials
+            .iter()
+            .zip(&c.rows)
+            .filter(|(t, _)| (7500..=20000).contains(*t))
+            .map(|(_, r)| r.fixations.unwrap())
+            .collect();
+        assert_eq!(window.len(), 26, "blocks at 7,500, 8,000, ..., 20,000 trials");
+        assert_eq!(s.per_world[3].trap.as_ref().unwrap().get("fixations"), Some(mean(&window)));
+        // The groups are the seeds' means of those.
+        let g = &s.conditions[0];
+        let members: Vec<f64> = s
+            .per_world
+            .iter()
+            .filter(|w| w.condition == g.condition && w.axes == g.axes)
+            .map(|w| w.trap.as_ref().unwrap().get("fixations").unwrap())
+            .collect();
+        assert!((g.trap.as_ref().unwrap().get("fixations").unwrap() - mean(&members)).abs() < 1e-12);
+        // No block in the window: no measures.
+        s.trap_over_trials(&dir, 1, 2).unwrap();
+        assert!(s.per_world.iter().all(|w| w.trap.is_none()) && s.conditions.iter().all(|g| g.trap.is_none()));
+    }
     use crate::experiment::batch::Batch;
     use crate::experiment::config::Config;
     use crate::model::geometry::reachable_fraction;
