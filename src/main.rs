@@ -12,6 +12,13 @@ use cumulearn::run_dir::Summary;
 use std::path::{Path, PathBuf};
 
 fn main() {
+    // Rust ignores SIGPIPE, so a print to a closed pipe (`report ... | head`) would panic; the
+    // default ends the process quietly, as other Unix tools do. Nothing else here uses it.
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to the default, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match run(Cli::parse()) {
         Ok(Some(outcome)) => std::process::exit(status(&outcome)),
         Ok(None) => {}
