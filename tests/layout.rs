@@ -489,3 +489,32 @@ fn the_cost_models_counts_are_the_wgsls() {
         }
     }
 }
+
+#[test]
+fn a_source_file_over_450_lines_says_why_in_its_opening() {
+    // src/ and the bindings: a long file is a choice, stated where a reader starts.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    let mut dirs = vec![root.join("src"), root.join("python/src")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                files.push(p);
+            }
+        }
+    }
+    assert!(files.len() > 40, "{} source files", files.len());
+    let long: Vec<String> = files
+        .iter()
+        .filter_map(|p| {
+            let text = std::fs::read_to_string(p).unwrap();
+            let opening: String = text.lines().take(40).collect::<Vec<_>>().join("\n");
+            (text.lines().count() > 450 && !opening.contains("Over 450 lines"))
+                .then(|| p.strip_prefix(root).unwrap().display().to_string())
+        })
+        .collect();
+    assert!(long.is_empty(), "over 450 lines without `Over 450 lines ...` and why in the first 40: {long:?}");
+}

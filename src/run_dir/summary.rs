@@ -2,6 +2,9 @@
 //! per group (condition × sweep point) with its 95% interval over seeds, trials to 50%,
 //! divergence, wall time, backend. Written when a run finishes (or is merged) and read by
 //! `report` and `merge`.
+//!
+//! Over 450 lines with its unit tests: the file's records, the final measures the table
+//! keeps, the groups' tallies and their rankings are one format with one home.
 
 use super::backend_id::BackendId;
 use super::dir::{self, SUMMARY};
