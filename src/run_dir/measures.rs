@@ -11,7 +11,7 @@
 //! continued keeps its file's columns.
 
 use crate::records::{BlockMetrics, Condition};
-use crate::run_dir::metrics::BlockRow;
+use serde::Serialize;
 
 /// The columns every curves file starts with, before its measures.
 pub const IDS: [&str; 4] = ["world", "condition", "seed", "trial"];
@@ -337,6 +337,42 @@ pub fn kept_in<S: AsRef<str>>(header: &[S]) -> Option<Group> {
     let after = &header[IDS.len()..];
     let matched = after.iter().zip(&MEASURES).take_while(|(a, m)| a.as_ref() == m.name).count();
     Group::ALL.into_iter().rev().find(|&g| count(g) <= matched)
+}
+
+/// One test block of one world, as written to curves.csv (percentages in 0–100); each field
+/// is a measure of `run_dir::measures::MEASURES`, which says what it is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct BlockRow {
+    pub perf: f64,
+    pub l_food: f64,
+    pub l_distr: f64,
+    pub touch: f64,
+    pub r_food: f64,
+    pub r_distr: f64,
+    pub r_touch: f64,
+    /// The trap measures (`Group::Trap`; `None` in curves written before they were kept, and
+    /// `p_distr` where no test step had the distractor on the fovea).
+    pub fixations: Option<f64>,
+    pub p_distr: Option<f64>,
+    /// The gaze measures (`Group::Gaze`; `None` in curves written before they were kept, and
+    /// the means where they had no step to average).
+    pub arrivals: Option<f64>,
+    pub arrival_rate: Option<f64>,
+    pub dwell: Option<f64>,
+    pub o_arrival: Option<f64>,
+    pub o_held: Option<f64>,
+    pub distr_pay: Option<f64>,
+}
+
+impl BlockRow {
+    /// A block's measures from its counts, as the table computes each.
+    pub fn from_metrics(m: &BlockMetrics) -> BlockRow {
+        let mut row = BlockRow::default();
+        for measure in &MEASURES {
+            (measure.set)(&mut row, (measure.of)(m));
+        }
+        row
+    }
 }
 
 /// One row of curves: one world's measures in one test block.

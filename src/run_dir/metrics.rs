@@ -1,44 +1,9 @@
 //! From per-block counts to the paper's measures (§3): performance and behaviour per test
 //! block, final performance over the last 10 blocks, and its 95% interval over seeds.
 
-use crate::records::BlockMetrics;
 use serde::Serialize;
 
-/// One test block of one world, as written to curves.csv (percentages in 0–100); each field
-/// is a measure of `run_dir::measures::MEASURES`, which says what it is.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct BlockRow {
-    pub perf: f64,
-    pub l_food: f64,
-    pub l_distr: f64,
-    pub touch: f64,
-    pub r_food: f64,
-    pub r_distr: f64,
-    pub r_touch: f64,
-    /// The trap measures (`Group::Trap`; `None` in curves written before they were kept, and
-    /// `p_distr` where no test step had the distractor on the fovea).
-    pub fixations: Option<f64>,
-    pub p_distr: Option<f64>,
-    /// The gaze measures (`Group::Gaze`; `None` in curves written before they were kept, and
-    /// the means where they had no step to average).
-    pub arrivals: Option<f64>,
-    pub arrival_rate: Option<f64>,
-    pub dwell: Option<f64>,
-    pub o_arrival: Option<f64>,
-    pub o_held: Option<f64>,
-    pub distr_pay: Option<f64>,
-}
-
-impl BlockRow {
-    /// A block's measures from its counts, as the table computes each.
-    pub fn from_metrics(m: &BlockMetrics) -> BlockRow {
-        let mut row = BlockRow::default();
-        for measure in &crate::run_dir::measures::MEASURES {
-            (measure.set)(&mut row, (measure.of)(m));
-        }
-        row
-    }
-}
+pub use super::measures::BlockRow;
 
 /// What a leaderboard (`report --top`) and successive halving (`[sweep.halving]`) rank groups by.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, serde::Deserialize)]
@@ -146,6 +111,7 @@ pub fn interval(xs: &[f64]) -> Interval {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::records::BlockMetrics;
 
     #[test]
     fn rows_are_percentages_and_per_step_means() {
