@@ -262,7 +262,7 @@ pub struct SessionArgs {
     #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = seconds)]
     pub checkpoint_every: f64,
     /// What curves.csv becomes when the run finishes: kept as it is, gzipped into
-    /// curves.csv.gz (the same bytes), or converted to curves.parquet (zstd, 7 to 12 times
+    /// curves.csv.gz (the same bytes), or converted to curves.parquet (zstd, 5 to 12 times
     /// smaller than the text) [default: parquet from 1 GiB of text, else csv]. Every reader of
     /// the project reads each, pandas and polars in one call; `resume` turns either back into
     /// curves.csv first.

@@ -1,5 +1,5 @@
 //! A run's curves as Parquet, `curves.parquet`: what a big run's curves.csv becomes when the
-//! run ends (`curves::finish`), 7 to 12 times smaller than the text, which pandas and polars
+//! run ends (`curves::finish`), 5 to 12 times smaller than the text, which pandas and polars
 //! read in one call (`pandas.read_parquet`, `polars.read_parquet`). curves.csv stays the
 //! journal while the run trains (appended, flushed, cut back by `resume`); this is written
 //! from it, and `to_csv` gives its bytes back.
@@ -20,7 +20,8 @@
 //! the least with 2^-b ≤ 10^-d, 20 for 6 decimals (`grid_bits`). |q − m/10^d| ≤ 2^-(b+1) =
 //! 2^-21, under half the CSV's own step (never equal to it: 2^-b is not 10^-d). q has its low
 //! mantissa bits zero, and byte-stream-split puts those zero bytes together for zstd: 2.1 to
-//! 2.6 bytes a row for each such column, 13 bytes a row in all (docs/outputs.md). A reader
+//! 2.6 bytes a row for each such column, 13 bytes a row in all with the paper's and the trap
+//! measures, about 27 with the gaze measures too (docs/outputs.md). A reader
 //! outside the project sees q; `round(q, 6)` is the CSV's value. This module's reader gives
 //! back exactly the double the CSV's text parses to, round(q·10^d) / 10^d (q·10^d is within
 //! 0.48 of the integer m), so curves read from either file are equal bit for bit, and written
@@ -779,7 +780,9 @@ mod tests {
         // Row groups of 7,000 rows: several, none starting at a block.
         let Converted::Written { rows, bytes } = from_csv_in_groups(&csv, &pq, 7000).unwrap() else { panic!() };
         assert_eq!(rows, 80_000);
-        assert!(bytes < 14 * rows, "{bytes} bytes for {rows} rows");
+        // 12.9 bytes a row with the paper's and the trap measures; the six gaze measures (four
+        // on the grid) bring it to 27.4 at these small row groups, against 147 of text.
+        assert!(bytes < 30 * rows, "{bytes} bytes for {rows} rows");
         let (a, b) = (Curves::read(&csv).unwrap(), Curves::read(&pq).unwrap());
         assert_eq!(a.axes, ["learning.Re", "world.distractor_flicker"]);
         assert!(a.worlds.iter().flat_map(|w| &w.rows).any(|r| r.p_distr.is_none()), "some p_distr are empty");
