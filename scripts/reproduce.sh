@@ -8,7 +8,7 @@ cargo build --release
 bin=target/release/cumulearn
 for name in fig3 shoulder-at-mouth td-previous td-previous-at-mouth \
     sens-geometry sens-eat-radius sens-hand sens-fovea sens-test-noise fig6 noisy-distractor \
-    trap-flicker trap-salience trap-horizon sub-tasks-re; do
+    trap-flicker trap-salience trap-horizon sub-tasks-re trap-progress trap-progress-rising; do
     extra=()
     # Fig. 3 keeps early stages of seed 1 of each condition for `render --from-block`.
     [ "$name" = fig3 ] && extra=(--snapshot-every 5000 --snapshot-until 50000)
