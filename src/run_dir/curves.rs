@@ -343,13 +343,28 @@ fn first_line(path: &Path) -> Result<String> {
 }
 
 /// The text of a curves file, gunzipped where it starts with gzip's magic bytes.
+/// The most a gzipped curves file may expand, as a multiple of its size...
+const GZ_RATIO: u64 = 100;
+/// ...and in any case up to this many bytes.
+const GZ_FLOOR: u64 = 64 << 20;
+
 fn read_text(path: &Path) -> Result<String> {
     let err = |source| Error::Read { path: path.to_path_buf(), source };
     let bytes = fs::read(path).map_err(err)?;
     if bytes.starts_with(&[0x1f, 0x8b]) {
         use std::io::Read;
+        // curves text gzips 4 to 12 times (docs/outputs.md): past `GZ_RATIO` times its size
+        // (and `GZ_FLOOR`) it is no curves file but a bomb, refused before it is all expanded.
+        let limit = (bytes.len() as u64).saturating_mul(GZ_RATIO).max(GZ_FLOOR);
         let mut text = String::new();
-        flate2::read::MultiGzDecoder::new(&bytes[..]).read_to_string(&mut text).map_err(err)?;
+        flate2::read::MultiGzDecoder::new(&bytes[..]).take(limit + 1).read_to_string(&mut text).map_err(err)?;
+        if text.len() as u64 > limit {
+            let message = format!(
+                "it expands past {limit} bytes, {GZ_RATIO} times its {} (curves text gzips 4 to 12 times): refused without expanding the rest",
+                bytes.len()
+            );
+            return Err(RunDirError::Curves { path: path.to_path_buf(), line: 0, message }.into());
+        }
         Ok(text)
     } else {
         String::from_utf8(bytes).map_err(|e| err(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
@@ -690,6 +705,25 @@ mod gz_tests {
         std::fs::write(dir.path().join("curves.csv"), &text).unwrap();
         assert_eq!(crate::run_dir::dir::curves_in(dir.path()), dir.path().join("curves.csv"));
         assert_eq!(gz, Curves::read(&dir.path().join("curves.csv")).unwrap());
+    }
+
+    #[test]
+    fn a_gzip_bomb_is_refused_naming_the_file_before_it_is_expanded() {
+        // 200 MB of one header line's worth of zeros gzip to about 0.2 MB: a thousand to one.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curves.csv.gz");
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        e.write_all(format!("{HEADER}\n").as_bytes()).unwrap();
+        let zeros = vec![b'0'; 1 << 20];
+        for _ in 0..200 {
+            e.write_all(&zeros).unwrap();
+        }
+        std::fs::write(&path, e.finish().unwrap()).unwrap();
+        let err = Curves::read(&path).unwrap_err().to_string();
+        assert!(err.contains("curves.csv.gz") && err.contains("without expanding the rest"), "{err}");
+        // A real file's ratio passes (fig3's 11 bytes a row of 70 to 120 in text).
+        let text = super::testing::committed_text("results/fig3/curves.csv.gz");
+        assert!(text.len() > 1 << 20);
     }
 
     #[test]
