@@ -100,14 +100,7 @@ pub fn world_weights(
     world: usize,
 ) -> PyResult<(u32, Py<pyo3::types::PyBytes>, Vec<Part>)> {
     use cumulearn::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
-    let run = cumulearn::run_dir::RunDir::read(&run_dir);
-    let config = cumulearn::experiment::config::Config::of_run(&run).map_err(to_py)?.ok_or_else(|| {
-        invalid(
-            "run_dir",
-            &run_dir.display().to_string(),
-            "has no config.toml (a merged run): open the runs it came from",
-        )
-    })?;
+    let config = made_by(&run_dir)?;
     let ckpt = cumulearn::run_dir::Checkpoint::load(&run_dir).map_err(to_py)?;
     let g = config.grids;
     let worlds = ckpt.states.len();
@@ -136,16 +129,21 @@ pub fn world_weights(
     Ok((ckpt.trials(), pyo3::types::PyBytes::new(py, &bytes).unbind(), parts))
 }
 
-/// The config and the checkpoint of the run in `run_dir`, with the batch they run.
-fn checkpointed(run_dir: &Path) -> PyResult<(cumulearn::experiment::batch::Batch, cumulearn::run_dir::Checkpoint)> {
+/// The config the run in `run_dir` was made by; a merged run, which has none, is refused.
+fn made_by(run_dir: &Path) -> PyResult<cumulearn::experiment::config::Config> {
     let run = cumulearn::run_dir::RunDir::read(run_dir);
-    let config = cumulearn::experiment::config::Config::of_run(&run).map_err(to_py)?.ok_or_else(|| {
+    cumulearn::experiment::config::Config::of_run(&run).map_err(to_py)?.ok_or_else(|| {
         invalid(
             "run_dir",
             &run_dir.display().to_string(),
             "has no config.toml (a merged run): open the runs it came from",
         )
-    })?;
+    })
+}
+
+/// The config and the checkpoint of the run in `run_dir`, with the batch they run.
+fn checkpointed(run_dir: &Path) -> PyResult<(cumulearn::experiment::batch::Batch, cumulearn::run_dir::Checkpoint)> {
+    let config = made_by(run_dir)?;
     let shard = cumulearn::experiment::shard::Shard::load(run_dir)
         .map_err(to_py)?
         .unwrap_or(cumulearn::experiment::shard::Shard::WHOLE);

@@ -721,9 +721,10 @@ mod gz_tests {
         std::fs::write(&path, e.finish().unwrap()).unwrap();
         let err = Curves::read(&path).unwrap_err().to_string();
         assert!(err.contains("curves.csv.gz") && err.contains("without expanding the rest"), "{err}");
-        // A real file's ratio passes (fig3's 11 bytes a row of 70 to 120 in text).
-        let text = super::testing::committed_text("results/fig3/curves.csv.gz");
-        assert!(text.len() > 1 << 20);
+        // A real file reads: fig3's curves gzip 6.5 times, far below the ratio refused.
+        let fig3 = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3/curves.csv.gz");
+        let (text, gz) = (read_text(&fig3).unwrap(), std::fs::metadata(&fig3).unwrap().len());
+        assert!((text.len() as u64) < 12 * gz && Curves::read(&fig3).is_ok(), "{} bytes from {gz}", text.len());
     }
 
     #[test]

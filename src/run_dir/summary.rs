@@ -230,10 +230,8 @@ impl Summary {
             return Ok(());
         }
         let curves = super::curves::Curves::read(&curves_path)?;
-        let by_world: BTreeMap<usize, &super::curves::WorldCurve> =
-            curves.worlds.iter().map(|c| (c.world, c)).collect();
-        for w in &mut self.per_world {
-            if let Some(c) = by_world.get(&w.world) {
+        self.with_curves(&curves, |w, c| {
+            if let Some(c) = c {
                 if peaks {
                     let perf: Vec<f64> = c.rows.iter().map(|r| r.perf).collect();
                     let p = peak(&perf, &c.trials);
@@ -241,8 +239,7 @@ impl Summary {
                 }
                 w.trap = Trap::of(&c.rows, curves.kept);
             }
-        }
-        self.conditions = groups(&self.per_world);
+        });
         Ok(())
     }
 
@@ -251,17 +248,29 @@ impl Summary {
     /// A world without a block there has none (`report --trials`).
     pub fn trap_over_trials(&mut self, dir: &Path, from: u32, to: u32) -> Result<()> {
         let curves = super::curves::Curves::read(&dir::curves_in(dir))?;
-        let by_world: BTreeMap<usize, &super::curves::WorldCurve> =
-            curves.worlds.iter().map(|c| (c.world, c)).collect();
-        for w in &mut self.per_world {
-            w.trap = by_world.get(&w.world).and_then(|c| {
+        self.with_curves(&curves, |w, c| {
+            w.trap = c.and_then(|c| {
                 let rows: Vec<BlockRow> =
                     c.trials.iter().zip(&c.rows).filter(|(t, _)| (from..=to).contains(*t)).map(|(_, r)| *r).collect();
                 (!rows.is_empty()).then(|| Trap::over(&rows, curves.kept)).flatten()
             });
+        });
+        Ok(())
+    }
+
+    /// `f` on each world with its curve in `curves` (`None` where it has none), then the
+    /// groups recounted.
+    fn with_curves(
+        &mut self,
+        curves: &super::curves::Curves,
+        mut f: impl FnMut(&mut WorldSummary, Option<&super::curves::WorldCurve>),
+    ) {
+        let by_world: BTreeMap<usize, &super::curves::WorldCurve> =
+            curves.worlds.iter().map(|c| (c.world, c)).collect();
+        for w in &mut self.per_world {
+            f(w, by_world.get(&w.world).copied());
         }
         self.conditions = groups(&self.per_world);
-        Ok(())
     }
 
     /// Writes the run's summary.json (a writer holds the run's lock: `RunDir::create`, `open`).
