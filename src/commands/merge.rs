@@ -10,9 +10,10 @@ use crate::error::{Error, Result};
 use crate::experiment::config::Config;
 use crate::run_dir::dir::{CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SHARD, SUMMARY};
 use crate::run_dir::measures::Group;
+use crate::run_dir::rows::CurvesReader;
 use crate::run_dir::summary::{common_reach, groups};
 use crate::run_dir::RunDir;
-use crate::run_dir::{Curves, CurvesFormat, CurvesWriter, Row, Summary};
+use crate::run_dir::{CurvesFormat, CurvesWriter, Row, Summary};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -41,10 +42,16 @@ fn protocol(c: &Config) -> String {
     c.to_toml()
 }
 
+/// A run to merge: its summary, and its curves' path, columns and test blocks, found in a
+/// first pass over them that holds a count per world, not the rows.
 struct Input {
     dir: PathBuf,
     summary: Summary,
-    curves: Curves,
+    curves: PathBuf,
+    axes: Vec<String>,
+    kept: Group,
+    /// The training trials of its test blocks (every world has the same).
+    trials: Vec<u32>,
 }
 
 fn read_input(dir: &Path) -> Result<(Input, Config)> {
@@ -53,13 +60,73 @@ fn read_input(dir: &Path) -> Result<(Input, Config)> {
     let config = Config::of_run(&run)?.ok_or_else(|| {
         merge_error(format!("{} has no config.toml (a merged directory? merge the runs it came from)", dir.display()))
     })?;
-    let curves = Curves::read(&run.curves())?;
-    Ok((Input { dir: dir.to_path_buf(), summary, curves }, config))
+    let curves = run.curves();
+    let reader = open_rows(&curves, &summary)?;
+    let (axes, kept) = (reader.axes.clone(), reader.kept);
+    let trials = block_trials(reader, dir)?;
+    Ok((Input { dir: dir.to_path_buf(), summary, curves, axes, kept, trials }, config))
 }
 
-/// The training trials of a run's test blocks (of its first world).
-fn block_trials(c: &Curves) -> &[u32] {
-    &c.worlds[0].trials
+/// A run's curves opened row by row, refused past the rows its summary allows (a world
+/// tests at most once a trial).
+fn open_rows(curves: &Path, summary: &Summary) -> Result<CurvesReader> {
+    let most = (summary.worlds as u64).saturating_mul(u64::from(summary.trials) + 1);
+    let why = format!("its summary.json allows ({} worlds of {} trials)", summary.worlds, summary.trials);
+    CurvesReader::open(curves)?.with_bound(most, why)
+}
+
+/// The training trials of a run's test blocks, checked as its rows pass: in the order
+/// training writes them (by test block, then world), every world with the first's blocks.
+fn block_trials(mut reader: CurvesReader, dir: &Path) -> Result<Vec<u32>> {
+    let (mut trials, mut first, mut last) = (Vec::new(), None, None);
+    let mut count: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+    while let Some(row) = reader.next_row()? {
+        let key = (row.trial, row.world);
+        if last.is_some_and(|l| l >= key) {
+            let message = "its rows are not in the order training writes them (by test block, then world)".into();
+            return Err(reader.error(reader.line(), message));
+        }
+        last = Some(key);
+        let first = *first.get_or_insert(row.world);
+        let k = count.entry(row.world).or_insert(0);
+        if row.world == first {
+            trials.push(row.trial);
+        } else if trials.get(*k) != Some(&row.trial) {
+            return Err(merge_error(format!(
+                "{}: world {} has other test blocks than world {first} (an unfinished run?)",
+                dir.display(),
+                row.world
+            )));
+        }
+        *k += 1;
+    }
+    if let Some((w, _)) = count.iter().find(|(_, &k)| k != trials.len()) {
+        return Err(merge_error(format!(
+            "{}: world {w} has other test blocks than world {} (an unfinished run?)",
+            dir.display(),
+            first.expect("a world was read")
+        )));
+    }
+    if trials.is_empty() {
+        return Err(reader.error(1, "no test blocks yet".into()));
+    }
+    Ok(trials)
+}
+
+/// Refuses a merge whose summaries (read whole) and readers (a Parquet slice each) would not
+/// fit, judged from the files' sizes before any is read.
+fn budget(dirs: &[PathBuf]) -> Result<()> {
+    // A summary.json parses into about three times its text; a Parquet reader holds one
+    // slice of rows of each column (about 200 bytes a row).
+    let mut need = 0u64;
+    for d in dirs {
+        let size = |p: PathBuf| std::fs::metadata(p).map_or(0, |m| m.len());
+        need = need.saturating_add(3 * size(d.join(SUMMARY)));
+        if d.join(CURVES_PARQUET).exists() {
+            need = need.saturating_add(crate::run_dir::parquet::SLICE as u64 * 200);
+        }
+    }
+    crate::experiment::memory::refuse_bytes(&format!("merge of {} runs", dirs.len()), need)
 }
 
 /// Merges finished runs into `out`; returns the merged summary. The shards of one batch
@@ -79,6 +146,7 @@ pub fn merge_with(
     curves: Option<CurvesFormat>,
 ) -> Result<Summary> {
     let dirs = &shard_dirs(dirs)?;
+    budget(dirs)?;
     if let Some(first) = dirs.iter().find(|d| d.join(SHARD).exists()) {
         return merge_shards(dirs, first, out, force, command, curves);
     }
@@ -118,26 +186,18 @@ pub fn merge_with(
             }
             Some(_) => {}
         }
-        if let Some(i0) = inputs.first().filter(|i0: &&Input| i0.curves.axes != input.curves.axes) {
+        if let Some(i0) = inputs.first().filter(|i0: &&Input| i0.axes != input.axes) {
             return Err(merge_error(format!(
                 "{} has other curves.csv columns than {}",
                 dir.display(),
                 i0.dir.display()
             )));
         }
-        if let Some(i0) = inputs.first().filter(|i0: &&Input| block_trials(&i0.curves) != block_trials(&input.curves)) {
+        if let Some(i0) = inputs.first().filter(|i0: &&Input| i0.trials != input.trials) {
             return Err(merge_error(format!(
                 "{} tested at other trials than {} (a run resumed off the test_every grid?)",
                 dir.display(),
                 i0.dir.display()
-            )));
-        }
-        if let Some(w) = input.curves.worlds.iter().find(|w| w.trials != input.curves.worlds[0].trials) {
-            return Err(merge_error(format!(
-                "{}: world {} has other test blocks than world {} (an unfinished run?)",
-                dir.display(),
-                w.world,
-                input.curves.worlds[0].world
             )));
         }
         inputs.push(input);
@@ -158,9 +218,8 @@ pub fn merge_with(
         }
     }
     // Each run's worlds after the last's: renumbered, rows in the runs' order.
-    let (mut rows, mut per_world, mut offset) = (Vec::new(), Vec::new(), 0);
+    let (mut per_world, mut offset) = (Vec::new(), 0);
     for i in &inputs {
-        rows.extend(i.curves.rows().into_iter().map(|r| Row { world: r.world + offset, ..r }));
         per_world.extend(i.summary.per_world.iter().cloned().map(|mut w| {
             w.world += offset;
             w
@@ -168,14 +227,21 @@ pub fn merge_with(
         offset += i.summary.worlds;
     }
     // Separate runs may differ in seeds, conditions and sweep values: no one config made them.
-    write(&inputs, Merged { rows, per_world, config: None }, out, force, command, curves)
+    write(&inputs, Merged { rows: Order::RunByRun, per_world, config: None }, out, force, command, curves)
+}
+
+/// The order of the merged rows: each run's after the last's, its worlds renumbered after
+/// the runs before; or the shards' interleaved by test block, then world.
+enum Order {
+    RunByRun,
+    ByBlockThenWorld,
 }
 
 /// What a merge writes, the same for runs and for shards: the rows in the order curves.csv
 /// holds them, every world's summary in world order, and the config that made them all
 /// (shards only).
 struct Merged {
-    rows: Vec<Row>,
+    rows: Order,
     per_world: Vec<crate::run_dir::WorldSummary>,
     config: Option<String>,
 }
@@ -210,13 +276,87 @@ fn write(
     if let Some(text) = &config {
         run.write_config(text)?;
     }
-    let kept = inputs.iter().map(|i| i.curves.kept).min().unwrap_or(Group::Paper);
-    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].curves.axes, kept)?;
-    curves.write_rows(&rows)?;
+    let kept = inputs.iter().map(|i| i.kept).min().unwrap_or(Group::Paper);
+    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].axes, kept)?;
+    write_rows(inputs, rows, &mut curves)?;
     summary.write(&run)?;
     drop(curves);
     finish_curves(out, format)?;
     Ok(summary)
+}
+
+/// The inputs' rows streamed into `out` in `order`, a batch at a time: one row (a slice of a
+/// Parquet file) per input in memory, however large the runs.
+fn write_rows(inputs: &[Input], order: Order, out: &mut CurvesWriter) -> Result<()> {
+    const BATCH: usize = 4096;
+    let mut batch: Vec<Row> = Vec::with_capacity(BATCH);
+    let flush = |batch: &mut Vec<Row>, out: &mut CurvesWriter| -> Result<()> {
+        out.write_rows(batch)?;
+        batch.clear();
+        Ok(())
+    };
+    match order {
+        Order::RunByRun => {
+            let mut offset = 0;
+            for i in inputs {
+                let mut reader = open_rows(&i.curves, &i.summary)?;
+                while let Some(row) = reader.next_row()? {
+                    batch.push(Row { world: row.world + offset, ..row });
+                    if batch.len() == BATCH {
+                        flush(&mut batch, out)?;
+                    }
+                }
+                offset += i.summary.worlds;
+            }
+        }
+        Order::ByBlockThenWorld => {
+            raise_open_files(inputs.len());
+            let mut readers = inputs.iter().map(|i| open_rows(&i.curves, &i.summary)).collect::<Result<Vec<_>>>()?;
+            // The next row of each shard, smallest (trial, world) first.
+            let mut heads = Heads { heap: std::collections::BinaryHeap::new(), rows: vec![None; inputs.len()] };
+            for (k, r) in readers.iter_mut().enumerate() {
+                heads.pull(r, k)?;
+            }
+            while let Some((_, k)) = heads.heap.pop() {
+                batch.push(heads.rows[k].take().expect("a head has its row"));
+                if batch.len() == BATCH {
+                    flush(&mut batch, out)?;
+                }
+                heads.pull(&mut readers[k], k)?;
+            }
+        }
+    }
+    flush(&mut batch, out)
+}
+
+/// The next row of each shard's reader, and a heap of their keys, smallest first.
+struct Heads {
+    heap: std::collections::BinaryHeap<(std::cmp::Reverse<(u32, usize)>, usize)>,
+    rows: Vec<Option<Row>>,
+}
+
+impl Heads {
+    /// Reader `k`'s next row, if it has one, among the heads.
+    fn pull(&mut self, reader: &mut CurvesReader, k: usize) -> Result<()> {
+        if let Some(r) = reader.next_row()? {
+            self.heap.push((std::cmp::Reverse((r.trial, r.world)), k));
+            self.rows[k] = Some(r);
+        }
+        Ok(())
+    }
+}
+
+/// Lets the process hold a file open per shard and a few more, as far as the hard limit
+/// allows (a batch of thousands of shards passes the usual soft limit of 1,024).
+fn raise_open_files(files: usize) {
+    let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit and setrlimit read and write the struct given, nothing else.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) == 0 && (limit.rlim_cur as usize) < files + 64 {
+            limit.rlim_cur = limit.rlim_max.min((files + 64) as libc::rlim_t);
+            libc::setrlimit(libc::RLIMIT_NOFILE, &limit);
+        }
+    }
 }
 
 /// The merged curves.csv left as `format` says, said on stderr where it changes.
@@ -344,8 +484,6 @@ fn merge_shards(
         }
         inputs.push((input, config));
     }
-    let mut rows: Vec<Row> = inputs.iter().flat_map(|(i, _)| i.curves.rows()).collect();
-    rows.sort_by_key(|r| (r.trial, r.world));
     let mut per_world: Vec<_> = inputs.iter().flat_map(|(i, _)| i.summary.per_world.iter().cloned()).collect();
     per_world.sort_by_key(|w| w.world);
     let expected = crate::experiment::batch::Batch::count(&inputs[0].1);
@@ -357,7 +495,14 @@ fn merge_shards(
     }
     // One config made every shard: the merged run has it, like the batch run at once.
     let inputs: Vec<Input> = inputs.into_iter().map(|(i, _)| i).collect();
-    write(&inputs, Merged { rows, per_world, config: Some(config_text) }, out, force, command, format)
+    write(
+        &inputs,
+        Merged { rows: Order::ByBlockThenWorld, per_world, config: Some(config_text) },
+        out,
+        force,
+        command,
+        format,
+    )
 }
 
 /// The backends that ran the runs, each once, in order, joined by " + ".

@@ -128,6 +128,28 @@ pub fn refuse_over(what: &str, worlds: u64, per_world: u64) -> Result<()> {
     Err(Error::Memory { need, available: have, message })
 }
 
+/// Refuses `need` host bytes where the machine has less; `what` names what asked for them.
+pub fn refuse_bytes(what: &str, need: u64) -> Result<()> {
+    refuse_bytes_with(what, need, "")
+}
+
+/// `refuse_bytes`, the refusal ending with `fit`: what would fit.
+pub fn refuse_bytes_with(what: &str, need: u64, fit: &str) -> Result<()> {
+    let Some((have, source)) = available() else { return Ok(()) };
+    if need <= have {
+        return Ok(());
+    }
+    let message = format!(
+        "{what}: needs {} bytes ({}), but {} bytes are available ({}, {source}){}{fit}",
+        group(need),
+        gigabytes(need),
+        group(have),
+        gigabytes(have),
+        if fit.is_empty() { "" } else { ": " }
+    );
+    Err(Error::Memory { need, available: have, message })
+}
+
 /// Refuses `shard` of `config`'s batch where it needs more than the machine has.
 pub fn check(config: &Config, shard: Shard, resume: bool) -> Result<()> {
     let Some((have, source)) = available() else { return Ok(()) };

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 
 pub use super::measures::Row;
 use super::measures::{self, Group, MEASURES};
+use super::rows::CurvesReader;
 
 /// What a finished run's curves become (`--curves`): without a choice, Parquet from
 /// `PARQUET_AT` on, else the text as it is.
@@ -155,13 +156,40 @@ impl Curves {
     }
 
     /// Reads a curves.csv, possibly one that training is still appending to: text after the
-    /// last newline is a row not yet complete and is left out.
+    /// last newline is a row not yet complete and is left out. Every row is held: the
+    /// commands that read big runs fold `rows::CurvesReader`'s rows instead.
     pub fn read(path: &Path) -> Result<Curves> {
-        if super::parquet::is_parquet(path) {
-            read_parquet(path)
-        } else {
-            read_curves(path)
-        }
+        Curves::gather(CurvesReader::open(path)?, |_| true)
+    }
+
+    /// The rows `reader` gives, of the worlds whose first row `keep` takes, gathered into
+    /// their worlds.
+    pub fn gather(reader: CurvesReader, mut keep: impl FnMut(&Row) -> bool) -> Result<Curves> {
+        let (axes, kept) = (reader.axes.clone(), reader.kept);
+        let mut gather = Gather::default();
+        reader.for_each(|row| gather.push(row, &mut keep))?;
+        Ok(Curves { axes, kept, worlds: gather.worlds })
+    }
+
+    /// Every world's last `blocks` test blocks (its final performance; its last trial) and
+    /// the most blocks a world has: memory for the worlds, not for their curves.
+    pub fn tails(reader: CurvesReader, blocks: usize) -> Result<(Curves, usize)> {
+        let (axes, kept) = (reader.axes.clone(), reader.kept);
+        let mut gather = Gather::default();
+        let mut counts: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+        reader.for_each(|row| {
+            let world = row.world;
+            gather.push(row, &mut |_| true)?;
+            *counts.entry(world).or_insert(0) += 1;
+            let w = &mut gather.worlds[gather.at[&world].expect("every world is kept")];
+            if w.rows.len() > blocks.max(1) {
+                w.rows.remove(0);
+                w.trials.remove(0);
+            }
+            Ok(())
+        })?;
+        let longest = counts.values().copied().max().unwrap_or(0);
+        Ok((Curves { axes, kept, worlds: gather.worlds }, longest))
     }
 }
 
@@ -176,8 +204,11 @@ fn unpack(path: &Path) -> Result<()> {
         let wrote = if pq.exists() {
             super::parquet::to_csv(&pq, &tmp)
         } else if gz.exists() {
-            read_text(&gz)
-                .and_then(|text| fs::write(&tmp, text).map_err(|source| Error::Write { path: tmp.clone(), source }))
+            super::rows::text_reader(&gz).and_then(|mut text| {
+                let mut out = fs::File::create(&tmp).map_err(|source| Error::Write { path: tmp.clone(), source })?;
+                std::io::copy(&mut text, &mut out).map_err(|source| Error::Read { path: gz.clone(), source })?;
+                out.sync_all().map_err(|source| Error::Write { path: tmp.clone(), source })
+            })
         } else {
             return Ok(());
         };
@@ -342,155 +373,48 @@ fn first_line(path: &Path) -> Result<String> {
     Ok(line)
 }
 
-/// The text of a curves file, gunzipped where it starts with gzip's magic bytes.
-/// The most a gzipped curves file may expand, as a multiple of its size...
-const GZ_RATIO: u64 = 100;
-/// ...and in any case up to this many bytes.
-const GZ_FLOOR: u64 = 64 << 20;
-
-fn read_text(path: &Path) -> Result<String> {
-    let err = |source| Error::Read { path: path.to_path_buf(), source };
-    let bytes = fs::read(path).map_err(err)?;
-    if bytes.starts_with(&[0x1f, 0x8b]) {
-        use std::io::Read;
-        // curves text gzips 4 to 12 times (docs/outputs.md): past `GZ_RATIO` times its size
-        // (and `GZ_FLOOR`) it is no curves file but a bomb, refused before it is all expanded.
-        let limit = (bytes.len() as u64).saturating_mul(GZ_RATIO).max(GZ_FLOOR);
-        let mut text = String::new();
-        flate2::read::MultiGzDecoder::new(&bytes[..]).take(limit + 1).read_to_string(&mut text).map_err(err)?;
-        if text.len() as u64 > limit {
-            let message = format!(
-                "it expands past {limit} bytes, {GZ_RATIO} times its {} (curves text gzips 4 to 12 times): refused without expanding the rest",
-                bytes.len()
-            );
-            return Err(RunDirError::Curves { path: path.to_path_buf(), line: 0, message }.into());
-        }
-        Ok(text)
-    } else {
-        String::from_utf8(bytes).map_err(|e| err(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
-    }
-}
-
-fn read_curves(path: &Path) -> Result<Curves> {
-    let text = read_text(path)?;
-    let bad = |line: u64, message: String| RunDirError::Curves { path: path.to_path_buf(), line, message }.into();
-    // Rows are appended as blocks end: text after the last newline is a row not yet complete.
-    let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
-    let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(complete.as_bytes());
-    let header = reader.headers().map_err(|e| bad(1, e.to_string()))?.clone();
-    let names: Vec<&str> = header.iter().collect();
-    let Some(kept) = measures::kept_in(&names) else {
-        return Err(bad(1, format!("the header must start with {}", measures::required_columns().join(","))));
-    };
-    let first_axis = measures::IDS.len() + measures::count(kept);
-    let axes: Vec<String> = header.iter().skip(first_axis).map(String::from).collect();
-    let mut gather = Gather::default();
-    for record in reader.records() {
-        let record = record.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
-        let line = record.position().map_or(0, |p| p.line());
-        let row = parse_row(&record, &header, kept).map_err(|m| bad(line, m))?;
-        gather.push(row).map_err(|m| bad(line, m))?;
-    }
-    gather.curves(axes, kept).ok_or_else(|| bad(1, "no test blocks yet".into()))
-}
-
-fn read_parquet(path: &Path) -> Result<Curves> {
-    let file = super::parquet::ParquetCurves::open(path)?;
-    let mut gather = Gather::default();
-    let mut line = 2;
-    file.for_each(|rows| {
-        for row in rows {
-            gather.push(row).map_err(|message| RunDirError::Curves { path: path.to_path_buf(), line, message })?;
-            line += 1;
-        }
-        Ok(())
-    })?;
-    let empty = || RunDirError::Curves { path: path.to_path_buf(), line: 1, message: "no test blocks yet".into() };
-    Ok(gather.curves(file.axes, file.kept).ok_or_else(empty)?)
-}
-
 /// Rows as they are read, gathered into their worlds.
 #[derive(Default)]
 struct Gather {
     worlds: Vec<WorldCurve>,
-    /// Each world's place in `worlds`: a lookup per row, not a scan.
-    at: std::collections::HashMap<usize, usize>,
+    /// Each world's place in `worlds` (`None`: a world left out): a lookup per row, not a scan.
+    at: std::collections::HashMap<usize, Option<usize>>,
 }
 
 impl Gather {
-    /// One more row: a new world, or the next block of one already read.
-    fn push(&mut self, row: Row) -> std::result::Result<(), String> {
-        match self.at.get(&row.world).map(|&i| &mut self.worlds[i]) {
+    /// One more row: a new world (kept where `keep` takes its first row), or the next block
+    /// of one already read.
+    fn push(&mut self, row: Row, keep: &mut impl FnMut(&Row) -> bool) -> std::result::Result<(), String> {
+        match self.at.get(&row.world).copied() {
             None => {
-                self.at.insert(row.world, self.worlds.len());
-                self.worlds.push(WorldCurve {
-                    world: row.world,
-                    condition: row.condition,
-                    seed: row.seed,
-                    axes: row.axes,
-                    trials: vec![row.trial],
-                    rows: vec![row.block],
-                })
+                let taken = keep(&row);
+                self.at.insert(row.world, taken.then_some(self.worlds.len()));
+                if taken {
+                    self.worlds.push(WorldCurve {
+                        world: row.world,
+                        condition: row.condition,
+                        seed: row.seed,
+                        axes: row.axes,
+                        trials: vec![row.trial],
+                        rows: vec![row.block],
+                    })
+                }
             }
-            Some(w) if (w.condition, w.seed, &w.axes) != (row.condition, row.seed, &row.axes) => {
-                return Err(format!("world {} changes its condition, seed or sweep values", w.world));
-            }
-            Some(w) if w.trials.last() >= Some(&row.trial) => {
-                return Err(format!("world {} goes back to trial {}", w.world, row.trial));
-            }
-            Some(w) => {
+            Some(None) => {}
+            Some(Some(i)) => {
+                let w = &mut self.worlds[i];
+                if (w.condition, w.seed, &w.axes) != (row.condition, row.seed, &row.axes) {
+                    return Err(format!("world {} changes its condition, seed or sweep values", w.world));
+                }
+                if w.trials.last() >= Some(&row.trial) {
+                    return Err(format!("world {} goes back to trial {}", w.world, row.trial));
+                }
                 w.trials.push(row.trial);
                 w.rows.push(row.block);
             }
         }
         Ok(())
     }
-
-    /// The curves read, `None` where no row was.
-    fn curves(self, axes: Vec<String>, kept: Group) -> Option<Curves> {
-        (!self.worlds.is_empty()).then_some(Curves { axes, kept, worlds: self.worlds })
-    }
-}
-
-/// One record as a row, its measures those of the groups up to `kept`.
-fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, kept: Group) -> std::result::Result<Row, String> {
-    if rec.len() != header.len() {
-        return Err(format!("{} fields where the header has {}", rec.len(), header.len()));
-    }
-    fn num<T: std::str::FromStr>(
-        rec: &csv::StringRecord,
-        header: &csv::StringRecord,
-        i: usize,
-    ) -> std::result::Result<T, String> {
-        rec[i].parse().map_err(|_| format!("column `{}`: `{}` is not a number", &header[i], &rec[i]))
-    }
-    let condition = Condition::ALL
-        .into_iter()
-        .find(|c| c.name() == &rec[1])
-        .ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
-    let finite = |i: usize| -> std::result::Result<f64, String> {
-        let x: f64 = num(rec, header, i)?;
-        x.is_finite()
-            .then_some(x)
-            .ok_or_else(|| format!("column `{}`: `{}` is not a finite number", &header[i], &rec[i]))
-    };
-    // A later group's measure may be empty (no step to measure); every other field holds a number.
-    let mut block = BlockRow::default();
-    let mut i = measures::IDS.len();
-    for m in measures::kept(kept) {
-        let value = if rec[i].is_empty() && !m.required() { None } else { Some(finite(i)?) };
-        (m.set)(&mut block, value);
-        i += 1;
-    }
-    let axes = (i..rec.len()).map(finite).collect::<std::result::Result<_, _>>()?;
-    Ok(Row {
-        world: num(rec, header, 0)?,
-        condition,
-        seed: num(rec, header, 2)?,
-        trial: num(rec, header, 3)?,
-        block,
-        axes,
-    })
 }
 
 /// curves.csv texts for the tests of its readers.
@@ -516,6 +440,16 @@ pub(crate) mod testing {
     /// The text of a committed run's gzipped curves (`path` from the repository's root).
     pub fn committed_text(path: &str) -> String {
         read_text(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap()
+    }
+
+    /// A curves file's text, gunzipped where it is gzip.
+    pub fn read_text(path: &Path) -> Result<String> {
+        use std::io::Read;
+        let mut text = String::new();
+        crate::run_dir::rows::text_reader(path)?
+            .read_to_string(&mut text)
+            .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+        Ok(text)
     }
 }
 
@@ -685,7 +619,7 @@ mod tests {
 
 #[cfg(test)]
 mod gz_tests {
-    use super::testing::{row, HEADER};
+    use super::testing::{read_text, row, HEADER};
     use super::*;
     use std::io::Write;
 
@@ -709,18 +643,33 @@ mod gz_tests {
 
     #[test]
     fn a_gzip_bomb_is_refused_naming_the_file_before_it_is_expanded() {
-        // 200 MB of one header line's worth of zeros gzip to about 0.2 MB: a thousand to one.
+        // 200 MB of one row repeated gzip several hundred to one. Rows pass until the text
+        // passes 100 times the file (or 64 MiB, `GZ_FLOOR`), then the file is refused, the
+        // rest not expanded.
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("curves.csv.gz");
-        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
         e.write_all(format!("{HEADER}\n").as_bytes()).unwrap();
-        let zeros = vec![b'0'; 1 << 20];
+        let line = row(0, "intrinsic", 1, 500, 12.0);
+        let chunk = line.repeat((1 << 20) / line.len());
         for _ in 0..200 {
-            e.write_all(&zeros).unwrap();
+            e.write_all(chunk.as_bytes()).unwrap();
         }
         std::fs::write(&path, e.finish().unwrap()).unwrap();
-        let err = Curves::read(&path).unwrap_err().to_string();
+        let mut rows = 0u64;
+        let err = CurvesReader::open(&path)
+            .unwrap()
+            .for_each(|_| {
+                rows += 1;
+                Ok(())
+            })
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("curves.csv.gz") && err.contains("without expanding the rest"), "{err}");
+        let limit =
+            (std::fs::metadata(&path).unwrap().len() * super::super::rows::GZ_RATIO).max(super::super::rows::GZ_FLOOR);
+        let read = rows * line.len() as u64;
+        assert!(limit < 100 << 20 && read <= limit && read > limit - (1 << 20), "{read} bytes of rows, limit {limit}");
         // A real file reads: fig3's curves gzip 6.5 times, far below the ratio refused.
         let fig3 = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3/curves.csv.gz");
         let (text, gz) = (read_text(&fig3).unwrap(), std::fs::metadata(&fig3).unwrap().len());

@@ -2,7 +2,7 @@
 //! else: `dir` (`RunDir`: the names, the lock, COMMAND, config.toml), `atomic` (the one
 //! whole-file write), `measures` (the
 //! curves' columns as one table, which every form of them reads), `curves`
-//! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `summary`
+//! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `rows` (curves read row by row, in bounded memory), `summary`
 //! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
 //! (snapshots.bin), `submission` (a Slurm submission's folders). The commands that
 //! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
@@ -15,6 +15,7 @@ pub mod dir;
 pub mod measures;
 pub mod metrics;
 pub mod parquet;
+pub mod rows;
 pub mod snapshots;
 pub mod submission;
 pub mod summary;

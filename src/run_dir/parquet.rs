@@ -428,6 +428,17 @@ pub struct ParquetCurves {
     /// Each measure's CSV decimals, in `MEASURES`' order (the file's record of them, else
     /// this version's).
     digits: Vec<usize>,
+    /// Where reading has got to.
+    at: Cursor,
+}
+
+/// A reader's place in the file: the next row group, the current one's columns and the
+/// rows left in them, the CSV line of the next row.
+struct Cursor {
+    group: usize,
+    columns: Vec<Column>,
+    left: usize,
+    line: u64,
 }
 
 impl ParquetCurves {
@@ -455,47 +466,69 @@ impl ParquetCurves {
                 }
             }
         }
-        Ok(ParquetCurves { path: path.to_path_buf(), reader, axes, kept, digits })
+        Ok(ParquetCurves {
+            path: path.to_path_buf(),
+            reader,
+            axes,
+            kept,
+            digits,
+            at: Cursor { group: 0, columns: Vec::new(), left: 0, line: 2 },
+        })
     }
 
     pub fn groups(&self) -> usize {
         self.reader.num_row_groups()
     }
 
+    /// The rows the footer claims (checked against its row groups when the file opened).
+    pub fn rows(&self) -> u64 {
+        self.reader.metadata().file_metadata().num_rows() as u64
+    }
+
     /// Every row in order, `SLICE` rows at a time to `each`, each measure as the CSV's reader
     /// would have it.
-    pub fn for_each(&self, mut each: impl FnMut(Vec<Row>) -> Result<()>) -> Result<()> {
-        let mut line = 2u64;
-        for g in 0..self.groups() {
-            let bad = |line: u64, message: String| {
-                Error::from(RunDirError::Curves { path: self.path.clone(), line, message })
-            };
-            let rg = self.reader.get_row_group(g).map_err(|e| bad(line, e.to_string()))?;
-            let n = rg.metadata().num_rows() as usize;
-            let mut columns = Vec::new();
-            for i in 0..rg.metadata().num_columns() {
-                columns.push(Column::open(&*rg, i).map_err(|e| bad(line, e))?);
-            }
-            let mut done = 0;
-            while done < n {
-                let k = SLICE.min(n - done);
-                for c in &mut columns {
-                    // The parquet crate panics on some damaged pages (a dictionary index
-                    // without its dictionary): a refusal of the file, not a crash.
-                    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| c.read(k)));
-                    read.unwrap_or_else(|p| Err(format!("column `{}`: a damaged page ({})", c.name, panic_text(&p))))
-                        .map_err(|e| bad(line, e))?;
-                }
-                each(self.rows(&columns, k, line)?)?;
-                done += k;
-                line += k as u64;
-            }
+    pub fn for_each(&mut self, mut each: impl FnMut(Vec<Row>) -> Result<()>) -> Result<()> {
+        while let Some(rows) = self.next_slice()? {
+            each(rows)?;
         }
         Ok(())
     }
 
+    /// The next `SLICE` rows (fewer at a row group's end), `None` after the last: one slice
+    /// of every column in memory at a time.
+    pub fn next_slice(&mut self) -> Result<Option<Vec<Row>>> {
+        let bad = |path: &Path, line: u64, message: String| {
+            Error::from(RunDirError::Curves { path: path.to_path_buf(), line, message })
+        };
+        while self.at.left == 0 {
+            if self.at.group == self.groups() {
+                return Ok(None);
+            }
+            let rg =
+                self.reader.get_row_group(self.at.group).map_err(|e| bad(&self.path, self.at.line, e.to_string()))?;
+            self.at.left = rg.metadata().num_rows() as usize;
+            self.at.columns.clear();
+            for i in 0..rg.metadata().num_columns() {
+                self.at.columns.push(Column::open(&*rg, i).map_err(|e| bad(&self.path, self.at.line, e))?);
+            }
+            self.at.group += 1;
+        }
+        let (k, line) = (SLICE.min(self.at.left), self.at.line);
+        for c in &mut self.at.columns {
+            // The parquet crate panics on some damaged pages (a dictionary index
+            // without its dictionary): a refusal of the file, not a crash.
+            let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| c.read(k)));
+            read.unwrap_or_else(|p| Err(format!("column `{}`: a damaged page ({})", c.name, panic_text(&p))))
+                .map_err(|e| bad(&self.path, line, e))?;
+        }
+        let rows = self.rows_of(&self.at.columns, k, line)?;
+        self.at.left -= k;
+        self.at.line += k as u64;
+        Ok(Some(rows))
+    }
+
     /// The `k` rows just read into `columns`, the first of them at `line` (of the CSV).
-    fn rows(&self, columns: &[Column], k: usize, line: u64) -> Result<Vec<Row>> {
+    fn rows_of(&self, columns: &[Column], k: usize, line: u64) -> Result<Vec<Row>> {
         let bad =
             |line: u64, message: String| Error::from(RunDirError::Curves { path: self.path.clone(), line, message });
         let ints = |i: usize| match &columns[i].data {
@@ -603,7 +636,7 @@ fn panic_text(p: &Box<dyn std::any::Any + Send>) -> String {
 }
 
 /// Rows read from every column at a time.
-const SLICE: usize = 1 << 16;
+pub const SLICE: usize = 1 << 16;
 
 /// One column of a row group while it is read: its reader and the values of the last slice
 /// (the present ones; with the definition levels for a nullable column).
@@ -672,7 +705,7 @@ impl Column {
 /// Writes the curves of `parquet` as text at `csv`: curves.csv's bytes, as they were before
 /// `from_csv` (the module header says why).
 pub fn to_csv(parquet: &Path, csv: &Path) -> Result<()> {
-    let p = ParquetCurves::open(parquet)?;
+    let mut p = ParquetCurves::open(parquet)?;
     let mut w = super::CurvesWriter::create(csv, &p.axes, p.kept)?;
     p.for_each(|rows| w.write_rows(&rows))
 }

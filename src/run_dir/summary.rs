@@ -70,17 +70,9 @@ impl Trap {
 
     /// The means over the blocks `rows` (`report --trials`: a window of training).
     pub fn over(last: &[BlockRow], kept: Group) -> Option<Trap> {
-        if kept < Group::Trap {
-            return None;
-        }
-        let means = measures::kept(kept)
-            .filter(|m| m.shown.is_some())
-            .map(|m| {
-                let v: Vec<f64> = last.iter().filter_map(m.get).collect();
-                (m.name, (!v.is_empty()).then(|| mean(&v)))
-            })
-            .collect();
-        Some(Trap(means))
+        let mut sums = TrapSums::new(kept)?;
+        last.iter().for_each(|r| sums.add(r));
+        Some(sums.trap())
     }
 
     /// A measure's mean, `None` where it has none or is not kept.
@@ -101,6 +93,75 @@ impl Trap {
                 })
                 .collect(),
         ))
+    }
+}
+
+/// Each shown measure's sum and count over blocks as they pass: `Trap::over` without holding
+/// the blocks (the same sums in the same order, so the same bits).
+struct TrapSums(Vec<(&'static super::measures::Measure, f64, usize)>);
+
+impl TrapSums {
+    /// `None` for curves from before the trap measures.
+    fn new(kept: Group) -> Option<TrapSums> {
+        (kept >= Group::Trap).then(|| {
+            // (-0.0, as `Iterator::sum` begins: the same bits as `metrics::mean`.)
+            TrapSums(measures::kept(kept).filter(|m| m.shown.is_some()).map(|m| (m, -0.0, 0)).collect())
+        })
+    }
+
+    fn add(&mut self, row: &BlockRow) {
+        for (m, sum, n) in &mut self.0 {
+            if let Some(v) = (m.get)(row) {
+                *sum += v;
+                *n += 1;
+            }
+        }
+    }
+
+    fn trap(self) -> Trap {
+        Trap(self.0.into_iter().map(|(m, sum, n)| (m.name, (n > 0).then(|| sum / n as f64))).collect())
+    }
+}
+
+/// A world's last `FINAL_BLOCKS` blocks and its best running mean of performance so far, as
+/// its blocks pass: `metrics::peak` and `Trap::of` without holding the whole curve.
+struct Tail {
+    last: std::collections::VecDeque<(u32, BlockRow)>,
+    blocks: usize,
+    best: Option<(f64, u32)>,
+}
+
+impl Tail {
+    fn new() -> Tail {
+        Tail { last: std::collections::VecDeque::with_capacity(FINAL_BLOCKS), blocks: 0, best: None }
+    }
+
+    fn push(&mut self, trial: u32, row: BlockRow) {
+        if self.last.len() == FINAL_BLOCKS {
+            self.last.pop_front();
+        }
+        self.last.push_back((trial, row));
+        self.blocks += 1;
+        if self.blocks >= FINAL_BLOCKS {
+            let m = mean(&self.last.iter().map(|(_, r)| r.perf).collect::<Vec<_>>());
+            if self.best.is_none_or(|(b, _)| m > b) {
+                self.best = Some((m, trial));
+            }
+        }
+    }
+
+    /// `metrics::peak` of the whole curve: with fewer blocks than a window, the one window
+    /// of all of them.
+    fn peak(&self) -> Option<(f64, u32)> {
+        if self.blocks >= FINAL_BLOCKS {
+            return self.best;
+        }
+        let (trials, perf): (Vec<u32>, Vec<f64>) = self.last.iter().map(|(t, r)| (*t, r.perf)).unzip();
+        peak(&perf, &trials)
+    }
+
+    fn rows(&self) -> Vec<BlockRow> {
+        self.last.iter().map(|(_, r)| *r).collect()
     }
 }
 
@@ -224,20 +285,20 @@ impl Summary {
 
     /// Fills each world's trap measures (and, with `peaks`, its peak) from `dir`'s curves,
     /// where it has them; the groups are recounted. A run without curves is left as it is.
+    /// The curves pass row by row: a world's last `FINAL_BLOCKS` blocks are held, not its curve.
     pub fn fill_from_curves(&mut self, dir: &Path, peaks: bool) -> Result<()> {
         let curves_path = dir::curves_in(dir);
         if !curves_path.exists() {
             return Ok(());
         }
-        let curves = super::curves::Curves::read(&curves_path)?;
-        self.with_curves(&curves, |w, c| {
-            if let Some(c) = c {
+        let (tails, kept) = self.fold_curves(&curves_path, |_| Tail::new(), |t, row| t.push(row.trial, row.block))?;
+        self.with_folds(tails, |w, t| {
+            if let Some(t) = t {
                 if peaks {
-                    let perf: Vec<f64> = c.rows.iter().map(|r| r.perf).collect();
-                    let p = peak(&perf, &c.trials);
+                    let p = t.peak();
                     (w.peak_perf, w.peak_at) = (p.map(|p| p.0), p.map(|p| p.1));
                 }
-                w.trap = Trap::of(&c.rows, curves.kept);
+                w.trap = Trap::over(&t.rows(), kept);
             }
         });
         Ok(())
@@ -245,30 +306,60 @@ impl Summary {
 
     /// Each world's trap measures over the test blocks at `from` to `to` training trials
     /// (inclusive) instead of its last blocks, from `dir`'s curves; the groups are recounted.
-    /// A world without a block there has none (`report --trials`).
+    /// A world without a block there has none (`report --trials`). The curves pass row by
+    /// row: each world holds its sums, not its blocks.
     pub fn trap_over_trials(&mut self, dir: &Path, from: u32, to: u32) -> Result<()> {
-        let curves = super::curves::Curves::read(&dir::curves_in(dir))?;
-        self.with_curves(&curves, |w, c| {
-            w.trap = c.and_then(|c| {
-                let rows: Vec<BlockRow> =
-                    c.trials.iter().zip(&c.rows).filter(|(t, _)| (from..=to).contains(*t)).map(|(_, r)| *r).collect();
-                (!rows.is_empty()).then(|| Trap::over(&rows, curves.kept)).flatten()
-            });
-        });
+        let path = dir::curves_in(dir);
+        let (sums, _) = self.fold_curves(
+            &path,
+            |kept| (TrapSums::new(kept), 0usize),
+            |(s, n), row| {
+                if let Some(s) = s.as_mut().filter(|_| (from..=to).contains(&row.trial)) {
+                    s.add(&row.block);
+                    *n += 1;
+                }
+            },
+        )?;
+        self.with_folds(sums, |w, s| w.trap = s.and_then(|(s, n)| s.filter(|_| n > 0)).map(TrapSums::trap));
         Ok(())
     }
 
-    /// `f` on each world with its curve in `curves` (`None` where it has none), then the
-    /// groups recounted.
-    fn with_curves(
+    /// `step` over the rows of `path` (the run's curves, bounded by what its summary says it
+    /// ran: its worlds and trials), each world's state begun by `start` with the file's groups
+    /// of measures; the states by world and those groups.
+    fn fold_curves<S>(
+        &self,
+        path: &Path,
+        mut start: impl FnMut(Group) -> S,
+        mut step: impl FnMut(&mut S, &super::measures::Row),
+    ) -> Result<(std::collections::HashMap<usize, S>, Group)> {
+        // A world tests at most once a training trial (and at trial 0): more rows than that
+        // are no run's, refused before they are read (a Parquet footer by its claim).
+        let most = (self.per_world.len() as u64).saturating_mul(u64::from(self.trials) + 1);
+        let why = format!(
+            "its summary.json allows ({} worlds, each tested at most once in each of {} trials)",
+            self.per_world.len(),
+            self.trials
+        );
+        let reader = super::rows::CurvesReader::open(path)?.with_bound(most, why)?;
+        let kept = reader.kept;
+        let mut states = std::collections::HashMap::new();
+        reader.for_each(|row| {
+            step(states.entry(row.world).or_insert_with(|| start(kept)), &row);
+            Ok(())
+        })?;
+        Ok((states, kept))
+    }
+
+    /// `f` on each world with its state of `fold_curves` (`None` where it has no curve), then
+    /// the groups recounted.
+    fn with_folds<S>(
         &mut self,
-        curves: &super::curves::Curves,
-        mut f: impl FnMut(&mut WorldSummary, Option<&super::curves::WorldCurve>),
+        mut states: std::collections::HashMap<usize, S>,
+        mut f: impl FnMut(&mut WorldSummary, Option<S>),
     ) {
-        let by_world: BTreeMap<usize, &super::curves::WorldCurve> =
-            curves.worlds.iter().map(|c| (c.world, c)).collect();
         for w in &mut self.per_world {
-            f(w, by_world.get(&w.world).copied());
+            f(w, states.remove(&w.world));
         }
         self.conditions = groups(&self.per_world);
     }

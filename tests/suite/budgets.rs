@@ -53,3 +53,109 @@ fn a_sampled_sweep_larger_than_memory_is_refused_before_a_point_is_drawn() {
     // an allocation failure and not this refusal.)
     assert!(!out.exists(), "a refused run leaves no directory");
 }
+
+/// `cumulearn ARGS` under `ulimit -v LIMIT_KB`: its exit status, stderr and peak resident
+/// memory in KiB, as GNU time counts it. (The test's own `wait4` would not do: a child
+/// spawned by vfork inherits the test process's peak through its exec.)
+fn peak(args: &[&str], dir: &std::path::Path) -> (i32, String, u64) {
+    let time = std::path::Path::new("/usr/bin/time");
+    assert!(time.exists(), "peak memory is measured by GNU time: install Debian's `time` (.ci/run does)");
+    let kb = dir.join("peak-kb.txt");
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(format!("ulimit -v {LIMIT_KB} && exec \"$0\" \"$@\""))
+        .arg(time)
+        .args(["-f", "%M", "-o", kb.to_str().unwrap()])
+        .arg(env!("CARGO_BIN_EXE_cumulearn"))
+        .args(args)
+        .output()
+        .expect("bash runs");
+    let text = std::fs::read_to_string(&kb).unwrap();
+    let peak =
+        text.lines().last().and_then(|l| l.trim().parse().ok()).unwrap_or_else(|| panic!("GNU time wrote `{text}`"));
+    (o.status.code().unwrap_or(-1), stderr(&o), peak)
+}
+
+/// Every row of `dir`'s curves.csv repeated over `blocks` test blocks, 100 trials apart,
+/// block by block as training writes them, and its config and summary saying the run was that
+/// long: a run of the same worlds trained `blocks` blocks.
+fn grow(dir: &std::path::Path, blocks: u32) {
+    let path = dir.join("curves.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    // The first block's row of each world, its trial field (the fourth) replaced per block.
+    let first: Vec<(String, String)> = lines
+        .filter(|l| l.split(',').nth(3) == Some("100"))
+        .map(|l| {
+            let f: Vec<&str> = l.splitn(5, ',').collect();
+            (f[..3].join(","), f[4].to_string())
+        })
+        .collect();
+    assert!(!first.is_empty(), "the run tested at trial 100");
+    let mut out = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+    use std::io::Write;
+    writeln!(out, "{header}").unwrap();
+    for b in 1..=blocks {
+        for (ids, rest) in &first {
+            writeln!(out, "{ids},{},{rest}", 100 * b).unwrap();
+        }
+    }
+    drop(out);
+    let trials = 100 * blocks;
+    for (file, from, to) in [
+        ("config.toml", "trials = 200\n", format!("trials = {trials}\n")),
+        ("summary.json", "\"trials\": 200,", format!("\"trials\": {trials},")),
+    ] {
+        let p = dir.join(file);
+        let t = std::fs::read_to_string(&p).unwrap();
+        assert!(t.contains(from), "{file} holds `{from}`");
+        std::fs::write(&p, t.replacen(from, &to, 1)).unwrap();
+    }
+}
+
+#[test]
+fn report_plot_and_merge_stream_a_runs_curves_in_memory_that_does_not_grow_with_them() {
+    // 256 sweep points as two shards, each grown to a short and a long run of the same worlds:
+    // 256 worlds x 250 blocks, then x 2,500 (640,000 rows, about 150 MB as a gathered
+    // `Curves`). Streaming, each command holds a summary (and for plot the last blocks) per
+    // world and the whole curves of the 4 points it draws: the long run may take only a few
+    // MB more than the short one.
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("sweep.toml");
+    std::fs::write(
+        &config,
+        "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\ntrials = 200\ntest_every = 100\ntest_trials = 2\n[sweep]\nmethod = \"sobol\"\npoints = 256\n[sweep.axes]\n\"learning.Re\" = { log_uniform = [2.0, 50.0] }\n",
+    )
+    .unwrap();
+    let mut peaks = Vec::new();
+    for blocks in [250, 2500] {
+        let runs = dir.path().join(format!("runs-{blocks}"));
+        for k in 0..2 {
+            let out = runs.join(k.to_string());
+            let (c, o, shard) = (config.to_str().unwrap(), out.to_str().unwrap(), format!("{k}/2"));
+            let o = limited(&["train", "--backend", "cpu", "--config", c, "--out", o, "--shard", &shard, "-q"]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            grow(&out, blocks);
+        }
+        let (shard, merged) = (runs.join("0"), runs.join("merged"));
+        let mut row = Vec::new();
+        for args in [
+            vec!["report", shard.to_str().unwrap(), "--trials", "1000..1000000"],
+            vec!["plot", shard.to_str().unwrap(), "--out", dir.path().join("fig").to_str().unwrap()],
+            vec!["merge", runs.to_str().unwrap(), "--out", merged.to_str().unwrap()],
+        ] {
+            let (code, err, kb) = peak(&args, dir.path());
+            assert_eq!(code, 0, "{args:?}: {err}");
+            row.push(kb);
+        }
+        let rows = std::fs::read_to_string(merged.join("curves.csv")).unwrap().lines().count() - 1;
+        assert_eq!(rows, 256 * blocks as usize, "the merge holds every row");
+        eprintln!("{blocks} blocks: report, plot, merge peak at {row:?} KiB");
+        peaks.push(row);
+    }
+    for (i, name) in ["report", "plot", "merge"].iter().enumerate() {
+        let (short, long) = (peaks[0][i], peaks[1][i]);
+        assert!(long < short + 30 * 1024, "{name}: {short} KiB for 250 blocks, {long} KiB for 2,500");
+    }
+}

@@ -229,6 +229,13 @@ pub fn load_checkpoint(run_dir: &Path) -> Result<Checkpoint> {
             CHECKPOINT
         )));
     }
+    // The checkpoint is read whole, then parsed: about twice its size, judged first.
+    let size = std::fs::metadata(&path).map_err(|source| Error::Read { path: path.clone(), source })?.len();
+    crate::experiment::memory::refuse_bytes_with(
+        &format!("reading {} ({} bytes) to replay a world", path.display(), crate::text::with_commas(size)),
+        size.saturating_mul(2),
+        "render a shard of the run (its checkpoint holds only its worlds)",
+    )?;
     let ckpt = Checkpoint::load(run_dir)?;
     if ckpt.states.is_empty() {
         return Err(Error::Render(format!("{} holds no block yet", path.display())));

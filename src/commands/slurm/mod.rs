@@ -367,6 +367,19 @@ fn states(ids: &[&str]) -> Vec<(String, String)> {
     out
 }
 
+/// Each world's test blocks in the curves at `path`, refused past `most` rows (what the shard
+/// can have written: a world tests at most once a trial).
+fn blocks_per_world(path: &Path, most: u64) -> Result<std::collections::HashMap<usize, u64>> {
+    let why = "its shard can have written (a world tests at most once a trial)".to_string();
+    let reader = crate::run_dir::rows::CurvesReader::open(path)?.with_bound(most, why)?;
+    let mut counts = std::collections::HashMap::new();
+    reader.for_each(|row| {
+        *counts.entry(row.world).or_insert(0) += 1;
+        Ok(())
+    })?;
+    Ok(counts)
+}
+
 /// One line per shard (test blocks done of the run's, from its curves.csv; which files it
 /// has; its job's state) and one for the merge.
 pub fn status(dir: &Path) -> Result<String> {
@@ -386,10 +399,13 @@ pub fn status(dir: &Path) -> Result<String> {
         let shard = Shard { index: k, count: jobs.shards };
         let sdir: PathBuf = Layout::at(dir).shard(k);
         // Blocks every world of the shard has finished (curves.csv may be mid-block).
-        let done = crate::run_dir::Curves::read(&output::curves_in(&sdir))
-            .ok()
-            .filter(|c| c.worlds.len() as u64 == shard.len(worlds))
-            .map_or(0, |c| c.worlds.iter().map(|w| w.trials.len()).min().unwrap_or(0) as u64);
+        // Counted as the rows pass (a count per world held, not the curves), bounded by the
+        // rows the shard can have written.
+        let most = shard.len(worlds).saturating_mul(u64::from(config.run.trials) + 1);
+        let counts = blocks_per_world(&output::curves_in(&sdir), most).ok();
+        let done = counts
+            .filter(|c| c.len() as u64 == shard.len(worlds))
+            .map_or(0, |c| c.values().copied().min().unwrap_or(0));
         let files = if sdir.join(output::SUMMARY).exists() {
             finished += 1;
             "finished"
