@@ -45,7 +45,7 @@ impl Method {
         }
     }
 
-    fn samples(self) -> bool {
+    pub fn samples(self) -> bool {
         matches!(self, Method::Random | Method::Sobol)
     }
 }

@@ -54,6 +54,33 @@ fn a_sampled_sweep_larger_than_memory_is_refused_before_a_point_is_drawn() {
     assert!(!out.exists(), "a refused run leaves no directory");
 }
 
+#[test]
+fn slurm_submit_refuses_a_sampled_sweep_too_large_to_draw_before_drawing_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("huge.toml");
+    std::fs::write(
+        &config,
+        "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\n[sweep]\nmethod = \"sobol\"\npoints = 1000000000\n[sweep.axes]\n\"learning.Re\" = { log_uniform = [2.0, 50.0] }\n",
+    )
+    .unwrap();
+    let out = dir.path().join("sub");
+    let o = limited(&[
+        "slurm",
+        "submit",
+        "--config",
+        config.to_str().unwrap(),
+        "--shards",
+        "1000",
+        "--dry-run",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("sweep.points = 1,000,000,000 drawn and written into slurm/config.toml: needs"), "{e}");
+    assert!(!out.exists(), "nothing written");
+}
+
 /// `cumulearn ARGS` under `ulimit -v LIMIT_KB`: its exit status, stderr and peak resident
 /// memory in KiB, as GNU time counts it. (The test's own `wait4` would not do: a child
 /// spawned by vfork inherits the test process's peak through its exec.)

@@ -173,10 +173,30 @@ impl std::fmt::Display for Submission {
     }
 }
 
+/// Peak bytes per sampled sweep value while `slurm submit` draws the points and writes them
+/// into slurm/config.toml: 219 measured (GNU time's peak over 2 x 10^6 and 8 x 10^6 values,
+/// two axes).
+const DRAWN_BYTES: u64 = 224;
+
 /// Checks a submission: its config, shard count and time limit.
 pub fn plan(args: &SubmitOptions) -> Result<Plan<'_>> {
     // A sampled sweep's drawn points, written out: slurm/config.toml names every world.
-    let config = Config::load(args.config.as_deref(), &args.set)?.resolved()?;
+    let config = Config::load(args.config.as_deref(), &args.set)?;
+    // Judged from the counts before a point is drawn: the sweep's points, each in memory and
+    // then as text in slurm/config.toml (DRAWN_BYTES a value, measured).
+    if config.sweep.method.samples() {
+        let points = config.sweep.count();
+        let values = points.saturating_mul(config.sweep.axes.len() as u64);
+        crate::experiment::memory::refuse_bytes_with(
+            &format!(
+                "slurm submit: sweep.points = {} drawn and written into slurm/config.toml",
+                crate::text::with_commas(points)
+            ),
+            values.saturating_mul(DRAWN_BYTES),
+            "fewer points fit; a sweep that large is best drawn in parts (several submissions, each its own `sweep.seed`)",
+        )?;
+    }
+    let config = config.resolved()?;
     let worlds = Batch::count(&config);
     if config.sweep.halving().is_some() && args.shards > 1 {
         return Err(crate::error::ConfigError::Sweep("halving ranks every point of the sweep at each rung, so it runs as one batch: submit it with --shards 1, or drop [sweep.halving] to shard the full sweep".into()).into());

@@ -21,8 +21,12 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     }
     let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);
     // The memory check reads the run's config.toml: the checkpoint itself is as large as the batch.
+    // Without one, from the checkpoint's size: read whole, parsed, then copied to the backend.
     if let Ok(Some(config)) = Config::of_run(&RunDir::read(dir)) {
         crate::experiment::memory::check(&config, shard, true)?;
+    } else if let Ok(m) = std::fs::metadata(&path) {
+        let what = format!("resume: reading {} ({} bytes)", path.display(), crate::text::with_commas(m.len()));
+        crate::experiment::memory::refuse_bytes(&what, m.len().saturating_mul(3))?;
     }
     let locked = if path.exists() { Some(RunDir::open(dir)?) } else { None };
     let mut ckpt = Checkpoint::load(dir)?;
