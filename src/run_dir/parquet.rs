@@ -36,6 +36,8 @@
 //! Over 450 lines on purpose: one format's writer, reader and the checks that its bytes come
 //! back, in its one home.
 
+mod pages;
+
 use super::measures::{self, Group, Measure, Row, IDS, MEASURES};
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
@@ -430,6 +432,8 @@ pub struct ParquetCurves {
     digits: Vec<usize>,
     /// Where reading has got to.
     at: Cursor,
+    /// The file again, for reading page headers.
+    scan: fs::File,
 }
 
 /// A reader's place in the file: the next row group, the current one's columns and the
@@ -446,6 +450,7 @@ impl ParquetCurves {
         let bad = |message: String| Error::from(RunDirError::Curves { path: path.to_path_buf(), line: 0, message });
         let file = fs::File::open(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
         let length = file.metadata().map_err(|source| Error::Read { path: path.to_path_buf(), source })?.len();
+        let scan = file.try_clone().map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
         let reader = SerializedFileReader::new(file).map_err(|e| bad(e.to_string()))?;
         check_footer(reader.metadata(), length).map_err(bad)?;
         let meta = reader.metadata().file_metadata();
@@ -473,6 +478,7 @@ impl ParquetCurves {
             kept,
             digits,
             at: Cursor { group: 0, columns: Vec::new(), left: 0, line: 2 },
+            scan,
         })
     }
 
@@ -507,6 +513,15 @@ impl ParquetCurves {
             let rg =
                 self.reader.get_row_group(self.at.group).map_err(|e| bad(&self.path, self.at.line, e.to_string()))?;
             self.at.left = rg.metadata().num_rows() as usize;
+            // Every page header judged before the crate allocates what it claims.
+            for c in rg.metadata().columns() {
+                let start = c.dictionary_page_offset().unwrap_or(c.data_page_offset()) as u64;
+                let end = start + c.compressed_size() as u64;
+                pages::check_chunk(&mut self.scan, start, end, self.at.left as u64).map_err(|e| {
+                    let g = self.at.group;
+                    bad(&self.path, self.at.line, format!("column `{}` of row group {g}: {e}", c.column_descr().name()))
+                })?;
+            }
             self.at.columns.clear();
             for i in 0..rg.metadata().num_columns() {
                 self.at.columns.push(Column::open(&*rg, i).map_err(|e| bad(&self.path, self.at.line, e))?);
