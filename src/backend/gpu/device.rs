@@ -25,6 +25,25 @@ pub fn adapter() -> Result<wgpu::Adapter> {
         .map_err(|e| Error::from(GpuError::NoAdapter { reason: e.to_string() }))
 }
 
+/// The largest device-local memory heap of a Vulkan adapter, in bytes (wgpu reports no
+/// memory size; `vkGetPhysicalDeviceMemoryProperties` does); `None` on another API.
+#[cfg(not(any(target_vendor = "apple", target_arch = "wasm32")))]
+fn device_memory(adapter: &wgpu::Adapter) -> Option<u64> {
+    // SAFETY: the guard borrows the live adapter; the query reads its physical device's
+    // properties and changes nothing.
+    let hal = unsafe { adapter.as_hal::<wgpu::hal::api::Vulkan>() }?;
+    let props = unsafe {
+        hal.shared_instance().raw_instance().get_physical_device_memory_properties(hal.raw_physical_device())
+    };
+    // VK_MEMORY_HEAP_DEVICE_LOCAL_BIT is bit 0.
+    props.memory_heaps_as_slice().iter().filter(|h| h.flags.as_raw() & 1 != 0).map(|h| h.size).max()
+}
+
+#[cfg(any(target_vendor = "apple", target_arch = "wasm32"))]
+fn device_memory(_: &wgpu::Adapter) -> Option<u64> {
+    None
+}
+
 /// Mesa's Vulkan drivers look for a Wayland display while the adapters are enumerated and,
 /// when `XDG_RUNTIME_DIR` is unset or not a directory (a headless machine, a batch job),
 /// print "error: XDG_RUNTIME_DIR is invalid or not set in the environment." for every
@@ -78,6 +97,9 @@ pub struct GpuDevice {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// The largest device-local memory heap, in bytes, where the API says (Vulkan) and the
+    /// adapter is not the CPU.
+    pub device_memory: Option<u64>,
     cache: Arc<Mutex<HashMap<String, Arc<dyn Any + Send + Sync>>>>,
 }
 
@@ -99,7 +121,10 @@ impl GpuDevice {
             what: "opening the device",
             message: e.to_string(),
         })?;
-        Ok(GpuDevice { device, queue, info, limits, cache: Default::default() })
+        // A CPU adapter's memory is the host's, which the host's check judges (llvmpipe reports
+        // a heap of 2 GiB and allocates past it).
+        let device_memory = device_memory(&adapter).filter(|_| info.device_type != wgpu::DeviceType::Cpu);
+        Ok(GpuDevice { device, queue, info, limits, device_memory, cache: Default::default() })
     }
 
     /// What `build` makes for `key`, built once per device: every backend of a grid and
@@ -128,7 +153,9 @@ impl GpuDevice {
     /// Adapter name, driver and graphics API, for logs.
     pub fn describe(&self) -> String {
         let i = &self.info;
-        format!("{} (driver {} {}, {:?})", i.name, i.driver, i.driver_info, i.backend)
+        let memory =
+            self.device_memory.map(|b| format!(", {:.1} GB device memory", b as f64 / 1e9)).unwrap_or_default();
+        format!("{} (driver {} {}, {:?}{memory})", i.name, i.driver, i.driver_info, i.backend)
     }
 
     /// Workgroup size for this adapter (see `CPU_WORKGROUP_SIZE`).
