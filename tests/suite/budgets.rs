@@ -186,3 +186,45 @@ fn report_plot_and_merge_stream_a_runs_curves_in_memory_that_does_not_grow_with_
         assert!(long < short + 30 * 1024, "{name}: {short} KiB for 250 blocks, {long} KiB for 2,500");
     }
 }
+
+#[test]
+fn render_resume_and_merge_judge_their_files_by_size_before_reading_them() {
+    // Sparse files of 10 TB: no disk taken, and reading one would fail the address-space
+    // limit long before its end.
+    let dir = tempfile::tempdir().unwrap();
+    let sparse = |path: std::path::PathBuf| {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::File::create(&path).unwrap().set_len(10_000_000_000_000).unwrap();
+    };
+    let run = dir.path().join("run");
+    sparse(run.join("checkpoint.bin"));
+    let o = limited(&[
+        "render",
+        run.to_str().unwrap(),
+        "--world",
+        "0",
+        "--out",
+        dir.path().join("r.svg").to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert!(
+        e.contains("reading") && e.contains("checkpoint.bin (10,000,000,000,000 bytes) to replay a world: needs"),
+        "{e}"
+    );
+    assert!(e.contains("render a shard of the run") && o.status.code() == Some(1), "{e}");
+    let o = limited(&["resume", run.to_str().unwrap()]);
+    let e = stderr(&o);
+    assert!(
+        e.contains("resume: reading") && e.contains("(10,000,000,000,000 bytes): needs 30,000,000,000,000 bytes"),
+        "{e}"
+    );
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    sparse(a.join("summary.json"));
+    sparse(b.join("summary.json"));
+    let o =
+        limited(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", dir.path().join("m").to_str().unwrap()]);
+    let e = stderr(&o);
+    assert!(e.contains("merge of 2 runs: needs 60,000,000,000,000 bytes"), "{e}");
+    assert_eq!(o.status.code(), Some(1), "{e}");
+}
