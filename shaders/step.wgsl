@@ -253,9 +253,13 @@ fn corrected(c: f32) -> f32 {
 
 // The coefficients and windows of learn_controllers, without touching the weights.
 fn controller_update(delta: vec2<f32>) -> Learned {
+    return controller_update_at(delta, eye_windows(s.eye_in, s.touch_in), arm_window(s.arm_in, s.touch_in));
+}
+
+// controller_update at the windows of s_{t-1} `pe` and `pa`, coded already (the workgroup
+// kernel's cache, GpuVariant::CachedDims).
+fn controller_update_at(delta: vec2<f32>, pe: array<Window2, 2>, pa: Window4) -> Learned {
     let lp = p.learning;
-    let pe = eye_windows(s.eye_in, s.touch_in);
-    let pa = arm_window(s.arm_in, s.touch_in);
     let ae = lp.eta_a_eye * delta.x;
     let ce = vec4<f32>(ae * actor_gradient(s.eye_o[0], s.eye_on[0]), ae * actor_gradient(s.eye_o[1], s.eye_on[1]), lp.eta_c_eye * delta.x, 0.0);
     let aa = lp.eta_a_arm * delta.y;

@@ -22,6 +22,18 @@ struct Handoff {
 }
 
 var<workgroup> handoff: Handoff;
+
+// With CACHED_DIMS (GpuVariant::CachedDims) the windows live in a cache instead, coded by the
+// lanes (lane l codes `dim` l of the CODED_DIMS a step codes, `code_dim`): generation `gen`
+// holds those of s_t, gen ^ 1 those of s_{t-1}, which the CPU keeps and the other variants
+// recompute from the inputs stored in WorldState. `SLOTS2` 2-D windows per generation (the
+// eye's at 0 and 1, predictor k's at 2 + 2k and 3 + 2k) and one 4-D window (the arm's). The
+// cache lasts a dispatch: its first step finds those of s_{t-1} coded from the stored inputs.
+const SLOTS2: u32 = 2u + 2u * N_PRED;
+const CODED_DIMS: u32 = 4u + 4u + 4u * N_PRED;
+var<workgroup> win2: array<Window2, 2u * SLOTS2>;
+var<workgroup> win4: array<Window4, 2>;
+var<workgroup> gen: u32;
 // GO_* bits the lead sets for the whole workgroup, read with workgroupUniformLoad.
 var<workgroup> flags: u32;
 // Each lane's sum over a window's rows (two windows for a 2-D network).
@@ -31,6 +43,72 @@ const GO_TERMINAL: u32 = 1u;
 const GO_LEARN: u32 = 2u;
 const GO_UPDATE: u32 = 4u;
 const GO_DONE: u32 = 8u;
+
+// Dim l of the CODED_DIMS of a step's windows (the eye's 4, the arm's 4, each predictor's 4)
+// from the inputs in `s` (eye_in, arm_in, touch_in, pred_in), into generation g of the cache,
+// as agent.wgsl's eye_windows, arm_window and pred_windows code them; the lane of a window's
+// first dim writes its base and strides too.
+fn code_dim(l: u32, g: u32) {
+    let r = 0.5 * p.world.retina;
+    if l < 4u {
+        let n = EYE_GRID;
+        let half = n * n;
+        let at = g * SLOTS2 + l / 2u;
+        win2[at].d[l % 2u] = dim(s.eye_in[l], -r, r, n);
+        if l % 2u == 0u {
+            win2[at].base = l / 2u * 2u * half + s.touch_in * half;
+            win2[at].stride = vec2<u32>(n, 1u);
+        }
+    } else if l < 8u {
+        let n = ARM_GRID;
+        let i = l - 4u;
+        var lo = -r;
+        var hi = r;
+        if i < 2u {
+            lo = p.world.joint_min;
+            hi = p.world.joint_max;
+        }
+        win4[g].d[i] = dim(s.arm_in[i], lo, hi, n);
+        if i == 0u {
+            win4[g].base = s.touch_in * n * n * n * n;
+            win4[g].stride = vec4<u32>(n * n * n, n * n, n, 1u);
+        }
+    } else if l < CODED_DIMS {
+        let n = PRED_GRID;
+        let m = p.agent.displacement_range;
+        // Input i of predictor k: position (even i) or displacement (odd i) of window i / 2.
+        let q = l - 8u;
+        let i = q % 4u;
+        var lo = -r;
+        var hi = r;
+        if i % 2u == 1u {
+            lo = -m;
+            hi = m;
+        }
+        let at = g * SLOTS2 + 2u + 2u * (q / 4u) + i / 2u;
+        win2[at].d[i % 2u] = dim(s.pred_in[q], lo, hi, n);
+        if i % 2u == 0u {
+            win2[at].base = i / 2u * n * n;
+            win2[at].stride = vec2<u32>(n, 1u);
+        }
+    }
+}
+
+// Window k of the 2-D pair an eval or learn runs over: the handoff's, or with CACHED_DIMS the
+// cache's at `at` (and at + 1).
+fn hand2(at: u32, k: u32) -> Window2 {
+    if CACHED_DIMS {
+        return win2[at + k];
+    }
+    return handoff.w2[k];
+}
+
+fn hand4(at: u32) -> Window4 {
+    if CACHED_DIMS {
+        return win4[at];
+    }
+    return handoff.w4;
+}
 
 // The lead's writes to workgroup memory and every lane's weight updates, visible to all lanes.
 // With OWNED_WEIGHTS (GpuVariant::OwnedWeights) each weight is read and written by one lane
@@ -121,37 +199,37 @@ fn gathered(net: Net, k: u32) -> RowSums {
     return acc;
 }
 
-// eval2 of rbf.wgsl over handoff.w2; the read-outs are the lead's.
-fn co_eval2(net: Net, lane: u32) -> vec4<f32> {
+// eval2 of rbf.wgsl over handoff.w2 (the cache's at `slot`); the read-outs are the lead's.
+fn co_eval2(net: Net, lane: u32, slot: u32) -> vec4<f32> {
     sync();
     if lane < WIN * net.outs {
-        let e0 = element(lane, handoff.w2[0].d[1].start, net.outs);
-        let e1 = element(lane, handoff.w2[1].d[1].start, net.outs);
-        sums[0][e0] = rows2_sum(net, handoff.w2[0], e0);
-        sums[1][e1] = rows2_sum(net, handoff.w2[1], e1);
+        let e0 = element(lane, hand2(slot, 0u).d[1].start, net.outs);
+        let e1 = element(lane, hand2(slot, 1u).d[1].start, net.outs);
+        sums[0][e0] = rows2_sum(net, hand2(slot, 0u), e0);
+        sums[1][e1] = rows2_sum(net, hand2(slot, 1u), e1);
     }
     workgroupBarrier();
     var out = vec4<f32>(0.0);
     if lane == 0u {
         out = eval_bias(net);
-        eval_last(net, handoff.w2[0].d[1].f, gathered(net, 0u), &out);
-        eval_last(net, handoff.w2[1].d[1].f, gathered(net, 1u), &out);
+        eval_last(net, hand2(slot, 0u).d[1].f, gathered(net, 0u), &out);
+        eval_last(net, hand2(slot, 1u).d[1].f, gathered(net, 1u), &out);
     }
     return out;
 }
 
-// eval4 of rbf.wgsl over handoff.w4; the read-outs are the lead's.
-fn co_eval4(net: Net, lane: u32) -> vec4<f32> {
+// eval4 of rbf.wgsl over handoff.w4 (the cache's at `slot`); the read-outs are the lead's.
+fn co_eval4(net: Net, lane: u32, slot: u32) -> vec4<f32> {
     sync();
     if lane < WIN * net.outs {
-        let e = element(lane, handoff.w4.d[3].start, net.outs);
-        sums[0][e] = rows4_sum(net, handoff.w4, e);
+        let e = element(lane, hand4(slot).d[3].start, net.outs);
+        sums[0][e] = rows4_sum(net, hand4(slot), e);
     }
     workgroupBarrier();
     var out = vec4<f32>(0.0);
     if lane == 0u {
         out = eval_bias(net);
-        eval_last(net, handoff.w4.d[3].f, gathered(net, 0u), &out);
+        eval_last(net, hand4(slot).d[3].f, gathered(net, 0u), &out);
     }
     return out;
 }
@@ -162,24 +240,24 @@ fn co_eval4(net: Net, lane: u32) -> vec4<f32> {
 // with ROW_BATCHES a lane loads its element of a batch of rows (both windows here, a plane in
 // co_learn4), then adds and stores each: one wait for memory per batch. No two rows of a
 // batch share a weight, so every weight still gets its one `+ a * cf`.
-fn co_learn2(net: Net, lane: u32) {
+fn co_learn2(net: Net, lane: u32, slot: u32) {
     sync();
     if ROW_BATCHES && lane < WIN * net.outs {
         let c = handoff.c[lane % net.outs];
         var x: array<f32, 2 * ROWS2>;
         // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
-            let e = element(lane, handoff.w2[k].d[1].start, net.outs);
+            let e = element(lane, hand2(slot, k).d[1].start, net.outs);
             // Bound: ROWS2 = WIN rows of a 2-D window.
             for (var r = 0u; r < ROWS2; r++) {
-                x[k * ROWS2 + r] = weights[net.off + row2(handoff.w2[k], r).u * net.outs + e];
+                x[k * ROWS2 + r] = weights[net.off + row2(hand2(slot, k), r).u * net.outs + e];
             }
         }
         // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
-            let w = handoff.w2[k];
+            let w = hand2(slot, k);
             let e = element(lane, w.d[1].start, net.outs);
-            let cf = c * handoff.w2[k].d[1].f[e / net.outs];
+            let cf = c * hand2(slot, k).d[1].f[e / net.outs];
             // Bound: ROWS2 = WIN rows of a 2-D window.
             for (var r = 0u; r < ROWS2; r++) {
                 let row = row2(w, r);
@@ -190,8 +268,8 @@ fn co_learn2(net: Net, lane: u32) {
         let c = handoff.c[lane % net.outs];
         // Bound: the 2 windows of a 2-D network.
         for (var k = 0u; k < 2u; k++) {
-            let w = handoff.w2[k];
-            let cf = c * handoff.w2[k].d[1].f[lane / net.outs];
+            let w = hand2(slot, k);
+            let cf = c * hand2(slot, k).d[1].f[lane / net.outs];
             // Bound: ROWS2 = WIN rows of a 2-D window.
             for (var r = 0u; r < ROWS2; r++) {
                 let row = row2(w, r);
@@ -206,12 +284,12 @@ fn co_learn2(net: Net, lane: u32) {
     workgroupBarrier();
 }
 
-fn co_learn4(net: Net, lane: u32) {
+fn co_learn4(net: Net, lane: u32, slot: u32) {
     sync();
     if ROW_BATCHES && lane < WIN * net.outs {
-        let w = handoff.w4;
+        let w = hand4(slot);
         let e = element(lane, w.d[3].start, net.outs);
-        let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[e / net.outs];
+        let cf = handoff.c[lane % net.outs] * hand4(slot).d[3].f[e / net.outs];
         // Bound: WIN planes of a 4-D window.
         for (var b = 0u; b < WIN; b++) {
             var x: array<f32, PLANE4>;
@@ -226,8 +304,8 @@ fn co_learn4(net: Net, lane: u32) {
             }
         }
     } else if lane < WIN * net.outs {
-        let w = handoff.w4;
-        let cf = handoff.c[lane % net.outs] * handoff.w4.d[3].f[lane / net.outs];
+        let w = hand4(slot);
+        let cf = handoff.c[lane % net.outs] * hand4(slot).d[3].f[lane / net.outs];
         // Bound: ROWS4 = WIN^3 rows of a 4-D window.
         for (var r = 0u; r < ROWS4; r++) {
             let row = row4(w, r);
@@ -241,33 +319,59 @@ fn co_learn4(net: Net, lane: u32) {
     workgroupBarrier();
 }
 
-// learn_controllers of step.wgsl, cooperatively; the result is the lead's.
+// learn_controllers of step.wgsl, cooperatively, at the windows of s_{t-1} (with CACHED_DIMS
+// the cache's generation gen ^ 1); the result is the lead's.
 fn co_learn_controllers(lane: u32, delta: vec2<f32>) -> Learned {
+    let prev = gen ^ 1u;
     var l: Learned;
     if lane == 0u {
-        l = controller_update(delta);
-        handoff.w2 = l.pe;
+        if CACHED_DIMS {
+            let at = prev * SLOTS2;
+            l = controller_update_at(delta, array<Window2, 2>(win2[at], win2[at + 1u]), win4[prev]);
+        } else {
+            l = controller_update(delta);
+            handoff.w2 = l.pe;
+        }
         handoff.c = l.ce;
     }
-    co_learn2(eye_net(), lane);
+    co_learn2(eye_net(), lane, prev * SLOTS2);
     if lane == 0u {
-        handoff.w4 = l.pa;
+        if !CACHED_DIMS {
+            handoff.w4 = l.pa;
+        }
         handoff.c = l.ca;
     }
-    co_learn4(arm_net(), lane);
+    co_learn4(arm_net(), lane, prev);
     return l;
 }
 
 // learn_predictor of step.wgsl, cooperatively; the result is the lead's.
 fn co_learn_predictor(lane: u32, k: u32, delta: f32) -> PredLearned {
+    let at = (gen ^ 1u) * SLOTS2 + 2u + 2u * k;
     var l: PredLearned;
     if lane == 0u {
-        l = predictor_update(k, delta);
-        handoff.w2 = l.prev;
+        if CACHED_DIMS {
+            l = PredLearned(p.learning.eta_p * delta, array<Window2, 2>(win2[at], win2[at + 1u]));
+        } else {
+            l = predictor_update(k, delta);
+            handoff.w2 = l.prev;
+        }
         handoff.c = vec4<f32>(l.c, 0.0, 0.0, 0.0);
     }
-    co_learn2(pred_net(k), lane);
+    co_learn2(pred_net(k), lane, at);
     return l;
+}
+
+// The predictors' inputs into `s` (as `finish` stores them), for the lanes to code.
+fn store_pred_in(pin: array<array<f32, 4>, N_PRED>) {
+    var q = pin;
+    // Bound: N_PRED predictors.
+    for (var k = 0u; k < N_PRED; k++) {
+        // Bound: 4 inputs of a predictor.
+        for (var i = 0u; i < 4u; i++) {
+            s.pred_in[4u * k + i] = q[k][i];
+        }
+    }
 }
 
 // step.wgsl's step, its scalar parts on the lead lane, its networks on every lane. Every
@@ -331,15 +435,26 @@ fn co_step(lane: u32) {
         touch = u32(sen.touch);
         eye_in = eye_inputs(sen);
         arm_in = array<f32, 4>(s.joints[0], s.joints[1], sen.hand_rel.x, sen.hand_rel.y);
-        ew = eye_windows(eye_in, touch);
-        aw = arm_window(arm_in, touch);
-        handoff.w2 = ew;
-        handoff.w4 = aw;
+        if CACHED_DIMS {
+            // The lanes code the windows from the inputs (`finish` stores them again).
+            s.eye_in = eye_in;
+            s.arm_in = arm_in;
+            s.touch_in = touch;
+        } else {
+            ew = eye_windows(eye_in, touch);
+            aw = arm_window(arm_in, touch);
+            handoff.w2 = ew;
+            handoff.w4 = aw;
+        }
         flags = select(0u, GO_UPDATE, s.has_prev == 1u && learning);
     }
     go = workgroupUniformLoad(&flags);
-    var eo = co_eval2(eye_net(), lane);
-    var ao = co_eval4(arm_net(), lane);
+    let now = gen;
+    if CACHED_DIMS && lane < 8u {
+        code_dim(lane, now);
+    }
+    var eo = co_eval2(eye_net(), lane, now * SLOTS2);
+    var ao = co_eval4(arm_net(), lane, now);
     if (go & GO_UPDATE) != 0u {
         var delta = vec2<f32>(0.0);
         if lead {
@@ -347,6 +462,10 @@ fn co_step(lane: u32) {
         }
         let l = co_learn_controllers(lane, delta);
         if lead {
+            if CACHED_DIMS {
+                ew = array<Window2, 2>(win2[now * SLOTS2], win2[now * SLOTS2 + 1u]);
+                aw = win4[now];
+            }
             correct(l, ew, aw, &eo, &ao);
         }
     }
@@ -358,15 +477,26 @@ fn co_step(lane: u32) {
         s.value = array<f32, 2>(eo[2], ao[3]);
         a = choose(sen, eo, ao, learning);
         pin = predictor_inputs(sen, vec2_of(s.food), a.motion);
+        if CACHED_DIMS {
+            store_pred_in(pin);
+        }
+    }
+    if CACHED_DIMS {
+        // The predictors' 4 N_PRED dims, one a lane.
+        workgroupBarrier();
+        if lane < 4u * N_PRED {
+            code_dim(8u + lane, now);
+        }
     }
     // Bound: N_PRED predictors.
     for (var k = 0u; k < N_PRED; k++) {
+        let at = now * SLOTS2 + 2u + 2u * k;
         var pw: array<Window2, 2>;
-        if lead {
+        if lead && !CACHED_DIMS {
             pw = pred_windows(pin[k]);
             handoff.w2 = pw;
         }
-        var z = co_eval2(pred_net(k), lane).x;
+        var z = co_eval2(pred_net(k), lane, at).x;
         if (go & GO_UPDATE) != 0u {
             var dp = 0.0;
             if lead {
@@ -374,6 +504,9 @@ fn co_step(lane: u32) {
             }
             let l = co_learn_predictor(lane, k, dp);
             if lead {
+                if CACHED_DIMS {
+                    pw = array<Window2, 2>(win2[at], win2[at + 1u]);
+                }
                 z += corrected(l.c * (overlap2(l.prev[0], pw[0]) + overlap2(l.prev[1], pw[1]) + 1.0));
             }
         }
@@ -383,6 +516,8 @@ fn co_step(lane: u32) {
     }
     if lead {
         finish(sen, a, eye_in, arm_in, touch, pin, learning);
+        // The windows of s_t are those of s_{t-1} at the next step.
+        gen ^= 1u;
     }
 }
 
@@ -399,10 +534,19 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
         p = params[world];
         m = metrics[world];
         base = i * WEIGHTS_PER_WORLD;
+        gen = 0u;
         flags = select(0u, GO_DONE, s.block_done == 1u);
     }
     if (workgroupUniformLoad(&flags) & GO_DONE) != 0u {
         return;
+    }
+    if CACHED_DIMS {
+        // The windows of s_{t-1}, from the inputs the last dispatch stored (unused where the
+        // world has no previous step).
+        if lane < CODED_DIMS {
+            code_dim(lane, 1u);
+        }
+        workgroupBarrier();
     }
     // Bound: the uniform chunk.steps (steps_per_dispatch).
     for (var k = 0u; k < chunk.steps; k++) {

@@ -62,14 +62,26 @@ pub enum GpuVariant {
     /// lane reads another's global writes and `sync()` is a `workgroupBarrier` alone, without
     /// the device-scope `storageBarrier` (10 a learning step). The invocation kernel is
     /// `batched-rows`'.
-    #[default]
     OwnedWeights,
+    /// The workgroup kernel's windows cached (`CACHED_DIMS`): the windows of s_t stay in
+    /// workgroup memory for the next step's updates at s_{t-1}, as the CPU keeps them, instead
+    /// of being coded again from the inputs stored in `WorldState` (20 of the 40 `dim` a
+    /// step); the lanes code the others, one `dim` a lane, where the lead coded them one after
+    /// the other. A dispatch's first step codes those of s_{t-1} from the stored inputs. The
+    /// invocation kernel is `batched-rows`'.
+    #[default]
+    CachedDims,
 }
 
 impl GpuVariant {
     /// Every rung, from the oldest.
-    pub const ALL: [GpuVariant; 4] =
-        [GpuVariant::Old, GpuVariant::UnboundedLoops, GpuVariant::BatchedRows, GpuVariant::OwnedWeights];
+    pub const ALL: [GpuVariant; 5] = [
+        GpuVariant::Old,
+        GpuVariant::UnboundedLoops,
+        GpuVariant::BatchedRows,
+        GpuVariant::OwnedWeights,
+        GpuVariant::CachedDims,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -77,6 +89,7 @@ impl GpuVariant {
             GpuVariant::UnboundedLoops => "unbounded-loops",
             GpuVariant::BatchedRows => "batched-rows",
             GpuVariant::OwnedWeights => "owned-weights",
+            GpuVariant::CachedDims => "cached-dims",
         }
     }
 
@@ -84,6 +97,12 @@ impl GpuVariant {
     /// `OWNED_WEIGHTS`).
     pub fn owned_weights(self) -> bool {
         self >= GpuVariant::OwnedWeights
+    }
+
+    /// Whether the workgroup kernel keeps the windows of s_t for the next step and its lanes
+    /// code them (the WGSL's `CACHED_DIMS`).
+    pub fn cached_dims(self) -> bool {
+        self >= GpuVariant::CachedDims
     }
 
     /// Whether the row loops run in batches (the WGSL's `ROW_BATCHES`).
@@ -271,16 +290,17 @@ mod tests {
     fn variants_keep_bounds_checks_and_drop_the_loop_countdown_from_the_second_rung() {
         let checks = GpuVariant::ALL.map(|v| v.runtime_checks());
         assert!(checks.iter().all(|c| c.bounds_checks && c.int_div_checks));
-        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true]);
+        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false, false]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.cached_dims()), [false, false, false, false, true]);
         assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
         let names = GpuVariant::ALL.map(|v| v.name());
         for v in GpuVariant::ALL {
             use clap::ValueEnum;
             assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
         }
-        assert_eq!(names, ["old", "unbounded-loops", "batched-rows", "owned-weights"]);
+        assert_eq!(names, ["old", "unbounded-loops", "batched-rows", "owned-weights", "cached-dims"]);
     }
 
     #[test]

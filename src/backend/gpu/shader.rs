@@ -58,6 +58,9 @@ pub const CPU_WORKGROUP_SIZE: u32 = 8;
 pub const WORLD_LANES: u32 = 32;
 // The arm's rows are the widest (ARM_OUT >= EYE_OUT >= PRED_OUT).
 const _: () = assert!(WORLD_LANES as usize >= WIN * ARM_OUT && ARM_OUT >= EYE_OUT);
+// With GpuVariant::CachedDims a lane codes each dim of a step's windows: the eye's 4, the
+// arm's 4 and each predictor's 4 (shaders/kernels/workgroup.wgsl, `CODED_DIMS`).
+const _: () = assert!(WORLD_LANES as usize >= 4 + 4 + 4 * N_PRED);
 
 /// The entry points of a kernel (`shaders/kernels/`), after the stages.
 pub fn kernel_file(kernel: GpuKernel) -> (&'static str, &'static str) {
@@ -182,9 +185,10 @@ pub fn shader_source(g: &Grids, kernel: GpuKernel, variant: GpuVariant, workgrou
     let mut s = source(g, workgroup_size, &names);
     write!(
         s,
-        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\n\n// ---- {path} ----\n{text}",
+        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\nconst CACHED_DIMS: bool = {};\n\n// ---- {path} ----\n{text}",
         variant.row_batches(),
-        variant.owned_weights()
+        variant.owned_weights(),
+        variant.cached_dims()
     )
     .expect("writing to a String");
     s
