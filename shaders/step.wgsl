@@ -19,18 +19,31 @@
 // the block measured so far) and `base` (where its weights start in `weights`) are declared
 // by the kernel (shaders/kernels/): private to an invocation, or shared by a workgroup.
 
-// --- Nets::split ---
+// --- Nets::split, at the device's offsets (NET_*: the CPU's, or with GpuVariant::AlignedRows
+// the arm first) ---
 
 fn eye_net() -> Net {
-    return Net(base, EYE_UNITS, EYE_OUT);
+    return Net(base + NET_EYE, EYE_UNITS, EYE_OUT);
 }
 
 fn arm_net() -> Net {
-    return Net(base + ARM_OFFSET, ARM_UNITS, ARM_OUT);
+    return Net(base + NET_ARM, ARM_UNITS, ARM_OUT);
 }
 
 fn pred_net(k: u32) -> Net {
-    return Net(base + PRED_OFFSET + k * PRED_LEN, PRED_UNITS, PRED_OUT);
+    return Net(base + NET_PRED + k * PRED_LEN, PRED_UNITS, PRED_OUT);
+}
+
+// Where weight k of a world in the CPU's layout (eye, arm, predictors: src/model/agent.rs)
+// lies in the world's block on the device.
+fn device_index(k: u32) -> u32 {
+    if k < ARM_OFFSET {
+        return NET_EYE + k;
+    }
+    if k < PRED_OFFSET {
+        return NET_ARM + (k - ARM_OFFSET);
+    }
+    return NET_PRED + (k - PRED_OFFSET);
 }
 
 fn eye_inputs(sen: Senses) -> array<f32, 4> {
@@ -379,7 +392,8 @@ fn begin_block(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n:
     metrics[world] = BlockMetrics();
 }
 
-// step.rs's init_weights: zero, or uniform in ±init_weights from the world's seed.
+// step.rs's init_weights: zero, or uniform in ±init_weights from the world's seed, weight k
+// of the CPU's layout drawn as there and stored where the device keeps it.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn init_weights(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: vec3<u32>, @builtin(local_invocation_index) l: u32) {
     let i = group_index(wg, n) * WORKGROUP_SIZE + l;
@@ -395,6 +409,6 @@ fn init_weights(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n
         if a > 0.0 {
             x = uniform_in(draw(q.seed, 0xffffffffu, k / 4u, STREAM_INIT)[k % 4u], -a, a);
         }
-        weights[at + k] = x;
+        weights[at + device_index(k)] = x;
     }
 }

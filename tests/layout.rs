@@ -266,6 +266,36 @@ fn both_kernels_validate_with_the_same_entry_points() {
     }
 }
 
+/// A u32 constant of a module, by name.
+fn const_u32(m: &Module, name: &str) -> u32 {
+    let (_, c) = m
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("constant {name} missing"));
+    match m.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => v,
+        ref e => panic!("{name} = {e:?}"),
+    }
+}
+
+/// Each variant's shader finds the networks where the host puts them (`DeviceLayout`, which
+/// converts the weights on upload and read-back): the arm first from `aligned-rows` on.
+#[test]
+fn each_variants_network_offsets_are_the_device_layouts() {
+    let g = Config::paper().grids;
+    for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
+        for variant in GpuVariant::ALL {
+            let m = kernel_module(kernel, variant);
+            let l = gpu::DeviceLayout::new(&g, variant);
+            let offsets = ["NET_EYE", "NET_ARM", "NET_PRED"].map(|n| const_u32(&m, n) as usize);
+            assert_eq!(offsets, [l.eye(), l.arm(), l.pred()], "{kernel}, {variant}");
+            let arm_first = offsets[1] == 0 && offsets[0] == g.arm_len();
+            assert_eq!(arm_first, variant >= GpuVariant::AlignedRows, "{kernel}, {variant}: {offsets:?}");
+        }
+    }
+}
+
 /// Every statement of a block, nested ones included, in order.
 fn statements<'a>(block: &'a naga::Block, out: &mut Vec<&'a naga::Statement>) {
     use naga::Statement as S;

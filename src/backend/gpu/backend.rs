@@ -2,7 +2,9 @@
 //! block writes the `BlockSpec` uniform, resets the block on the device, then submits rounds
 //! of dispatches until a 4-byte counter says every world is done.
 
-use super::{compute_pipeline, dispatch_shape, shader_source, split, GpuDevice, GpuKernel, GpuOptions, GpuVariant};
+use super::{
+    compute_pipeline, dispatch_shape, shader_source, split, DeviceLayout, GpuDevice, GpuKernel, GpuOptions, GpuVariant,
+};
 use crate::backend::Backend;
 use crate::error::GpuError;
 use crate::model::step;
@@ -34,6 +36,8 @@ pub struct GpuBackend {
     pipelines: Pipelines,
     n_worlds: usize,
     weights_per_world: usize,
+    /// Where each network lies in a world's block of `weights` (the host converts).
+    layout: DeviceLayout,
     workgroup_size: u32,
     options: GpuOptions,
     /// Longest trial of any world, to bound the dispatches of a block.
@@ -174,6 +178,7 @@ impl GpuBackend {
             pipelines,
             n_worlds: n,
             weights_per_world: grids.weights_per_world(),
+            layout: DeviceLayout::new(&grids, options.variant),
             workgroup_size: wg,
             options,
             max_steps,
@@ -258,7 +263,9 @@ impl GpuBackend {
     pub fn world_weights(&self, world: usize) -> Result<Vec<f32>> {
         let (per, chunk) = (self.weights_per_world, world / self.chunks[0].worlds as usize);
         let at = (world - chunk * self.chunks[0].worlds as usize) * per * 4;
-        Ok(bytemuck::pod_collect_to_vec(&self.gpu.read(&self.chunks[chunk].weights, at as u64, per as u64 * 4)?))
+        let device: Vec<f32> =
+            bytemuck::pod_collect_to_vec(&self.gpu.read(&self.chunks[chunk].weights, at as u64, per as u64 * 4)?);
+        Ok(self.layout.to_cpu(&device))
     }
 
     fn read_vec<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer) -> Result<Vec<T>> {
@@ -406,7 +413,8 @@ impl Backend for GpuBackend {
     fn weights(&mut self) -> Result<Vec<f32>> {
         let mut out = Vec::new();
         for c in &self.chunks {
-            out.extend(bytemuck::pod_collect_to_vec::<u8, f32>(&self.gpu.read(&c.weights, 0, c.weights.size())?));
+            let device: Vec<f32> = bytemuck::pod_collect_to_vec(&self.gpu.read(&c.weights, 0, c.weights.size())?);
+            out.extend(self.layout.to_cpu(&device));
         }
         Ok(out)
     }
@@ -421,7 +429,7 @@ impl Backend for GpuBackend {
         let mut rest = weights;
         for c in &self.chunks {
             let (mine, tail) = rest.split_at(c.worlds as usize * per_world);
-            self.gpu.queue.write_buffer(&c.weights, 0, bytemuck::cast_slice(mine));
+            self.gpu.queue.write_buffer(&c.weights, 0, bytemuck::cast_slice(&self.layout.to_device(mine)));
             rest = tail;
         }
         self.min_train_trials = states.iter().map(|s| s.train_trials).min().unwrap_or(0);

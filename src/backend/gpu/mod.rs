@@ -20,7 +20,8 @@ mod shader;
 pub use backend::{GpuBackend, LOOPS_CUT};
 pub use device::{adapter, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
 pub use plan::{
-    dispatch_shape, kernel_for_adapter, split, weight_bytes_per_step, GpuKernel, GpuOptions, GpuVariant, Split,
+    dispatch_shape, kernel_for_adapter, split, weight_bytes_per_step, DeviceLayout, GpuKernel, GpuOptions, GpuVariant,
+    Split,
 };
 pub use shader::{
     constants, kernel_file, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, NOT_MIRRORED, STAGES,

@@ -69,18 +69,25 @@ pub enum GpuVariant {
     /// step); the lanes code the others, one `dim` a lane, where the lead coded them one after
     /// the other. A dispatch's first step codes those of s_{t-1} from the stored inputs. The
     /// invocation kernel is `batched-rows`'.
-    #[default]
     CachedDims,
+    /// Each world's arm first in its block of the device's weights (`DeviceLayout`, `NET_*`
+    /// in the WGSL), so that the arm's rows (80 bytes, 16 bytes apart) start on 16-byte
+    /// boundaries and take 3 sectors of 32 bytes each, where behind the eye's 591 floats they
+    /// took 3 or 4 (3.5 on average). The host converts on upload and read-back: the CPU's
+    /// layout, the checkpoints and the world stride are unchanged. Both kernels.
+    #[default]
+    AlignedRows,
 }
 
 impl GpuVariant {
     /// Every rung, from the oldest.
-    pub const ALL: [GpuVariant; 5] = [
+    pub const ALL: [GpuVariant; 6] = [
         GpuVariant::Old,
         GpuVariant::UnboundedLoops,
         GpuVariant::BatchedRows,
         GpuVariant::OwnedWeights,
         GpuVariant::CachedDims,
+        GpuVariant::AlignedRows,
     ];
 
     pub fn name(self) -> &'static str {
@@ -90,6 +97,7 @@ impl GpuVariant {
             GpuVariant::BatchedRows => "batched-rows",
             GpuVariant::OwnedWeights => "owned-weights",
             GpuVariant::CachedDims => "cached-dims",
+            GpuVariant::AlignedRows => "aligned-rows",
         }
     }
 
@@ -103,6 +111,11 @@ impl GpuVariant {
     /// code them (the WGSL's `CACHED_DIMS`).
     pub fn cached_dims(self) -> bool {
         self >= GpuVariant::CachedDims
+    }
+
+    /// Whether each world's arm comes first on the device (`DeviceLayout`).
+    pub fn arm_first(self) -> bool {
+        self >= GpuVariant::AlignedRows
     }
 
     /// Whether the row loops run in batches (the WGSL's `ROW_BATCHES`).
@@ -123,6 +136,73 @@ impl GpuVariant {
 impl std::fmt::Display for GpuVariant {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+/// Where each network of a world lies in the world's block of the device's weights, against
+/// the CPU's layout (`Grids::arm_offset`, `Grids::pred_offset`): the same networks, each in one
+/// piece, in the same world stride; `GpuVariant::AlignedRows` puts the arm first. The WGSL's
+/// `NET_EYE`, `NET_ARM` and `NET_PRED`; the host converts on upload and read-back.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DeviceLayout {
+    /// (start in the CPU's layout, start on the device, length) of the eye, the arm and the
+    /// predictors (all N_PRED).
+    blocks: [(usize, usize, usize); 3],
+    per_world: usize,
+}
+
+impl DeviceLayout {
+    pub fn new(g: &Grids, variant: GpuVariant) -> Self {
+        let (eye, arm, preds) = (g.eye_len(), g.arm_len(), N_PRED * g.pred_len());
+        let (eye_at, arm_at) = if variant.arm_first() { (arm, 0) } else { (0, eye) };
+        DeviceLayout {
+            blocks: [(0, eye_at, eye), (eye, arm_at, arm), (eye + arm, eye + arm, preds)],
+            per_world: g.weights_per_world(),
+        }
+    }
+
+    /// Where the eye's weights start in a world's block on the device.
+    pub fn eye(&self) -> usize {
+        self.blocks[0].1
+    }
+
+    pub fn arm(&self) -> usize {
+        self.blocks[1].1
+    }
+
+    /// Where the first predictor's start; each next one `Grids::pred_len` after.
+    pub fn pred(&self) -> usize {
+        self.blocks[2].1
+    }
+
+    /// Whether the device's layout is the CPU's (nothing to convert).
+    pub fn is_the_cpus(&self) -> bool {
+        self.blocks.iter().all(|&(cpu, device, _)| cpu == device)
+    }
+
+    /// Whole worlds' weights from the CPU's layout into the device's.
+    pub fn to_device(&self, cpu: &[f32]) -> Vec<f32> {
+        self.convert(cpu, true)
+    }
+
+    /// Whole worlds' weights from the device's layout into the CPU's.
+    pub fn to_cpu(&self, device: &[f32]) -> Vec<f32> {
+        self.convert(device, false)
+    }
+
+    fn convert(&self, from: &[f32], to_device: bool) -> Vec<f32> {
+        assert_eq!(from.len() % self.per_world.max(1), 0, "whole worlds");
+        if self.is_the_cpus() {
+            return from.to_vec();
+        }
+        let mut out = vec![0.0; from.len()];
+        for (src, dst) in from.chunks_exact(self.per_world).zip(out.chunks_exact_mut(self.per_world)) {
+            for &(cpu, device, n) in &self.blocks {
+                let (a, b) = if to_device { (cpu, device) } else { (device, cpu) };
+                dst[b..b + n].copy_from_slice(&src[a..a + n]);
+            }
+        }
+        out
     }
 }
 
@@ -290,17 +370,45 @@ mod tests {
     fn variants_keep_bounds_checks_and_drop_the_loop_countdown_from_the_second_rung() {
         let checks = GpuVariant::ALL.map(|v| v.runtime_checks());
         assert!(checks.iter().all(|c| c.bounds_checks && c.int_div_checks));
-        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false, false]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.cached_dims()), [false, false, false, false, true]);
+        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false, false, false]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.cached_dims()), [false, false, false, false, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.arm_first()), [false, false, false, false, false, true]);
         assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
         let names = GpuVariant::ALL.map(|v| v.name());
         for v in GpuVariant::ALL {
             use clap::ValueEnum;
             assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
         }
-        assert_eq!(names, ["old", "unbounded-loops", "batched-rows", "owned-weights", "cached-dims"]);
+        assert_eq!(names, ["old", "unbounded-loops", "batched-rows", "owned-weights", "cached-dims", "aligned-rows"]);
+    }
+
+    #[test]
+    fn the_device_layout_moves_whole_networks_and_back() {
+        let g = Grids { eye_grid: 2, arm_grid: 2, predictor_grid: 2 };
+        let per = g.weights_per_world();
+        let cpu: Vec<f32> = (0..2 * per).map(|i| i as f32).collect();
+        for v in GpuVariant::ALL {
+            let l = DeviceLayout::new(&g, v);
+            let device = l.to_device(&cpu);
+            assert_eq!(l.to_cpu(&device), cpu, "{v}: there and back");
+            assert_eq!(l.is_the_cpus(), !v.arm_first(), "{v}");
+            for w in 0..2 {
+                let (d, c) = (&device[w * per..], &cpu[w * per..]);
+                // Each network in one piece at its offset, the predictors after both.
+                assert_eq!(d[l.eye()..l.eye() + g.eye_len()], c[..g.eye_len()], "{v}: eye");
+                assert_eq!(d[l.arm()..l.arm() + g.arm_len()], c[g.arm_offset()..g.pred_offset(0)], "{v}: arm");
+                assert_eq!(d[l.pred()..per], c[g.pred_offset(0)..per], "{v}: predictors");
+            }
+        }
+        let paper = Config::paper().grids;
+        let aligned = DeviceLayout::new(&paper, GpuVariant::AlignedRows);
+        assert_eq!((aligned.arm(), aligned.eye(), aligned.pred()), (0, 19_212, 19_803));
+        // A world's block starts on 16 bytes (27,156 floats a world) and so does each arm row
+        // (a unit is ARM_OUT = 4 floats): 3 sectors a row wherever it starts.
+        assert_eq!((paper.weights_per_world() % 4, aligned.arm() % 4, ARM_OUT), (0, 0, 4));
+        assert_eq!(DeviceLayout::new(&paper, GpuVariant::CachedDims).arm() % 4, 3, "behind the eye's 591");
     }
 
     #[test]

@@ -6,7 +6,7 @@ use crate::model::{geometry, rbf, rng, transcendental as tr, world};
 use crate::records::{self, Grids, WIN};
 use std::fmt::Write as _;
 
-use super::{GpuKernel, GpuVariant, LOOPS_CUT};
+use super::{DeviceLayout, GpuKernel, GpuVariant, LOOPS_CUT};
 
 /// One shader stage: `shaders/<name>.wgsl`, the mirror of `src/model/<name>.rs`.
 pub struct Stage {
@@ -182,13 +182,17 @@ pub fn source(g: &Grids, workgroup_size: u32, stages: &[&str]) -> String {
 pub fn shader_source(g: &Grids, kernel: GpuKernel, variant: GpuVariant, workgroup_size: u32) -> String {
     let names: Vec<&str> = STAGES.iter().map(|s| s.name).collect();
     let (path, text) = kernel_file(kernel);
+    let layout = DeviceLayout::new(g, variant);
     let mut s = source(g, workgroup_size, &names);
     write!(
         s,
-        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\nconst CACHED_DIMS: bool = {};\n\n// ---- {path} ----\n{text}",
+        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\nconst CACHED_DIMS: bool = {};\nconst NET_EYE: u32 = {}u;\nconst NET_ARM: u32 = {}u;\nconst NET_PRED: u32 = {}u;\n\n// ---- {path} ----\n{text}",
         variant.row_batches(),
         variant.owned_weights(),
-        variant.cached_dims()
+        variant.cached_dims(),
+        layout.eye(),
+        layout.arm(),
+        layout.pred()
     )
     .expect("writing to a String");
     s
