@@ -41,8 +41,8 @@ fn gpu(k: Kernel) -> impl Fn(&Batch) -> Box<dyn Backend> {
     move |batch| gpu_with(batch, k, |o| o)
 }
 
-/// A GPU test per kernel and variant: `name::workgroup::aligned_rows` runs `name` on the
-/// workgroup kernel's aligned-rows variant, each skipping (saying why) without an adapter. A
+/// A GPU test per kernel and variant: `name::workgroup::lean_lanes` runs `name` on the
+/// workgroup kernel's lean-lanes variant, each skipping (saying why) without an adapter. A
 /// variant is one line of `for_each_variant`. Only the default variant (what a hardware GPU
 /// runs) has the checks against the CPU: every other variant is held to its bits by
 /// `gpu_variants_give_the_old_variants_bits`, so four copies of each check would test the
@@ -59,7 +59,7 @@ macro_rules! for_each_kernel {
 macro_rules! for_each_variant {
     ($name:ident, $kernel_mod:ident, $kernel:ident) => {
         mod $kernel_mod {
-            variant_test!($name, $kernel, aligned_rows, AlignedRows);
+            variant_test!($name, $kernel, lean_lanes, LeanLanes);
         }
     };
 }
@@ -222,7 +222,7 @@ fn gpu_is_deterministic(k: Kernel) {
 /// Every variant of a kernel gives the old variant's bits (metrics, states, weights) over
 /// training and test trials, terminal updates included: the changes reorder memory traffic,
 /// never arithmetic. (The checks against the CPU run on the default variant:
-/// `name::kernel::aligned_rows`.)
+/// `name::kernel::lean_lanes`.)
 #[test]
 fn gpu_variants_give_the_old_variants_bits() {
     let Some(_gpu) = gpu_test("gpu_variants_give_the_old_variants_bits") else { return };

@@ -1,7 +1,11 @@
 //! The WGSL declarations of every shared struct (generated into the shader prelude from
 //! src/layout.rs) as naga lays them out, against the Rust `#[repr(C)]` definitions: same
 //! members in the same order, same types, offsets and sizes; and the constants injected into
-//! the WGSL equal the Rust ones.
+//! the WGSL equal the Rust ones. Also the counts of docs/gpu.md's cost model, walked through
+//! naga's IR (barriers per step, words held across a barrier).
+//!
+//! Over 450 lines: every check of the WGSL against the Rust and the docs in one place, with
+//! the IR walks they share (statements, constant branches, barriers, liveness).
 
 use cumulearn::backend::gpu::{self, Constant, GpuKernel, GpuVariant};
 use cumulearn::experiment::config::Config;
@@ -85,12 +89,17 @@ fn module() -> Module {
 }
 
 fn kernel_module(kernel: GpuKernel, variant: GpuVariant) -> Module {
+    kernel_module_info(kernel, variant).0
+}
+
+/// The module and what validation found out about it (each expression's type).
+fn kernel_module_info(kernel: GpuKernel, variant: GpuVariant) -> (Module, naga::valid::ModuleInfo) {
     let src = gpu::shader_source(&Config::paper().grids, kernel, variant, gpu::WORKGROUP_SIZE);
     let m = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
         .validate(&m)
         .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
-    m
+    (m, info)
 }
 
 #[test]
@@ -473,13 +482,261 @@ fn step_barriers(m: &Module, taken: &[bool]) -> Barriers {
     n
 }
 
-/// Words (4 bytes) of co_step's variables: what the lead keeps across the step's barriers
-/// (at least; its `let`s add to it).
+/// The step function the variant's step loop calls (`co_step`, or `co_step_lean`), the
+/// branches a constant condition rules out skipped.
+fn step_function(m: &Module) -> naga::Handle<naga::Function> {
+    fn find(m: &Module, f: &naga::Function, block: &naga::Block) -> Option<naga::Handle<naga::Function>> {
+        use naga::Statement as S;
+        block.iter().find_map(|st| match st {
+            S::Call { function, .. }
+                if m.functions[*function].name.as_deref().is_some_and(|n| n.starts_with("co_step")) =>
+            {
+                Some(*function)
+            }
+            S::Block(b) => find(m, f, b),
+            S::If { condition, accept, reject } => match const_bool(m, f, *condition) {
+                Some(true) => find(m, f, accept),
+                Some(false) => find(m, f, reject),
+                None => find(m, f, accept).or_else(|| find(m, f, reject)),
+            },
+            S::Loop { body, .. } => find(m, f, body),
+            _ => None,
+        })
+    }
+    let run = &m.entry_points.iter().find(|e| e.name == "run_steps").expect("run_steps").function;
+    find(m, run, &run.body).expect("a step function in run_steps")
+}
+
+/// Words (4 bytes) of the step function's variables: what the lead keeps across the step's
+/// barriers, at most, where its `let`s add nothing (the next count is closer).
 fn co_step_words(m: &Module) -> u32 {
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(m.to_ctx()).expect("layouts");
-    let (_, f) = m.functions.iter().find(|(_, f)| f.name.as_deref() == Some("co_step")).expect("co_step");
+    let f = &m.functions[step_function(m)];
     f.local_variables.iter().map(|(_, v)| layouter[v.ty].size / 4).sum()
+}
+/// The operands of an expression (those a step shader uses; any other kind fails the count).
+fn operands(e: &naga::Expression) -> Vec<naga::Handle<naga::Expression>> {
+    use naga::Expression as E;
+    match *e {
+        E::Literal(_)
+        | E::Constant(_)
+        | E::Override(_)
+        | E::ZeroValue(_)
+        | E::FunctionArgument(_)
+        | E::GlobalVariable(_)
+        | E::LocalVariable(_)
+        | E::CallResult(_)
+        | E::AtomicResult { .. }
+        | E::WorkGroupUniformLoadResult { .. } => vec![],
+        E::Compose { ref components, .. } => components.clone(),
+        E::Access { base, index } => vec![base, index],
+        E::AccessIndex { base, .. } => vec![base],
+        E::Splat { value, .. } => vec![value],
+        E::Swizzle { vector, .. } => vec![vector],
+        E::Load { pointer } => vec![pointer],
+        E::Unary { expr, .. } | E::As { expr, .. } => vec![expr],
+        E::Binary { left, right, .. } => vec![left, right],
+        E::Select { condition, accept, reject } => vec![condition, accept, reject],
+        E::Relational { argument, .. } => vec![argument],
+        E::Math { arg, arg1, arg2, arg3, .. } => [Some(arg), arg1, arg2, arg3].into_iter().flatten().collect(),
+        E::ArrayLength(a) => vec![a],
+        ref other => panic!("an expression the liveness count does not know: {other:?}"),
+    }
+}
+
+/// Where each value of a function is evaluated and used, in the order of its statements (one
+/// position per statement, the branches a constant condition rules out skipped), and where
+/// its barriers are (calls of functions that hold one included).
+#[derive(Default)]
+struct Uses {
+    pos: usize,
+    defined: std::collections::HashMap<naga::Handle<naga::Expression>, usize>,
+    used: std::collections::HashMap<naga::Handle<naga::Expression>, Vec<usize>>,
+    /// Positions where a variable (its LocalVariable expression) is stored whole.
+    stored: std::collections::HashMap<naga::Handle<naga::Expression>, Vec<usize>>,
+    barriers: Vec<usize>,
+    /// (first, last) positions of each loop that holds a barrier.
+    loops: Vec<(usize, usize)>,
+    calls: Vec<naga::Handle<naga::Function>>,
+}
+
+impl Uses {
+    fn of(m: &Module, f: &naga::Function) -> Uses {
+        let mut u = Uses::default();
+        u.block(m, f, &f.body);
+        u
+    }
+
+    fn use_at(&mut self, e: naga::Handle<naga::Expression>, p: usize) {
+        self.used.entry(e).or_default().push(p);
+    }
+
+    fn block(&mut self, m: &Module, f: &naga::Function, block: &naga::Block) {
+        use naga::Statement as S;
+        for st in block.iter() {
+            self.pos += 1;
+            let p = self.pos;
+            match st {
+                S::Emit(range) => {
+                    for e in range.clone() {
+                        self.defined.insert(e, p);
+                        for o in operands(&f.expressions[e]) {
+                            self.use_at(o, p);
+                        }
+                    }
+                }
+                S::Block(b) => self.block(m, f, b),
+                S::If { condition, accept, reject } => {
+                    self.use_at(*condition, p);
+                    match const_bool(m, f, *condition) {
+                        Some(true) => self.block(m, f, accept),
+                        Some(false) => self.block(m, f, reject),
+                        None => {
+                            self.block(m, f, accept);
+                            self.block(m, f, reject);
+                        }
+                    }
+                }
+                S::Switch { selector, cases } => {
+                    self.use_at(*selector, p);
+                    cases.iter().for_each(|c| self.block(m, f, &c.body));
+                }
+                S::Loop { body, continuing, break_if } => {
+                    self.block(m, f, body);
+                    self.block(m, f, continuing);
+                    if let Some(b) = break_if {
+                        self.use_at(*b, self.pos);
+                    }
+                    if has_barrier(m, body) || has_barrier(m, continuing) {
+                        self.loops.push((p, self.pos));
+                    }
+                }
+                S::Return { value: Some(v) } => self.use_at(*v, p),
+                S::Store { pointer, value } => {
+                    self.use_at(*value, p);
+                    // A store to a whole variable reads nothing of it; into a part of it, it
+                    // keeps the rest.
+                    if matches!(f.expressions[*pointer], naga::Expression::LocalVariable(_)) {
+                        self.stored.entry(*pointer).or_default().push(p);
+                    } else {
+                        self.use_at(*pointer, p);
+                    }
+                }
+                S::Call { function, arguments, result } => {
+                    arguments.iter().for_each(|&a| self.use_at(a, p));
+                    if let Some(r) = result {
+                        self.defined.insert(*r, p);
+                    }
+                    if has_barrier(m, &m.functions[*function].body) {
+                        self.barriers.push(p);
+                        self.calls.push(*function);
+                    }
+                }
+                S::WorkGroupUniformLoad { pointer, result } => {
+                    self.use_at(*pointer, p);
+                    self.defined.insert(*result, p);
+                    self.barriers.push(p);
+                }
+                S::ControlBarrier(_) | S::MemoryBarrier(_) => self.barriers.push(p),
+                S::Atomic { pointer, value, result, .. } => {
+                    self.use_at(*pointer, p);
+                    self.use_at(*value, p);
+                    if let Some(r) = result {
+                        self.defined.insert(*r, p);
+                    }
+                }
+                S::Return { value: None } | S::Break | S::Continue | S::Kill => {}
+                other => panic!("a statement the liveness count does not know: {other:?}"),
+            }
+        }
+    }
+
+    /// Whether a value is held across a barrier: some barrier lies inside one of its live
+    /// ranges, each from a definition (`def`, or a whole store of a variable, `stored`) to its
+    /// last use before the next; a value used inside a loop that holds a barrier, and not
+    /// stored whole there before its first use, is live over the whole loop when it was
+    /// defined before it (its value goes round the loop).
+    fn across(&self, def: Option<usize>, used: &[usize], stored: &[usize], variable: bool) -> bool {
+        let mut events: Vec<(usize, bool)> =
+            used.iter().map(|&p| (p, false)).chain(stored.iter().map(|&p| (p, true))).collect();
+        if let Some(d) = def {
+            events.push((d, true));
+        }
+        // A store and a use at one position (`x = f(x)`): the use first.
+        events.sort();
+        let mut ranges: Vec<(usize, usize)> = Vec::new();
+        let mut open: Option<(usize, usize)> = None;
+        for &(p, whole) in &events {
+            match (whole, open) {
+                (true, Some(r)) => {
+                    ranges.push(r);
+                    open = Some((p, p));
+                }
+                (true, None) => open = Some((p, p)),
+                (false, Some((s, _))) => open = Some((s, p)),
+                // A variable's first write (its zero value, if any, needs no register); an
+                // argument, or a constant, is live from the function's start.
+                (false, None) => open = Some((if variable { p } else { 0 }, p)),
+            }
+        }
+        ranges.extend(open);
+        let first = events.first().map(|e| e.0);
+        for &(start, end) in &self.loops {
+            let inside = events.iter().find(|e| (start..=end).contains(&e.0));
+            if let (Some(&(_, whole)), Some(first)) = (inside, first) {
+                if !whole && first < start {
+                    ranges.push((start.min(first), end));
+                }
+            }
+        }
+        ranges.iter().any(|&(lo, hi)| self.barriers.iter().any(|&b| lo < b && b < hi))
+    }
+}
+
+/// Words of a function's values held across one of its barriers (its variables, and its
+/// `let`s: naga's named expressions), plus the most that any function it calls holding a
+/// barrier adds while it runs (which run inside the caller's lifetime).
+fn words_across_barriers(m: &Module, info: &naga::valid::ModuleInfo, h: naga::Handle<naga::Function>) -> u32 {
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(m.to_ctx()).expect("layouts");
+    let f = &m.functions[h];
+    let u = Uses::of(m, f);
+    let size = |e: naga::Handle<naga::Expression>| -> u32 {
+        match &info[h][e].ty {
+            naga::proc::TypeResolution::Handle(t) => match m.types[*t].inner {
+                TypeInner::Pointer { .. } | TypeInner::ValuePointer { .. } => 0,
+                _ => layouter[*t].size.div_ceil(4),
+            },
+            naga::proc::TypeResolution::Value(TypeInner::Pointer { .. } | TypeInner::ValuePointer { .. }) => 0,
+            naga::proc::TypeResolution::Value(inner) => inner.size(m.to_ctx()).div_ceil(4),
+        }
+    };
+    let none = Vec::new();
+    let mut words = 0;
+    // Variables: every LocalVariable expression of one is a use of it.
+    for (v, var) in f.local_variables.iter() {
+        let exprs: Vec<_> = f
+            .expressions
+            .iter()
+            .filter(|(_, e)| matches!(e, naga::Expression::LocalVariable(x) if *x == v))
+            .map(|(e, _)| e)
+            .collect();
+        let used: Vec<usize> = exprs.iter().flat_map(|e| u.used.get(e).unwrap_or(&none).clone()).collect();
+        let stored: Vec<usize> = exprs.iter().flat_map(|e| u.stored.get(e).unwrap_or(&none).clone()).collect();
+        if u.across(None, &used, &stored, true) {
+            words += layouter[var.ty].size.div_ceil(4);
+        }
+    }
+    for (&e, _) in f.named_expressions.iter() {
+        if u.across(u.defined.get(&e).copied(), u.used.get(&e).unwrap_or(&none), &[], false) {
+            words += size(e);
+        }
+    }
+    let mut calls = u.calls.clone();
+    calls.sort();
+    calls.dedup();
+    words + calls.into_iter().map(|g| words_across_barriers(m, info, g)).max().unwrap_or(0)
 }
 
 /// The cost model's table in docs/gpu.md ("Cost model per world-step"): a column per variant,
@@ -504,7 +761,7 @@ fn the_cost_models_counts_are_the_wgsls() {
     let learning = [false, true, true];
     let testing = [false, false, false];
     for (i, variant) in GpuVariant::ALL.into_iter().enumerate() {
-        let m = kernel_module(GpuKernel::Workgroup, variant);
+        let (m, info) = kernel_module_info(GpuKernel::Workgroup, variant);
         let (l, t) = (step_barriers(&m, &learning), step_barriers(&m, &testing));
         let counted = [
             ("storageBarrier, learning step", l.storage),
@@ -513,6 +770,7 @@ fn the_cost_models_counts_are_the_wgsls() {
             ("storageBarrier, test step", t.storage),
             ("workgroupBarrier, test step", t.workgroup),
             ("words in co_step's variables", co_step_words(&m)),
+            ("words held across a barrier", words_across_barriers(&m, &info, step_function(&m))),
         ];
         for (name, n) in counted {
             assert_eq!(row(name)[i], n.to_string(), "{name}, {variant}: docs/gpu.md against the WGSL");

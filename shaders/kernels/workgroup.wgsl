@@ -8,6 +8,10 @@
 // over the rows in the order of rbf.wgsl's loop; the lead then adds the lanes' sums in
 // rbf.wgsl's order (`eval_last`). Every weight and every read-out gets the operations of the
 // invocation kernel in the same order, so no result depends on timing.
+//
+// Over 450 lines: the kernel in every form of the variant ladder (GpuVariant), each switched
+// by a constant so that one GPU run times each change against its old form; `co_step` and
+// `co_step_lean` are the step before and after the register diet.
 
 var<workgroup> p: Params;
 var<workgroup> s: WorldState;
@@ -34,6 +38,25 @@ const CODED_DIMS: u32 = 4u + 4u + 4u * N_PRED;
 var<workgroup> win2: array<Window2, 2u * SLOTS2>;
 var<workgroup> win4: array<Window4, 2>;
 var<workgroup> gen: u32;
+
+// With LEAN_LANES (GpuVariant::LeanLanes) what the lead keeps across a step's barriers lives
+// here, in workgroup memory, instead of in co_step's variables (the registers of every lane):
+// the step's senses and sensors, R_t, whether it learns, the read-outs at s_t, the
+// controllers' coefficients at s_{t-1} and the action. The inputs and the windows are in `s`
+// and the cache already (CACHED_DIMS).
+struct Kept {
+    sen: Senses,
+    act: array<bool, 3>,
+    r: f32,
+    learning: bool,
+    eo: vec4<f32>,
+    ao: vec4<f32>,
+    ce: vec4<f32>,
+    ca: vec4<f32>,
+    a: Action,
+}
+
+var<workgroup> kept: Kept;
 // GO_* bits the lead sets for the whole workgroup, read with workgroupUniformLoad.
 var<workgroup> flags: u32;
 // Each lane's sum over a window's rows (two windows for a 2-D network).
@@ -492,9 +515,11 @@ fn co_step(lane: u32) {
     for (var k = 0u; k < N_PRED; k++) {
         let at = now * SLOTS2 + 2u + 2u * k;
         var pw: array<Window2, 2>;
-        if lead && !CACHED_DIMS {
-            pw = pred_windows(pin[k]);
-            handoff.w2 = pw;
+        if !CACHED_DIMS {
+            if lead {
+                pw = pred_windows(pin[k]);
+                handoff.w2 = pw;
+            }
         }
         var z = co_eval2(pred_net(k), lane, at).x;
         if (go & GO_UPDATE) != 0u {
@@ -516,6 +541,172 @@ fn co_step(lane: u32) {
     }
     if lead {
         finish(sen, a, eye_in, arm_in, touch, pin, learning);
+        // The windows of s_t are those of s_{t-1} at the next step.
+        gen ^= 1u;
+    }
+}
+
+// co_learn_controllers with LEAN_LANES: the coefficients go to `kept`, the windows stay in the
+// cache, and nothing is returned (held across the barriers).
+fn co_learn_controllers_lean(lane: u32, delta: vec2<f32>) {
+    let prev = gen ^ 1u;
+    if lane == 0u {
+        let at = prev * SLOTS2;
+        let l = controller_update_at(delta, array<Window2, 2>(win2[at], win2[at + 1u]), win4[prev]);
+        kept.ce = l.ce;
+        kept.ca = l.ca;
+        handoff.c = l.ce;
+    }
+    co_learn2(eye_net(), lane, prev * SLOTS2);
+    if lane == 0u {
+        handoff.c = kept.ca;
+    }
+    co_learn4(arm_net(), lane, prev);
+}
+
+// co_learn_predictor with LEAN_LANES: its coefficient stays in handoff.c[0] for the lead.
+fn co_learn_predictor_lean(lane: u32, k: u32, delta: f32) {
+    if lane == 0u {
+        handoff.c = vec4<f32>(p.learning.eta_p * delta, 0.0, 0.0, 0.0);
+    }
+    co_learn2(pred_net(k), lane, (gen ^ 1u) * SLOTS2 + 2u + 2u * k);
+}
+
+// step.wgsl's correct of the kept read-outs, from the kept coefficients and the cache's windows.
+fn correct_kept() {
+    let now = gen * SLOTS2;
+    let prev = (gen ^ 1u) * SLOTS2;
+    let l = Learned(kept.ce, kept.ca, array<Window2, 2>(win2[prev], win2[prev + 1u]), win4[gen ^ 1u]);
+    var eo = kept.eo;
+    var ao = kept.ao;
+    correct(l, array<Window2, 2>(win2[now], win2[now + 1u]), win4[gen], &eo, &ao);
+    kept.eo = eo;
+    kept.ao = ao;
+}
+
+// The predictors' inputs as `finish` takes them, from `s` (store_pred_in).
+fn stored_pin() -> array<array<f32, 4>, N_PRED> {
+    var q: array<array<f32, 4>, N_PRED>;
+    // Bound: N_PRED predictors.
+    for (var k = 0u; k < N_PRED; k++) {
+        q[k] = pin_of(k);
+    }
+    return q;
+}
+
+// co_step with LEAN_LANES (and CACHED_DIMS): the same operations in the same order, what the
+// lead keeps across the barriers in `kept`, `s` and the cache, so that every lane's registers
+// hold little more than its own share of the rows.
+fn co_step_lean(lane: u32) {
+    let lead = lane == 0u;
+    if lead {
+        kept.learning = s.phase == PHASE_TRAIN;
+        let now = sense_step(kept.learning);
+        kept.sen = now.sen;
+        kept.act = now.act;
+        kept.r = now.r;
+        flags = select(0u, GO_TERMINAL, s.has_prev == 1u && s.event != EVENT_NONE) | select(0u, GO_LEARN, kept.learning);
+    }
+    var go = workgroupUniformLoad(&flags);
+
+    if (go & GO_TERMINAL) != 0u {
+        if (go & GO_LEARN) != 0u {
+            // Terminal: V and O after the trial's end are 0.
+            var delta = vec2<f32>(0.0);
+            if lead {
+                delta = vec2<f32>(kept.r - s.value[0], kept.r - s.value[1]);
+            }
+            co_learn_controllers_lean(lane, delta);
+            // Bound: N_PRED predictors.
+            for (var k = 0u; k < N_PRED; k++) {
+                var dp = 0.0;
+                if lead {
+                    dp = f32(kept.act[k]) - s.pred[k];
+                }
+                co_learn_predictor_lean(lane, k, dp);
+            }
+        }
+        if lead {
+            end_trial();
+            if s.block_done == 0u {
+                kept.sen = observe();
+                // The new trial may be of the other phase (the first test trial of a block).
+                kept.learning = s.phase == PHASE_TRAIN;
+            }
+            flags = select(0u, GO_DONE, s.block_done == 1u);
+        }
+        if (workgroupUniformLoad(&flags) & GO_DONE) != 0u {
+            return;
+        }
+    }
+
+    // Controllers at s_t: critics' values, actors' outputs.
+    if lead {
+        let sen = kept.sen;
+        // The lanes code the windows from the inputs (`finish` stores them again).
+        s.eye_in = eye_inputs(sen);
+        s.arm_in = array<f32, 4>(s.joints[0], s.joints[1], sen.hand_rel.x, sen.hand_rel.y);
+        s.touch_in = u32(sen.touch);
+        flags = select(0u, GO_UPDATE, s.has_prev == 1u && kept.learning);
+    }
+    go = workgroupUniformLoad(&flags);
+    if lane < 8u {
+        code_dim(lane, gen);
+    }
+    let eo = co_eval2(eye_net(), lane, gen * SLOTS2);
+    if lead {
+        kept.eo = eo;
+    }
+    let ao = co_eval4(arm_net(), lane, gen);
+    if lead {
+        kept.ao = ao;
+    }
+    if (go & GO_UPDATE) != 0u {
+        var delta = vec2<f32>(0.0);
+        if lead {
+            let r = kept.r;
+            delta = vec2<f32>(r + p.learning.gamma_eye * kept.eo[2] - s.value[0], r + p.learning.gamma_arm * kept.ao[3] - s.value[1]);
+        }
+        co_learn_controllers_lean(lane, delta);
+        if lead {
+            correct_kept();
+        }
+    }
+
+    // Actors choose a_t; predictors predict the sensors after it.
+    if lead {
+        s.value = array<f32, 2>(kept.eo[2], kept.ao[3]);
+        let a = choose(kept.sen, kept.eo, kept.ao, kept.learning);
+        kept.a = a;
+        store_pred_in(predictor_inputs(kept.sen, vec2_of(s.food), a.motion));
+    }
+    // The predictors' 4 N_PRED dims, one a lane.
+    workgroupBarrier();
+    if lane < 4u * N_PRED {
+        code_dim(8u + lane, gen);
+    }
+    // Bound: N_PRED predictors.
+    for (var k = 0u; k < N_PRED; k++) {
+        let at = gen * SLOTS2 + 2u + 2u * k;
+        var z = co_eval2(pred_net(k), lane, at).x;
+        if (go & GO_UPDATE) != 0u {
+            var dp = 0.0;
+            if lead {
+                dp = f32(kept.act[k]) + p.learning.gamma_p * sigmoid(z) - s.pred[k];
+            }
+            co_learn_predictor_lean(lane, k, dp);
+            if lead {
+                let prev = (gen ^ 1u) * SLOTS2 + 2u + 2u * k;
+                let c = handoff.c[0];
+                z += corrected(c * (overlap2(win2[prev], win2[at]) + overlap2(win2[prev + 1u], win2[at + 1u]) + 1.0));
+            }
+        }
+        if lead {
+            s.pred[k] = sigmoid(z);
+        }
+    }
+    if lead {
+        finish(kept.sen, kept.a, s.eye_in, s.arm_in, s.touch_in, stored_pin(), kept.learning);
         // The windows of s_t are those of s_{t-1} at the next step.
         gen ^= 1u;
     }
@@ -550,7 +741,11 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
     }
     // Bound: the uniform chunk.steps (steps_per_dispatch).
     for (var k = 0u; k < chunk.steps; k++) {
-        co_step(lane);
+        if LEAN_LANES {
+            co_step_lean(lane);
+        } else {
+            co_step(lane);
+        }
         if lane == 0u {
             flags = select(0u, GO_DONE, s.block_done == 1u);
         }

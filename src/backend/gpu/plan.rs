@@ -75,19 +75,26 @@ pub enum GpuVariant {
     /// boundaries and take 3 sectors of 32 bytes each, where behind the eye's 591 floats they
     /// took 3 or 4 (3.5 on average). The host converts on upload and read-back: the CPU's
     /// layout, the checkpoints and the world stride are unchanged. Both kernels.
-    #[default]
     AlignedRows,
+    /// What the workgroup kernel's lead keeps across a step's barriers in workgroup memory
+    /// (`LEAN_LANES`: `co_step_lean`, `Kept`), not in variables, which take registers on
+    /// every lane: the senses, the read-outs, the coefficients, the action (the inputs and
+    /// windows are in the state and the cache already). Fewer registers a lane let more
+    /// worlds be resident at once. The invocation kernel is `aligned-rows`'.
+    #[default]
+    LeanLanes,
 }
 
 impl GpuVariant {
     /// Every rung, from the oldest.
-    pub const ALL: [GpuVariant; 6] = [
+    pub const ALL: [GpuVariant; 7] = [
         GpuVariant::Old,
         GpuVariant::UnboundedLoops,
         GpuVariant::BatchedRows,
         GpuVariant::OwnedWeights,
         GpuVariant::CachedDims,
         GpuVariant::AlignedRows,
+        GpuVariant::LeanLanes,
     ];
 
     pub fn name(self) -> &'static str {
@@ -98,6 +105,7 @@ impl GpuVariant {
             GpuVariant::OwnedWeights => "owned-weights",
             GpuVariant::CachedDims => "cached-dims",
             GpuVariant::AlignedRows => "aligned-rows",
+            GpuVariant::LeanLanes => "lean-lanes",
         }
     }
 
@@ -111,6 +119,12 @@ impl GpuVariant {
     /// code them (the WGSL's `CACHED_DIMS`).
     pub fn cached_dims(self) -> bool {
         self >= GpuVariant::CachedDims
+    }
+
+    /// Whether the workgroup kernel's lead keeps a step's values in workgroup memory (the
+    /// WGSL's `LEAN_LANES`).
+    pub fn lean_lanes(self) -> bool {
+        self >= GpuVariant::LeanLanes
     }
 
     /// Whether each world's arm comes first on the device (`DeviceLayout`).
@@ -370,18 +384,22 @@ mod tests {
     fn variants_keep_bounds_checks_and_drop_the_loop_countdown_from_the_second_rung() {
         let checks = GpuVariant::ALL.map(|v| v.runtime_checks());
         assert!(checks.iter().all(|c| c.bounds_checks && c.int_div_checks));
-        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false, false, false]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.cached_dims()), [false, false, false, false, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.arm_first()), [false, false, false, false, false, true]);
+        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false, false, false, false]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true, true, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true, true, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.cached_dims()), [false, false, false, false, true, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.arm_first()), [false, false, false, false, false, true, true]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.lean_lanes()), [false, false, false, false, false, false, true]);
         assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
         let names = GpuVariant::ALL.map(|v| v.name());
         for v in GpuVariant::ALL {
             use clap::ValueEnum;
             assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
         }
-        assert_eq!(names, ["old", "unbounded-loops", "batched-rows", "owned-weights", "cached-dims", "aligned-rows"]);
+        assert_eq!(
+            names,
+            ["old", "unbounded-loops", "batched-rows", "owned-weights", "cached-dims", "aligned-rows", "lean-lanes"]
+        );
     }
 
     #[test]

@@ -186,10 +186,11 @@ pub fn shader_source(g: &Grids, kernel: GpuKernel, variant: GpuVariant, workgrou
     let mut s = source(g, workgroup_size, &names);
     write!(
         s,
-        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\nconst CACHED_DIMS: bool = {};\nconst NET_EYE: u32 = {}u;\nconst NET_ARM: u32 = {}u;\nconst NET_PRED: u32 = {}u;\n\n// ---- {path} ----\n{text}",
+        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\nconst CACHED_DIMS: bool = {};\nconst LEAN_LANES: bool = {};\nconst NET_EYE: u32 = {}u;\nconst NET_ARM: u32 = {}u;\nconst NET_PRED: u32 = {}u;\n\n// ---- {path} ----\n{text}",
         variant.row_batches(),
         variant.owned_weights(),
         variant.cached_dims(),
+        variant.lean_lanes(),
         layout.eye(),
         layout.arm(),
         layout.pred()
