@@ -16,7 +16,7 @@
 # 4. `cumulearn check` of the default kernel, then `check --big`, each its own process;
 # 5. the default kernel at 16,384 and 65,536 worlds, the CPU backend at 4,096;
 # 6. each switch of a kernel against its old form at 16,384 worlds, where `bench --help`
-#    offers a variant flag (skipped, saying so, where it does not);
+#    offers a variant flag (skipped, saying so, where it does not), 30 s a variant;
 # 7. the other kernel's check; both kernels from 30 to 65,536 worlds;
 # 8. the arithmetic probes (`check --probes`, where the binary has them);
 # 9. nvidia-smi's clocks and throttle reasons after the benchmarks.
@@ -348,7 +348,12 @@ elif [ -z "$values" ]; then
     say "6. skipped: bench's $flag lists no values in bench --help"
 else
     say "6. $default kernel, $flag $values at $(size 16,384 64) worlds"
-    bench 90 --backend gpu --gpu-kernel "$default" "$flag" "$values" --worlds "$(size 16384 64)" --steps "$(size 20000000 1000)" --repeats "$(size 3 1)"
+    # Each variant is a shader of its own, compiled before any is timed: 20 to 25 s each on
+    # llvmpipe with an empty cache, so the limit grows with the ladder: 30 s a variant, 90 at least.
+    n_values=$(echo "$values" | tr ',' '\n' | grep -c .)
+    limit6=$((30 * n_values))
+    [ "$limit6" -lt 90 ] && limit6=90
+    bench "$limit6" --backend gpu --gpu-kernel "$default" "$flag" "$values" --worlds "$(size 16384 64)" --steps "$(size 20000000 1000)" --repeats "$(size 3 1)"
 fi
 
 # ---- 7. the other kernel ----
