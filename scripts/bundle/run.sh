@@ -348,8 +348,9 @@ elif [ -z "$values" ]; then
     say "6. skipped: bench's $flag lists no values in bench --help"
 else
     say "6. $default kernel, $flag $values at $(size 16,384 64) worlds"
-    # Each variant is a shader of its own, compiled before any is timed: 20 to 25 s each on
-    # llvmpipe with an empty cache, so the limit grows with the ladder: 30 s a variant, 90 at least.
+    # Each variant is a shader of its own, compiled before any is timed (llvmpipe with an
+    # empty cache: 88 s for seven variants alone, over 90 s beside other builds), so the limit
+    # grows with the ladder: 30 s a variant, 90 at least.
     n_values=$(echo "$values" | tr ',' '\n' | grep -c .)
     limit6=$((30 * n_values))
     [ "$limit6" -lt 90 ] && limit6=90
