@@ -6,7 +6,7 @@ use crate::model::{geometry, rbf, rng, transcendental as tr, world};
 use crate::records::{self, Grids, WIN};
 use std::fmt::Write as _;
 
-use super::{GpuKernel, GpuVariant, LOOPS_CUT};
+use super::{DeviceLayout, GpuKernel, GpuVariant, LOOPS_CUT};
 
 /// One shader stage: `shaders/<name>.wgsl`, the mirror of `src/model/<name>.rs`.
 pub struct Stage {
@@ -58,6 +58,9 @@ pub const CPU_WORKGROUP_SIZE: u32 = 8;
 pub const WORLD_LANES: u32 = 32;
 // The arm's rows are the widest (ARM_OUT >= EYE_OUT >= PRED_OUT).
 const _: () = assert!(WORLD_LANES as usize >= WIN * ARM_OUT && ARM_OUT >= EYE_OUT);
+// With GpuVariant::CachedDims a lane codes each dim of a step's windows: the eye's 4, the
+// arm's 4 and each predictor's 4 (shaders/kernels/workgroup.wgsl, `CODED_DIMS`).
+const _: () = assert!(WORLD_LANES as usize >= 4 + 4 + 4 * N_PRED);
 
 /// The entry points of a kernel (`shaders/kernels/`), after the stages.
 pub fn kernel_file(kernel: GpuKernel) -> (&'static str, &'static str) {
@@ -179,12 +182,18 @@ pub fn source(g: &Grids, workgroup_size: u32, stages: &[&str]) -> String {
 pub fn shader_source(g: &Grids, kernel: GpuKernel, variant: GpuVariant, workgroup_size: u32) -> String {
     let names: Vec<&str> = STAGES.iter().map(|s| s.name).collect();
     let (path, text) = kernel_file(kernel);
+    let layout = DeviceLayout::new(g, variant);
     let mut s = source(g, workgroup_size, &names);
     write!(
         s,
-        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\n\n// ---- {path} ----\n{text}",
+        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\nconst CACHED_DIMS: bool = {};\nconst LEAN_LANES: bool = {};\nconst NET_EYE: u32 = {}u;\nconst NET_ARM: u32 = {}u;\nconst NET_PRED: u32 = {}u;\n\n// ---- {path} ----\n{text}",
         variant.row_batches(),
-        variant.owned_weights()
+        variant.owned_weights(),
+        variant.cached_dims(),
+        variant.lean_lanes(),
+        layout.eye(),
+        layout.arm(),
+        layout.pred()
     )
     .expect("writing to a String");
     s
