@@ -132,7 +132,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
         Command::Merge { dirs, out, force, curves } => {
             let summary = merge::merge_with(&dirs, &out, force, Some(&command_line()), curves)
                 .with_context(|| format!("merging into {}", out.display()))?;
-            eprintln!("{} worlds from {} runs", summary.worlds, dirs.len());
+            eprintln!("{} worlds merged into {}", summary.worlds, out.display());
             println!("{}", report::markdown(&summary));
             println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
             Ok(None)

@@ -96,7 +96,7 @@ impl GpuBackend {
         let device_bytes = grids.weights_per_world() as u64 * 4
             + (std::mem::size_of::<WorldState>() + std::mem::size_of::<Params>() + std::mem::size_of::<BlockMetrics>())
                 as u64;
-        super::plan::check_device_memory(n, device_bytes, gpu.device_memory, &gpu.info.name)?;
+        super::device::check_device_memory(n, device_bytes, gpu.device_memory, &gpu.info.name)?;
         let d = &gpu.device;
 
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);

@@ -207,3 +207,39 @@ impl GpuDevice {
         Ok(data)
     }
 }
+
+/// Refuses a batch of `n` worlds of `per_world` device bytes each where they exceed the
+/// adapter's largest device-local heap (`heap`, where known), naming it and the largest
+/// batch that fits; asked before any buffer is made.
+pub fn check_device_memory(n: usize, per_world: u64, heap: Option<u64>, adapter: &str) -> Result<()> {
+    let Some(heap) = heap else { return Ok(()) };
+    let need = (n as u64).saturating_mul(per_world);
+    if need <= heap {
+        return Ok(());
+    }
+    Err(GpuError::Limit {
+        limit: "device memory",
+        message: format!(
+            "a batch of {n} worlds needs {need} bytes of device memory ({per_world} per world), more than the {heap} bytes of {adapter}'s largest device-local heap; the largest batch that fits is {} worlds",
+            heap / per_world.max(1)
+        ),
+    }
+    .into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_past_the_device_memory_is_refused_naming_it_and_the_largest_batch() {
+        assert!(check_device_memory(1000, 100_000, Some(100_000_000), "A").is_ok());
+        assert!(check_device_memory(1_000_000, 100_000, None, "A").is_ok(), "unknown memory: not judged");
+        let e = check_device_memory(1001, 100_000, Some(100_000_000), "GPU X").unwrap_err().to_string();
+        assert!(
+            e.contains("needs 100100000 bytes of device memory") && e.contains("GPU X's largest device-local heap"),
+            "{e}"
+        );
+        assert!(e.ends_with("the largest batch that fits is 1000 worlds"), "{e}");
+    }
+}
