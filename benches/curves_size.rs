@@ -14,7 +14,8 @@
 //!
 //! instead writes those curves as a Slurm submission of two shards in DIR (each shard's
 //! config.toml, shard.toml, summary.json and curves.parquet, as training leaves them) and
-//! measures the peak memory of `report`, `plot`, `slurm status` and `merge` on it with GNU
+//! measures the peak memory of `report` (with and without `--trials`), `plot`, `slurm status`
+//! and `merge` (with `--curves csv`, then converting to Parquet) on it with GNU
 //! time (`/usr/bin/time`): the bound docs/commands.md states. About 6 GB of disk.
 
 use cumulearn::experiment::config::Condition;
@@ -60,16 +61,17 @@ fn main() {
         })
         .collect();
     let names: Vec<String> = ["learning.Re", "learning.eta_a_arm", "learning.eta_c_arm"].map(String::from).into();
+    // World i's row of block b, its measures drawn from the pool.
+    let row = |i: usize, b: usize, next: &mut dyn FnMut() -> f64| Row {
+        world: i,
+        condition: Condition::Intrinsic,
+        seed: 1,
+        trial: 500 * (b as u32 + 1),
+        block: pool[(next() * pool.len() as f64) as usize],
+        axes: axes[i].clone(),
+    };
     if let Some(dir) = streaming {
-        let rows = |i: usize, b: usize, next: &mut dyn FnMut() -> f64| Row {
-            world: i,
-            condition: Condition::Intrinsic,
-            seed: 1,
-            trial: 500 * (b as u32 + 1),
-            block: pool[(next() * pool.len() as f64) as usize],
-            axes: axes[i].clone(),
-        };
-        return streaming_run(&dir, worlds, blocks, &names, &axes, &mut next, &rows);
+        return streaming_run(&dir, worlds, blocks, &names, &axes, &mut next, &row);
     }
     let dir = tempfile::tempdir().expect("a temp directory");
     let (csv, out) = (dir.path().join("curves.csv"), dir.path().join("curves.parquet"));
@@ -77,16 +79,7 @@ fn main() {
     let t = Instant::now();
     let mut w = CurvesWriter::create(&csv, &names, cumulearn::run_dir::measures::Group::NEWEST).expect("curves.csv");
     for b in 0..blocks {
-        let rows: Vec<Row> = (0..worlds)
-            .map(|i| Row {
-                world: i,
-                condition: Condition::Intrinsic,
-                seed: 1,
-                trial: 500 * (b as u32 + 1),
-                block: pool[(next() * pool.len() as f64) as usize],
-                axes: axes[i].clone(),
-            })
-            .collect();
+        let rows: Vec<Row> = (0..worlds).map(|i| row(i, b, &mut next)).collect();
         w.write_rows(&rows).expect("rows");
     }
     drop(w);
@@ -199,10 +192,15 @@ fn streaming_run(
     );
     let exe = env!("CARGO_BIN_EXE_cumulearn");
     let (shard0, merged, figures) = (dir.join("shards/0"), dir.join("merged"), dir.join("figures"));
-    let commands: [(&str, Vec<&str>); 4] = [
+    let commands: [(&str, Vec<&str>); 6] = [
+        ("report", vec!["report", shard0.to_str().unwrap()]),
         ("report --trials", vec!["report", shard0.to_str().unwrap(), "--trials", "400000..500000"]),
         ("plot", vec!["plot", shard0.to_str().unwrap(), "--out", figures.to_str().unwrap()]),
         ("slurm status", vec!["slurm", "status", dir.to_str().unwrap()]),
+        (
+            "merge --curves csv",
+            vec!["merge", dir.to_str().unwrap(), "--out", merged.to_str().unwrap(), "--curves", "csv"],
+        ),
         ("merge", vec!["merge", dir.to_str().unwrap(), "--out", merged.to_str().unwrap(), "--force"]),
     ];
     println!("| command | rows read | peak memory (GNU time) | seconds |\n| --- | --- | --- | --- |");
@@ -216,8 +214,14 @@ fn streaming_run(
             .expect("GNU time runs (Debian's `time`)");
         assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
         let peak: u64 = std::fs::read_to_string(&kb).expect("time's output").trim().parse().expect("KiB");
-        let rows =
-            if name == "merge" || name == "slurm status" { worlds * blocks } else { worlds.div_ceil(2) * blocks };
+        // (`report` alone reads the summary, not the curves.)
+        let rows = if name == "report" {
+            0
+        } else if name.starts_with("merge") || name == "slurm status" {
+            worlds * blocks
+        } else {
+            worlds.div_ceil(2) * blocks
+        };
         println!("| `{name}` | {rows} | {:.1} MB | {:.0} |", peak as f64 * 1024.0 / 1e6, t.elapsed().as_secs_f64());
     }
 }

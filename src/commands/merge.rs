@@ -73,14 +73,14 @@ fn read_input(dir: &Path) -> Result<(Input, Config)> {
 /// Refuses a merge whose summaries (read whole) and readers (a Parquet slice each) would not
 /// fit, judged from the files' sizes before any is read.
 fn budget(dirs: &[PathBuf]) -> Result<()> {
-    // A summary.json parses into about three times its text; a Parquet reader holds one
-    // slice of rows of each column (about 200 bytes a row).
+    // A summary.json parses into about three times its text; a Parquet reader holds a page
+    // of each column and a slice of rows (`parquet::READER_BYTES`).
     let mut need = 0u64;
     for d in dirs {
         let size = |p: PathBuf| std::fs::metadata(p).map_or(0, |m| m.len());
         need = need.saturating_add(3 * size(d.join(SUMMARY)));
         if d.join(CURVES_PARQUET).exists() {
-            need = need.saturating_add(crate::run_dir::parquet::SLICE as u64 * 200);
+            need = need.saturating_add(crate::run_dir::parquet::READER_BYTES);
         }
     }
     crate::experiment::memory::refuse_bytes(&format!("merge of {} runs", dirs.len()), need)

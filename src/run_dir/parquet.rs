@@ -650,6 +650,11 @@ fn panic_text(p: &Box<dyn std::any::Any + Send>) -> String {
     p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
 }
 
+/// About the most memory a reader holds at once: a decompressed page of every column (the
+/// ids, every measure and up to four sweep axes) and a slice of rows (`Row`, about 200 bytes
+/// each). 224 MB measured with three axes (`slurm status`, docs/commands.md).
+pub const READER_BYTES: u64 = (PAGE_BYTES * (IDS.len() + MEASURES.len() + 4)) as u64 + SLICE as u64 * 200;
+
 /// Rows read from every column at a time.
 pub const SLICE: usize = 1 << 16;
 

@@ -23,6 +23,14 @@ pub const GZ_RATIO: u64 = 100;
 /// ...and in any case up to this many bytes.
 pub const GZ_FLOOR: u64 = 64 << 20;
 
+/// A run's size as one of its files gives it: its worlds, its training trials, that file.
+#[derive(Clone, Copy, Debug)]
+pub struct RunSize {
+    pub worlds: u64,
+    pub trials: u32,
+    pub file: &'static str,
+}
+
 /// A curves file open for reading, its header read.
 pub struct CurvesReader {
     path: PathBuf,
@@ -66,6 +74,15 @@ impl CurvesReader {
         let axes: Vec<String> = header.iter().skip(first_axis).map(String::from).collect();
         let source = Source::Text { records, header, record: csv::StringRecord::new() };
         Ok(CurvesReader { path: path.to_path_buf(), axes, kept, source, rows: 0, line: 1, bound: None })
+    }
+
+    /// `open`, refused past the rows a run of `size` can have written (where it is known):
+    /// a world tests at most once a training trial, and at trial 0.
+    pub fn open_in_run(path: &Path, size: Option<RunSize>) -> Result<CurvesReader> {
+        let reader = CurvesReader::open(path)?;
+        let Some(RunSize { worlds, trials, file }) = size else { return Ok(reader) };
+        let why = format!("its {file} allows ({worlds} worlds of {trials} trials, each tested at most once a trial)");
+        reader.with_bound(worlds.saturating_mul(u64::from(trials) + 1), why)
     }
 
     /// Refuses the file, naming `why`, once it holds more than `rows` rows; a Parquet file

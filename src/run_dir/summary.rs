@@ -333,15 +333,7 @@ impl Summary {
         mut start: impl FnMut(Group) -> S,
         mut step: impl FnMut(&mut S, &super::measures::Row),
     ) -> Result<(std::collections::HashMap<usize, S>, Group)> {
-        // A world tests at most once a training trial (and at trial 0): more rows than that
-        // are no run's, refused before they are read (a Parquet footer by its claim).
-        let most = (self.per_world.len() as u64).saturating_mul(u64::from(self.trials) + 1);
-        let why = format!(
-            "its summary.json allows ({} worlds, each tested at most once in each of {} trials)",
-            self.per_world.len(),
-            self.trials
-        );
-        let reader = super::rows::CurvesReader::open(path)?.with_bound(most, why)?;
+        let reader = super::rows::CurvesReader::open_in_run(path, Some(self.size()))?;
         let kept = reader.kept;
         let mut states = std::collections::HashMap::new();
         reader.for_each(|row| {
@@ -362,6 +354,11 @@ impl Summary {
             f(w, states.remove(&w.world));
         }
         self.conditions = groups(&self.per_world);
+    }
+
+    /// The run's size as summary.json gives it, which bounds its curves.
+    pub fn size(&self) -> super::rows::RunSize {
+        super::rows::RunSize { worlds: self.per_world.len() as u64, trials: self.trials, file: "summary.json" }
     }
 
     /// Writes the run's summary.json (a writer holds the run's lock: `RunDir::create`, `open`).

@@ -20,6 +20,17 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A config in `dir` of one condition and seed at `points` Sobol points of Re, with `run`
+/// (TOML lines) added to its `[run]`.
+fn sobol_config(dir: &std::path::Path, points: u64, run: &str) -> std::path::PathBuf {
+    let path = dir.join("sobol.toml");
+    let text = format!(
+        "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\n{run}[sweep]\nmethod = \"sobol\"\npoints = {points}\n[sweep.axes]\n\"learning.Re\" = {{ log_uniform = [2.0, 50.0] }}\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 #[test]
 fn a_bench_size_larger_than_memory_is_refused_by_name_and_the_others_run() {
     let o = limited(&["bench", "--backend", "cpu", "--worlds", "100000000", "--steps", "10"]);
@@ -37,12 +48,7 @@ fn a_bench_size_larger_than_memory_is_refused_by_name_and_the_others_run() {
 #[test]
 fn a_sampled_sweep_larger_than_memory_is_refused_before_a_point_is_drawn() {
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("huge.toml");
-    std::fs::write(
-        &config,
-        "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\n[sweep]\nmethod = \"sobol\"\npoints = 1000000000\n[sweep.axes]\n\"learning.Re\" = { log_uniform = [2.0, 50.0] }\n",
-    )
-    .unwrap();
+    let config = sobol_config(dir.path(), 1_000_000_000, "");
     let out = dir.path().join("run");
     let o =
         limited(&["sweep", "--config", config.to_str().unwrap(), "--backend", "cpu", "--out", out.to_str().unwrap()]);
@@ -57,12 +63,7 @@ fn a_sampled_sweep_larger_than_memory_is_refused_before_a_point_is_drawn() {
 #[test]
 fn slurm_submit_refuses_a_sampled_sweep_too_large_to_draw_before_drawing_it() {
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("huge.toml");
-    std::fs::write(
-        &config,
-        "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\n[sweep]\nmethod = \"sobol\"\npoints = 1000000000\n[sweep.axes]\n\"learning.Re\" = { log_uniform = [2.0, 50.0] }\n",
-    )
-    .unwrap();
+    let config = sobol_config(dir.path(), 1_000_000_000, "");
     let out = dir.path().join("sub");
     let o = limited(&[
         "slurm",
@@ -149,12 +150,7 @@ fn report_plot_and_merge_stream_a_runs_curves_in_memory_that_does_not_grow_with_
     // world and the whole curves of the 4 points it draws: the long run may take only a few
     // MB more than the short one.
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("sweep.toml");
-    std::fs::write(
-        &config,
-        "[run]\nconditions = [\"intrinsic\"]\nseeds = 1\ntrials = 200\ntest_every = 100\ntest_trials = 2\n[sweep]\nmethod = \"sobol\"\npoints = 256\n[sweep.axes]\n\"learning.Re\" = { log_uniform = [2.0, 50.0] }\n",
-    )
-    .unwrap();
+    let config = sobol_config(dir.path(), 256, "trials = 200\ntest_every = 100\ntest_trials = 2\n");
     let mut peaks = Vec::new();
     for blocks in [250, 2500] {
         let runs = dir.path().join(format!("runs-{blocks}"));

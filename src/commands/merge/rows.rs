@@ -12,9 +12,7 @@ use std::path::Path;
 /// A run's curves opened row by row, refused past the rows its summary allows (a world
 /// tests at most once a trial).
 pub(super) fn open_rows(curves: &Path, summary: &Summary) -> Result<CurvesReader> {
-    let most = (summary.worlds as u64).saturating_mul(u64::from(summary.trials) + 1);
-    let why = format!("its summary.json allows ({} worlds of {} trials)", summary.worlds, summary.trials);
-    CurvesReader::open(curves)?.with_bound(most, why)
+    CurvesReader::open_in_run(curves, Some(summary.size()))
 }
 
 /// The training trials of a run's test blocks, checked as its rows pass: in the order

@@ -9,6 +9,7 @@ use crate::error::{Error, Result};
 use crate::experiment::config::Condition;
 use crate::run_dir::dir::{Figure, CHECKPOINT, SUMMARY};
 use crate::run_dir::metrics::{mean, BlockRow, FINAL_BLOCKS};
+use crate::run_dir::rows::{CurvesReader, RunSize};
 use crate::run_dir::{Curves, WorldCurve};
 
 mod draw;
@@ -59,8 +60,8 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
     // Two passes over the curves, neither holding them all: every world's last blocks (its
     // final performance, for the sweep's figures and the choice of points), then the whole
     // curves of the worlds at the points drawn.
-    let bound = rows_bound(run_dir)?;
-    let (curves, longest) = Curves::tails(open(&path, &bound)?, FINAL_BLOCKS)?;
+    let size = run_size(run_dir)?;
+    let (curves, longest) = Curves::tails(CurvesReader::open_in_run(&path, size)?, FINAL_BLOCKS)?;
     let groups = groups(&curves);
     let points: Vec<Vec<f64>> = chosen_points(&curves.axes, &groups, opts)?.into_iter().map(|p| p.to_vec()).collect();
     let drawn = curves.worlds.iter().filter(|w| points.contains(&w.axes)).count() as u64;
@@ -75,7 +76,7 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
         drawn.saturating_mul(per_world),
         "fewer points (`--top`, `--point`) need less",
     )?;
-    let whole = Curves::gather(open(&path, &bound)?, |row| points.contains(&row.axes))?;
+    let whole = Curves::gather(CurvesReader::open_in_run(&path, size)?, |row| points.contains(&row.axes))?;
     let whole_groups = self::groups(&whole);
     std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
     let mut written = Vec::new();
@@ -138,25 +139,15 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
     Ok(written)
 }
 
-/// A run's curves opened row by row, refused past the rows its config can have made.
-fn open(path: &Path, bound: &Option<(u64, String)>) -> Result<crate::run_dir::rows::CurvesReader> {
-    let reader = crate::run_dir::rows::CurvesReader::open(path)?;
-    match bound {
-        Some((most, why)) => reader.with_bound(*most, why.clone()),
-        None => Ok(reader),
-    }
-}
-
-/// The most rows a run's curves can hold by its config.toml (a world tests at most once a
-/// trial and at trial 0); `None` where it has none (a merged run).
-fn rows_bound(run_dir: &Path) -> Result<Option<(u64, String)>> {
+/// A run's size by its config.toml, which bounds its curves; `None` where it has none (a
+/// merged run).
+fn run_size(run_dir: &Path) -> Result<Option<RunSize>> {
     let Some(config) = crate::experiment::config::Config::of_run(&crate::run_dir::RunDir::read(run_dir))? else {
         return Ok(None);
     };
     let shard = crate::experiment::shard::Shard::load(run_dir)?.unwrap_or(crate::experiment::shard::Shard::WHOLE);
     let worlds = shard.len(crate::experiment::batch::Batch::count(&config));
-    let why = format!("its config.toml allows ({worlds} worlds of {} trials)", config.run.trials);
-    Ok(Some((worlds.saturating_mul(u64::from(config.run.trials) + 1), why)))
+    Ok(Some(RunSize { worlds, trials: config.run.trials, file: "config.toml" }))
 }
 
 /// One test trial per condition — its first world's (the first seed), the first test trial

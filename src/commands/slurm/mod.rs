@@ -176,8 +176,9 @@ impl std::fmt::Display for Submission {
 }
 
 /// Peak bytes per sampled sweep value while `slurm submit` draws the points and writes them
-/// into slurm/config.toml: 219 measured (GNU time's peak over 2 x 10^6 and 8 x 10^6 values,
-/// two axes).
+/// into slurm/config.toml: 219 measured (GNU time's peak over 2 x 10^6 and 8 x 10^6 values:
+/// `/usr/bin/time -f %M cumulearn slurm submit --dry-run --shards 100 --config C --out D` with
+/// C a Sobol sweep of 10^6 and 4 x 10^6 points over `learning.Re` and `learning.eta_a_arm`).
 const DRAWN_BYTES: u64 = 224;
 
 /// Checks a submission: its config, shard count and time limit.

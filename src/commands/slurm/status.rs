@@ -7,6 +7,7 @@ use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
 use crate::run_dir::dir as output;
+use crate::run_dir::rows::RunSize;
 use crate::run_dir::submission::Layout;
 use crate::Error;
 use std::fmt::Write as _;
@@ -49,11 +50,10 @@ fn states(ids: &[&str]) -> Vec<(String, String)> {
     out
 }
 
-/// Each world's test blocks in the curves at `path`, refused past `most` rows (what the shard
-/// can have written: a world tests at most once a trial).
-fn blocks_per_world(path: &Path, most: u64) -> Result<std::collections::HashMap<usize, u64>> {
-    let why = "its shard can have written (a world tests at most once a trial)".to_string();
-    let reader = crate::run_dir::rows::CurvesReader::open(path)?.with_bound(most, why)?;
+/// Each world's test blocks in the curves at `path`, refused past the rows a shard of `size`
+/// can have written.
+fn blocks_per_world(path: &Path, size: RunSize) -> Result<std::collections::HashMap<usize, u64>> {
+    let reader = crate::run_dir::rows::CurvesReader::open_in_run(path, Some(size))?;
     let mut counts = std::collections::HashMap::new();
     reader.for_each(|row| {
         *counts.entry(row.world).or_insert(0) += 1;
@@ -83,8 +83,8 @@ pub fn status(dir: &Path) -> Result<String> {
         // Blocks every world of the shard has finished (curves.csv may be mid-block).
         // Counted as the rows pass (a count per world held, not the curves), bounded by the
         // rows the shard can have written.
-        let most = shard.len(worlds).saturating_mul(u64::from(config.run.trials) + 1);
-        let counts = blocks_per_world(&output::curves_in(&sdir), most).ok();
+        let size = RunSize { worlds: shard.len(worlds), trials: config.run.trials, file: "config.toml" };
+        let counts = blocks_per_world(&output::curves_in(&sdir), size).ok();
         let done = counts
             .filter(|c| c.len() as u64 == shard.len(worlds))
             .map_or(0, |c| c.values().copied().min().unwrap_or(0));
