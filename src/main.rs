@@ -3,11 +3,12 @@
 use anyhow::Context;
 use clap::Parser;
 use cumulearn::cli::{Cli, Command, RenderArgs, RunArgs, SessionArgs, SlurmCommand};
-use cumulearn::commands::train::{resume, train, Outcome};
+use cumulearn::commands::train::{resume, train, Outcome, TrainOptions};
 use cumulearn::commands::{merge, plot, report};
 use cumulearn::experiment::catalog;
 use cumulearn::experiment::config::Config;
 use cumulearn::run_dir::dir::{command_line, default_run_dir};
+use cumulearn::run_dir::provenance::{Given, Provenance};
 use cumulearn::run_dir::Summary;
 use std::path::{Path, PathBuf};
 
@@ -74,19 +75,23 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
     match cli.command {
         Command::Train(args) => {
             let config = Config::load(args.config.as_deref(), &args.run.overrides())?;
-            run_train(config, &args.run, default_run_dir()).map(Some)
+            let given = args.config.as_deref().map(|p| Given::of_file(p, &args.run.overrides())).transpose()?;
+            run_train(config, &args.run, default_run_dir(), given).map(Some)
         }
         Command::Sweep(args) => {
             let config = Config::load(args.config.as_deref(), &args.run.overrides())?;
             if config.sweep.axes.is_empty() {
                 anyhow::bail!("sweep: the config has no [sweep.axes] table (e.g. \"learning.Re\" = [5.0, 15.0, 30.0])");
             }
-            run_train(config, &args.run, default_run_dir()).map(Some)
+            let given = args.config.as_deref().map(|p| Given::of_file(p, &args.run.overrides())).transpose()?;
+            run_train(config, &args.run, default_run_dir(), given).map(Some)
         }
         Command::Reproduce(args) => {
             let config = catalog::config(&args.name, &args.run.overrides())?;
             let out = args.run.out.clone().unwrap_or_else(|| catalog::default_dir(&args.name));
-            let outcome = run_train(config, &args.run, out.clone())?;
+            let given = catalog::config_text(&args.name)
+                .map(|t| Given::new(&format!("configs/{}.toml", args.name), t, &args.run.overrides()));
+            let outcome = run_train(config, &args.run, out.clone(), given)?;
             if let Outcome::Finished(_) = outcome {
                 // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
                 print_paths(plot::plot(&out, &out, 5)?);
@@ -164,6 +169,9 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
                     s.backend,
                     s.wall_seconds
                 );
+                if let Some(p) = Provenance::load(&dir)? {
+                    println!("provenance:\n{p}");
+                }
                 println!("{}", report::report(&s, top.map(|k| k as usize), by, all));
             }
             Ok(None)
@@ -212,9 +220,9 @@ fn run_render(args: RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_train(config: Config, args: &RunArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
+fn run_train(config: Config, args: &RunArgs, default_out: PathBuf, given: Option<Given>) -> anyhow::Result<Outcome> {
     take_signals(&args.session)?;
-    let opts = args.options(default_out)?;
+    let opts = TrainOptions { given, ..args.options(default_out)? };
     let outcome = train(&config, &opts).with_context(|| format!("training into {}", opts.out.display()))?;
     print_outcome(&outcome, &opts.out);
     Ok(outcome)

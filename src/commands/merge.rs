@@ -233,6 +233,8 @@ fn write(
     if let Some(text) = &config {
         run.write_config(text)?;
     }
+    let dirs: Vec<&Path> = inputs.iter().map(|i| i.dir.as_path()).collect();
+    crate::run_dir::provenance::record_merge(&run, &dirs, config.as_deref(), summary.backend.clone())?;
     let kept = inputs.iter().map(|i| i.kept).min().unwrap_or(Group::Paper);
     let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].axes, kept)?;
     write_rows(inputs, rows, &mut curves)?;

@@ -20,6 +20,7 @@ use crate::records::{BlockSpec, Field, WorldState};
 use crate::run_dir::dir::CURVES;
 use crate::run_dir::measures::Group;
 use crate::run_dir::metrics::{BlockRow, FINAL_BLOCKS};
+use crate::run_dir::provenance;
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::summary::Summary;
 use crate::run_dir::RunDir;
@@ -54,6 +55,8 @@ pub struct TrainOptions {
     /// What curves.csv becomes when the run finishes; `None`: Parquet from
     /// `run_dir::curves::PARQUET_AT` on, else it stays (`run_dir::curves::finish`).
     pub curves: Option<CurvesFormat>,
+    /// The config file as given, recorded in provenance.json (`run_dir::provenance`).
+    pub given: Option<crate::run_dir::provenance::Given>,
 }
 
 /// Which blocks and worlds a run keeps in snapshots.bin.
@@ -81,6 +84,7 @@ impl TrainOptions {
             snapshots: None,
             shard: Shard::WHOLE,
             curves: None,
+            given: None,
         }
     }
 
@@ -133,6 +137,8 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     run_dir.clear()?;
     opts.record_command(&run_dir, false)?;
     run_dir.write_config(&config.to_toml())?;
+    let session = provenance::session("train", 0, opts.given.clone(), Some(&config.to_toml()), backend.name());
+    provenance::record(&run_dir, session, Vec::new())?;
     if !opts.shard.is_whole() {
         opts.shard.save(&opts.out)?;
     }

@@ -4,7 +4,7 @@
 //! curves' columns as one table, which every form of them reads), `curves`
 //! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `rows` (curves read row by row, in bounded memory), `summary`
 //! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
-//! (snapshots.bin), `submission` (a Slurm submission's folders). The commands that
+//! (snapshots.bin), `submission` (a Slurm submission's folders), `provenance` (provenance.json). The commands that
 //! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
 
 pub mod atomic;
@@ -15,6 +15,7 @@ pub mod dir;
 pub mod measures;
 pub mod metrics;
 pub mod parquet;
+pub mod provenance;
 pub mod rows;
 pub mod snapshots;
 pub mod submission;

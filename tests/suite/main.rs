@@ -10,6 +10,7 @@ mod dense;
 mod determinism;
 mod halving;
 mod plot;
+mod provenance;
 mod render;
 mod shards;
 mod signals;

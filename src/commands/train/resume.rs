@@ -7,6 +7,7 @@ use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
 use crate::run_dir::dir::{self, CHECKPOINT, CURVES, SUMMARY};
+use crate::run_dir::provenance;
 use crate::run_dir::snapshots::Snapshots;
 use crate::run_dir::{Checkpoint, CurvesWriter, RunDir};
 
@@ -91,6 +92,8 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     };
     opts.record_command(&run_dir, true)?;
     run_dir.write_config(&config.to_toml())?;
+    let session = provenance::session("resume", done, None, Some(&config.to_toml()), backend.name());
+    provenance::record(&run_dir, session, Vec::new())?;
     ckpt.config = config.to_toml();
     ckpt.save(&run_dir)?;
     // Snapshots taken after the checkpoint are taken again.
