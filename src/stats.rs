@@ -6,8 +6,20 @@
 //! - [`sign_test`]: the exact McNemar (sign) test of paired outcomes, for groups that share
 //!   seeds and placements (two conditions of one run, two readings run on the same seeds).
 //!
+//! - [`difference`]: the difference of the fractions that learn, with Newcombe's hybrid
+//!   score interval (independent or paired);
+//! - [`permutation`]: exact tests by their full permutation distribution: strata of seed sets
+//!   pooled (the conditional test of a common odds ratio), the sign-flip test of a mean paired
+//!   difference, the log-rank test of times to learn with censoring.
+//!
 //! All in f64 from log-probabilities, exact up to rounding for the seed counts used here
 //! (thousands at most).
+
+pub mod difference;
+pub mod permutation;
+
+pub use difference::{newcombe_independent, newcombe_paired, Difference, Z_95};
+pub use permutation::{logrank_paired, logrank_permutation, sign_flip, stratified_exact, Table, Time};
 
 /// ln n! for n = 0..=len-1, summed once.
 fn ln_factorials(len: usize) -> Vec<f64> {

@@ -8,12 +8,21 @@
 //! seed, docs/model.md §5): two conditions or readings of one run, or two runs on the same
 //! seeds. Their outcomes are paired by seed and compared by the exact sign test (McNemar) on
 //! the seeds where they differ. Groups of different seeds are independent samples: Fisher's
-//! exact test on the 2 × 2 table.
+//! exact test on the 2 × 2 table. Sides that pool as many groups each, the i-th of one
+//! against the i-th of the other, on seed sets that differ, are strata: the exact conditional
+//! test of a common odds ratio with each seed set a stratum (`stats::stratified_exact`).
+//!
+//! Every comparison gives the difference of the fractions that learn, first minus second,
+//! with Newcombe's 95% interval (paired where the seeds are shared; on the pooled counts
+//! otherwise) beside its p.
 
 pub use crate::error::CompareError;
 use crate::experiment::config::Condition;
 use crate::run_dir::{Summary, WorldSummary};
-use crate::stats::{clopper_pearson, fisher_exact, sign_test};
+use crate::stats::{
+    clopper_pearson, fisher_exact, newcombe_independent, newcombe_paired, sign_test, stratified_exact, Difference,
+    Table, Z_95,
+};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -92,6 +101,9 @@ pub enum Test {
     Sign { only_first: u64, only_second: u64 },
     /// Different seeds.
     Fisher,
+    /// Strata of seed sets (the i-th group of each side), some on different seeds: the exact
+    /// conditional test of a common odds ratio.
+    Stratified { strata: usize },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -100,6 +112,8 @@ pub struct Comparison {
     pub b: Side,
     pub test: Test,
     pub p: f64,
+    /// The fraction that learned, first minus second, with its 95% interval (Newcombe's).
+    pub difference: Difference,
 }
 
 /// The worlds of `summary` in `g`.
@@ -175,19 +189,55 @@ pub fn side(g: &GroupRef) -> crate::Result<Side> {
 /// independent otherwise.
 pub fn compare_sides(a: Side, b: Side) -> Comparison {
     let paired = !a.outcomes.is_empty() && a.outcomes.keys().eq(b.outcomes.keys());
-    let (test, p) = if paired {
+    let (test, p, difference) = if paired {
         let only_first = a.outcomes.iter().filter(|(s, &l)| l && !b.outcomes[s]).count() as u64;
         let only_second = a.outcomes.iter().filter(|(s, &l)| !l && b.outcomes[s]).count() as u64;
-        (Test::Sign { only_first, only_second }, sign_test(only_first, only_second))
+        let both = a.outcomes.iter().filter(|(s, &l)| l && b.outcomes[s]).count() as u64;
+        let neither = a.seeds - both - only_first - only_second;
+        let d = newcombe_paired(both, only_first, only_second, neither, Z_95);
+        (Test::Sign { only_first, only_second }, sign_test(only_first, only_second), d)
     } else {
-        (Test::Fisher, fisher_exact(a.learned, a.seeds - a.learned, b.learned, b.seeds - b.learned))
+        let d = newcombe_independent(a.learned, a.seeds, b.learned, b.seeds, Z_95);
+        (Test::Fisher, fisher_exact(a.learned, a.seeds - a.learned, b.learned, b.seeds - b.learned), d)
     };
-    Comparison { a, b, test, p }
+    Comparison { a, b, test, p, difference }
 }
 
-/// Compares the groups (or pooled groups) `a` and `b`.
+/// The strata of two sides that pool as many groups each: the i-th group of one against
+/// the i-th of the other, one table per seed where the two share their seeds (a paired
+/// stratum), one table otherwise. `None` where the sides cannot be stratified so.
+fn strata(a: &[Side], b: &[Side]) -> Option<Vec<Table>> {
+    if a.len() != b.len() || a.len() < 2 {
+        return None;
+    }
+    let mut tables = Vec::new();
+    for (x, y) in a.iter().zip(b) {
+        if !x.outcomes.is_empty() && x.outcomes.keys().eq(y.outcomes.keys()) {
+            tables
+                .extend(crate::stats::permutation::paired_strata(x.outcomes.iter().map(|(s, &l)| (l, y.outcomes[s]))));
+        } else {
+            tables.push(Table { a: x.learned, b: x.seeds - x.learned, c: y.learned, d: y.seeds - y.learned });
+        }
+    }
+    Some(tables)
+}
+
+/// Compares the groups (or pooled groups) `a` and `b`: paired where the two sides have the
+/// same seeds, stratified by seed set where each pools as many groups on other seeds,
+/// Fisher's test on the pooled counts otherwise.
 pub fn compare(a: &Pooled, b: &Pooled) -> crate::Result<Comparison> {
-    Ok(compare_sides(pooled_side(a)?, pooled_side(b)?))
+    let c = compare_sides(pooled_side(a)?, pooled_side(b)?);
+    if matches!(c.test, Test::Sign { .. }) {
+        return Ok(c);
+    }
+    let (parts_a, parts_b): (Vec<Side>, Vec<Side>) =
+        (a.0.iter().map(side).collect::<crate::Result<_>>()?, b.0.iter().map(side).collect::<crate::Result<_>>()?);
+    Ok(match strata(&parts_a, &parts_b) {
+        Some(tables) => {
+            Comparison { test: Test::Stratified { strata: a.0.len() }, p: stratified_exact(&tables).0, ..c }
+        }
+        None => c,
+    })
 }
 
 /// A family of comparisons tested together (`compare --family FILE`): a TOML file with the
@@ -276,17 +326,26 @@ impl std::fmt::Display for Family {
     /// its p adjusted by Holm within the family.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(f, "family {}: {} tests, Holm-adjusted within it", self.name, self.tests.len())?;
-        writeln!(f, "| test | a | learned | b | learned | test used | p | Holm p |")?;
-        writeln!(f, "|---|---|---|---|---|---|---|---|")?;
+        writeln!(f, "| test | a | learned | b | learned | a - b, points [95% CI] | test used | p | Holm p |")?;
+        writeln!(f, "|---|---|---|---|---|---|---|---|---|")?;
         for FamilyResult { name, comparison: c, holm, .. } in &self.tests {
             let test = match c.test {
                 Test::Sign { only_first, only_second } => format!("sign, paired ({only_first} vs {only_second})"),
                 Test::Fisher => "Fisher".to_string(),
+                Test::Stratified { strata } => format!("exact, {strata} seed sets as strata"),
             };
             writeln!(
                 f,
-                "| {name} | {} | {}/{} | {} | {}/{} | {test} | {:.4} | {:.4} |",
-                c.a.spec, c.a.learned, c.a.seeds, c.b.spec, c.b.learned, c.b.seeds, c.p, holm
+                "| {name} | {} | {}/{} | {} | {}/{} | {} | {test} | {:.4} | {:.4} |",
+                c.a.spec,
+                c.a.learned,
+                c.a.seeds,
+                c.b.spec,
+                c.b.learned,
+                c.b.seeds,
+                c.difference.points(),
+                c.p,
+                holm
             )?;
         }
         for t in &self.tests {
@@ -311,17 +370,27 @@ impl std::fmt::Display for Comparison {
                 s.spec, s.learned, s.seeds, s.interval.0, s.interval.1
             )?;
         }
+        let d = self.difference.points();
         match &self.test {
             Test::Sign { only_first, only_second } => writeln!(
                 f,
                 "the same seeds, paired: exact sign test (McNemar) on the {} seeds where they differ \
-                 ({only_first} learned only in the first, {only_second} only in the second): p = {:.4}",
+                 ({only_first} learned only in the first, {only_second} only in the second): p = {:.4}; \
+                 first minus second {d} points (Newcombe's paired 95% interval)",
                 only_first + only_second,
                 self.p
             ),
-            Test::Fisher => {
-                writeln!(f, "different seeds, independent: Fisher's exact test, two-sided: p = {:.4}", self.p)
-            }
+            Test::Fisher => writeln!(
+                f,
+                "different seeds, independent: Fisher's exact test, two-sided: p = {:.4}; first minus second {d} points (Newcombe's hybrid score 95% interval)",
+                self.p
+            ),
+            Test::Stratified { strata } => writeln!(
+                f,
+                "{strata} seed sets, each a stratum: exact conditional test of a common odds ratio, two-sided: p = {:.4}; \
+                 first minus second on the pooled counts {d} points (Newcombe's hybrid score 95% interval)",
+                self.p
+            ),
         }
     }
 }
@@ -403,6 +472,42 @@ mod tests {
         std::fs::write(&path, "name = \"x\"\n[[test]]\nname = \"t\"\na = \"r\"\n").unwrap();
         let e = family(&path).unwrap_err().to_string();
         assert!(e.contains("family.toml") && e.contains("missing field `b`"), "{e}");
+    }
+
+    #[test]
+    fn sides_pooling_seed_sets_are_stratified_and_every_comparison_gives_its_difference() {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let g = |s: &str| -> Pooled { s.replace("R/", &format!("{root}/results/")).parse().unwrap() };
+        // Sub-tasks at Re 15 on seeds 1-10 and 201-210 (1 and 1 of 10) against Re 20 and 30
+        // on seeds 901-910 (5 and 8 of 10): two strata, each of independent seeds.
+        let c = compare(
+            &g("R/fig3:sub-tasks+R/fig6:sub-tasks,learning.Re=15"),
+            &g("R/sub-tasks-re:sub-tasks,learning.Re=20+R/sub-tasks-re:sub-tasks,learning.Re=30"),
+        )
+        .unwrap();
+        assert_eq!(c.test, Test::Stratified { strata: 2 });
+        let tables = [Table { a: 1, b: 9, c: 5, d: 5 }, Table { a: 1, b: 9, c: 8, d: 2 }];
+        assert_eq!(c.p, stratified_exact(&tables).0);
+        assert_ne!(c.p, fisher_exact(2, 18, 13, 7), "not the pooled counts' test");
+        assert_eq!(c.difference, newcombe_independent(2, 20, 13, 20, Z_95));
+        assert!(c.to_string().contains("2 seed sets, each a stratum") && c.to_string().contains("-55 ["), "{c}");
+        // One pooled side against one group: Fisher on the pooled counts, as before.
+        let c = compare(
+            &g("R/fig3:sub-tasks+R/fig6:sub-tasks,learning.Re=15"),
+            &g("R/sub-tasks-re:sub-tasks,learning.Re=20"),
+        )
+        .unwrap();
+        assert_eq!(c.test, Test::Fisher);
+        // Paired: absolute progress against intrinsic at f 0.5, 17 and 7 of seeds 1001-1020,
+        // 6 learning in both, 2 in neither: +50 points, Newcombe's paired interval.
+        let c = compare(
+            &g("R/trap-progress-rising:progress,world.distractor_flicker=0.5"),
+            &g("R/trap-progress:intrinsic,world.distractor_flicker=0.5"),
+        )
+        .unwrap();
+        assert_eq!(c.test, Test::Sign { only_first: 11, only_second: 1 });
+        assert_eq!(c.difference, newcombe_paired(6, 11, 1, 2, Z_95));
+        assert!((c.difference.estimate - 0.5).abs() < 1e-15 && c.to_string().contains("+50 [+20, +70] points"), "{c}");
     }
 
     #[test]
