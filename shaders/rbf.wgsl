@@ -159,27 +159,16 @@ fn load_row(net: Net, w: u32) -> RowSums {
     return x;
 }
 
-// Adds `a w_ji` over one row's units to the row sums. With ROW_BATCHES
-// (GpuVariant::BatchedRows) the row's weights are all loaded before the first is used, so
-// their loads are in flight together; the sums are the same, in the same order.
+// Adds `a w_ji` over one row's units to the row sums. The row's weights are all loaded before
+// the first is used, so their loads are in flight together; the sums are rbf::eval's, in its
+// order.
 fn eval_row(net: Net, row: Row, acc: ptr<function, RowSums>) {
-    let w = net.off + row.u * net.outs;
-    if ROW_BATCHES {
-        let x = load_row(net, w);
-        // Bound: WIN units along the last dimension.
-        for (var i = 0u; i < WIN; i++) {
-            // Bound: net.outs <= 4 outputs (a constant once inlined).
-            for (var j = 0u; j < net.outs; j++) {
-                (*acc)[i][j] += row.a * x[i][j];
-            }
-        }
-        return;
-    }
+    let x = load_row(net, net.off + row.u * net.outs);
     // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
         // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
-            (*acc)[i][j] += row.a * weights[w + i * net.outs + j];
+            (*acc)[i][j] += row.a * x[i][j];
         }
     }
 }
@@ -208,47 +197,30 @@ fn learn_factors(c: vec4<f32>, last: array<f32, WIN>) -> RowSums {
     return cf;
 }
 
-// `w_ji += a c_j f_i` over one row's units. One at a time, each load waits for the store
-// before it (the compiler cannot tell that the addresses differ); with ROW_BATCHES the row's
-// WIN * outs weights are loaded first, then each gets its one `+ a c_j f_i` and is stored:
-// one wait for memory per row.
+// `w_ji += a c_j f_i` over one row's units. The row's WIN * outs weights are loaded first,
+// then each gets its one `+ a c_j f_i` and is stored: one wait for memory per row, where one
+// weight at a time each load waits for the store before it (the compiler cannot tell that
+// the addresses differ).
 fn learn_row(net: Net, row: Row, cf: RowSums) {
     var k = cf;
     let w = net.off + row.u * net.outs;
-    if ROW_BATCHES {
-        let x = load_row(net, w);
-        // Bound: WIN units along the last dimension.
-        for (var i = 0u; i < WIN; i++) {
-            // Bound: net.outs <= 4 outputs (a constant once inlined).
-            for (var j = 0u; j < net.outs; j++) {
-                weights[w + i * net.outs + j] = x[i][j] + row.a * k[i][j];
-            }
-        }
-        return;
-    }
+    let x = load_row(net, w);
     // Bound: WIN units along the last dimension.
     for (var i = 0u; i < WIN; i++) {
         // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
-            weights[w + i * net.outs + j] += row.a * k[i][j];
+            weights[w + i * net.outs + j] = x[i][j] + row.a * k[i][j];
         }
     }
 }
 
-// `b_j += c_j` for the biases (with ROW_BATCHES, all loaded before the first is stored).
+// `b_j += c_j` for the biases, all loaded before the first is stored.
 fn learn_bias(net: Net, c: vec4<f32>) {
     let at = net.off + net.units * net.outs;
-    if ROW_BATCHES {
-        let b = eval_bias(net);
-        // Bound: net.outs <= 4 outputs (a constant once inlined).
-        for (var j = 0u; j < net.outs; j++) {
-            weights[at + j] = b[j] + c[j];
-        }
-        return;
-    }
+    let b = eval_bias(net);
     // Bound: net.outs <= 4 outputs (a constant once inlined).
     for (var j = 0u; j < net.outs; j++) {
-        weights[at + j] += c[j];
+        weights[at + j] = b[j] + c[j];
     }
 }
 

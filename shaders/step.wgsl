@@ -2,6 +2,12 @@
 // written once for both kernels (shaders/kernels/). Each step t: sense s_t -> R_t -> TD updates for t-1 -> actors
 // choose a_t -> predictors predict for a_t -> apply a_t -> eat / fall / time-out.
 //
+// `step()` is the device's one copy of the step's control flow, run by every lane of a kernel
+// (the invocation kernel's one, a workgroup's): the scalar parts on the lead lane, the
+// networks' passes on every lane, through hooks each kernel file defines (below). Barriers
+// need uniform control flow, so a branch that holds a pass tests a flag every lane has
+// (`everyone`), and what the lead keeps across a pass lives in `kept`, not in variables.
+//
 // The host binds one chunk of worlds at a time: `params`, `states` and `metrics` hold the
 // whole batch, `weights` only the chunk's worlds (a batch may need several buffers).
 
@@ -15,12 +21,7 @@
 // host's only read-back between submissions.
 @group(0) @binding(6) var<storage, read_write> running: atomic<u32>;
 
-// The world being stepped, as step.rs's arguments: `p` (Params), `s` (WorldState), `m` (what
-// the block measured so far) and `base` (where its weights start in `weights`) are declared
-// by the kernel (shaders/kernels/): private to an invocation, or shared by a workgroup.
-
-// --- Nets::split, at the device's offsets (NET_*: the CPU's, or with GpuVariant::AlignedRows
-// the arm first) ---
+// --- Nets::split, at the device's offsets (NET_*, `DeviceLayout`: the arm first) ---
 
 fn eye_net() -> Net {
     return Net(base + NET_EYE, EYE_UNITS, EYE_OUT);
@@ -46,69 +47,141 @@ fn device_index(k: u32) -> u32 {
     return NET_PRED + (k - PRED_OFFSET);
 }
 
-fn eye_inputs(sen: Senses) -> array<f32, 4> {
-    return array<f32, 4>(sen.food.x, sen.food.y, sen.distr.x, sen.distr.y);
+// --- the kernel's hooks. Each kernel file (shaders/kernels/) declares the world being stepped,
+// as step.rs's arguments (private to an invocation, or shared by a workgroup): `p` (Params),
+// `s` (WorldState), `m` (what the block measured so far), `base` (where its weights start in
+// `weights`) and `kept: Kept`; and defines:
+// - lead() -> bool: whether this lane runs the scalar parts (and holds every pass's result);
+// - everyone(f: u32) -> u32: the lead's `f` (GO_* bits) on every lane;
+// - eval_controllers(): the eye's and arm's read-outs at kept's inputs, into kept.eo, kept.ao;
+// - learn_controllers(): their update by kept.ce, kept.ca at the windows of s_{t-1};
+// - code_predictors(): once kept.pin holds the predictors' inputs, before their passes;
+// - eval_predictor(k): predictor k's read-out at kept.pin[k], into kept.z;
+// - learn_predictor(k): its update by kept.c at its windows of s_{t-1};
+// - eye_windows_at(then), arm_window_at(then), pred_windows_at(k, then): for the lead, the
+//   windows the last passes used, of s_{t-1} (`then`) or of s_t.
+
+// The lead's GO_* bits: a terminal transition, a training trial, an update, the block's end.
+const GO_TERMINAL: u32 = 1u;
+const GO_LEARN: u32 = 2u;
+const GO_UPDATE: u32 = 4u;
+const GO_DONE: u32 = 8u;
+
+// What the lead keeps across a step's passes: the senses and sensors at s_t, R_t, whether the
+// trial learns, the inputs at s_t, the read-outs, the coefficients of the updates, the action,
+// and the predictor in hand's read-out and coefficient.
+struct Kept {
+    sen: Senses,
+    act: array<bool, 3>,
+    r: f32,
+    learning: bool,
+    eye_in: array<f32, 4>,
+    arm_in: array<f32, 4>,
+    touch: u32,
+    pin: array<array<f32, 4>, N_PRED>,
+    eo: vec4<f32>,
+    ao: vec4<f32>,
+    ce: vec4<f32>,
+    ca: vec4<f32>,
+    a: Action,
+    z: f32,
+    c: f32,
 }
 
 // One step: learns from the transition into the sensed state, then acts.
 fn step() {
-    let wp = p.world;
-    let lp = p.learning;
-    var learning = s.phase == PHASE_TRAIN;
-    let now = sense_step(learning);
-    var sen = now.sen;
-    var act = now.act;
-    let r = now.r;
+    var f = 0u;
+    if lead() {
+        kept.learning = s.phase == PHASE_TRAIN;
+        let now = sense_step(kept.learning);
+        kept.sen = now.sen;
+        kept.act = now.act;
+        kept.r = now.r;
+        f = select(0u, GO_TERMINAL, s.has_prev == 1u && s.event != EVENT_NONE) | select(0u, GO_LEARN, kept.learning);
+    }
+    var go = everyone(f);
 
-    if s.has_prev == 1u && s.event != EVENT_NONE {
-        if learning {
+    if (go & GO_TERMINAL) != 0u {
+        if (go & GO_LEARN) != 0u {
             // Terminal: V and O after the trial's end are 0.
-            learn_controllers(vec2<f32>(r - s.value[0], r - s.value[1]));
+            if lead() {
+                controller_coefficients(vec2<f32>(kept.r - s.value[0], kept.r - s.value[1]));
+            }
+            learn_controllers();
             // Bound: N_PRED predictors.
             for (var k = 0u; k < N_PRED; k++) {
-                learn_predictor(k, f32(act[k]) - s.pred[k]);
+                if lead() {
+                    kept.c = p.learning.eta_p * (f32(kept.act[k]) - s.pred[k]);
+                }
+                learn_predictor(k);
             }
         }
-        end_trial();
-        if s.block_done == 1u {
+        f = 0u;
+        if lead() {
+            end_trial();
+            if s.block_done == 0u {
+                kept.sen = observe();
+                // The new trial may be of the other phase (the first test trial of a block).
+                kept.learning = s.phase == PHASE_TRAIN;
+            }
+            f = select(0u, GO_DONE, s.block_done == 1u);
+        }
+        if (everyone(f) & GO_DONE) != 0u {
             return;
         }
-        sen = observe();
-        // The new trial may be of the other phase (the first test trial of a block).
-        learning = s.phase == PHASE_TRAIN;
     }
 
     // Controllers at s_t: critics' values, actors' outputs.
-    let touch = u32(sen.touch);
-    let eye_in = eye_inputs(sen);
-    let arm_in = array<f32, 4>(s.joints[0], s.joints[1], sen.hand_rel.x, sen.hand_rel.y);
-    let ew = eye_windows(eye_in, touch);
-    let aw = arm_window(arm_in, touch);
-    var eo = eval2(eye_net(), ew[0], ew[1]);
-    var ao = eval4(arm_net(), aw);
-    if s.has_prev == 1u && learning {
-        let delta = vec2<f32>(r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]);
-        correct(learn_controllers(delta), ew, aw, &eo, &ao);
+    f = 0u;
+    if lead() {
+        let sen = kept.sen;
+        kept.eye_in = array<f32, 4>(sen.food.x, sen.food.y, sen.distr.x, sen.distr.y);
+        kept.arm_in = array<f32, 4>(s.joints[0], s.joints[1], sen.hand_rel.x, sen.hand_rel.y);
+        kept.touch = u32(sen.touch);
+        f = select(0u, GO_UPDATE, s.has_prev == 1u && kept.learning);
     }
-    s.value = array<f32, 2>(eo[2], ao[3]);
+    go = everyone(f);
+    eval_controllers();
+    if (go & GO_UPDATE) != 0u {
+        if lead() {
+            let r = kept.r;
+            let lp = p.learning;
+            controller_coefficients(vec2<f32>(r + lp.gamma_eye * kept.eo[2] - s.value[0], r + lp.gamma_arm * kept.ao[3] - s.value[1]));
+        }
+        learn_controllers();
+        if lead() {
+            correct_read_outs();
+        }
+    }
 
-    // Actors choose a_t.
-    let a = choose(sen, eo, ao, learning);
-
-    // Predictors predict the sensors after a_t.
-    var pin = predictor_inputs(sen, vec2_of(s.food), a.motion);
+    // Actors choose a_t; predictors predict the sensors after it.
+    if lead() {
+        s.value = array<f32, 2>(kept.eo[2], kept.ao[3]);
+        kept.a = choose(kept.sen, kept.eo, kept.ao, kept.learning);
+        kept.pin = predictor_inputs(kept.sen, vec2_of(s.food), kept.a.motion);
+    }
+    code_predictors();
     // Bound: N_PRED predictors.
     for (var k = 0u; k < N_PRED; k++) {
-        let pw = pred_windows(pin[k]);
-        var z = eval2(pred_net(k), pw[0], pw[1]).x;
-        if s.has_prev == 1u && learning {
-            let delta = f32(act[k]) + lp.gamma_p * sigmoid(z) - s.pred[k];
-            let l = learn_predictor(k, delta);
-            z += corrected(l.c * (overlap2(l.prev[0], pw[0]) + overlap2(l.prev[1], pw[1]) + 1.0));
+        eval_predictor(k);
+        if (go & GO_UPDATE) != 0u {
+            if lead() {
+                kept.c = p.learning.eta_p * (f32(kept.act[k]) + p.learning.gamma_p * sigmoid(kept.z) - s.pred[k]);
+            }
+            learn_predictor(k);
+            if lead() {
+                let prev = pred_windows_at(k, true);
+                let pw = pred_windows_at(k, false);
+                kept.z += corrected(kept.c * (overlap2(prev[0], pw[0]) + overlap2(prev[1], pw[1]) + 1.0));
+            }
         }
-        s.pred[k] = sigmoid(z);
+        if lead() {
+            s.pred[k] = sigmoid(kept.z);
+        }
     }
-    finish(sen, a, eye_in, arm_in, touch, pin, learning);
+    if lead() {
+        finish(kept.sen, kept.a, kept.eye_in, kept.arm_in, kept.touch, kept.pin, kept.learning);
+    }
 }
 
 // The actors' outputs, their noisy versions and the planned motion for a_t.
@@ -222,39 +295,39 @@ fn pin_of(k: u32) -> array<f32, 4> {
     return array<f32, 4>(s.pred_in[4u * k], s.pred_in[4u * k + 1u], s.pred_in[4u * k + 2u], s.pred_in[4u * k + 3u]);
 }
 
-// The per-output coefficients `c_j` (weight change = c_j a_i) of the eye and the arm, and
-// the windows of s_{t-1} they were applied at.
-struct Learned {
-    ce: vec4<f32>,
-    ca: vec4<f32>,
-    pe: array<Window2, 2>,
-    pa: Window4,
+// The actor-critic coefficients of the update for the action taken at t-1 (paper §2.4), for
+// the TD errors `delta`, into kept.ce and kept.ca.
+fn controller_coefficients(delta: vec2<f32>) {
+    let lp = p.learning;
+    let ae = lp.eta_a_eye * delta.x;
+    kept.ce = vec4<f32>(ae * actor_gradient(s.eye_o[0], s.eye_on[0]), ae * actor_gradient(s.eye_o[1], s.eye_on[1]), lp.eta_c_eye * delta.x, 0.0);
+    let aa = lp.eta_a_arm * delta.y;
+    kept.ca = vec4<f32>(
+        aa * actor_gradient(s.arm_o[0], s.arm_on[0]),
+        aa * actor_gradient(s.arm_o[1], s.arm_on[1]),
+        aa * actor_gradient(s.arm_o[2], s.arm_on[2]),
+        lp.eta_c_arm * delta.y,
+    );
 }
 
-// Actor-critic updates for the action taken at t-1 (paper §2.4).
-fn learn_controllers(delta: vec2<f32>) -> Learned {
-    let l = controller_update(delta);
-    learn2(eye_net(), l.pe[0], l.pe[1], l.ce);
-    learn4(arm_net(), l.pa, l.ca);
-    return l;
-}
-
-// The read-outs at s_t (windows `ew`, `aw`) corrected by the change the update `l` at s_{t-1}
-// made there (rbf::overlap).
-fn correct(l: Learned, ew: array<Window2, 2>, aw: Window4, eo: ptr<function, vec4<f32>>, ao: ptr<function, vec4<f32>>) {
+// The read-outs at s_t corrected by the change the update at s_{t-1} made there
+// (rbf::overlap): kept.ce and kept.ca at the windows of s_{t-1}, read at those of s_t.
+fn correct_read_outs() {
     // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
     if p.learning.td_previous != TD_PREVIOUS_UPDATED {
         return;
     }
-    let ke = overlap2(l.pe[0], ew[0]) + overlap2(l.pe[1], ew[1]) + 1.0;
-    let ka = overlap4(l.pa, aw) + 1.0;
+    let pe = eye_windows_at(true);
+    let ew = eye_windows_at(false);
+    let ke = overlap2(pe[0], ew[0]) + overlap2(pe[1], ew[1]) + 1.0;
+    let ka = overlap4(arm_window_at(true), arm_window_at(false)) + 1.0;
     // Bound: EYE_OUT outputs.
     for (var j = 0u; j < EYE_OUT; j++) {
-        (*eo)[j] += l.ce[j] * ke;
+        kept.eo[j] += kept.ce[j] * ke;
     }
     // Bound: ARM_OUT outputs.
     for (var j = 0u; j < ARM_OUT; j++) {
-        (*ao)[j] += l.ca[j] * ka;
+        kept.ao[j] += kept.ca[j] * ka;
     }
 }
 
@@ -262,44 +335,6 @@ fn correct(l: Learned, ew: array<Window2, 2>, aw: Window4, eo: ptr<function, vec
 // stored read-outs (`learning.td_previous`, docs/model.md §3).
 fn corrected(c: f32) -> f32 {
     return select(0.0, c, p.learning.td_previous == TD_PREVIOUS_UPDATED);
-}
-
-// The coefficients and windows of learn_controllers, without touching the weights.
-fn controller_update(delta: vec2<f32>) -> Learned {
-    return controller_update_at(delta, eye_windows(s.eye_in, s.touch_in), arm_window(s.arm_in, s.touch_in));
-}
-
-// controller_update at the windows of s_{t-1} `pe` and `pa`, coded already (the workgroup
-// kernel's cache, GpuVariant::CachedDims).
-fn controller_update_at(delta: vec2<f32>, pe: array<Window2, 2>, pa: Window4) -> Learned {
-    let lp = p.learning;
-    let ae = lp.eta_a_eye * delta.x;
-    let ce = vec4<f32>(ae * actor_gradient(s.eye_o[0], s.eye_on[0]), ae * actor_gradient(s.eye_o[1], s.eye_on[1]), lp.eta_c_eye * delta.x, 0.0);
-    let aa = lp.eta_a_arm * delta.y;
-    let ca = vec4<f32>(
-        aa * actor_gradient(s.arm_o[0], s.arm_on[0]),
-        aa * actor_gradient(s.arm_o[1], s.arm_on[1]),
-        aa * actor_gradient(s.arm_o[2], s.arm_on[2]),
-        lp.eta_c_arm * delta.y,
-    );
-    return Learned(ce, ca, pe, pa);
-}
-
-struct PredLearned {
-    c: f32,
-    prev: array<Window2, 2>,
-}
-
-// TD update of predictor k at its inputs of t-1; returns the coefficient and the windows.
-fn learn_predictor(k: u32, delta: f32) -> PredLearned {
-    let l = predictor_update(k, delta);
-    learn2(pred_net(k), l.prev[0], l.prev[1], vec4<f32>(l.c, 0.0, 0.0, 0.0));
-    return l;
-}
-
-// The coefficient and windows of learn_predictor, without touching the weights.
-fn predictor_update(k: u32, delta: f32) -> PredLearned {
-    return PredLearned(p.learning.eta_p * delta, pred_windows(pin_of(k)));
 }
 
 // The trap measures of a test step: a fixation where the distractor comes onto the fovea, an

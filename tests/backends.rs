@@ -44,9 +44,8 @@ fn gpu(k: Kernel) -> impl Fn(&Batch) -> Box<dyn Backend> {
 /// A GPU test per kernel and variant: `name::workgroup::lean_lanes` runs `name` on the
 /// workgroup kernel's lean-lanes variant, each skipping (saying why) without an adapter. A
 /// variant is one line of `for_each_variant`. Only the default variant (what a hardware GPU
-/// runs) has the checks against the CPU: every other variant is held to its bits by
-/// `gpu_variants_give_the_old_variants_bits`, so four copies of each check would test the
-/// same arithmetic four times (and double the suite's time on llvmpipe).
+/// runs) has the checks against the CPU: the frozen baseline is held to its bits by
+/// `gpu_kernels_give_the_frozen_baselines_bits`.
 macro_rules! for_each_kernel {
     ($($name:ident),* $(,)?) => {$(
         mod $name {
@@ -188,7 +187,7 @@ fn gpu_compiles_each_kernel_once_per_device() {
     let _c = on(3, GpuKernel::Workgroup, newest);
     assert_eq!(device.cached_builds(), 2, "one more for the other kernel");
     let _d = on(3, GpuKernel::Workgroup, GpuVariant::Old);
-    assert_eq!(device.cached_builds(), 3, "one more for another variant");
+    assert_eq!(device.cached_builds(), 3, "one more for the frozen baseline");
     drop((b, resized));
 }
 
@@ -219,23 +218,27 @@ fn gpu_is_deterministic(k: Kernel) {
     is_deterministic(gpu(k));
 }
 
-/// Every variant of a kernel gives the old variant's bits (metrics, states, weights) over
-/// training and test trials, terminal updates included: the changes reorder memory traffic,
-/// never arithmetic. (The checks against the CPU run on the default variant:
-/// `name::kernel::lean_lanes`.)
+/// Both kernels give the bits (metrics, states, weights) of the frozen `old` baseline, the
+/// workgroup kernel as main 1763410 had it, over training and test trials, terminal updates
+/// included: the changes since reorder memory traffic and move the step's control flow into
+/// step.wgsl, never arithmetic. (The checks against the CPU run on the default variant:
+/// `name::kernel::lean_lanes`.) The baseline is the workgroup kernel's alone.
 #[test]
-fn gpu_variants_give_the_old_variants_bits() {
-    let Some(_gpu) = gpu_test("gpu_variants_give_the_old_variants_bits") else { return };
+fn gpu_kernels_give_the_frozen_baselines_bits() {
+    let Some(_gpu) = gpu_test("gpu_kernels_give_the_frozen_baselines_bits") else { return };
     let batch = varied_worlds(9);
     let spec = BlockSpec { train_target: 12, test_trials: 2 };
+    let old = snapshot(gpu(Kernel { kernel: GpuKernel::Workgroup, variant: GpuVariant::Old })(&batch).as_mut(), spec);
+    assert!(old.2.iter().any(|&w| w != 0.0) && old.0.iter().all(|m| m.train_steps > 0), "the block learned");
     for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
-        let old = snapshot(gpu(Kernel { kernel, variant: GpuVariant::Old })(&batch).as_mut(), spec);
-        assert!(old.2.iter().any(|&w| w != 0.0) && old.0.iter().all(|m| m.train_steps > 0), "the block learned");
-        for variant in GpuVariant::ALL.into_iter().skip(1) {
-            let k = Kernel { kernel, variant };
-            assert!(snapshot(gpu(k)(&batch).as_mut(), spec) == old, "{k}: other bits than the old variant");
-        }
+        let k = Kernel { kernel, variant: GpuVariant::default() };
+        assert!(snapshot(gpu(k)(&batch).as_mut(), spec) == old, "{k}: other bits than the frozen baseline");
     }
+    let device = GpuDevice::new().expect("an adapter exists, so it opens");
+    let options =
+        GpuOptions { kernel: GpuKernel::Invocation, variant: GpuVariant::Old, ..GpuOptions::for_adapter(&device.info) };
+    let err = GpuBackend::on(device, batch.grids, batch.params(), options).err().expect("refused").to_string();
+    assert!(err.contains("--gpu-variant old") && err.contains("workgroup kernel's only"), "{err}");
 }
 
 /// A fresh backend loaded with another's state at a block end continues exactly as the

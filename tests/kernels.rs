@@ -33,7 +33,8 @@ fn plain<T: bytemuck::Pod>(items: &[T], ty: &'static str) -> Input<'static> {
 
 /// Runs `body` (WGSL statements reading `x`, the input's item `i`, and writing
 /// `out[4i..4i+4]`) after `shader`, for every item, built as each variant of the step shader
-/// is (`GpuVariant::runtime_checks`): every variant must give the same bits.
+/// is (`GpuVariant::runtime_checks`: with naga's loop countdown, as the frozen baseline, and
+/// without): both must give the same bits.
 fn kernel(d: &GpuDevice, shader: &dyn Fn(GpuVariant) -> String, input: &Input, body: &str) -> Vec<u32> {
     let mut outs = GpuVariant::ALL.map(|v| (v, kernel_as(d, v, &shader(v), input, body)));
     let (newest, out) = outs.last_mut().map(|(v, o)| (*v, std::mem::take(o))).expect("a variant");
@@ -165,7 +166,9 @@ mod vulkan {
 #[test]
 fn codes_and_activations_agree_within_the_precision_vulkan_requires() {
     let Some(d) = device("codes_and_activations_agree_within_the_precision_vulkan_requires") else { return };
-    let all = |v| gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, v, gpu::WORKGROUP_SIZE);
+    let all = |_| {
+        gpu::shader_source(&Config::paper().grids, GpuKernel::Invocation, GpuVariant::default(), gpu::WORKGROUP_SIZE)
+    };
     // rbf::exp2 over the code's range, sigmoid over the read-outs' range.
     let x = xs(-60.0, 40.0, 20_001);
     let got = kernel(&d, &all, &plain(&x, "array<f32>"), "out[4u * i] = bitcast<u32>(rbf_exp2(x)); out[4u * i + 1u] = bitcast<u32>(sigmoid(x * 0.4 + 5.0)); out[4u * i + 2u] = bitcast<u32>(exp_poly(x)); out[4u * i + 3u] = 0u;");

@@ -92,6 +92,14 @@ fn kernel_module(kernel: GpuKernel, variant: GpuVariant) -> Module {
     kernel_module_info(kernel, variant).0
 }
 
+/// The kernels and forms that have a shader: both kernels as they are, and the frozen `old`
+/// baseline of the workgroup kernel.
+fn every_shader() -> Vec<(GpuKernel, GpuVariant)> {
+    let g = Config::paper().grids;
+    let all = [GpuKernel::Invocation, GpuKernel::Workgroup].into_iter().flat_map(|k| GpuVariant::ALL.map(|v| (k, v)));
+    all.filter(|&(k, v)| gpu::check_variant(&g, k, v).is_ok()).collect()
+}
+
 /// The module and what validation found out about it (each expression's type).
 fn kernel_module_info(kernel: GpuKernel, variant: GpuVariant) -> (Module, naga::valid::ModuleInfo) {
     let src = gpu::shader_source(&Config::paper().grids, kernel, variant, gpu::WORKGROUP_SIZE);
@@ -102,9 +110,16 @@ fn kernel_module_info(kernel: GpuKernel, variant: GpuVariant) -> (Module, naga::
     (m, info)
 }
 
+/// Every shader the host may run holds the structs it uploads and reads back: the kernels', and
+/// the frozen baseline's, which no one regenerates when src/records.rs changes.
 #[test]
 fn shared_structs_have_the_rust_layout() {
-    let m = module();
+    for (kernel, variant) in every_shader() {
+        shared_structs_of(&kernel_module(kernel, variant), &format!("{kernel} kernel, {variant}"));
+    }
+}
+
+fn shared_structs_of(m: &Module, shader: &str) {
     let rust: Vec<(&str, Layout)> = vec![
         ("WorldParams", section_layout!(WorldParams)),
         ("AgentParams", section_layout!(AgentParams)),
@@ -177,12 +192,12 @@ fn shared_structs_have_the_rust_layout() {
         ("DispatchSpec", rust_layout!(DispatchSpec { first_world, worlds, steps, check })),
     ];
     for (name, (members, size)) in rust {
-        let (wgsl_members, wgsl_size) = wgsl_layout(&m, name);
+        let (wgsl_members, wgsl_size) = wgsl_layout(m, name);
         assert_eq!(
             wgsl_members, members,
-            "{name}: members (name, offset, type) differ between the WGSL and src/records.rs"
+            "{shader}, {name}: members (name, offset, type) differ between the WGSL and src/records.rs"
         );
-        assert_eq!(wgsl_size, size, "{name}: size");
+        assert_eq!(wgsl_size, size, "{shader}, {name}: size");
     }
 }
 
@@ -241,7 +256,8 @@ fn every_shader_pairs_with_the_model_file_of_its_name() {
     };
     let mut staged: Vec<String> = gpu::STAGES.iter().map(|s| s.name.to_string()).collect();
     staged.sort();
-    // Every shader is a stage, and every stage has its shader and its model file.
+    // Every shader is a stage (shaders/kernels/ holds the entry points, shaders/frozen/ the
+    // generated baseline, which pairs with nothing), and every stage has its shader and its model file.
     assert_eq!(names("shaders", ".wgsl"), staged, "shaders/*.wgsl against the STAGES table");
     for st in &gpu::STAGES {
         assert!(root.join(st.mirrors).is_file(), "shaders/{}.wgsl mirrors {}, which is missing", st.name, st.mirrors);
@@ -265,13 +281,67 @@ fn every_shader_pairs_with_the_model_file_of_its_name() {
 
 #[test]
 fn both_kernels_validate_with_the_same_entry_points() {
+    let shaders = every_shader();
+    assert_eq!(
+        shaders,
+        [
+            (GpuKernel::Invocation, GpuVariant::LeanLanes),
+            (GpuKernel::Workgroup, GpuVariant::Old),
+            (GpuKernel::Workgroup, GpuVariant::LeanLanes)
+        ],
+        "the frozen baseline is the workgroup kernel's alone"
+    );
+    for (kernel, variant) in shaders {
+        let m = kernel_module(kernel, variant);
+        let mut entries: Vec<&str> = m.entry_points.iter().map(|e| e.name.as_str()).collect();
+        entries.sort();
+        assert_eq!(entries, ["begin_block", "init_weights", "run_steps"], "{kernel}, {variant}");
+    }
+    let err = gpu::check_variant(&Config::paper().grids, GpuKernel::Invocation, GpuVariant::Old).unwrap_err();
+    assert!(err.to_string().contains("--gpu-variant old") && err.to_string().contains(gpu::FROZEN_OLD.0), "{err}");
+    let g = cumulearn::records::Grids { eye_grid: 5, ..Config::paper().grids };
+    let err = gpu::check_variant(&g, GpuKernel::Workgroup, GpuVariant::Old).unwrap_err().to_string();
+    assert!(err.contains("EYE_GRID = 5") && err.contains("the paper's grids"), "{err}");
+}
+
+/// The frozen baseline runs at the device's workgroup size, and is otherwise main 1763410's
+/// text: its WORKGROUP_SIZE line alone differs.
+#[test]
+fn the_frozen_baseline_is_loaded_as_it_is_at_the_devices_workgroup_size() {
+    let (path, text) = gpu::FROZEN_OLD;
+    let at8 = gpu::frozen_old(8);
+    assert!(at8.contains("\nconst WORKGROUP_SIZE: u32 = 8u;\n") && !at8.contains("WORKGROUP_SIZE: u32 = 64u"));
+    let differ: Vec<(&str, &str)> = text.lines().zip(at8.lines()).filter(|(a, b)| a != b).collect();
+    assert_eq!(differ, [("const WORKGROUP_SIZE: u32 = 64u;", "const WORKGROUP_SIZE: u32 = 8u;")], "{path}");
+    assert!(text.starts_with(&format!("// {path}: generated")), "{path} opens saying what it is");
+    assert!(text.contains("fn co_step(") && text.contains("const LEAN_LANES: bool = false;"), "{path}: the old step");
+}
+
+/// One copy of the step's control flow on the device: both kernels run step.wgsl's `step()`,
+/// the kernel files only its hooks; `co_step` and `co_step_lean` are gone, and `step()` alone
+/// calls `sense_step`.
+#[test]
+fn one_step_function_calls_sense_step_in_both_kernels() {
     for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
-        for variant in GpuVariant::ALL {
-            let m = kernel_module(kernel, variant);
-            let mut entries: Vec<&str> = m.entry_points.iter().map(|e| e.name.as_str()).collect();
-            entries.sort();
-            assert_eq!(entries, ["begin_block", "init_weights", "run_steps"], "{kernel}, {variant}");
-        }
+        let m = kernel_module(kernel, GpuVariant::default());
+        let name = |h: naga::Handle<naga::Function>| m.functions[h].name.clone().unwrap_or_default();
+        let names: Vec<String> = m.functions.iter().map(|(h, _)| name(h)).collect();
+        assert!(!names.iter().any(|n| n.starts_with("co_step")), "{kernel}: {names:?}");
+        let sense = m.functions.iter().find(|(h, _)| name(*h) == "sense_step").expect("sense_step").0;
+        let callers: Vec<String> = m
+            .functions
+            .iter()
+            .filter(|(_, f)| {
+                let mut all = Vec::new();
+                statements(&f.body, &mut all);
+                all.iter().any(|s| matches!(s, naga::Statement::Call { function, .. } if *function == sense))
+            })
+            .map(|(h, _)| name(h))
+            .collect();
+        assert_eq!(callers, ["step"], "{kernel}: the functions that call sense_step");
+        assert_eq!(name(step_function(&m)), "step", "{kernel}: what run_steps' loop calls");
+        let (_, text) = gpu::kernel_file(kernel);
+        assert!(!text.contains("sense_step") && !text.contains("fn step("), "{kernel}: the kernel file only hooks");
     }
 }
 
@@ -288,20 +358,18 @@ fn const_u32(m: &Module, name: &str) -> u32 {
     }
 }
 
-/// Each variant's shader finds the networks where the host puts them (`DeviceLayout`, which
-/// converts the weights on upload and read-back): the arm first from `aligned-rows` on.
+/// Each shader finds the networks where the host puts them (`DeviceLayout`, which converts the
+/// weights on upload and read-back): the arm first, but in the frozen `old` baseline.
 #[test]
-fn each_variants_network_offsets_are_the_device_layouts() {
+fn each_shaders_network_offsets_are_the_device_layouts() {
     let g = Config::paper().grids;
-    for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
-        for variant in GpuVariant::ALL {
-            let m = kernel_module(kernel, variant);
-            let l = gpu::DeviceLayout::new(&g, variant);
-            let offsets = ["NET_EYE", "NET_ARM", "NET_PRED"].map(|n| const_u32(&m, n) as usize);
-            assert_eq!(offsets, [l.eye(), l.arm(), l.pred()], "{kernel}, {variant}");
-            let arm_first = offsets[1] == 0 && offsets[0] == g.arm_len();
-            assert_eq!(arm_first, variant >= GpuVariant::AlignedRows, "{kernel}, {variant}: {offsets:?}");
-        }
+    for (kernel, variant) in every_shader() {
+        let m = kernel_module(kernel, variant);
+        let l = gpu::DeviceLayout::new(&g, variant);
+        let offsets = ["NET_EYE", "NET_ARM", "NET_PRED"].map(|n| const_u32(&m, n) as usize);
+        assert_eq!(offsets, [l.eye(), l.arm(), l.pred()], "{kernel}, {variant}");
+        let arm_first = offsets[1] == 0 && offsets[0] == g.arm_len();
+        assert_eq!(arm_first, variant.arm_first(), "{kernel}, {variant}: {offsets:?}");
     }
 }
 
@@ -326,7 +394,7 @@ fn statements<'a>(block: &'a naga::Block, out: &mut Vec<&'a naga::Statement>) {
     }
 }
 
-/// The step shader is created without naga's loop countdown (`GpuVariant::UnboundedLoops`),
+/// The step shader is created without naga's loop countdown (but in the frozen `old` baseline),
 /// which is sound only where every loop ends: each loop of shaders/ says on the line above it
 /// what bounds it, and naga finds no loop the text search missed.
 #[test]
@@ -465,7 +533,7 @@ fn walk(
 }
 
 /// One turn of `run_steps`' step loop in the workgroup kernel, the ifs that hold barriers
-/// entered as `taken` says (in co_step: the trial's end, then the two TD updates).
+/// entered as `taken` says (in the step: the trial's end, then the two TD updates).
 fn step_barriers(m: &Module, taken: &[bool]) -> Barriers {
     let run = &m.entry_points.iter().find(|e| e.name == "run_steps").expect("run_steps").function;
     let steps = run
@@ -482,14 +550,14 @@ fn step_barriers(m: &Module, taken: &[bool]) -> Barriers {
     n
 }
 
-/// The step function the variant's step loop calls (`co_step`, or `co_step_lean`), the
-/// branches a constant condition rules out skipped.
+/// The step function the step loop of `run_steps` calls (step.wgsl's `step`, or `co_step` in
+/// the frozen baseline), the branches a constant condition rules out skipped.
 fn step_function(m: &Module) -> naga::Handle<naga::Function> {
     fn find(m: &Module, f: &naga::Function, block: &naga::Block) -> Option<naga::Handle<naga::Function>> {
         use naga::Statement as S;
         block.iter().find_map(|st| match st {
             S::Call { function, .. }
-                if m.functions[*function].name.as_deref().is_some_and(|n| n.starts_with("co_step")) =>
+                if m.functions[*function].name.as_deref().is_some_and(|n| n == "step" || n.starts_with("co_step")) =>
             {
                 Some(*function)
             }
@@ -739,9 +807,10 @@ fn words_across_barriers(m: &Module, info: &naga::valid::ModuleInfo, h: naga::Ha
     words + calls.into_iter().map(|g| words_across_barriers(m, info, g)).max().unwrap_or(0)
 }
 
-/// The cost model's table in docs/gpu.md ("Cost model per world-step"): a column per variant,
-/// in `GpuVariant::ALL`'s order; the rows counted from the WGSL hold the counts (the others
-/// are reasoned, and say so).
+/// The cost model's first table in docs/gpu.md ("Cost model per world-step"): a column per
+/// form of the workgroup kernel, in `GpuVariant::ALL`'s order (the frozen baseline, the kernel
+/// as it is); its rows counted from the WGSL hold the counts. The ladder's table below it is
+/// history, measured at main 1763410.
 #[test]
 fn the_cost_models_counts_are_the_wgsls() {
     let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/gpu.md")).unwrap();
@@ -753,7 +822,7 @@ fn the_cost_models_counts_are_the_wgsls() {
         .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
         .collect();
     let names: Vec<String> = GpuVariant::ALL.iter().map(|v| format!("`{v}`")).collect();
-    assert_eq!(table[0][1..], names[..], "a column per variant, oldest first");
+    assert_eq!(table[0][1..], names[..], "a column per form, the frozen one first");
     let row = |name: &str| -> Vec<String> {
         let r = table.iter().find(|r| r[0] == name).unwrap_or_else(|| panic!("no row `{name}` in the cost model"));
         r[1..].iter().map(|c| c.split_whitespace().next().unwrap_or("").replace(',', "")).collect()
@@ -769,7 +838,7 @@ fn the_cost_models_counts_are_the_wgsls() {
             ("workgroupUniformLoad, learning step", l.uniform_loads),
             ("storageBarrier, test step", t.storage),
             ("workgroupBarrier, test step", t.workgroup),
-            ("words in co_step's variables", co_step_words(&m)),
+            ("words in the step function's variables", co_step_words(&m)),
             ("words held across a barrier", words_across_barriers(&m, &info, step_function(&m))),
         ];
         for (name, n) in counted {

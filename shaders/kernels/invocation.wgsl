@@ -1,11 +1,82 @@
 // invocation.wgsl: the invocation kernel, one invocation per world. Each invocation runs
 // step.wgsl's step on its own world, walking every window row alone (docs/gpu.md: the lanes
-// of a SIMD group read rows of different worlds).
+// of a SIMD group read rows of different worlds): it is always the lead, and every pass is
+// rbf.wgsl's eval or learn on its own.
 
 var<private> p: Params;
 var<private> s: WorldState;
 var<private> m: BlockMetrics;
 var<private> base: u32;
+var<private> kept: Kept;
+
+// The windows the passes coded, which the lead's corrections read back: those of s_t (`ew`,
+// `aw`, and `pw` of the predictor last evaluated) and of s_{t-1} (`pe`, `pa`, `pp`), coded
+// from the inputs in `kept` and in `s`.
+var<private> ew: array<Window2, 2>;
+var<private> aw: Window4;
+var<private> pw: array<Window2, 2>;
+var<private> pe: array<Window2, 2>;
+var<private> pa: Window4;
+var<private> pp: array<Window2, 2>;
+
+// --- step.wgsl's hooks ---
+
+fn lead() -> bool {
+    return true;
+}
+
+fn everyone(f: u32) -> u32 {
+    return f;
+}
+
+fn eval_controllers() {
+    ew = eye_windows(kept.eye_in, kept.touch);
+    aw = arm_window(kept.arm_in, kept.touch);
+    kept.eo = eval2(eye_net(), ew[0], ew[1]);
+    kept.ao = eval4(arm_net(), aw);
+}
+
+fn learn_controllers() {
+    pe = eye_windows(s.eye_in, s.touch_in);
+    pa = arm_window(s.arm_in, s.touch_in);
+    learn2(eye_net(), pe[0], pe[1], kept.ce);
+    learn4(arm_net(), pa, kept.ca);
+}
+
+// Each predictor's windows are coded where it is evaluated.
+fn code_predictors() {}
+
+fn eval_predictor(k: u32) {
+    pw = pred_windows(kept.pin[k]);
+    kept.z = eval2(pred_net(k), pw[0], pw[1]).x;
+}
+
+fn learn_predictor(k: u32) {
+    pp = pred_windows(pin_of(k));
+    learn2(pred_net(k), pp[0], pp[1], vec4<f32>(kept.c, 0.0, 0.0, 0.0));
+}
+
+fn eye_windows_at(then: bool) -> array<Window2, 2> {
+    if then {
+        return pe;
+    }
+    return ew;
+}
+
+fn arm_window_at(then: bool) -> Window4 {
+    if then {
+        return pa;
+    }
+    return aw;
+}
+
+// Predictor k is the one last evaluated and learned.
+fn pred_windows_at(k: u32, then: bool) -> array<Window2, 2> {
+    if then {
+        return pp;
+    }
+    return pw;
+}
 
 // The loop of step.rs's run_block, at most `chunk.steps` steps per dispatch.
 @compute @workgroup_size(WORKGROUP_SIZE)

@@ -3,7 +3,8 @@
 //! of dispatches until a 4-byte counter says every world is done.
 
 use super::{
-    compute_pipeline, dispatch_shape, shader_source, split, DeviceLayout, GpuDevice, GpuKernel, GpuOptions, GpuVariant,
+    check_variant, compute_pipeline, dispatch_shape, shader_source, split, DeviceLayout, GpuDevice, GpuKernel,
+    GpuOptions, GpuVariant, LOOPS_CUT,
 };
 use crate::backend::Backend;
 use crate::error::GpuError;
@@ -11,9 +12,6 @@ use crate::model::step;
 use crate::records::{BlockMetrics, BlockSpec, DispatchSpec, Grids, Params, WorldState};
 use crate::Result;
 use wgpu::util::DeviceExt;
-
-/// The bit of the `running` counter a world sets when the device ended its loops early.
-pub const LOOPS_CUT: u32 = 1 << 31;
 
 struct Chunk {
     worlds: u32,
@@ -82,6 +80,7 @@ impl GpuBackend {
     /// Builds the pipelines and buffers for a batch on an opened device. The worlds start as
     /// the CPU reference's do (`step::init_world`); weights are initialised on the device.
     pub fn on(gpu: GpuDevice, grids: Grids, params: Vec<Params>, options: GpuOptions) -> Result<Self> {
+        check_variant(&grids, options.kernel, options.variant)?;
         let pipelines = Pipelines::compile(&gpu, grids, options)?;
         Self::with(gpu, pipelines, params, options)
     }

@@ -17,13 +17,13 @@ mod device;
 mod plan;
 mod shader;
 
-pub use backend::{GpuBackend, LOOPS_CUT};
+pub use backend::GpuBackend;
 pub use device::{adapter, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
 pub use plan::{
     dispatch_shape, kernel_for_adapter, split, weight_bytes_per_step, DeviceLayout, GpuKernel, GpuOptions, GpuVariant,
     Split,
 };
 pub use shader::{
-    constants, kernel_file, prelude, shader_source, source, Constant, Stage, CPU_WORKGROUP_SIZE, NOT_MIRRORED, STAGES,
-    WORKGROUP_SIZE, WORLD_LANES,
+    check_variant, constants, frozen_old, kernel_file, prelude, shader_source, source, Constant, Stage,
+    CPU_WORKGROUP_SIZE, FROZEN_OLD, LOOPS_CUT, NOT_MIRRORED, STAGES, WORKGROUP_SIZE, WORLD_LANES,
 };

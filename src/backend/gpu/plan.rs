@@ -23,11 +23,10 @@ pub fn kernel_for_adapter(info: &wgpu::AdapterInfo) -> GpuKernel {
     }
 }
 
-/// A rung of the ladder of changes toward the memory roofline (docs/gpu.md, "Cost model per
-/// world-step"): each rung is the one below it plus one change, chosen when the pipelines are
-/// built, so that one GPU run times every change against its old form (`bench
-/// --gpu-variant`). Every rung gives the same bits. A rung is kept only while a hardware GPU
-/// has not compared it: once measured, one form remains.
+/// The form of a kernel's shader: the kernels as they are, or the frozen baseline that the
+/// first hardware GPU times them against (`bench --gpu-variant old,lean-lanes`). The rungs
+/// between the two (`unbounded-loops` to `aligned-rows`) are history: their measures stay in
+/// docs/gpu.md ("Cost model per world-step"), their code in git. Both forms give the same bits.
 #[derive(
     Clone,
     Copy,
@@ -44,104 +43,37 @@ pub fn kernel_for_adapter(info: &wgpu::AdapterInfo) -> GpuKernel {
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum GpuVariant {
-    /// The kernels before any of the changes: `create_shader_module`, which wraps every loop
-    /// in naga's 64-bit countdown (`ShaderRuntimeChecks::force_loop_bounding`).
+    /// The workgroup kernel before the ladder of changes, frozen as main 1763410 assembled it
+    /// (shaders/frozen/workgroup-old.wgsl, the paper's grids only), created with naga's loop
+    /// countdown (`ShaderRuntimeChecks::force_loop_bounding`) as it was then.
     Old,
-    /// Loops as written (`create_shader_module_trusted` with bounds checks kept and
-    /// `force_loop_bounding` off): every loop of `shaders/` is bounded by a constant or a
-    /// uniform, as the comment on each says, so the driver may unroll the WIN = 5 loops.
-    UnboundedLoops,
-    /// Rows updated in batches (`ROW_BATCHES` in the WGSL): the learn loops load a batch of
-    /// rows (a 2-D network's 10, a plane of 25 of the arm's, a row of the invocation
-    /// kernel's), then add and store, instead of waiting for each weight's store before the
-    /// next load; the eval loops load a batch before they sum it. Every weight still gets its
-    /// one `w += a * cf` and every sum its row order.
-    BatchedRows,
-    /// Each weight owned by one lane of the workgroup kernel (`OWNED_WEIGHTS`): lane e takes
-    /// the unit whose last coordinate is `e / outs` mod WIN, not element e of the row, so no
-    /// lane reads another's global writes and `sync()` is a `workgroupBarrier` alone, without
-    /// the device-scope `storageBarrier` (10 a learning step). The invocation kernel is
-    /// `batched-rows`'.
-    OwnedWeights,
-    /// The workgroup kernel's windows cached (`CACHED_DIMS`): the windows of s_t stay in
-    /// workgroup memory for the next step's updates at s_{t-1}, as the CPU keeps them, instead
-    /// of being coded again from the inputs stored in `WorldState` (20 of the 40 `dim` a
-    /// step); the lanes code the others, one `dim` a lane, where the lead coded them one after
-    /// the other. A dispatch's first step codes those of s_{t-1} from the stored inputs. The
-    /// invocation kernel is `batched-rows`'.
-    CachedDims,
-    /// Each world's arm first in its block of the device's weights (`DeviceLayout`, `NET_*`
-    /// in the WGSL), so that the arm's rows (80 bytes, 16 bytes apart) start on 16-byte
-    /// boundaries and take 3 sectors of 32 bytes each, where behind the eye's 591 floats they
-    /// took 3 or 4 (3.5 on average). The host converts on upload and read-back: the CPU's
-    /// layout, the checkpoints and the world stride are unchanged. Both kernels.
-    AlignedRows,
-    /// What the workgroup kernel's lead keeps across a step's barriers in workgroup memory
-    /// (`LEAN_LANES`: `co_step_lean`, `Kept`), not in variables, which take registers on
-    /// every lane: the senses, the read-outs, the coefficients, the action (the inputs and
-    /// windows are in the state and the cache already). Fewer registers a lane let more
-    /// worlds be resident at once. The invocation kernel is `aligned-rows`'.
+    /// The kernels as they are (shaders/kernels/): one `step()` in step.wgsl, the workgroup
+    /// kernel's lead keeping a step's values in workgroup memory, every loop as written.
     #[default]
     LeanLanes,
 }
 
 impl GpuVariant {
-    /// Every rung, from the oldest.
-    pub const ALL: [GpuVariant; 7] = [
-        GpuVariant::Old,
-        GpuVariant::UnboundedLoops,
-        GpuVariant::BatchedRows,
-        GpuVariant::OwnedWeights,
-        GpuVariant::CachedDims,
-        GpuVariant::AlignedRows,
-        GpuVariant::LeanLanes,
-    ];
+    /// Every form, the frozen one first.
+    pub const ALL: [GpuVariant; 2] = [GpuVariant::Old, GpuVariant::LeanLanes];
 
     pub fn name(self) -> &'static str {
         match self {
             GpuVariant::Old => "old",
-            GpuVariant::UnboundedLoops => "unbounded-loops",
-            GpuVariant::BatchedRows => "batched-rows",
-            GpuVariant::OwnedWeights => "owned-weights",
-            GpuVariant::CachedDims => "cached-dims",
-            GpuVariant::AlignedRows => "aligned-rows",
             GpuVariant::LeanLanes => "lean-lanes",
         }
     }
 
-    /// Whether each weight has one lane and `sync()` no `storageBarrier` (the WGSL's
-    /// `OWNED_WEIGHTS`).
-    pub fn owned_weights(self) -> bool {
-        self >= GpuVariant::OwnedWeights
-    }
-
-    /// Whether the workgroup kernel keeps the windows of s_t for the next step and its lanes
-    /// code them (the WGSL's `CACHED_DIMS`).
-    pub fn cached_dims(self) -> bool {
-        self >= GpuVariant::CachedDims
-    }
-
-    /// Whether the workgroup kernel's lead keeps a step's values in workgroup memory (the
-    /// WGSL's `LEAN_LANES`).
-    pub fn lean_lanes(self) -> bool {
-        self >= GpuVariant::LeanLanes
-    }
-
     /// Whether each world's arm comes first on the device (`DeviceLayout`).
     pub fn arm_first(self) -> bool {
-        self >= GpuVariant::AlignedRows
-    }
-
-    /// Whether the row loops run in batches (the WGSL's `ROW_BATCHES`).
-    pub fn row_batches(self) -> bool {
-        self >= GpuVariant::BatchedRows
+        self != GpuVariant::Old
     }
 
     /// The runtime checks the shader module is created with: bounds checks always, naga's
-    /// loop countdown only on the old rung.
+    /// loop countdown only in the frozen baseline.
     pub fn runtime_checks(self) -> wgpu::ShaderRuntimeChecks {
         wgpu::ShaderRuntimeChecks {
-            force_loop_bounding: self < GpuVariant::UnboundedLoops,
+            force_loop_bounding: self == GpuVariant::Old,
             ..wgpu::ShaderRuntimeChecks::checked()
         }
     }
@@ -155,7 +87,8 @@ impl std::fmt::Display for GpuVariant {
 
 /// Where each network of a world lies in the world's block of the device's weights, against
 /// the CPU's layout (`Grids::arm_offset`, `Grids::pred_offset`): the same networks, each in one
-/// piece, in the same world stride; `GpuVariant::AlignedRows` puts the arm first. The WGSL's
+/// piece, in the same world stride; the kernels put the arm first (its rows on 16 bytes), the
+/// frozen `old` baseline keeps the CPU's order. The WGSL's
 /// `NET_EYE`, `NET_ARM` and `NET_PRED`; the host converts on upload and read-back.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DeviceLayout {
@@ -381,25 +314,17 @@ mod tests {
     }
 
     #[test]
-    fn variants_keep_bounds_checks_and_drop_the_loop_countdown_from_the_second_rung() {
+    fn both_forms_keep_bounds_checks_and_only_the_frozen_one_the_loop_countdown() {
         let checks = GpuVariant::ALL.map(|v| v.runtime_checks());
         assert!(checks.iter().all(|c| c.bounds_checks && c.int_div_checks));
-        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false, false, false, false, false, false]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.row_batches()), [false, false, true, true, true, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.owned_weights()), [false, false, false, true, true, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.cached_dims()), [false, false, false, false, true, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.arm_first()), [false, false, false, false, false, true, true]);
-        assert_eq!(GpuVariant::ALL.map(|v| v.lean_lanes()), [false, false, false, false, false, false, true]);
-        assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
-        let names = GpuVariant::ALL.map(|v| v.name());
+        assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false]);
+        assert_eq!(GpuVariant::ALL.map(|v| v.arm_first()), [false, true]);
+        assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the kernels as they are by default");
         for v in GpuVariant::ALL {
             use clap::ValueEnum;
             assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
         }
-        assert_eq!(
-            names,
-            ["old", "unbounded-loops", "batched-rows", "owned-weights", "cached-dims", "aligned-rows", "lean-lanes"]
-        );
+        assert_eq!(GpuVariant::ALL.map(|v| v.name()), ["old", "lean-lanes"]);
     }
 
     #[test]
@@ -421,12 +346,12 @@ mod tests {
             }
         }
         let paper = Config::paper().grids;
-        let aligned = DeviceLayout::new(&paper, GpuVariant::AlignedRows);
+        let aligned = DeviceLayout::new(&paper, GpuVariant::LeanLanes);
         assert_eq!((aligned.arm(), aligned.eye(), aligned.pred()), (0, 19_212, 19_803));
         // A world's block starts on 16 bytes (27,156 floats a world) and so does each arm row
         // (a unit is ARM_OUT = 4 floats): 3 sectors a row wherever it starts.
         assert_eq!((paper.weights_per_world() % 4, aligned.arm() % 4, ARM_OUT), (0, 0, 4));
-        assert_eq!(DeviceLayout::new(&paper, GpuVariant::CachedDims).arm() % 4, 3, "behind the eye's 591");
+        assert_eq!(DeviceLayout::new(&paper, GpuVariant::Old).arm() % 4, 3, "behind the eye's 591");
     }
 
     #[test]

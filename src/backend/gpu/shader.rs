@@ -6,7 +6,13 @@ use crate::model::{geometry, rbf, rng, transcendental as tr, world};
 use crate::records::{self, Grids, WIN};
 use std::fmt::Write as _;
 
-use super::{DeviceLayout, GpuKernel, GpuVariant, LOOPS_CUT};
+use super::{DeviceLayout, GpuKernel, GpuVariant};
+use crate::error::GpuError;
+use crate::Result;
+
+/// The bit of the `running` counter a world sets when the device ended its loops early
+/// (step.wgsl's `check_loops`; the backend refuses the results).
+pub const LOOPS_CUT: u32 = 1 << 31;
 
 /// One shader stage: `shaders/<name>.wgsl`, the mirror of `src/model/<name>.rs`.
 pub struct Stage {
@@ -58,8 +64,8 @@ pub const CPU_WORKGROUP_SIZE: u32 = 8;
 pub const WORLD_LANES: u32 = 32;
 // The arm's rows are the widest (ARM_OUT >= EYE_OUT >= PRED_OUT).
 const _: () = assert!(WORLD_LANES as usize >= WIN * ARM_OUT && ARM_OUT >= EYE_OUT);
-// With GpuVariant::CachedDims a lane codes each dim of a step's windows: the eye's 4, the
-// arm's 4 and each predictor's 4 (shaders/kernels/workgroup.wgsl, `CODED_DIMS`).
+// A lane codes each dim of a step's windows: the eye's 4, the arm's 4 and each predictor's 4
+// (shaders/kernels/workgroup.wgsl, `CODED_DIMS`).
 const _: () = assert!(WORLD_LANES as usize >= 4 + 4 + 4 * N_PRED);
 
 /// The entry points of a kernel (`shaders/kernels/`), after the stages.
@@ -176,27 +182,72 @@ pub fn source(g: &Grids, workgroup_size: u32, stages: &[&str]) -> String {
     s
 }
 
-/// The whole shader of a kernel in a variant: every stage, the variant's switches (module
-/// constants, which WGSL lets the stages use before their declaration), then the kernel's
-/// entry points.
+/// The whole shader of a kernel in a variant: every stage, where the networks lie
+/// (`DeviceLayout`: module constants, which WGSL lets the stages use before their
+/// declaration), then the kernel's entry points; or the frozen baseline (`frozen_old`).
+/// `check_variant` says first whether the variant has a shader for the kernel and grids.
 pub fn shader_source(g: &Grids, kernel: GpuKernel, variant: GpuVariant, workgroup_size: u32) -> String {
+    if variant == GpuVariant::Old {
+        check_variant(g, kernel, variant).expect("check_variant passed before the shader is assembled");
+        return frozen_old(workgroup_size);
+    }
     let names: Vec<&str> = STAGES.iter().map(|s| s.name).collect();
     let (path, text) = kernel_file(kernel);
     let layout = DeviceLayout::new(g, variant);
     let mut s = source(g, workgroup_size, &names);
     write!(
         s,
-        "\n// ---- the {variant} variant (GpuVariant) ----\nconst ROW_BATCHES: bool = {};\nconst OWNED_WEIGHTS: bool = {};\nconst CACHED_DIMS: bool = {};\nconst LEAN_LANES: bool = {};\nconst NET_EYE: u32 = {}u;\nconst NET_ARM: u32 = {}u;\nconst NET_PRED: u32 = {}u;\n\n// ---- {path} ----\n{text}",
-        variant.row_batches(),
-        variant.owned_weights(),
-        variant.cached_dims(),
-        variant.lean_lanes(),
+        "\n// ---- where the networks lie (DeviceLayout) ----\nconst NET_EYE: u32 = {}u;\nconst NET_ARM: u32 = {}u;\nconst NET_PRED: u32 = {}u;\n\n// ---- {path} ----\n{text}",
         layout.eye(),
         layout.arm(),
         layout.pred()
     )
     .expect("writing to a String");
     s
+}
+
+/// Where the frozen baseline lies, and its text: the `old` workgroup kernel as main 1763410
+/// assembled it for the paper's grids, with a workgroup of `FROZEN_WORKGROUP_SIZE`.
+pub const FROZEN_OLD: (&str, &str) =
+    ("shaders/frozen/workgroup-old.wgsl", include_str!("../../../shaders/frozen/workgroup-old.wgsl"));
+const FROZEN_WORKGROUP_SIZE: &str = "const WORKGROUP_SIZE: u32 = 64u;\n";
+
+/// The frozen baseline as the device runs it: the file as it is, its workgroup size (of
+/// `begin_block` and `init_weights`) the device's.
+pub fn frozen_old(workgroup_size: u32) -> String {
+    let text = FROZEN_OLD.1;
+    assert_eq!(text.matches(FROZEN_WORKGROUP_SIZE).count(), 1, "{} sets WORKGROUP_SIZE once", FROZEN_OLD.0);
+    text.replacen(FROZEN_WORKGROUP_SIZE, &format!("const WORKGROUP_SIZE: u32 = {workgroup_size}u;\n"), 1)
+}
+
+/// Whether a kernel has a shader in a variant for these grids: the frozen baseline is the
+/// workgroup kernel's alone, for the grids it was assembled for (the paper's, which `bench`
+/// runs).
+pub fn check_variant(g: &Grids, kernel: GpuKernel, variant: GpuVariant) -> Result<()> {
+    if variant != GpuVariant::Old {
+        return Ok(());
+    }
+    let (path, text) = FROZEN_OLD;
+    if kernel != GpuKernel::Workgroup {
+        return Err(GpuError::Limit {
+            limit: "--gpu-variant old",
+            message: format!(
+                "--gpu-variant old: the frozen baseline ({path}) is the workgroup kernel's only; time the {kernel} kernel in `lean-lanes`, or the workgroup kernel in `old`"
+            ),
+        }
+        .into());
+    }
+    let grids = [("EYE_GRID", g.eye_grid), ("ARM_GRID", g.arm_grid), ("PRED_GRID", g.predictor_grid)];
+    if let Some((name, n)) = grids.iter().find(|(name, n)| !text.contains(&format!("\nconst {name}: u32 = {n}u;\n"))) {
+        return Err(GpuError::Limit {
+            limit: "--gpu-variant old",
+            message: format!(
+                "--gpu-variant old: the frozen baseline ({path}) was assembled for the paper's grids, not for {name} = {n}; run these grids in `lean-lanes`"
+            ),
+        }
+        .into());
+    }
+    Ok(())
 }
 
 #[cfg(test)]

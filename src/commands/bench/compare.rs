@@ -1,11 +1,13 @@
 //! Backends, GPU kernels and their variants timed side by side: `cumulearn bench --backend
-//! cpu,gpu --gpu-kernel invocation,workgroup --gpu-variant old,batched-rows`. Each batch size builds every setup once, warms each up,
+//! cpu,gpu --gpu-kernel invocation,workgroup --gpu-variant old,lean-lanes`. Each batch size builds every setup once, warms each up,
 //! then interleaves their timed repeats (A B A B …, so a drifting machine hits all alike) and
 //! reports each setup's median, its device time (timestamp queries) where the adapter has
 //! them, the weight bandwidth that implies, and its ratio to the first setup.
 
 use super::bench_batch;
-use crate::backend::gpu::{weight_bytes_per_step, GpuBackend, GpuDevice, GpuKernel, GpuOptions, GpuVariant};
+use crate::backend::gpu::{
+    check_variant, kernel_for_adapter, weight_bytes_per_step, GpuBackend, GpuDevice, GpuKernel, GpuOptions, GpuVariant,
+};
 use crate::backend::{self, Backend, BackendKind};
 use crate::error::Result;
 use crate::records::BlockSpec;
@@ -183,6 +185,20 @@ pub fn interleaved<E: From<crate::Error>>(
     mut done: impl FnMut(&[TimedRow]) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
     let device = if setups.iter().any(|s| s.kind == BackendKind::Gpu) { Some(GpuDevice::new()?) } else { None };
+    // A form a kernel has no shader in (the frozen `old` baseline is the workgroup kernel's
+    // alone) is left out, saying so, and the other setups are timed.
+    let setups: Vec<Setup> = setups
+        .iter()
+        .copied()
+        .filter(|s| {
+            let Some(d) = device.as_ref().filter(|_| s.kind == BackendKind::Gpu) else { return true };
+            let kernel = s.kernel.unwrap_or_else(|| kernel_for_adapter(&d.info));
+            let variant = s.variant.unwrap_or_default();
+            let checked = check_variant(&crate::experiment::config::Config::paper().grids, kernel, variant);
+            checked.map_err(|e| eprintln!("bench: not timed: the {kernel} kernel in `{variant}`: {e}")).is_ok()
+        })
+        .collect();
+    let setups = &setups[..];
     for &n in worlds {
         // Untrained worlds mostly time out: about 40 steps a trial.
         let trials = ((steps / 40) / n as u64).max(1) as u32;
@@ -293,17 +309,17 @@ mod tests {
     fn a_gpu_backend_is_timed_once_per_kernel_and_variant() {
         use BackendKind::{Cpu, Gpu};
         use GpuKernel::{Invocation, Workgroup};
-        use GpuVariant::{BatchedRows, Old};
-        let s = setups(&[Cpu, Gpu], &[Workgroup, Invocation], &[Old, BatchedRows]);
+        use GpuVariant::{LeanLanes, Old};
+        let s = setups(&[Cpu, Gpu], &[Workgroup, Invocation], &[Old, LeanLanes]);
         let gpu = |k, v| Setup { kind: Gpu, kernel: Some(k), variant: Some(v) };
         assert_eq!(
             s,
             [
                 Setup { kind: Cpu, kernel: None, variant: None },
                 gpu(Workgroup, Old),
-                gpu(Workgroup, BatchedRows),
+                gpu(Workgroup, LeanLanes),
                 gpu(Invocation, Old),
-                gpu(Invocation, BatchedRows)
+                gpu(Invocation, LeanLanes)
             ]
         );
         // The adapter's kernel, in each variant.
