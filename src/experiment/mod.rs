@@ -1,12 +1,13 @@
 //! An experiment above the backends: a config (`config`, the embedded paper's and the named
-//! ones in `catalog`), the worlds it makes (`batch`, their sweep points in `sweep`, a part of
-//! them in `shard`), whether they fit the machine (`memory`), and successive halving
-//! (`halving`) between the blocks of one batch.
+//! ones in `catalog`), the worlds it makes (`batch`, their sweep points in `sweep`, drawn
+//! from `sequence`, a part of them in `shard`), whether they fit the machine (`memory`), and
+//! successive halving (`halving`) between the blocks of one batch.
 
 pub mod batch;
 pub mod catalog;
 pub mod config;
 pub mod halving;
 pub mod memory;
+pub mod sequence;
 pub mod shard;
 pub mod sweep;
