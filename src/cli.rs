@@ -1,16 +1,136 @@
-//! The command line, in one place (checked by a test).
+//! The command line, in one place (checked by a test): clap's types live here alone, and
+//! what the library takes (its options and enums) is made from them here.
 //!
 //! Over 450 lines on purpose: the whole command line in one file, checked by one test.
 
-use crate::backend::gpu::GpuKernel;
+use crate::backend::gpu::{GpuKernel, GpuVariant};
 use crate::backend::BackendKind;
+use crate::commands::render::Noise;
 use crate::commands::train::{SnapshotPlan, TrainOptions};
 use crate::experiment::config::Condition;
 use crate::experiment::shard::Shard;
 use crate::run_dir::dir::command_line;
+use crate::run_dir::metrics::Metric;
 use crate::run_dir::CurvesFormat;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
+
+/// clap's mirror of a library enum, each value with its `--help` text, so that the library
+/// needs no clap. `From` both ways is an exhaustive match: a value added on one side alone
+/// does not build. (`Condition` derives `ValueEnum` itself until the reinforcement terms
+/// replace it.)
+macro_rules! mirror {
+    ($(#[$meta:meta])* $name:ident => $lib:ident { $($(#[$vmeta:meta])* $variant:ident),* $(,)? }) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+        pub enum $name {
+            $($(#[$vmeta])* $variant),*
+        }
+
+        impl From<$name> for $lib {
+            fn from(v: $name) -> $lib {
+                match v {
+                    $($name::$variant => $lib::$variant),*
+                }
+            }
+        }
+
+        impl From<$lib> for $name {
+            fn from(v: $lib) -> $name {
+                match v {
+                    $($lib::$variant => $name::$variant),*
+                }
+            }
+        }
+    };
+}
+
+mirror! {
+    /// `--backend`: which backend runs the worlds.
+    BackendArg => BackendKind {
+        Cpu,
+        Gpu,
+        /// The CPU backend or a hardware GPU adapter, whichever is expected to step this batch
+        /// faster, saying so with its numbers (docs/commands.md); never a software adapter such
+        /// as llvmpipe, which runs the shaders several times slower than the CPU backend.
+        Auto,
+    }
+}
+
+mirror! {
+    /// `--gpu-kernel`: which compute kernel steps the worlds (docs/gpu.md).
+    GpuKernelArg => GpuKernel {
+        /// One invocation per world (`shaders/kernels/invocation.wgsl`): each walks its windows
+        /// alone; the lanes of a SIMD group read rows of different worlds.
+        Invocation,
+        /// One workgroup per world (`shaders/kernels/workgroup.wgsl`): the lanes share each
+        /// window's rows and read neighbouring addresses; the scalar parts run on one lane.
+        Workgroup,
+    }
+}
+
+mirror! {
+    /// `bench --gpu-variant`: a rung of the GPU kernels' ladder, each value's help a line of
+    /// `GpuVariant`'s (docs/gpu.md, "Cost model per world-step", says it all); `bench --help`
+    /// lists them, and the GPU bundle reads them from there.
+    GpuVariantArg => GpuVariant {
+        /// The kernels before any of the changes: every loop in naga's 64-bit countdown.
+        Old,
+        /// Loops as written, each bounded by a constant or a uniform, so the driver may unroll them.
+        UnboundedLoops,
+        /// Rows loaded in batches before they are summed or updated, not one weight at a time.
+        BatchedRows,
+        /// Each weight owned by one lane of the workgroup kernel: no device-scope barrier.
+        OwnedWeights,
+        /// The workgroup kernel's RBF windows cached for the next step, coded one a lane.
+        CachedDims,
+        /// Each world's arm first in the device's weights, its rows on 16-byte boundaries.
+        AlignedRows,
+        /// What the workgroup kernel's lead lane keeps across barriers in workgroup memory,
+        /// not in every lane's registers.
+        LeanLanes,
+    }
+}
+
+mirror! {
+    /// `--curves`: what a finished run's curves become.
+    CurvesArg => CurvesFormat {
+        /// curves.csv as it is.
+        Csv,
+        /// curves.csv.gz: the same bytes gzipped.
+        Gz,
+        /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet.rs).
+        Parquet,
+    }
+}
+
+mirror! {
+    /// `report --by`: what a leaderboard ranks groups by.
+    MetricArg => Metric {
+        /// Mean final performance over seeds (higher first).
+        Final,
+        /// Mean area under the performance curve (mean performance over all test blocks).
+        Auc,
+        /// Median trials to 50% over all seeds, a seed that never got there counting as never
+        /// (fewer first).
+        T50,
+    }
+}
+
+mirror! {
+    /// `render --noise`: the action noise of the replay.
+    NoiseArg => Noise {
+        /// As in the test block (agent.test_noise): the trial the block ran.
+        Test,
+        /// None: the actors' own choice, not a trial the block ran.
+        Off,
+    }
+}
+
+/// The library's values of a list of mirrored flags.
+pub fn values<A: Copy + Into<L>, L>(args: &[A]) -> Vec<L> {
+    args.iter().map(|&a| a.into()).collect()
+}
 
 #[derive(Debug, Parser)]
 #[command(
@@ -33,7 +153,9 @@ pub enum Command {
     /// Run a sweep: every point of the config's [sweep] (a grid of [sweep.axes], or points
     /// sampled from it with method = "random" or "sobol") as worlds of one batch.
     Sweep(TrainArgs),
-    /// Run one of the paper's experiments by name (see `--help` for the list).
+    /// Run one of the paper's experiments by name (see `--help` for the list), on the CPU
+    /// backend unless --backend: it made the committed results/, and a GPU's runs agree with
+    /// them within `check`'s tolerances, not bit for bit.
     Reproduce(ReproduceArgs),
     /// Continue a stopped, killed or crashed run from its checkpoint.bin, bit for bit as if
     /// it had never stopped; with --trials, train a finished run further.
@@ -54,7 +176,7 @@ pub enum Command {
         /// What the merged curves.csv becomes, as for `train --curves` [default: parquet from
         /// 1 GiB of text, else csv].
         #[arg(long, value_enum, value_name = "FORMAT")]
-        curves: Option<CurvesFormat>,
+        curves: Option<CurvesArg>,
     },
     /// Measure world-steps per second of training.
     Bench(BenchArgs),
@@ -69,7 +191,7 @@ pub enum Command {
         quick: bool,
         /// GPU kernels to check, comma-separated [default: both].
         #[arg(long, value_enum, value_delimiter = ',')]
-        gpu_kernel: Vec<GpuKernel>,
+        gpu_kernel: Vec<GpuKernelArg>,
         /// Only print the adapter, its driver and features (exit status 1 without one).
         #[arg(long)]
         adapter: bool,
@@ -99,8 +221,8 @@ pub enum Command {
         top: Option<u32>,
         /// What the leaderboard ranks by: mean final performance, area under the curve (mean
         /// performance over all blocks), or median trials to 50%.
-        #[arg(long, value_enum, default_value_t = crate::commands::report::Metric::Final, value_name = "METRIC")]
-        by: crate::commands::report::Metric,
+        #[arg(long, value_enum, default_value_t = MetricArg::Final, value_name = "METRIC")]
+        by: MetricArg,
         /// Also print the full table, every group and every seed.
         #[arg(long)]
         all: bool,
@@ -176,7 +298,7 @@ pub struct SubmitArgs {
     pub sbatch_arg: Vec<String>,
     /// Backend of the shards [default: gpu with --gpus-per-task, else cpu].
     #[arg(long, value_enum)]
-    pub backend: Option<BackendKind>,
+    pub backend: Option<BackendArg>,
     /// Seconds before its time limit at which Slurm warns a shard (SIGUSR1), so that it can
     /// finish its block and checkpoint.
     #[arg(long, value_name = "SECONDS", default_value_t = 120)]
@@ -246,11 +368,11 @@ pub struct SessionArgs {
     /// Which backend runs the worlds [default: auto for a new run; for `resume`, the kind
     /// that ran the run so far, so that it continues bit for bit].
     #[arg(long, value_enum)]
-    pub backend: Option<BackendKind>,
+    pub backend: Option<BackendArg>,
     /// The GPU backend's kernel [default: workgroup on a GPU, invocation on a software adapter;
     /// docs/gpu.md]; recorded in summary.json with the backend.
     #[arg(long, value_enum)]
-    pub gpu_kernel: Option<GpuKernel>,
+    pub gpu_kernel: Option<GpuKernelArg>,
     /// No progress report.
     #[arg(long, short)]
     pub quiet: bool,
@@ -267,7 +389,7 @@ pub struct SessionArgs {
     /// the project reads each, pandas and polars in one call; `resume` turns either back into
     /// curves.csv first.
     #[arg(long, value_enum, value_name = "FORMAT")]
-    pub curves: Option<CurvesFormat>,
+    pub curves: Option<CurvesArg>,
     /// The same as --curves gz.
     #[arg(long, conflicts_with = "curves")]
     pub gzip_curves: bool,
@@ -316,9 +438,9 @@ impl SessionArgs {
             until: self.until,
             checkpoint_every: self.checkpoint_every,
             command: Some(command_line()),
-            gpu_kernel: self.gpu_kernel,
-            curves: if self.gzip_curves { Some(CurvesFormat::Gz) } else { self.curves },
-            ..TrainOptions::new(out, self.backend)
+            gpu_kernel: self.gpu_kernel.map(GpuKernel::from),
+            curves: if self.gzip_curves { Some(CurvesFormat::Gz) } else { self.curves.map(CurvesFormat::from) },
+            ..TrainOptions::new(out, self.backend.map(BackendKind::from))
         }
     }
 }
@@ -374,14 +496,14 @@ pub struct BenchArgs {
     /// Backends to time, comma-separated; several are timed with their repeats interleaved and
     /// compared.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]
-    pub backend: Vec<BackendKind>,
+    pub backend: Vec<BackendArg>,
     /// GPU kernels to time, comma-separated, each as its own setup [default: the adapter's].
     #[arg(long, value_enum, value_delimiter = ',')]
-    pub gpu_kernel: Vec<GpuKernel>,
+    pub gpu_kernel: Vec<GpuKernelArg>,
     /// Variants of each GPU kernel to time, comma-separated, each as its own setup
     /// (docs/gpu.md, "Cost model per world-step") [default: the newest].
     #[arg(long, value_enum, value_delimiter = ',')]
-    pub gpu_variant: Vec<crate::backend::gpu::GpuVariant>,
+    pub gpu_variant: Vec<GpuVariantArg>,
     /// The device's peak memory bandwidth in GB/s, for the fraction of it the weight traffic
     /// reaches [default: known for H100, H200 and A100 80GB by the adapter's name].
     #[arg(long, value_name = "GBPS")]
@@ -407,9 +529,9 @@ pub struct BenchArgs {
 impl BenchArgs {
     pub fn options(&self) -> crate::commands::bench::BenchOptions {
         crate::commands::bench::BenchOptions {
-            backend: self.backend.clone(),
-            gpu_kernel: self.gpu_kernel.clone(),
-            gpu_variant: self.gpu_variant.clone(),
+            backend: values(&self.backend),
+            gpu_kernel: values(&self.gpu_kernel),
+            gpu_variant: values(&self.gpu_variant),
             peak_gbps: self.peak_gbps,
             worlds: self.worlds.clone(),
             steps: self.steps,
@@ -432,7 +554,7 @@ impl SubmitArgs {
             gpus_per_task: self.gpus_per_task,
             cpus_per_task: self.cpus_per_task,
             sbatch_arg: self.sbatch_arg.clone(),
-            backend: self.backend,
+            backend: self.backend.map(BackendKind::from),
             warn: self.warn,
             dry_run: self.dry_run,
             force: self.force,
@@ -500,7 +622,7 @@ pub struct RenderArgs {
     pub first_trial: u32,
     /// Action noise: as in the test blocks (the trials they ran), or none.
     #[arg(long, value_enum, default_value = "test")]
-    pub noise: crate::commands::render::Noise,
+    pub noise: NoiseArg,
     /// Draw the world also as it was at the snapshot after this many training trials and
     /// every later one (train --snapshot-every), side by side, every stage on that block's
     /// test trials (the same starts and noise).
@@ -547,6 +669,38 @@ mod tests {
     #[test]
     fn cli_definition_is_consistent() {
         Cli::command().debug_assert();
+    }
+
+    /// Each mirror's flag values, read back by the library's `FromStr` (what the Python module
+    /// parses with) or named by its `name`, are the mirror's values.
+    #[test]
+    fn mirrors_take_the_names_the_library_reads() {
+        use clap::ValueEnum;
+        fn parsed<A, L>() -> usize
+        where
+            A: ValueEnum + Copy + Into<L>,
+            L: std::str::FromStr + PartialEq + std::fmt::Debug,
+            L::Err: std::fmt::Debug,
+        {
+            for a in A::value_variants() {
+                let name = a.to_possible_value().expect("no value is hidden").get_name().to_string();
+                assert_eq!(name.parse::<L>().unwrap(), (*a).into(), "`{name}`");
+            }
+            A::value_variants().len()
+        }
+        assert_eq!(parsed::<BackendArg, BackendKind>(), BackendKind::ALL.len());
+        assert_eq!(parsed::<CurvesArg, CurvesFormat>(), CurvesFormat::ALL.len());
+        assert_eq!(parsed::<MetricArg, Metric>(), Metric::ALL.len());
+        assert_eq!(parsed::<NoiseArg, Noise>(), 2);
+        for a in GpuKernelArg::value_variants() {
+            assert_eq!(a.to_possible_value().unwrap().get_name(), GpuKernel::from(*a).name());
+        }
+        for v in GpuVariant::ALL {
+            let a = GpuVariantArg::from(v);
+            assert_eq!(a.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
+        }
+        let e = "gpus".parse::<BackendKind>().unwrap_err().to_string();
+        assert_eq!(e, "`gpus` is not a backend: choose cpu, gpu, auto");
     }
 
     #[test]

@@ -13,6 +13,8 @@ pub enum Error {
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error(transparent)]
+    Options(#[from] OptionsError),
+    #[error(transparent)]
     RunDir(#[from] RunDirError),
     #[error(transparent)]
     Gpu(#[from] GpuError),
@@ -93,6 +95,18 @@ pub enum ConfigError {
     Sweep(String),
 }
 
+/// A command's options that cannot run together, or with the config: nothing has started.
+/// Each message opens with the flag (or the command) to change.
+#[derive(Debug, thiserror::Error)]
+pub enum OptionsError {
+    /// `flag` excludes something else the run was given (another flag, or a config section).
+    #[error("{flag}: {why}")]
+    Conflict { flag: &'static str, why: String },
+    /// `cumulearn sweep` with a config that has no axes to sweep.
+    #[error("sweep: the config has no [sweep.axes] table (e.g. \"learning.Re\" = [5.0, 15.0, 30.0]); give one with --config FILE, or run the config with `cumulearn train`")]
+    SweepWithoutAxes,
+}
+
 /// A run directory or one of its files that is not what the command needs.
 #[derive(Debug, thiserror::Error)]
 pub enum RunDirError {
@@ -118,6 +132,33 @@ pub enum RunDirError {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// A name that is none of a choice's values (a backend, a metric, a curves format, a replay's
+/// noise), as `FromStr` refuses it for callers other than the command line (the Python
+/// module): the message lists the values.
+#[derive(Debug, PartialEq, thiserror::Error)]
+#[error("`{given}` is not {what}: choose {}", choices.join(", "))]
+pub struct UnknownName {
+    pub what: &'static str,
+    pub given: String,
+    pub choices: Vec<&'static str>,
+}
+
+impl UnknownName {
+    /// The value that `values` names `given`, or the error listing their names.
+    pub fn pick<T: Copy>(
+        what: &'static str,
+        given: &str,
+        values: &[(&'static str, T)],
+    ) -> std::result::Result<T, Self> {
+        match values.iter().find(|(name, _)| *name == given) {
+            Some(&(_, v)) => Ok(v),
+            None => {
+                Err(UnknownName { what, given: given.to_string(), choices: values.iter().map(|(n, _)| *n).collect() })
+            }
+        }
+    }
+}
 
 /// `compare`: a group of seeds that does not parse or matches no world.
 #[derive(Debug, thiserror::Error)]

@@ -2,11 +2,13 @@
 
 use anyhow::Context;
 use clap::Parser;
-use cumulearn::cli::{Cli, Command, RenderArgs, RunArgs, SessionArgs, SlurmCommand};
+use cumulearn::backend::BackendKind;
+use cumulearn::cli::{values, Cli, Command, RenderArgs, RunArgs, SessionArgs, SlurmCommand};
 use cumulearn::commands::train::{resume, train, Outcome};
 use cumulearn::commands::{merge, plot, report};
 use cumulearn::experiment::catalog;
 use cumulearn::experiment::config::Config;
+use cumulearn::experiment::resolved::Resolved;
 use cumulearn::run_dir::dir::{command_line, default_run_dir};
 use cumulearn::run_dir::Summary;
 use std::path::{Path, PathBuf};
@@ -74,19 +76,21 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
     match cli.command {
         Command::Train(args) => {
             let config = Config::load(args.config.as_deref(), &args.run.overrides())?;
-            run_train(config, &args.run, default_run_dir()).map(Some)
+            run_train(config, &args.run, default_run_dir(), None).map(Some)
         }
         Command::Sweep(args) => {
             let config = Config::load(args.config.as_deref(), &args.run.overrides())?;
             if config.sweep.axes.is_empty() {
-                anyhow::bail!("sweep: the config has no [sweep.axes] table (e.g. \"learning.Re\" = [5.0, 15.0, 30.0])");
+                return Err(cumulearn::error::OptionsError::SweepWithoutAxes.into());
             }
-            run_train(config, &args.run, default_run_dir()).map(Some)
+            run_train(config, &args.run, default_run_dir(), None).map(Some)
         }
         Command::Reproduce(args) => {
             let config = catalog::config(&args.name, &args.run.overrides())?;
             let out = args.run.out.clone().unwrap_or_else(|| catalog::default_dir(&args.name));
-            let outcome = run_train(config, &args.run, out.clone())?;
+            let backend = args.run.session.backend.map_or(catalog::BACKEND, Into::into);
+            eprintln!("{}", catalog::backend_note(backend));
+            let outcome = run_train(config, &args.run, out.clone(), Some(backend))?;
             if let Outcome::Finished(_) = outcome {
                 // The figures, smoothed over 5 blocks (2,500 trials) as in results/.
                 print_paths(plot::plot(&out, &out, 5)?);
@@ -122,7 +126,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
         Command::Check { quick, gpu_kernel, big, .. } => {
             let scale =
                 if quick { cumulearn::commands::check::Scale::Quick } else { cumulearn::commands::check::Scale::Full };
-            let failures = cumulearn::commands::check::run(scale, &gpu_kernel, big)?;
+            let failures = cumulearn::commands::check::run(scale, &values(&gpu_kernel), big)?;
             if !failures.is_empty() {
                 anyhow::bail!("check failed:\n  {}", failures.join("\n  "));
             }
@@ -130,7 +134,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             Ok(None)
         }
         Command::Merge { dirs, out, force, curves } => {
-            let summary = merge::merge_with(&dirs, &out, force, Some(&command_line()), curves)
+            let summary = merge::merge_with(&dirs, &out, force, Some(&command_line()), curves.map(Into::into))
                 .with_context(|| format!("merging into {}", out.display()))?;
             eprintln!("{} worlds merged into {}", summary.worlds, out.display());
             println!("{}", report::markdown(&summary));
@@ -164,7 +168,7 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
                     s.backend,
                     s.wall_seconds
                 );
-                println!("{}", report::report(&s, top.map(|k| k as usize), by, all));
+                println!("{}", report::report(&s, top.map(|k| k as usize), by.into(), all));
             }
             Ok(None)
         }
@@ -195,7 +199,7 @@ fn run_render(args: RenderArgs) -> anyhow::Result<()> {
         world: args.world(),
         trials: args.trials,
         first_trial: args.first_trial,
-        noise: args.noise,
+        noise: args.noise.into(),
         from_block: args.from_block,
         step: args.step,
         out: args.out.clone(),
@@ -212,10 +216,20 @@ fn run_render(args: RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_train(config: Config, args: &RunArgs, default_out: PathBuf) -> anyhow::Result<Outcome> {
+/// Trains `config` with the run's flags; `backend`: the backend where --backend names none
+/// (`None`: auto).
+fn run_train(
+    config: Config,
+    args: &RunArgs,
+    default_out: PathBuf,
+    backend: Option<BackendKind>,
+) -> anyhow::Result<Outcome> {
     take_signals(&args.session)?;
-    let opts = args.options(default_out)?;
-    let outcome = train(&config, &opts).with_context(|| format!("training into {}", opts.out.display()))?;
+    let mut opts = args.options(default_out)?;
+    opts.backend = opts.backend.or(backend);
+    let into = || format!("training into {}", opts.out.display());
+    let config = Resolved::new(&config, opts.shard).with_context(into)?;
+    let outcome = train(&config, &opts).with_context(into)?;
     print_outcome(&outcome, &opts.out);
     Ok(outcome)
 }

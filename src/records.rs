@@ -413,6 +413,8 @@ pub const CONDITION_PROGRESS: u32 = 3;
 
 /// A composition of the reinforcement signal: the paper's three (§2.2), and `progress`, which
 /// pays each sensor's learning progress instead of its prediction error (docs/model.md).
+// The one library enum that still derives clap's `ValueEnum` (for `--condition`): the
+// reinforcement terms replace it, so it gets no mirror in cli.rs meanwhile.
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize, clap::ValueEnum,
 )]

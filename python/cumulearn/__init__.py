@@ -231,7 +231,8 @@ def train(
 ) -> Run:
     """Trains ``config``'s batch into the run directory ``out``, as ``cumulearn train``.
 
-    ``backend``: ``"auto"`` (a hardware GPU where there is one, else the CPU), ``"cpu"`` or
+    ``backend``: ``"auto"`` (as ``--backend auto``: a hardware GPU where it is expected to step
+    this batch faster than the CPU, else the CPU), ``"cpu"`` or
     ``"gpu"``. ``out``: default ``runs/train-<unix time>``; it must be new or empty unless
     ``force``. ``threads``: the CPU backend's threads (default: one per core). ``progress``:
     a bar on stderr where it is a terminal, else a line a minute; ``False`` is silent.

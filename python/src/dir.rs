@@ -225,8 +225,8 @@ pub fn render(
     if trials == 0 {
         return Err(invalid("trials", "0", "must be at least 1"));
     }
-    let noise = <Noise as clap::ValueEnum>::from_str(noise, false)
-        .map_err(|_| invalid("noise", &format!("\"{noise}\""), "choose \"test\" or \"off\""))?;
+    let noise =
+        noise.parse::<Noise>().map_err(|_| invalid("noise", &format!("\"{noise}\""), "choose \"test\" or \"off\""))?;
     let opts = RenderOptions { world, trials, first_trial, noise, from_block, step, out, force };
     let r = py.allow_threads(|| cumulearn::commands::render::render(&run_dir, &opts)).map_err(to_py)?;
     let stages = r

@@ -21,21 +21,20 @@ use std::time::Duration;
 
 /// A backend's name as `--backend` takes it.
 fn backend_kind(name: &str) -> PyResult<Option<BackendKind>> {
-    <BackendKind as clap::ValueEnum>::from_str(name, false)
+    name.parse::<BackendKind>()
         .map(Some)
         .map_err(|_| invalid("backend", &format!("\"{name}\""), "choose \"auto\", \"cpu\" or \"gpu\""))
 }
 
 /// A metric's name as `report --by` takes it.
 pub(crate) fn metric(name: &str) -> PyResult<Metric> {
-    <Metric as clap::ValueEnum>::from_str(name, false)
-        .map_err(|_| invalid("by", &format!("\"{name}\""), "choose \"final\", \"auc\" or \"t50\""))
+    name.parse::<Metric>().map_err(|_| invalid("by", &format!("\"{name}\""), "choose \"final\", \"auc\" or \"t50\""))
 }
 
 /// What a finished run's curves become, as `--curves` takes it (`None`: the library's default).
 fn curves_format(name: Option<&str>) -> PyResult<Option<cumulearn::run_dir::CurvesFormat>> {
     name.map(|n| {
-        <cumulearn::run_dir::CurvesFormat as clap::ValueEnum>::from_str(n, false)
+        n.parse::<cumulearn::run_dir::CurvesFormat>()
             .map_err(|_| invalid("curves", &format!("\"{n}\""), "choose \"csv\", \"gz\" or \"parquet\""))
     })
     .transpose()
@@ -171,7 +170,9 @@ pub fn train(
         ..TrainOptions::new(out.clone(), kind)
     };
     let config = &config.config;
-    let (result, asked) = supervised(py, threads, || cumulearn::commands::train::train(config, &opts))?;
+    let (result, asked) = supervised(py, threads, || {
+        cumulearn::commands::train::train(&cumulearn::experiment::resolved::Resolved::new(config, opts.shard)?, &opts)
+    })?;
     outcome(result, asked, &out)
 }
 

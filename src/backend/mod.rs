@@ -1,5 +1,6 @@
 //! The interface every backend implements: step a batch of worlds block by block.
 
+pub mod auto;
 pub mod cpu;
 pub mod gpu;
 pub mod gpu_like;
@@ -53,9 +54,9 @@ pub fn check_load(n_worlds: usize, weights_per_world: usize, states: &[WorldStat
 }
 
 /// Builds the backend for a batch (the CPU one on the instruction set `CUMULEARN_ISA` names,
-/// else the fastest). `Auto` says on stderr which adapter it took, or why it
-/// fell back to the CPU: only where there is no adapter (or only a software one); an adapter
-/// that fails to open is an error naming it.
+/// else the fastest). `Auto` takes whichever `auto::auto` expects to step this batch faster
+/// and says on stderr which, with the model's numbers; an adapter that fails to open is an
+/// error naming it.
 pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Box<dyn Backend>> {
     create_with(kind, None, grids, params)
 }
@@ -75,21 +76,29 @@ pub fn create_with(
     match kind {
         BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?))),
         BackendKind::Gpu => on(gpu::GpuDevice::new()?),
-        BackendKind::Auto => match gpu::GpuDevice::new() {
-            Ok(device) if device.info.device_type == wgpu::DeviceType::Cpu => {
-                eprintln!("backend auto: only the software adapter {} (slower than the CPU backend); using the CPU backend, --backend gpu forces it", device.describe());
-                Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?)))
+        BackendKind::Auto => {
+            let probe = gpu::GpuDevice::new();
+            let (adapter, name) = match &probe {
+                Ok(device) if device.info.device_type == wgpu::DeviceType::Cpu => {
+                    (auto::Adapter::Software, device.describe())
+                }
+                Ok(device) => (auto::Adapter::Hardware, device.describe()),
+                Err(Error::Gpu(e @ GpuError::NoAdapter { .. })) => (auto::Adapter::None, e.to_string()),
+                Err(e) => (auto::Adapter::Failed, e.to_string()),
+            };
+            let decision = auto::auto(adapter, params.len(), rayon::current_num_threads());
+            match (decision.choice, probe) {
+                // An adapter that exists and fails is not a reason to run elsewhere unasked.
+                (auto::Choice::Refuse, Err(e)) => Err(e),
+                (auto::Choice::Gpu, Ok(device)) => {
+                    eprintln!("{}", decision.message(&name));
+                    on(device)
+                }
+                _ => {
+                    eprintln!("{}", decision.message(&name));
+                    Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?)))
+                }
             }
-            Ok(device) => {
-                eprintln!("backend auto: GPU adapter {}", device.describe());
-                on(device)
-            }
-            Err(Error::Gpu(e @ GpuError::NoAdapter { .. })) => {
-                eprintln!("backend auto: {e}; using the CPU backend");
-                Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?)))
-            }
-            // An adapter that exists and fails is not a reason to run elsewhere unasked.
-            Err(e) => Err(e),
-        },
+        }
     }
 }

@@ -14,7 +14,7 @@ use crate::backend::{self, Backend, BackendKind};
 use crate::commands::signals;
 use crate::error::Result;
 use crate::experiment::batch::Batch;
-use crate::experiment::config::Config;
+use crate::experiment::resolved::Resolved;
 use crate::experiment::shard::Shard;
 use crate::records::{BlockSpec, Field, WorldState};
 use crate::run_dir::dir::CURVES;
@@ -104,13 +104,9 @@ pub enum Outcome {
     Interrupted { trials: u32, signal: i32 },
 }
 
-/// Runs the config's batch from the start into a new run directory.
-pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
-    // The batch's size is known from the counts (points x seeds x conditions) before a
-    // sampled sweep draws a point: a sweep too large for memory is refused at once.
-    crate::experiment::memory::check(config, opts.shard, false)?;
-    // A sampled sweep runs, and records, its drawn points.
-    let config = &config.resolved()?;
+/// Runs the config's batch from the start into a new run directory (`Resolved::new`: the
+/// config checked for `opts.shard`, a sampled sweep's points drawn, which the run records).
+pub fn train(config: &Resolved, opts: &TrainOptions) -> Result<Outcome> {
     if let (Some(format), Some(until)) = (opts.curves, opts.until.filter(|&u| u < config.run.trials)) {
         eprintln!(
             "note: --curves {} applies when the run finishes, and this session stops at {until} trials: give it to the `resume` that finishes the run (a finished run's curves past 1 GiB become Parquet without it)",
@@ -118,9 +114,10 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
         );
     }
     if config.sweep.halving().is_some() && opts.snapshots.is_some() {
-        return Err(crate::error::ConfigError::Sweep(
-            "snapshots (--snapshot-every) keep every world's early stages; a halving sweep stops worlds, so run one without the other".into(),
-        )
+        return Err(crate::error::OptionsError::Conflict {
+            flag: "--snapshot-every",
+            why: "snapshots keep every world's early stages, and a halving sweep ([sweep.halving]) stops worlds: run one without the other".into(),
+        }
         .into());
     }
     let batch = Batch::shard(config, opts.shard)?;

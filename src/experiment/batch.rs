@@ -39,7 +39,7 @@ impl Batch {
     pub fn shard(c: &Config, shard: Shard) -> Result<Batch> {
         let halving = c.sweep.halving().cloned();
         if halving.is_some() && !shard.is_whole() {
-            return Err(crate::error::ConfigError::Sweep("halving ranks every point of the sweep at each rung, so it runs as one batch: it cannot be split into shards (--shard, slurm submit --shards); run it whole, or drop [sweep.halving] to shard the full sweep".into()).into());
+            return Err(crate::error::OptionsError::Conflict { flag: "--shard", why: "halving ranks every point of the sweep at each rung, so it runs as one batch: it cannot be split into shards (--shard, slurm submit --shards); run it whole, or drop [sweep.halving] to shard the full sweep".into() }.into());
         }
         let axes = c.sweep.keys();
         let base = c.params(0, 0);

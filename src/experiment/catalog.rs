@@ -1,9 +1,23 @@
 //! The paper's experiments (and `noisy-distractor` and the trap runs, beyond it) as named configs (in `configs/`, embedded so the binary runs
 //! them from anywhere): `cumulearn reproduce <name>`.
 
+use crate::backend::BackendKind;
 use crate::error::{ConfigError, Result};
 use crate::experiment::config::{parse_override, Config};
 use std::path::PathBuf;
+
+/// The backend `reproduce` runs on unless `--backend` names another: the CPU backend, which
+/// made every run in results/ (their summary.json says so) and gives the same bits on every
+/// instruction set and thread count.
+pub const BACKEND: BackendKind = BackendKind::Cpu;
+
+/// What `reproduce` says of running on `kind` against the committed results/.
+pub fn backend_note(kind: BackendKind) -> String {
+    match kind {
+        BackendKind::Cpu => "reproduce: on the CPU backend, which made the committed results/ (the same bits on any instruction set and thread count); --backend gpu runs it on a GPU".into(),
+        kind => format!("reproduce: --backend {}: the committed results/ were made on the CPU backend; a GPU's run agrees with them within `cumulearn check`'s tolerances (docs/gpu.md), not bit for bit", kind.name()),
+    }
+}
 
 /// (name, config text).
 pub const EXPERIMENTS: [(&str, &str); 17] = [
@@ -60,5 +74,24 @@ mod tests {
             let c = Config::layered(Some((text, name)), &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
             crate::experiment::batch::Batch::from_config(&c).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
+    }
+
+    #[test]
+    fn the_committed_results_were_made_on_the_backend_reproduce_takes() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut seen = 0;
+        for name in names() {
+            let dir = root.join(default_dir(name));
+            if !dir.join("summary.json").exists() {
+                continue;
+            }
+            let s = crate::run_dir::Summary::load(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
+            // A run from before the backend was recorded as data names it in `backend` alone.
+            assert!(s.backend.starts_with(&format!("{} ", BACKEND.name())), "{name}: {}", s.backend);
+            assert!(s.backend_ids.iter().all(|id| id.kind() == BACKEND), "{name}: {:?}", s.backend_ids);
+            seen += 1;
+        }
+        assert!(seen >= 10, "only {seen} of the experiments have a run in results/");
+        assert!(backend_note(BackendKind::Gpu).contains("not bit for bit"));
     }
 }

@@ -37,7 +37,8 @@ pub struct RunConfig {
 
 pub use crate::experiment::sweep::SweepConfig;
 
-/// A whole, resolved config.
+/// A whole config as the files and `--set` give it, layered and checked key by key; what a
+/// run takes is it resolved for that run (`experiment::resolved::Resolved`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {

@@ -1,13 +1,15 @@
 //! An experiment above the backends: a config (`config`, the embedded paper's and the named
 //! ones in `catalog`), the worlds it makes (`batch`, their sweep points in `sweep`, drawn
-//! from `sequence`, a part of them in `shard`), whether they fit the machine (`memory`), and
-//! successive halving (`halving`) between the blocks of one batch.
+//! from `sequence`, a part of them in `shard`), whether they fit the machine (`memory`), the
+//! config checked for one run (`resolved`), and successive halving (`halving`) between the
+//! blocks of one batch.
 
 pub mod batch;
 pub mod catalog;
 pub mod config;
 pub mod halving;
 pub mod memory;
+pub mod resolved;
 pub mod sequence;
 pub mod shard;
 pub mod sweep;

@@ -6,7 +6,7 @@ use crate::model::simd::Isa;
 use serde::{Deserialize, Serialize};
 
 /// Which compute kernel steps the worlds (docs/gpu.md).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GpuKernel {
     /// One invocation per world (`shaders/kernels/invocation.wgsl`): each walks its windows
@@ -69,11 +69,32 @@ impl BackendId {
 }
 
 /// Which backend a command asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BackendKind {
     Cpu,
     Gpu,
-    /// A hardware GPU adapter when there is one, else the CPU backend (a software adapter
-    /// such as llvmpipe runs the shaders several times slower than the CPU backend).
+    /// The CPU or a hardware GPU adapter, whichever `backend::auto` expects to step this
+    /// batch faster (a software adapter such as llvmpipe never: it runs the shaders several
+    /// times slower than the CPU backend).
     Auto,
+}
+
+impl BackendKind {
+    pub const ALL: [BackendKind; 3] = [BackendKind::Cpu, BackendKind::Gpu, BackendKind::Auto];
+
+    /// The name `--backend` and the Python module's `backend=` take.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Cpu => "cpu",
+            BackendKind::Gpu => "gpu",
+            BackendKind::Auto => "auto",
+        }
+    }
+}
+
+impl std::str::FromStr for BackendKind {
+    type Err = crate::error::UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        crate::error::UnknownName::pick("a backend", s, &BackendKind::ALL.map(|k| (k.name(), k)))
+    }
 }

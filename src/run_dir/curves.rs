@@ -22,7 +22,7 @@ use super::rows::CurvesReader;
 
 /// What a finished run's curves become (`--curves`): without a choice, Parquet from
 /// `PARQUET_AT` on, else the text as it is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CurvesFormat {
     /// curves.csv as it is.
     Csv,
@@ -30,6 +30,26 @@ pub enum CurvesFormat {
     Gz,
     /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet.rs).
     Parquet,
+}
+
+impl CurvesFormat {
+    pub const ALL: [CurvesFormat; 3] = [CurvesFormat::Csv, CurvesFormat::Gz, CurvesFormat::Parquet];
+
+    /// The name `--curves` and the Python module's `curves=` take.
+    pub fn name(self) -> &'static str {
+        match self {
+            CurvesFormat::Csv => "csv",
+            CurvesFormat::Gz => "gz",
+            CurvesFormat::Parquet => "parquet",
+        }
+    }
+}
+
+impl std::str::FromStr for CurvesFormat {
+    type Err = crate::error::UnknownName;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        crate::error::UnknownName::pick("a curves format", s, &CurvesFormat::ALL.map(|f| (f.name(), f)))
+    }
 }
 
 /// A finished run's curves.csv from this size on becomes curves.parquet unless `--curves`

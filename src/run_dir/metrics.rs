@@ -6,7 +6,7 @@ use serde::Serialize;
 pub use super::measures::BlockRow;
 
 /// What a leaderboard (`report --top`) and successive halving (`[sweep.halving]`) rank groups by.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Metric {
     /// Mean final performance over seeds (higher first).
@@ -19,12 +19,22 @@ pub enum Metric {
 }
 
 impl Metric {
+    pub const ALL: [Metric; 3] = [Metric::Final, Metric::Auc, Metric::T50];
+
+    /// The name `report --by`, `[sweep.halving] metric` and the Python module take.
     pub fn name(self) -> &'static str {
         match self {
             Metric::Final => "final",
             Metric::Auc => "auc",
             Metric::T50 => "t50",
         }
+    }
+}
+
+impl std::str::FromStr for Metric {
+    type Err = crate::error::UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        crate::error::UnknownName::pick("a metric", s, &Metric::ALL.map(|m| (m.name(), m)))
     }
 }
 

@@ -274,6 +274,61 @@ fn bad_input_is_refused_before_any_work() {
     }
 }
 
+/// Options that cannot run together, or with the config, are refused naming the flag (or the
+/// command) first, before the output directory exists.
+#[test]
+fn option_conflicts_name_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("never");
+    let cfg = dir.path().join("halving.toml");
+    std::fs::write(&cfg, "[sweep.axes]\n\"learning.Re\" = [5.0, 15.0]\n[sweep.halving]\nrungs = [500]\n").unwrap();
+    let (o_str, cfg) = (out.to_str().unwrap(), cfg.to_str().unwrap());
+    let cases: &[(&[&str], &str)] = &[
+        (&["train", "--config", cfg, "--snapshot-every", "500"], "error: training into"),
+        (&["train", "--config", cfg, "--snapshot-every", "500"], ": --snapshot-every: snapshots keep"),
+        (&["train", "--config", cfg, "--shard", "0/2"], ": --shard: halving ranks every point"),
+        (&["sweep"], "error: sweep: the config has no [sweep.axes] table"),
+    ];
+    for (args, needle) in cases {
+        let mut all = args.to_vec();
+        all.extend(["--backend", "cpu", "--trials", "1000", "--out", o_str, "-q"]);
+        let o = cumulearn(&all);
+        assert!(!o.status.success() && stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!out.exists(), "{args:?} created the output directory");
+    }
+}
+
+/// `reproduce` runs on the CPU backend unless told, which made results/, and says so; with
+/// --backend gpu it says that a GPU agrees with results/ within tolerances, not bit for bit.
+#[test]
+fn reproduce_takes_the_cpu_that_made_the_results_unless_told() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fig3");
+    let o = cumulearn(&["reproduce", "fig3", "--trials", "500", "--seeds", "1", "--out", out.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("reproduce: on the CPU backend, which made the committed results/"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("backend auto"), "{}", stderr(&o));
+    let s = cumulearn::run_dir::Summary::load(&out).unwrap();
+    assert_eq!(s.backend_ids.iter().map(|id| id.kind()).collect::<Vec<_>>(), [cumulearn::backend::BackendKind::Cpu]);
+    // Told otherwise, it says what to expect before it starts (here a batch too large for any
+    // machine's memory stops it before a backend is made, so no GPU is needed).
+    let never = dir.path().join("never");
+    let o = cumulearn(&[
+        "reproduce",
+        "fig3",
+        "--backend",
+        "gpu",
+        "--seeds",
+        "4000000000",
+        "--out",
+        never.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success() && !never.exists());
+    let e = stderr(&o);
+    assert!(e.contains("reproduce: --backend gpu: the committed results/ were made on the CPU backend"), "{e}");
+    assert!(e.contains("within `cumulearn check`'s tolerances (docs/gpu.md), not bit for bit"), "{e}");
+}
+
 #[test]
 fn bad_sweeps_are_refused_naming_the_fix() {
     let dir = tempfile::tempdir().unwrap();

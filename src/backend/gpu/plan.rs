@@ -28,20 +28,7 @@ pub fn kernel_for_adapter(info: &wgpu::AdapterInfo) -> GpuKernel {
 /// built, so that one GPU run times every change against its old form (`bench
 /// --gpu-variant`). Every rung gives the same bits. A rung is kept only while a hardware GPU
 /// has not compared it: once measured, one form remains.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    PartialOrd,
-    Ord,
-    Hash,
-    clap::ValueEnum,
-    serde::Serialize,
-    serde::Deserialize,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum GpuVariant {
     /// The kernels before any of the changes: `create_shader_module`, which wraps every loop
@@ -392,10 +379,6 @@ mod tests {
         assert_eq!(GpuVariant::ALL.map(|v| v.lean_lanes()), [false, false, false, false, false, false, true]);
         assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the newest rung is the default");
         let names = GpuVariant::ALL.map(|v| v.name());
-        for v in GpuVariant::ALL {
-            use clap::ValueEnum;
-            assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
-        }
         assert_eq!(
             names,
             ["old", "unbounded-loops", "batched-rows", "owned-weights", "cached-dims", "aligned-rows", "lean-lanes"]

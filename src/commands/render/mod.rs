@@ -159,12 +159,19 @@ pub enum WorldChoice {
 }
 
 /// Action noise in the replay.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Noise {
     /// As in the test block (agent.test_noise): the trial the block ran.
     Test,
     /// None: the actors' own choice, not a trial the block ran.
     Off,
+}
+
+impl std::str::FromStr for Noise {
+    type Err = crate::error::UnknownName;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        crate::error::UnknownName::pick("a noise", s, &[("test", Noise::Test), ("off", Noise::Off)])
+    }
 }
 
 /// The output format, from the --out file's extension.
