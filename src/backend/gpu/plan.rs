@@ -37,7 +37,6 @@ pub fn kernel_for_adapter(info: &wgpu::AdapterInfo) -> GpuKernel {
     PartialOrd,
     Ord,
     Hash,
-    clap::ValueEnum,
     serde::Serialize,
     serde::Deserialize,
 )]
@@ -320,10 +319,6 @@ mod tests {
         assert_eq!(checks.map(|c| c.force_loop_bounding), [true, false]);
         assert_eq!(GpuVariant::ALL.map(|v| v.arm_first()), [false, true]);
         assert_eq!(GpuVariant::default(), *GpuVariant::ALL.last().unwrap(), "the kernels as they are by default");
-        for v in GpuVariant::ALL {
-            use clap::ValueEnum;
-            assert_eq!(v.to_possible_value().unwrap().get_name(), v.name(), "the flag's value is the row's name");
-        }
         assert_eq!(GpuVariant::ALL.map(|v| v.name()), ["old", "lean-lanes"]);
     }
 
