@@ -122,9 +122,10 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
         Command::Check { quick, gpu_kernel, big, .. } => {
             let scale =
                 if quick { cumulearn::commands::check::Scale::Quick } else { cumulearn::commands::check::Scale::Full };
-            let failures = cumulearn::commands::check::run(scale, &gpu_kernel, big)?;
-            if !failures.is_empty() {
-                anyhow::bail!("check failed:\n  {}", failures.join("\n  "));
+            let report = cumulearn::commands::check::run(scale, &gpu_kernel, big)?;
+            if !report.passed() {
+                let lines: Vec<String> = report.failures.iter().map(|f| f.line()).collect();
+                anyhow::bail!("check failed:\n  {}", lines.join("\n  "));
             }
             println!("check passed");
             Ok(None)

@@ -407,7 +407,7 @@ for_each_kernel!(
     gpu_learning_curves_agree_with_cpu_over_1000_trials,
 );
 
-// ---- the GPU against the CPU reference: the checks of `cumulearn check` (src/commands/check.rs) ----
+// ---- the GPU against the CPU reference: the checks of `cumulearn check` (src/commands/check/) ----
 
 fn cpu_ok(batch: &Batch) -> cumulearn::Result<Box<dyn Backend>> {
     Ok(cpu(batch))

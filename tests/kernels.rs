@@ -52,7 +52,7 @@ fn kernel_as(d: &GpuDevice, variant: GpuVariant, shader: &str, input: &Input, bo
         input.len,
         input.item,
     );
-    let out = cumulearn::testing::run_kernel(
+    let out = cumulearn::commands::check::probes::run_kernel(
         d,
         variant,
         &src,

@@ -778,6 +778,31 @@ fn the_cost_models_counts_are_the_wgsls() {
     }
 }
 
+/// docs/outputs.md's table of the curves' measures is `MEASURES`: a row per measure, in column
+/// order, with its group, what it is and its decimals.
+#[test]
+fn the_outputs_docs_measures_table_is_the_measures_table() {
+    use cumulearn::run_dir::measures::MEASURES;
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/outputs.md")).unwrap();
+    let heading = "| column | group | what it is | decimals |";
+    let table = doc.split(heading).nth(1).expect("the measures table in docs/outputs.md");
+    let rows: Vec<Vec<String>> = table
+        .lines()
+        .skip(2)
+        .map(str::trim)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.trim_matches('|').split(" | ").map(|c| c.trim().to_string()).collect())
+        .collect();
+    let want: Vec<Vec<String>> = MEASURES
+        .iter()
+        .map(|m| {
+            let group = format!("{:?}", m.group).to_lowercase();
+            vec![format!("`{}`", m.name), group, m.what.to_string(), m.digits.to_string()]
+        })
+        .collect();
+    assert_eq!(rows, want, "docs/outputs.md's measures table against src/run_dir/measures.rs");
+}
+
 #[test]
 fn a_source_file_over_450_lines_says_why_in_its_opening() {
     // src/ and the bindings: a long file is a choice, stated where a reader starts.

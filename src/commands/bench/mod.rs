@@ -5,30 +5,15 @@
 use crate::backend::gpu::{GpuKernel, GpuVariant};
 use crate::backend::BackendKind;
 use crate::error::{Error, Result};
-use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::memory;
 use crate::run_dir::dir;
 use std::path::PathBuf;
 
-pub mod compare;
+mod batch;
+pub mod side_by_side;
 
-/// A batch of `n` worlds cycling through the three conditions, seeds 1..=n.
-pub fn bench_batch(n: usize) -> Result<Batch> {
-    let mut c = Config::paper();
-    c.run.seeds = 1;
-    let mut b = Batch::from_config(&c)?;
-    let template = b.worlds.clone();
-    b.worlds = (0..n)
-        .map(|i| {
-            let mut w = template[i % template.len()].clone();
-            w.seed = i as u32 + 1;
-            w.params.seed = w.seed;
-            w
-        })
-        .collect();
-    Ok(b)
-}
+pub use batch::bench_batch;
 
 /// What `cumulearn bench` times and where it writes the table.
 #[derive(Clone, Debug)]
@@ -68,7 +53,7 @@ pub fn run(args: &BenchOptions, mut report: impl FnMut(String)) -> Result<()> {
         }
         None => None,
     };
-    let setups = compare::setups(&args.backend, &args.gpu_kernel, &args.gpu_variant);
+    let setups = side_by_side::setups(&args.backend, &args.gpu_kernel, &args.gpu_variant);
     // Each size is judged before its batch is built: those that do not fit are refused by
     // name, the rest run; where none fits, nothing runs.
     let have = memory::available();
@@ -86,8 +71,8 @@ pub fn run(args: &BenchOptions, mut report: impl FnMut(String)) -> Result<()> {
     for r in &refused {
         eprintln!("bench: not timed: {r}");
     }
-    compare::interleaved(&setups, &worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
-        report(compare::table(rows));
+    side_by_side::interleaved(&setups, &worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
+        report(side_by_side::table(rows));
         if let Some((w, path)) = &mut csv_out {
             let write_err = |e: std::io::Error| Error::Write { path: path.clone(), source: e };
             for r in rows {

@@ -4,12 +4,13 @@
 //! correctly rounded quotient, and the shaders' own `exp_poly` and `sin_cos`
 //! (`shaders/transcendental.wgsl`) against their Rust mirrors (`model::transcendental`). It
 //! reports and judges nothing: `tests/kernels.rs` holds the bounds; docs/gpu.md says why they
-//! matter. A module of its own, under `check`, because `check.rs` was past 450 lines.
+//! matter. A module of its own, under `check`: a command of its own (`check --probes`).
 
-use crate::backend::gpu::{self, GpuDevice};
+use crate::backend::gpu::{self, compute_pipeline, GpuDevice, GpuVariant};
 use crate::experiment::config::Config;
 use crate::model::{rng, transcendental as tr};
 use crate::Result;
+use wgpu::util::DeviceExt;
 
 /// Inputs per probe.
 const N: usize = 4096;
@@ -78,9 +79,9 @@ pub fn measure(d: &GpuDevice) -> Result<Probes> {
              out[8u * i + 4u] = bitcast<u32>(sc.x);\n    out[8u * i + 5u] = bitcast<u32>(sc.y);\n}}\n"
     );
     let input = inputs();
-    let out = crate::testing::run_kernel(
+    let out = run_kernel(
         d,
-        crate::backend::gpu::GpuVariant::default(),
+        GpuVariant::default(),
         &src,
         "probes",
         bytemuck::cast_slice(&input),
@@ -139,6 +140,54 @@ pub fn run() -> Result<()> {
         println!("  {l}");
     }
     Ok(())
+}
+
+/// Runs `entry` of a small compute shader, built as `variant` builds the step shader, over
+/// `workgroups` workgroups with `input` at binding 0 (read-only storage) and an output of
+/// `output_bytes` at binding 1; returns the output. For the probes here and the tests of single
+/// shader functions against their Rust mirror (`tests/kernels.rs`).
+pub fn run_kernel(
+    gpu: &GpuDevice,
+    variant: GpuVariant,
+    source: &str,
+    entry: &str,
+    input: &[u8],
+    output_bytes: u64,
+    workgroups: u32,
+) -> Result<Vec<u8>> {
+    let d = &gpu.device;
+    let pipeline = gpu.compile("the kernel", |d| {
+        let desc = wgpu::ShaderModuleDescriptor { label: Some(entry), source: wgpu::ShaderSource::Wgsl(source.into()) };
+        // SAFETY: bounds checks stay; the tests' kernels loop only where the step shader does.
+        let module = unsafe { d.create_shader_module_trusted(desc, variant.runtime_checks()) };
+        compute_pipeline(d, None, &module, entry)
+    })?;
+    let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+    let input =
+        d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("input"), contents: input, usage });
+    let output = d.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("output"),
+        size: output_bytes,
+        usage,
+        mapped_at_creation: false,
+    });
+    let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(entry),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry { binding: 0, resource: input.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 1, resource: output.as_entire_binding() },
+        ],
+    });
+    let mut enc = d.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups(workgroups, 1, 1);
+    }
+    gpu.queue.submit([enc.finish()]);
+    gpu.read(&output, 0, output_bytes)
 }
 
 #[cfg(test)]

@@ -1,9 +1,10 @@
 //! The drawing primitives the figures share: colours, axes, legends, the `Figure` trait and
 //! its SVG + PNG writer (with the embedded font of `crate::commands::font`).
 
-use super::{Group, Spread, SIZE};
+use super::groups::{Group, Spread};
 use crate::error::{Error, Result};
 use crate::experiment::config::Condition;
+use crate::run_dir::measures::{Measure, MEASURES};
 use crate::run_dir::metrics::BlockRow;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::types::RangedCoordf64;
@@ -11,6 +12,11 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+
+/// Pixel size of the single-panel figures (Figs. 3 and 6).
+pub const SIZE: (u32, u32) = (960, 600);
+/// Pixel size of the two-panel behaviour figures (Figs. 4 and 5).
+pub const STACKED_SIZE: (u32, u32) = (960, 860);
 
 /// The four conditions, distinct in every figure (Okabe–Ito colours, safe for colour blindness).
 pub(super) fn condition_colour(c: Condition) -> RGBColor {
@@ -22,27 +28,45 @@ pub(super) fn condition_colour(c: Condition) -> RGBColor {
     }
 }
 
-/// A behaviour measure of Figs. 4–5; food is red and the distractor blue, as on the table.
-pub(super) struct Measure {
-    pub(super) label: &'static str,
-    pub(super) get: fn(&BlockRow) -> f64,
+/// A measure of Figs. 4–5, a column of `MEASURES` named as curves.csv names it, with its
+/// colour; food is red and the distractor blue, as on the table.
+pub(super) struct Coloured {
+    pub(super) name: &'static str,
     pub(super) colour: RGBColor,
+}
+
+impl Coloured {
+    /// Its entry of the measures table.
+    pub(super) fn measure(&self) -> &'static Measure {
+        MEASURES.iter().find(|m| m.name == self.name).expect("a column of MEASURES")
+    }
+
+    /// Its name in a legend: its axis label's first word (`L-Food (%)`: `L-Food`).
+    pub(super) fn legend(&self) -> &'static str {
+        let label = self.measure().label;
+        label.split(' ').next().unwrap_or(label)
+    }
+
+    /// Its value in a block (a paper measure: never empty).
+    pub(super) fn value(&self, row: &BlockRow) -> f64 {
+        (self.measure().get)(row).unwrap_or(f64::NAN)
+    }
 }
 
 pub(super) const FOOD: RGBColor = RGBColor(213, 94, 0);
 pub(super) const DISTRACTOR: RGBColor = RGBColor(86, 150, 233);
 pub(super) const TOUCH: RGBColor = RGBColor(0, 158, 115);
 
-pub(super) const PERCENTAGES: [Measure; 3] = [
-    Measure { label: "L-Food", get: |r| r.l_food, colour: FOOD },
-    Measure { label: "L-Distr", get: |r| r.l_distr, colour: DISTRACTOR },
-    Measure { label: "Touch", get: |r| r.touch, colour: TOUCH },
+pub(super) const PERCENTAGES: [Coloured; 3] = [
+    Coloured { name: "l_food", colour: FOOD },
+    Coloured { name: "l_distr", colour: DISTRACTOR },
+    Coloured { name: "touch", colour: TOUCH },
 ];
 
-pub(super) const REINFORCEMENTS: [Measure; 3] = [
-    Measure { label: "R-Food", get: |r| r.r_food, colour: FOOD },
-    Measure { label: "R-Distr", get: |r| r.r_distr, colour: DISTRACTOR },
-    Measure { label: "R-Touch", get: |r| r.r_touch, colour: TOUCH },
+pub(super) const REINFORCEMENTS: [Coloured; 3] = [
+    Coloured { name: "r_food", colour: FOOD },
+    Coloured { name: "r_distr", colour: DISTRACTOR },
+    Coloured { name: "r_touch", colour: TOUCH },
 ];
 
 pub(super) type Area<DB> = DrawingArea<DB, Shift>;

@@ -2,7 +2,7 @@
 //! condition), Fig. 6 (final performance against a sweep axis).
 
 use super::draw::*;
-use super::{short_name, spread, Group, Place, Spread, STACKED_SIZE};
+use super::groups::{short_name, spread, Group, Place, Spread};
 use crate::experiment::config::Condition;
 use crate::run_dir::measures::{Group as MeasureGroup, Measure as Column, MEASURES};
 use crate::run_dir::metrics::{final_value, interval, FINAL_BLOCKS};
@@ -57,17 +57,18 @@ impl Behaviour<'_> {
     fn panel<DB: DrawingBackend>(
         &self,
         area: &Area<DB>,
-        measures: &[Measure; 3],
+        measures: &[Coloured; 3],
         y_desc: &str,
         percent: bool,
     ) -> Drawn<(), DB> {
-        let curves: Vec<Spread> = measures.iter().map(|m| spread(&self.group.worlds, m.get, self.smooth)).collect();
+        let curves: Vec<Spread> =
+            measures.iter().map(|m| spread(&self.group.worlds, |r| m.value(r), self.smooth)).collect();
         let top = if percent {
             100.0
         } else {
             (1.1 * curves.iter().flat_map(|s| s.mean.iter().copied()).fold(0.0, f64::max)).max(1e-3)
         };
-        let area = legend(area, &measures.iter().map(|m| (m.label.to_string(), m.colour)).collect::<Vec<_>>())?;
+        let area = legend(area, &measures.iter().map(|m| (m.legend().to_string(), m.colour)).collect::<Vec<_>>())?;
         let mut chart = axes(
             &area,
             trials_axis(&[self.group]),

@@ -10,20 +10,18 @@ use crate::experiment::config::Condition;
 use crate::run_dir::dir::{Figure, CHECKPOINT, SUMMARY};
 use crate::run_dir::metrics::{mean, BlockRow, FINAL_BLOCKS};
 use crate::run_dir::rows::{CurvesReader, RunSize};
-use crate::run_dir::{Curves, WorldCurve};
+use crate::run_dir::Curves;
 
 mod draw;
 mod figures;
-mod sweep;
+mod groups;
+mod importance;
 
 use draw::save;
+pub use draw::{SIZE, STACKED_SIZE};
 use figures::{Behaviour, FinalVsAxis, Performance, Trap};
+use groups::{file_safe, groups, Group, Place};
 use std::path::{Path, PathBuf};
-
-/// Pixel size of the single-panel figures (Figs. 3 and 6).
-pub const SIZE: (u32, u32) = (960, 600);
-/// Pixel size of the two-panel behaviour figures (Figs. 4 and 5).
-pub const STACKED_SIZE: (u32, u32) = (960, 860);
 
 /// Which figures `plot` draws.
 #[derive(Clone, Debug, PartialEq)]
@@ -120,14 +118,14 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
     };
     let varied = (0..curves.axes.len()).filter(|&a| distinct(a) >= 2).count();
     if varied >= 2 {
-        let importance = sweep::AxisImportance::new(&curves.axes, &groups);
-        written.extend(save(&importance, out, &Figure::Importance.name(""))?);
-        let order: Vec<usize> = importance.order().into_iter().filter(|&a| distinct(a) >= 2).collect();
+        let ranked = importance::AxisImportance::new(&curves.axes, &groups);
+        written.extend(save(&ranked, out, &Figure::Importance.name(""))?);
+        let order: Vec<usize> = ranked.order().into_iter().filter(|&a| distinct(a) >= 2).collect();
         let mut conditions: Vec<Condition> = groups.iter().map(|g| g.condition).collect();
         conditions.sort();
         conditions.dedup();
         for c in conditions {
-            if let Some(map) = sweep::Heatmap::new(&curves.axes, [order[0], order[1]], &groups, c) {
+            if let Some(map) = importance::Heatmap::new(&curves.axes, [order[0], order[1]], &groups, c) {
                 written.extend(save(&map, out, &Figure::Heatmap.name(c.name()))?);
             }
         }
@@ -241,121 +239,11 @@ fn chosen_points<'a>(axes: &[String], groups: &'a [Group], opts: &PlotOptions) -
     Ok(chosen.into_iter().map(|i| points[i]).collect())
 }
 
-/// Worlds that differ only in their seed: one condition at one point of the sweep grid.
-pub(super) struct Group<'a> {
-    pub(super) condition: Condition,
-    pub(super) axes: Vec<f64>,
-    pub(super) worlds: Vec<&'a WorldCurve>,
-}
-
-/// Groups ordered by sweep point, then condition.
-fn groups(curves: &Curves) -> Vec<Group<'_>> {
-    let mut groups: Vec<Group> = Vec::new();
-    for w in &curves.worlds {
-        match groups.iter_mut().find(|g| g.condition == w.condition && g.axes == w.axes) {
-            Some(g) => g.worlds.push(w),
-            None => groups.push(Group { condition: w.condition, axes: w.axes.clone(), worlds: vec![w] }),
-        }
-    }
-    groups.sort_by(|a, b| {
-        a.axes.partial_cmp(&b.axes).expect("axis values are finite").then(a.condition.cmp(&b.condition))
-    });
-    groups
-}
-
-/// A sweep point, as a caption line and as a file name suffix (both empty without sweep).
-pub(super) struct Place {
-    pub(super) caption: String,
-    pub(super) suffix: String,
-}
-
-impl Place {
-    fn new(axes: &[String], values: &[f64]) -> Place {
-        let pairs: Vec<String> = axes.iter().zip(values).map(|(k, v)| format!("{k} = {v}")).collect();
-        let suffix: String =
-            axes.iter().zip(values).map(|(k, v)| format!("_{}_{}", file_safe(k), file_safe(&v.to_string()))).collect();
-        Place { caption: pairs.join(", "), suffix }
-    }
-
-    fn title(&self, what: &str) -> String {
-        if self.caption.is_empty() {
-            what.to_string()
-        } else {
-            format!("{what} ({})", self.caption)
-        }
-    }
-}
-
-/// A config key without its table, as the paper names its parameters (`Re`).
-pub(super) fn short_name(key: &str) -> &str {
-    key.rsplit('.').next().unwrap_or(key)
-}
-
-pub(super) fn file_safe(s: &str) -> String {
-    s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect()
-}
-
-/// Mean and standard deviation over a group's seeds of one measure, at each block all the
-/// seeds have, after a trailing running mean of `smooth` blocks per seed.
-pub(super) struct Spread {
-    pub(super) trials: Vec<f64>,
-    pub(super) mean: Vec<f64>,
-    pub(super) sd: Vec<f64>,
-}
-
-pub(super) fn spread(worlds: &[&WorldCurve], measure: fn(&BlockRow) -> f64, smooth: usize) -> Spread {
-    let blocks = worlds.iter().map(|w| w.rows.len()).min().unwrap_or(0);
-    let series: Vec<Vec<f64>> = worlds
-        .iter()
-        .map(|w| running_mean(&w.rows[..blocks].iter().map(measure).collect::<Vec<_>>(), smooth))
-        .collect();
-    let n = series.len() as f64;
-    let mean: Vec<f64> = (0..blocks).map(|b| series.iter().map(|s| s[b]).sum::<f64>() / n).collect();
-    let sd = (0..blocks)
-        .map(|b| {
-            if n < 2.0 {
-                0.0
-            } else {
-                (series.iter().map(|s| (s[b] - mean[b]).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-            }
-        })
-        .collect();
-    Spread { trials: worlds[0].trials[..blocks].iter().map(|&t| t as f64).collect(), mean, sd }
-}
-
-/// Mean of each value and the `window - 1` before it (fewer at the start).
-fn running_mean(xs: &[f64], window: usize) -> Vec<f64> {
-    (0..xs.len()).map(|i| mean(&xs[(i + 1).saturating_sub(window.max(1))..=i])).collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::run_dir::curves::testing::{curves_from, row, HEADER};
     use crate::run_dir::metrics::interval;
-
-    #[test]
-    fn running_mean_and_spread_known_answers() {
-        assert_eq!(running_mean(&[0.0, 2.0, 4.0, 6.0], 2), vec![0.0, 1.0, 3.0, 5.0]);
-        assert_eq!(running_mean(&[0.0, 2.0, 4.0], 1), vec![0.0, 2.0, 4.0]);
-        // A window wider than the 10 blocks of the final value: the mean of all 20 of them.
-        let ramp: Vec<f64> = (0..25).map(|i| i as f64).collect();
-        let smooth = running_mean(&ramp, 20);
-        assert_eq!((smooth[4], smooth[19], smooth[24]), (2.0, 9.5, 14.5));
-        // Seed 2 has one block fewer (the file is still being written): two blocks are kept.
-        let text = format!(
-            "{HEADER}\n{}{}{}{}{}",
-            row(0, "intrinsic", 1, 500, 0.0),
-            row(1, "intrinsic", 2, 500, 10.0),
-            row(0, "intrinsic", 1, 1000, 10.0),
-            row(1, "intrinsic", 2, 1000, 30.0),
-            row(0, "intrinsic", 1, 1500, 50.0)
-        );
-        let c = curves_from(&text).unwrap();
-        let s = spread(&c.worlds.iter().collect::<Vec<_>>(), |r| r.perf, 1);
-        assert_eq!((s.trials, s.mean), (vec![500.0, 1000.0], vec![5.0, 20.0]));
-        assert!((s.sd[0] - 50f64.sqrt()).abs() < 1e-12 && (s.sd[1] - 200f64.sqrt()).abs() < 1e-12);
-    }
 
     #[test]
     fn final_performance_per_condition_along_an_axis() {
@@ -396,13 +284,5 @@ mod tests {
         assert_eq!(fig.lines[1].points[0].1, expected);
         assert_eq!(fig.lines[1].label, "intrinsic");
         assert_eq!(fig.lines[1].seeds, vec![vec![60.0, 80.0], vec![90.0, 90.0]]);
-    }
-
-    #[test]
-    fn sweep_points_name_files_safely() {
-        let p = Place::new(&["world.eat_radius".into(), "learning.Re".into()], &[0.5, 15.0]);
-        assert_eq!(p.suffix, "_world_eat_radius_0_5_learning_Re_15");
-        assert_eq!(p.title("Performance"), "Performance (world.eat_radius = 0.5, learning.Re = 15)");
-        assert_eq!(Place::new(&[], &[]).title("Performance"), "Performance");
     }
 }

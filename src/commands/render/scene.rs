@@ -5,7 +5,7 @@
 //! step; above it the trial's outcome and step count. Several stages of learning are panels
 //! side by side that play in step.
 
-use super::{Frame, Noise, Trace};
+use super::trace::{Frame, Noise, Trace};
 use crate::experiment::config::Condition;
 use crate::records::WorldParams;
 

@@ -4,7 +4,7 @@
 //! reports each setup's median, its device time (timestamp queries) where the adapter has
 //! them, the weight bandwidth that implies, and its ratio to the first setup.
 
-use super::bench_batch;
+use super::batch::bench_batch;
 use crate::backend::gpu::{weight_bytes_per_step, GpuBackend, GpuDevice, GpuKernel, GpuOptions, GpuVariant};
 use crate::backend::{self, Backend, BackendKind};
 use crate::error::Result;

@@ -3,7 +3,7 @@
 //! two that matter most, the mean final performance over a grid of their values.
 
 use super::draw::*;
-use super::{short_name, Group};
+use super::groups::{short_name, Group};
 use crate::experiment::config::Condition;
 use crate::run_dir::metrics::{final_value, mean};
 use crate::stats::spearman;
