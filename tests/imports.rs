@@ -22,24 +22,17 @@ use syn::visit::Visit;
 /// more fails the test, so that the list only shrinks.
 const KNOWN: &[(&[&str], &str)] = &[
     (
-        &["backend/cpu.rs", "backend/gpu/backend.rs", "backend/gpu/device.rs", "backend/gpu/shader.rs", "backend/mod.rs"],
+        &[
+            "backend/cpu.rs",
+            "backend/gpu/backend.rs",
+            "backend/gpu/device.rs",
+            "backend/gpu/shader.rs",
+            "backend/mod.rs",
+        ],
         "`LOOPS_CUT` moves to shader.rs; `backend::make` (the `auto` policy) beside the trait its backends implement",
     ),
-    (
-        &[
-            "commands/report.rs",
-            "experiment/batch.rs",
-            "run_dir/curves.rs",
-            "run_dir/parquet.rs",
-            "run_dir/rows.rs",
-            "run_dir/summary.rs",
-        ],
-        "`to_csv` moves to curves.rs; the unit tests of summary.rs (`commands::report`, `Batch`) and curves.rs (`Batch`)",
-    ),
-    (
-        &["experiment/config.rs", "experiment/sweep.rs", "model/geometry.rs"],
-        "the unit tests of geometry.rs and experiment/sweep.rs build a `Config`",
-    ),
+    (&["run_dir/curves.rs", "run_dir/parquet.rs", "run_dir/rows.rs"], "`to_csv` moves to curves.rs"),
+    (&["experiment/config.rs", "experiment/sweep.rs"], "the unit tests of experiment/sweep.rs build a `Config`"),
     (&["commands/merge.rs", "commands/merge/rows.rs"], "merge's inputs move to a leaf module"),
 ];
 

@@ -79,10 +79,15 @@ pub fn reachable_fraction(w: &WorldParams) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::Config;
 
+    /// The paper's world, configs/paper.toml's `[world]` (read here, not through
+    /// `experiment::config`, which stands above the model).
     fn world() -> WorldParams {
-        Config::paper().world
+        #[derive(serde::Deserialize)]
+        struct Paper {
+            world: WorldParams,
+        }
+        toml::from_str::<Paper>(include_str!("../../configs/paper.toml")).expect("configs/paper.toml's [world]").world
     }
 
     fn close(a: [f32; 2], b: [f32; 2]) -> bool {

@@ -460,10 +460,9 @@ mod tests {
 
     #[test]
     fn the_trap_columns_round_trip_and_a_run_continued_keeps_its_files_columns() {
-        use crate::experiment::batch::Batch;
-        use crate::experiment::config::Config;
-        let batch = Batch::from_config(&Config::layered(Some(("[run]\nseeds = 1\n", "test")), &[]).unwrap()).unwrap();
-        let rows: Vec<BlockRow> = (0..batch.worlds.len())
+        // One seed of each of the paper's conditions, as a batch of `seeds = 1` numbers them.
+        let conditions = Condition::PAPER;
+        let rows: Vec<BlockRow> = (0..conditions.len())
             .map(|i| BlockRow {
                 perf: 10.0 * i as f64,
                 fixations: Some(0.5 * i as f64),
@@ -474,8 +473,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("curves.csv");
         let mut w = CurvesWriter::create(&path, &[], Group::Trap).unwrap();
-        let all: Vec<usize> = (0..batch.worlds.len()).collect();
-        w.write_rows(&batch.rows(&all, 500, &rows)).unwrap();
+        let at_500 = |(world, (&condition, &block))| Row { world, condition, seed: 1, trial: 500, block, axes: vec![] };
+        w.write_rows(&conditions.iter().zip(&rows).enumerate().map(at_500).collect::<Vec<_>>()).unwrap();
         let text = fs::read_to_string(&path).unwrap();
         assert!(text.starts_with(&format!("{HEADER},fixations,p_distr\n")), "{text}");
         assert!(text.contains(",0.000000,0.0000,\n"), "no distractor step: empty p_distr\n{text}");

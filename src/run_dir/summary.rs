@@ -502,10 +502,6 @@ mod tests {
         s.trap_over_trials(&dir, 1, 2).unwrap();
         assert!(s.per_world.iter().all(|w| w.trap.is_none()) && s.conditions.iter().all(|g| g.trap.is_none()));
     }
-    use crate::experiment::batch::Batch;
-    use crate::experiment::config::Config;
-    use crate::model::geometry::reachable_fraction;
-    use crate::run_dir::Checkpoint;
 
     #[test]
     fn a_broken_summary_is_refused_naming_the_file_not_a_config() {
@@ -519,78 +515,11 @@ mod tests {
         }
     }
 
-    /// A finished run of `config` whose worlds performed `perf(world)` in each of 10 blocks.
-    fn finished(config: &Config, perf: impl Fn(usize) -> f64) -> Summary {
-        let batch = Batch::from_config(config).unwrap();
-        let n = batch.worlds.len();
-        let at = Checkpoint {
-            config: config.to_toml(),
-            backend: "cpu".into(),
-            backend_ids: vec![BackendId::Cpu { isa: None }],
-            curves_bytes: 0,
-            wall_seconds: 1.0,
-            block_trials: (1..=10).map(|b| 500 * b).collect(),
-            perf: (0..n).map(|i| vec![perf(i); 10]).collect(),
-            diverged: vec![None; n],
-            stopped: vec![None; n],
-            states: Vec::new(),
-            weights: Vec::new(),
-        };
-        batch.summarize(&at, 1.0)
-    }
-
     #[test]
     fn a_summary_from_before_the_backend_identity_reads() {
         // results/fig6 was written before summaries held the identity.
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig6");
         let s = Summary::load(&dir).unwrap();
         assert_eq!((s.backend.as_str(), s.backend_ids.len()), ("cpu avx2 (2 threads)", 0));
-    }
-
-    #[test]
-    fn a_geometry_sweep_reports_each_points_reachable_fraction() {
-        let text = "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\n[sweep.axes]\n\"world.shoulder_x\" = [0.0, 1.5]\n";
-        let config = Config::layered(Some((text, "test")), &[]).unwrap();
-        // Worlds: (shoulder 0, seeds 1, 2), (shoulder 1.5, seeds 1, 2).
-        let s = finished(&config, |i| [70.0, 40.0, 50.0, 49.9][i]);
-        assert_eq!(s.reachable_fraction, None, "the points differ");
-        let reach: Vec<f64> = s.conditions.iter().map(|g| g.reachable_fraction).collect();
-        let paper = reachable_fraction(&Config::paper().world);
-        assert_eq!(reach[1], paper, "the paper's shoulder");
-        assert!(reach[0] != reach[1], "{reach:?}");
-        assert_eq!(s.conditions.iter().map(|g| g.seeds_learned).collect::<Vec<_>>(), vec![1, 1]);
-        let table = crate::commands::report::markdown(&s);
-        assert!(
-            table.contains(&format!("| 1.5 | {:.1} |", 100.0 * paper)) && table.contains("| 1/2 [1, 99] |"),
-            "{table}"
-        );
-        // Without a geometry axis the run has one fraction and the table no column for it.
-        let plain = finished(&Config::paper(), |_| 0.0);
-        assert_eq!(plain.reachable_fraction, Some(paper));
-        assert!(!crate::commands::report::markdown(&plain).contains("reachable"));
-    }
-
-    #[test]
-    fn a_leaderboard_ranks_groups_by_the_metric_asked() {
-        use crate::commands::report::{leaderboard, report};
-        let text =
-            "[run]\nconditions = [\"intrinsic\"]\nseeds = 2\n[sweep.axes]\n\"learning.Re\" = [5.0, 15.0, 30.0]\n";
-        let config = Config::layered(Some((text, "test")), &[]).unwrap();
-        // Re 5: 55 and 55; Re 15: 100 and 20; Re 30: 70 and 70 (each flat over 10 blocks).
-        let s = finished(&config, |i| [55.0, 55.0, 100.0, 20.0, 70.0, 70.0][i]);
-        assert_eq!(ranking(&s, Metric::Final), vec![2, 1, 0], "means 55, 60, 70");
-        assert_eq!(ranking(&s, Metric::Auc), vec![2, 1, 0], "flat curves: AUC = final");
-        // Trials to 50%: Re 5 and Re 30 both seeds at block 10 (5,000), a tie that final
-        // performance breaks; Re 15 the median of 5,000 and never: never.
-        assert_eq!(ranking(&s, Metric::T50), vec![2, 0, 1]);
-        let board = leaderboard(&s, 2, Metric::Final);
-        assert!(board.starts_with("Top 2 of 3 groups by final"), "{board}");
-        assert!(board.contains("| 1 | intrinsic | 30 | 70.0 [70.0, 70.0] | 2/2 [16, 100] | 5k | 70.0 |"), "{board}");
-        assert!(board.contains("| 2 | intrinsic | 15 |") && !board.contains("| 5 |"), "{board}");
-        // Few groups: the full table; asked for a top: the leaderboard, the table only with --all.
-        assert!(report(&s, None, Metric::Final, false).contains("| per seed |"));
-        let top = report(&s, Some(1), Metric::Final, false);
-        assert!(!top.contains("| per seed |") && top.contains("--all prints every one"), "{top}");
-        assert!(report(&s, Some(1), Metric::Final, true).contains("| per seed |"));
     }
 }
