@@ -873,30 +873,36 @@ fn the_outputs_docs_measures_table_is_the_measures_table() {
 }
 
 #[test]
-fn a_source_file_over_450_lines_says_why_in_its_opening() {
-    // src/ and the bindings: a long file is a choice, stated where a reader starts.
+fn no_source_file_has_over_450_lines_of_code_before_its_tests() {
+    // src/, the bindings and the shaders: a file long because it does several jobs is split by
+    // job. The code counted is what comes before the file's `#[cfg(test)]`; the declaration
+    // tables (records.rs, cli.rs) and the generated frozen baseline (shaders/frozen/, kept by
+    // no one) are the exceptions.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    let mut dirs = vec![root.join("src"), root.join("python/src")];
+    let mut dirs = vec![root.join("src"), root.join("python/src"), root.join("shaders")];
     while let Some(d) = dirs.pop() {
         for e in std::fs::read_dir(&d).unwrap().flatten() {
             let p = e.path();
             if p.is_dir() {
-                dirs.push(p);
-            } else if p.extension().is_some_and(|x| x == "rs") {
+                if p.file_name().is_some_and(|n| n != "frozen") {
+                    dirs.push(p);
+                }
+            } else if p.extension().is_some_and(|x| x == "rs" || x == "wgsl") {
                 files.push(p);
             }
         }
     }
     assert!(files.len() > 40, "{} source files", files.len());
+    let exempt = ["src/records.rs", "src/cli.rs"];
     let long: Vec<String> = files
         .iter()
         .filter_map(|p| {
+            let name = p.strip_prefix(root).unwrap().display().to_string();
             let text = std::fs::read_to_string(p).unwrap();
-            let opening: String = text.lines().take(40).collect::<Vec<_>>().join("\n");
-            (text.lines().count() > 450 && !opening.contains("Over 450 lines"))
-                .then(|| p.strip_prefix(root).unwrap().display().to_string())
+            let code = text.lines().take_while(|l| !l.starts_with("#[cfg(test)]")).count();
+            (code > 450 && !exempt.contains(&name.as_str())).then(|| format!("{name} ({code})"))
         })
         .collect();
-    assert!(long.is_empty(), "over 450 lines without `Over 450 lines ...` and why in the first 40: {long:?}");
+    assert!(long.is_empty(), "over 450 lines of code before the tests: {long:?}");
 }
