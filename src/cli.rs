@@ -81,6 +81,11 @@ pub enum Command {
         /// each chunk boundary against CPU runs of those worlds (with --quick: 1,024 in 4 chunks).
         #[arg(long)]
         big: bool,
+        /// Only the GPU compiler's statistics of every kernel (registers, spills, waves, ...: what
+        /// the driver reports through VK_KHR_pipeline_executable_properties), as a table, and as
+        /// a CSV at CSV (overwritten) where one is named (docs/gpu.md).
+        #[arg(long, value_name = "CSV", num_args = 0..=1, require_equals = true)]
+        compiler: Option<Option<PathBuf>>,
     },
     /// Draw a run's figures (the paper's Figs. 3–6) from its curves.csv as SVG and PNG.
     Plot(PlotArgs),

@@ -115,6 +115,13 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             cumulearn::commands::check::print_adapter()?;
             Ok(None)
         }
+        Command::Check { compiler: Some(csv), gpu_kernel, .. } => {
+            print!(
+                "{}",
+                cumulearn::commands::compiler::run(&cumulearn::commands::compiler::options(gpu_kernel, csv))?.table()
+            );
+            Ok(None)
+        }
         Command::Check { probes: true, .. } => {
             cumulearn::commands::check::probes::run()?;
             Ok(None)

@@ -10,12 +10,15 @@
 //!
 //! `shader`: the stages and the generated prelude; `device`: the adapter and device (and the
 //! helpers of the GPU tests); `plan`: options and the split of a batch into chunks;
-//! `backend`: `GpuBackend`.
+//! `backend`: `GpuBackend`; `compiler`: the driver's statistics of the kernels (raw Vulkan), of the SPIR-V
+//! `spirv` writes as wgpu would.
 
 mod backend;
+pub mod compiler;
 mod device;
 mod plan;
 mod shader;
+pub mod spirv;
 
 pub use backend::{GpuBackend, LOOPS_CUT};
 pub use device::{adapter, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
