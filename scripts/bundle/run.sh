@@ -13,6 +13,8 @@
 #    VK_ICD_FILENAMES (loaders before 1.3.207 read only the latter) at each NVIDIA ICD json;
 #    a software adapter while `nvidia-smi -L` lists a GPU is refused (exit 3) unless
 #    CUMULEARN_ALLOW_SOFTWARE=1: a GPU run spent timing llvmpipe is lost;
+#    then the compiler's statistics of both kernels (`check --compiler`, where the binary has
+#    it: registers, code size, ... as the driver reports them), on stdout and in the log;
 # 4. `cumulearn check` of the default kernel, then `check --big`, each its own process;
 # 5. the default kernel at 16,384 and 65,536 worlds, the CPU backend at 4,096;
 # 6. each switch of a kernel against its old form at 16,384 worlds, where `bench --help`
@@ -278,6 +280,20 @@ say "adapter $name (VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset} VK_ICD_FILENAMES=$
 if [ "${CUMULEARN_STOP_AFTER:-}" = adapter ]; then
     rm -rf "$tmp"
     exit 0
+fi
+
+# ---- 3. the compiler's statistics, right after the adapter: seconds, and what the driver
+# says of the kernels holds even where a later phase fails ----
+if "$bin" check --help 2>/dev/null | grep -q -- '--compiler'; then
+    say "3. the compiler's statistics (check --compiler)"
+    phase 45 bash -c '"$0" check --compiler="$1" >"$2"' "$bin" "$tmp/compiler.csv" "$tmp/compiler.txt" || {
+        rc=$?
+        fail "check --compiler" $rc
+    }
+    cat "$tmp/compiler.txt" 2>/dev/null | tee -a "$log"
+    { echo "--- the compiler's statistics as CSV"; cat "$tmp/compiler.csv" 2>/dev/null; } >>"$log"
+else
+    say "3. skipped: this binary's check has no --compiler"
 fi
 
 # The kernels: the adapter's default first, then the other.
