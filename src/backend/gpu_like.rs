@@ -16,13 +16,13 @@
 //! `check` counts).
 //! Test-only: the plain CPU backend never runs this.
 
+use super::cpu::Worlds;
 use super::Backend;
 use crate::model::kernel::{Kernel, Portable, MAX_ROW};
-use crate::model::step::{self, Nets, PrevWindows};
+use crate::model::step::{self, Nets, PrevWindows, WorldBlock};
 use crate::model::transcendental::{sin_cos_bound, EXP_ULPS};
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState, WIN};
 use crate::Result;
-use rayon::prelude::*;
 
 /// The row loops with one rounding per multiply-add.
 #[derive(Clone, Copy, Debug)]
@@ -149,21 +149,12 @@ fn perturb(s: &mut WorldState, seed: u32) {
 
 /// The CPU backend with `Fused` row loops and the state perturbed after every step.
 pub struct GpuLikeCpuBackend {
-    grids: Grids,
-    params: Vec<Params>,
-    states: Vec<WorldState>,
-    weights: Vec<f32>,
+    worlds: Worlds,
 }
 
 impl GpuLikeCpuBackend {
     pub fn new(grids: Grids, params: Vec<Params>) -> Self {
-        let n = grids.weights_per_world();
-        let mut weights = vec![0.0; params.len() * n];
-        for (p, w) in params.iter().zip(weights.chunks_mut(n)) {
-            step::init_weights(p, w);
-        }
-        let states = params.iter().map(step::init_world).collect();
-        GpuLikeCpuBackend { grids, params, states, weights }
+        GpuLikeCpuBackend { worlds: Worlds::new(grids, params) }
     }
 }
 
@@ -178,43 +169,31 @@ impl Backend for GpuLikeCpuBackend {
     }
 
     fn run_block(&mut self, spec: BlockSpec) -> Result<Vec<BlockMetrics>> {
-        let g = self.grids;
-        let n = g.weights_per_world();
-        let mut metrics = vec![BlockMetrics::default(); self.params.len()];
-        self.params
-            .par_iter()
-            .zip(self.states.par_iter_mut())
-            .zip(self.weights.par_chunks_mut(n))
-            .zip(metrics.par_iter_mut())
-            .for_each(|(((p, s), w), m)| {
-                s.block_done = 0;
-                let mut nets = Nets::split(&g, w);
-                let mut prev = PrevWindows::of(p, &g, s);
-                while s.block_done == 0 {
-                    step::step_with(Fused, step::Block { p, g: &g, spec: &spec }, s, &mut nets, &mut prev, m);
-                    perturb(s, p.seed);
-                }
-            });
-        Ok(metrics)
+        Ok(self.worlds.run_block(spec, |WorldBlock { at, s, w, m }| {
+            s.block_done = 0;
+            let mut nets = Nets::split(at.g, w);
+            let mut prev = PrevWindows::of(at.p, at.g, s);
+            while s.block_done == 0 {
+                step::step_with(Fused, at, s, &mut nets, &mut prev, m);
+                perturb(s, at.p.seed);
+            }
+        }))
     }
 
     fn states(&mut self) -> Result<Vec<WorldState>> {
-        Ok(self.states.clone())
+        Ok(self.worlds.states.clone())
     }
 
     fn weights(&mut self) -> Result<Vec<f32>> {
-        Ok(self.weights.clone())
+        Ok(self.worlds.weights.clone())
     }
 
     fn load(&mut self, states: &[WorldState], weights: &[f32]) -> Result<()> {
-        super::check_load(self.params.len(), self.grids.weights_per_world(), states, weights)?;
-        self.states = states.to_vec();
-        self.weights = weights.to_vec();
-        Ok(())
+        self.worlds.load(states, weights)
     }
 
     fn for_worlds(self: Box<Self>, params: Vec<Params>) -> Result<Box<dyn Backend>> {
-        let grids = self.grids;
+        let grids = self.worlds.grids;
         drop(self);
         Ok(Box::new(GpuLikeCpuBackend::new(grids, params)))
     }

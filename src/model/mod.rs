@@ -6,9 +6,11 @@
 //! `step::step` strings them together with the trial protocol.
 
 pub mod agent;
+pub mod block;
 pub mod fpu;
 pub mod geometry;
 pub mod kernel;
+pub mod profile;
 pub mod rbf;
 pub mod reinforcement;
 pub mod rng;

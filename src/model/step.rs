@@ -9,104 +9,30 @@
 //! change that update makes at s_t (`rbf::overlap`): the actors act, and the critics and
 //! predictors remember, with the updated weights, as if evaluated after the update.
 //!
+//! Each stage is marked `stage!(name, ..)` for the per-stage profile (`model::profile`); without
+//! the `profile` feature a mark is its expression alone. What a block works on (`Nets`,
+//! `PrevWindows`, `Block`) is `model::block`.
+//!
 //! Over 450 lines with its unit tests: the hand-computed updates of every condition.
 
 use super::agent::{self, actor_gradient, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
 use super::fpu::Flush;
 use super::kernel::{Kernel, Portable};
+use super::profile::{self, stage};
 use super::rbf::{eval_with, learn_with, overlap, Window};
 use super::reinforcement::{learning_progress, signal, track_errors};
-use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP, STREAM_INIT};
+use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP};
 use super::world::{self, Senses};
 use crate::records::{
-    BlockMetrics, BlockSpec, Grids, LearningParams, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL,
-    EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
+    BlockMetrics, BlockSpec, LearningParams, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE,
+    PHASE_TEST, PHASE_TRAIN,
 };
 
-/// A world's weights, split into its networks.
-pub struct Nets<'a> {
-    pub eye_units: usize,
-    pub arm_units: usize,
-    pub pred_units: usize,
-    pub eye: &'a mut [f32],
-    pub arm: &'a mut [f32],
-    pub pred: [&'a mut [f32]; N_PRED],
-}
-
-impl<'a> Nets<'a> {
-    pub fn split(g: &Grids, w: &'a mut [f32]) -> Self {
-        let (eye, rest) = w.split_at_mut(g.eye_len());
-        let (arm, rest) = rest.split_at_mut(g.arm_len());
-        let (p0, rest) = rest.split_at_mut(g.pred_len());
-        let (p1, p2) = rest.split_at_mut(g.pred_len());
-        Nets {
-            eye_units: g.eye_units(),
-            arm_units: g.arm_units(),
-            pred_units: g.pred_units(),
-            eye,
-            arm,
-            pred: [p0, p1, p2],
-        }
-    }
-}
-
-/// Initial weights (docs/model.md §2): zero, or uniform in ±`init_weights` from the world's seed.
-pub fn init_weights(p: &Params, w: &mut [f32]) {
-    let s = p.agent.init_weights;
-    for (i, x) in w.iter_mut().enumerate() {
-        *x = if s > 0.0 { uniform(draw(p.seed, u32::MAX, (i / 4) as u32, STREAM_INIT)[i % 4], -s, s) } else { 0.0 };
-    }
-}
-
-/// A fresh world at its first trial.
-pub fn init_world(p: &Params) -> WorldState {
-    let mut s: WorldState = bytemuck::Zeroable::zeroed();
-    world::reset(p, &mut s);
-    s
-}
+pub use super::block::{init_weights, init_world, Block, Nets, PrevWindows, WorldBlock};
 
 #[inline(always)]
 fn eye_inputs(sen: &Senses) -> [f32; 4] {
     [sen.food[0], sen.food[1], sen.distr[0], sen.distr[1]]
-}
-
-/// The input windows of s_{t-1}. `WorldState` keeps the inputs they come from (the GPU
-/// recomputes them); the CPU keeps the windows of the last step instead, which gives the same
-/// values without evaluating the codes twice.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PrevWindows {
-    pub eye: [Window<2>; 2],
-    pub arm: [Window<4>; 1],
-    pub pred: [[Window<2>; 2]; N_PRED],
-}
-
-impl PrevWindows {
-    /// Recomputed from the inputs stored in the state.
-    pub fn of(p: &Params, g: &Grids, s: &WorldState) -> Self {
-        PrevWindows {
-            eye: agent::eye_windows(p, g, s.eye_in, s.touch_in),
-            arm: [agent::arm_window(p, g, s.arm_in, s.touch_in)],
-            pred: agent::all_pred_windows(p, g, std::array::from_fn(|k| pin_of(s, k))),
-        }
-    }
-}
-
-/// What every step of a world's block reads: the world's parameters, the batch's grids and
-/// the block's protocol.
-#[derive(Clone, Copy, Debug)]
-pub struct Block<'a> {
-    pub p: &'a Params,
-    pub g: &'a Grids,
-    pub spec: &'a BlockSpec,
-}
-
-/// One world through a block: what it reads, and its state, weights and metrics, which the
-/// block changes.
-pub struct WorldBlock<'a> {
-    pub at: Block<'a>,
-    pub s: &'a mut WorldState,
-    pub w: &'a mut [f32],
-    pub m: &'a mut BlockMetrics,
 }
 
 /// Runs one world until it has done `spec`'s block (training up to `spec.train_target`
@@ -125,8 +51,9 @@ pub fn run_block_with<K: Kernel>(kernel: K, world: WorldBlock) {
     let mut nets = Nets::split(at.g, w);
     let mut prev = PrevWindows::of(at.p, at.g, s);
     while s.block_done == 0 {
-        step_with(kernel, at, s, &mut nets, &mut prev, m);
+        stage!(step, step_with(kernel, at, s, &mut nets, &mut prev, m));
     }
+    profile::flush();
 }
 
 /// One step: learns from the transition into the sensed state, then acts.
@@ -153,16 +80,17 @@ pub fn step_with<K: Kernel>(
     if s.has_prev == 1 && s.event != EVENT_NONE {
         if learning {
             // Terminal: V and O after the trial's end are 0.
-            learn_controllers(kernel, p, s, nets, prev, [r - s.value[0], r - s.value[1]]);
+            stage!(learn, learn_controllers(kernel, p, s, nets, prev, [r - s.value[0], r - s.value[1]]));
             for k in 0..N_PRED {
-                learn_predictor(kernel, p, nets, &prev.pred[k], k, active[k] as u32 as f32 - s.pred[k]);
+                let delta = active[k] as u32 as f32 - s.pred[k];
+                stage!(learn, learn_predictor(kernel, p, nets, &prev.pred[k], k, delta));
             }
         }
         end_trial(p, spec, s, m);
         if s.block_done == 1 {
             return;
         }
-        sen = world::observe_with(kernel, p, s);
+        sen = stage!(sense, world::observe_with(kernel, p, s));
         // The new trial may be of the other phase (the first test trial of a block).
         learning = s.phase == PHASE_TRAIN;
     }
@@ -171,29 +99,29 @@ pub fn step_with<K: Kernel>(
     let touch = sen.touch as u32;
     let eye_in = eye_inputs(&sen);
     let arm_in = [s.joints[0], s.joints[1], sen.hand_rel[0], sen.hand_rel[1]];
-    let (ew, aw) = agent::controller_windows_with(kernel, p, g, eye_in, arm_in, touch);
+    let (ew, aw) = stage!(codes, agent::controller_windows_with(kernel, p, g, eye_in, arm_in, touch));
     let aw = [aw];
-    let mut eo: [f32; EYE_OUT] = eval_with(kernel, nets.eye, g.eye_units(), &ew);
-    let mut ao: [f32; ARM_OUT] = eval_with(kernel, nets.arm, g.arm_units(), &aw);
+    let mut eo: [f32; EYE_OUT] = stage!(eval, eval_with(kernel, nets.eye, g.eye_units(), &ew));
+    let mut ao: [f32; ARM_OUT] = stage!(eval, eval_with(kernel, nets.arm, g.arm_units(), &aw));
     if s.has_prev == 1 && learning {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
-        let learned = learn_controllers(kernel, p, s, nets, prev, delta);
-        correct(lp, prev, learned, &ew, &aw, &mut eo, &mut ao);
+        let learned = stage!(learn, learn_controllers(kernel, p, s, nets, prev, delta));
+        stage!(eval, correct(lp, prev, learned, &ew, &aw, &mut eo, &mut ao));
     }
     s.value = [eo[2], ao[3]];
 
     // Actors choose a_t.
-    let a = choose(kernel, p, s, &sen, eo, ao, learning);
+    let a = stage!(act, choose(kernel, p, s, &sen, eo, ao, learning));
 
     // Predictors predict the sensors after a_t.
     let pin = predictor_inputs(p, &sen, s.food, &a.motion);
-    let pws = agent::all_pred_windows_with(kernel, p, g, pin);
+    let pws = stage!(codes, agent::all_pred_windows_with(kernel, p, g, pin));
     for (k, pw) in pws.into_iter().enumerate() {
-        let [mut z]: [f32; 1] = eval_with(kernel, nets.pred[k], g.pred_units(), &pw);
+        let [mut z]: [f32; 1] = stage!(eval, eval_with(kernel, nets.pred[k], g.pred_units(), &pw));
         if s.has_prev == 1 && learning {
             let delta = active[k] as u32 as f32 + lp.gamma_p * kernel.sigmoid(z) - s.pred[k];
             let pk = &prev.pred[k];
-            let c = learn_predictor(kernel, p, nets, pk, k, delta);
+            let c = stage!(learn, learn_predictor(kernel, p, nets, pk, k, delta));
             if lp.td_previous == TdPrevious::UPDATED {
                 z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
             }
@@ -203,7 +131,8 @@ pub fn step_with<K: Kernel>(
     }
     prev.eye = ew;
     prev.arm = aw;
-    finish(p, s, m, &sen, &a, Inputs { eye: eye_in, arm: arm_in, touch, pred: pin }, learning);
+    let inputs = Inputs { eye: eye_in, arm: arm_in, touch, pred: pin };
+    stage!(act, finish(p, s, m, &sen, &a, inputs, learning));
 }
 
 /// What a step senses at s_t, and the reinforcement R_t of the transition into it (0 at a
@@ -218,15 +147,19 @@ struct Sensed {
 #[inline(always)]
 fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut BlockMetrics, learning: bool) -> Sensed {
     let lp = &p.learning;
-    let sen = world::observe_with(kernel, p, s);
+    let sen = stage!(sense, world::observe_with(kernel, p, s));
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     let mut r = 0.0;
     if s.has_prev == 1 {
-        let parts = signal(p, active, s.pred, learning_progress(lp, s), s.event == EVENT_EATEN, s.grasp == 1);
+        let parts = stage!(reinforce, {
+            let parts = signal(p, active, s.pred, learning_progress(lp, s), s.event == EVENT_EATEN, s.grasp == 1);
+            if learning {
+                track_errors(lp, s, active);
+            }
+            parts
+        });
         r = parts.total();
-        if learning {
-            track_errors(lp, s, active);
-        } else {
+        if !learning {
             m.r_food += parts.sensors[PRED_FOOD];
             m.r_distr += parts.sensors[PRED_DISTR];
             m.r_touch += parts.sensors[PRED_TOUCH];
@@ -236,7 +169,7 @@ fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut Bloc
     s.saw_distr |= sen.fovea_distr as u32;
     s.touched |= sen.touch as u32;
     if !learning {
-        count_trap(s, m, sen.fovea_distr, sen.gaze_distr);
+        stage!(test, count_trap(s, m, sen.fovea_distr, sen.gaze_distr));
     }
     Sensed { sen, active, r }
 }
@@ -292,8 +225,9 @@ fn choose<K: Kernel>(
     let wp = &p.world;
     let ap = &p.agent;
     let scale = if learning { 1.0 } else { ap.test_noise };
-    let noise = draw(p.seed, s.trial, s.step, STREAM_ACTION);
-    let grasp_noise = draw(p.seed, s.trial, s.step, STREAM_GRASP)[0];
+    let (noise, grasp_noise) = stage!(draws, {
+        (draw(p.seed, s.trial, s.step, STREAM_ACTION), draw(p.seed, s.trial, s.step, STREAM_GRASP)[0])
+    });
     let eye_o = [kernel.sigmoid(eo[0]), kernel.sigmoid(eo[1])];
     let arm_o = [kernel.sigmoid(ao[0]), kernel.sigmoid(ao[1]), kernel.sigmoid(ao[2])];
     let eye_on = [
@@ -355,10 +289,6 @@ pub fn predictor_inputs(p: &Params, sen: &Senses, food: [f32; 2], m: &world::Mot
         [sen.distr[0], m.eye[0], sen.distr[1], m.eye[1]],
         [hx, m.hand[0].clamp(-d, d), hy, m.hand[1].clamp(-d, d)],
     ]
-}
-
-fn pin_of(s: &WorldState, k: usize) -> [f32; 4] {
-    [s.pred_in[4 * k], s.pred_in[4 * k + 1], s.pred_in[4 * k + 2], s.pred_in[4 * k + 3]]
 }
 
 /// Actor-critic updates for the action taken at t-1 (paper §2.4) at the windows of s_{t-1};
@@ -467,7 +397,7 @@ fn end_trial(p: &Params, spec: &BlockSpec, s: &mut WorldState, m: &mut BlockMetr
 mod tests {
     use super::*;
     use crate::experiment::config::Config;
-    use crate::records::{CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_PROGRESS, CONDITION_SUB_TASKS};
+    use crate::records::{Grids, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_PROGRESS, CONDITION_SUB_TASKS};
 
     #[test]
     fn the_first_test_trial_is_a_test_from_its_first_action() {

@@ -1,0 +1,95 @@
+//! What a world's block works on, as step.wgsl binds it: the world's weights split into its
+//! networks (`Nets::split`, step.wgsl's `eye_net`, `arm_net`, `pred_net`), the windows kept
+//! from its last step, the parameters and protocol every step reads, and a fresh world.
+//! `model::step` runs the steps.
+
+use super::agent::{self, N_PRED};
+use super::rbf::Window;
+use super::rng::{draw, uniform, STREAM_INIT};
+use super::world;
+use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
+
+/// A world's weights, split into its networks.
+pub struct Nets<'a> {
+    pub eye_units: usize,
+    pub arm_units: usize,
+    pub pred_units: usize,
+    pub eye: &'a mut [f32],
+    pub arm: &'a mut [f32],
+    pub pred: [&'a mut [f32]; N_PRED],
+}
+
+impl<'a> Nets<'a> {
+    pub fn split(g: &Grids, w: &'a mut [f32]) -> Self {
+        let (eye, rest) = w.split_at_mut(g.eye_len());
+        let (arm, rest) = rest.split_at_mut(g.arm_len());
+        let (p0, rest) = rest.split_at_mut(g.pred_len());
+        let (p1, p2) = rest.split_at_mut(g.pred_len());
+        Nets {
+            eye_units: g.eye_units(),
+            arm_units: g.arm_units(),
+            pred_units: g.pred_units(),
+            eye,
+            arm,
+            pred: [p0, p1, p2],
+        }
+    }
+}
+
+/// Initial weights (docs/model.md §2): zero, or uniform in ±`init_weights` from the world's seed.
+pub fn init_weights(p: &Params, w: &mut [f32]) {
+    let s = p.agent.init_weights;
+    for (i, x) in w.iter_mut().enumerate() {
+        *x = if s > 0.0 { uniform(draw(p.seed, u32::MAX, (i / 4) as u32, STREAM_INIT)[i % 4], -s, s) } else { 0.0 };
+    }
+}
+
+/// A fresh world at its first trial.
+pub fn init_world(p: &Params) -> WorldState {
+    let mut s: WorldState = bytemuck::Zeroable::zeroed();
+    world::reset(p, &mut s);
+    s
+}
+
+/// The input windows of s_{t-1}. `WorldState` keeps the inputs they come from (the GPU
+/// recomputes them); the CPU keeps the windows of the last step instead, which gives the same
+/// values without evaluating the codes twice.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PrevWindows {
+    pub eye: [Window<2>; 2],
+    pub arm: [Window<4>; 1],
+    pub pred: [[Window<2>; 2]; N_PRED],
+}
+
+impl PrevWindows {
+    /// Recomputed from the inputs stored in the state.
+    pub fn of(p: &Params, g: &Grids, s: &WorldState) -> Self {
+        PrevWindows {
+            eye: agent::eye_windows(p, g, s.eye_in, s.touch_in),
+            arm: [agent::arm_window(p, g, s.arm_in, s.touch_in)],
+            pred: agent::all_pred_windows(p, g, std::array::from_fn(|k| pin_of(s, k))),
+        }
+    }
+}
+
+/// What every step of a world's block reads: the world's parameters, the batch's grids and
+/// the block's protocol.
+#[derive(Clone, Copy, Debug)]
+pub struct Block<'a> {
+    pub p: &'a Params,
+    pub g: &'a Grids,
+    pub spec: &'a BlockSpec,
+}
+
+/// One world through a block: what it reads, and its state, weights and metrics, which the
+/// block changes.
+pub struct WorldBlock<'a> {
+    pub at: Block<'a>,
+    pub s: &'a mut WorldState,
+    pub w: &'a mut [f32],
+    pub m: &'a mut BlockMetrics,
+}
+
+pub(super) fn pin_of(s: &WorldState, k: usize) -> [f32; 4] {
+    [s.pred_in[4 * k], s.pred_in[4 * k + 1], s.pred_in[4 * k + 2], s.pred_in[4 * k + 3]]
+}
