@@ -51,11 +51,34 @@ impl Isa {
         }
     }
 
-    /// The fastest instruction set this machine has, as measured (docs/cpu.md): AVX2 where
-    /// there is AVX2. AVX-512 was slower than AVX2 on the development machine (its subnormal
-    /// assists and clock cost more than the wider vectors save), so it runs only when asked.
+    /// The fastest instruction set this machine has, as measured (docs/cpu.md): `choice`.
     pub fn fastest() -> Isa {
-        [Isa::Avx2, Isa::Portable].into_iter().find(|i| i.available()).unwrap_or(Isa::Portable)
+        Isa::choice().0
+    }
+
+    /// The fastest instruction set this machine has, and why, by CPU family as measured
+    /// (docs/cpu.md, "Which instruction set"): AVX2 wherever there is AVX2. AVX-512 measured
+    /// slower on AMD Zen 4 (family 25, which splits a 512-bit operation in two) and on Intel
+    /// Xeon, and no faster on Zen 5 (family 26, 512-bit pipes): a row of 20 floats is 2
+    /// AVX-512 pieces against 3 AVX2 ones, and the step is bound by its loads, stores and
+    /// scalar code more than by the width. A family measured otherwise changes `pick`.
+    pub fn choice() -> (Isa, &'static str) {
+        Isa::pick(Isa::Avx2.available(), Isa::Avx512.available(), cpu_family())
+    }
+
+    /// `choice` for a CPU with or without AVX2 and AVX-512, of `family` (`cpu_family`).
+    pub fn pick(avx2: bool, avx512: bool, family: Option<(bool, u32)>) -> (Isa, &'static str) {
+        match (avx2, avx512, family) {
+            (false, _, _) => (Isa::Portable, "no AVX2 on this CPU"),
+            (true, false, _) => (Isa::Avx2, "AVX2, the widest vectors this CPU has"),
+            (true, true, Some((true, f))) if f >= 0x1a => {
+                (Isa::Avx2, "AVX2: on AMD family 26 (Zen 5) AVX-512 measured no faster (the same CPU time)")
+            }
+            (true, true, Some((true, _))) => {
+                (Isa::Avx2, "AVX2: on AMD family 25 (Zen 4) AVX-512 measured slower (0.92x)")
+            }
+            (true, true, _) => (Isa::Avx2, "AVX2: on Intel AVX-512 measured slower"),
+        }
     }
 
     /// The instruction set named by `CUMULEARN_ISA`, else the fastest one. A name this build
@@ -88,6 +111,24 @@ impl Isa {
             _ => step::run_block(world),
         }
     }
+}
+
+/// Whether the CPU is AMD's, and its family (base plus extended, as AMD and Intel number
+/// them): `None` off x86-64.
+pub fn cpu_family() -> Option<(bool, u32)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::__cpuid;
+        // `__cpuid` is safe from Rust 1.88 on and has no preconditions on x86-64 before it.
+        #[allow(unused_unsafe)]
+        // SAFETY: CPUID leaves 0 and 1 exist on every x86-64 CPU.
+        let (vendor, id) = unsafe { (__cpuid(0), __cpuid(1)) };
+        let amd = [vendor.ebx, vendor.edx, vendor.ecx] == [0x6874_7541, 0x6974_6e65, 0x444d_4163];
+        let base = (id.eax >> 8) & 0xf;
+        Some((amd, base + if base == 0xf { (id.eax >> 20) & 0xff } else { 0 }))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    None
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -64,7 +64,7 @@ fn every_instruction_set_gives_the_portable_bits() {
 }
 
 #[test]
-fn names_parse_to_what_the_machine_runs_and_the_fastest_is_avx2_where_there_is_avx2() {
+fn names_parse_to_what_the_machine_runs_and_the_fastest_is_what_its_family_measured() {
     for isa in Isa::ALL {
         match Isa::named(isa.name()) {
             Ok(named) => assert!(named == isa && isa.available(), "{isa:?}"),
@@ -76,11 +76,21 @@ fn names_parse_to_what_the_machine_runs_and_the_fastest_is_avx2_where_there_is_a
     }
     let e = Isa::named("sse9").unwrap_err().to_string();
     assert!(e.contains("CUMULEARN_ISA=sse9") && e.contains("portable"), "{e}");
+    // The policy, case by case, with the measurement it names: AVX2 on AMD family 26 (Zen 5),
+    // 25 (Zen 4) and Intel (family 6) alike, the portable build without AVX2.
+    let zen5 = Some((true, 0x1a));
+    for (family, says) in [(zen5, "Zen 5"), (Some((true, 0x19)), "Zen 4"), (Some((false, 6)), "Intel")] {
+        let (isa, why) = Isa::pick(true, true, family);
+        assert!(isa == Isa::Avx2 && why.contains(says), "{family:?}: {isa:?}, {why}");
+    }
+    assert_eq!(Isa::pick(true, false, zen5), (Isa::Avx2, "AVX2, the widest vectors this CPU has"));
+    assert_eq!(Isa::pick(false, false, zen5).0, Isa::Portable);
+    // On this machine: its own features and family, and always one it can run.
+    let (isa, why) = Isa::choice();
+    assert_eq!(isa, Isa::pick(Isa::Avx2.available(), Isa::Avx512.available(), cumulearn::model::simd::cpu_family()).0);
+    assert!(isa.available() && !why.is_empty() && Isa::fastest() == isa, "{isa:?}: {why}");
     #[cfg(target_arch = "x86_64")]
-    let avx2 = std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    let avx2 = false;
-    assert_eq!(Isa::fastest(), if avx2 { Isa::Avx2 } else { Isa::Portable });
+    assert_eq!(Isa::Avx2.available(), std::arch::is_x86_feature_detected!("avx2"));
 }
 
 /// Every zero initial weight replaced by a subnormal of either sign: read as zero (DAZ),

@@ -8,6 +8,7 @@ use crate::error::{Error, Result};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::memory;
+use crate::model::simd::{Isa, ENV as ISA_ENV};
 use crate::run_dir::dir;
 use std::path::PathBuf;
 
@@ -28,6 +29,16 @@ pub fn bench_batch(n: usize) -> Result<Batch> {
         })
         .collect();
     Ok(b)
+}
+
+/// Which instruction set the CPU step runs on, and why: `CUMULEARN_ISA`, or the CPU family's
+/// measured fastest (`Isa::choice`).
+fn isa_line() -> String {
+    let (isa, why) = Isa::choice();
+    match std::env::var(ISA_ENV) {
+        Ok(asked) => format!("cpu step: {asked}, as {ISA_ENV} asks (else {}: {why})", isa.name()),
+        Err(_) => format!("cpu step: {} ({why}; {ISA_ENV}=portable|avx2|avx512 picks another)", isa.name()),
+    }
 }
 
 /// What `cumulearn bench` times and where it writes the table.
@@ -85,6 +96,9 @@ pub fn run(args: &BenchOptions, mut report: impl FnMut(String)) -> Result<()> {
     }
     for r in &refused {
         eprintln!("bench: not timed: {r}");
+    }
+    if args.backend.contains(&BackendKind::Cpu) {
+        eprintln!("bench: {}", isa_line());
     }
     compare::interleaved(&setups, &worlds, args.steps, args.repeats, args.peak_gbps, |rows| {
         report(compare::table(rows));
