@@ -46,6 +46,8 @@ pub const NOT_MIRRORED: &[(&str, &str)] = &[
     ("fpu.rs", "the CPU's floating-point control (subnormals flushed for a block); a shader sets none"),
     ("kernel.rs", "the CPU's row loops of rbf per instruction set, which rbf.wgsl runs as plain loops"),
     ("simd.rs", "the CPU step compiled once per instruction set, which the GPU does not choose"),
+    ("block.rs", "what a CPU world's block works on; step.wgsl binds the same as buffers"),
+    ("profile.rs", "the CPU step's per-stage timers (the profile feature); a shader has none"),
 ];
 
 /// Invocations per workgroup on a GPU. On a CPU adapter (llvmpipe) each workgroup runs on one
