@@ -20,7 +20,7 @@
 
 use cumulearn::experiment::config::Condition;
 use cumulearn::run_dir::parquet::{self, Converted};
-use cumulearn::run_dir::{Curves, CurvesWriter, Row, RunDir};
+use cumulearn::run_dir::{CurvesWriter, Row, RunDir};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -36,7 +36,7 @@ fn main() {
     let results = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
     let mut pool = Vec::new();
     for name in SOURCES {
-        let c = Curves::read(&RunDir::read(&results.join(name)).curves()).expect("a committed run's curves");
+        let c = RunDir::read(&results.join(name)).curves().expect("a committed run's curves");
         pool.extend(c.worlds.iter().flat_map(|w| w.rows.iter().copied()));
     }
     // xorshift64: the same file on every machine.
@@ -130,9 +130,8 @@ fn streaming_run(
         let shard_dir = dir.join(format!("shards/{k}"));
         let run = RunDir::create(&shard_dir, true).expect("a shard's directory");
         run.write_config(&config).expect("config.toml");
-        Shard { index: k as u32, count: 2 }.save(&shard_dir).expect("shard.toml");
-        let csv = shard_dir.join("curves.csv");
-        let mut w = CurvesWriter::create(&csv, names, cumulearn::run_dir::measures::Group::NEWEST).expect("curves.csv");
+        run.write_shard(&Shard { index: k as u32, count: 2 }).expect("shard.toml");
+        let mut w = run.create_curves(names, cumulearn::run_dir::measures::Group::NEWEST).expect("curves.csv");
         let mine: Vec<usize> = (k..worlds).step_by(2).collect();
         let mut last: Vec<Vec<f64>> = vec![Vec::new(); mine.len()];
         for b in 0..blocks {
@@ -178,12 +177,9 @@ fn streaming_run(
             conditions: cumulearn::run_dir::summary::groups(&per_world),
             per_world,
         };
-        summary.write(&run).expect("summary.json");
-        let Converted::Written { .. } = parquet::from_csv(&csv, &shard_dir.join("curves.parquet")).expect("conversion")
-        else {
-            panic!("the text this version writes converts");
-        };
-        std::fs::remove_file(&csv).expect("the text goes");
+        run.write_summary(&summary).expect("summary.json");
+        let finished = run.finish_curves(Some(cumulearn::run_dir::CurvesFormat::Parquet)).expect("conversion");
+        assert!(finished.is_some_and(|f| f.note.is_none()), "the text this version writes converts");
     }
     println!(
         "{worlds} worlds x {blocks} blocks as two shards in {} ({:.0} s to write)",

@@ -8,7 +8,6 @@ use cumulearn::commands::{merge, plot, report};
 use cumulearn::experiment::catalog;
 use cumulearn::experiment::config::Config;
 use cumulearn::run_dir::dir::{command_line, default_run_dir};
-use cumulearn::run_dir::Summary;
 use std::path::{Path, PathBuf};
 
 fn main() {
@@ -145,9 +144,10 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
         Command::Render(args) => run_render(args).map(|_| None),
         Command::Report { dirs, top, by, all, trials } => {
             for dir in dirs {
-                let mut s = Summary::load(&dir)?;
+                let run = cumulearn::run_dir::RunDir::read(&dir);
+                let mut s = run.summary()?;
                 if let Some((from, to)) = trials {
-                    s.trap_over_trials(&dir, from, to)?;
+                    run.trap_over_trials(&mut s, from, to)?;
                     let table = report::trap_table(&s)
                         .unwrap_or_else(|| "(its curves predate the trap measures)\n".to_string());
                     println!(

@@ -136,7 +136,7 @@ fn file_target<T>(
 }
 
 fn curves_csv(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
-    file_target(dir, "curves.csv", b, |d| cumulearn::run_dir::Curves::read(&d.join("curves.csv")))
+    file_target(dir, "curves.csv", b, |d| cumulearn::run_dir::RunDir::read(d).curves())
 }
 
 fn curves_gz(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
@@ -151,27 +151,27 @@ fn curves_gz(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
         e.write_all(&corpus("curves.csv")).unwrap();
         mutate(&e.finish().unwrap(), &mut Rng(b.len() as u64 | 1))
     };
-    file_target(dir, "curves.csv.gz", &gz, |d| cumulearn::run_dir::Curves::read(&d.join("curves.csv.gz")))
+    file_target(dir, "curves.csv.gz", &gz, |d| cumulearn::run_dir::RunDir::read(d).curves())
 }
 
 fn curves_parquet(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
-    file_target(dir, "curves.parquet", b, |d| cumulearn::run_dir::Curves::read(&d.join("curves.parquet")))
+    file_target(dir, "curves.parquet", b, |d| cumulearn::run_dir::RunDir::read(d).curves())
 }
 
 fn checkpoint(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
-    file_target(dir, "checkpoint.bin", b, cumulearn::run_dir::Checkpoint::load)
+    file_target(dir, "checkpoint.bin", b, |d| cumulearn::run_dir::RunDir::read(d).checkpoint())
 }
 
 fn snapshots(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
-    file_target(dir, "snapshots.bin", b, cumulearn::run_dir::snapshots::Snapshots::load)
+    file_target(dir, "snapshots.bin", b, |d| cumulearn::run_dir::RunDir::read(d).snapshots())
 }
 
 fn summary(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
-    file_target(dir, "summary.json", b, cumulearn::run_dir::Summary::load)
+    file_target(dir, "summary.json", b, |d| cumulearn::run_dir::RunDir::read(d).summary())
 }
 
 fn shard(dir: &Path, b: &[u8]) -> Result<(), (String, String)> {
-    file_target(dir, "shard.toml", b, cumulearn::experiment::shard::Shard::load)
+    file_target(dir, "shard.toml", b, |d| cumulearn::run_dir::RunDir::read(d).shard())
 }
 
 fn config(_: &Path, b: &[u8]) -> Result<(), (String, String)> {

@@ -806,3 +806,64 @@ fn a_source_file_over_450_lines_says_why_in_its_opening() {
         .collect();
     assert!(long.is_empty(), "over 450 lines without `Over 450 lines ...` and why in the first 40: {long:?}");
 }
+
+#[test]
+fn no_run_directory_name_is_joined_outside_run_dir() {
+    // `RunDir` is the run directory's layout: outside src/run_dir/ code asks it for a file's
+    // reader, writer or path and never joins a name itself (tests, which build damaged runs
+    // by hand, may). Python's package asks the library too.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let names = [
+        "COMMAND",
+        "config.toml",
+        "curves.csv",
+        "curves.csv.gz",
+        "curves.parquet",
+        "summary.json",
+        "checkpoint.bin",
+        "snapshots.bin",
+        "shard.toml",
+        "jobs.toml",
+        ".cumulearn.lock",
+    ];
+    let mut files = Vec::new();
+    let mut dirs = vec![root.join("src"), root.join("python/src"), root.join("python/cumulearn")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                if !p.ends_with("src/run_dir") {
+                    dirs.push(p);
+                }
+            } else if p.extension().is_some_and(|x| x == "rs" || x == "py") {
+                files.push(p);
+            }
+        }
+    }
+    assert!(files.len() > 40, "{} source files", files.len());
+    let mut joined = Vec::new();
+    for p in &files {
+        let text = std::fs::read_to_string(p).unwrap();
+        // The code before the unit tests.
+        let code = text.split("#[cfg(test)]").next().unwrap();
+        for (i, line) in code.lines().enumerate() {
+            let line = line.trim_start();
+            if line.starts_with("//") || line.starts_with('#') {
+                continue;
+            }
+            for n in names {
+                let quoted = format!("\"{n}\"");
+                let by_hand = [format!("join({quoted}"), format!("/ {quoted}"), format!("/{quoted}")];
+                if by_hand.iter().any(|j| line.contains(j.as_str()))
+                    || line.contains(&format!("dir::{}", n.to_uppercase()))
+                {
+                    joined.push(format!("{}:{}: {line}", p.strip_prefix(root).unwrap().display(), i + 1));
+                }
+            }
+        }
+    }
+    assert!(joined.is_empty(), "run-directory names joined outside src/run_dir/ (ask `RunDir`): {joined:#?}");
+    // And the test sees one where there is one.
+    let sample = "let p = dir.join(\"summary.json\");";
+    assert!(names.iter().any(|n| sample.contains(&format!("join(\"{n}\""))));
+}

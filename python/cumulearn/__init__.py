@@ -39,10 +39,8 @@ class Run:
     trains it further.
     """
 
-    def __init__(self, path: PathLike, stopped_at: Optional[int] = None):
+    def __init__(self, path: PathLike):
         self.path = Path(path)
-        #: Training trials at which the run stopped at ``until``; ``None`` otherwise.
-        self.stopped_at = stopped_at
         #: What the last :meth:`render` replayed: per stage, (training trials, [(trial,
         #: outcome, steps)]).
         self.last_render: Optional[list] = None
@@ -57,7 +55,16 @@ class Run:
     @property
     def finished(self) -> bool:
         """Whether the run has its summary.json (it trained all its trials)."""
-        return (self.path / "summary.json").exists()
+        return _cumulearn.finished(str(self.path))
+
+    @property
+    def stopped_at(self) -> Optional[int]:
+        """Training trials at which an unfinished run stopped (``until=``, Ctrl-C, a kill):
+        those of its last checkpoint, where :meth:`resume` continues. ``None`` for a finished
+        run, and for one that stopped before its first checkpoint."""
+        if self.finished:
+            return None
+        return _cumulearn.checkpoint_trials(str(self.path))
 
     @property
     def curves(self):
@@ -204,7 +211,7 @@ class Run:
         training trials if given (else the run's own), on the backend kind that ran it so
         far unless ``backend``; ``until`` and ``curves`` as for :func:`train`. Ctrl-C stops it
         as it stops :func:`train`."""
-        path, stopped = _cumulearn.resume(
+        path, _stopped = _cumulearn.resume(
             str(self.path),
             trials=trials,
             backend=backend,
@@ -214,7 +221,7 @@ class Run:
             checkpoint_every=checkpoint_every,
             curves=curves,
         )
-        return Run(path, stopped)
+        return Run(path)
 
 
 def train(
@@ -245,7 +252,7 @@ def train(
     """
     if not isinstance(config, Config):
         raise TypeError(f"train: config must be a cumulearn.Config, got {type(config).__name__}")
-    path, stopped = _cumulearn.train(
+    path, _stopped = _cumulearn.train(
         config,
         backend=backend,
         out=None if out is None else str(out),
@@ -256,7 +263,7 @@ def train(
         checkpoint_every=checkpoint_every,
         curves=curves,
     )
-    return Run(path, stopped)
+    return Run(path)
 
 
 class Session:
@@ -375,15 +382,15 @@ class Session:
 
 def open(run_dir: PathLike) -> Run:  # noqa: A001 - the module's verb, as cumulearn.open(path)
     """Opens a run directory made by ``cumulearn train`` (CLI or Python), ``merge`` or a
-    Slurm array: one with a summary.json, curves or a checkpoint."""
+    Slurm array: one with a summary.json, curves, a checkpoint, its config.toml or a
+    shard.toml."""
     path = Path(run_dir)
     if not path.is_dir():
         raise FileNotFoundError(f"cannot read {path}: no such run directory")
-    names = ("summary.json", "curves.csv", "curves.csv.gz", "curves.parquet", "checkpoint.bin")
-    if not any((path / n).exists() for n in names):
-        raise FileNotFoundError(
-            f"{path} is not a run directory: it has none of {', '.join(names)}"
-        )
+    # The library's one answer to "is this a run directory?", as `merge` asks it.
+    is_run, names = _cumulearn.is_run(str(path))
+    if not is_run:
+        raise FileNotFoundError(f"{path} is not a run directory: it has none of {names}")
     return Run(path)
 
 

@@ -8,7 +8,6 @@
 
 use crate::to_py;
 use cumulearn::run_dir::measures::{self, IDS};
-use cumulearn::run_dir::Curves;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use std::path::PathBuf;
@@ -23,7 +22,7 @@ type Column = (String, &'static str, Py<PyBytes>, PyObject);
 /// condition, seed, trial, the measures of the groups the file carries, the sweep axes.
 #[pyfunction]
 pub fn curves_columns(py: Python<'_>, run_dir: PathBuf) -> PyResult<(usize, Vec<Column>)> {
-    let curves = py.allow_threads(|| Curves::read(&cumulearn::run_dir::dir::curves_in(&run_dir))).map_err(to_py)?;
+    let curves = py.allow_threads(|| cumulearn::run_dir::RunDir::read(&run_dir).curves()).map_err(to_py)?;
     let rows = curves.rows();
     let n = rows.len();
     let bytes = |v: Vec<u8>| PyBytes::new(py, &v).unbind();

@@ -8,13 +8,13 @@ use crate::run::metric;
 use crate::{invalid, to_py};
 use cumulearn::run_dir::metrics::Metric;
 use cumulearn::run_dir::summary::{group_members, score_of};
-use cumulearn::run_dir::Summary;
+use cumulearn::run_dir::{RunDir, Summary};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::{Path, PathBuf};
 
 fn summary(run_dir: &Path) -> PyResult<Summary> {
-    Summary::load(run_dir).map_err(to_py)
+    RunDir::read(run_dir).summary().map_err(to_py)
 }
 
 /// The run's summary.json as the library reads it, as JSON text.
@@ -79,7 +79,7 @@ pub fn plot(
 /// The run's config.toml as a `Config` (`None` for a merged run, which has none).
 #[pyfunction]
 pub fn run_config(run_dir: PathBuf) -> PyResult<Option<PyConfig>> {
-    let run = cumulearn::run_dir::RunDir::read(&run_dir);
+    let run = RunDir::read(&run_dir);
     match run.config_text().map_err(to_py)? {
         Some((text, path)) => PyConfig::from_file_text(text, path.display().to_string()).map(Some),
         None => Ok(None),
@@ -97,20 +97,21 @@ type Part = (String, usize, Vec<usize>);
 pub fn world_weights(
     py: Python<'_>,
     run_dir: PathBuf,
-    world: usize,
+    world: i64,
 ) -> PyResult<(u32, Py<pyo3::types::PyBytes>, Vec<Part>)> {
     use cumulearn::model::agent::{ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_OUT, PRED_TOUCH};
     let config = made_by(&run_dir)?;
-    let ckpt = cumulearn::run_dir::Checkpoint::load(&run_dir).map_err(to_py)?;
+    let ckpt = RunDir::read(&run_dir).checkpoint().map_err(to_py)?;
     let g = config.grids;
     let worlds = ckpt.states.len();
-    if world >= worlds {
+    // An i64, so that a negative index is a ValueError like a large one, not an OverflowError.
+    let Some(world) = usize::try_from(world).ok().filter(|&w| w < worlds) else {
         return Err(invalid(
             "world",
             &world.to_string(),
-            &format!("the run has {worlds} worlds (0 to {})", worlds - 1),
+            &format!("the run has {worlds} worlds (0 to {})", worlds.saturating_sub(1)),
         ));
-    }
+    };
     let per = g.weights_per_world();
     let w = &ckpt.weights[world * per..(world + 1) * per];
     let bytes: Vec<u8> = w.iter().flat_map(|x| x.to_ne_bytes()).collect();
@@ -129,9 +130,28 @@ pub fn world_weights(
     Ok((ckpt.trials(), pyo3::types::PyBytes::new(py, &bytes).unbind(), parts))
 }
 
+/// Whether the run has its summary.json: it trained all its trials.
+#[pyfunction]
+pub fn finished(run_dir: PathBuf) -> bool {
+    RunDir::read(&run_dir).has_summary()
+}
+
+/// Whether `path` is a run directory (`RunDir::is_run`), and the files that make one.
+#[pyfunction]
+pub fn is_run(path: PathBuf) -> (bool, String) {
+    (RunDir::is_run(&path), RunDir::run_files())
+}
+
+/// The training trials of the run's last checkpoint, read from its first sections: where an
+/// unfinished run stopped (`until`, Ctrl-C, a kill). `None` where it has no checkpoint.
+#[pyfunction]
+pub fn checkpoint_trials(run_dir: PathBuf) -> PyResult<Option<u32>> {
+    RunDir::read(&run_dir).checkpoint_trials().map_err(to_py)
+}
+
 /// The config the run in `run_dir` was made by; a merged run, which has none, is refused.
 fn made_by(run_dir: &Path) -> PyResult<cumulearn::experiment::config::Config> {
-    let run = cumulearn::run_dir::RunDir::read(run_dir);
+    let run = RunDir::read(run_dir);
     cumulearn::experiment::config::Config::of_run(&run).map_err(to_py)?.ok_or_else(|| {
         invalid(
             "run_dir",
@@ -144,11 +164,10 @@ fn made_by(run_dir: &Path) -> PyResult<cumulearn::experiment::config::Config> {
 /// The config and the checkpoint of the run in `run_dir`, with the batch they run.
 fn checkpointed(run_dir: &Path) -> PyResult<(cumulearn::experiment::batch::Batch, cumulearn::run_dir::Checkpoint)> {
     let config = made_by(run_dir)?;
-    let shard = cumulearn::experiment::shard::Shard::load(run_dir)
-        .map_err(to_py)?
-        .unwrap_or(cumulearn::experiment::shard::Shard::WHOLE);
+    let run = RunDir::read(run_dir);
+    let shard = run.shard().map_err(to_py)?.unwrap_or(cumulearn::experiment::shard::Shard::WHOLE);
     let batch = cumulearn::experiment::batch::Batch::shard(&config, shard).map_err(to_py)?;
-    Ok((batch, cumulearn::run_dir::Checkpoint::load(run_dir).map_err(to_py)?))
+    Ok((batch, run.checkpoint().map_err(to_py)?))
 }
 
 /// The groups still training at the run's last checkpoint with their scores by `by` there, as
@@ -171,8 +190,8 @@ pub fn checkpoint_scores(py: Python<'_>, run_dir: PathBuf, by: &str) -> PyResult
 /// and the summary gives them `stopped_at`. Returns how many worlds still train.
 #[pyfunction]
 pub fn stop_worlds(run_dir: PathBuf, worlds: Vec<usize>) -> PyResult<usize> {
-    let locked = cumulearn::run_dir::RunDir::open(&run_dir).map_err(to_py)?;
-    if locked.has(cumulearn::run_dir::dir::SUMMARY) {
+    let locked = RunDir::open(&run_dir).map_err(to_py)?;
+    if locked.has_summary() {
         return Err(invalid("run_dir", &run_dir.display().to_string(), "the run has finished: no world trains on"));
     }
     let (_, mut at) = checkpointed(&run_dir)?;
@@ -183,7 +202,7 @@ pub fn stop_worlds(run_dir: PathBuf, worlds: Vec<usize>) -> PyResult<usize> {
         }
         at.stopped[w].get_or_insert(trials);
     }
-    at.save(&locked).map_err(to_py)?;
+    locked.write_checkpoint(&at).map_err(to_py)?;
     Ok(at.stopped.iter().filter(|s| s.is_none()).count())
 }
 
@@ -201,7 +220,7 @@ type Stage = (u32, Vec<(u32, String, usize)>);
 pub fn render(
     py: Python<'_>,
     run_dir: PathBuf,
-    world: Option<usize>,
+    world: Option<i64>,
     condition: Option<&str>,
     seed: Option<u32>,
     out: Option<PathBuf>,
@@ -214,7 +233,10 @@ pub fn render(
 ) -> PyResult<(PathBuf, Vec<Stage>)> {
     use cumulearn::commands::render::{Noise, RenderOptions, WorldChoice};
     let world = match (world, condition, seed) {
-        (Some(i), None, None) => WorldChoice::Index(i),
+        (Some(i), None, None) => WorldChoice::Index(
+            // A negative index is a ValueError like a large one, not an OverflowError.
+            usize::try_from(i).map_err(|_| invalid("world", &i.to_string(), "a world's index is 0 or more"))?,
+        ),
         (None, Some(c), Some(seed)) => {
             let condition = <cumulearn::records::Condition as clap::ValueEnum>::from_str(c, false)
                 .map_err(|_| invalid("condition", &format!("\"{c}\""), "not one of the conditions"))?;
@@ -247,7 +269,7 @@ type StateField = (String, String, usize);
 #[pyfunction]
 pub fn world_states(py: Python<'_>, run_dir: PathBuf) -> PyResult<(u32, Py<pyo3::types::PyBytes>, Vec<StateField>)> {
     use cumulearn::records::WorldState;
-    let at = cumulearn::run_dir::Checkpoint::load(&run_dir).map_err(to_py)?;
+    let at = RunDir::read(&run_dir).checkpoint().map_err(to_py)?;
     let declared = WorldState::wgsl_struct();
     let mut fields = Vec::new();
     for line in declared.lines().filter_map(|l| l.trim().strip_suffix(',')) {

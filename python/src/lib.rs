@@ -63,6 +63,9 @@ fn _cumulearn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(dir::plot, m)?)?;
     m.add_function(wrap_pyfunction!(dir::run_config, m)?)?;
     m.add_function(wrap_pyfunction!(dir::world_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::checkpoint_trials, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::is_run, m)?)?;
+    m.add_function(wrap_pyfunction!(dir::finished, m)?)?;
     m.add_function(wrap_pyfunction!(dir::checkpoint_scores, m)?)?;
     m.add_function(wrap_pyfunction!(dir::stop_worlds, m)?)?;
     m.add_function(wrap_pyfunction!(dir::render, m)?)?;

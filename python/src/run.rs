@@ -156,7 +156,7 @@ pub fn train(
     // COMMAND holds the CLI's line for the same run: its config.toml is the config resolved.
     let command = format!(
         "cumulearn train --config {} --backend {backend} --out {} --force{}{}",
-        shell(&out.join(cumulearn::run_dir::dir::CONFIG)),
+        shell(&cumulearn::run_dir::RunDir::read(&out).config_path()),
         shell(&out),
         until.map_or(String::new(), |u| format!(" --until {u}")),
         curves.map_or(String::new(), |c| format!(" --curves {c}"))

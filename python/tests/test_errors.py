@@ -94,7 +94,9 @@ def test_bad_arguments_of_render_and_weights(tmp_path):
         run.render(0, noise="loud", out=tmp_path / "a.svg")
     with pytest.raises(ValueError, match='`condition` = "curious" is out of range'):
         run.render(condition="curious", seed=1, out=tmp_path / "b.svg")
+    with pytest.raises(ValueError, match="`world` = -1 is out of range: a world's index is 0 or more"):
+        run.render(-1, out=tmp_path / "d.svg")
     run.render(0, out=tmp_path / "c.svg")
     with pytest.raises(FileExistsError, match="exists; choose another path or pass --force"):
         run.render(0, out=tmp_path / "c.svg")
-    assert not (tmp_path / "a.svg").exists() and not (tmp_path / "b.svg").exists()
+    assert not any((tmp_path / n).exists() for n in ("a.svg", "b.svg", "d.svg"))

@@ -95,6 +95,8 @@ def test_ctrl_c_stops_after_the_block_with_a_checkpoint(tmp_path):
     stopped = cumulearn.open(out)
     blocks = stopped.curves.num_rows
     assert 0 < blocks < 400
+    # Where it stopped: its checkpoint's trials, the last block's (one row a block here).
+    assert stopped.stopped_at == blocks * 500 and not stopped.finished
     # The stop request is gone: the run resumes, here to the blocks it has and two more.
     trials = (blocks + 2) * 500
     done = stopped.resume(trials=trials, progress=False)
@@ -125,6 +127,9 @@ def test_weights_are_the_checkpoints_in_named_parts(tmp_path):
     assert not np.array_equal(run.weights(4)["arm"], w["arm"])
     with pytest.raises(ValueError, match="`world` = 6 is out of range: the run has 6 worlds"):
         run.weights(6)
+    # A negative index is out of range the same way, not an integer overflow.
+    with pytest.raises(ValueError, match="`world` = -1 is out of range: the run has 6 worlds"):
+        run.weights(-1)
 
 
 def test_states_are_the_checkpoints_by_field(tmp_path):

@@ -140,7 +140,7 @@ pub fn pooled_side(groups: &Pooled) -> crate::Result<Side> {
 
 /// One side, from its run's summary.
 pub fn side(g: &GroupRef) -> crate::Result<Side> {
-    let summary = Summary::load(&g.dir)?;
+    let summary = crate::run_dir::RunDir::read(&g.dir).summary()?;
     let worlds = members(&summary, g);
     if worlds.is_empty() {
         let have: Vec<String> = summary

@@ -8,11 +8,10 @@
 use crate::backend::BackendId;
 use crate::error::{Error, Result};
 use crate::experiment::config::Config;
-use crate::run_dir::dir::{CONFIG, CURVES, CURVES_GZ, CURVES_PARQUET, SHARD, SUMMARY};
 use crate::run_dir::measures::Group;
 use crate::run_dir::summary::{common_reach, groups};
 use crate::run_dir::RunDir;
-use crate::run_dir::{CurvesFormat, CurvesWriter, Summary};
+use crate::run_dir::{CurvesFormat, Summary};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -45,12 +44,12 @@ fn protocol(c: &Config) -> String {
     c.to_toml()
 }
 
-/// A run to merge: its summary, and its curves' path, columns and test blocks, found in a
-/// first pass over them that holds a count per world, not the rows.
+/// A run to merge: its summary, and its curves' columns and test blocks, found in a first
+/// pass over them that holds a count per world, not the rows.
 struct Input {
     dir: PathBuf,
+    run: RunDir,
     summary: Summary,
-    curves: PathBuf,
     axes: Vec<String>,
     kept: Group,
     /// The training trials of its test blocks (every world has the same).
@@ -59,15 +58,14 @@ struct Input {
 
 fn read_input(dir: &Path) -> Result<(Input, Config)> {
     let run = RunDir::read(dir);
-    let summary = Summary::load(dir)?;
+    let summary = run.summary()?;
     let config = Config::of_run(&run)?.ok_or_else(|| {
         merge_error(format!("{} has no config.toml (a merged directory? merge the runs it came from)", dir.display()))
     })?;
-    let curves = run.curves();
-    let reader = open_rows(&curves, &summary)?;
+    let reader = open_rows(&run, &summary)?;
     let (axes, kept) = (reader.axes.clone(), reader.kept);
     let trials = block_trials(reader, dir)?;
-    Ok((Input { dir: dir.to_path_buf(), summary, curves, axes, kept, trials }, config))
+    Ok((Input { dir: dir.to_path_buf(), run, summary, axes, kept, trials }, config))
 }
 
 /// Refuses a merge whose summaries (read whole) and readers (a Parquet slice each) would not
@@ -77,24 +75,19 @@ fn budget(dirs: &[PathBuf]) -> Result<()> {
     // of each column and a slice of rows (`parquet::READER_BYTES`).
     let mut need = 0u64;
     for d in dirs {
-        let size = |p: PathBuf| std::fs::metadata(p).map_or(0, |m| m.len());
-        need = need.saturating_add(3 * size(d.join(SUMMARY)));
-        if d.join(CURVES_PARQUET).exists() {
+        let run = RunDir::read(d);
+        need = need.saturating_add(3 * run.summary_bytes());
+        if crate::run_dir::parquet::is_parquet(&run.curves_path()) {
             need = need.saturating_add(crate::run_dir::parquet::READER_BYTES);
         }
     }
     crate::experiment::memory::refuse_bytes(&format!("merge of {} runs", dirs.len()), need)
 }
 
-/// Merges finished runs into `out`; returns the merged summary. The shards of one batch
-/// (`--shard`), given as their directories or the one that holds them, are joined into the
-/// run the batch would have been at once.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, command: Option<&str>) -> Result<Summary> {
-    merge_with(dirs, out, force, command, None)
-}
-
-/// `merge`, its curves.csv left as `curves` says (`run_dir::curves::finish`; `None`: Parquet
-/// from `run_dir::curves::PARQUET_AT` on).
+/// Merges finished runs into `out`, its curves.csv left as `curves` says
+/// (`run_dir::curves::finish`; `None`: Parquet from `run_dir::curves::PARQUET_AT` on); returns
+/// the merged summary. The shards of one batch (`--shard`), given as their directories or the
+/// one that holds them, are joined into the run the batch would have been at once.
 pub fn merge_with(
     dirs: &[PathBuf],
     out: &Path,
@@ -104,8 +97,9 @@ pub fn merge_with(
 ) -> Result<Summary> {
     let dirs = &shard_dirs(dirs)?;
     budget(dirs)?;
-    if let Some(first) = dirs.iter().find(|d| d.join(SHARD).exists()) {
-        return merge_shards(dirs, first, out, force, command, curves);
+    let shards = dirs.iter().map(|d| RunDir::read(d).shard()).collect::<Result<Vec<_>>>()?;
+    if let Some(k) = shards.iter().position(Option::is_some) {
+        return merge_shards(dirs, &shards, k, out, force, command, curves);
     }
     if dirs.len() < 2 {
         return Err(merge_error("name at least two run directories".into()));
@@ -234,17 +228,17 @@ fn write(
         run.write_config(text)?;
     }
     let kept = inputs.iter().map(|i| i.kept).min().unwrap_or(Group::Paper);
-    let mut curves = CurvesWriter::create(&out.join(CURVES), &inputs[0].axes, kept)?;
+    let mut curves = run.create_curves(&inputs[0].axes, kept)?;
     write_rows(inputs, rows, &mut curves)?;
-    summary.write(&run)?;
+    run.write_summary(&summary)?;
     drop(curves);
-    finish_curves(out, format)?;
+    finish_curves(&run, format)?;
     Ok(summary)
 }
 
 /// The merged curves.csv left as `format` says, said on stderr where it changes.
-fn finish_curves(out: &Path, format: Option<CurvesFormat>) -> Result<()> {
-    if let Some(f) = crate::run_dir::curves::finish(&out.join(CURVES), format)? {
+fn finish_curves(run: &RunDir, format: Option<CurvesFormat>) -> Result<()> {
+    if let Some(f) = run.finish_curves(format)? {
         if f.format != CurvesFormat::Csv || f.note.is_some() {
             eprintln!("{f}");
         }
@@ -257,8 +251,7 @@ fn finish_curves(out: &Path, format: Option<CurvesFormat>) -> Result<()> {
 fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for dir in dirs {
-        let is_run = [SUMMARY, CURVES, CURVES_GZ, CURVES_PARQUET, CONFIG, SHARD].iter().any(|f| dir.join(f).exists());
-        if is_run {
+        if RunDir::is_run(dir) {
             out.push(dir.clone());
             continue;
         }
@@ -268,7 +261,7 @@ fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             .map_err(|source| Error::Read { path: parent.clone(), source })?
             .flatten()
             .map(|e| e.path())
-            .filter(|p| p.join(SHARD).exists())
+            .filter(|p| RunDir::read(p).shard().is_ok_and(|s| s.is_some()))
             .collect();
         // Numbered directories in numeric order (2 before 10), others by name.
         shards.sort_by_key(|p| {
@@ -291,16 +284,18 @@ fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
 /// curves.csv and summary.json (its wall time the shards' sum).
 fn merge_shards(
     dirs: &[PathBuf],
-    first: &Path,
+    shards: &[Option<crate::experiment::shard::Shard>],
+    k: usize,
     out: &Path,
     force: bool,
     command: Option<&str>,
     format: Option<CurvesFormat>,
 ) -> Result<Summary> {
-    use crate::experiment::shard::Shard;
-    let text = |dir: &Path| {
-        let path = dir.join(CONFIG);
-        std::fs::read_to_string(&path).map_err(|source| Error::Read { path, source })
+    let text = |dir: &Path| match RunDir::read(dir).config_text()? {
+        Some((text, _)) => Ok(text),
+        None => {
+            Err(merge_error(format!("{} is a shard without its config.toml: train the shard again", dir.display())))
+        }
     };
     if let Some(d) = dirs.iter().find(|d| same_dir(d, out)) {
         return Err(merge_error(format!(
@@ -308,19 +303,19 @@ fn merge_shards(
             d.display()
         )));
     }
+    let first = &dirs[k];
     let config_text = text(first)?;
-    let first_shard = Shard::load(first)?.expect("has shard.toml");
+    let first_shard = shards[k].expect("is a shard");
     let n = first_shard.count;
     let mut by_index: Vec<Option<&PathBuf>> = vec![None; n as usize];
     for (i, dir) in dirs.iter().enumerate() {
         if dirs[..i].iter().any(|d| same_dir(d, dir)) {
             return Err(merge_error(format!("{} is named twice", dir.display())));
         }
-        let Some(shard) = Shard::load(dir)? else {
+        let Some(shard) = shards[i] else {
             return Err(merge_error(format!(
-                "{} is not a shard (it has no {}) but {} is: merge the shards of one batch by themselves, then that with other runs",
+                "{} is not a shard (it has no shard.toml) but {} is: merge the shards of one batch by themselves, then that with other runs",
                 dir.display(),
-                SHARD,
                 first.display()
             )));
         };

@@ -17,7 +17,6 @@ use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
 use crate::records::{BlockSpec, Field, WorldState};
-use crate::run_dir::dir::CURVES;
 use crate::run_dir::measures::Group;
 use crate::run_dir::metrics::{BlockRow, FINAL_BLOCKS};
 use crate::run_dir::snapshots::Snapshots;
@@ -134,9 +133,9 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<Outcome> {
     opts.record_command(&run_dir, false)?;
     run_dir.write_config(&config.to_toml())?;
     if !opts.shard.is_whole() {
-        opts.shard.save(&opts.out)?;
+        run_dir.write_shard(&opts.shard)?;
     }
-    let curves = CurvesWriter::create(&opts.out.join(CURVES), &batch.axes, Group::NEWEST)?;
+    let curves = run_dir.create_curves(&batch.axes, Group::NEWEST)?;
     let start = Checkpoint {
         config: config.to_toml(),
         backend: backend.name(),
@@ -307,7 +306,7 @@ impl<'a> Session<'a> {
     fn snapshot(&mut self, backend: &mut dyn Backend, before: u32, done: u32, states: &[WorldState]) -> Result<()> {
         if let Some(s) = self.snapshots.as_mut().filter(|s| s.due(before, done)) {
             s.push(done, states, &backend.weights()?);
-            s.save(self.run_dir)?;
+            self.run_dir.write_snapshots(s)?;
         }
         Ok(())
     }
@@ -350,7 +349,7 @@ impl<'a> Session<'a> {
                 .collect();
             flag_divergence(self.batch, &mut self.at, done, &finite);
         }
-        self.at.save(self.run_dir)?;
+        self.run_dir.write_checkpoint(&self.at)?;
         self.checkpoint_cost = t.elapsed().as_secs_f64();
         self.last_checkpoint = Instant::now();
         Ok(())
@@ -371,7 +370,6 @@ impl<'a> Session<'a> {
 
     /// The finished run's summary.json, then its curves in their final form.
     fn finish(mut self) -> Result<Summary> {
-        let out = &self.opts.out;
         let mut summary = self.batch.summarize(&self.at, self.wall_before + self.start.elapsed().as_secs_f64());
         // The trap measures: from this session's last blocks where it ran each world's last
         // `FINAL_BLOCKS` (or all of them), else from curves.csv; a curves file that cannot be
@@ -382,12 +380,12 @@ impl<'a> Session<'a> {
                 w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous(), Group::NEWEST);
             }
             summary.conditions = crate::run_dir::summary::groups(&summary.per_world);
-        } else if let Err(e) = summary.fill_from_curves(out, false) {
+        } else if let Err(e) = self.run_dir.fill_summary(&mut summary, false) {
             eprintln!("note: no trap measures in summary.json: {e}");
         }
-        summary.write(self.run_dir)?;
+        self.run_dir.write_summary(&summary)?;
         drop(self.curves);
-        let finished = crate::run_dir::curves::finish(&out.join(CURVES), self.opts.curves)?;
+        let finished = self.run_dir.finish_curves(self.opts.curves)?;
         if let Some(f) = finished.filter(|f| f.format != CurvesFormat::Csv || f.note.is_some()) {
             // (Said anyway where the format is not the one asked for.)
             if self.opts.progress || f.note.is_some() {

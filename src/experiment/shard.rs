@@ -9,28 +9,10 @@
 //! keeps its number in its shard's curves.csv and summary.json; a world's results do not
 //! depend on the batch it runs in, so the merged shards equal the one batch byte for byte.
 //!
-//! A shard's run directory records which part it is in `shard.toml`, written and read here.
+//! A shard's run directory records which part it is in `shard.toml` (`run_dir::shard`, where
+//! the type is declared, below the batch that assigns it).
 
-use crate::error::{Error, Result, RunDirError};
-use serde::{Deserialize, Serialize};
-use std::path::Path;
-
-/// The record of a shard in its run directory.
-pub use crate::run_dir::dir::SHARD as FILE;
-
-/// Part `index` of `count` (0 ≤ index < count).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Shard {
-    pub index: u32,
-    pub count: u32,
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
-}
+pub use crate::run_dir::shard::Shard;
 
 /// The environment variable that names a Slurm array task (`--shard slurm/N`).
 pub const SLURM_TASK: &str = "SLURM_ARRAY_TASK_ID";
@@ -83,42 +65,6 @@ impl Shard {
     pub fn is_whole(&self) -> bool {
         self.count == 1
     }
-
-    /// Writes `dir/shard.toml`.
-    pub fn save(&self, dir: &Path) -> Result<()> {
-        let text = format!(
-            "# This run is shard {self} of its config's batch: the worlds i (in the batch's order) with\n# i mod {} = {}. `cumulearn merge` joins the {} shards.\n{}",
-            self.count,
-            self.index,
-            self.count,
-            toml::to_string(self).expect("shard serializes")
-        );
-        crate::run_dir::atomic::write(&dir.join(FILE), text.as_bytes())
-    }
-
-    /// Reads `dir/shard.toml`; `None` where the run is not a shard.
-    pub fn load(dir: &Path) -> Result<Option<Shard>> {
-        let path = dir.join(FILE);
-        let text = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(source) => return Err(Error::Read { path, source }),
-        };
-        let shard: Shard = toml::from_str(&text).map_err(|e| RunDirError::Parse {
-            path: path.clone(),
-            format: "shard file",
-            message: e.message().to_string(),
-        })?;
-        if shard.count == 0 || shard.index >= shard.count {
-            return Err(RunDirError::Parse {
-                path,
-                format: "shard file",
-                message: format!("index {} is not below count {}", shard.index, shard.count),
-            }
-            .into());
-        }
-        Ok(Some(shard))
-    }
 }
 
 #[cfg(test)]
@@ -160,14 +106,5 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn round_trips_through_its_file() {
-        let dir = tempfile::tempdir().unwrap();
-        assert_eq!(Shard::load(dir.path()).unwrap(), None);
-        let s = Shard { index: 1, count: 3 };
-        s.save(dir.path()).unwrap();
-        assert_eq!(Shard::load(dir.path()).unwrap(), Some(s));
     }
 }

@@ -2,7 +2,7 @@
 //! synced, renamed over it, and the directory synced, so that a crash leaves the old file or
 //! the new one, never part of one, and the new name is on disk before anything relies on it.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, RunDirError};
 use std::fs;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -66,6 +66,22 @@ fn sync_dir(path: &Path) -> std::io::Result<()> {
     #[cfg(not(unix))]
     let _ = path;
     Ok(())
+}
+
+/// Refuses an existing file unless `force`.
+pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
+    if path.exists() && !force {
+        return Err(RunDirError::OutputExists { path: path.to_path_buf() }.into());
+    }
+    Ok(())
+}
+
+/// Removes a file if it is there.
+pub fn remove_file(path: &Path) -> Result<()> {
+    match fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Write { path: path.to_path_buf(), source: e }),
+        _ => Ok(()),
+    }
 }
 
 #[cfg(test)]

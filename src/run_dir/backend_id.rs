@@ -68,6 +68,18 @@ impl BackendId {
     }
 }
 
+/// The identity for people: `cpu ISA` (`cpu` where not recorded) or `gpu (ADAPTER, API,
+/// K kernel)`, as `Backend::name` says it less what is no part of the identity (threads).
+impl std::fmt::Display for BackendId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BackendId::Cpu { isa: Some(isa) } => write!(f, "cpu {}", isa.name()),
+            BackendId::Cpu { isa: None } => f.write_str("cpu"),
+            BackendId::Gpu { adapter, api, kernel } => write!(f, "gpu ({adapter}, {api}, {kernel} kernel)"),
+        }
+    }
+}
+
 /// Which backend a command asks for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum BackendKind {
@@ -76,4 +88,21 @@ pub enum BackendKind {
     /// A hardware GPU adapter when there is one, else the CPU backend (a software adapter
     /// such as llvmpipe runs the shaders several times slower than the CPU backend).
     Auto,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_identity_reads_as_the_backend_it_names_without_its_threads() {
+        assert_eq!(BackendId::Cpu { isa: Some(Isa::Avx2) }.to_string(), "cpu avx2");
+        assert_eq!(BackendId::Cpu { isa: None }.to_string(), "cpu");
+        let gpu = BackendId::Gpu {
+            adapter: "llvmpipe (LLVM 15.0.6, 256 bits)".into(),
+            api: "Vulkan".into(),
+            kernel: GpuKernel::Invocation,
+        };
+        assert_eq!(gpu.to_string(), "gpu (llvmpipe (LLVM 15.0.6, 256 bits), Vulkan, invocation kernel)");
+    }
 }

@@ -17,7 +17,6 @@
 //! the previous checkpoint whole.
 
 use super::backend_id::{BackendId, GpuKernel};
-use super::dir::CHECKPOINT as FILE;
 use crate::error::{Error, Result, RunDirError};
 use crate::model::simd::Isa;
 use crate::records::WorldState;
@@ -269,17 +268,65 @@ impl Checkpoint {
         })
     }
 
-    /// Writes `dir/checkpoint.bin` atomically (`atomic::write_with`: its temporary is
-    /// checkpoint.bin.tmp, `dir::CHECKPOINT_TMP`).
-    pub fn save(&self, run: &super::RunDir) -> Result<()> {
-        super::atomic::write_with(&run.file(FILE), |mut w| self.write_to(&mut w)).map(|_| ())
+    /// Writes the checkpoint at `path` atomically (`atomic::write_with`: its temporary is
+    /// `path` with `.tmp` added).
+    pub(super) fn write(&self, path: &Path) -> Result<()> {
+        super::atomic::write_with(path, |mut w| self.write_to(&mut w)).map(|_| ())
     }
 
-    pub fn load(dir: &Path) -> Result<Checkpoint> {
-        let path = dir.join(FILE);
-        let bytes = fs::read(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        Checkpoint::from_bytes(&bytes).map_err(|message| RunDirError::Checkpoint { path, message }.into())
+    /// Reads and checks the checkpoint at `path`.
+    pub(super) fn read(path: &Path) -> Result<Checkpoint> {
+        let bytes = fs::read(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+        Checkpoint::from_bytes(&bytes)
+            .map_err(|message| RunDirError::Checkpoint { path: path.to_path_buf(), message }.into())
     }
+}
+
+/// The training trials of the checkpoint in `path` from its first sections alone, without
+/// reading (or checking the checksum of) its states and weights, which at 65,536 worlds are
+/// 7 GB: where an unfinished run stopped. `None` where there is no checkpoint.
+pub fn trials_in(path: &Path) -> Result<Option<u32>> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut file = match fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => return Err(Error::Read { path: path.to_path_buf(), source }),
+    };
+    let bad = |message: String| Error::from(RunDirError::Checkpoint { path: path.to_path_buf(), message });
+    let io = |e: std::io::Error| bad(format!("ends early: {e}"));
+    let mut magic = [0u8; 8];
+    file.read_exact(&mut magic).map_err(io)?;
+    if OLD_MAGICS.contains(&&magic) {
+        return Err(bad(
+            "written by an older cumulearn, whose checkpoints this one cannot read; rerun the experiment".into()
+        ));
+    }
+    let skipped = match &magic {
+        m if m == MAGIC || m == MAGIC_UNHALVED => 4,
+        m if m == MAGIC_NAMED => 3,
+        _ => return Err(bad("not a cumulearn checkpoint (bad magic)".into())),
+    };
+    let len = |file: &mut fs::File| -> Result<u64> {
+        let mut b = [0u8; 8];
+        file.read_exact(&mut b).map_err(io)?;
+        Ok(u64::from_le_bytes(b))
+    };
+    // config, backend names, (backend identity,) header: then the block trials.
+    for _ in 0..skipped {
+        let n = i64::try_from(len(&mut file)?).map_err(|_| bad("a section's length is past the end".into()))?;
+        file.seek(SeekFrom::Current(n)).map_err(io)?;
+    }
+    let blocks = len(&mut file)?;
+    if blocks % 4 != 0 {
+        return Err(bad(format!("block trials of {blocks} bytes, not whole u32s")));
+    }
+    if blocks == 0 {
+        return Ok(Some(0));
+    }
+    file.seek(SeekFrom::Current(blocks as i64 - 4)).map_err(io)?;
+    let mut last = [0u8; 4];
+    file.read_exact(&mut last).map_err(io)?;
+    Ok(Some(u32::from_le_bytes(last)))
 }
 
 /// The identity of a backend from the name a `CUMULCK3` checkpoint recorded (`Backend::name`
@@ -385,7 +432,7 @@ mod tests {
     fn the_committed_fig3_checkpoint_loads() {
         // The committed checkpoint `render results/fig3` replays on a fresh clone.
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3");
-        let c = Checkpoint::load(&dir).unwrap();
+        let c = crate::run_dir::RunDir::read(&dir).checkpoint().unwrap();
         assert_eq!(c.backend_ids, vec![BackendId::Cpu { isa: Some(Isa::Avx2) }]);
         assert!(c.trials() > 0 && !c.states.is_empty());
     }
@@ -419,16 +466,35 @@ mod tests {
     }
 
     #[test]
+    fn the_trials_read_from_the_first_sections_are_the_whole_checkpoints() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("checkpoint.bin");
+        assert_eq!(trials_in(&path).unwrap(), None);
+        let c = sample();
+        for (bytes, trials) in [(c.to_bytes(), 1000), (as_unhalved(&c), 1000), (as_named(&c), 1000)] {
+            fs::write(&path, bytes).unwrap();
+            assert_eq!(trials_in(&path).unwrap(), Some(trials));
+        }
+        let none = Checkpoint { block_trials: vec![], perf: vec![vec![]; 3], ..c };
+        fs::write(&path, none.to_bytes()).unwrap();
+        assert_eq!(trials_in(&path).unwrap(), Some(0));
+        fs::write(&path, b"curves.csv, not a checkpoint").unwrap();
+        assert!(trials_in(&path).unwrap_err().to_string().contains("bad magic"));
+        fs::write(&path, &none.to_bytes()[..20]).unwrap();
+        assert!(trials_in(&path).unwrap_err().to_string().contains("ends early"));
+    }
+
+    #[test]
     fn save_replaces_atomically() {
         let dir = tempfile::tempdir().unwrap();
         let mut c = sample();
         let run = crate::run_dir::RunDir::open(dir.path()).unwrap();
-        c.save(&run).unwrap();
+        run.write_checkpoint(&c).unwrap();
         c.wall_seconds = 9.0;
-        c.save(&run).unwrap();
-        assert_eq!(Checkpoint::load(dir.path()).unwrap(), c);
+        run.write_checkpoint(&c).unwrap();
+        assert_eq!(run.checkpoint().unwrap(), c);
         assert!(!dir.path().join("checkpoint.bin.tmp").exists());
-        let err = Checkpoint::load(&dir.path().join("missing")).unwrap_err().to_string();
+        let err = crate::run_dir::RunDir::read(&dir.path().join("missing")).checkpoint().unwrap_err().to_string();
         assert!(err.contains("checkpoint.bin"), "{err}");
     }
 }

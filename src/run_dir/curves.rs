@@ -218,8 +218,8 @@ fn unpack(path: &Path) -> Result<()> {
         }
         commit(&tmp, path)?;
     }
-    super::dir::remove_file(&pq)?;
-    super::dir::remove_file(&gz)
+    super::atomic::remove_file(&pq)?;
+    super::atomic::remove_file(&gz)
 }
 
 /// Replaces `path` (a curves.csv) by `curves.csv.gz`, streamed at gzip's default level,
@@ -634,10 +634,10 @@ mod gz_tests {
         let text = format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 12.0), row(1, "extrinsic", 1, 500, 0.0));
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("curves.csv.gz"), gzip(&text)).unwrap();
-        assert_eq!(crate::run_dir::dir::curves_in(dir.path()), dir.path().join("curves.csv.gz"));
+        assert_eq!(crate::run_dir::RunDir::read(dir.path()).curves_path(), dir.path().join("curves.csv.gz"));
         let gz = Curves::read(&dir.path().join("curves.csv.gz")).unwrap();
         std::fs::write(dir.path().join("curves.csv"), &text).unwrap();
-        assert_eq!(crate::run_dir::dir::curves_in(dir.path()), dir.path().join("curves.csv"));
+        assert_eq!(crate::run_dir::RunDir::read(dir.path()).curves_path(), dir.path().join("curves.csv"));
         assert_eq!(gz, Curves::read(&dir.path().join("curves.csv")).unwrap());
     }
 

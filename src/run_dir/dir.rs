@@ -1,40 +1,16 @@
-//! A run directory as a type: `RunDir` names every file a run holds, creates the directory
-//! (`create`) or opens an existing one (`open`) under the lock one writer holds on it, and
-//! reads and writes the small files (COMMAND, config.toml); the formats of the others live
-//! beside it (`curves`, `checkpoint`, `summary`, `snapshots`). Every whole-file write goes
-//! through `atomic`.
+//! A run directory as a type: `RunDir` creates the directory (`create`) or opens an existing
+//! one (`open`) under the lock one writer holds on it, clears a run's outputs, and reads and
+//! writes the small files (COMMAND, config.toml); its other files are `files`' methods, their
+//! names `names`' and their formats beside them (`curves`, `checkpoint`, `summary`,
+//! `snapshots`, `shard`). Every whole-file write goes through `atomic`.
 
 use super::atomic;
+pub use super::atomic::{check_new_file, remove_file};
+use super::names::*;
 use crate::error::{Error, Result, RunDirError};
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// The command lines that made the run, one per line (a `resume` adds its own).
-pub const COMMAND: &str = "COMMAND";
-/// The resolved config (rerun it with `--config`).
-pub const CONFIG: &str = "config.toml";
-/// One row per world per test block (`curves`).
-pub const CURVES: &str = "curves.csv";
-/// The same, gzipped: how committed runs keep it (`curves_in` finds each form).
-pub const CURVES_GZ: &str = "curves.csv.gz";
-/// The same rows as Parquet: what a big run's curves.csv becomes when it ends
-/// (`curves::finish`, `parquet`).
-pub const CURVES_PARQUET: &str = "curves.parquet";
-/// Where each of the three is written before it replaces another (`curves::finish`,
-/// `resume`).
-const CURVES_TMP: [&str; 3] = ["curves.csv.tmp", "curves.csv.gz.tmp", "curves.parquet.tmp"];
-/// Final performance per world and group (`summary`).
-pub const SUMMARY: &str = "summary.json";
-/// States and weights to continue from (`checkpoint`).
-pub const CHECKPOINT: &str = "checkpoint.bin";
-/// Where a checkpoint is written before it replaces the last one.
-pub const CHECKPOINT_TMP: &str = "checkpoint.bin.tmp";
-/// Chosen worlds' weights at earlier blocks, for `render --from-block` (`snapshots`).
-pub const SNAPSHOTS: &str = "snapshots.bin";
-/// Which part of a batch the run is (`--shard K/N`; `experiment::shard` reads and writes it).
-pub const SHARD: &str = "shard.toml";
-/// The lock a process holds on a run directory while it writes it.
-pub const LOCK: &str = ".cumulearn.lock";
 /// The figures `plot` writes, each as `<name>.svg` and `<name>.png`: a name is its figure's
 /// prefix and what it shows (a sweep point, an axis, a condition). `plot` names its files
 /// from here and `train --force` removes what matches here, so the two cannot drift apart.
@@ -122,22 +98,6 @@ fn remove_outputs(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Refuses an existing file unless `force`.
-pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
-    if path.exists() && !force {
-        return Err(RunDirError::OutputExists { path: path.to_path_buf() }.into());
-    }
-    Ok(())
-}
-
-/// Removes a file if it is there.
-pub fn remove_file(path: &Path) -> Result<()> {
-    match fs::remove_file(path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Write { path: path.to_path_buf(), source: e }),
-        _ => Ok(()),
-    }
-}
-
 /// This process's command line as a shell would take it back (program name `cumulearn`):
 /// what COMMAND records.
 pub fn command_line() -> String {
@@ -159,14 +119,6 @@ pub fn command_line() -> String {
 pub fn default_run_dir() -> PathBuf {
     let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     PathBuf::from(format!("runs/train-{t}"))
-}
-
-/// A run directory's curves: `curves.csv` (a run's journal while it trains), else
-/// `curves.parquet` or `curves.csv.gz` (a finished run's, a committed run's), else the path
-/// `curves.csv` would have.
-pub fn curves_in(dir: &Path) -> PathBuf {
-    let plain = dir.join(CURVES);
-    [CURVES_PARQUET, CURVES_GZ].iter().map(|f| dir.join(f)).find(|p| !plain.exists() && p.exists()).unwrap_or(plain)
 }
 
 /// A run directory: its path and, for a writer, the lock it holds until it is dropped.
@@ -211,19 +163,9 @@ impl RunDir {
         &self.path
     }
 
-    /// The path of the file `name` (one of this module's names) in the run.
-    pub fn file(&self, name: &str) -> PathBuf {
+    /// The path of the file `name` (one of `names`) in the run.
+    pub(super) fn file(&self, name: &str) -> PathBuf {
         self.path.join(name)
-    }
-
-    /// Whether the run holds the file `name`.
-    pub fn has(&self, name: &str) -> bool {
-        self.file(name).exists()
-    }
-
-    /// The run's curves in whichever form it holds them (`curves_in`).
-    pub fn curves(&self) -> PathBuf {
-        curves_in(&self.path)
     }
 
     /// Removes what a run writes — config, curves, checkpoint, summary, figures — so that
@@ -237,6 +179,11 @@ impl RunDir {
         let path = self.file(COMMAND);
         let before = if append { fs::read_to_string(&path).unwrap_or_default() } else { String::new() };
         atomic::write(&path, format!("{before}{line}\n").as_bytes())
+    }
+
+    /// Where config.toml is (a COMMAND line passes it to `--config`).
+    pub fn config_path(&self) -> PathBuf {
+        self.file(CONFIG)
     }
 
     /// Writes the resolved config (its TOML) as config.toml.
@@ -351,9 +298,9 @@ mod lock_tests {
         let refused = RunDir::create(dir.path(), false).unwrap_err();
         assert!(matches!(refused, Error::RunDir(RunDirError::OutputNotEmpty { .. })), "{refused}");
         let run = RunDir::create(dir.path(), true).unwrap();
-        assert!(run.has(SUMMARY), "create leaves an earlier run's files until clear");
+        assert!(run.file(SUMMARY).exists(), "create leaves an earlier run's files until clear");
         run.clear().unwrap();
-        assert!(!run.has(SUMMARY) && run.has("notes.txt"));
+        assert!(!run.file(SUMMARY).exists() && run.file("notes.txt").exists());
     }
 
     #[test]

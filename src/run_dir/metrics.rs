@@ -1,5 +1,7 @@
-//! From per-block counts to the paper's measures (§3): performance and behaviour per test
-//! block, final performance over the last 10 blocks, and its 95% interval over seeds.
+//! The paper's measures over a world's test blocks (§3): final performance over its last
+//! `FINAL_BLOCKS` blocks, its peak, the trials to a level, and a 95% interval over seeds; and
+//! `Metric`, what a leaderboard and successive halving rank groups by. A block's row (per-block
+//! counts to measures) is `measures`' `BlockRow`, re-exported here.
 
 use serde::Serialize;
 

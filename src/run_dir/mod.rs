@@ -1,21 +1,26 @@
 //! A run directory and every file it holds, each named, written and read here and nowhere
-//! else: `dir` (`RunDir`: the names, the lock, COMMAND, config.toml), `atomic` (the one
-//! whole-file write), `measures` (the
-//! curves' columns as one table, which every form of them reads), `curves`
-//! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `rows` (curves read row by row, in bounded memory), `summary`
-//! (summary.json), `checkpoint` (checkpoint.bin), `snapshots`
-//! (snapshots.bin), `submission` (a Slurm submission's folders). The commands that
-//! make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
+//! else, as cargo's `Layout` is to `target/`: `dir` (`RunDir`: the lock, COMMAND,
+//! config.toml), `files` (`RunDir`'s method for each other file, reading as writing), `names`
+//! (the files' names, private to this module), `atomic` (the one whole-file write),
+//! `measures` (the curves' columns as one table, which every form of them reads), `curves`
+//! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `rows`
+//! (curves read row by row, in bounded memory), `summary` (summary.json), `checkpoint`
+//! (checkpoint.bin), `snapshots` (snapshots.bin), `shard` (shard.toml), `backend_id` (which
+//! backend ran it), `submission` (a Slurm submission's folders and jobs.toml). The commands
+//! that make and read runs (`train`, `merge`, `plot`, `report`) sit above it side by side.
 
 pub mod atomic;
 pub mod backend_id;
 pub mod checkpoint;
 pub mod curves;
 pub mod dir;
+mod files;
 pub mod measures;
 pub mod metrics;
+mod names;
 pub mod parquet;
 pub mod rows;
+pub mod shard;
 pub mod snapshots;
 pub mod submission;
 pub mod summary;

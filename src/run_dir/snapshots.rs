@@ -12,7 +12,7 @@
 //! Rewritten whole (a temporary file, then a rename) at each snapshot: a crash keeps the last.
 
 use super::checkpoint::{fnv1a, SavedWorld};
-use super::dir::SNAPSHOTS as FILE;
+use super::names::SNAPSHOTS as FILE;
 use crate::error::{Error, Result, RunDirError};
 use crate::records::WorldState;
 use std::path::Path;
@@ -130,34 +130,17 @@ impl Snapshots {
         Ok(out)
     }
 
-    /// Writes `dir/snapshots.bin` atomically.
-    pub fn save(&self, run: &super::RunDir) -> Result<()> {
-        super::atomic::write(&run.file(FILE), &self.to_bytes())
+    /// Writes the snapshots at `path` atomically.
+    pub(super) fn write(&self, path: &Path) -> Result<()> {
+        super::atomic::write(path, &self.to_bytes())
     }
 
-    /// Reads `dir/snapshots.bin`, refusing a run without one with the flag that makes it.
-    pub fn load(dir: &Path) -> Result<Snapshots> {
-        let path = dir.join(FILE);
-        if !path.exists() {
-            return Err(RunDirError::Snapshots {
-                path,
-                message: "no snapshots.bin in the run: --from-block needs the earlier blocks that `train --snapshot-every TRIALS` keeps"
-                    .into(),
-            }
-            .into());
-        }
-        let bytes = std::fs::read(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        Snapshots::from_bytes(&bytes)
-            .map_err(|message| RunDirError::Parse { path, format: "snapshots file", message }.into())
-    }
-
-    /// `dir/snapshots.bin` if the run keeps one.
-    pub fn load_if_any(dir: &Path) -> Result<Option<Snapshots>> {
-        if dir.join(FILE).exists() {
-            Snapshots::load(dir).map(Some)
-        } else {
-            Ok(None)
-        }
+    /// Reads and checks the snapshots at `path`.
+    pub(super) fn read(path: &Path) -> Result<Snapshots> {
+        let bytes = std::fs::read(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+        Snapshots::from_bytes(&bytes).map_err(|message| {
+            RunDirError::Parse { path: path.to_path_buf(), format: "snapshots file", message }.into()
+        })
     }
 
     /// A request for what this file does not keep.

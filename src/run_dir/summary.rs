@@ -7,8 +7,8 @@
 //! keeps, the groups' tallies and their rankings are one format with one home.
 
 use super::backend_id::BackendId;
-use super::dir::{self, SUMMARY};
 use super::measures::{self, Group, MEASURES};
+use super::rows::CurvesReader;
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
 use crate::run_dir::metrics::{interval, mean, peak, BlockRow, Interval, Metric, FINAL_BLOCKS};
@@ -262,36 +262,20 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Reads `dir`'s summary.json; a run without one but with curves is unfinished.
-    pub fn load(dir: &Path) -> Result<Summary> {
-        let path = dir.join(SUMMARY);
-        if !path.exists() && crate::run_dir::dir::curves_in(dir).exists() {
-            return Err(RunDirError::Unfinished { dir: dir.to_path_buf() }.into());
-        }
-        let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        let mut s: Summary = serde_json::from_str(&text).map_err(|e| RunDirError::Parse {
-            path: path.clone(),
-            format: "summary",
-            message: e.to_string(),
-        })?;
-        // Written before the peaks were kept: they come from the curves, which hold the same
-        // performance series (rounded to the CSV's digits), and the groups are recounted.
-        if s.per_world.iter().any(|w| w.peak_perf.is_none()) {
-            s.fill_from_curves(dir, true)?;
-        }
-        s.conditions = groups(&s.per_world);
-        Ok(s)
+    /// Reads the summary at `path` as it was written (`RunDir::summary` adds what an older
+    /// one lacks).
+    pub(super) fn read(path: &Path) -> Result<Summary> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
+        serde_json::from_str(&text).map_err(|e| {
+            RunDirError::Parse { path: path.to_path_buf(), format: "summary", message: e.to_string() }.into()
+        })
     }
 
-    /// Fills each world's trap measures (and, with `peaks`, its peak) from `dir`'s curves,
-    /// where it has them; the groups are recounted. A run without curves is left as it is.
-    /// The curves pass row by row: a world's last `FINAL_BLOCKS` blocks are held, not its curve.
-    pub fn fill_from_curves(&mut self, dir: &Path, peaks: bool) -> Result<()> {
-        let curves_path = dir::curves_in(dir);
-        if !curves_path.exists() {
-            return Ok(());
-        }
-        let (tails, kept) = self.fold_curves(&curves_path, |_| Tail::new(), |t, row| t.push(row.trial, row.block))?;
+    /// Fills each world's trap measures (and, with `peaks`, its peak) from the run's curves
+    /// (`RunDir::fill_summary` opens them); the groups are recounted. The curves pass row by
+    /// row: a world's last `FINAL_BLOCKS` blocks are held, not its curve.
+    pub(super) fn fill_from_curves(&mut self, reader: CurvesReader, peaks: bool) -> Result<()> {
+        let (tails, kept) = self.fold_curves(reader, |_| Tail::new(), |t, row| t.push(row.trial, row.block))?;
         self.with_folds(tails, |w, t| {
             if let Some(t) = t {
                 if peaks {
@@ -305,13 +289,12 @@ impl Summary {
     }
 
     /// Each world's trap measures over the test blocks at `from` to `to` training trials
-    /// (inclusive) instead of its last blocks, from `dir`'s curves; the groups are recounted.
+    /// (inclusive) instead of its last blocks, from the run's curves; the groups are recounted.
     /// A world without a block there has none (`report --trials`). The curves pass row by
     /// row: each world holds its sums, not its blocks.
-    pub fn trap_over_trials(&mut self, dir: &Path, from: u32, to: u32) -> Result<()> {
-        let path = dir::curves_in(dir);
+    pub(super) fn trap_over_trials(&mut self, reader: CurvesReader, from: u32, to: u32) -> Result<()> {
         let (sums, _) = self.fold_curves(
-            &path,
+            reader,
             |kept| (TrapSums::new(kept), 0usize),
             |(s, n), row| {
                 if let Some(s) = s.as_mut().filter(|_| (from..=to).contains(&row.trial)) {
@@ -324,16 +307,15 @@ impl Summary {
         Ok(())
     }
 
-    /// `step` over the rows of `path` (the run's curves, bounded by what its summary says it
+    /// `step` over the rows of `reader` (the run's curves, bounded by what its summary says it
     /// ran: its worlds and trials), each world's state begun by `start` with the file's groups
     /// of measures; the states by world and those groups.
     fn fold_curves<S>(
         &self,
-        path: &Path,
+        reader: CurvesReader,
         mut start: impl FnMut(Group) -> S,
         mut step: impl FnMut(&mut S, &super::measures::Row),
     ) -> Result<(std::collections::HashMap<usize, S>, Group)> {
-        let reader = super::rows::CurvesReader::open_in_run(path, Some(self.size()))?;
         let kept = reader.kept;
         let mut states = std::collections::HashMap::new();
         reader.for_each(|row| {
@@ -361,10 +343,10 @@ impl Summary {
         super::rows::RunSize { worlds: self.per_world.len() as u64, trials: self.trials, file: "summary.json" }
     }
 
-    /// Writes the run's summary.json (a writer holds the run's lock: `RunDir::create`, `open`).
-    pub fn write(&self, run: &super::RunDir) -> Result<()> {
+    /// Writes the summary at `path` (`RunDir::write_summary`).
+    pub(super) fn write(&self, path: &Path) -> Result<()> {
         let json = serde_json::to_string_pretty(self).expect("summary serializes");
-        super::atomic::write(&run.file(SUMMARY), json.as_bytes())
+        super::atomic::write(path, json.as_bytes())
     }
 }
 
@@ -476,9 +458,10 @@ mod tests {
     #[test]
     fn trap_measures_over_a_window_of_trials_are_the_means_of_its_blocks() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/trap-horizon");
-        let mut s = Summary::load(&dir).unwrap();
-        s.trap_over_trials(&dir, 7500, 20000).unwrap();
-        let curves = super::super::curves::Curves::read(&dir::curves_in(&dir)).unwrap();
+        let run = super::super::RunDir::read(&dir);
+        let mut s = run.summary().unwrap();
+        run.trap_over_trials(&mut s, 7500, 20000).unwrap();
+        let curves = run.curves().unwrap();
         let c = curves.worlds.iter().find(|c| c.world == s.per_world[3].world).unwrap();
         let window: Vec<f64> = c
             .trials
@@ -499,7 +482,7 @@ mod tests {
             .collect();
         assert!((g.trap.as_ref().unwrap().get("fixations").unwrap() - mean(&members)).abs() < 1e-12);
         // No block in the window: no measures.
-        s.trap_over_trials(&dir, 1, 2).unwrap();
+        run.trap_over_trials(&mut s, 1, 2).unwrap();
         assert!(s.per_world.iter().all(|w| w.trap.is_none()) && s.conditions.iter().all(|g| g.trap.is_none()));
     }
     use crate::experiment::batch::Batch;
@@ -510,10 +493,10 @@ mod tests {
     #[test]
     fn a_broken_summary_is_refused_naming_the_file_not_a_config() {
         let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join(SUMMARY), b"{\"trials\": ").unwrap();
-        match Summary::load(dir.path()) {
+        std::fs::write(dir.path().join("summary.json"), b"{\"trials\": ").unwrap();
+        match super::super::RunDir::read(dir.path()).summary() {
             Err(Error::RunDir(RunDirError::Parse { path, format: "summary", .. })) => {
-                assert_eq!(path, dir.path().join(SUMMARY))
+                assert_eq!(path, dir.path().join("summary.json"))
             }
             other => panic!("expected a parse error of summary.json, got {other:?}"),
         }
@@ -543,7 +526,7 @@ mod tests {
     fn a_summary_from_before_the_backend_identity_reads() {
         // results/fig6 was written before summaries held the identity.
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig6");
-        let s = Summary::load(&dir).unwrap();
+        let s = super::super::RunDir::read(&dir).summary().unwrap();
         assert_eq!((s.backend.as_str(), s.backend_ids.len()), ("cpu avx2 (2 threads)", 0));
     }
 

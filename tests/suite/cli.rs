@@ -41,7 +41,7 @@ fn short_run_writes_curves_config_and_summary() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["conditions"].as_array().unwrap().len(), 3);
     assert_eq!(summary["per_world"].as_array().unwrap().len(), 6);
-    let table = cumulearn::commands::report::markdown(&cumulearn::run_dir::Summary::load(&out).unwrap());
+    let table = cumulearn::commands::report::markdown(&cumulearn::run_dir::RunDir::read(&out).summary().unwrap());
     let rows: Vec<&str> = table.lines().skip(2).collect();
     assert_eq!(rows.len(), 3, "{table}");
     assert!(rows[2].starts_with("| intrinsic |"), "{table}");
@@ -111,7 +111,7 @@ fn worlds_whose_learning_diverges_are_flagged() {
         stderr(&o)
     );
     assert!(!stderr(&o).contains("world 0"), "{}", stderr(&o));
-    let s = cumulearn::run_dir::Summary::load(&out).unwrap();
+    let s = cumulearn::run_dir::RunDir::read(&out).summary().unwrap();
     assert_eq!(s.per_world.iter().map(|w| w.diverged_by).collect::<Vec<_>>(), vec![None, Some(250)]);
     assert_eq!(s.conditions.iter().map(|g| g.seeds_diverged).collect::<Vec<_>>(), vec![0, 1]);
     let table = cumulearn::commands::report::markdown(&s);
@@ -130,7 +130,7 @@ fn a_diverged_predictor_leaves_its_prediction_empty_and_the_run_finishes() {
         "\"learning.eta_p\" = [0.00008, 3e38]",
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let s = cumulearn::run_dir::Summary::load(&out).unwrap();
+    let s = cumulearn::run_dir::RunDir::read(&out).summary().unwrap();
     assert_eq!(s.per_world.iter().map(|w| w.diverged_by.is_some()).collect::<Vec<_>>(), vec![false, true]);
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     assert!(!curves.contains("NaN"), "{curves}");
@@ -432,8 +432,10 @@ fn runs_made_apart_merge_into_the_batch_they_split() {
         rows
     };
     assert_eq!(rows(&merged), rows(&whole));
-    let (m, w) =
-        (cumulearn::run_dir::Summary::load(&merged).unwrap(), cumulearn::run_dir::Summary::load(&whole).unwrap());
+    let (m, w) = (
+        cumulearn::run_dir::RunDir::read(&merged).summary().unwrap(),
+        cumulearn::run_dir::RunDir::read(&whole).summary().unwrap(),
+    );
     assert_eq!(m.worlds, 9);
     let key = |s: &cumulearn::run_dir::Summary| {
         let mut v: Vec<_> =
@@ -554,7 +556,7 @@ fn resume_continues_on_the_backend_the_checkpoint_records() {
     assert!(o.status.success() && !stderr(&o).contains("note: resuming"), "{}", stderr(&o));
     let o = cumulearn(&["resume", out.to_str().unwrap(), "--trials", "1500", "--backend", "cpu", "-q"]);
     assert!(o.status.success() && stderr(&o).contains("note: resuming on cpu"), "{}", stderr(&o));
-    let summary = cumulearn::run_dir::Summary::load(&out).unwrap();
+    let summary = cumulearn::run_dir::RunDir::read(&out).summary().unwrap();
     let kinds: Vec<_> = summary.backend_ids.iter().map(|b| (b.kind(), b.kernel())).collect();
     use cumulearn::backend::{gpu::GpuKernel, BackendKind};
     assert_eq!(kinds, vec![(BackendKind::Gpu, Some(GpuKernel::Workgroup)), (BackendKind::Cpu, None)]);
@@ -604,10 +606,13 @@ fn curves_as_parquet_read_as_the_csv_and_a_resume_continues_them() {
     assert!(Curves::read(&d("pq").join("curves.parquet")).unwrap() == plain, "the Parquet file reads otherwise");
     // What is made from the curves is the same.
     let json = |s: &Summary| serde_json::to_string(&(&s.per_world, &s.conditions)).unwrap();
-    let (mut a, mut b) = (Summary::load(&d("plain")).unwrap(), Summary::load(&d("pq")).unwrap());
+    let (mut a, mut b) = (
+        cumulearn::run_dir::RunDir::read(&d("plain")).summary().unwrap(),
+        cumulearn::run_dir::RunDir::read(&d("pq")).summary().unwrap(),
+    );
     assert_eq!(json(&a), json(&b));
-    a.fill_from_curves(&d("plain"), true).unwrap();
-    b.fill_from_curves(&d("pq"), true).unwrap();
+    cumulearn::run_dir::RunDir::read(&d("plain")).fill_summary(&mut a, true).unwrap();
+    cumulearn::run_dir::RunDir::read(&d("pq")).fill_summary(&mut b, true).unwrap();
     assert_eq!(json(&a), json(&b), "trap measures and peaks read from Parquet differ");
     let o = train(&d("seed3"), &format!("{flags} --set run.first_seed=3 --curves parquet"));
     assert!(o.status.success(), "{}", stderr(&o));

@@ -4,7 +4,7 @@
 //! stopped between rungs and resumed is the run made at once; shards and bad rungs are
 //! refused; llvmpipe takes the CPU's decisions.
 
-use cumulearn::run_dir::{Curves, Summary};
+use cumulearn::run_dir::Curves;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -54,7 +54,7 @@ fn kept_worlds_are_the_full_runs_bit_for_bit_and_the_rungs_drop_the_ranked_last(
     ok(train(&dir.path().join("halved.toml"), &off, &["--backend", "cpu", "--set", "sweep.halving.rungs=[]"]));
     assert_eq!(rows(&off), rows(&full), "rungs = [] runs the sweep in full");
     let (f, h) = (rows(&full), rows(&halved));
-    let s = Summary::load(&halved).unwrap();
+    let s = cumulearn::run_dir::RunDir::read(&halved).summary().unwrap();
     let stops: Vec<Option<u32>> = s.per_world.iter().map(|w| w.stopped_at).collect();
     for w in 0..8 {
         let blocks = stops[w].map_or(12, |t| t as usize / 500);
@@ -145,7 +145,15 @@ fn llvmpipe_takes_the_cpus_halving_decisions() {
     let (cpu, gpu) = (dir.path().join("cpu"), dir.path().join("gpu"));
     ok(train(&cfg, &cpu, &["--backend", "cpu"]));
     ok(train(&cfg, &gpu, &["--backend", "gpu"]));
-    let stops = |d: &Path| Summary::load(d).unwrap().per_world.iter().map(|w| w.stopped_at).collect::<Vec<_>>();
+    let stops = |d: &Path| {
+        cumulearn::run_dir::RunDir::read(d)
+            .summary()
+            .unwrap()
+            .per_world
+            .iter()
+            .map(|w| w.stopped_at)
+            .collect::<Vec<_>>()
+    };
     let c = stops(&cpu);
     assert_eq!(c.iter().filter(|s| s.is_none()).count(), 1, "{c:?}");
     assert_eq!(stops(&gpu), c);

@@ -205,7 +205,7 @@ fn the_binary_prints_the_paths_it_writes() {
 fn every_file_plot_writes_is_a_figure_the_cleaner_removes() {
     // Every condition at two sweep points: each kind of figure but the rendered trials (which
     // need a checkpoint: tests/suite/cli.rs) is written, and `train --force` would remove each.
-    use cumulearn::run_dir::dir::{Figure, LOCK};
+    use cumulearn::run_dir::dir::Figure;
     use cumulearn::run_dir::RunDir;
     let conditions = [("extrinsic", 0.0), ("sub-tasks", 1.0), ("intrinsic", 5.0), ("progress", 4.0)];
     let run = run_dir(&conditions, 2, 20, Some(("learning.Re", &[5.0, 15.0])));
@@ -231,7 +231,8 @@ fn every_file_plot_writes_is_a_figure_the_cleaner_removes() {
     }
     for dir in [run.path(), two.path()] {
         RunDir::open(dir).unwrap().clear().unwrap();
-        let left: Vec<_> = std::fs::read_dir(dir).unwrap().flatten().filter(|e| e.file_name() != LOCK).collect();
+        let left: Vec<_> =
+            std::fs::read_dir(dir).unwrap().flatten().filter(|e| e.file_name() != ".cumulearn.lock").collect();
         assert!(left.is_empty(), "{left:?}");
     }
 }

@@ -6,13 +6,13 @@
 use super::{merge_error, Input, Order};
 use crate::error::Result;
 use crate::run_dir::rows::CurvesReader;
-use crate::run_dir::{CurvesWriter, Row, Summary};
+use crate::run_dir::{CurvesWriter, Row, RunDir, Summary};
 use std::path::Path;
 
 /// A run's curves opened row by row, refused past the rows its summary allows (a world
 /// tests at most once a trial).
-pub(super) fn open_rows(curves: &Path, summary: &Summary) -> Result<CurvesReader> {
-    CurvesReader::open_in_run(curves, Some(summary.size()))
+pub(super) fn open_rows(run: &RunDir, summary: &Summary) -> Result<CurvesReader> {
+    run.curves_reader(Some(summary.size()))
 }
 
 /// The training trials of a run's test blocks, checked as its rows pass: in the order
@@ -67,7 +67,7 @@ pub(super) fn write_rows(inputs: &[Input], order: Order, out: &mut CurvesWriter)
         Order::RunByRun => {
             let mut offset = 0;
             for i in inputs {
-                let mut reader = open_rows(&i.curves, &i.summary)?;
+                let mut reader = open_rows(&i.run, &i.summary)?;
                 while let Some(row) = reader.next_row()? {
                     batch.push(Row { world: row.world + offset, ..row });
                     if batch.len() == BATCH {
@@ -79,7 +79,7 @@ pub(super) fn write_rows(inputs: &[Input], order: Order, out: &mut CurvesWriter)
         }
         Order::ByBlockThenWorld => {
             raise_open_files(inputs.len());
-            let mut readers = inputs.iter().map(|i| open_rows(&i.curves, &i.summary)).collect::<Result<Vec<_>>>()?;
+            let mut readers = inputs.iter().map(|i| open_rows(&i.run, &i.summary)).collect::<Result<Vec<_>>>()?;
             // The next row of each shard, smallest (trial, world) first.
             let mut heads = Heads { heap: std::collections::BinaryHeap::new(), rows: vec![None; inputs.len()] };
             for (k, r) in readers.iter_mut().enumerate() {

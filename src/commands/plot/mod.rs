@@ -7,9 +7,9 @@
 use crate::commands::render::{self, Noise, TrialChoice};
 use crate::error::{Error, Result};
 use crate::experiment::config::Condition;
-use crate::run_dir::dir::{Figure, CHECKPOINT, SUMMARY};
+use crate::run_dir::dir::Figure;
 use crate::run_dir::metrics::{mean, BlockRow, FINAL_BLOCKS};
-use crate::run_dir::rows::{CurvesReader, RunSize};
+use crate::run_dir::rows::RunSize;
 use crate::run_dir::{Curves, WorldCurve};
 
 mod draw;
@@ -56,12 +56,12 @@ pub fn plot(run_dir: &Path, out: &Path, smooth: usize) -> Result<Vec<PathBuf>> {
 /// its per-axis figures and the figures of a few points, not thousands of files.
 pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>> {
     let smooth = opts.smooth;
-    let path = crate::run_dir::dir::curves_in(run_dir);
+    let run = crate::run_dir::RunDir::read(run_dir);
     // Two passes over the curves, neither holding them all: every world's last blocks (its
     // final performance, for the sweep's figures and the choice of points), then the whole
     // curves of the worlds at the points drawn.
     let size = run_size(run_dir)?;
-    let (curves, longest) = Curves::tails(CurvesReader::open_in_run(&path, size)?, FINAL_BLOCKS)?;
+    let (curves, longest) = Curves::tails(run.curves_reader(size)?, FINAL_BLOCKS)?;
     let groups = groups(&curves);
     let points: Vec<Vec<f64>> = chosen_points(&curves.axes, &groups, opts)?.into_iter().map(|p| p.to_vec()).collect();
     let drawn = curves.worlds.iter().filter(|w| points.contains(&w.axes)).count() as u64;
@@ -76,7 +76,7 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
         drawn.saturating_mul(per_world),
         "fewer points (`--top`, `--point`) need less",
     )?;
-    let whole = Curves::gather(CurvesReader::open_in_run(&path, size)?, |row| points.contains(&row.axes))?;
+    let whole = Curves::gather(run.curves_reader(size)?, |row| points.contains(&row.axes))?;
     let whole_groups = self::groups(&whole);
     std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
     let mut written = Vec::new();
@@ -133,7 +133,7 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
         }
     }
     // What the curves describe, seen: one test trial per condition (a finished run's).
-    if run_dir.join(SUMMARY).exists() {
+    if run.has_summary() {
         written.extend(trials(run_dir, out)?);
     }
     Ok(written)
@@ -142,10 +142,11 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
 /// A run's size by its config.toml, which bounds its curves; `None` where it has none (a
 /// merged run).
 fn run_size(run_dir: &Path) -> Result<Option<RunSize>> {
-    let Some(config) = crate::experiment::config::Config::of_run(&crate::run_dir::RunDir::read(run_dir))? else {
+    let run = crate::run_dir::RunDir::read(run_dir);
+    let Some(config) = crate::experiment::config::Config::of_run(&run)? else {
         return Ok(None);
     };
-    let shard = crate::experiment::shard::Shard::load(run_dir)?.unwrap_or(crate::experiment::shard::Shard::WHOLE);
+    let shard = run.shard()?.unwrap_or(crate::experiment::shard::Shard::WHOLE);
     let worlds = shard.len(crate::experiment::batch::Batch::count(&config));
     Ok(Some(RunSize { worlds, trials: config.run.trials, file: "config.toml" }))
 }
@@ -155,7 +156,7 @@ fn run_size(run_dir: &Path) -> Result<Option<RunSize>> {
 /// in `out`, from one read of the checkpoint. A run without a checkpoint (merged, or from a
 /// clone without its checkpoints) has none to render: nothing is written.
 fn trials(run_dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
-    if !run_dir.join(CHECKPOINT).exists() {
+    if !crate::run_dir::RunDir::read(run_dir).has_checkpoint() {
         return Ok(Vec::new());
     }
     // The figures do not need the checkpoint: one this version cannot read (an older format)

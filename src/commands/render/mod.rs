@@ -22,8 +22,7 @@ use crate::model::world;
 use crate::records::{
     BlockMetrics, BlockSpec, Grids, Params, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE, EVENT_TIMEOUT, PHASE_TEST,
 };
-use crate::run_dir::dir::{self, CHECKPOINT};
-use crate::run_dir::snapshots::Snapshots;
+use crate::run_dir::dir;
 use crate::run_dir::Checkpoint;
 use std::path::{Path, PathBuf};
 
@@ -221,12 +220,12 @@ pub struct Rendering {
 
 /// A run directory's checkpoint, refused with the path named when there is none.
 pub fn load_checkpoint(run_dir: &Path) -> Result<Checkpoint> {
-    let path = run_dir.join(CHECKPOINT);
-    if !path.exists() {
+    let run = crate::run_dir::RunDir::read(run_dir);
+    let path = run.checkpoint_path();
+    if !run.has_checkpoint() {
         return Err(Error::Render(format!(
-            "{} has no {}: render replays a world from the weights a run saves there (a merged run has none: render the runs it came from; a run whose checkpoint was not kept: rerun its COMMAND)",
+            "{} has no checkpoint.bin: render replays a world from the weights a run saves there (a merged run has none: render the runs it came from; a run whose checkpoint was not kept: rerun its COMMAND)",
             run_dir.display(),
-            CHECKPOINT
         )));
     }
     // The checkpoint is read whole, then parsed: about twice its size, judged first.
@@ -236,7 +235,7 @@ pub fn load_checkpoint(run_dir: &Path) -> Result<Checkpoint> {
         size.saturating_mul(2),
         "render a shard of the run (its checkpoint holds only its worlds)",
     )?;
-    let ckpt = Checkpoint::load(run_dir)?;
+    let ckpt = run.checkpoint()?;
     if ckpt.states.is_empty() {
         return Err(Error::Render(format!("{} holds no block yet", path.display())));
     }
@@ -287,7 +286,7 @@ impl Source {
 
     /// `checkpoint`, read from `run_dir`, with the batch of its config.
     pub fn of(run_dir: &Path, checkpoint: Checkpoint) -> Result<Source> {
-        let origin = format!("the config in {}", run_dir.join(CHECKPOINT).display());
+        let origin = format!("the config in {}", crate::run_dir::RunDir::read(run_dir).checkpoint_path().display());
         let config = Config::layered(Some((&checkpoint.config, &origin)), &[])?;
         let batch = Batch::from_config(&config)?;
         Ok(Source { dir: run_dir.to_path_buf(), checkpoint, batch })
@@ -318,7 +317,7 @@ pub fn replay_stages(src: &Source, world: usize, choice: TrialChoice) -> Result<
     let latest = src.checkpoint.world(world, batch.grids.weights_per_world());
     let mut stages = match choice.from_block {
         None => Vec::new(),
-        Some(k) => Snapshots::load(&src.dir)?.stages_from(world, k, latest.trials)?,
+        Some(k) => crate::run_dir::RunDir::read(&src.dir).snapshots()?.stages_from(world, k, latest.trials)?,
     };
     stages.push(latest);
     let test_trials = batch.run.test_trials;

@@ -13,45 +13,14 @@ mod status;
 pub use status::status;
 
 use crate::backend::BackendKind;
-use crate::error::{ConfigError, Error, Result, RunDirError};
+use crate::error::{ConfigError, Error, Result};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
-use crate::run_dir::dir as output;
-use crate::run_dir::submission::{Layout, ARRAY_SCRIPT, JOBS, MERGE_SCRIPT};
+use crate::run_dir::submission::{Jobs, Layout, ARRAY_SCRIPT, MERGE_SCRIPT};
 use crate::run_dir::{atomic, RunDir};
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
-
-#[derive(Debug, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Jobs {
-    /// Shards of the batch (array tasks 0 to shards - 1).
-    pub shards: u32,
-    /// The array's job id, once submitted.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub array: Option<String>,
-    /// The merge job's id, once submitted.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub merge: Option<String>,
-}
-
-impl Jobs {
-    fn save(&self, dir: &Path) -> Result<()> {
-        let text = toml::to_string(self).expect("jobs serialize");
-        atomic::write(&Layout::at(dir).slurm_file(JOBS), text.as_bytes())
-    }
-
-    fn load(dir: &Path) -> Result<Jobs> {
-        let path = Layout::at(dir).slurm_file(JOBS);
-        let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
-        toml::from_str(&text).map_err(|e| {
-            RunDirError::Parse { path: path.clone(), format: "Slurm jobs file", message: e.message().to_string() }
-                .into()
-        })
-    }
-}
 
 fn slurm_error(message: String) -> Error {
     Error::Slurm(message)
@@ -261,13 +230,13 @@ impl Plan<'_> {
             warn: args.warn,
         };
         let sub = Layout::at(&dir);
-        atomic::write(&sub.slurm_file(output::CONFIG), config.to_toml().as_bytes())?;
+        sub.write_config(&config.to_toml())?;
         let array = sub.slurm_file(ARRAY_SCRIPT);
         let merge = sub.slurm_file(MERGE_SCRIPT);
         atomic::write(&array, scripts.array().as_bytes())?;
         atomic::write(&merge, scripts.merge().as_bytes())?;
         let mut jobs = Jobs { shards: args.shards, ..Jobs::default() };
-        jobs.save(&dir)?;
+        sub.write_jobs(&jobs)?;
         let n = args.shards;
         let mut done = Submission {
             worlds,
@@ -287,13 +256,13 @@ impl Plan<'_> {
             &["--parsable".into(), format!("--array=0-{}", n - 1), done.array.display().to_string()],
         )?)?;
         jobs.array = Some(array_id.clone());
-        jobs.save(&dir)?;
+        sub.write_jobs(&jobs)?;
         let merge_id = job_id(&run(
             "sbatch",
             &["--parsable".into(), format!("--dependency=afterok:{array_id}"), done.merge.display().to_string()],
         )?)?;
         jobs.merge = Some(merge_id.clone());
-        jobs.save(&dir)?;
+        sub.write_jobs(&jobs)?;
         done.jobs = Some((array_id, merge_id));
         Ok(done)
     }

@@ -4,8 +4,10 @@
 //! shards into DIR and draws the figures.
 
 use crate::commands::signals::EXIT_STOPPED;
-use crate::run_dir::dir::{CHECKPOINT, CONFIG, SUMMARY};
-use crate::run_dir::submission::{ARRAY_SCRIPT, MERGE_SCRIPT, SHARDS, SLURM};
+use crate::run_dir::submission::{
+    ARRAY_SCRIPT, MERGE_SCRIPT, SCRIPT_CHECKPOINT as CHECKPOINT, SCRIPT_CONFIG as CONFIG, SCRIPT_SUMMARY as SUMMARY,
+    SHARDS, SLURM,
+};
 use std::path::Path;
 
 /// What the scripts are made from.

@@ -1,17 +1,17 @@
 //! `cumulearn slurm status`: each shard's test blocks (from its curves, counted as they pass),
 //! its files and its job's state, then the merge's.
 
-use super::{run, Jobs};
+use super::run;
 use crate::error::Result;
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
-use crate::run_dir::dir as output;
 use crate::run_dir::rows::RunSize;
 use crate::run_dir::submission::Layout;
+use crate::run_dir::RunDir;
 use crate::Error;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Slurm's state of each job and array task in `ids`, from squeue (jobs still known to the
 /// controller), then sacct (ended ones, where accounting is on); `id` or `id_task` → state.
@@ -50,10 +50,10 @@ fn states(ids: &[&str]) -> Vec<(String, String)> {
     out
 }
 
-/// Each world's test blocks in the curves at `path`, refused past the rows a shard of `size`
-/// can have written.
-fn blocks_per_world(path: &Path, size: RunSize) -> Result<std::collections::HashMap<usize, u64>> {
-    let reader = crate::run_dir::rows::CurvesReader::open_in_run(path, Some(size))?;
+/// Each world's test blocks in `run`'s curves, refused past the rows a shard of `size` can
+/// have written.
+fn blocks_per_world(run: &RunDir, size: RunSize) -> Result<std::collections::HashMap<usize, u64>> {
+    let reader = run.curves_reader(Some(size))?;
     let mut counts = std::collections::HashMap::new();
     reader.for_each(|row| {
         *counts.entry(row.world).or_insert(0) += 1;
@@ -65,8 +65,8 @@ fn blocks_per_world(path: &Path, size: RunSize) -> Result<std::collections::Hash
 /// One line per shard (test blocks done of the run's, from its curves.csv; which files it
 /// has; its job's state) and one for the merge.
 pub fn status(dir: &Path) -> Result<String> {
-    let jobs = Jobs::load(dir)?;
-    let path = Layout::at(dir).slurm_file(output::CONFIG);
+    let jobs = Layout::at(dir).jobs()?;
+    let path = Layout::at(dir).config_path();
     let text = std::fs::read_to_string(&path).map_err(|source| Error::Read { path: path.clone(), source })?;
     let config = Config::layered(Some((&text, &path.display().to_string())), &[])?;
     let worlds = Batch::count(&config);
@@ -79,21 +79,21 @@ pub fn status(dir: &Path) -> Result<String> {
     let mut finished = 0;
     for k in 0..jobs.shards {
         let shard = Shard { index: k, count: jobs.shards };
-        let sdir: PathBuf = Layout::at(dir).shard(k);
+        let sdir = RunDir::read(&Layout::at(dir).shard(k));
         // Blocks every world of the shard has finished (curves.csv may be mid-block).
         // Counted as the rows pass (a count per world held, not the curves), bounded by the
         // rows the shard can have written.
         let size = RunSize { worlds: shard.len(worlds), trials: config.run.trials, file: "config.toml" };
-        let counts = blocks_per_world(&output::curves_in(&sdir), size).ok();
+        let counts = blocks_per_world(&sdir, size).ok();
         let done = counts
             .filter(|c| c.len() as u64 == shard.len(worlds))
             .map_or(0, |c| c.values().copied().min().unwrap_or(0));
-        let files = if sdir.join(output::SUMMARY).exists() {
+        let files = if sdir.has_summary() {
             finished += 1;
             "finished"
-        } else if sdir.join(crate::run_dir::dir::CHECKPOINT).exists() {
+        } else if sdir.has_checkpoint() {
             "checkpointed"
-        } else if output::curves_in(&sdir).exists() {
+        } else if sdir.has_curves() {
             "started"
         } else {
             "not started"
@@ -110,7 +110,7 @@ pub fn status(dir: &Path) -> Result<String> {
         writeln!(out, "{:<8} {:>13} {files:<14} {job:<14} {state}", shard.to_string(), format!("{done}/{blocks}"))
             .unwrap();
     }
-    let merged = if dir.join(output::SUMMARY).exists() { "merged" } else { "not merged" };
+    let merged = if RunDir::read(dir).has_summary() { "merged" } else { "not merged" };
     let merge_job = jobs.merge.clone().unwrap_or_else(|| "-".into());
     let merge_state = jobs.merge.as_deref().and_then(state_of).unwrap_or_else(|| "-".into());
     writeln!(

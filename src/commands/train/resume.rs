@@ -6,30 +6,36 @@ use crate::error::{ConfigError, Result, RunDirError};
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
-use crate::run_dir::dir::{self, CHECKPOINT, CURVES, SUMMARY};
-use crate::run_dir::snapshots::Snapshots;
-use crate::run_dir::{Checkpoint, CurvesWriter, RunDir};
+use crate::run_dir::RunDir;
 
 /// Continues the run in `opts.out` from its checkpoint.bin, with `trials` (run.trials) changed
 /// if given: curves.csv is cut back to the checkpoint and the run goes on as if never stopped.
 pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     let dir = &opts.out;
-    let path = dir.join(CHECKPOINT);
-    // Lock only a run directory (one with a checkpoint), then read the checkpoint under it.
-    if !path.exists() && RunDir::read(dir).curves().exists() {
+    // Only a run directory is locked (the lock is a file: none is left in another folder).
+    if !RunDir::is_run(dir) {
+        return Err(RunDirError::Checkpoint {
+            path: dir.clone(),
+            message: format!("not a run directory: it has none of {}", RunDir::run_files()),
+        }
+        .into());
+    }
+    // The lock first: every file below is read, then written, as one writer's.
+    let run_dir = RunDir::open(dir)?;
+    let path = run_dir.checkpoint_path();
+    if !run_dir.has_checkpoint() {
         return Err(RunDirError::Checkpoint { path, message: "missing: the run has written no checkpoint yet (the first comes --checkpoint-every seconds after its start)".into() }.into());
     }
-    let shard = Shard::load(dir)?.unwrap_or(Shard::WHOLE);
+    let shard = run_dir.shard()?.unwrap_or(Shard::WHOLE);
     // The memory check reads the run's config.toml: the checkpoint itself is as large as the batch.
     // Without one, from the checkpoint's size: read whole, parsed, then copied to the backend.
-    if let Ok(Some(config)) = Config::of_run(&RunDir::read(dir)) {
+    if let Ok(Some(config)) = Config::of_run(&run_dir) {
         crate::experiment::memory::check(&config, shard, true)?;
-    } else if let Ok(m) = std::fs::metadata(&path) {
-        let what = format!("resume: reading {} ({} bytes)", path.display(), crate::text::with_commas(m.len()));
-        crate::experiment::memory::refuse_bytes(&what, m.len().saturating_mul(3))?;
+    } else if let Some(bytes) = run_dir.checkpoint_bytes() {
+        let what = format!("resume: reading {} ({} bytes)", path.display(), crate::text::with_commas(bytes));
+        crate::experiment::memory::refuse_bytes(&what, bytes.saturating_mul(3))?;
     }
-    let locked = if path.exists() { Some(RunDir::open(dir)?) } else { None };
-    let mut ckpt = Checkpoint::load(dir)?;
+    let mut ckpt = run_dir.checkpoint()?;
     let origin = format!("the config in {}", path.display());
     let sets: Vec<(String, toml::Value)> =
         trials.map(|t| ("run.trials".to_string(), toml::Value::Integer(t as i64))).into_iter().collect();
@@ -45,7 +51,7 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
         .into());
     }
     // (Complete but without a summary: killed between the last checkpoint and the summary.)
-    if config.run.trials == done && dir.join(SUMMARY).exists() {
+    if config.run.trials == done && run_dir.has_summary() {
         return Err(RunDirError::Checkpoint {
             path,
             message: format!("the run is complete at {done} trials; pass --trials with more to train further"),
@@ -76,28 +82,23 @@ pub fn resume(trials: Option<u32>, opts: &TrainOptions) -> Result<Outcome> {
     backend.load(&subset(&ckpt.states, &running), &weights)?;
     let now = backend.id();
     if !now.same_bits(&last) {
-        let (name, was) = (backend.name(), ckpt.backend.rsplit(", then ").next().unwrap_or_default().to_string());
-        eprintln!("note: resuming on {name}, the run so far ran on {was}; the two agree within the tolerances of docs/gpu.md, not bit for bit (--backend picks one)");
+        let name = backend.name();
+        eprintln!("note: resuming on {name}, the run so far ran on {last}; the two agree within the tolerances of docs/gpu.md, not bit for bit (--backend picks one)");
         ckpt.backend = format!("{}, then {name}", ckpt.backend);
         ckpt.backend_ids.push(now);
     }
-    let curves = CurvesWriter::append(&dir.join(CURVES), ckpt.curves_bytes)?;
+    let curves = run_dir.append_curves(ckpt.curves_bytes)?;
     // The files change only once the checkpoint, the backend and curves.csv have been accepted.
-    dir::remove_file(&dir.join(SUMMARY))?;
-    // (A checkpoint was read, so the directory was there to lock.)
-    let run_dir = match locked {
-        Some(run) => run,
-        None => RunDir::open(dir)?,
-    };
+    run_dir.remove_summary()?;
     opts.record_command(&run_dir, true)?;
     run_dir.write_config(&config.to_toml())?;
     ckpt.config = config.to_toml();
-    ckpt.save(&run_dir)?;
+    run_dir.write_checkpoint(&ckpt)?;
     // Snapshots taken after the checkpoint are taken again.
-    let mut snapshots = Snapshots::load_if_any(dir)?;
+    let mut snapshots = run_dir.snapshots_if_any()?;
     if let Some(s) = &mut snapshots {
         s.truncate(ckpt.trials());
-        s.save(&run_dir)?;
+        run_dir.write_snapshots(s)?;
     }
     run(&batch, &run_dir, backend, curves, ckpt, snapshots, opts)
 }
