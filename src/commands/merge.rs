@@ -15,13 +15,11 @@ use crate::run_dir::{CurvesFormat, Summary};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
+mod input;
 mod rows;
 
+use input::{merge_error, Input, Order};
 use rows::{block_trials, open_rows, write_rows};
-
-fn merge_error(message: String) -> Error {
-    Error::Merge(message)
-}
 
 /// The config with what may differ between merged runs cleared: which seeds, which conditions,
 /// which values of each sweep axis (the axes themselves must agree).
@@ -42,18 +40,6 @@ fn protocol(c: &Config) -> String {
     };
     (c.world, c.agent, c.learning) = (p.world, p.agent, p.learning);
     c.to_toml()
-}
-
-/// A run to merge: its summary, and its curves' columns and test blocks, found in a first
-/// pass over them that holds a count per world, not the rows.
-struct Input {
-    dir: PathBuf,
-    run: RunDir,
-    summary: Summary,
-    axes: Vec<String>,
-    kept: Group,
-    /// The training trials of its test blocks (every world has the same).
-    trials: Vec<u32>,
 }
 
 fn read_input(dir: &Path) -> Result<(Input, Config)> {
@@ -179,13 +165,6 @@ pub fn merge_with(
     }
     // Separate runs may differ in seeds, conditions and sweep values: no one config made them.
     write(&inputs, Merged { rows: Order::RunByRun, per_world, config: None }, out, force, command, curves)
-}
-
-/// The order of the merged rows: each run's after the last's, its worlds renumbered after
-/// the runs before; or the shards' interleaved by test block, then world.
-enum Order {
-    RunByRun,
-    ByBlockThenWorld,
 }
 
 /// What a merge writes, the same for runs and for shards: the rows in the order curves.csv

@@ -3,7 +3,7 @@
 //! for shards, interleaved by a k-way merge on trial and world. One row (a Parquet slice) per
 //! input is in memory at a time.
 
-use super::{merge_error, Input, Order};
+use super::input::{merge_error, Input, Order};
 use crate::error::Result;
 use crate::run_dir::rows::CurvesReader;
 use crate::run_dir::{CurvesWriter, Row, RunDir, Summary};
