@@ -23,7 +23,7 @@ use cumulearn::model::simd::Isa;
 use cumulearn::model::step::{predictor_inputs, Nets};
 use cumulearn::model::world;
 use cumulearn::records::BlockSpec;
-use cumulearn::run_dir::checkpoint::Checkpoint;
+use cumulearn::run_dir::RunDir;
 use std::time::Duration;
 
 /// 64 worlds (the three conditions), 100 training trials and 10 test trials each: cycles per
@@ -57,8 +57,9 @@ fn cycles_per_stage() {
 /// the bound no order beats; then the measured idle time of the threads (rdtsc).
 fn fig3_join() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/fig3");
-    let c = Config::load(Some(&dir.join("config.toml")), &[]).expect("results/fig3/config.toml");
-    let ck = Checkpoint::load(&dir).expect("results/fig3/checkpoint.bin");
+    let run = RunDir::read(&dir);
+    let c = Config::load(Some(&run.config_path()), &[]).expect("results/fig3/config.toml");
+    let ck = run.checkpoint().expect("results/fig3/checkpoint.bin");
     let batch = Batch::from_config(&c).expect("fig3 batch");
     let mut b = CpuBackend::with_isa(batch.grids, batch.params(), Isa::Portable);
     b.load(&ck.states, &ck.weights).expect("the checkpoint's worlds");

@@ -85,7 +85,7 @@ mod tests {
             if !dir.join("summary.json").exists() {
                 continue;
             }
-            let s = crate::run_dir::Summary::load(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let s = crate::run_dir::RunDir::read(&dir).summary().unwrap_or_else(|e| panic!("{name}: {e}"));
             // A run from before the backend was recorded as data names it in `backend` alone.
             assert!(s.backend.starts_with(&format!("{} ", BACKEND.name())), "{name}: {}", s.backend);
             assert!(s.backend_ids.iter().all(|id| id.kind() == BACKEND), "{name}: {:?}", s.backend_ids);

@@ -27,19 +27,7 @@ pub fn kernel_for_adapter(info: &wgpu::AdapterInfo) -> GpuKernel {
 /// first hardware GPU times them against (`bench --gpu-variant old,lean-lanes`). The rungs
 /// between the two (`unbounded-loops` to `aligned-rows`) are history: their measures stay in
 /// docs/gpu.md ("Cost model per world-step"), their code in git. Both forms give the same bits.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    PartialOrd,
-    Ord,
-    Hash,
-    serde::Serialize,
-    serde::Deserialize,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum GpuVariant {
     /// The workgroup kernel before the ladder of changes, frozen as main 1763410 assembled it
