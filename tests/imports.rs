@@ -33,7 +33,6 @@ const KNOWN: &[(&[&str], &str)] = &[
     ),
     (&["run_dir/curves.rs", "run_dir/parquet.rs", "run_dir/rows.rs"], "`to_csv` moves to curves.rs"),
     (&["experiment/config.rs", "experiment/sweep.rs"], "the unit tests of experiment/sweep.rs build a `Config`"),
-    (&["commands/merge.rs", "commands/merge/rows.rs"], "merge's inputs move to a leaf module"),
 ];
 
 /// A module: the file it is written in, where its child files lie, and what it names.
