@@ -895,15 +895,22 @@ fn no_source_file_has_over_450_lines_of_code_before_its_tests() {
     }
     assert!(files.len() > 40, "{} source files", files.len());
     let exempt = ["src/records.rs", "src/cli.rs"];
-    let long: Vec<String> = files
+    // Files still to split, each by its jobs (issue 37, item 5): the list may only shrink, and
+    // an entry that is no longer long fails below.
+    let pending = ["src/run_dir/parquet.rs", "src/run_dir/summary.rs"];
+    let long: Vec<(String, usize)> = files
         .iter()
         .filter_map(|p| {
             let name = p.strip_prefix(root).unwrap().display().to_string();
             let text = std::fs::read_to_string(p).unwrap();
             let code = text.lines().take_while(|l| !l.starts_with("#[cfg(test)]")).count();
-            (code > 450 && !exempt.contains(&name.as_str())).then(|| format!("{name} ({code})"))
+            (code > 450 && !exempt.contains(&name.as_str())).then(|| (name, code))
         })
         .collect();
+    let short_again: Vec<&&str> = pending.iter().filter(|p| !long.iter().any(|(n, _)| n == *p)).collect();
+    assert!(short_again.is_empty(), "no longer over 450 lines: remove them from `pending`: {short_again:?}");
+    let long: Vec<String> =
+        long.iter().filter(|(n, _)| !pending.contains(&n.as_str())).map(|(n, c)| format!("{n} ({c})")).collect();
     assert!(long.is_empty(), "over 450 lines of code before the tests: {long:?}");
 }
 
