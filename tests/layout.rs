@@ -904,7 +904,7 @@ fn no_source_file_has_over_450_lines_of_code_before_its_tests() {
             let name = p.strip_prefix(root).unwrap().display().to_string();
             let text = std::fs::read_to_string(p).unwrap();
             let code = text.lines().take_while(|l| !l.starts_with("#[cfg(test)]")).count();
-            (code > 450 && !exempt.contains(&name.as_str())).then(|| (name, code))
+            (code > 450 && !exempt.contains(&name.as_str())).then_some((name, code))
         })
         .collect();
     let short_again: Vec<&&str> = pending.iter().filter(|p| !long.iter().any(|(n, _)| n == *p)).collect();
