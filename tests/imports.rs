@@ -22,18 +22,10 @@ use syn::visit::Visit;
 /// more fails the test, so that the list only shrinks.
 const KNOWN: &[(&[&str], &str)] = &[
     (
-        &[
-            "backend/cpu.rs",
-            "backend/gpu/backend.rs",
-            "backend/gpu/device.rs",
-            "backend/gpu/shader.rs",
-            "backend/mod.rs",
-        ],
-        "`LOOPS_CUT` moves to shader.rs; `backend::make` (the `auto` policy) beside the trait its backends implement",
+        &["backend/cpu.rs", "backend/gpu/backend.rs", "backend/mod.rs"],
+        "the factory (`create`, the `auto` hook-up) moves out of the trait's file",
     ),
-    (&["run_dir/curves.rs", "run_dir/parquet.rs", "run_dir/rows.rs"], "`to_csv` moves to curves.rs"),
     (&["experiment/config.rs", "experiment/sweep.rs"], "the unit tests of experiment/sweep.rs build a `Config`"),
-    (&["commands/merge.rs", "commands/merge/rows.rs"], "merge's inputs move to a leaf module"),
 ];
 
 /// A module: the file it is written in, where its child files lie, and what it names.

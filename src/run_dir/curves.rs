@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 
 pub use super::measures::Row;
 use super::measures::{self, Group, MEASURES};
+use super::parquet::ParquetCurves;
 use super::rows::CurvesReader;
 
 /// What a finished run's curves become (`--curves`): without a choice, Parquet from
@@ -222,7 +223,7 @@ fn unpack(path: &Path) -> Result<()> {
     if !path.exists() {
         let tmp = tmp_path(path);
         let wrote = if pq.exists() {
-            super::parquet::to_csv(&pq, &tmp)
+            to_csv(&pq, &tmp)
         } else if gz.exists() {
             super::rows::text_reader(&gz).and_then(|mut text| {
                 let mut out = fs::File::create(&tmp).map_err(|source| Error::Write { path: tmp.clone(), source })?;
@@ -437,12 +438,20 @@ impl Gather {
     }
 }
 
+/// Writes the curves of the curves.parquet at `parquet` as text at `csv`: curves.csv's bytes,
+/// as they were before `parquet::from_csv` (its module header says why).
+pub fn to_csv(parquet: &Path, csv: &Path) -> Result<()> {
+    let mut p = ParquetCurves::open(parquet)?;
+    let mut w = CurvesWriter::create(csv, &p.axes, p.kept)?;
+    p.for_each(|rows| w.write_rows(&rows))
+}
+
 /// curves.csv texts for the tests of its readers.
 #[cfg(test)]
 pub(crate) mod testing {
     use super::*;
 
-    pub const HEADER: &str = "world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch";
+    pub use crate::run_dir::test_rows::{row, HEADER};
 
     /// The curves of `text` written to a file and read back.
     pub fn curves_from(text: &str) -> Result<Curves> {
@@ -450,11 +459,6 @@ pub(crate) mod testing {
         let path = dir.path().join("curves.csv");
         std::fs::write(&path, text).unwrap();
         Curves::read(&path)
-    }
-
-    /// One row with the given performance and fixed other measures.
-    pub fn row(world: usize, condition: &str, seed: u32, trial: u32, perf: f64) -> String {
-        format!("{world},{condition},{seed},{trial},{perf:.2},1.00,2.00,3.00,0.100000,0.200000,0.300000\n")
     }
 
     /// The text of a committed run's gzipped curves (`path` from the repository's root).
@@ -750,5 +754,113 @@ mod gz_tests {
         std::fs::write(&plain, &old).unwrap();
         drop(CurvesWriter::append(&plain, old.len() as u64).unwrap());
         assert!(plain.exists() && !gz.exists());
+    }
+}
+
+#[cfg(test)]
+mod parquet_tests {
+    use super::testing::{row, HEADER};
+    use super::*;
+    use crate::run_dir::measures::Group;
+    use crate::run_dir::parquet::{from_csv, from_csv_in_groups, Converted, ParquetCurves};
+    use parquet::basic::Repetition;
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+
+    /// `dir`.
+    fn committed(dir: &Path) -> PathBuf {
+        let text = super::testing::committed_text("results/trap-flicker/curves.csv.gz");
+        let path = dir.join("curves.csv");
+        fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_run_read_back_from_parquet_equals_its_csv_bit_for_bit_and_gives_its_bytes_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let csv = committed(dir.path());
+        let pq = dir.path().join("curves.parquet");
+        // Row groups of 7,000 rows: several, none starting at a block.
+        let Converted::Written { rows, bytes } = from_csv_in_groups(&csv, &pq, 7000).unwrap() else { panic!() };
+        assert_eq!(rows, 80_000);
+        // 12.9 bytes a row with the paper's and the trap measures; the six gaze measures (four
+        // on the grid) bring it to 27.4 at these small row groups, against 147 of text.
+        assert!(bytes < 30 * rows, "{bytes} bytes for {rows} rows");
+        let (a, b) = (Curves::read(&csv).unwrap(), Curves::read(&pq).unwrap());
+        assert_eq!(a.axes, ["learning.Re", "world.distractor_flicker"]);
+        assert!(a.worlds.iter().flat_map(|w| &w.rows).any(|r| r.p_distr.is_none()), "some p_distr are empty");
+        assert!(a == b, "the curves read from Parquet differ from the CSV's");
+        let again = dir.path().join("again.csv");
+        to_csv(&pq, &again).unwrap();
+        assert!(fs::read(&again).unwrap() == fs::read(&csv).unwrap(), "the text written back differs");
+        assert_eq!(ParquetCurves::open(&pq).unwrap().groups(), 12);
+    }
+
+    #[test]
+    fn an_empty_trap_measure_is_a_null_and_a_file_without_them_has_no_such_columns() {
+        let dir = tempfile::tempdir().unwrap();
+        let (csv, pq) = (dir.path().join("curves.csv"), dir.path().join("curves.parquet"));
+        let r = |w: usize, trial: u32, trap: &str| row(w, "progress", 7, trial, 50.0).replace('\n', trap);
+        let text = format!("{HEADER},fixations,p_distr\n{}{}", r(0, 500, ",0.5000,\n"), r(0, 1000, ",,0.250000\n"));
+        fs::write(&csv, &text).unwrap();
+        assert!(matches!(from_csv(&csv, &pq).unwrap(), Converted::Written { rows: 2, .. }));
+        let file = SerializedFileReader::new(fs::File::open(&pq).unwrap()).unwrap();
+        let descr = file.metadata().file_metadata().schema_descr();
+        let column = |name: &str| (0..descr.num_columns()).find(|&i| descr.column(i).name() == name).unwrap();
+        for (name, nulls) in [("fixations", 1), ("p_distr", 1)] {
+            let chunk = file.metadata().row_group(0).column(column(name));
+            assert_eq!(descr.column(column(name)).self_type().get_basic_info().repetition(), Repetition::OPTIONAL);
+            assert_eq!(chunk.statistics().and_then(|s| s.null_count_opt()), Some(nulls), "{name}");
+        }
+        let w = &Curves::read(&pq).unwrap().worlds[0];
+        assert_eq!(
+            w.rows.iter().map(|r| (r.fixations, r.p_distr)).collect::<Vec<_>>(),
+            [(Some(0.5), None), (None, Some(0.25))]
+        );
+        // Curves from before the trap measures.
+        fs::write(&csv, format!("{HEADER}\n{}", row(0, "intrinsic", 1, 500, 12.0))).unwrap();
+        from_csv(&csv, &pq).unwrap();
+        let p = ParquetCurves::open(&pq).unwrap();
+        assert!(p.kept == Group::Paper && p.axes.is_empty());
+        assert_eq!(
+            SerializedFileReader::new(fs::File::open(&pq).unwrap())
+                .unwrap()
+                .metadata()
+                .file_metadata()
+                .schema_descr()
+                .num_columns(),
+            11
+        );
+    }
+
+    #[test]
+    fn a_file_in_another_form_is_refused_naming_the_line_and_the_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let (csv, pq) = (dir.path().join("curves.csv"), dir.path().join("curves.parquet"));
+        let good = row(0, "intrinsic", 1, 500, 12.0);
+        // The tests' rows write the reinforcements with 6 decimals; an older form had fewer.
+        let old = good.replace("0.300000", "0.3");
+        fs::write(&csv, format!("{HEADER}\n{good}{old}")).unwrap();
+        let refused = from_csv(&csv, &pq).unwrap();
+        assert_eq!(refused, Converted::Refused { line: 3, column: "r_touch".into(), text: "0.3".into() });
+        let axis = format!("{HEADER},learning.Re\n{}", good.replace('\n', ",5.0\n"));
+        fs::write(&csv, axis).unwrap();
+        assert!(matches!(from_csv(&csv, &pq).unwrap(), Converted::Refused { line: 2, ref text, .. } if text == "5.0"));
+    }
+
+    /// Text that `to_csv` would not give back byte for byte is refused though every field
+    /// reads: "\r\n" line ends, a quoted field, a last line without its newline.
+    #[test]
+    fn text_whose_bytes_would_not_come_back_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let (csv, pq) = (dir.path().join("curves.csv"), dir.path().join("curves.parquet"));
+        let good = format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 500, 12.0), row(1, "intrinsic", 2, 500, 14.0));
+        fs::write(&csv, &good).unwrap();
+        assert!(matches!(from_csv(&csv, &pq).unwrap(), Converted::Written { rows: 2, .. }));
+        let quoted = good.replacen(",intrinsic,", ",\"intrinsic\",", 2);
+        for (text, line) in [(good.replace('\n', "\r\n"), 1), (quoted, 2), (good.trim_end().to_string(), 3)] {
+            fs::write(&csv, &text).unwrap();
+            let got = from_csv(&csv, &pq).unwrap();
+            assert!(matches!(got, Converted::Refused { line: l, .. } if l == line), "{text:?}: {got:?}");
+        }
     }
 }

@@ -26,6 +26,8 @@ pub mod shard;
 pub mod snapshots;
 pub mod submission;
 pub mod summary;
+#[cfg(test)]
+pub(crate) mod test_rows;
 
 pub use checkpoint::{Checkpoint, SavedWorld};
 pub use curves::{Curves, CurvesFormat, CurvesWriter, Row, WorldCurve};

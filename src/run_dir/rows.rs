@@ -298,7 +298,7 @@ fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, kept: Group) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::run_dir::curves::testing::{row, HEADER};
+    use crate::run_dir::test_rows::{row, HEADER};
 
     /// Three rows of two worlds as text, and the same as Parquet, in `dir`.
     fn three_rows(dir: &Path) -> (PathBuf, PathBuf) {
