@@ -2,14 +2,16 @@
 
 pub mod auto;
 pub mod cpu;
+mod create;
 pub mod gpu;
 pub mod gpu_like;
 
-use crate::error::{Error, GpuError, LoadError, Result};
-use crate::model::simd::Isa;
-use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
+use crate::error::{LoadError, Result};
+use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};
 /// The identity of a backend, which the run directory records (`run_dir::backend_id`).
 pub use crate::run_dir::backend_id::{BackendId, BackendKind};
+/// The factory: a backend of a kind for a batch, and the `auto` hook-up.
+pub use create::{create, create_with};
 
 pub trait Backend {
     /// What runs the worlds, for logs and benchmark tables.
@@ -51,54 +53,4 @@ pub fn check_load(n_worlds: usize, weights_per_world: usize, states: &[WorldStat
         return Err(LoadError::MidBlock { world }.into());
     }
     Ok(())
-}
-
-/// Builds the backend for a batch (the CPU one on the instruction set `CUMULEARN_ISA` names,
-/// else the fastest). `Auto` takes whichever `auto::auto` expects to step this batch faster
-/// and says on stderr which, with the model's numbers; an adapter that fails to open is an
-/// error naming it.
-pub fn create(kind: BackendKind, grids: Grids, params: Vec<Params>) -> Result<Box<dyn Backend>> {
-    create_with(kind, None, grids, params)
-}
-
-/// `create` with the GPU kernel to run (`None`: the adapter's default, `GpuKernel::for_adapter`).
-pub fn create_with(
-    kind: BackendKind,
-    kernel: Option<gpu::GpuKernel>,
-    grids: Grids,
-    params: Vec<Params>,
-) -> Result<Box<dyn Backend>> {
-    let on = |device: gpu::GpuDevice| -> Result<Box<dyn Backend>> {
-        let defaults = gpu::GpuOptions::for_adapter(&device.info);
-        let options = gpu::GpuOptions { kernel: kernel.unwrap_or(defaults.kernel), ..defaults };
-        Ok(Box::new(gpu::GpuBackend::on(device, grids, params.clone(), options)?))
-    };
-    match kind {
-        BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?))),
-        BackendKind::Gpu => on(gpu::GpuDevice::new()?),
-        BackendKind::Auto => {
-            let probe = gpu::GpuDevice::new();
-            let (adapter, name) = match &probe {
-                Ok(device) if device.info.device_type == wgpu::DeviceType::Cpu => {
-                    (auto::Adapter::Software, device.describe())
-                }
-                Ok(device) => (auto::Adapter::Hardware, device.describe()),
-                Err(Error::Gpu(e @ GpuError::NoAdapter { .. })) => (auto::Adapter::None, e.to_string()),
-                Err(e) => (auto::Adapter::Failed, e.to_string()),
-            };
-            let decision = auto::auto(adapter, params.len(), rayon::current_num_threads());
-            match (decision.choice, probe) {
-                // An adapter that exists and fails is not a reason to run elsewhere unasked.
-                (auto::Choice::Refuse, Err(e)) => Err(e),
-                (auto::Choice::Gpu, Ok(device)) => {
-                    eprintln!("{}", decision.message(&name));
-                    on(device)
-                }
-                _ => {
-                    eprintln!("{}", decision.message(&name));
-                    Ok(Box::new(cpu::CpuBackend::with_isa(grids, params, Isa::from_env()?)))
-                }
-            }
-        }
-    }
 }
