@@ -20,8 +20,7 @@ use syn::visit::Visit;
 /// Circles still open on branches not yet merged, each named by its files (relative to src/):
 /// a circle passes while its files are all in one entry. An entry that no circle meets any
 /// more fails the test, so that the list only shrinks.
-const KNOWN: &[(&[&str], &str)] =
-    &[(&["experiment/config.rs", "experiment/sweep.rs"], "the unit tests of experiment/sweep.rs build a `Config`")];
+const KNOWN: &[(&[&str], &str)] = &[];
 
 /// A module: the file it is written in, where its child files lie, and what it names.
 #[derive(Default)]

@@ -434,15 +434,32 @@ fn draw(axis: &Axis, u: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::Config;
+    use crate::records::{AgentParams, LearningParams, WorldParams};
 
+    /// The `[sweep]` table of `text`, read as the config reads it (here, not through
+    /// `experiment::config`, which imports this file).
     fn sweep(text: &str) -> Result<SweepConfig> {
-        let c = Config::layered(Some((text, "test")), &[])?;
-        Ok(c.sweep)
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct File {
+            #[serde(default)]
+            sweep: SweepConfig,
+        }
+        let file: File = toml::from_str(text).map_err(|e| ConfigError::Invalid { message: e.to_string() })?;
+        Ok(file.sweep)
     }
 
+    /// The paper's per-world parameters, configs/paper.toml's `[world]`, `[agent]` and
+    /// `[learning]` (condition 0, seed 0).
     fn base() -> Params {
-        Config::paper().params(0, 0)
+        #[derive(Deserialize)]
+        struct Paper {
+            world: WorldParams,
+            agent: AgentParams,
+            learning: LearningParams,
+        }
+        let p: Paper = toml::from_str(include_str!("../../configs/paper.toml")).expect("configs/paper.toml");
+        Params { condition: 0, seed: 0, world: p.world, agent: p.agent, learning: p.learning }
     }
 
     const SPACE: &str = "[sweep]\nmethod = \"METHOD\"\npoints = 256\nseed = 7\n[sweep.axes]\n\
