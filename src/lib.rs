@@ -15,6 +15,8 @@
 // The shared records (buffer structs, parameters with their bounds), errors, numbers in text
 // and the exact tests on seed counts: what every layer uses.
 pub mod error;
+#[cfg(test)]
+pub(crate) mod paper;
 pub mod records;
 pub mod stats;
 pub mod text;

@@ -149,11 +149,11 @@ pub fn actor_gradient(o: f32, on: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::Config;
+    use crate::paper;
 
     #[test]
     fn paper_unit_counts() {
-        let g = Config::paper().grids;
+        let g = paper::grids();
         assert_eq!(g.eye_units(), 196);
         assert_eq!(g.arm_units(), 4802);
         assert_eq!(g.pred_units(), 2450);
@@ -163,9 +163,8 @@ mod tests {
 
     #[test]
     fn windows_stay_in_their_blocks() {
-        let c = Config::paper();
-        let p = c.params(crate::records::CONDITION_INTRINSIC, 1);
-        let g = c.grids;
+        let p = paper::params(crate::records::CONDITION_INTRINSIC, 1);
+        let g = paper::grids();
         for &touch in &[0u32, 1] {
             for w in eye_windows(&p, &g, [7.0, -7.0, 0.3, 6.9], touch) {
                 w.for_each(|u, _| {

@@ -97,15 +97,15 @@ pub fn track_errors(lp: &LearningParams, s: &mut WorldState, active: [bool; 3]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::Config;
     use crate::model::rng::{draw, unit};
+    use crate::paper;
     use crate::records::{
         CONDITION_EXTRINSIC as EX, CONDITION_INTRINSIC as IN, CONDITION_PROGRESS as PR, CONDITION_SUB_TASKS as SUB,
     };
     use bytemuck::Zeroable;
 
     fn p(condition: u32) -> Params {
-        Config::paper().params(condition, 1)
+        paper::params(condition, 1)
     }
 
     /// `signal` without learning progress, as the paper's conditions see it.
@@ -200,7 +200,7 @@ mod tests {
     /// Feeds `events` firings of the food sensor with errors `error(i)` to fresh averages
     /// with time constants `taus`; returns the food sensor's progress after each.
     fn progress_over(taus: (f32, f32), events: u32, error: impl Fn(u32) -> f32) -> Vec<f32> {
-        let mut lp = Config::paper().learning;
+        let mut lp = paper::params(0, 0).learning;
         (lp.progress_fast, lp.progress_slow) = taus;
         let mut s = WorldState::zeroed();
         (0..events)
@@ -214,7 +214,7 @@ mod tests {
 
     #[test]
     fn averages_start_as_means_and_only_fired_sensors_count() {
-        let mut lp = Config::paper().learning;
+        let mut lp = paper::params(0, 0).learning;
         (lp.progress_fast, lp.progress_slow) = (2.0, 4.0);
         let mut s = WorldState::zeroed();
         for (i, e) in [0.5f32, 0.25, 0.75, 0.5, 0.5].into_iter().enumerate() {
@@ -233,7 +233,7 @@ mod tests {
 
     /// The paper's time constants; `progress_over` with them.
     fn paper_progress(events: u32, error: impl Fn(u32) -> f32) -> Vec<f32> {
-        let lp = Config::paper().learning;
+        let lp = paper::params(0, 0).learning;
         progress_over((lp.progress_fast, lp.progress_slow), events, error)
     }
 

@@ -177,7 +177,7 @@ pub fn apply(w: &WorldParams, s: &mut WorldState, sen: &Senses, m: &Motion, gras
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::Config;
+    use crate::paper;
     use crate::records::{WorldState, CONDITION_INTRINSIC};
     use bytemuck::Zeroable;
 
@@ -189,7 +189,7 @@ mod tests {
     }
 
     fn params() -> Params {
-        Config::paper().params(CONDITION_INTRINSIC, 3)
+        paper::params(CONDITION_INTRINSIC, 3)
     }
 
     /// A state with the food on the hand at joint angles (90, 90): hand at (-2.5, 4), food 0.25 above it.

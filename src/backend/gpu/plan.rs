@@ -253,7 +253,7 @@ pub fn split(g: &Grids, n: usize, limits: &wgpu::Limits, max_binding_bytes: Opti
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::Config;
+    use crate::paper;
 
     fn limits(binding: u64, buffer: u64) -> wgpu::Limits {
         wgpu::Limits { max_storage_buffer_binding_size: binding, max_buffer_size: buffer, ..wgpu::Limits::default() }
@@ -261,7 +261,7 @@ mod tests {
 
     #[test]
     fn weights_split_into_chunks_that_fit_one_binding_and_one_buffer() {
-        let g = Config::paper().grids;
+        let g = paper::grids();
         let per_world = g.weights_per_world() as u64 * 4;
         // WebGPU's default 128 MiB binding holds 1,235 worlds' weights.
         let s = split(&g, 4096, &limits(128 << 20, 256 << 20), None).unwrap();
@@ -284,7 +284,7 @@ mod tests {
 
     #[test]
     fn a_batch_that_cannot_fit_is_refused_naming_the_limit_and_the_largest_batch() {
-        let g = Config::paper().grids;
+        let g = paper::grids();
         let states = std::mem::size_of::<WorldState>() as u64;
         let err = split(&g, 5000, &limits(1 << 20, 1 << 30), None).unwrap_err().to_string();
         let largest = (1u64 << 20) / states;
@@ -328,7 +328,7 @@ mod tests {
                 assert_eq!(d[l.pred()..per], c[g.pred_offset(0)..per], "{v}: predictors");
             }
         }
-        let paper = Config::paper().grids;
+        let paper = paper::grids();
         let aligned = DeviceLayout::new(&paper, GpuVariant::LeanLanes);
         assert_eq!((aligned.arm(), aligned.eye(), aligned.pred()), (0, 19_212, 19_803));
         // A world's block starts on 16 bytes (27,156 floats a world) and so does each arm row
