@@ -236,8 +236,9 @@ pub enum Command {
         /// The second group.
         #[arg(required_unless_present = "family")]
         b: Option<crate::commands::compare::Pooled>,
-        /// A family of comparisons (a TOML file: `name`, then `[[test]]` tables of `name`, `a`,
-        /// `b`), each with its raw p and its p adjusted by Holm within the family.
+        /// A family of tests (a TOML file: `name`, then `[[test]]` tables of `name`, `a`, `b`,
+        /// and `kind = "interaction"` with `c`, `d` or `kind = "logrank"`), each with its
+        /// statistic, effect, raw p and p adjusted by Holm within the family.
         #[arg(long, value_name = "FILE", conflicts_with_all = ["a", "b"])]
         family: Option<PathBuf>,
     },

@@ -167,6 +167,6 @@ pub enum CompareError {
     BadGroup { spec: String, why: String },
     #[error("{spec}: no worlds match in {dir} (its groups: {have})")]
     NoWorlds { spec: String, dir: PathBuf, have: String },
-    #[error("{path}: {why} (a family is `name = \"...\"` and one [[test]] per comparison: name, a, b)")]
+    #[error("{path}: {why} (a family is `name = \"...\"` and one [[test]] per test: name, a, b, and kind = \"interaction\" with c, d or kind = \"logrank\")")]
     Family { path: PathBuf, why: String },
 }

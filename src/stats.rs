@@ -7,7 +7,8 @@
 //!   seeds and placements (two conditions of one run, two readings run on the same seeds).
 //!
 //! - [`difference`]: the difference of the fractions that learn, with Newcombe's hybrid
-//!   score interval (independent or paired);
+//!   score interval (independent or paired), and a difference of two such differences (an
+//!   interaction) with its MOVER interval;
 //! - [`permutation`]: exact tests by their full permutation distribution: strata of seed sets
 //!   pooled (the conditional test of a common odds ratio), the sign-flip test of a mean paired
 //!   difference, the log-rank test of times to learn with censoring.
@@ -18,7 +19,7 @@
 pub mod difference;
 pub mod permutation;
 
-pub use difference::{newcombe_independent, newcombe_paired, Difference, Z_95};
+pub use difference::{difference_of_differences, newcombe_independent, newcombe_paired, pearson, Difference, Z_95};
 pub use permutation::{logrank_paired, logrank_permutation, sign_flip, stratified_exact, Table, Time};
 
 /// ln n! for n = 0..=len-1, summed once.

@@ -26,6 +26,11 @@ use crate::stats::{
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+mod family;
+mod kinds;
+pub use family::{family, two_stage, Family, FamilyResult, Kind, Outcome};
+pub use kinds::{Interaction, LogRank, Seeds};
+
 /// A group of a run's worlds: its condition and sweep values where named, every world's
 /// otherwise.
 #[derive(Clone, Debug, PartialEq)]
@@ -240,127 +245,6 @@ pub fn compare(a: &Pooled, b: &Pooled) -> crate::Result<Comparison> {
     })
 }
 
-/// A family of comparisons tested together (`compare --family FILE`): a TOML file with the
-/// family's `name` and one `[[test]]` per comparison (`name`, its groups `a` and `b` as on
-/// the command line), each given its raw p and its Holm-adjusted p within the family.
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FamilyFile {
-    name: String,
-    #[serde(rename = "test")]
-    tests: Vec<FamilyTest>,
-}
-
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FamilyTest {
-    name: String,
-    a: String,
-    b: String,
-    /// A second sample's first stage: the same comparison on the earlier seeds. Its p and
-    /// the two stages' combination (`two_stage`) are given beside this sample's, which alone
-    /// enters the family.
-    #[serde(default)]
-    first_a: Option<String>,
-    #[serde(default)]
-    first_b: Option<String>,
-}
-
-/// Fisher's combination of two independent stages' p-values: -2 (ln p1 + ln p2) is
-/// chi-squared with 4 degrees of freedom under the null, whose survival is e^(-x/2) (1 + x/2).
-pub fn two_stage(p1: f64, p2: f64) -> f64 {
-    let x = -2.0 * (p1.ln() + p2.ln());
-    ((-x / 2.0).exp() * (1.0 + x / 2.0)).min(1.0)
-}
-
-/// One test of a family.
-#[derive(Debug)]
-pub struct FamilyResult {
-    pub name: String,
-    pub comparison: Comparison,
-    /// Its p adjusted by Holm within the family.
-    pub holm: f64,
-    /// For a second sample: its first stage's p and the two stages combined (`two_stage`).
-    pub stages: Option<(f64, f64)>,
-}
-
-/// A family's comparisons.
-#[derive(Debug)]
-pub struct Family {
-    pub name: String,
-    pub tests: Vec<FamilyResult>,
-}
-
-/// Reads the family at `path` and runs its comparisons (groups' run directories relative to
-/// where the command runs, as on the command line).
-pub fn family(path: &std::path::Path) -> crate::Result<Family> {
-    let bad = |why: String| CompareError::Family { path: path.to_path_buf(), why };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-    let file: FamilyFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
-    if file.tests.is_empty() {
-        return Err(bad("no [[test]]".into()).into());
-    }
-    let mut tests = Vec::new();
-    for t in &file.tests {
-        let (a, b): (Pooled, Pooled) = (t.a.parse()?, t.b.parse()?);
-        let comparison = compare(&a, &b)?;
-        let stages = match (&t.first_a, &t.first_b) {
-            (Some(fa), Some(fb)) => {
-                let first = compare(&fa.parse()?, &fb.parse()?)?.p;
-                Some((first, two_stage(first, comparison.p)))
-            }
-            (None, None) => None,
-            _ => return Err(bad(format!("test `{}`: a first stage needs both first_a and first_b", t.name)).into()),
-        };
-        tests.push(FamilyResult { name: t.name.clone(), comparison, holm: f64::NAN, stages });
-    }
-    let adjusted = crate::stats::holm(&tests.iter().map(|t| t.comparison.p).collect::<Vec<_>>());
-    for (t, h) in tests.iter_mut().zip(adjusted) {
-        t.holm = h;
-    }
-    Ok(Family { name: file.name, tests })
-}
-
-impl std::fmt::Display for Family {
-    /// A table: each test's groups with their counts, the test that fits them, its raw p and
-    /// its p adjusted by Holm within the family.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "family {}: {} tests, Holm-adjusted within it", self.name, self.tests.len())?;
-        writeln!(f, "| test | a | learned | b | learned | a - b, points [95% CI] | test used | p | Holm p |")?;
-        writeln!(f, "|---|---|---|---|---|---|---|---|---|")?;
-        for FamilyResult { name, comparison: c, holm, .. } in &self.tests {
-            let test = match c.test {
-                Test::Sign { only_first, only_second } => format!("sign, paired ({only_first} vs {only_second})"),
-                Test::Fisher => "Fisher".to_string(),
-                Test::Stratified { strata } => format!("exact, {strata} seed sets as strata"),
-            };
-            writeln!(
-                f,
-                "| {name} | {} | {}/{} | {} | {}/{} | {} | {test} | {:.4} | {:.4} |",
-                c.a.spec,
-                c.a.learned,
-                c.a.seeds,
-                c.b.spec,
-                c.b.learned,
-                c.b.seeds,
-                c.difference.points(),
-                c.p,
-                holm
-            )?;
-        }
-        for t in &self.tests {
-            if let Some((first, combined)) = t.stages {
-                writeln!(
-                    f,
-                    "{}: a second sample; its first stage p = {first:.4}, this one's p = {:.4}, the two stages combined (Fisher's method) p = {combined:.4}",
-                    t.name, t.comparison.p
-                )?;
-            }
-        }
-        Ok(())
-    }
-}
-
 impl std::fmt::Display for Comparison {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         for s in [&self.a, &self.b] {
@@ -444,37 +328,6 @@ mod tests {
     }
 
     #[test]
-    fn a_family_gives_each_tests_raw_and_holm_adjusted_p_and_names_a_bad_file() {
-        let root = env!("CARGO_MANIFEST_DIR");
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("family.toml");
-        // fig3's three conditions on seeds 1-10: sub-tasks learns in 1, intrinsic in 10,
-        // extrinsic in 0 (results/README.md).
-        let text = format!(
-            "name = \"fig3\"\n[[test]]\nname = \"I-S\"\na = \"{root}/results/fig3:intrinsic\"\nb = \"{root}/results/fig3:sub-tasks\"\n\
-             [[test]]\nname = \"S-E\"\na = \"{root}/results/fig3:sub-tasks\"\nb = \"{root}/results/fig3:extrinsic\"\n"
-        );
-        std::fs::write(&path, text).unwrap();
-        let f = family(&path).unwrap();
-        let one = |a: &str, b: &str| compare(&a.parse().unwrap(), &b.parse().unwrap()).unwrap().p;
-        let p = [
-            one(&format!("{root}/results/fig3:intrinsic"), &format!("{root}/results/fig3:sub-tasks")),
-            one(&format!("{root}/results/fig3:sub-tasks"), &format!("{root}/results/fig3:extrinsic")),
-        ];
-        let holm = crate::stats::holm(&p);
-        assert_eq!(
-            f.tests.iter().map(|t| (t.comparison.p, t.holm)).collect::<Vec<_>>(),
-            vec![(p[0], holm[0]), (p[1], holm[1])]
-        );
-        assert!(holm[0] == (2.0 * p[0]).min(1.0) && p[1] == 1.0, "{p:?} {holm:?}");
-        let table = f.to_string();
-        assert!(table.contains("| I-S |") && table.contains("Holm p"), "{table}");
-        std::fs::write(&path, "name = \"x\"\n[[test]]\nname = \"t\"\na = \"r\"\n").unwrap();
-        let e = family(&path).unwrap_err().to_string();
-        assert!(e.contains("family.toml") && e.contains("missing field `b`"), "{e}");
-    }
-
-    #[test]
     fn sides_pooling_seed_sets_are_stratified_and_every_comparison_gives_its_difference() {
         let root = env!("CARGO_MANIFEST_DIR");
         let g = |s: &str| -> Pooled { s.replace("R/", &format!("{root}/results/")).parse().unwrap() };
@@ -508,17 +361,6 @@ mod tests {
         assert_eq!(c.test, Test::Sign { only_first: 11, only_second: 1 });
         assert_eq!(c.difference, newcombe_paired(6, 11, 1, 2, Z_95));
         assert!((c.difference.estimate - 0.5).abs() < 1e-15 && c.to_string().contains("+50 [+20, +70] points"), "{c}");
-    }
-
-    #[test]
-    fn two_stages_combine_by_fishers_method() {
-        // p = 0.0625 (5 of 5 discordant) then 0.015625 (7 of 7): their product is 1/1024, so
-        // x = 2 ln 1024 and p = (1 + ln 1024) / 1024 = 0.007746.
-        let p = two_stage(0.0625, 0.015625);
-        assert!((p - (1.0 + 1024f64.ln()) / 1024.0).abs() < 1e-12 && (p - 0.007746).abs() < 1e-6, "{p}");
-        assert!((two_stage(1.0, 1.0) - 1.0).abs() < 1e-12);
-        // Against one stage alone: weaker than the smaller p twice over.
-        assert!(two_stage(0.01, 0.5) > 0.01);
     }
 
     #[test]

@@ -8,7 +8,13 @@
 //! - [`newcombe_paired`]: paired outcomes (the same seeds in both groups), Newcombe (1998b),
 //!   "Improved confidence intervals for the difference between binomial proportions based on
 //!   paired data", Statistics in Medicine 17, 2635–2650, method 10, whose correlation term
-//!   is the phi coefficient of the paired table, corrected for continuity where positive.
+//!   is the phi coefficient of the paired table, corrected for continuity where positive;
+//! - [`difference_of_differences`]: an interaction, one paired difference minus another on
+//!   the same seeds, by the method of variance estimates recovery (MOVER: G. Y. Zou &
+//!   A. Donner (2008), "Construction of confidence limits about effect measures: a general
+//!   approach", Statistics in Medicine 27, 1693–1702), the construction Newcombe's paired
+//!   interval is itself an instance of, from the two differences' intervals and the
+//!   correlation of the seeds' two differences ([`pearson`]).
 
 /// The standard normal's 97.5% quantile: a 95% two-sided interval.
 pub const Z_95: f64 = 1.959_963_984_540_054;
@@ -88,6 +94,43 @@ pub fn newcombe_paired(both: u64, only_first: u64, only_second: u64, neither: u6
     Difference { estimate: diff, lo: lo.max(-1.0), hi: hi.min(1.0) }
 }
 
+/// `x - y` for two differences estimated on the same seeds, with the MOVER interval
+/// (Zou & Donner 2008, eq. 5): each side's distance combines the two intervals' half-widths on
+/// the side that widens it, less `2 r` times their product, `r` the correlation of the two
+/// estimates (of the seeds' two differences). Bounded by [-2, 2], a difference of two
+/// differences of fractions.
+pub fn difference_of_differences(x: Difference, y: Difference, r: f64) -> Difference {
+    let estimate = x.estimate - y.estimate;
+    let side = |a: f64, b: f64| (a * a + b * b - 2.0 * r * a * b).max(0.0).sqrt();
+    Difference {
+        estimate,
+        lo: (estimate - side(x.estimate - x.lo, y.hi - y.estimate)).max(-2.0),
+        hi: (estimate + side(x.hi - x.estimate, y.estimate - y.lo)).min(2.0),
+    }
+}
+
+/// Pearson's correlation of `x` and `y`; 0 where a side is constant (no correlation to
+/// recover) or there are fewer than 2 pairs.
+pub fn pearson(x: &[f64], y: &[f64]) -> f64 {
+    assert_eq!(x.len(), y.len(), "pairs");
+    let n = x.len() as f64;
+    if x.len() < 2 {
+        return 0.0;
+    }
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+        syy += (b - my) * (b - my);
+    }
+    if sxx > 0.0 && syy > 0.0 {
+        sxy / (sxx * syy).sqrt()
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,5 +189,38 @@ mod tests {
         let d = newcombe_paired(7, 0, 0, 3, Z_95);
         assert!(d.estimate == 0.0 && (d.lo + d.hi).abs() < 1e-12 && d.lo < 0.0);
         assert_eq!(Difference { estimate: 0.5, lo: 0.2, hi: 0.69 }.points(), "+50 [+20, +69]");
+    }
+
+    #[test]
+    fn a_difference_of_differences_combines_the_two_intervals() {
+        // Uncorrelated: each side is the root of the sum of the two half-widths squared,
+        // 0.4 - sqrt(0.3^2 + 0.2^2) and 0.4 + sqrt(0.2^2 + 0.3^2).
+        let x = Difference { estimate: 0.5, lo: 0.2, hi: 0.7 };
+        let y = Difference { estimate: 0.1, lo: -0.2, hi: 0.3 };
+        let d = difference_of_differences(x, y, 0.0);
+        assert!((d.estimate - 0.4).abs() < 1e-15);
+        assert!((d.lo - (0.4 - 0.13f64.sqrt())).abs() < 1e-15 && (d.hi - (0.4 + 0.13f64.sqrt())).abs() < 1e-15);
+        // Perfectly correlated: the half-widths' difference, |0.3 - 0.2| on both sides.
+        let d = difference_of_differences(x, y, 1.0);
+        assert!((d.lo - 0.3).abs() < 1e-12 && (d.hi - 0.5).abs() < 1e-12, "{d:?}");
+        // Anti-correlated: their sum, 0.5 each side, bounded at -2 and 2.
+        let d = difference_of_differences(x, y, -1.0);
+        assert!((d.lo + 0.1).abs() < 1e-12 && (d.hi - 0.9).abs() < 1e-12, "{d:?}");
+        let wide = Difference { estimate: 1.0, lo: -1.0, hi: 1.0 };
+        let d = difference_of_differences(wide, Difference { estimate: -1.0, lo: -1.0, hi: 1.0 }, -1.0);
+        assert_eq!((d.lo, d.hi), (-2.0, 2.0));
+        // y = 0 with no width: x's own interval.
+        let zero = Difference { estimate: 0.0, lo: 0.0, hi: 0.0 };
+        assert_eq!(difference_of_differences(x, zero, 0.3), Difference { estimate: 0.5, lo: 0.2, hi: 0.7 });
+    }
+
+    #[test]
+    fn pearson_known_answers() {
+        assert!((pearson(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]) - 1.0).abs() < 1e-15);
+        assert!((pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-15);
+        // x = 1, 2, 3, 4 against 1, 3, 2, 4: sxy = 4, sxx = syy = 5, r = 0.8.
+        assert!((pearson(&[1.0, 2.0, 3.0, 4.0], &[1.0, 3.0, 2.0, 4.0]) - 0.8).abs() < 1e-15);
+        assert_eq!(pearson(&[1.0, 1.0], &[0.0, 5.0]), 0.0, "a constant side");
+        assert_eq!(pearson(&[1.0], &[2.0]), 0.0);
     }
 }

@@ -183,8 +183,10 @@ pub fn logrank_permutation(first: &[Time], second: &[Time], limit: usize) -> Res
 /// The exact permutation log-rank test of paired samples (the same seeds in both groups):
 /// U as in [`logrank_permutation`], its distribution over the 2^n swaps of the labels within
 /// pairs, each pair contributing one of its two scores to the first group. Returns (U, the
-/// one-sided p that U is at most the observed, the first group's events later).
-pub fn logrank_paired(first: &[Time], second: &[Time]) -> (f64, f64) {
+/// one-sided p that U is at most the observed, the first group's events later; the two-sided
+/// p that U lies at least as far from its mean under the swaps, the sum of the pairs' mean
+/// scores, as the observed: the distribution is symmetric about it).
+pub fn logrank_paired(first: &[Time], second: &[Time]) -> (f64, f64, f64) {
     assert_eq!(first.len(), second.len(), "paired samples of equal size");
     let all: Vec<Time> = first.iter().chain(second).copied().collect();
     let scores = logrank_scores(&all);
@@ -204,7 +206,9 @@ pub fn logrank_paired(first: &[Time], second: &[Time]) -> (f64, f64) {
     }
     let observed = q(u - (0..n).map(|i| (scores[i] + scores[n + i]) / 2.0).sum::<f64>());
     let tol = 2 * n as i64 + 2;
-    (u, dist.iter().filter(|(&s, _)| s <= observed + tol).map(|(_, &w)| w).sum::<f64>().min(1.0))
+    let lower = dist.iter().filter(|(&s, _)| s <= observed + tol).map(|(_, &w)| w).sum::<f64>();
+    let two = dist.iter().filter(|(&s, _)| s.abs() >= observed.abs() - tol).map(|(_, &w)| w).sum::<f64>();
+    (u, lower.min(1.0), two.min(1.0))
 }
 
 #[cfg(test)]
@@ -341,8 +345,25 @@ mod tests {
                 (0..6).map(|i| if m >> i & 1 == 1 { scores[6 + i] } else { scores[i] }).sum::<f64>() <= u + 1e-9
             })
             .count();
-        let (got, lower) = logrank_paired(&a, &b);
+        let (got, lower, two) = logrank_paired(&a, &b);
         assert!((got - u).abs() < 1e-12);
         assert!((lower - hits as f64 / 64.0).abs() < 1e-12, "{lower} {hits}");
+        // Two-sided: the swaps whose U is as far from the pairs' mean score as the observed.
+        let centre: f64 = (0..6).map(|i| (scores[i] + scores[6 + i]) / 2.0).sum();
+        let far = (0..1u32 << 6)
+            .filter(|m| {
+                let s: f64 = (0..6).map(|i| if m >> i & 1 == 1 { scores[6 + i] } else { scores[i] }).sum();
+                (s - centre).abs() >= (u - centre).abs() - 1e-9
+            })
+            .count();
+        assert!((two - far as f64 / 64.0).abs() < 1e-12, "{two} {far}");
+        // By hand: one pair, an event at 1 against a censoring at 2 (scores 1/2 and -1/2):
+        // U = 1/2 is the larger of the two swaps, so P(U <= 1/2) = 1, and two-sided 1.
+        let (u, lower, two) = logrank_paired(&[ev(1.)], &[cens(2.)]);
+        assert!((u - 0.5).abs() < 1e-12 && lower == 1.0 && two == 1.0, "{u} {lower} {two}");
+        // Five pairs, each first reaching at 1 and second never (censored at 9): U is the
+        // largest of the 32 swaps, so the lower tail is 1, the two-sided p 2/32.
+        let (_, lower, two) = logrank_paired(&[ev(1.); 5], &[cens(9.); 5]);
+        assert!(lower == 1.0 && (two - 2.0 / 32.0).abs() < 1e-12, "{lower} {two}");
     }
 }
