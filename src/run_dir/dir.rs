@@ -34,10 +34,12 @@ pub enum Figure {
     Trap,
     /// One rendered test trial of a condition.
     Trial,
+    /// The fraction of seeds that have reached 50% by each trial, per condition at a point.
+    TimeToLearn,
 }
 
 impl Figure {
-    pub const ALL: [Figure; 9] = [
+    pub const ALL: [Figure; 10] = [
         Figure::Performance,
         Figure::SubTasks,
         Figure::Intrinsic,
@@ -47,6 +49,7 @@ impl Figure {
         Figure::Heatmap,
         Figure::Trap,
         Figure::Trial,
+        Figure::TimeToLearn,
     ];
 
     /// How the names of this figure's files start.
@@ -61,6 +64,7 @@ impl Figure {
             Figure::Heatmap => "heatmap_",
             Figure::Trap => "trap_measures",
             Figure::Trial => "trial_",
+            Figure::TimeToLearn => "time_to_learn",
         }
     }
 

@@ -84,7 +84,14 @@ fn figures_of_a_run_without_sweep() {
     // No sub-tasks worlds, so no Fig. 4; no sweep, so no final_vs_* figure.
     assert_eq!(
         names(&written),
-        ["fig3_performance.svg", "fig3_performance.png", "fig5_intrinsic.svg", "fig5_intrinsic.png"]
+        [
+            "fig3_performance.svg",
+            "fig3_performance.png",
+            "time_to_learn.svg",
+            "time_to_learn.png",
+            "fig5_intrinsic.svg",
+            "fig5_intrinsic.png"
+        ]
     );
     assert!(written.iter().all(|p| p.starts_with(run.path()) && std::fs::metadata(p).unwrap().len() > 1000));
 
@@ -102,6 +109,15 @@ fn figures_of_a_run_without_sweep() {
             "100",
             "Performance: mean over seeds, band ±1 SD clipped to 0–100",
         ],
+    );
+
+    // Time to learn: intrinsic's seeds rise 5% a block from 2% and 4%, so their 10-block
+    // means reach 50% at blocks 15 and 14; extrinsic's never.
+    let (size, has) = png_size_and_has(&run.path().join("time_to_learn.png"), &[EXTRINSIC, INTRINSIC]);
+    assert_eq!((size, has), (SIZE, vec![true, true]));
+    assert_texts(
+        &run.path().join("time_to_learn.svg"),
+        &["extrinsic (0/2)", "intrinsic (2/2)", "Trials", "Seeds that reached 50% (%)"],
     );
 
     let (size, _) = png_size_and_has(&run.path().join("fig5_intrinsic.png"), &[]);
@@ -129,7 +145,7 @@ fn sweep_axis_gives_figures_per_point_and_final_performance_against_the_axis() {
     let written = plot(run.path(), &out, 3).unwrap();
     let mut expected = Vec::new();
     for re in ["5", "15"] {
-        for fig in ["fig3_performance", "fig4_sub-tasks", "fig5_intrinsic"] {
+        for fig in ["fig3_performance", "time_to_learn", "fig4_sub-tasks", "fig5_intrinsic"] {
             expected.extend([format!("{fig}_learning_Re_{re}.svg"), format!("{fig}_learning_Re_{re}.png")]);
         }
     }
@@ -161,7 +177,7 @@ fn a_partly_written_file_is_plotted() {
     // Block 5 written for seed 1 only, and seed 2's row cut off mid-line.
     text += "0,intrinsic,1,2500,30.00,1.00,2.00,3.00,0.1,0.2,0.3\n1,intrinsic,2,25";
     std::fs::write(&path, text).unwrap();
-    assert_eq!(plot(run.path(), run.path(), 1).unwrap().len(), 4);
+    assert_eq!(plot(run.path(), run.path(), 1).unwrap().len(), 6);
 }
 
 #[test]
@@ -191,7 +207,14 @@ fn the_binary_prints_the_paths_it_writes() {
     let printed: Vec<PathBuf> = String::from_utf8(o.stdout).unwrap().lines().map(PathBuf::from).collect();
     assert_eq!(
         names(&printed),
-        ["fig3_performance.svg", "fig3_performance.png", "fig4_sub-tasks.svg", "fig4_sub-tasks.png"]
+        [
+            "fig3_performance.svg",
+            "fig3_performance.png",
+            "time_to_learn.svg",
+            "time_to_learn.png",
+            "fig4_sub-tasks.svg",
+            "fig4_sub-tasks.png"
+        ]
     );
     assert!(printed.iter().all(|p| p.exists()));
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_cumulearn"))
@@ -314,4 +337,19 @@ fn a_large_sweep_gets_figures_for_its_best_points_and_a_mark_per_world_per_axis(
     let bad = PlotOptions { points: vec![vec![("learning.eta_p".into(), 5.0)]], ..opts };
     let e = plot_with(run.path(), &run.path().join("bad"), &bad).unwrap_err().to_string();
     assert!(e.contains("`learning.eta_p` is not a sweep axis"), "{e}");
+}
+
+#[test]
+fn the_outputs_docs_figures_table_is_every_figure_plot_names() {
+    use cumulearn::run_dir::dir::Figure;
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/outputs.md")).unwrap();
+    let table = doc.split("| prefix | what it shows |").nth(1).expect("the figures table in docs/outputs.md");
+    let rows: Vec<&str> = table
+        .lines()
+        .skip(2)
+        .take_while(|l| l.trim_start().starts_with('|'))
+        .map(|l| l.trim().trim_start_matches("| `").split('`').next().unwrap())
+        .collect();
+    let want: Vec<&str> = Figure::ALL.iter().map(|f| f.prefix()).collect();
+    assert_eq!(rows, want, "docs/outputs.md's figures table against run_dir::dir::Figure");
 }

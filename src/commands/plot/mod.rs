@@ -16,6 +16,7 @@ mod draw;
 mod figures;
 mod groups;
 mod importance;
+mod time_to_learn;
 
 use draw::save;
 pub use draw::{SIZE, STACKED_SIZE};
@@ -85,6 +86,11 @@ pub fn plot_with(run_dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<P
             &Performance { groups: &at, place: &place, smooth },
             out,
             &Figure::Performance.name(&place.suffix),
+        )?);
+        written.extend(save(
+            &time_to_learn::TimeToLearn::new(&at, &place),
+            out,
+            &Figure::TimeToLearn.name(&place.suffix),
         )?);
         // Fig. 5's measures for the progress condition too (beyond the paper).
         let behaviour = [
