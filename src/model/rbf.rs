@@ -28,16 +28,16 @@ pub const EXP2_POLY: [f32; 6] =
 
 /// 2^x for |x| <= 126 (0 below -126): the exponent from the bits, the fraction from
 /// Cephes' degree-6 polynomial on [-0.5, 0.5] (relative error below 2.5e-7). The same
-/// operations run in `shaders/agent.wgsl`. Branch-free (below -126 the result is selected
-/// away), so that `dims` vectorises over its lanes.
+/// operations run in `shaders/rbf.wgsl`, its `floor(x + 0.5)` as `floor_small` (the same
+/// integer). Branch-free (below -126 the result is selected away), so that `dims` vectorises
+/// over its lanes.
 #[inline(always)]
 pub fn exp2(x: f32) -> f32 {
     let [c0, c1, c2, c3, c4, c5] = EXP2_POLY;
     let under = x < -126.0;
     let x = if under { 0.0 } else { x };
-    let t = x + 0.5;
-    let n = t as i32 - (t < (t as i32) as f32) as i32; // floor(x + 0.5): x rounded
-    let f = x - n as f32;
+    let (n, nf) = floor_small(x + 0.5); // x rounded
+    let f = x - nf;
     let p = ((((c0 * f + c1) * f + c2) * f + c3) * f + c4) * f + c5;
     let y = (1.0 + f * p) * f32::from_bits(((n + 127) as u32) << 23);
     if under {
@@ -45,6 +45,25 @@ pub fn exp2(x: f32) -> f32 {
     } else {
         y
     }
+}
+
+/// 1.5 * 2^23: a float of [2^23, 2^24) has an ulp of 1, so `t + ROUND` is `t` rounded to an
+/// integer, and that integer is its bits less `ROUND`'s.
+const ROUND: f32 = 12_582_912.0;
+
+/// `floor(t)` for |t| < 2^22, as an integer and as a float (the same value), from the
+/// rounding of `t + ROUND` and one compare: what the shader's `i32(t) - i32(t < f32(i32(t)))`
+/// gives, without a float-to-integer conversion. Rust's `as i32` saturates (NaN to 0, the
+/// ends to i32's), which costs a dozen instructions a lane; the codes took half their
+/// instructions in it. Beyond 2^22 in size (never in the step, whose exponents and grid
+/// positions are below 128) the result is not the floor.
+#[inline(always)]
+pub fn floor_small(t: f32) -> (i32, f32) {
+    let k = t + ROUND;
+    let r = k - ROUND; // t rounded to nearest, exactly
+    let above = t < r;
+    let n = (k.to_bits() as i32).wrapping_sub(ROUND.to_bits() as i32) - above as i32;
+    (n, if above { r - 1.0 } else { r })
 }
 
 /// The code of `x` on `n >= WIN` preferred values spread uniformly over [lo, hi]; inputs
@@ -71,9 +90,11 @@ pub fn dims_with<K: Kernel, const M: usize>(
     n: [u32; M],
 ) -> [Dim; M] {
     let mut start = [0u32; M];
-    let mut e = [[0.0f32; M]; 2];
+    let mut z = [0.0f32; M];
     for k in 0..M {
-        let top = (n[k] - 1) as f32;
+        // u32 to f32 through i32 (the same value for every grid size): SSE2 converts only
+        // signed integers.
+        let top = (n[k] - 1) as i32 as f32;
         let h = kernel.div(hi[k] - lo[k], top);
         let u = kernel.div(x[k] - lo[k], h);
         // `clamp`, without its panic on a NaN bound (the bounds are never NaN).
@@ -84,31 +105,32 @@ pub fn dims_with<K: Kernel, const M: usize>(
         } else {
             u
         };
-        // Nearest preferred value minus 2, kept inside [0, n - WIN]; integer casts (truncation
-        // is floor for non-negative values) instead of libm calls.
-        let c = u + 0.5 - (WIN / 2) as f32;
-        start[k] = if c <= 0.0 { 0 } else { (c as i32 as u32).min(n[k] - WIN as u32) };
-        // f_i = 2^(-4 z_i^2) with z_i = z_0 - i: each factor is the last times
-        // r_i = 2^(8 z_0 - 8 i + 4), and r_{i+1} = r_i / 256 exactly.
-        let z0 = u - start[k] as f32;
-        e[0][k] = -4.0 * z0 * z0;
-        e[1][k] = 8.0 * z0 - 4.0;
+        // Nearest preferred value minus 2, kept inside [0, n - WIN]: the floor of
+        // `u + 0.5 - 2` (its truncation where positive), kept in range as a float, then read
+        // as an integer (`floor_small`: no saturating conversions; a NaN gives 0, as before).
+        let (_, c) = floor_small(u + 0.5 - (WIN / 2) as f32);
+        let last = (n[k] - WIN as u32) as i32 as f32;
+        let s = if c > 0.0 { c } else { 0.0 };
+        let s = if s < last { s } else { last };
+        start[k] = floor_small(s).0 as u32;
+        z[k] = u - s;
     }
-    for row in &mut e {
-        for v in row.iter_mut() {
-            *v = exp2(*v);
+    // f_i = 2^(-4 z_i^2) with z_i = z_0 - i: each factor is the last times
+    // r_i = 2^(8 z_0 - 8 i + 4), and r_{i+1} = r_i / 256 exactly. Lane by lane, factor by
+    // factor, then gathered into the codes.
+    let mut f = [[0.0f32; M]; WIN];
+    let mut r = [0.0f32; M];
+    for k in 0..M {
+        f[0][k] = exp2(-4.0 * z[k] * z[k]);
+        r[k] = exp2(8.0 * z[k] - 4.0);
+    }
+    for i in 1..WIN {
+        for k in 0..M {
+            f[i][k] = f[i - 1][k] * r[k];
+            r[k] *= 1.0 / 256.0;
         }
     }
-    std::array::from_fn(|k| {
-        let mut d = Dim { start: start[k], f: [0.0; WIN] };
-        d.f[0] = e[0][k];
-        let mut r = e[1][k];
-        for i in 1..WIN {
-            d.f[i] = d.f[i - 1] * r;
-            r *= 1.0 / 256.0;
-        }
-        d
-    })
+    std::array::from_fn(|k| Dim { start: start[k], f: std::array::from_fn(|i| f[i][k]) })
 }
 
 /// A product window over a D-dimensional grid: the unit at window index (i_0, .., i_{D-1}) is
@@ -352,6 +374,75 @@ mod tests {
         assert_eq!(exp2(-24.0), 2f32.powi(-24));
         assert_eq!(exp2(20.0), 2f32.powi(20));
         assert_eq!(exp2(-200.0), 0.0);
+    }
+
+    /// `shaders/rbf.wgsl`'s floor of `x + 0.5` in `rbf_exp2`: by integer conversions.
+    fn shader_round(x: f32) -> i32 {
+        let t = x + 0.5;
+        t as i32 - (t < (t as i32) as f32) as i32
+    }
+
+    /// `shaders/rbf.wgsl`'s `rbf_exp2`, operation for operation (its early return too).
+    fn shader_exp2(x: f32) -> f32 {
+        if x < -126.0 {
+            return 0.0;
+        }
+        let [c0, c1, c2, c3, c4, c5] = EXP2_POLY;
+        let n = shader_round(x);
+        let f = x - n as f32;
+        let p = ((((c0 * f + c1) * f + c2) * f + c3) * f + c4) * f + c5;
+        (1.0 + f * p) * f32::from_bits(((n + 127) as u32) << 23)
+    }
+
+    /// `shaders/rbf.wgsl`'s `dim`, operation for operation (its start by `min(u32(c), n - WIN)`).
+    fn shader_dim(x: f32, lo: f32, hi: f32, n: u32) -> Dim {
+        let exp2 = shader_exp2;
+        let h = (hi - lo) / (n - 1) as f32;
+        let u = ((x - lo) / h).clamp(0.0, (n - 1) as f32);
+        let c = u + 0.5 - (WIN / 2) as f32;
+        let start = if c > 0.0 { (c as u32).min(n - WIN as u32) } else { 0 };
+        let z0 = u - start as f32;
+        let mut d = Dim { start, f: [0.0; WIN] };
+        d.f[0] = exp2(-4.0 * z0 * z0);
+        let mut r = exp2(8.0 * z0 - 4.0);
+        for i in 1..WIN {
+            d.f[i] = d.f[i - 1] * r;
+            r *= 1.0 / 256.0;
+        }
+        d
+    }
+
+    #[test]
+    fn codes_are_the_shaders_bit_for_bit() {
+        // Every grid the paper uses, inputs across and beyond each range, through the batched
+        // `dims` (twelve lanes, as the predictors') and one at a time.
+        for (lo, hi, n) in
+            [(-7.0f32, 7.0f32, 7u32), (0.0, 180.0, 7), (-7.0, 7.0, 35), (-25.0, 25.0, 35), (-1.0, 1.0, 5)]
+        {
+            for k in 0..20_000 {
+                let x: [f32; 12] =
+                    std::array::from_fn(|j| lo - 1.0 + (hi - lo + 2.0) * (12 * k + j) as f32 / 240_000.0);
+                let batch = dims(x, [lo; 12], [hi; 12], [n; 12]);
+                for j in 0..12 {
+                    let want = shader_dim(x[j], lo, hi, n);
+                    assert_eq!(batch[j].start, want.start, "x {} on [{lo}, {hi}] x {n}", x[j]);
+                    assert_eq!(batch[j].f.map(f32::to_bits), want.f.map(f32::to_bits), "x {}", x[j]);
+                    assert_eq!(dim(x[j], lo, hi, n), batch[j]);
+                }
+            }
+        }
+        // The exponents themselves, over the step's range [-64, 28] at a step of 2^-12 (every
+        // integer and half-integer, where the floor changes, included) and below -126.
+        for i in -(130 << 12)..=(28 << 12) {
+            let x = i as f32 / 4096.0;
+            let (n, nf) = floor_small(x + 0.5);
+            assert_eq!((n, nf), (shader_round(x), shader_round(x) as f32), "{x}");
+            assert_eq!(exp2(x).to_bits(), shader_exp2(x).to_bits(), "{x}");
+        }
+        assert_eq!(floor_small(-0.5), (-1, -1.0));
+        assert_eq!(floor_small(f32::from_bits(0.5f32.to_bits() - 1)), (0, 0.0));
+        assert_eq!(floor_small(-1e-30), (-1, -1.0));
+        assert_eq!(floor_small(4_194_303.5), (4_194_303, 4_194_303.0));
     }
 
     #[test]
