@@ -281,12 +281,13 @@ pub fn overlap<const D: usize>(a: &Window<D>, b: &Window<D>) -> f32 {
         // b's factor at each of a's window positions, 0 where b's window does not reach: a
         // fixed loop over a's window. The terms outside the shared units are +0, so the sum
         // is the one over the shared units, in the same order. (Selected in registers, not
-        // copied into a zero-padded array, whose reload the CPU could not forward.)
-        let shift = db.start as i32 - da.start as i32;
+        // copied into a zero-padded array, whose reload the CPU could not forward.) b's
+        // position `j = i - shift` wraps below 0 to far above WIN, so that one unsigned
+        // compare, `get`'s bound check, both selects and guards the load.
+        let shift = (db.start as usize).wrapping_sub(da.start as usize);
         let mut dot = 0.0f32;
         for i in 0..WIN {
-            let j = i as i32 - shift;
-            let fb = if (0..WIN as i32).contains(&j) { db.f[j as usize] } else { 0.0 };
+            let fb = db.f.get(i.wrapping_sub(shift)).copied().unwrap_or(0.0);
             dot += da.f[i] * fb;
         }
         k *= dot;
@@ -443,6 +444,29 @@ mod tests {
         assert_eq!(floor_small(f32::from_bits(0.5f32.to_bits() - 1)), (0, 0.0));
         assert_eq!(floor_small(-1e-30), (-1, -1.0));
         assert_eq!(floor_small(4_194_303.5), (4_194_303, 4_194_303.0));
+    }
+
+    #[test]
+    fn overlap_is_the_shaders_sum_over_the_shared_units_bit_for_bit() {
+        // `shaders/rbf.wgsl`'s `dim_dot` adds only the units both windows cover; `overlap`
+        // adds +0 for the others. b's starts from 6 below a's to 6 above (clamped at 0),
+        // factors from the codes.
+        let dim_dot = |da: &Dim, db: &Dim| {
+            let (lo, hi) = (da.start.max(db.start), (da.start + WIN as u32).min(db.start + WIN as u32));
+            (lo..hi).fold(0.0f32, |dot, i| dot + da.f[(i - da.start) as usize] * db.f[(i - db.start) as usize])
+        };
+        let mut shared = 0;
+        for k in 0..8_281u32 {
+            let x = |j: u32| -7.0 + 14.0 * ((k * 7 + j * 13) % 1000) as f32 / 999.0;
+            let at = |j: u32, start: u32| Dim { start, ..dim(x(j), -7.0, 7.0, 35) };
+            let (s0, s1) = (6 + k % 7, 6 + k / 7 % 7);
+            let (t0, t1) = ((s0 + k / 49 % 13).saturating_sub(6), (s1 + k / 637 % 13).saturating_sub(6));
+            let (a, b) = (Window::grid2(0, 35, at(0, s0), at(1, s1)), Window::grid2(0, 35, at(2, t0), at(3, t1)));
+            let want = dim_dot(&a.d[0], &b.d[0]) * dim_dot(&a.d[1], &b.d[1]);
+            assert_eq!(overlap(&a, &b).to_bits(), want.to_bits(), "{a:?} {b:?}");
+            shared += (want > 0.0) as u32;
+        }
+        assert!(shared > 1_500, "only {shared} pairs of windows share units");
     }
 
     #[test]
