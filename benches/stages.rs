@@ -43,7 +43,11 @@ fn cycles_per_stage() {
         let steps: u64 = m.iter().map(|m| m.train_steps as u64 + m.test_steps as u64).sum();
         let per = |i: usize| (t.cycles[i].saturating_sub(t.calls[i] * overhead)) as f64 / steps as f64;
         let stages: Vec<f64> = (0..STAGES.len()).map(per).collect();
-        let rest = stages[STAGES.len() - 1] - stages[..STAGES.len() - 1].iter().sum::<f64>();
+        // `draws` is marked inside `act` (step.rs's `choose`): the step's own part is the
+        // step less the stages marked directly in it.
+        let inner = |i: &usize| STAGES[*i] == "draws";
+        let rest =
+            stages[STAGES.len() - 1] - (0..STAGES.len() - 1).filter(|i| !inner(i)).map(|i| stages[i]).sum::<f64>();
         let idle = 1.0 - t.cycles[STAGES.len() - 1] as f64 / t.pool as f64;
         let cols: String = stages.iter().map(|c| format!("{c:>10.0}")).collect();
         println!("{:<10} {cols}   bookkeeping {rest:.0}, idle at the join {:.1}%", isa.name(), 100.0 * idle);

@@ -67,7 +67,8 @@ fn count(isa: Isa) -> [f64; STAGES.len()] {
 }
 
 /// Each stage function's inclusive instructions (every instantiation of it) in callgrind's
-/// output: the cost lines of its blocks, its own and its calls' (no stage calls another).
+/// output: the cost lines of its blocks, its own and its calls' (`act`'s include the `draws`
+/// marked inside it; no stage calls itself).
 /// Format: `fn=(id) name` opens a function's block (`fn=(id)` again later, names compressed);
 /// a cost line is a position and the count, a `calls=` line's next one the call's inclusive cost.
 fn inclusive(text: &str) -> [u64; STAGES.len()] {

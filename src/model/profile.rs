@@ -50,8 +50,9 @@ stages! {
     sense = 0;
     /// The 20 one-dimensional codes and the windows they make (`agent::*_windows_with`).
     codes = 1;
-    /// The read-outs of the eye, the arm and the predictors (`rbf::eval_with`), the
-    /// predictors' sigmoids and the overlap corrections.
+    /// The read-outs of the eye, the arm and the predictors (`rbf::eval_with`) and the
+    /// controllers' overlap corrections (the predictors' corrections and sigmoids are
+    /// computed between the marks: bookkeeping).
     eval = 2;
     /// The TD updates of the eye, the arm and the predictors (`rbf::learn_with`).
     learn = 3;
@@ -60,12 +61,12 @@ stages! {
     /// The action's random draws (`rng::draw`).
     draws = 5;
     /// The actors' sigmoids and noise, the planned motion and its application (`world::plan`,
-    /// `world::apply`), and what the next step reads back.
+    /// `world::apply`), and what the next step reads back; `draws` is marked inside it.
     act = 6;
     /// The test blocks' measures (`count_trap`, the sums of R's parts).
     test = 7;
-    /// A whole step; what the other stages leave of it is bookkeeping (the trial's end and
-    /// reset, the phase, the block's counters).
+    /// A whole step; what the other stages leave of it is bookkeeping (the predictors'
+    /// corrections and sigmoids, the trial's end and reset, the phase, the block's counters).
     step = 8;
 }
 
