@@ -3,7 +3,7 @@
 // One of the eye controller's grids (k: food 0, distractor 1), in the touch half.
 fn eye_grid(k: u32, x: f32, y: f32, touch: u32) -> Window2 {
     let n = EYE_GRID;
-    let r = 0.5 * p.world.retina;
+    let r = 0.5 * params[world].world.retina;
     let half = n * n;
     return grid2(k * 2u * half + touch * half, n, dim(x, -r, r, n), dim(y, -r, r, n));
 }
@@ -16,9 +16,9 @@ fn eye_windows(eye_in: array<f32, 4>, touch: u32) -> array<Window2, 2> {
 // The arm controller's active units: alpha × beta × hand on the retina, in the touch half.
 fn arm_window(arm_in: array<f32, 4>, touch: u32) -> Window4 {
     let n = ARM_GRID;
-    let jl = p.world.joint_min;
-    let jh = p.world.joint_max;
-    let r = 0.5 * p.world.retina;
+    let jl = params[world].world.joint_min;
+    let jh = params[world].world.joint_max;
+    let r = 0.5 * params[world].world.retina;
     let d = array<Dim, 4>(
         dim(arm_in[0], jl, jh, n),
         dim(arm_in[1], jl, jh, n),
@@ -31,8 +31,8 @@ fn arm_window(arm_in: array<f32, 4>, touch: u32) -> Window4 {
 // One of a predictor's grids (k: x 0, y 1): position × displacement.
 fn pred_grid(k: u32, pos: f32, disp: f32) -> Window2 {
     let n = PRED_GRID;
-    let r = 0.5 * p.world.retina;
-    let m = p.agent.displacement_range;
+    let r = 0.5 * params[world].world.retina;
+    let m = params[world].agent.displacement_range;
     return grid2(k * n * n, n, dim(pos, -r, r, n), dim(disp, -m, m, n));
 }
 

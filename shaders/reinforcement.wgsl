@@ -17,21 +17,21 @@ fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32
     var act = sensors;
     var pred = predicted;
     var lp = progress;
-    var r = Reinforcement(select(0.0, p.learning.Re, eaten) - select(0.0, p.agent.grasp_cost, grasp), array<f32, 3>());
-    if p.condition != CONDITION_EXTRINSIC {
+    var r = Reinforcement(select(0.0, params[world].learning.Re, eaten) - select(0.0, params[world].agent.grasp_cost, grasp), array<f32, 3>());
+    if params[world].condition != CONDITION_EXTRINSIC {
         // Bound: the 3 sensors.
         for (var k = 0u; k < 3u; k++) {
             let a = f32(act[k]);
-            if p.condition == CONDITION_INTRINSIC {
+            if params[world].condition == CONDITION_INTRINSIC {
                 r.sensors[k] = max(a - pred[k], 0.0);
-            } else if p.condition == CONDITION_PROGRESS {
+            } else if params[world].condition == CONDITION_PROGRESS {
                 r.sensors[k] = a * lp[k];
             } else {
                 r.sensors[k] = a;
             }
         }
         // Beyond the paper: the distractor's salience (1 leaves the signal as it is).
-        r.sensors[1] *= p.learning.distractor_gain;
+        r.sensors[1] *= params[world].learning.distractor_gain;
     }
     return r;
 }
@@ -52,8 +52,8 @@ fn relative_progress(fast: f32, slow: f32, rising: f32, floor: f32) -> f32 {
 
 // Each sensor's learning progress from the running averages in the state.
 fn learning_progress() -> array<f32, 3> {
-    let r = p.learning.progress_rising;
-    let fl = p.learning.progress_floor;
+    let r = params[world].learning.progress_rising;
+    let fl = params[world].learning.progress_floor;
     return array<f32, 3>(
         relative_progress(s.error_fast[0], s.error_slow[0], r, fl),
         relative_progress(s.error_fast[1], s.error_slow[1], r, fl),
@@ -65,7 +65,7 @@ fn learning_progress() -> array<f32, 3> {
 // |A_k - O_k(t-1)| enters the fast and the slow running average (the mean of the first
 // events until their count reaches the time constant, then an exponential average).
 fn track_errors(sensors: array<bool, 3>) {
-    let lp = p.learning;
+    let lp = params[world].learning;
     var act = sensors;
     // Bound: the 3 sensors.
     for (var k = 0u; k < 3u; k++) {

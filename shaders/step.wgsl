@@ -1,56 +1,19 @@
-// step.wgsl: one step of one world (src/model/step.rs) and the block loop of `run_block`,
-// written once for both kernels (shaders/kernels/). Each step t: sense s_t -> R_t -> TD updates for t-1 -> actors
-// choose a_t -> predictors predict for a_t -> apply a_t -> eat / fall / time-out.
+// step.wgsl: one step of one world (src/model/step.rs), written once for both kernels
+// (shaders/kernels/; the bindings and the entry points they share are block.wgsl's). Each
+// step t: sense s_t -> R_t -> TD updates for t-1 -> actors choose a_t -> predictors predict
+// for a_t -> apply a_t -> eat / fall / time-out.
 //
 // `step()` is the device's one copy of the step's control flow, run by every lane of a kernel
 // (the invocation kernel's one, a workgroup's): the scalar parts on the lead lane, the
 // networks' passes on every lane, through hooks each kernel file defines (below). Barriers
 // need uniform control flow, so a branch that holds a pass tests a flag every lane has
 // (`everyone`), and what the lead keeps across a pass lives in `kept`, not in variables.
-//
-// The host binds one chunk of worlds at a time: `params`, `states` and `metrics` hold the
-// whole batch, `weights` only the chunk's worlds (a batch may need several buffers).
-
-@group(0) @binding(0) var<storage, read> params: array<Params>;
-@group(0) @binding(1) var<storage, read_write> states: array<WorldState>;
-@group(0) @binding(2) var<storage, read_write> metrics: array<BlockMetrics>;
-@group(0) @binding(3) var<storage, read_write> weights: array<f32>;
-@group(0) @binding(4) var<uniform> spec: BlockSpec;
-@group(0) @binding(5) var<uniform> chunk: DispatchSpec;
-// Worlds of this submission that have not finished the block (and the LOOPS_CUT bit): the
-// host's only read-back between submissions.
-@group(0) @binding(6) var<storage, read_write> running: atomic<u32>;
-
-// --- Nets::split, at the device's offsets (NET_*, `DeviceLayout`: the arm first) ---
-
-fn eye_net() -> Net {
-    return Net(base + NET_EYE, EYE_UNITS, EYE_OUT);
-}
-
-fn arm_net() -> Net {
-    return Net(base + NET_ARM, ARM_UNITS, ARM_OUT);
-}
-
-fn pred_net(k: u32) -> Net {
-    return Net(base + NET_PRED + k * PRED_LEN, PRED_UNITS, PRED_OUT);
-}
-
-// Where weight k of a world in the CPU's layout (eye, arm, predictors: src/model/agent.rs)
-// lies in the world's block on the device.
-fn device_index(k: u32) -> u32 {
-    if k < ARM_OFFSET {
-        return NET_EYE + k;
-    }
-    if k < PRED_OFFSET {
-        return NET_ARM + (k - ARM_OFFSET);
-    }
-    return NET_PRED + (k - PRED_OFFSET);
-}
 
 // --- the kernel's hooks. Each kernel file (shaders/kernels/) declares the world being stepped,
-// as step.rs's arguments (private to an invocation, or shared by a workgroup): `p` (Params),
-// `s` (WorldState), `m` (what the block measured so far), `base` (where its weights start in
-// `weights`) and `kept: Kept`; and defines:
+// as step.rs's arguments: `world` (its index in `params`, `states` and `metrics`; the
+// parameters are read in place, `params[world]`, never copied), and, private to an invocation
+// or shared by a workgroup, `s` (WorldState), `m` (what the block measured so far), `base`
+// (where its weights start in `weights`) and `kept: Kept`; and defines:
 // - lead() -> bool: whether this lane runs the scalar parts (and holds every pass's result);
 // - everyone(f: u32) -> u32: the lead's `f` (GO_* bits) on every lane;
 // - eval_controllers(): the eye's and arm's read-outs at kept's inputs, into kept.eo, kept.ao;
@@ -108,13 +71,9 @@ fn step() {
                 controller_coefficients(vec2<f32>(kept.r - s.value[0], kept.r - s.value[1]));
             }
             learn_controllers();
-            // Bound: N_PRED predictors.
-            for (var k = 0u; k < N_PRED; k++) {
-                if lead() {
-                    kept.c = p.learning.eta_p * (f32(kept.act[k]) - s.pred[k]);
-                }
-                learn_predictor(k);
-            }
+            terminal_predictor(0u);
+            terminal_predictor(1u);
+            terminal_predictor(2u);
         }
         f = 0u;
         if lead() {
@@ -145,7 +104,7 @@ fn step() {
     if (go & GO_UPDATE) != 0u {
         if lead() {
             let r = kept.r;
-            let lp = p.learning;
+            let lp = params[world].learning;
             controller_coefficients(vec2<f32>(r + lp.gamma_eye * kept.eo[2] - s.value[0], r + lp.gamma_arm * kept.ao[3] - s.value[1]));
         }
         learn_controllers();
@@ -161,26 +120,44 @@ fn step() {
         kept.pin = predictor_inputs(kept.sen, vec2_of(s.food), kept.a.motion);
     }
     code_predictors();
-    // Bound: N_PRED predictors.
-    for (var k = 0u; k < N_PRED; k++) {
-        eval_predictor(k);
-        if (go & GO_UPDATE) != 0u {
-            if lead() {
-                kept.c = p.learning.eta_p * (f32(kept.act[k]) + p.learning.gamma_p * sigmoid(kept.z) - s.pred[k]);
-            }
-            learn_predictor(k);
-            if lead() {
-                let prev = pred_windows_at(k, true);
-                let pw = pred_windows_at(k, false);
-                kept.z += corrected(kept.c * (overlap2(prev[0], pw[0]) + overlap2(prev[1], pw[1]) + 1.0));
-            }
-        }
+    predict(0u, go);
+    predict(1u, go);
+    predict(2u, go);
+    if lead() {
+        finish(kept.sen, kept.a, kept.eye_in, kept.arm_in, kept.touch, kept.pin, kept.learning);
+    }
+}
+
+// The three predictors (food, distractor, touch) are called one by one with constant indices,
+// not in a loop, so that once the driver inlines them no array of `kept` or `s` is indexed at
+// run time (a private array indexed at run time lives in scratch memory).
+const_assert N_PRED == 3u;
+
+// Predictor k's update at a terminal transition (its target after the trial's end is 0).
+fn terminal_predictor(k: u32) {
+    if lead() {
+        kept.c = params[world].learning.eta_p * (f32(kept.act[k]) - s.pred[k]);
+    }
+    learn_predictor(k);
+}
+
+// Predictor k at s_t: its read-out for a_t, its update for t-1 where `go` says so, and the
+// read-out corrected by that update.
+fn predict(k: u32, go: u32) {
+    eval_predictor(k);
+    if (go & GO_UPDATE) != 0u {
         if lead() {
-            s.pred[k] = sigmoid(kept.z);
+            kept.c = params[world].learning.eta_p * (f32(kept.act[k]) + params[world].learning.gamma_p * sigmoid(kept.z) - s.pred[k]);
+        }
+        learn_predictor(k);
+        if lead() {
+            let prev = pred_windows_at(k, true);
+            let pw = pred_windows_at(k, false);
+            kept.z += corrected(kept.c * (overlap2(prev[0], pw[0]) + overlap2(prev[1], pw[1]) + 1.0));
         }
     }
     if lead() {
-        finish(kept.sen, kept.a, kept.eye_in, kept.arm_in, kept.touch, kept.pin, kept.learning);
+        s.pred[k] = sigmoid(kept.z);
     }
 }
 
@@ -196,11 +173,11 @@ struct Action {
 
 // The actors choose a_t from their read-outs at s_t.
 fn choose(sen: Senses, eo: vec4<f32>, ao: vec4<f32>, learning: bool) -> Action {
-    let wp = p.world;
-    let ap = p.agent;
+    let wp = params[world].world;
+    let ap = params[world].agent;
     let scale = select(ap.test_noise, 1.0, learning);
-    let noise = draw(p.seed, s.trial, s.step, STREAM_ACTION);
-    let grasp_noise = draw(p.seed, s.trial, s.step, STREAM_GRASP).x;
+    let noise = draw(params[world].seed, s.trial, s.step, STREAM_ACTION);
+    let grasp_noise = draw(params[world].seed, s.trial, s.step, STREAM_GRASP).x;
     let eye_o = array<f32, 2>(sigmoid(eo[0]), sigmoid(eo[1]));
     let arm_o = array<f32, 3>(sigmoid(ao[0]), sigmoid(ao[1]), sigmoid(ao[2]));
     let eye_on = array<f32, 2>(
@@ -235,7 +212,7 @@ fn finish(sen: Senses, a: Action, eye_in: array<f32, 4>, arm_in: array<f32, 4>, 
     s.eye_on = a.eye_on;
     s.arm_o = a.arm_o;
     s.arm_on = a.arm_on;
-    apply(p.world, sen, a.motion, a.grasp);
+    apply(params[world].world, sen, a.motion, a.grasp);
     s.has_prev = 1u;
     if learning {
         m.train_steps += 1u;
@@ -280,8 +257,8 @@ fn sense_step(learning: bool) -> Sensed {
 // Inputs of the three predictors for a planned motion: (position x, displacement x,
 // position y, displacement y); the touch predictor sees the hand relative to the food.
 fn predictor_inputs(sen: Senses, food: vec2<f32>, motion: Motion) -> array<array<f32, 4>, N_PRED> {
-    let r = 0.5 * p.world.retina;
-    let d = p.agent.displacement_range;
+    let r = 0.5 * params[world].world.retina;
+    let d = params[world].agent.displacement_range;
     let hx = clamp(sen.hand.x - food.x, -r, r);
     let hy = clamp(sen.hand.y - food.y, -r, r);
     return array<array<f32, 4>, N_PRED>(
@@ -298,7 +275,7 @@ fn pin_of(k: u32) -> array<f32, 4> {
 // The actor-critic coefficients of the update for the action taken at t-1 (paper §2.4), for
 // the TD errors `delta`, into kept.ce and kept.ca.
 fn controller_coefficients(delta: vec2<f32>) {
-    let lp = p.learning;
+    let lp = params[world].learning;
     let ae = lp.eta_a_eye * delta.x;
     kept.ce = vec4<f32>(ae * actor_gradient(s.eye_o[0], s.eye_on[0]), ae * actor_gradient(s.eye_o[1], s.eye_on[1]), lp.eta_c_eye * delta.x, 0.0);
     let aa = lp.eta_a_arm * delta.y;
@@ -314,7 +291,7 @@ fn controller_coefficients(delta: vec2<f32>) {
 // (rbf::overlap): kept.ce and kept.ca at the windows of s_{t-1}, read at those of s_t.
 fn correct_read_outs() {
     // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
-    if p.learning.td_previous != TD_PREVIOUS_UPDATED {
+    if params[world].learning.td_previous != TD_PREVIOUS_UPDATED {
         return;
     }
     let pe = eye_windows_at(true);
@@ -334,7 +311,7 @@ fn correct_read_outs() {
 // The change `c` an update at t-1 made to a read-out at s_t, or 0 where the TD errors use the
 // stored read-outs (`learning.td_previous`, docs/model.md §3).
 fn corrected(c: f32) -> f32 {
-    return select(0.0, c, p.learning.td_previous == TD_PREVIOUS_UPDATED);
+    return select(0.0, c, params[world].learning.td_previous == TD_PREVIOUS_UPDATED);
 }
 
 // The trap measures of a test step: a fixation where the distractor comes onto the fovea, an
@@ -391,59 +368,4 @@ fn end_trial() {
     }
     s.trial += 1u;
     reset();
-}
-
-// --- entry points of both kernels: one invocation per world of the bound chunk ---
-
-// The index of a workgroup in a dispatch of `n` workgroups: the host dispatches in 2-D when
-// there are more groups than max_compute_workgroups_per_dimension (65,535 on Vulkan).
-fn group_index(wg: vec3<u32>, n: vec3<u32>) -> u32 {
-    return wg.y * n.x + wg.x;
-}
-
-// llvmpipe ends every loop of an invocation, silently, once it has taken 65,535 loop
-// iterations in all; then this loop (its count is a uniform, so it is not unrolled) runs once
-// instead of `chunk.check` times, and the host refuses the results.
-fn check_loops() {
-    var turns = 0u;
-    // Bound: the uniform chunk.check (2).
-    for (var i = 0u; i < chunk.check; i++) {
-        turns += 1u;
-    }
-    if turns != chunk.check {
-        atomicOr(&running, LOOPS_CUT);
-    }
-}
-
-// The start of step.rs's run_block: the block is not done, nothing is measured yet.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn begin_block(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: vec3<u32>, @builtin(local_invocation_index) l: u32) {
-    let i = group_index(wg, n) * WORKGROUP_SIZE + l;
-    if i >= chunk.worlds {
-        return;
-    }
-    let world = chunk.first_world + i;
-    states[world].block_done = 0u;
-    metrics[world] = BlockMetrics();
-}
-
-// step.rs's init_weights: zero, or uniform in ±init_weights from the world's seed, weight k
-// of the CPU's layout drawn as there and stored where the device keeps it.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn init_weights(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: vec3<u32>, @builtin(local_invocation_index) l: u32) {
-    let i = group_index(wg, n) * WORKGROUP_SIZE + l;
-    if i >= chunk.worlds {
-        return;
-    }
-    let q = params[chunk.first_world + i];
-    let at = i * WEIGHTS_PER_WORLD;
-    let a = q.agent.init_weights;
-    // Bound: WEIGHTS_PER_WORLD weights of a world.
-    for (var k = 0u; k < WEIGHTS_PER_WORLD; k++) {
-        var x = 0.0;
-        if a > 0.0 {
-            x = uniform_in(draw(q.seed, 0xffffffffu, k / 4u, STREAM_INIT)[k % 4u], -a, a);
-        }
-        weights[at + device_index(k)] = x;
-    }
 }

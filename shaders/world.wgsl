@@ -1,5 +1,5 @@
 // world.wgsl: the simulated world (src/model/world.rs): what the robot senses, where a trial
-// starts, what an action does. The invocation's world is the private `p` (Params) and `s`
+// starts, what an action does. The world is `params[world]` and `s`
 // (WorldState) of step.wgsl, which the Rust functions take as arguments.
 
 // What the robot senses in a state.
@@ -45,14 +45,14 @@ fn sense(w: WorldParams) -> Senses {
 // Whether the distractor is hidden at this step of this trial (`world.distractor_flicker`):
 // a draw of its own stream. Off (0) draws nothing.
 fn distractor_hidden() -> bool {
-    let f = p.world.distractor_flicker;
-    return f > 0.0 && unit(draw(p.seed, s.trial, s.step, STREAM_FLICKER).x) < f;
+    let f = params[world].world.distractor_flicker;
+    return f > 0.0 && unit(draw(params[world].seed, s.trial, s.step, STREAM_FLICKER).x) < f;
 }
 
 // What the robot senses at this step: `sense`, with the distractor's fovea sensor off while
 // it flickers out. The distractor stays where it is.
 fn observe() -> Senses {
-    var sen = sense(p.world);
+    var sen = sense(params[world].world);
     sen.fovea_distr = sen.fovea_distr && !distractor_hidden();
     return sen;
 }
@@ -62,13 +62,13 @@ fn observe() -> Senses {
 // Places food, eye and hand for the trial `s.trial`, redrawn until nothing overlaps (at most
 // MAX_RESET_ATTEMPTS draws). Returns the number of draws it took.
 fn reset() -> u32 {
-    let w = p.world;
+    let w = params[world].world;
     let distr = vec2<f32>(w.distractor_x, w.distractor_y);
     var attempt = 0u;
     // Bound: MAX_RESET_ATTEMPTS draws (the break at its end).
     loop {
-        let r = draw(p.seed, s.trial, attempt, STREAM_RESET);
-        let q = draw(p.seed, s.trial, attempt, STREAM_RESET_ARM);
+        let r = draw(params[world].seed, s.trial, attempt, STREAM_RESET);
+        let q = draw(params[world].seed, s.trial, attempt, STREAM_RESET_ARM);
         s.food = array<f32, 2>(uniform_in(r.x, w.table_x_min, w.table_x_max), uniform_in(r.y, w.table_y_min, w.table_y_max));
         s.eye = array<f32, 2>(uniform_in(r.z, w.table_x_min, w.table_x_max), uniform_in(r.w, w.table_y_min, w.table_y_max));
         s.joints = array<f32, 2>(uniform_in(q.x, w.joint_min, w.joint_max), uniform_in(q.y, w.joint_min, w.joint_max));

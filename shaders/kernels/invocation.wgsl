@@ -3,7 +3,9 @@
 // of a SIMD group read rows of different worlds): it is always the lead, and every pass is
 // rbf.wgsl's eval or learn on its own.
 
-var<private> p: Params;
+// The world this invocation steps: its parameters are read in place, `params[world]`, not
+// copied (a private copy would hold them in registers for the whole dispatch).
+var<private> world: u32;
 var<private> s: WorldState;
 var<private> m: BlockMetrics;
 var<private> base: u32;
@@ -85,12 +87,11 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
     if i >= chunk.worlds {
         return;
     }
-    let world = chunk.first_world + i;
+    world = chunk.first_world + i;
     s = states[world];
     if s.block_done == 1u {
         return;
     }
-    p = params[world];
     m = metrics[world];
     base = i * WEIGHTS_PER_WORLD;
     // Bound: the uniform chunk.steps (steps_per_dispatch).

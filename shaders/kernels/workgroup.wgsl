@@ -1,6 +1,6 @@
 // workgroup.wgsl: the cooperative kernel, one workgroup of WORLD_LANES lanes per world.
 //
-// The world (`p`, `s`, `m`, `base`, `kept`) lives in workgroup memory. The lead lane (0) runs
+// The world (`s`, `m`, `base`, `kept`) lives in workgroup memory, its parameters in `params`. The lead lane (0) runs
 // the scalar parts of step.wgsl's step (sensing, reinforcement, random draws, actors, the
 // world's update); all lanes share the rows of each window in the passes: lane e takes one
 // element of every row (`element`), so neighbouring lanes read neighbouring addresses, and
@@ -14,7 +14,9 @@
 // eye's at 0 and 1, predictor k's at 2 + 2k and 3 + 2k) and one 4-D window (the arm's). The
 // cache lasts a dispatch: its first step finds those of s_{t-1} coded from the stored inputs.
 
-var<workgroup> p: Params;
+// The world this workgroup steps: its parameters are read in place, `params[world]`, the same
+// address on every lane.
+var<private> world: u32;
 var<workgroup> s: WorldState;
 var<workgroup> m: BlockMetrics;
 var<workgroup> base: u32;
@@ -40,7 +42,7 @@ var<workgroup> sums: array<array<f32, WORLD_LANES>, 2>;
 // as agent.wgsl's eye_windows, arm_window and pred_windows code them; the lane of a window's
 // first dim writes its base and strides too.
 fn code_dim(l: u32, g: u32) {
-    let r = 0.5 * p.world.retina;
+    let r = 0.5 * params[world].world.retina;
     if l < 4u {
         let n = EYE_GRID;
         let half = n * n;
@@ -56,8 +58,8 @@ fn code_dim(l: u32, g: u32) {
         var lo = -r;
         var hi = r;
         if i < 2u {
-            lo = p.world.joint_min;
-            hi = p.world.joint_max;
+            lo = params[world].world.joint_min;
+            hi = params[world].world.joint_max;
         }
         win4[g].d[i] = dim(kept.arm_in[i], lo, hi, n);
         if i == 0u {
@@ -66,7 +68,7 @@ fn code_dim(l: u32, g: u32) {
         }
     } else if l < CODED_DIMS {
         let n = PRED_GRID;
-        let m = p.agent.displacement_range;
+        let m = params[world].agent.displacement_range;
         // Input i of predictor k: position (even i) or displacement (odd i) of window i / 2.
         let q = l - 8u;
         let i = q % 4u;
@@ -331,10 +333,9 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
     if i >= chunk.worlds {
         return;
     }
-    let world = chunk.first_world + i;
+    world = chunk.first_world + i;
     if lane == 0u {
         s = states[world];
-        p = params[world];
         m = metrics[world];
         base = i * WEIGHTS_PER_WORLD;
         gen = 0u;

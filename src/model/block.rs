@@ -1,4 +1,4 @@
-//! What a world's block works on, as step.wgsl binds it: the world's weights split into its
+//! What a world's block works on, as shaders/block.wgsl binds it: the world's weights split into its
 //! networks (`Nets::split`, step.wgsl's `eye_net`, `arm_net`, `pred_net`), the windows kept
 //! from its last step, the parameters and protocol every step reads, and a fresh world.
 //! `model::step` runs the steps.

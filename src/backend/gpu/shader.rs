@@ -34,7 +34,7 @@ macro_rules! stage {
 
 /// The stages, in the order they are concatenated after the generated prelude: the data flow
 /// of a step (random numbers, the world, the networks, the reinforcement, the step itself).
-pub const STAGES: [Stage; 8] = [
+pub const STAGES: [Stage; 9] = [
     stage!("rng"),
     stage!("transcendental"),
     stage!("geometry"),
@@ -42,6 +42,7 @@ pub const STAGES: [Stage; 8] = [
     stage!("rbf"),
     stage!("agent"),
     stage!("reinforcement"),
+    stage!("block"),
     stage!("step"),
 ];
 
@@ -52,7 +53,6 @@ pub const NOT_MIRRORED: &[(&str, &str)] = &[
     ("fpu.rs", "the CPU's floating-point control (subnormals flushed for a block); a shader sets none"),
     ("kernel.rs", "the CPU's row loops of rbf per instruction set, which rbf.wgsl runs as plain loops"),
     ("simd.rs", "the CPU step compiled once per instruction set, which the GPU does not choose"),
-    ("block.rs", "what a CPU world's block works on; step.wgsl binds the same as buffers"),
     ("profile.rs", "the CPU step's per-stage timers (the profile feature); a shader has none"),
 ];
 
