@@ -71,9 +71,13 @@ fn step() {
                 controller_coefficients(vec2<f32>(kept.r - s.value[0], kept.r - s.value[1]));
             }
             learn_controllers();
-            terminal_predictor(0u);
-            terminal_predictor(1u);
-            terminal_predictor(2u);
+            // Bound: N_PRED predictors.
+            for (var k = 0u; k < N_PRED; k++) {
+                if lead() {
+                    kept.c = params[world].learning.eta_p * (act_of(k) - pred_of(k));
+                }
+                learn_predictor(k);
+            }
         }
         f = 0u;
         if lead() {
@@ -120,45 +124,71 @@ fn step() {
         kept.pin = predictor_inputs(kept.sen, vec2_of(s.food), kept.a.motion);
     }
     code_predictors();
-    predict(0u, go);
-    predict(1u, go);
-    predict(2u, go);
+    // Bound: N_PRED predictors.
+    for (var k = 0u; k < N_PRED; k++) {
+        eval_predictor(k);
+        if (go & GO_UPDATE) != 0u {
+            if lead() {
+                kept.c = params[world].learning.eta_p * (act_of(k) + params[world].learning.gamma_p * sigmoid(kept.z) - pred_of(k));
+            }
+            learn_predictor(k);
+            if lead() {
+                let prev = pred_windows_at(k, true);
+                let pw = pred_windows_at(k, false);
+                kept.z += corrected(kept.c * (overlap2(prev[0], pw[0]) + overlap2(prev[1], pw[1]) + 1.0));
+            }
+        }
+        if lead() {
+            set_pred(k, sigmoid(kept.z));
+        }
+    }
     if lead() {
         finish(kept.sen, kept.a, kept.eye_in, kept.arm_in, kept.touch, kept.pin, kept.learning);
     }
 }
 
-// The three predictors (food, distractor, touch) are called one by one with constant indices,
-// not in a loop, so that once the driver inlines them no array of `kept` or `s` is indexed at
-// run time (a private array indexed at run time lives in scratch memory).
+// Predictor k's values in the loops over the predictors, read with constant indices and a
+// select on k: the driver does not unroll those loops (their passes are long), and a private
+// array indexed at run time (`kept.pin[k]` in the invocation kernel) lives in scratch memory.
 const_assert N_PRED == 3u;
 
-// Predictor k's update at a terminal transition (its target after the trial's end is 0).
-fn terminal_predictor(k: u32) {
-    if lead() {
-        kept.c = params[world].learning.eta_p * (f32(kept.act[k]) - s.pred[k]);
-    }
-    learn_predictor(k);
+fn pick(a: array<f32, N_PRED>, k: u32) -> f32 {
+    return select(select(a[2], a[1], k == 1u), a[0], k == 0u);
 }
 
-// Predictor k at s_t: its read-out for a_t, its update for t-1 where `go` says so, and the
-// read-out corrected by that update.
-fn predict(k: u32, go: u32) {
-    eval_predictor(k);
-    if (go & GO_UPDATE) != 0u {
-        if lead() {
-            kept.c = params[world].learning.eta_p * (f32(kept.act[k]) + params[world].learning.gamma_p * sigmoid(kept.z) - s.pred[k]);
-        }
-        learn_predictor(k);
-        if lead() {
-            let prev = pred_windows_at(k, true);
-            let pw = pred_windows_at(k, false);
-            kept.z += corrected(kept.c * (overlap2(prev[0], pw[0]) + overlap2(prev[1], pw[1]) + 1.0));
-        }
-    }
-    if lead() {
-        s.pred[k] = sigmoid(kept.z);
-    }
+// Whether sensor k fired at s_t.
+fn act_of(k: u32) -> f32 {
+    return pick(array<f32, N_PRED>(f32(kept.act[0]), f32(kept.act[1]), f32(kept.act[2])), k);
+}
+
+// Predictor k's output O_k(t-1), and its new one.
+fn pred_of(k: u32) -> f32 {
+    return pick(s.pred, k);
+}
+
+fn set_pred(k: u32, o: f32) {
+    s.pred = array<f32, N_PRED>(select(s.pred[0], o, k == 0u), select(s.pred[1], o, k == 1u), select(s.pred[2], o, k == 2u));
+}
+
+// Predictor k's inputs at s_t (kept.pin), and at s_{t-1} (s.pred_in).
+fn pin_at(k: u32) -> array<f32, 4> {
+    let q = kept.pin;
+    return array<f32, 4>(
+        pick(array<f32, N_PRED>(q[0][0], q[1][0], q[2][0]), k),
+        pick(array<f32, N_PRED>(q[0][1], q[1][1], q[2][1]), k),
+        pick(array<f32, N_PRED>(q[0][2], q[1][2], q[2][2]), k),
+        pick(array<f32, N_PRED>(q[0][3], q[1][3], q[2][3]), k),
+    );
+}
+
+fn pin_of(k: u32) -> array<f32, 4> {
+    let q = s.pred_in;
+    return array<f32, 4>(
+        pick(array<f32, N_PRED>(q[0], q[4], q[8]), k),
+        pick(array<f32, N_PRED>(q[1], q[5], q[9]), k),
+        pick(array<f32, N_PRED>(q[2], q[6], q[10]), k),
+        pick(array<f32, N_PRED>(q[3], q[7], q[11]), k),
+    );
 }
 
 // The actors' outputs, their noisy versions and the planned motion for a_t.
@@ -266,10 +296,6 @@ fn predictor_inputs(sen: Senses, food: vec2<f32>, motion: Motion) -> array<array
         array<f32, 4>(sen.distr.x, motion.eye.x, sen.distr.y, motion.eye.y),
         array<f32, 4>(hx, clamp(motion.hand.x, -d, d), hy, clamp(motion.hand.y, -d, d)),
     );
-}
-
-fn pin_of(k: u32) -> array<f32, 4> {
-    return array<f32, 4>(s.pred_in[4u * k], s.pred_in[4u * k + 1u], s.pred_in[4u * k + 2u], s.pred_in[4u * k + 3u]);
 }
 
 // The actor-critic coefficients of the update for the action taken at t-1 (paper §2.4), for

@@ -827,13 +827,11 @@ fn the_cost_models_counts_are_the_wgsls() {
         let r = table.iter().find(|r| r[0] == name).unwrap_or_else(|| panic!("no row `{name}` in the cost model"));
         r[1..].iter().map(|c| c.split_whitespace().next().unwrap_or("").replace(',', "")).collect()
     };
+    let learning = [false, true, true];
+    let testing = [false, false, false];
     for (i, variant) in GpuVariant::ALL.into_iter().enumerate() {
         let (m, info) = kernel_module_info(GpuKernel::Workgroup, variant);
-        // The ifs: the trial's end, the controllers' update, then the predictors' update, once
-        // in the baseline's predictor loop, once per predictor where `step()` calls them one by one.
-        let ifs = if variant == GpuVariant::Old { 3 } else { 2 + cumulearn::model::agent::N_PRED };
-        let learning: Vec<bool> = (0..ifs).map(|k| k > 0).collect();
-        let (l, t) = (step_barriers(&m, &learning), step_barriers(&m, &vec![false; ifs]));
+        let (l, t) = (step_barriers(&m, &learning), step_barriers(&m, &testing));
         let counted = [
             ("storageBarrier, learning step", l.storage),
             ("workgroupBarrier, learning step", l.workgroup),

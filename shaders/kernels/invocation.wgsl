@@ -49,7 +49,7 @@ fn learn_controllers() {
 fn code_predictors() {}
 
 fn eval_predictor(k: u32) {
-    pw = pred_windows(kept.pin[k]);
+    pw = pred_windows(pin_at(k));
     kept.z = eval2(pred_net(k), pw[0], pw[1]).x;
 }
 
