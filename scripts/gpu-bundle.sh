@@ -7,7 +7,7 @@
 #   *.deb          the Vulkan loader's Debian packages (apt-get download libvulkan1), which
 #                  run.sh unpacks with dpkg -x into /tmp when the machine has no libvulkan.so.1
 #   run.sh         the run: `DIR/run.sh OUTDIR [--quick]` (scripts/bundle/run.sh)
-#   MANIFEST       the commit, the files' sizes and sha256
+#   MANIFEST       the commit, the files' sizes and sha256, run.sh's time limits
 # CUMULEARN_BIN=PATH takes an already built binary instead of building one (it is stripped
 # here); CUMULEARN_DEBS=DIR takes the .deb files from DIR instead of apt-get download.
 set -euo pipefail
@@ -37,6 +37,7 @@ install -m 0755 "$root/scripts/bundle/run.sh" "$dir/run.sh"
     echo "commit $(git -C "$root" rev-parse HEAD 2>/dev/null || echo unknown)$(git -C "$root" diff --quiet HEAD 2>/dev/null || echo ' (with uncommitted changes)')"
     echo "binary $(stat -c %s "$tmp/cumulearn") bytes, glibc $(objdump -T "$tmp/cumulearn" 2>/dev/null | grep -o 'GLIBC_[0-9.]*' | sort -uV | tail -n 1) at least"
     (cd "$dir" && sha256sum cumulearn.gz ./*.deb run.sh)
+    bash "$dir/run.sh" --limits
 } >"$dir/MANIFEST"
 size=$(du -sb "$dir" | cut -f1)
 echo "$dir: $size bytes"

@@ -79,12 +79,29 @@ fn the_bundle_runs_without_cargo_and_writes_a_row_per_phase() {
     let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.rsplitn(15, ',').collect()).collect();
     // Columns from the end (the backend's name may hold commas): n_worlds is the 13th.
     let has = |backend: &str, n: &str| rows.iter().any(|r| r[12] == n && r[14].contains(backend));
-    assert!(has("cpu", "64") && has("gpu", "64"), "phase 1 (CPU beside the kernel at 64 worlds):\n{csv}");
+    assert!(has("cpu", "64") && has("gpu", "64"), "phase 4 (CPU beside the kernel at 64 worlds):\n{csv}");
     assert!(has("gpu", "30"), "phase 7 (latency at 30 worlds):\n{csv}");
-    assert!(has("gpu", "96") && has("gpu", "256"), "phases 5 and 7 (throughput):\n{csv}");
+    assert!(has("gpu", "96") && has("gpu", "256"), "phases 4 and 7 (throughput):\n{csv}");
+    // The headline rows on stdout: each as its benchmark ends, then all again at the end.
+    let headline = "headline: ";
+    let cpu = stdout.lines().filter(|l| l.starts_with(headline) && l.contains(", - kernel (-), 64 worlds: ")).count();
+    assert_eq!(cpu, 2, "the CPU's headline as its phase ended and again at the end:\n{stdout}");
+    assert!(stdout.contains("headline: the GPU at 64 worlds over the CPU: "), "{stdout}");
+    let manifest = std::fs::read_to_string(copy.join("MANIFEST")).unwrap();
+    assert!(manifest.contains("limits (s): DEADLINE=") && manifest.contains("worst case "), "{manifest}");
     // The phases in the order that matters; a skipped one says why.
-    let order =
-        ["== environment", "== adapter", "== 4. cumulearn check", "== 5. ", "== 6. ", "== 7. ", "== 8. ", "== 9. "];
+    let order = [
+        "== environment",
+        "== adapter",
+        "== 3. ",
+        "== 4. ",
+        "== 5. cumulearn check",
+        "== 6. ",
+        "== 7. ",
+        "== 8. ",
+        "== 9. ",
+        "== headlines",
+    ];
     let at: Vec<usize> =
         order.iter().map(|p| log.find(p).unwrap_or_else(|| panic!("no phase {p:?} in\n{log}"))).collect();
     assert!(at.windows(2).all(|w| w[0] < w[1]), "phases out of order {at:?}:\n{log}");

@@ -15,20 +15,26 @@
 #    CUMULEARN_ALLOW_SOFTWARE=1: a GPU run spent timing llvmpipe is lost;
 #    then the compiler's statistics of both kernels (`check --compiler`, where the binary has
 #    it: registers, code size, ... as the driver reports them), on stdout and in the log;
-# 4. `cumulearn check` of the default kernel, then `check --big`, each its own process;
-# 5. the default kernel at 16,384 and 65,536 worlds, the CPU backend at 4,096;
-# 6. each switch of a kernel against its old form at 16,384 worlds, where `bench --help`
-#    offers a variant flag (skipped, saying so, where it does not), 30 s a variant;
+# 4. the throughput: the default kernel at 16,384 worlds, then at 65,536, then the CPU
+#    backend at 4,096, each its own process;
+# 5. `cumulearn check` of the default kernel, then `check --big`, each its own process;
+# 6. each variant of the default kernel at 16,384 worlds on its own, compiled and timed in a
+#    process of its own with its own limit, where `bench --help` offers a variant flag
+#    (skipped, saying so, where it does not);
 # 7. the other kernel's check; both kernels from 30 to 65,536 worlds;
 # 8. the arithmetic probes (`check --probes`, where the binary has them);
 # 9. nvidia-smi's clocks and throttle reasons after the benchmarks.
 # Writes OUTDIR/<gpu>.csv (every bench row, rewritten as each phase ends) and OUTDIR/<gpu>.log
 # (everything else), and nothing outside OUTDIR but one folder in /tmp and the shader cache;
 # a failed check adds OUTDIR/check-failure-<kernel>-<check>.json (both backends' state and
-# weights of its failing worlds where they first differed).
-# Phases 4 to 7 each have their own time limit, cut to what is left of 385 s; the probes then
-# take at most 15 s and the clocks 10 s, whatever is left: 7 minutes in all. A phase that fails or runs out of time is marked in the
-# log and the exit status, and the later phases still run.
+# weights of its failing worlds where they first differed). Each benchmark's headline rows
+# (backend, kernel, variant, worlds, world-steps/s) go to stdout as it ends, and all of them
+# again at the end, with the GPU's throughput at 16,384 worlds over the CPU's.
+# Every phase has its own time limit (LIMITS below, which `run.sh --limits` prints and the
+# MANIFEST holds), cut to what is left of DEADLINE s from the start; the probes then take at
+# most PROBES s and the clocks CLOCKS s, whatever is left: 6 minutes in all. A phase that
+# fails or runs out of time is marked in the log and the exit status, and the later phases
+# still run.
 # --quick (or CUMULEARN_QUICK=1): the same phases at a scale of seconds each on a GPU, for
 # testing the bundle itself. CUMULEARN_GPU_KERNELS=K[,K2]: K as the default kernel (and K2
 # as the other) instead of the adapter's default; CUMULEARN_STOP_AFTER=adapter stops once the
@@ -38,22 +44,39 @@
 # Exit status: 0 when every phase passed, 1 when one failed, 2 without an adapter, 3 for a
 # software adapter refused.
 set -uo pipefail
+# The limits, in seconds: each phase's own, and the deadline from the start that cuts them.
+LIMITS="DEADLINE=325 COMPILER=45 GPU_16K=45 GPU_65K=45 CPU=40 CHECK=110 BIG=80 VARIANT=30 OTHER_CHECK=100 LATENCY=40 LADDER=80 PROBES=15 CLOCKS=10"
+# shellcheck disable=SC2086
+declare $LIMITS
+# --quick runs in seconds on a GPU, but is also how the bundle is tested on a software adapter
+# (llvmpipe on a few shared cores), whose compilation of a kernel alone can take a minute: its
+# limits are QUICK_SCALE times these.
+QUICK_SCALE=3
+if [ "${1:-}" = --limits ]; then
+    echo "limits (s): $LIMITS; worst case $((DEADLINE + 5 + PROBES + 2 + CLOCKS)) s ($QUICK_SCALE times each with --quick)"
+    exit 0
+fi
 here="$(cd "$(dirname "$0")" && pwd)"
-out="${1:?usage: run.sh OUTDIR [--quick]}"
+out="${1:?usage: run.sh OUTDIR [--quick] | run.sh --limits}"
 quick="${CUMULEARN_QUICK:-0}"
 [ "${2:-}" = "--quick" ] && quick=1
+if [ "$quick" = 1 ]; then
+    for l in $LIMITS; do
+        declare "${l%%=*}=$((${l#*=} * QUICK_SCALE))"
+    done
+fi
 mkdir -p "$out" || exit 1
 out="$(cd "$out" && pwd)"
 # A failed check writes its failing worlds to check-failure-<kernel>-<check>.json here.
 cd "$out" || exit 1
 tmp="$(mktemp -d /tmp/cumulearn-run.XXXXXX)" || exit 1
 start=$SECONDS
-deadline=$((start + 385))
+deadline=$((start + DEADLINE))
 failed=0
 log="$tmp/run.log" # moved to OUTDIR/<gpu>.log once the adapter has a name
 say() { echo "== $* ($((SECONDS - start)) s)" | tee -a "$log"; }
 # phase LIMIT CMD...: runs CMD with its output in the log, within LIMIT seconds and what is
-# left of the 385; returns CMD's status (124: out of time).
+# left of the DEADLINE; returns CMD's status (124: out of time).
 phase() {
     local limit=$1 left=$((deadline - SECONDS))
     shift
@@ -286,7 +309,7 @@ fi
 # says of the kernels holds even where a later phase fails ----
 if "$bin" check --help 2>/dev/null | grep -q -- '--compiler'; then
     say "3. the compiler's statistics (check --compiler)"
-    phase 45 bash -c '"$0" check --compiler="$1" >"$2"' "$bin" "$tmp/compiler.csv" "$tmp/compiler.txt" || {
+    phase "$COMPILER" bash -c '"$0" check --compiler="$1" >"$2"' "$bin" "$tmp/compiler.csv" "$tmp/compiler.txt" || {
         rc=$?
         fail "check --compiler" $rc
     }
@@ -322,13 +345,27 @@ merge_csv() {
 peak=()
 [ -n "${PEAK_GBPS:-}" ] && peak=(--peak-gbps "$PEAK_GBPS")
 n_bench=0
-# bench LIMIT ARGS...: one bench phase into its own CSV, merged as it ends.
+headlines="$tmp/headlines"
+: >"$headlines"
+# headline CSV: a line per row of a bench CSV (backend, kernel, variant, worlds,
+# world-steps/s), counted from the end, as the backend's name may hold commas.
+headline() {
+    awk -F, 'NR > 1 && NF >= 16 {
+        b = $1; for (i = 2; i <= NF - 15; i++) b = b "," $i
+        gsub(/"/, "", b)
+        k = $(NF - 14); v = $(NF - 13)
+        printf "headline: %s, %s kernel (%s), %s worlds: %.3f M world-steps/s\n", b, (k == "" ? "-" : k), (v == "" ? "-" : v), $(NF - 12), $(NF - 8) / 1e6
+    }' "$1"
+}
+# bench LIMIT ARGS...: one bench phase into its own CSV, merged as it ends, its headline rows
+# on stdout and in the log.
 bench() {
     local limit=$1 rc
     shift
     n_bench=$((n_bench + 1))
     phase "$limit" "$bin" bench "$@" ${peak[@]+"${peak[@]}"} --out "$tmp/bench-$n_bench.csv" || { rc=$?; fail "bench $*" $rc; }
     merge_csv
+    [ -s "$tmp/bench-$n_bench.csv" ] && headline "$tmp/bench-$n_bench.csv" | tee -a "$log" "$headlines"
 }
 check() {
     local limit=$1 rc
@@ -336,23 +373,25 @@ check() {
     phase "$limit" "$bin" check "$@" || { rc=$?; fail "check $*" $rc; }
 }
 
-# ---- 4. the default kernel's check ----
-say "4. cumulearn check, $default kernel"
-check 120 ${q[@]+"${q[@]}"} --gpu-kernel "$default"
+# ---- 4. the throughput first: the default kernel at 16,384 and 65,536 worlds, the CPU ----
+say "4. $default kernel at $(size 16,384 64) worlds"
+bench "$GPU_16K" --backend gpu --gpu-kernel "$default" --worlds "$(size 16384 64)" --steps "$(size 20000000 3000)" --repeats "$(size 3 1)"
+say "4. $default kernel at $(size 65,536 256) worlds"
+bench "$GPU_65K" --backend gpu --gpu-kernel "$default" --worlds "$(size 65536 256)" --steps "$(size 40000000 3000)" --repeats "$(size 3 1)"
+say "4. the CPU backend at $(size 4,096 64) worlds"
+bench "$CPU" --backend cpu --worlds "$(size 4096 64)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
+
+# ---- 5. the default kernel's check ----
+say "5. cumulearn check, $default kernel"
+check "$CHECK" ${q[@]+"${q[@]}"} --gpu-kernel "$default"
 if "$bin" check --help 2>/dev/null | grep -q -- '--big'; then
-    say "4. cumulearn check --big, $default kernel"
-    check 90 ${q[@]+"${q[@]}"} --big --gpu-kernel "$default"
+    say "5. cumulearn check --big, $default kernel"
+    check "$BIG" ${q[@]+"${q[@]}"} --big --gpu-kernel "$default"
 else
-    say "4. skipped check --big: this binary's check has no --big"
+    say "5. skipped check --big: this binary's check has no --big"
 fi
 
-# ---- 5. the default kernel at scale, the CPU beside it ----
-say "5. $default kernel at $(size '16,384 and 65,536' '64 and 256') worlds"
-bench 75 --backend gpu --gpu-kernel "$default" --worlds "$(size 16384,65536 64,256)" --steps "$(size 20000000 3000)" --repeats "$(size 3 1)"
-say "5. the CPU backend at $(size 4,096 64) worlds"
-bench 45 --backend cpu --worlds "$(size 4096 64)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
-
-# ---- 6. each switch against its old form ----
+# ---- 6. each variant on its own ----
 # The first bench flag whose name holds "variant", and the values its help lists.
 help="$("$bin" bench --help 2>/dev/null)"
 flag="$(echo "$help" | grep -o -- '--[a-z0-9-]*variant[a-z0-9-]*' | head -n 1)"
@@ -363,30 +402,28 @@ if [ -z "$flag" ]; then
 elif [ -z "$values" ]; then
     say "6. skipped: bench's $flag lists no values in bench --help"
 else
-    say "6. $default kernel, $flag $values at $(size 16,384 64) worlds"
-    # Each variant is a shader of its own, compiled before any is timed (llvmpipe with an
-    # empty cache: 88 s for seven variants alone, over 90 s beside other builds), so the limit
-    # grows with the ladder: 30 s a variant, 90 at least.
-    n_values=$(echo "$values" | tr ',' '\n' | grep -c .)
-    limit6=$((30 * n_values))
-    [ "$limit6" -lt 90 ] && limit6=90
-    bench "$limit6" --backend gpu --gpu-kernel "$default" "$flag" "$values" --worlds "$(size 16384 64)" --steps "$(size 20000000 1000)" --repeats "$(size 3 1)"
+    # Each variant is a shader of its own: compiled and timed in its own process, within its
+    # own VARIANT s, so that one slow compilation costs that variant alone.
+    for v in $(echo "$values" | tr ',' ' '); do
+        say "6. $default kernel, $flag $v at $(size 16,384 64) worlds"
+        bench "$VARIANT" --backend gpu --gpu-kernel "$default" "$flag" "$v" --worlds "$(size 16384 64)" --steps "$(size 20000000 1000)" --repeats "$(size 3 1)"
+    done
 fi
 
 # ---- 7. the other kernel ----
 if [ -n "$other" ]; then
     say "7. cumulearn check, $other kernel"
-    check 120 ${q[@]+"${q[@]}"} --gpu-kernel "$other"
+    check "$OTHER_CHECK" ${q[@]+"${q[@]}"} --gpu-kernel "$other"
 fi
 say "7. $both kernel, latency at 30 worlds"
-bench 50 --backend gpu --gpu-kernel "$both" --worlds 30 --steps "$(size 150000 1000)" --repeats "$(size 3 1)"
+bench "$LATENCY" --backend gpu --gpu-kernel "$both" --worlds 30 --steps "$(size 150000 1000)" --repeats "$(size 3 1)"
 say "7. $both kernel, throughput at $(size '1,024 to 65,536' 96) worlds"
-bench 100 --backend gpu --gpu-kernel "$both" --worlds "$(size 1024,4096,16384,65536 96)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
+bench "$LADDER" --backend gpu --gpu-kernel "$both" --worlds "$(size 1024,4096,16384,65536 96)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
 
 # ---- 8. arithmetic probes: a second at most, so they keep their own 15 s ----
 if "$bin" check --help 2>/dev/null | grep -q -- '--probes'; then
     say "8. arithmetic probes"
-    timeout --kill-after=2 15 "$bin" check --probes >>"$log" 2>&1 || { rc=$?; fail "check --probes" $rc; }
+    timeout --kill-after=2 "$PROBES" "$bin" check --probes >>"$log" 2>&1 || { rc=$?; fail "check --probes" $rc; }
 else
     say "8. skipped: this binary has no arithmetic probes (check --help names no --probes)"
 fi
@@ -395,13 +432,23 @@ fi
 say "9. clocks and throttle reasons"
 if command -v nvidia-smi >/dev/null; then
     {
-        timeout 5 nvidia-smi --query-gpu=clocks.sm,clocks.mem,clocks.max.sm,clocks.max.mem,temperature.gpu,power.draw,clocks_throttle_reasons.active,clocks_throttle_reasons.hw_slowdown,clocks_throttle_reasons.sw_thermal_slowdown,clocks_throttle_reasons.sw_power_cap --format=csv
-        timeout 5 nvidia-smi -q -d CLOCK,PERFORMANCE
+        timeout $((CLOCKS / 2)) nvidia-smi --query-gpu=clocks.sm,clocks.mem,clocks.max.sm,clocks.max.mem,temperature.gpu,power.draw,clocks_throttle_reasons.active,clocks_throttle_reasons.hw_slowdown,clocks_throttle_reasons.sw_thermal_slowdown,clocks_throttle_reasons.sw_power_cap --format=csv
+        timeout $((CLOCKS / 2)) nvidia-smi -q -d CLOCK,PERFORMANCE
     } >>"$log" 2>&1
 else
     echo "no nvidia-smi" >>"$log"
 fi
 
+# The headlines again, where a reader of stdout looks last, with the GPU's best throughput at
+# the first size over the CPU's.
+say "headlines"
+tee -a "$log" <"$headlines"
+awk -v n="$(size 16384 64)" '/^headline: / {
+        r = $0; sub(/ M world-steps\/s$/, "", r); sub(/.*: /, "", r)
+        if (index($0, ", - kernel (-), ")) cpu = r + 0
+        else if (index($0, ", " n " worlds:") && r + 0 > gpu) gpu = r + 0
+    }
+    END { if (cpu > 0 && gpu > 0) printf "headline: the GPU at %s worlds over the CPU: %.2fx\n", n, gpu / cpu }' "$headlines" | tee -a "$log"
 rows=$(($(wc -l <"$csv" 2>/dev/null || echo 1) - 1))
 say "done: $((rows > 0 ? rows : 0)) rows in $csv; $([ $failed = 0 ] && echo 'every phase passed' || echo 'a phase FAILED')"
 rm -rf "$tmp"
