@@ -305,9 +305,15 @@ if [ "${CUMULEARN_STOP_AFTER:-}" = adapter ]; then
     exit 0
 fi
 
+# What this binary's `check` offers, read once and in full: `check --help | grep -q` would
+# stop reading at the first match, and the binary, killed by SIGPIPE mid-write, fails the
+# pipeline under pipefail, so that an option it has reads as missing.
+check_help=$("$bin" check --help 2>/dev/null || true)
+has_check() { case "$check_help" in *"$1"*) return 0 ;; *) return 1 ;; esac; }
+
 # ---- 3. the compiler's statistics, right after the adapter: seconds, and what the driver
 # says of the kernels holds even where a later phase fails ----
-if "$bin" check --help 2>/dev/null | grep -q -- '--compiler'; then
+if has_check '--compiler'; then
     say "3. the compiler's statistics (check --compiler)"
     phase "$COMPILER" bash -c '"$0" check --compiler="$1" >"$2"' "$bin" "$tmp/compiler.csv" "$tmp/compiler.txt" || {
         rc=$?
@@ -384,7 +390,7 @@ bench "$CPU" --backend cpu --worlds "$(size 4096 64)" --steps "$(size 8000000 30
 # ---- 5. the default kernel's check ----
 say "5. cumulearn check, $default kernel"
 check "$CHECK" ${q[@]+"${q[@]}"} --gpu-kernel "$default"
-if "$bin" check --help 2>/dev/null | grep -q -- '--big'; then
+if has_check '--big'; then
     say "5. cumulearn check --big, $default kernel"
     check "$BIG" ${q[@]+"${q[@]}"} --big --gpu-kernel "$default"
 else
@@ -421,7 +427,7 @@ say "7. $both kernel, throughput at $(size '1,024 to 65,536' 96) worlds"
 bench "$LADDER" --backend gpu --gpu-kernel "$both" --worlds "$(size 1024,4096,16384,65536 96)" --steps "$(size 8000000 3000)" --repeats "$(size 3 1)"
 
 # ---- 8. arithmetic probes: a second at most, so they keep their own 15 s ----
-if "$bin" check --help 2>/dev/null | grep -q -- '--probes'; then
+if has_check '--probes'; then
     say "8. arithmetic probes"
     timeout --kill-after=2 "$PROBES" "$bin" check --probes >>"$log" 2>&1 || { rc=$?; fail "check --probes" $rc; }
 else
