@@ -157,7 +157,9 @@ fn stages_alone(c: &mut Criterion) {
     });
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     group.bench_function("reinforce", |bench| {
-        bench.iter(|| signal(&p, active, black_box(s.pred), learning_progress(&p.learning, &s), false, s.grasp == 1))
+        bench.iter(|| {
+            signal(&p, active, black_box(s.pred), learning_progress(&p.learning, &s), s.fired, false, s.grasp == 1)
+        })
     });
     group.bench_function("draws", |bench| {
         bench.iter(|| {

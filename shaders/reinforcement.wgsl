@@ -1,5 +1,5 @@
-// reinforcement.wgsl: the reinforcement of each condition, and the learning progress the
-// progress condition pays (src/model/reinforcement.rs).
+// reinforcement.wgsl: the reinforcement signal as weighted terms, and the learning progress
+// the `progress` term pays (src/model/reinforcement.rs).
 
 // The parts of R_t: Re on eating plus the grasp cost; food fovea, distractor fovea, touch.
 struct Reinforcement {
@@ -11,27 +11,52 @@ fn total(r: Reinforcement) -> f32 {
     return r.extrinsic + r.sensors[0] + r.sensors[1] + r.sensors[2];
 }
 
+// Term `t` (TERMS' order) of a sensor: `a` its activation, `o` its prediction O_S(t-1), `lp`
+// its learning progress, `n` its training firings before this step.
+fn term(t: u32, a: f32, o: f32, lp: f32, n: u32) -> f32 {
+    switch t {
+        case 0u: { return a; }                             // on
+        case 1u: { return max(a - o, 0.0); }               // unpredicted
+        case 2u: { return abs(a - o); }                    // error
+        case 3u: { return a * lp; }                        // progress
+        default: { return a / sqrt(f32(n) + 1.0); }        // novelty
+    }
+}
+
+// Term `t`'s weight on sensor `k`, read where it lies in `p.terms`.
+fn weight(t: u32, k: u32) -> f32 {
+    switch t {
+        case 0u: { return p.terms.on[k]; }
+        case 1u: { return p.terms.unpredicted[k]; }
+        case 2u: { return p.terms.error[k]; }
+        case 3u: { return p.terms.progress[k]; }
+        default: { return p.terms.novelty[k]; }
+    }
+}
+
 // `sensors`: the sensors A_S at t; `predicted`: O_S(t-1); `progress`: each sensor's
-// `learning_progress` (paid in the progress condition); `eaten`, `grasp`: of the last action.
+// `learning_progress`; `eaten`, `grasp`: of the last action. Each sensor's sum starts from its
+// first term of nonzero weight, the gain after it; a weight of 0 is skipped (0 * NaN).
 fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32, 3>, eaten: bool, grasp: bool) -> Reinforcement {
     var act = sensors;
     var pred = predicted;
     var lp = progress;
     var r = Reinforcement(select(0.0, p.learning.Re, eaten) - select(0.0, p.agent.grasp_cost, grasp), array<f32, 3>());
-    if p.condition != CONDITION_EXTRINSIC {
-        // Bound: the 3 sensors.
-        for (var k = 0u; k < 3u; k++) {
-            let a = f32(act[k]);
-            if p.condition == CONDITION_INTRINSIC {
-                r.sensors[k] = max(a - pred[k], 0.0);
-            } else if p.condition == CONDITION_PROGRESS {
-                r.sensors[k] = a * lp[k];
-            } else {
-                r.sensors[k] = a;
+    // Bound: the 3 sensors.
+    for (var k = 0u; k < 3u; k++) {
+        let a = f32(act[k]);
+        var sum = 0.0;
+        var any = false;
+        // Bound: the TERMS terms.
+        for (var t = 0u; t < TERMS; t++) {
+            let w = weight(t, k);
+            if w != 0.0 {
+                let x = w * term(t, a, pred[k], lp[k], s.fired[k]);
+                sum = select(x, sum + x, any);
+                any = true;
             }
         }
-        // Beyond the paper: the distractor's salience (1 leaves the signal as it is).
-        r.sensors[1] *= p.learning.distractor_gain;
+        r.sensors[k] = select(0.0, sum * p.terms.gain[k], any);
     }
     return r;
 }

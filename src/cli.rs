@@ -318,8 +318,9 @@ pub struct TrainArgs {
 /// What `train`, `sweep` and `reproduce` share: the run's flags over its config.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Run only these conditions (repeat or comma-separate).
-    #[arg(long, value_enum, value_delimiter = ',')]
+    /// Run only these conditions (repeat or comma-separate): presets (extrinsic, sub-tasks,
+    /// intrinsic, progress) or the config's own, `[conditions.NAME]`.
+    #[arg(long, value_delimiter = ',')]
     pub condition: Vec<Condition>,
     /// Training trials per world (run.trials).
     #[arg(long)]
@@ -602,8 +603,8 @@ pub struct RenderArgs {
     /// The world, by its index in the batch (curves.csv's `world` column).
     #[arg(long, conflicts_with_all = ["condition", "seed"], required_unless_present = "condition")]
     pub world: Option<usize>,
-    /// The world, by its condition (with --seed).
-    #[arg(long, value_enum, requires = "seed")]
+    /// The world, by its condition's name (with --seed).
+    #[arg(long, requires = "seed")]
     pub condition: Option<Condition>,
     /// The world, by its seed (with --condition).
     #[arg(long, requires = "condition")]
@@ -715,7 +716,10 @@ mod tests {
             t.run.overrides(),
             vec!["learning.Re=3", "run.conditions=[\"intrinsic\",\"sub-tasks\"]", "run.trials=100"]
         );
-        assert!(Cli::try_parse_from(["cumulearn", "train", "--condition", "lazy"]).is_err());
+        // Any name parses (the config refuses one it does not define); one that no config
+        // could define does not.
+        assert!(Cli::try_parse_from(["cumulearn", "train", "--condition", "lazy"]).is_ok());
+        assert!(Cli::try_parse_from(["cumulearn", "train", "--condition", "half mix"]).is_err());
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! `[grids]`, `[world]`, `[agent]` and `[learning]`, read with `toml` (the config stands above
 //! the model and the backends, so their tests do not import it).
 
-use crate::records::{AgentParams, Grids, LearningParams, Params, WorldParams};
+use crate::records::{AgentParams, Grids, LearningParams, Params, Terms, WorldParams};
 
 #[derive(serde::Deserialize)]
 struct Paper {
@@ -21,8 +21,10 @@ pub fn grids() -> Grids {
     paper().grids
 }
 
-/// The per-world record of the paper's parameters for a condition and seed.
+/// The per-world record of the paper's parameters for a preset condition (`CONDITION_*`) and
+/// seed.
 pub fn params(condition: u32, seed: u32) -> Params {
     let p = paper();
-    Params { condition, seed, world: p.world, agent: p.agent, learning: p.learning }
+    let terms = Terms::preset(condition).with_distractor_gain(p.learning.distractor_gain);
+    Params { condition, seed, world: p.world, agent: p.agent, learning: p.learning, terms }
 }

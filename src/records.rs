@@ -404,56 +404,179 @@ section! {
     }
 }
 
-/// The three compositions of the reinforcement signal (paper §2.2), and a fourth beyond the
-/// paper: each sensor's reinforcement is its predictor's learning progress.
+/// The reinforcement's terms (docs/model.md §3), in the order `Terms` holds their weights and
+/// `signal` adds them: a sensor S pays `gain_S · Σ_T w_{T,S} · term_T(S)`.
+/// - `on`: A_S, the sensor's activation (the paper's sub-tasks);
+/// - `unpredicted`: max(A_S − O_S, 0), the positive prediction error (the paper's intrinsic);
+/// - `error`: |A_S − O_S|, the two-sided prediction error, which also pays a predicted sensor
+///   that does not fire (Schmidhuber 1991, "curious model-building control systems");
+/// - `progress`: A_S · LP_S, the learning progress (Oudeyer, Kaplan and Hafner 2007);
+/// - `novelty`: A_S / sqrt(N_S), a count-based bonus on the sensor's training firings so far
+///   (`WorldState::fired`; Strehl and Littman 2008, Bellemare et al. 2016).
+pub const TERMS: [&str; 5] = ["on", "unpredicted", "error", "progress", "novelty"];
+
+shared! {
+    /// The composition of one world's reinforcement (docs/model.md §3): each term's weight
+    /// per sensor (food fovea, distractor fovea, touch; `TERMS`), and each sensor's gain (the
+    /// condition's, times `learning.distractor_gain` for the distractor). A weight of 0 leaves
+    /// its term out, NaN or not.
+    #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+    Terms {
+        on: [f32; 3],
+        unpredicted: [f32; 3],
+        error: [f32; 3],
+        progress: [f32; 3],
+        novelty: [f32; 3],
+        gain: [f32; 3],
+    }
+}
+
+impl Terms {
+    /// Every term's weights, in `TERMS`' order.
+    pub fn weights(&self) -> [[f32; 3]; 5] {
+        [self.on, self.unpredicted, self.error, self.progress, self.novelty]
+    }
+
+    /// Sets the weights of term `t` (an index into `TERMS`).
+    pub fn set_weights(&mut self, t: usize, w: [f32; 3]) {
+        *[&mut self.on, &mut self.unpredicted, &mut self.error, &mut self.progress, &mut self.novelty][t] = w;
+    }
+
+    /// No term and a gain of 1 on every sensor: the extrinsic preset.
+    pub const NONE: Terms = Terms {
+        on: [0.0; 3],
+        unpredicted: [0.0; 3],
+        error: [0.0; 3],
+        progress: [0.0; 3],
+        novelty: [0.0; 3],
+        gain: [1.0; 3],
+    };
+
+    /// A preset's terms (`CONDITION_*`): one term of weight 1 on every sensor, or none.
+    pub fn preset(id: u32) -> Terms {
+        let mut t = Terms::NONE;
+        match id {
+            CONDITION_SUB_TASKS => t.on = [1.0; 3],
+            CONDITION_INTRINSIC => t.unpredicted = [1.0; 3],
+            CONDITION_PROGRESS => t.progress = [1.0; 3],
+            _ => {}
+        }
+        t
+    }
+
+    /// The terms as a world runs them: the distractor's gain times `distractor_gain` (a
+    /// product with 1 is exact, so a preset at gain 1 keeps its bits).
+    pub fn with_distractor_gain(mut self, distractor_gain: f32) -> Terms {
+        self.gain[1] *= distractor_gain;
+        self
+    }
+}
+
+/// The presets' ids in `Params::condition`: the paper's three compositions of the
+/// reinforcement signal (§2.2), and `progress`, beyond the paper. A config's own condition
+/// has `CONDITION_OWN`.
 pub const CONDITION_EXTRINSIC: u32 = 0;
 pub const CONDITION_SUB_TASKS: u32 = 1;
 pub const CONDITION_INTRINSIC: u32 = 2;
 pub const CONDITION_PROGRESS: u32 = 3;
+pub const CONDITION_OWN: u32 = 4;
 
-/// A composition of the reinforcement signal: the paper's three (§2.2), and `progress`, which
-/// pays each sensor's learning progress instead of its prediction error (docs/model.md).
-// The one library enum that still derives clap's `ValueEnum` (for `--condition`): the
-// reinforcement terms replace it, so it gets no mirror in cli.rs meanwhile.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum Condition {
-    Extrinsic,
-    SubTasks,
-    Intrinsic,
-    Progress,
-}
+/// A condition, by its name: one of the four presets (the paper's three, §2.2, and
+/// `progress`, which pays each sensor's learning progress; docs/model.md) or one a config
+/// defines in `[conditions.NAME]`. A name is interned once per process, so a condition is
+/// `Copy` and compares by its text. Presets order first, in `ALL`'s order, then own names
+/// alphabetically.
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Condition(&'static str);
 
+static OWN_NAMES: std::sync::Mutex<Vec<&'static str>> = std::sync::Mutex::new(Vec::new());
+
+#[allow(non_upper_case_globals)]
 impl Condition {
+    pub const Extrinsic: Condition = Condition("extrinsic");
+    pub const SubTasks: Condition = Condition("sub-tasks");
+    pub const Intrinsic: Condition = Condition("intrinsic");
+    pub const Progress: Condition = Condition("progress");
+    /// The presets, in the order of their ids.
     pub const ALL: [Condition; 4] =
         [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic, Condition::Progress];
     /// The paper's conditions (the default `run.conditions`).
     pub const PAPER: [Condition; 3] = [Condition::Extrinsic, Condition::SubTasks, Condition::Intrinsic];
 
-    pub fn id(self) -> u32 {
-        match self {
-            Condition::Extrinsic => CONDITION_EXTRINSIC,
-            Condition::SubTasks => CONDITION_SUB_TASKS,
-            Condition::Intrinsic => CONDITION_INTRINSIC,
-            Condition::Progress => CONDITION_PROGRESS,
+    /// The condition of this name: a preset's, or an own one's (interned).
+    pub fn named(name: &str) -> Condition {
+        if let Some(&c) = Condition::ALL.iter().find(|c| c.0 == name) {
+            return c;
         }
+        let mut own = OWN_NAMES.lock().expect("the condition names' lock");
+        if let Some(&n) = own.iter().find(|&&n| n == name) {
+            return Condition(n);
+        }
+        let n: &'static str = Box::leak(name.to_owned().into_boxed_str());
+        own.push(n);
+        Condition(n)
+    }
+
+    /// The preset's id (`CONDITION_*`), or `CONDITION_OWN`.
+    pub fn id(self) -> u32 {
+        Condition::ALL.iter().position(|&c| c == self).map_or(CONDITION_OWN, |i| i as u32)
+    }
+
+    /// Whether it is one of the four presets.
+    pub fn is_preset(self) -> bool {
+        self.id() != CONDITION_OWN
     }
 
     pub fn name(self) -> &'static str {
-        match self {
-            Condition::Extrinsic => "extrinsic",
-            Condition::SubTasks => "sub-tasks",
-            Condition::Intrinsic => "intrinsic",
-            Condition::Progress => "progress",
-        }
+        self.0
+    }
+}
+
+impl PartialOrd for Condition {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Condition {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        (self.id(), self.0).cmp(&(other.id(), other.0))
     }
 }
 
 impl std::fmt::Display for Condition {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+        f.write_str(self.0)
+    }
+}
+
+impl std::fmt::Debug for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?}", self.0)
+    }
+}
+
+impl std::str::FromStr for Condition {
+    type Err = String;
+    /// Any name made of letters, digits, `-` and `_` (a config's `[conditions.NAME]` says
+    /// what an own one pays).
+    fn from_str(s: &str) -> Result<Condition, String> {
+        if s.is_empty() || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+            return Err(format!("`{s}` is not a condition name: use letters, digits, `-` and `_`"));
+        }
+        Ok(Condition::named(s))
+    }
+}
+
+impl Serialize for Condition {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for Condition {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
     }
 }
 
@@ -466,6 +589,8 @@ shared! {
         world: WorldParams,
         agent: AgentParams,
         learning: LearningParams,
+        /// What the world's reinforcement pays (its condition's terms).
+        terms: Terms,
     }
 }
 
@@ -648,6 +773,7 @@ pub fn wgsl_structs() -> String {
         WorldParams::wgsl_struct(),
         AgentParams::wgsl_struct(),
         LearningParams::wgsl_struct(),
+        Terms::wgsl_struct(),
         Params::wgsl_struct(),
         WorldState::wgsl_struct(),
         BlockMetrics::wgsl_struct(),

@@ -8,7 +8,7 @@ use cumulearn::backend::Backend;
 use cumulearn::commands::bench::bench_batch;
 use cumulearn::commands::check::{self, counts, discrete, Scale};
 use cumulearn::experiment::batch::Batch;
-use cumulearn::records::{BlockMetrics, BlockSpec, Grids, WorldState, PHASE_TRAIN};
+use cumulearn::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState, PHASE_TRAIN};
 use std::sync::Mutex;
 
 /// llvmpipe spreads each dispatch over every core, so GPU tests run one at a time.
@@ -333,9 +333,10 @@ fn gpu_refuses_a_batch_over_the_binding_limit(k: Kernel) {
     };
     let err = GpuBackend::on(device, batch.grids, batch.params(), options)
         .err()
-        .expect("600 worlds' states need 153,600 bytes");
+        .expect("600 worlds' parameters need 160,800 bytes");
     let msg = err.to_string();
-    let largest = 120_000 / std::mem::size_of::<WorldState>();
+    // The largest per-world record sets it (`Params`, since it holds the terms).
+    let largest = 120_000 / std::mem::size_of::<WorldState>().max(std::mem::size_of::<Params>());
     assert!(
         msg.contains("max_binding_bytes") && msg.contains(&format!("the largest batch that fits is {largest} worlds")),
         "{msg}"

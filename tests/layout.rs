@@ -10,7 +10,7 @@
 use cumulearn::backend::gpu::{self, Constant, GpuKernel, GpuVariant};
 use cumulearn::experiment::config::Config;
 use cumulearn::records::{
-    AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, WorldParams, WorldState,
+    AgentParams, BlockMetrics, BlockSpec, DispatchSpec, LearningParams, Params, Terms, WorldParams, WorldState,
 };
 use naga::{ArraySize, Module, Scalar, TypeInner};
 use std::mem::{offset_of, size_of};
@@ -124,7 +124,8 @@ fn shared_structs_of(m: &Module, shader: &str) {
         ("WorldParams", section_layout!(WorldParams)),
         ("AgentParams", section_layout!(AgentParams)),
         ("LearningParams", section_layout!(LearningParams)),
-        ("Params", rust_layout!(Params { condition, seed, world, agent, learning })),
+        ("Terms", rust_layout!(Terms { on, unpredicted, error, progress, novelty, gain })),
+        ("Params", rust_layout!(Params { condition, seed, world, agent, learning, terms })),
         (
             "WorldState",
             rust_layout!(WorldState {
@@ -304,13 +305,17 @@ fn both_kernels_validate_with_the_same_entry_points() {
     assert!(err.contains("EYE_GRID = 5") && err.contains("the paper's grids"), "{err}");
 }
 
-/// The frozen baseline runs at the device's workgroup size, and is otherwise main 1763410's
-/// text: its WORKGROUP_SIZE line alone differs.
+/// The frozen baseline runs at the device's workgroup size, with `Params` as long as the
+/// host's (its `terms`, which it ignores), and is otherwise main 1763410's text: its
+/// WORKGROUP_SIZE line alone differs.
 #[test]
 fn the_frozen_baseline_is_loaded_as_it_is_at_the_devices_workgroup_size() {
     let (path, text) = gpu::FROZEN_OLD;
     let at8 = gpu::frozen_old(8);
     assert!(at8.contains("\nconst WORKGROUP_SIZE: u32 = 8u;\n") && !at8.contains("WORKGROUP_SIZE: u32 = 64u"));
+    let terms = format!("    terms: Terms,\n}}\n\n{}", Terms::wgsl_struct());
+    assert!(at8.contains(&format!("    learning: LearningParams,\n{terms}")), "{path}: Params ends with the terms");
+    let at8 = at8.replacen(&terms, "}\n", 1);
     let differ: Vec<(&str, &str)> = text.lines().zip(at8.lines()).filter(|(a, b)| a != b).collect();
     assert_eq!(differ, [("const WORKGROUP_SIZE: u32 = 64u;", "const WORKGROUP_SIZE: u32 = 8u;")], "{path}");
     assert!(text.starts_with(&format!("// {path}: generated")), "{path} opens saying what it is");

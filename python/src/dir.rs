@@ -238,8 +238,8 @@ pub fn render(
             usize::try_from(i).map_err(|_| invalid("world", &i.to_string(), "a world's index is 0 or more"))?,
         ),
         (None, Some(c), Some(seed)) => {
-            let condition = <cumulearn::records::Condition as clap::ValueEnum>::from_str(c, false)
-                .map_err(|_| invalid("condition", &format!("\"{c}\""), "not one of the conditions"))?;
+            let condition: cumulearn::records::Condition =
+                c.parse().map_err(|why: String| invalid("condition", &format!("\"{c}\""), &why))?;
             WorldChoice::Seed { condition, seed }
         }
         _ => return Err(invalid("world", "?", "give the world's index, or its condition and seed")),

@@ -58,10 +58,7 @@ impl std::str::FromStr for GroupRef {
                     axes.push((k.to_string(), v));
                 }
                 None => {
-                    let c = Condition::ALL.into_iter().find(|c| c.name() == part).ok_or_else(|| {
-                        let names: Vec<&str> = Condition::ALL.iter().map(|c| c.name()).collect();
-                        bad(format!("{part:?} is not a condition ({})", names.join(", ")))
-                    })?;
+                    let c: Condition = part.parse().map_err(bad)?;
                     condition = Some(c);
                 }
             }
@@ -420,8 +417,11 @@ mod tests {
         assert_eq!(g.axes, vec![("learning.Re".to_string(), 45.0)]);
         let g: GroupRef = "runs/a".parse().unwrap();
         assert_eq!((g.condition, g.axes.len()), (None, 0));
-        let e = "r:subtasks".parse::<GroupRef>().unwrap_err().to_string();
-        assert!(e.contains("\"subtasks\" is not a condition") && e.contains("sub-tasks"), "{e}");
+        // An own condition's name parses (`side` says which groups a run has); a name that no
+        // config could give does not.
+        assert_eq!("r:mix".parse::<GroupRef>().unwrap().condition, Some(Condition::named("mix")));
+        let e = "r:sub tasks".parse::<GroupRef>().unwrap_err().to_string();
+        assert!(e.contains("`sub tasks` is not a condition name"), "{e}");
         assert!("r:x=y".parse::<GroupRef>().unwrap_err().to_string().contains("not a number"));
     }
 

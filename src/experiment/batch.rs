@@ -59,7 +59,8 @@ impl Batch {
                 for k in 0..c.run.seeds {
                     if shard.holds(index) {
                         let seed = c.run.first_seed.wrapping_add(k);
-                        let params = Params { condition: condition.id(), seed, ..*p };
+                        let terms = c.terms(condition).with_distractor_gain(p.learning.distractor_gain);
+                        let params = Params { condition: condition.id(), seed, terms, ..*p };
                         worlds.push(World { index, condition, seed, params });
                     }
                     index += 1;

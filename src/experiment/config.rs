@@ -5,8 +5,9 @@
 //! Over 450 lines with its unit tests of layering and refusals.
 
 use crate::error::{ConfigError, Error, Result};
+use crate::experiment::conditions::{self, OwnConditions};
 use crate::model::geometry;
-use crate::records::{AgentParams, Grids, LearningParams, Params, WorldParams, CONDITION_INTRINSIC};
+use crate::records::{AgentParams, Grids, LearningParams, Params, Terms, WorldParams, CONDITION_INTRINSIC};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -47,6 +48,9 @@ pub struct Config {
     pub world: WorldParams,
     pub agent: AgentParams,
     pub learning: LearningParams,
+    /// Own conditions, `[conditions.NAME]` (crate::experiment::conditions); none in the paper's.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub conditions: OwnConditions,
     #[serde(default, skip_serializing_if = "sweep_is_empty")]
     pub sweep: SweepConfig,
 }
@@ -70,6 +74,25 @@ fn type_name(v: &toml::Value) -> &'static str {
 /// Sets `new` at `key` over the default tree `base`, refusing keys the default lacks and
 /// values of another type (an integer is accepted where a number is expected).
 fn merge_value(base: &mut toml::Value, key: &str, new: toml::Value, origin: &str) -> Result<()> {
+    if key == "conditions" || key.starts_with("conditions.") {
+        // Own conditions are free-form too: their names and terms are checked in `validate`.
+        let mut cur = base;
+        let parts: Vec<&str> = key.split('.').collect();
+        for (i, part) in parts.iter().enumerate() {
+            let table = cur.as_table_mut().ok_or_else(|| wrong_table(origin, &parts[..i].join(".")))?;
+            if i + 1 == parts.len() {
+                match (table.get_mut(*part), new) {
+                    (Some(toml::Value::Table(old)), toml::Value::Table(t)) => old.extend(t),
+                    (_, new) => {
+                        table.insert(part.to_string(), new);
+                    }
+                }
+                return Ok(());
+            }
+            cur = table.entry(part.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        }
+        return Ok(());
+    }
     if key == "sweep" || key.starts_with("sweep.") {
         // Sweep axes are free-form: their keys are checked when the batch is built.
         let table = base.as_table_mut().expect("config root is a table");
@@ -254,9 +277,15 @@ impl Config {
         toml::to_string(self).expect("config serializes")
     }
 
-    /// The per-world record for a condition and seed.
+    /// The per-world record for a preset condition (`CONDITION_*`) and seed.
     pub fn params(&self, condition: u32, seed: u32) -> Params {
-        Params { condition, seed, world: self.world, agent: self.agent, learning: self.learning }
+        let terms = Terms::preset(condition).with_distractor_gain(self.learning.distractor_gain);
+        Params { condition, seed, world: self.world, agent: self.agent, learning: self.learning, terms }
+    }
+
+    /// The terms a world of condition `c` runs with, before `learning.distractor_gain`.
+    pub fn terms(&self, c: Condition) -> Terms {
+        conditions::terms(&self.conditions, c)
     }
 
     /// Checks the protocol, the grids and the defaults' per-world parameters.
@@ -291,6 +320,7 @@ impl Config {
             }
             .into());
         }
+        conditions::validate(&self.conditions, &r.conditions)?;
         if let Some(h) = self.sweep.halving() {
             if self.sweep.axes.is_empty() {
                 return Err(ConfigError::Sweep("halving ranks sweep points: give [sweep.axes] too".into()).into());

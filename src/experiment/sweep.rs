@@ -459,7 +459,8 @@ mod tests {
             learning: LearningParams,
         }
         let p: Paper = toml::from_str(include_str!("../../configs/paper.toml")).expect("configs/paper.toml");
-        Params { condition: 0, seed: 0, world: p.world, agent: p.agent, learning: p.learning }
+        let terms = crate::records::Terms::preset(0);
+        Params { condition: 0, seed: 0, world: p.world, agent: p.agent, learning: p.learning, terms }
     }
 
     const SPACE: &str = "[sweep]\nmethod = \"METHOD\"\npoints = 256\nseed = 7\n[sweep.axes]\n\

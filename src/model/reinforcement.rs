@@ -1,10 +1,9 @@
-//! The one reinforcement signal of each condition (paper §2.2, docs/model.md §3), and the
-//! learning progress the `progress` condition pays instead (beyond the paper; docs/model.md).
-//! Mirrored in `shaders/reinforcement.wgsl`.
+//! The reinforcement signal as weighted terms (paper §2.2, docs/model.md §3): the paper's
+//! conditions and `progress` are presets of the weights (`records::Terms::preset`), and the
+//! learning progress the `progress` term pays (beyond the paper; docs/model.md). Mirrored in
+//! `shaders/reinforcement.wgsl`.
 
-use crate::records::{
-    LearningParams, Params, WorldState, CONDITION_EXTRINSIC, CONDITION_INTRINSIC, CONDITION_PROGRESS,
-};
+use crate::records::{LearningParams, Params, WorldState};
 
 /// The parts of R_t: the sensor sources are kept apart for the metrics (R-Food, R-Distr,
 /// R-Touch).
@@ -22,14 +21,34 @@ impl Reinforcement {
     }
 }
 
+/// Term `t` (`records::TERMS`' order) of a sensor: `a` its activation A_S, `o` its prediction
+/// O_S(t-1), `lp` its learning progress, `n` its training firings before this step.
+#[inline(always)]
+pub fn term(t: usize, a: f32, o: f32, lp: f32, n: u32) -> f32 {
+    match t {
+        0 => a,                           // on
+        1 => (a - o).max(0.0),            // unpredicted
+        2 => (a - o).abs(),               // error
+        3 => a * lp,                      // progress
+        _ => a / (n as f32 + 1.0).sqrt(), // novelty
+    }
+}
+
 /// `active`: the sensors A_S at t; `predicted`: the predictions O_S(t-1) made before the
-/// movement; `progress`: each sensor's `learning_progress` (paid in the progress condition);
-/// `eaten`: the last action ate the food; `grasp`: it had grasp on.
+/// movement; `progress`: each sensor's `learning_progress`; `fired`: each sensor's training
+/// firings so far; `eaten`: the last action ate the food; `grasp`: it had grasp on.
+///
+/// Each sensor's sum starts from its first term of nonzero weight and the gain comes after
+/// it: with the presets' weights of 1 every product is exact, so they give the bits of the
+/// conditions as they were once written (one term per condition, the distractor's gain
+/// after it). A weight of 0 is skipped, not multiplied: 0 · NaN would be NaN, and a sensor
+/// with no term pays +0.
 pub fn signal(
     p: &Params,
     active: [bool; 3],
     predicted: [f32; 3],
     progress: [f32; 3],
+    fired: [u32; 3],
     eaten: bool,
     grasp: bool,
 ) -> Reinforcement {
@@ -37,19 +56,17 @@ pub fn signal(
         extrinsic: if eaten { p.learning.Re } else { 0.0 } - if grasp { p.agent.grasp_cost } else { 0.0 },
         sensors: [0.0; 3],
     };
-    if p.condition != CONDITION_EXTRINSIC {
-        for s in 0..3 {
-            let a = active[s] as u32 as f32;
-            r.sensors[s] = if p.condition == CONDITION_INTRINSIC {
-                (a - predicted[s]).max(0.0)
-            } else if p.condition == CONDITION_PROGRESS {
-                a * progress[s]
-            } else {
-                a
-            };
+    let weights = p.terms.weights();
+    for s in 0..3 {
+        let a = active[s] as u32 as f32;
+        let mut sum: Option<f32> = None;
+        for (t, w) in weights.iter().enumerate() {
+            if w[s] != 0.0 {
+                let x = w[s] * term(t, a, predicted[s], progress[s], fired[s]);
+                sum = Some(sum.map_or(x, |acc| acc + x));
+            }
         }
-        // Beyond the paper: the distractor's salience (1 leaves the signal as it is, bit for bit).
-        r.sensors[1] *= p.learning.distractor_gain;
+        r.sensors[s] = sum.map_or(0.0, |x| x * p.terms.gain[s]);
     }
     r
 }
@@ -110,7 +127,7 @@ mod tests {
 
     /// `signal` without learning progress, as the paper's conditions see it.
     fn signal(p: &Params, active: [bool; 3], predicted: [f32; 3], eaten: bool, grasp: bool) -> Reinforcement {
-        super::signal(p, active, predicted, [0.0; 3], eaten, grasp)
+        super::signal(p, active, predicted, [0.0; 3], [0; 3], eaten, grasp)
     }
 
     #[test]
@@ -135,16 +152,16 @@ mod tests {
         for c in [SUB, IN] {
             let mut q = p(c);
             let base = signal(&q, [true, true, true], [0.25, 0.5, 0.75], true, true);
-            q.learning.distractor_gain = 13.0;
+            q.terms.gain[1] = 13.0;
             let r = signal(&q, [true, true, true], [0.25, 0.5, 0.75], true, true);
             assert_eq!((r.extrinsic, r.sensors[0], r.sensors[2]), (base.extrinsic, base.sensors[0], base.sensors[2]));
             assert_eq!(r.sensors[1], 13.0 * base.sensors[1]);
             assert!(r.sensors[1] > 0.0, "condition {c}");
-            q.learning.distractor_gain = 1.0;
+            q.terms.gain[1] = 1.0;
             assert_eq!(signal(&q, [true, true, true], [0.25, 0.5, 0.75], true, true), base);
         }
         let mut q = p(EX);
-        q.learning.distractor_gain = 13.0;
+        q.terms.gain[1] = 13.0;
         assert_eq!(
             signal(&q, [true, true, true], [0.0; 3], false, false).sensors,
             [0.0; 3],
@@ -171,7 +188,7 @@ mod tests {
             for k in 0..50 {
                 let active = [k % 2 == 0, k % 3 == 0, k % 5 == 0];
                 let pred = [k as f32 / 50.0, 0.3, 0.9];
-                let with = super::signal(&p(c), active, pred, [0.7, 0.2, 1.0], k % 7 == 0, k % 4 == 0);
+                let with = super::signal(&p(c), active, pred, [0.7, 0.2, 1.0], [0; 3], k % 7 == 0, k % 4 == 0);
                 assert_eq!(with, signal(&p(c), active, pred, k % 7 == 0, k % 4 == 0), "condition {c}");
             }
         }
@@ -179,7 +196,7 @@ mod tests {
 
     #[test]
     fn progress_pays_the_progress_of_the_active_sensors() {
-        let r = super::signal(&p(PR), [true, false, true], [0.9, 0.1, 0.2], [0.25, 0.5, 0.0], true, true);
+        let r = super::signal(&p(PR), [true, false, true], [0.9, 0.1, 0.2], [0.25, 0.5, 0.0], [0; 3], true, true);
         assert_eq!(r.sensors, [0.25, 0.0, 0.0]);
         assert!((r.extrinsic - (15.0 - 0.0001)).abs() < 1e-6);
         let fl = 0.05;
@@ -195,6 +212,93 @@ mod tests {
         // Far above the floor it is the ratio 1 - fast / slow; far below it, it vanishes.
         assert!((relative_progress(30.0, 40.0, 0.0, fl) - 0.25).abs() < 1e-3);
         assert!(relative_progress(1e-6, 1e-5, 0.0, fl) < 2e-4);
+    }
+
+    /// The conditions as they were written before the terms, one branch each, the distractor's
+    /// gain after it: the presets must give these bits.
+    fn branch_signal(
+        p: &Params,
+        active: [bool; 3],
+        pred: [f32; 3],
+        lp: [f32; 3],
+        eaten: bool,
+        grasp: bool,
+    ) -> [u32; 4] {
+        let mut sensors = [0.0f32; 3];
+        if p.condition != EX {
+            for s in 0..3 {
+                let a = active[s] as u32 as f32;
+                sensors[s] = match p.condition {
+                    IN => (a - pred[s]).max(0.0),
+                    PR => a * lp[s],
+                    _ => a,
+                };
+            }
+            sensors[1] *= p.learning.distractor_gain;
+        }
+        let extrinsic = if eaten { p.learning.Re } else { 0.0 } - if grasp { p.agent.grasp_cost } else { 0.0 };
+        [extrinsic, sensors[0], sensors[1], sensors[2]].map(f32::to_bits)
+    }
+
+    #[test]
+    fn each_preset_gives_the_bits_of_its_old_branch() {
+        for c in [EX, SUB, IN, PR] {
+            for gain in [1.0, 0.3, 2.0, 0.0] {
+                let mut q = p(c);
+                q.learning.distractor_gain = gain;
+                q.terms = crate::records::Terms::preset(c).with_distractor_gain(gain);
+                for k in 0..2000u32 {
+                    let u = |i| unit(draw(k, c, i, 0)[0]) * 1.4 - 0.2;
+                    let active = [k % 2 == 0, k % 3 == 0, k % 5 != 0];
+                    let (pred, lp) = ([u(0), u(1), u(2)], [u(3).abs(), u(4).abs(), 0.0]);
+                    let r = super::signal(&q, active, pred, lp, [k, 3, 0], k % 7 == 0, k % 4 == 0);
+                    let bits = [r.extrinsic, r.sensors[0], r.sensors[1], r.sensors[2]].map(f32::to_bits);
+                    assert_eq!(
+                        bits,
+                        branch_signal(&q, active, pred, lp, k % 7 == 0, k % 4 == 0),
+                        "condition {c}, gain {gain}, {k}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The paper's parameters with these terms.
+    fn with(terms: crate::records::Terms) -> Params {
+        Params { terms, ..p(EX) }
+    }
+
+    #[test]
+    fn each_term_pays_its_formula_weighted_and_summed_per_sensor() {
+        let mut t = crate::records::Terms::NONE;
+        // Food: half unpredicted, half progress; distractor: the two-sided error; touch: novelty.
+        (t.unpredicted, t.progress, t.error, t.novelty) =
+            ([0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]);
+        t.gain = [1.0, 3.0, 1.0];
+        let r =
+            super::signal(&with(t), [true, false, true], [0.25, 0.75, 0.5], [0.5, 0.9, 0.9], [0, 0, 3], false, false);
+        assert_eq!(r.sensors[0], 0.5 * 0.75 + 0.5 * 0.5);
+        // A predicted sensor that does not fire: its error pays, `unpredicted` would not.
+        assert_eq!(r.sensors[1], 3.0 * 0.75);
+        // Novelty: the fourth firing pays 1 / sqrt(4).
+        assert_eq!(r.sensors[2], 2.0 * 0.5);
+        assert_eq!(r.total(), r.sensors.iter().sum::<f32>());
+        // `on` is the activation, whatever the prediction.
+        let mut on = crate::records::Terms::NONE;
+        on.on = [1.0, 0.0, 0.25];
+        let r = super::signal(&with(on), [true, true, true], [1.0; 3], [0.0; 3], [0; 3], false, false);
+        assert_eq!(r.sensors, [1.0, 0.0, 0.25]);
+    }
+
+    #[test]
+    fn a_zero_weight_leaves_a_nan_term_out_and_no_term_pays_positive_zero() {
+        let mut t = crate::records::Terms::NONE;
+        t.unpredicted = [1.0; 3];
+        let r = super::signal(&with(t), [true, false, false], [0.5; 3], [f32::NAN; 3], [0; 3], false, false);
+        assert_eq!(r.sensors, [0.5, 0.0, 0.0]);
+        // No term at all pays +0 (not 0 times the gain, nor -0).
+        let r = super::signal(&with(crate::records::Terms::NONE), [true; 3], [0.0; 3], [1.0; 3], [0; 3], false, false);
+        assert!(r.sensors.iter().all(|x| x.to_bits() == 0), "{:?}", r.sensors);
     }
 
     /// Feeds `events` firings of the food sensor with errors `error(i)` to fresh averages

@@ -152,7 +152,8 @@ fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut Bloc
     let mut r = 0.0;
     if s.has_prev == 1 {
         let parts = stage!(reinforce, {
-            let parts = signal(p, active, s.pred, learning_progress(lp, s), s.event == EVENT_EATEN, s.grasp == 1);
+            let parts =
+                signal(p, active, s.pred, learning_progress(lp, s), s.fired, s.event == EVENT_EATEN, s.grasp == 1);
             if learning {
                 track_errors(lp, s, active);
             }
@@ -572,7 +573,8 @@ mod tests {
         // Intrinsic: R = 4 * max(0, 1 - 0.3) = 2.8; the gain 1 is the paper's signal exactly.
         for (gain, r) in [(4.0, 2.8f32), (1.0, 0.7)] {
             let (mut p, g, mut s, mut w) = setup(CONDITION_INTRINSIC);
-            p.learning.distractor_gain = gain;
+            // `learning.distractor_gain` reaches the step as the distractor's gain in the terms.
+            p.terms = p.terms.with_distractor_gain(gain);
             one_step(&p, &g, &mut s, &mut w);
             assert!(near(w[EYE_UNIT * 3 + 2], 0.02 * r), "gain {gain}: {}", w[EYE_UNIT * 3 + 2]);
         }

@@ -608,8 +608,9 @@ mod tests {
         assert!(e.contains("curves.csv, line 3") && e.contains("column `perf`: `lots` is not a number"), "{e}");
         let e = err(format!("{HEADER},learning.Re\n{},NaN\n", row(0, "intrinsic", 1, 500, 0.0).trim_end()));
         assert!(e.contains("line 2") && e.contains("column `learning.Re`: `NaN` is not a finite number"), "{e}");
-        let e = err(format!("{HEADER}\n{}", row(0, "lazy", 1, 500, 0.0)));
-        assert!(e.contains("line 2") && e.contains("unknown condition `lazy`"), "{e}");
+        // Any condition name reads (a config's own), but not one that no config could give.
+        let e = err(format!("{HEADER}\n{}", row(0, "la zy", 1, 500, 0.0)));
+        assert!(e.contains("line 2") && e.contains("`la zy` is not a condition name"), "{e}");
         let e = err(format!("{HEADER}\n0,intrinsic,1,500,3\n"));
         assert!(e.contains("line 2") && e.contains("5 fields where the header has 11"), "{e}");
         let e = err(format!("{HEADER}\n{}{}", row(0, "intrinsic", 1, 1000, 0.0), row(0, "intrinsic", 1, 500, 0.0)));

@@ -266,10 +266,7 @@ fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, kept: Group) -
     ) -> std::result::Result<T, String> {
         rec[i].parse().map_err(|_| format!("column `{}`: `{}` is not a number", &header[i], &rec[i]))
     }
-    let condition = Condition::ALL
-        .into_iter()
-        .find(|c| c.name() == &rec[1])
-        .ok_or_else(|| format!("column `condition`: unknown condition `{}`", &rec[1]))?;
+    let condition: Condition = rec[1].parse().map_err(|why| format!("column `condition`: {why}"))?;
     let finite = |i: usize| -> std::result::Result<f64, String> {
         let x: f64 = num(rec, header, i)?;
         x.is_finite()

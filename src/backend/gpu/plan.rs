@@ -285,9 +285,10 @@ mod tests {
     #[test]
     fn a_batch_that_cannot_fit_is_refused_naming_the_limit_and_the_largest_batch() {
         let g = paper::grids();
-        let states = std::mem::size_of::<WorldState>() as u64;
+        // The largest per-world record sets the limit (`Params`, since it holds the terms).
+        let record = std::mem::size_of::<WorldState>().max(std::mem::size_of::<Params>()) as u64;
         let err = split(&g, 5000, &limits(1 << 20, 1 << 30), None).unwrap_err().to_string();
-        let largest = (1u64 << 20) / states;
+        let largest = (1u64 << 20) / record;
         assert!(
             err.contains("max_storage_buffer_binding_size")
                 && err.contains(&format!("the largest batch that fits is {largest} worlds")),

@@ -127,10 +127,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(String, Constant)> {
         ("FRAC_2_PI", Constant::F32(tr::FRAC_2_PI)),
         ("LOG2E", Constant::F32(tr::LOG2E)),
         ("EXP_CLAMP", Constant::F32(tr::EXP_CLAMP)),
-        ("CONDITION_EXTRINSIC", U32(records::CONDITION_EXTRINSIC)),
-        ("CONDITION_SUB_TASKS", U32(records::CONDITION_SUB_TASKS)),
-        ("CONDITION_INTRINSIC", U32(records::CONDITION_INTRINSIC)),
-        ("CONDITION_PROGRESS", U32(records::CONDITION_PROGRESS)),
+        ("TERMS", u(records::TERMS.len())),
         ("TD_PREVIOUS_UPDATED", U32(records::TdPrevious::UPDATED.0)),
         ("PHASE_TRAIN", U32(records::PHASE_TRAIN)),
         ("PHASE_TEST", U32(records::PHASE_TEST)),
@@ -214,12 +211,23 @@ pub const FROZEN_OLD: (&str, &str) =
     ("shaders/frozen/workgroup-old.wgsl", include_str!("../../../shaders/frozen/workgroup-old.wgsl"));
 const FROZEN_WORKGROUP_SIZE: &str = "const WORKGROUP_SIZE: u32 = 64u;\n";
 
+/// Where the frozen baseline's `Params` ends: `Params` has gained `terms` since, which the
+/// baseline declares (and ignores, as it computes its conditions' signals by their ids) so
+/// that its array of them has the host's stride.
+const FROZEN_PARAMS_END: &str = "    learning: LearningParams,\n}\n";
+
 /// The frozen baseline as the device runs it: the file as it is, its workgroup size (of
-/// `begin_block` and `init_weights`) the device's.
+/// `begin_block` and `init_weights`) the device's, and `Params` as long as the host's.
 pub fn frozen_old(workgroup_size: u32) -> String {
     let text = FROZEN_OLD.1;
     assert_eq!(text.matches(FROZEN_WORKGROUP_SIZE).count(), 1, "{} sets WORKGROUP_SIZE once", FROZEN_OLD.0);
-    text.replacen(FROZEN_WORKGROUP_SIZE, &format!("const WORKGROUP_SIZE: u32 = {workgroup_size}u;\n"), 1)
+    assert_eq!(text.matches(FROZEN_PARAMS_END).count(), 1, "{} declares Params once", FROZEN_OLD.0);
+    let params = format!("    learning: LearningParams,\n    terms: Terms,\n}}\n\n{}", records::Terms::wgsl_struct());
+    text.replacen(FROZEN_WORKGROUP_SIZE, &format!("const WORKGROUP_SIZE: u32 = {workgroup_size}u;\n"), 1).replacen(
+        FROZEN_PARAMS_END,
+        &params,
+        1,
+    )
 }
 
 /// Whether a kernel has a shader in a variant for these grids: the frozen baseline is the

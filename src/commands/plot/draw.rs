@@ -18,13 +18,26 @@ pub const SIZE: (u32, u32) = (960, 600);
 /// Pixel size of the two-panel behaviour figures (Figs. 4 and 5).
 pub const STACKED_SIZE: (u32, u32) = (960, 860);
 
-/// The four conditions, distinct in every figure (Okabe–Ito colours, safe for colour blindness).
+/// The four presets, distinct in every figure (Okabe–Ito colours, safe for colour blindness);
+/// an own condition takes one of Okabe–Ito's other colours (or a grey) by its name's hash,
+/// the same in every figure and run.
 pub(super) fn condition_colour(c: Condition) -> RGBColor {
     match c {
         Condition::Extrinsic => RGBColor(204, 121, 167),
         Condition::SubTasks => RGBColor(230, 159, 0),
         Condition::Intrinsic => RGBColor(0, 114, 178),
         Condition::Progress => RGBColor(0, 158, 115),
+        own => {
+            const OTHERS: [RGBColor; 5] = [
+                RGBColor(213, 94, 0),
+                RGBColor(86, 180, 233),
+                RGBColor(240, 228, 66),
+                RGBColor(0, 0, 0),
+                RGBColor(153, 153, 153),
+            ];
+            let hash = crate::run_dir::checkpoint::fnv1a(own.name().as_bytes());
+            OTHERS[(hash % OTHERS.len() as u64) as usize]
+        }
     }
 }
 

@@ -79,7 +79,7 @@ fn frame(p: &Params, s: &WorldState) -> Frame {
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     // What the next step computes first (model::step): R of the transition into s.
     let reinforcement = if s.has_prev == 1 {
-        signal(p, active, s.pred, learning_progress(&p.learning, s), s.event == EVENT_EATEN, s.grasp == 1)
+        signal(p, active, s.pred, learning_progress(&p.learning, s), s.fired, s.event == EVENT_EATEN, s.grasp == 1)
     } else {
         Reinforcement::default()
     };

@@ -169,10 +169,7 @@ impl ParquetCurves {
                 Some(&(_, c)) => c,
                 None => {
                     let text = String::from_utf8_lossy(name);
-                    let c = Condition::ALL
-                        .into_iter()
-                        .find(|c| c.name() == text)
-                        .ok_or_else(|| bad(line, format!("column `condition`: unknown condition `{text}`")))?;
+                    let c: Condition = text.parse().map_err(|why| bad(line, format!("column `condition`: {why}")))?;
                     by_name.push((name, c));
                     c
                 }

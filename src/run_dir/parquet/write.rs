@@ -84,8 +84,10 @@ fn properties(kept: Group) -> WriterProperties {
 #[derive(Default)]
 struct Columns {
     world: Vec<i32>,
-    /// Indices into `Condition::ALL`.
-    condition: Vec<u8>,
+    /// Indices into the file's conditions (presets first, then names as they come).
+    condition: Vec<u32>,
+    /// The conditions met so far, which `condition` indexes.
+    conditions: Vec<Condition>,
     seed: Vec<i32>,
     trial: Vec<i32>,
     /// Each measure's present values and, for a nullable one, its definition levels.
@@ -110,7 +112,7 @@ impl Columns {
             c.close()
         }
         let names: Vec<ByteArray> =
-            Condition::ALL.iter().map(|c| ByteArray::from(c.name().as_bytes().to_vec())).collect();
+            self.conditions.iter().map(|c| ByteArray::from(c.name().as_bytes().to_vec())).collect();
         let mut wrote = || -> parquet::errors::Result<()> {
             let mut rg = w.next_row_group()?;
             column::<Int32Type, W>(&mut rg, &self.world, None)?;
@@ -186,6 +188,7 @@ pub(crate) fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result
     let mut cols = Columns {
         measures: vec![Default::default(); kept_measures.len()],
         axes: vec![Vec::new(); axes.len()],
+        conditions: Condition::ALL.to_vec(),
         ..Default::default()
     };
     // Each world's sweep values as last read and checked: a world's axes repeat every block.
@@ -228,11 +231,18 @@ pub(crate) fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result
             let i = [0, 2, 3].into_iter().find(|&i| int(i).is_none()).expect("one failed");
             return refuse(line, i, &record[i]);
         };
-        let Some(condition) = Condition::ALL.iter().position(|c| c.name().as_bytes() == &record[1]) else {
-            return refuse(line, 1, &record[1]);
+        let condition = match cols.conditions.iter().position(|c| c.name().as_bytes() == &record[1]) {
+            Some(i) => i,
+            None => match std::str::from_utf8(&record[1]).ok().and_then(|n| n.parse::<Condition>().ok()) {
+                Some(c) => {
+                    cols.conditions.push(c);
+                    cols.conditions.len() - 1
+                }
+                None => return refuse(line, 1, &record[1]),
+            },
         };
         cols.world.push(world);
-        cols.condition.push(condition as u8);
+        cols.condition.push(condition as u32);
         cols.seed.push(seed);
         cols.trial.push(trial);
         for (k, m) in kept_measures.iter().enumerate() {
