@@ -76,8 +76,9 @@ pub fn learning_steps(reference: Make, other: Make, scale: Scale) -> Result<Chec
     .judge())
 }
 
-/// The four conditions with the distractor unseen half the time, every sensor given a history
-/// so that both kinds of progress are paid from the start; one block. One world may diverge.
+/// The four presets and an own condition that pays every term (with a gain on the
+/// distractor), the distractor unseen half the time, every sensor given a history so that
+/// both kinds of progress are paid from the start; one block. One world may diverge.
 pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Result<CheckResult> {
     let (seeds, train) = match scale {
         Scale::Full => (3, 40),
@@ -85,6 +86,9 @@ pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Resul
     };
     let mut config = Config::paper();
     config.run.conditions = Condition::ALL.to_vec();
+    let mix = "on = [0, 0, 0.1]\nunpredicted = 0.5\nerror = [0, 0.5, 0]\nprogress = [0.5, 1, 0.25]\nnovelty = 0.25\ngain = [1, 2, 1]";
+    config.conditions.insert("mix".into(), mix.parse().expect("a condition's table"));
+    config.run.conditions.push(Condition::named("mix"));
     config.run.seeds = seeds;
     config.sweep.axes.insert("world.distractor_flicker".into(), vec![0.0, 0.5].into());
     config.learning.progress_fast = 50.0;
