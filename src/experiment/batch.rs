@@ -209,4 +209,32 @@ mod tests {
         c.sweep.axes.insert("learning.nope".into(), vec![1.0].into());
         assert!(Batch::from_config(&c).unwrap_err().to_string().contains("learning.nope"));
     }
+
+    #[test]
+    fn a_config_defines_sets_and_runs_its_own_condition() {
+        use crate::experiment::conditions::terms;
+        use crate::records::Condition;
+        let sets = [
+            "conditions.mix = { unpredicted = 0.5 }",
+            "conditions.mix.progress=0.5",
+            "conditions.touchy.on=[0, 0, 1]",
+            "run.conditions=[\"intrinsic\", \"mix\"]",
+            "learning.distractor_gain=2",
+            "run.seeds=1",
+        ];
+        let c = Config::load(None, &sets.map(String::from)).unwrap();
+        assert_eq!(terms(&c.conditions, Condition::named("mix")).unpredicted, [0.5; 3]);
+        let b = Batch::from_config(&c).unwrap();
+        let (intrinsic, mix) = (b.worlds[0].params.terms, b.worlds[1].params.terms);
+        assert_eq!(
+            (b.worlds[1].condition.name(), b.worlds[1].params.condition),
+            ("mix", crate::records::CONDITION_OWN)
+        );
+        assert_eq!((mix.unpredicted, mix.progress, mix.gain), ([0.5; 3], [0.5; 3], [1.0, 2.0, 1.0]));
+        assert_eq!((intrinsic.unpredicted, intrinsic.gain), ([1.0; 3], [1.0, 2.0, 1.0]));
+        // What a run records reads back as the same config.
+        assert_eq!(Config::layered(Some((&c.to_toml(), "config.toml")), &[]).unwrap(), c);
+        let e = Config::load(None, &["conditions.mix.progres=1".into(), "run.conditions=[\"mix\"]".into()]);
+        assert!(e.unwrap_err().to_string().contains("conditions.mix.progres: unknown term"));
+    }
 }
