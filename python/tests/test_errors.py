@@ -92,7 +92,11 @@ def test_bad_arguments_of_render_and_weights(tmp_path):
         run.render()
     with pytest.raises(ValueError, match='`noise` = "loud" is out of range'):
         run.render(0, noise="loud", out=tmp_path / "a.svg")
-    with pytest.raises(ValueError, match='`condition` = "curious" is out of range'):
+    # Any name may be a condition (a config defines its own), so an unknown one is a world the
+    # run does not hold, and the refusal lists the conditions it does.
+    with pytest.raises(
+        cumulearn.CumulearnError, match=r"--condition curious --seed 1: no such world in the run \(its conditions: extrinsic, sub-tasks, intrinsic"
+    ):
         run.render(condition="curious", seed=1, out=tmp_path / "b.svg")
     with pytest.raises(ValueError, match="`world` = -1 is out of range: a world's index is 0 or more"):
         run.render(-1, out=tmp_path / "d.svg")

@@ -210,3 +210,19 @@ def test_training_releases_the_gil(tmp_path):
     assert took > 0.5, "a run long enough to tell"
     # Python code ran all along beside the training: a tick every few milliseconds.
     assert len(during) > took / 0.05, (len(during), took)
+
+
+def test_an_own_condition_set_from_python_runs_under_its_name(tmp_path):
+    config = short_config()
+    config.set("conditions.mix.unpredicted", 0.5)
+    config.set("conditions.mix.progress", 0.5)
+    config.set("run.conditions", ["intrinsic", "mix"])
+    run = cumulearn.train(config, backend="cpu", out=tmp_path / "run", progress=False)
+    frame = run.to_pandas()
+    assert frame.groupby("condition", observed=True).size().to_dict() == {"intrinsic": 4, "mix": 4}
+    # Half of each term pays a different signal from intrinsic's, so the worlds part ways.
+    by = {c: g.drop(columns=["condition"]).reset_index(drop=True) for c, g in frame.groupby("condition", observed=True)}
+    assert not by["intrinsic"].equals(by["mix"])
+    assert "[conditions.mix]\nprogress = 0.5\nunpredicted = 0.5" in (run.path / "config.toml").read_text()
+    with pytest.raises(ValueError, match="conditions.mix.progres: unknown term"):
+        config.set("conditions.mix.progres", 0.5)
