@@ -83,9 +83,7 @@ def test_until_then_resume_is_the_run_in_one_go(tmp_path):
 
 def test_ctrl_c_stops_after_the_block_with_a_checkpoint(tmp_path):
     config = short_config()
-    # Long enough that no CPU finishes it before the signal a second in: one intrinsic world
-    # runs 200,000 trials in about a second on a fast core.
-    config.update({"run.trials": 5_000_000, "run.seeds": 1, "run.conditions": ["intrinsic"]})
+    config.update({"run.trials": 200_000, "run.seeds": 1, "run.conditions": ["intrinsic"]})
     out = tmp_path / "run"
     timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
@@ -96,7 +94,7 @@ def test_ctrl_c_stops_after_the_block_with_a_checkpoint(tmp_path):
     assert (out / "checkpoint.bin").exists() and not (out / "summary.json").exists()
     stopped = cumulearn.open(out)
     blocks = stopped.curves.num_rows
-    assert 0 < blocks < 10_000
+    assert 0 < blocks < 400
     # Where it stopped: its checkpoint's trials, the last block's (one row a block here).
     assert stopped.stopped_at == blocks * 500 and not stopped.finished
     # The stop request is gone: the run resumes, here to the blocks it has and two more.
