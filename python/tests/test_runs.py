@@ -85,11 +85,18 @@ def test_ctrl_c_stops_after_the_block_with_a_checkpoint(tmp_path):
     config = short_config()
     config.update({"run.trials": 200_000, "run.seeds": 1, "run.conditions": ["intrinsic"]})
     out = tmp_path / "run"
+    # A job started in the background by a non-interactive shell inherits SIGINT ignored, and
+    # Python then installs no KeyboardInterrupt handler: Ctrl-C is what an interactive session
+    # gets, so the test installs it as such a session has it.
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
-    with pytest.raises(KeyboardInterrupt) as e:
-        cumulearn.train(config, backend="cpu", out=out, progress=False, threads=1)
-    timer.join()
+    try:
+        with pytest.raises(KeyboardInterrupt) as e:
+            cumulearn.train(config, backend="cpu", out=out, progress=False, threads=1)
+    finally:
+        timer.join()
+        signal.signal(signal.SIGINT, before)
     assert f'cumulearn.open("{out}").resume() continues the run in {out}' in str(e.value)
     assert (out / "checkpoint.bin").exists() and not (out / "summary.json").exists()
     stopped = cumulearn.open(out)
