@@ -2,6 +2,7 @@
 //! A sweep is a batch whose worlds differ in more than condition and seed.
 
 use crate::error::{Error, Result};
+use crate::experiment::conditions::WeightAxis;
 use crate::experiment::config::{validate_params, Condition, Config, RunConfig};
 use crate::experiment::shard::Shard;
 use crate::records::{Grids, Params};
@@ -16,6 +17,8 @@ pub struct World {
     pub condition: Condition,
     pub seed: u32,
     pub params: Params,
+    /// The values of its sweep point, in `Batch::axes`' order: what curves and summaries record.
+    pub axes: Vec<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -42,6 +45,13 @@ impl Batch {
             return Err(crate::error::OptionsError::Conflict { flag: "--shard", why: "halving ranks every point of the sweep at each rung, so it runs as one batch: it cannot be split into shards (--shard, slurm submit --shards); run it whole, or drop [sweep.halving] to shard the full sweep".into() }.into());
         }
         let axes = c.sweep.keys();
+        // The axes over a condition's weights (crate::experiment::conditions::WeightAxis), by
+        // their column; config validation checked them.
+        let weights: Vec<(usize, WeightAxis)> = axes
+            .iter()
+            .enumerate()
+            .filter_map(|(j, k)| Some((j, WeightAxis::parse(k)?.expect("the config's sweep axes were validated"))))
+            .collect();
         let base = c.params(0, 0);
         let mut points = Vec::new();
         for values in c.sweep.points(&base)? {
@@ -50,18 +60,30 @@ impl Batch {
                 q.set(key, v).expect("crate::experiment::sweep checked the value");
             }
             validate_params(&q)?;
-            points.push(q);
+            points.push((q, values));
+        }
+        // A point's weights are its condition's table, then the point's values of the axes
+        // over that condition: the swept value wins, in that condition's worlds only.
+        let terms = |condition: Condition, p: &Params, values: &[f64]| {
+            let mut t = c.terms(condition);
+            for (j, axis) in weights.iter().filter(|(_, a)| a.condition == condition.name()) {
+                axis.apply(&mut t, values[*j] as f32);
+            }
+            t.with_distractor_gain(p.learning.distractor_gain)
+        };
+        if !weights.is_empty() {
+            distinct_worlds(c, &axes, &points, &terms)?;
         }
         let mut worlds = Vec::new();
         let mut index = 0;
         for &condition in &c.run.conditions {
-            for p in &points {
+            for (p, values) in &points {
                 for k in 0..c.run.seeds {
                     if shard.holds(index) {
                         let seed = c.run.first_seed.wrapping_add(k);
-                        let terms = c.terms(condition).with_distractor_gain(p.learning.distractor_gain);
+                        let terms = terms(condition, p, values);
                         let params = Params { condition: condition.id(), seed, terms, ..*p };
-                        worlds.push(World { index, condition, seed, params });
+                        worlds.push(World { index, condition, seed, params, axes: values.clone() });
                     }
                     index += 1;
                 }
@@ -83,9 +105,9 @@ impl Batch {
         c.run.conditions.len() as u64 * c.sweep.count() * c.run.seeds as u64
     }
 
-    /// The values of the sweep axes for one world.
+    /// The values of the sweep axes for one world: its point's.
     pub fn axis_values(&self, world: usize) -> Vec<f64> {
-        self.axes.iter().map(|k| self.worlds[world].params.get(k).expect("axis key")).collect()
+        self.worlds[world].axes.clone()
     }
 
     /// The curves' rows of the worlds `which` (indices into `worlds`) for the block that
@@ -158,6 +180,35 @@ impl Batch {
             per_world,
         }
     }
+}
+
+/// Refuses a sweep in which two points give one condition the same worlds: an axis over
+/// another condition's weights leaves this one's alone, and identical worlds are not more
+/// seeds.
+fn distinct_worlds(
+    c: &Config,
+    axes: &[String],
+    points: &[(Params, Vec<f64>)],
+    terms: &dyn Fn(Condition, &Params, &[f64]) -> crate::records::Terms,
+) -> Result<()> {
+    for &condition in &c.run.conditions {
+        let mut seen = std::collections::HashMap::new();
+        for (i, (p, values)) in points.iter().enumerate() {
+            let world = Params { condition: condition.id(), terms: terms(condition, p, values), ..*p };
+            if let Some(first) = seen.insert(bytemuck::bytes_of(&world).to_vec(), i) {
+                let at = |i: usize| -> String {
+                    axes.iter().zip(&points[i].1).map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
+                };
+                return Err(crate::error::ConfigError::Sweep(format!(
+                    "points {first} ({}) and {i} ({}) give condition `{condition}` the same worlds, since no axis that differs there varies it (an axis over conditions.NAME varies only NAME's worlds); identical worlds are not more seeds: run `{condition}` apart, or sweep its own weights too",
+                    at(first),
+                    at(i)
+                ))
+                .into());
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -236,5 +287,64 @@ mod tests {
         assert_eq!(Config::layered(Some((&c.to_toml(), "config.toml")), &[]).unwrap(), c);
         let e = Config::load(None, &["conditions.mix.progres=1".into(), "run.conditions=[\"mix\"]".into()]);
         assert!(e.unwrap_err().to_string().contains("conditions.mix.progres: unknown term"));
+    }
+
+    #[test]
+    fn a_swept_weight_wins_over_its_conditions_own_in_that_conditions_worlds() {
+        let text = "[run]\nconditions = [\"mix\", \"other\"]\nseeds = 2\n[learning]\ndistractor_gain = 2.0\n\
+            [conditions.mix]\nunpredicted = [1, 0.5, 1]\nprogress = 0.25\ngain = [1, 1, 2]\n\
+            [conditions.other]\non = 1\n\
+            [sweep]\nmethod = \"list\"\n[sweep.axes]\n\"conditions.mix.progress\" = [0.5, 0.75]\n\
+            \"conditions.mix.unpredicted.touch\" = [0.0, 0.1]\n\"conditions.other.gain.distractor\" = [3.0, 0.0]\n";
+        let c = Config::layered(Some((text, "test.toml")), &[]).unwrap();
+        let b = Batch::from_config(&c).unwrap();
+        assert_eq!(
+            b.axes,
+            ["conditions.mix.progress", "conditions.mix.unpredicted.touch", "conditions.other.gain.distractor"]
+        );
+        // conditions × points × seeds: mix at point 0 (2 seeds), at point 1, then other.
+        assert_eq!(b.worlds.len(), 8);
+        let (mix0, mix1, other0, other1) = (&b.worlds[0], &b.worlds[2], &b.worlds[4], &b.worlds[6]);
+        // The swept value wins on its sensors; the table's value stays on the others.
+        assert_eq!((mix0.params.terms.progress, mix0.params.terms.unpredicted), ([0.5; 3], [1.0, 0.5, 0.0]));
+        assert_eq!((mix1.params.terms.progress, mix1.params.terms.unpredicted), ([0.75; 3], [1.0, 0.5, 0.1]));
+        // An axis over `other` leaves mix's gain alone, and a swept gain is still times
+        // learning.distractor_gain, as the table's is.
+        assert_eq!(mix0.params.terms.gain, [1.0, 2.0, 2.0]);
+        assert_eq!((other0.params.terms.gain, other1.params.terms.gain), ([1.0, 6.0, 1.0], [1.0, 0.0, 1.0]));
+        assert_eq!(other0.params.terms.on, [1.0; 3]);
+        assert_eq!(other0.params.terms.progress, [0.0; 3], "mix's axes leave other's worlds alone");
+        // Each world carries its condition's name, and records its point's values, those of
+        // the axes over the other condition too (as curves.csv's and summary.json's columns).
+        assert_eq!((mix1.condition.name(), mix1.params.condition), ("mix", crate::records::CONDITION_OWN));
+        assert_eq!(other0.condition.name(), "other");
+        assert_eq!(b.axis_values(2), vec![0.75, 0.1, 0.0]);
+        assert_eq!(b.axis_values(4), vec![0.5, 0.0, 3.0]);
+        // The run's config.toml reads back as the same sweep.
+        assert_eq!(Config::layered(Some((&c.to_toml(), "config.toml")), &[]).unwrap(), c);
+    }
+
+    #[test]
+    fn a_sweep_that_leaves_a_conditions_worlds_alone_is_refused() {
+        let text = "[run]\nconditions = [\"intrinsic\", \"mix\"]\n[conditions.mix]\nprogress = 0.5\n\
+            [sweep.axes]\n\"conditions.mix.unpredicted\" = [0.5, 1.0]\n";
+        let c = Config::layered(Some((text, "test.toml")), &[]).unwrap();
+        let e = Batch::from_config(&c).unwrap_err().to_string();
+        assert!(
+            e.contains("points 0 (conditions.mix.unpredicted = 0.5) and 1 (conditions.mix.unpredicted = 1) give condition `intrinsic` the same worlds"),
+            "{e}"
+        );
+        // A grid crossing it with learning.Re repeats intrinsic's worlds at each Re; a list
+        // that moves learning.Re with it gives every point other worlds of both conditions.
+        let grid = format!("{text}\"learning.Re\" = [5.0, 10.0]\n");
+        let e = Batch::from_config(&Config::layered(Some((&grid, "test.toml")), &[]).unwrap()).unwrap_err();
+        assert!(e.to_string().contains("points 0 (conditions.mix.unpredicted = 0.5, learning.Re = 5) and 2"), "{e}");
+        let list = grid.replace("[sweep.axes]", "[sweep]\nmethod = \"list\"\n[sweep.axes]");
+        let b = Batch::from_config(&Config::layered(Some((&list, "test.toml")), &[]).unwrap()).unwrap();
+        assert_eq!(b.worlds.len(), 2 * 2 * 10);
+        // A preset's weights are not axes.
+        let text = "[sweep.axes]\n\"conditions.intrinsic.progress\" = [0.5]\n";
+        let e = Config::layered(Some((text, "test.toml")), &[]).unwrap_err();
+        assert!(e.to_string().contains("`intrinsic` is a preset, whose weights are fixed"), "{e}");
     }
 }

@@ -321,6 +321,7 @@ impl Config {
             .into());
         }
         conditions::validate(&self.conditions, &r.conditions)?;
+        conditions::validate_axes(&self.conditions, &r.conditions, self.sweep.axes.keys())?;
         if let Some(h) = self.sweep.halving() {
             if self.sweep.axes.is_empty() {
                 return Err(ConfigError::Sweep("halving ranks sweep points: give [sweep.axes] too".into()).into());

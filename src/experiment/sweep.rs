@@ -13,11 +13,13 @@
 //! seed-derived bits), which keeps those properties.
 //!
 //! The unit coordinates the sampled methods draw come from `sequence` (Sobol points and
-//! counter-based random bits); this file turns them into values within each key's bound.
+//! counter-based random bits); this file turns them into values within each key's bound,
+//! which `axis_key` declares.
 //!
 //! Over 450 lines with its unit tests of every method's points and refusals; the code before
 //! them is under.
 
+use super::axis_key::{axis_bound, held};
 use super::sequence::{mix, sobol, SOBOL_DIMS};
 use crate::error::{ConfigError, Result};
 use crate::records::{Bound, Params};
@@ -237,10 +239,7 @@ impl SweepConfig {
     pub fn points(&self, base: &Params) -> Result<Vec<Vec<f64>>> {
         let m = self.method.name();
         for (key, axis) in &self.axes {
-            let Some(bound) = bound_of(key) else {
-                let known = Params::keys().collect::<Vec<_>>().join(", ");
-                return Err(sweep_error(format!("unknown axis `{key}`; sweepable keys are {known} (conditions and seeds are not axes: every point runs each of run.conditions with run.seeds seeds)")));
-            };
+            let bound = axis_bound(key)?;
             match (self.method, axis) {
                 (Method::Grid | Method::List, Axis::Dist(_)) => {
                     return Err(sweep_error(format!("axis `{key}` is a distribution, which method = \"{m}\" cannot take: set method = \"random\" or \"sobol\" and points, or list the values")));
@@ -335,13 +334,14 @@ impl SweepConfig {
         // Each value as the world holds it, so config.toml, curves.csv and summary.json agree.
         let mut points = Vec::with_capacity(raw.len());
         for p in raw {
-            let mut q = *base;
-            let mut held = Vec::with_capacity(p.len());
+            let mut values = Vec::with_capacity(p.len());
             for (key, &v) in keys.iter().zip(&p) {
-                q.set(key, v).map_err(|expected| sweep_error(format!("axis `{key}`: {v} is not {expected}")))?;
-                held.push(q.get(key).expect("known key"));
+                values.push(
+                    held(key, v, base)
+                        .map_err(|expected| sweep_error(format!("axis `{key}`: {v} is not {expected}")))?,
+                );
             }
-            points.push(held);
+            points.push(values);
         }
         if !self.axes.is_empty() {
             let mut seen = std::collections::HashMap::new();
@@ -361,19 +361,6 @@ impl SweepConfig {
         }
         Ok(points)
     }
-}
-
-/// The declared bound of a sweepable key; `None` for a key no world has.
-fn bound_of(key: &str) -> Option<Bound> {
-    use crate::records::{AgentParams, LearningParams, WorldParams};
-    let (section, field) = key.split_once('.')?;
-    let (fields, bounds) = match section {
-        "world" => (WorldParams::FIELDS, WorldParams::BOUNDS),
-        "agent" => (AgentParams::FIELDS, AgentParams::BOUNDS),
-        "learning" => (LearningParams::FIELDS, LearningParams::BOUNDS),
-        _ => return None,
-    };
-    fields.iter().position(|f| *f == field).map(|i| bounds[i])
 }
 
 /// Refuses an axis whose range leaves its key's declared bound, or whose spec is malformed.
@@ -408,8 +395,7 @@ fn check_range(key: &str, axis: &Axis, bound: Bound, base: &Params) -> Result<()
             }
             .into());
         }
-        let mut q = *base;
-        q.set(key, v).map_err(|expected| match axis {
+        held(key, v, base).map_err(|expected| match axis {
             Axis::Values(_) => sweep_error(format!("axis `{key}`: {v} is not {expected}")),
             _ => sweep_error(format!("axis `{key}`: {what} reaches {v}, which is not {expected}")),
         })?;
@@ -572,5 +558,46 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("learning.Re") || e.contains("sweep"), "{e}");
+    }
+
+    #[test]
+    fn a_conditions_weights_and_gains_are_axes_of_every_method_within_their_bounds() {
+        // A list along the simplex unpredicted + progress = 1, held as f32s (0.1 as 0.1).
+        let s = sweep(
+            "[sweep]\nmethod = \"list\"\n[sweep.axes]\n\"conditions.mix.unpredicted\" = [1.0, 0.9, 0.0]\n\"conditions.mix.progress\" = [0.0, 0.1, 1.0]\n",
+        )
+        .unwrap();
+        // Keys in order: progress, then unpredicted.
+        assert_eq!(s.points(&base()).unwrap(), vec![vec![0.0, 1.0], vec![0.1, 0.9], vec![1.0, 0.0]]);
+        let grid =
+            sweep("[sweep.axes]\n\"conditions.mix.on.touch\" = [0.0, -1.0]\n\"learning.Re\" = [5.0, 15.0]\n").unwrap();
+        assert_eq!(grid.points(&base()).unwrap().len(), 4, "a weight may be negative: a cost");
+        for method in ["random", "sobol"] {
+            let text = format!("[sweep]\nmethod = \"{method}\"\npoints = 64\nseed = 2\n[sweep.axes]\n\"conditions.mix.gain.distractor\" = {{ uniform = [0.0, 2.0] }}\n\"conditions.mix.progress\" = {{ log_uniform = [0.01, 1.0] }}\n");
+            let points = sweep(&text).unwrap().points(&base()).unwrap();
+            assert_eq!(points.len(), 64);
+            for p in &points {
+                assert!((0.0..=2.0).contains(&p[0]) && (0.01..=1.0).contains(&p[1]), "{method}: {p:?}");
+                assert_eq!(p[1], (p[1] as f32).to_string().parse::<f64>().unwrap(), "held as the f32 the world runs");
+            }
+        }
+        let err = |t: &str| sweep(t).and_then(|s| s.points(&base())).unwrap_err().to_string();
+        let e = err("[sweep.axes]\n\"conditions.mix.gain\" = [1.0, -0.5]\n");
+        assert!(
+            e.contains(
+                "`conditions.mix.gain` = -0.5 is out of range: must not be negative (sweep axis `conditions.mix.gain`"
+            ),
+            "{e}"
+        );
+        let e = err("[sweep]\nmethod = \"random\"\npoints = 4\n[sweep.axes]\n\"conditions.mix.gain.touch\" = { uniform = [-1.0, 1.0] }\n");
+        assert!(e.contains("`conditions.mix.gain.touch` = -1 is out of range: must not be negative"), "{e}");
+        let e = err("[sweep.axes]\n\"conditions.mix.on\" = [nan]\n");
+        assert!(e.contains("`conditions.mix.on` = NaN is out of range: must be a finite number"), "{e}");
+        assert!(err("[sweep.axes]\n\"conditions.mix.on\" = [1e39]\n").contains(
+            "axis `conditions.mix.on`: 1000000000000000000000000000000000000000 is not a number an f32 holds"
+        ));
+        assert!(err("[sweep.axes]\n\"conditions.mix.onn\" = [1.0]\n").contains("unknown term `onn`"));
+        assert!(err("[sweep.axes]\n\"conditions.mix.on.eye\" = [1.0]\n").contains("unknown sensor `eye`"));
+        assert!(err("[sweep.axes]\n\"world.nope\" = [1.0]\n").contains("conditions.NAME.TERM.SENSOR"));
     }
 }

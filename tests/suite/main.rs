@@ -17,3 +17,4 @@ mod signals;
 mod simd;
 mod slurm;
 mod td_previous;
+mod weights;
