@@ -9,8 +9,10 @@ seeds of the final performance, %), ``"auc"`` (the mean area under the performan
 or ``"t50"`` (the median trials to 50%; ``inf`` where fewer than half the seeds got there).
 Maximize ``final`` and ``auc``, minimize ``t50``.
 
-The parameters' names are config keys (``"learning.Re"``); a value the config's bound for
-that key refuses raises ``ValueError`` before the batch trains. Optuna is needed only here::
+The parameters' names are config keys (``"learning.Re"``), an own condition's weights and
+gains among them (``"conditions.mix.progress"``, ``"conditions.mix.gain.distractor"``, with
+the condition the config's one); a value the config's bound for that key refuses raises
+``ValueError`` before the batch trains. Optuna is needed only here::
 
     import optuna, cumulearn, cumulearn.optuna as co
 

@@ -122,3 +122,42 @@ def test_the_space_is_the_one_the_config_declares():
     }
     with pytest.raises(ValueError, match="no \\[sweep.axes\\]"):
         co.space_of(cumulearn.Config.paper())
+
+
+def test_a_study_over_a_conditions_weights_reaches_its_worlds(tmp_path):
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    config = cumulearn.Config(
+        {
+            "run": {"conditions": ["mix"], "trials": 1000, "test_every": 500, "test_trials": 10},
+            "world": {"eat_radius": 2.0},
+            "conditions": {"mix": {"unpredicted": 1.0}},
+        }
+    )
+    space = {
+        "conditions.mix.progress": optuna.distributions.FloatDistribution(0.0, 1.0),
+        "conditions.mix.gain.distractor": optuna.distributions.CategoricalDistribution([0.0, 2.0]),
+    }
+    study = optuna.create_study(direction="maximize", sampler=optuna.samplers.RandomSampler(seed=5))
+    # Both gains asked for certain, then two trials as the sampler draws them.
+    study.enqueue_trial({"conditions.mix.progress": 0.25, "conditions.mix.gain.distractor": 0.0})
+    study.enqueue_trial({"conditions.mix.progress": 0.25, "conditions.mix.gain.distractor": 2.0})
+    runs = co.optimize(study, space, config=config, trials=4, seeds=2, out=tmp_path, backend="cpu")
+    assert runs[0].config["sweep.axes"]["conditions.mix.progress"][:2] == [0.25, 0.25]
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) == 4
+    summary = runs[0].summary
+    curves = runs[0].curves.to_pylist()
+    pay = {}
+    for t in done:
+        worlds = [w for w in summary["per_world"] if w["world"] in t.user_attrs["cumulearn_worlds"]]
+        assert len(worlds) == 2 and all(w["condition"] == "mix" for w in worlds)
+        for w in worlds:
+            for key, value in t.params.items():
+                assert math.isclose(w["axes"][key], value, rel_tol=1e-6)
+        rows = [r for r in curves if r["world"] in t.user_attrs["cumulearn_worlds"]]
+        assert len(rows) == 4, "two seeds x two blocks"
+        pay[t.number] = [r["r_distr"] for r in rows]
+    # The known answer that the weights reached the worlds: a distractor gain of 0 pays the
+    # distractor sensor nothing, in every block, where the same point with gain 2 pays it.
+    assert pay[0] == [0.0] * 4
+    assert any(p > 0.0 for p in pay[1]), pay[1]
