@@ -88,7 +88,7 @@ mirror! {
         Csv,
         /// curves.csv.gz: the same bytes gzipped.
         Gz,
-        /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet.rs).
+        /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet/).
         Parquet,
     }
 }

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 pub use super::measures::Row;
 use super::measures::{self, Group, MEASURES};
 use super::parquet::ParquetCurves;
-use super::rows::CurvesReader;
+use super::reader::CurvesReader;
 
 /// What a finished run's curves become (`--curves`): without a choice, Parquet from
 /// `PARQUET_AT` on, else the text as it is.
@@ -29,7 +29,7 @@ pub enum CurvesFormat {
     Csv,
     /// curves.csv.gz: the same bytes gzipped.
     Gz,
-    /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet.rs).
+    /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet/).
     Parquet,
 }
 
@@ -178,7 +178,7 @@ impl Curves {
 
     /// Reads a curves.csv, possibly one that training is still appending to: text after the
     /// last newline is a row not yet complete and is left out. Every row is held: the
-    /// commands that read big runs fold `rows::CurvesReader`'s rows instead.
+    /// commands that read big runs fold `reader::CurvesReader`'s rows instead.
     pub fn read(path: &Path) -> Result<Curves> {
         Curves::gather(CurvesReader::open(path)?, |_| true)
     }
@@ -225,7 +225,7 @@ fn unpack(path: &Path) -> Result<()> {
         let wrote = if pq.exists() {
             to_csv(&pq, &tmp)
         } else if gz.exists() {
-            super::rows::text_reader(&gz).and_then(|mut text| {
+            super::reader::text_reader(&gz).and_then(|mut text| {
                 let mut out = fs::File::create(&tmp).map_err(|source| Error::Write { path: tmp.clone(), source })?;
                 std::io::copy(&mut text, &mut out).map_err(|source| Error::Read { path: gz.clone(), source })?;
                 out.sync_all().map_err(|source| Error::Write { path: tmp.clone(), source })
@@ -470,7 +470,7 @@ pub(crate) mod testing {
     pub fn read_text(path: &Path) -> Result<String> {
         use std::io::Read;
         let mut text = String::new();
-        crate::run_dir::rows::text_reader(path)?
+        crate::run_dir::reader::text_reader(path)?
             .read_to_string(&mut text)
             .map_err(|source| Error::Read { path: path.to_path_buf(), source })?;
         Ok(text)
@@ -690,8 +690,8 @@ mod gz_tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("curves.csv.gz") && err.contains("without expanding the rest"), "{err}");
-        let limit =
-            (std::fs::metadata(&path).unwrap().len() * super::super::rows::GZ_RATIO).max(super::super::rows::GZ_FLOOR);
+        let limit = (std::fs::metadata(&path).unwrap().len() * super::super::reader::GZ_RATIO)
+            .max(super::super::reader::GZ_FLOOR);
         let read = rows * line.len() as u64;
         assert!(limit < 100 << 20 && read <= limit && read > limit - (1 << 20), "{read} bytes of rows, limit {limit}");
         // A real file reads: fig3's curves gzip 6.5 times, far below the ratio refused.

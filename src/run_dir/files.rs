@@ -1,6 +1,6 @@
 //! `RunDir`'s files, one method a file for reading as for writing, as cargo's `Layout` is to
 //! `target/`: the commands ask for a reader or a writer and never join a name themselves.
-//! The formats (`curves`, `rows`, `summary`, `checkpoint`, `snapshots`, `shard`) read and
+//! The formats (`curves`, `reader`, `summary`, `checkpoint`, `snapshots`, `shard`) read and
 //! write the path they are given; which path is decided here.
 
 use super::checkpoint::{self, Checkpoint};
@@ -8,7 +8,7 @@ use super::curves::{self, Curves, CurvesFormat, CurvesWriter, Finished};
 use super::dir::RunDir;
 use super::measures::Group;
 use super::names::*;
-use super::rows::{CurvesReader, RunSize};
+use super::reader::{CurvesReader, RunSize};
 use super::shard::Shard;
 use super::snapshots::Snapshots;
 use super::summary::Summary;

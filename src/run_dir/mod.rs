@@ -3,7 +3,7 @@
 //! config.toml), `files` (`RunDir`'s method for each other file, reading as writing), `names`
 //! (the files' names, private to this module), `atomic` (the one whole-file write),
 //! `measures` (the curves' columns as one table, which every form of them reads), `curves`
-//! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `rows`
+//! (curves.csv and what it becomes when a run ends), `parquet` (curves.parquet), `reader`
 //! (curves read row by row, in bounded memory), `summary` (summary.json), `checkpoint`
 //! (checkpoint.bin), `snapshots` (snapshots.bin), `shard` (shard.toml), `backend_id` (which
 //! backend ran it), `submission` (a Slurm submission's folders and jobs.toml), `provenance`
@@ -21,7 +21,7 @@ pub mod metrics;
 mod names;
 pub mod parquet;
 pub mod provenance;
-pub mod rows;
+pub mod reader;
 pub mod shard;
 pub mod snapshots;
 pub mod submission;

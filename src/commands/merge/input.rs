@@ -1,6 +1,6 @@
-//! The shapes a merge's files share (merge.rs checks and writes, rows.rs streams): a run to
+//! The shapes a merge's files share (mod.rs checks and writes, stream.rs streams): a run to
 //! merge, the order of the merged rows, and the error a merge refuses with. A leaf, so that
-//! merge.rs only dispatches and rows.rs does not import it back.
+//! mod.rs only dispatches and stream.rs does not import it back.
 
 use crate::error::Error;
 use crate::run_dir::measures::Group;

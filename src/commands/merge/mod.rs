@@ -16,10 +16,10 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 mod input;
-mod rows;
+mod stream;
 
 use input::{merge_error, Input, Order};
-use rows::{block_trials, open_rows, write_rows};
+use stream::{block_trials, open_rows, write_rows};
 
 /// The config with what may differ between merged runs cleared: which seeds, which conditions,
 /// which values of each sweep axis (the axes themselves must agree).

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::experiment::config::Condition;
 use crate::run_dir::dir::Figure;
 use crate::run_dir::metrics::{mean, BlockRow, FINAL_BLOCKS};
-use crate::run_dir::rows::RunSize;
+use crate::run_dir::reader::RunSize;
 use crate::run_dir::Curves;
 
 mod draw;

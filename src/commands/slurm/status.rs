@@ -6,7 +6,7 @@ use crate::error::Result;
 use crate::experiment::batch::Batch;
 use crate::experiment::config::Config;
 use crate::experiment::shard::Shard;
-use crate::run_dir::rows::RunSize;
+use crate::run_dir::reader::RunSize;
 use crate::run_dir::submission::Layout;
 use crate::run_dir::RunDir;
 use crate::Error;

@@ -13,7 +13,7 @@ pub use groups::{common_reach, group_members, groups, score_of, GroupSummary};
 pub use world::{Trap, WorldSummary, LEARNED};
 
 use super::backend_id::BackendId;
-use super::rows::CurvesReader;
+use super::reader::CurvesReader;
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
 use crate::run_dir::measures::Group;
@@ -119,8 +119,8 @@ impl Summary {
     }
 
     /// The run's size as summary.json gives it, which bounds its curves.
-    pub fn size(&self) -> super::rows::RunSize {
-        super::rows::RunSize { worlds: self.per_world.len() as u64, trials: self.trials, file: "summary.json" }
+    pub fn size(&self) -> super::reader::RunSize {
+        super::reader::RunSize { worlds: self.per_world.len() as u64, trials: self.trials, file: "summary.json" }
     }
 
     /// Writes the summary at `path` (`RunDir::write_summary`).

@@ -5,7 +5,7 @@
 
 use super::input::{merge_error, Input, Order};
 use crate::error::Result;
-use crate::run_dir::rows::CurvesReader;
+use crate::run_dir::reader::CurvesReader;
 use crate::run_dir::{CurvesWriter, Row, RunDir, Summary};
 use std::path::Path;
 
