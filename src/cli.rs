@@ -167,6 +167,15 @@ pub enum Command {
         #[arg(long, value_enum, value_name = "FORMAT")]
         curves: Option<CurvesArg>,
     },
+    /// Turn a run's curves into another form (curves.csv, curves.csv.gz or curves.parquet)
+    /// without training: the new file is synced and renamed into place before the old one goes.
+    Convert {
+        /// The run directory (with curves in any form).
+        dir: PathBuf,
+        /// The form the curves are to be in.
+        #[arg(long, value_enum, value_name = "FORMAT")]
+        curves: CurvesArg,
+    },
     /// Measure world-steps per second of training.
     Bench(BenchArgs),
     /// Check the GPU backend against the CPU reference on the adapter present: events

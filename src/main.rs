@@ -154,6 +154,15 @@ fn run(cli: Cli) -> anyhow::Result<Option<Outcome>> {
             println!("results in {}; figures: cumulearn plot {}", out.display(), out.display());
             Ok(None)
         }
+        Command::Convert { dir, curves } => {
+            let run = cumulearn::run_dir::RunDir::open(&dir)?;
+            let done = run.convert_curves(curves.into())?;
+            if done.from != done.to {
+                run.record_command(&command_line(), true)?;
+            }
+            eprintln!("{done}");
+            Ok(None)
+        }
         Command::Plot(args) => {
             let out = args.out.clone().unwrap_or_else(|| args.run_dir.clone());
             print_paths(plot::plot_with(&args.run_dir, &out, &args.options())?);

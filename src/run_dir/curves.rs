@@ -20,6 +20,7 @@ pub use super::measures::Row;
 use super::measures::{self, Group, MEASURES};
 use super::parquet::ParquetCurves;
 use super::reader::CurvesReader;
+use super::row_text;
 
 /// What a finished run's curves become (`--curves`): without a choice, Parquet from
 /// `PARQUET_AT` on, else the text as it is.
@@ -126,10 +127,7 @@ impl CurvesWriter {
     /// Rows as they are, then a flush.
     pub fn write_rows(&mut self, rows: &[Row]) -> Result<()> {
         for r in rows {
-            let mut rec = vec![r.world.to_string(), r.condition.to_string(), r.seed.to_string(), r.trial.to_string()];
-            rec.extend(fields(&r.block, self.kept));
-            rec.extend(r.axes.iter().map(|v| v.to_string()));
-            self.record(&rec)?;
+            self.record(row_text::fields(r, self.kept))?;
         }
         self.out.flush().map_err(|source| Error::Write { path: self.path.clone(), source })
     }
@@ -218,7 +216,7 @@ impl Curves {
 /// it (a finished run trained further), writes their text to `path` and removes them, so that
 /// the run appends to the bytes its checkpoint counted. Where `path` exists, a compressed copy
 /// beside it is what a crash left between writing it and removing `path`: it goes too.
-fn unpack(path: &Path) -> Result<()> {
+pub(super) fn unpack(path: &Path) -> Result<()> {
     let (gz, pq) = (path.with_extension("csv.gz"), path.with_extension("parquet"));
     if !path.exists() {
         let tmp = tmp_path(path);
@@ -364,20 +362,11 @@ fn convert(
     }
 }
 
-/// A row's measures up to `kept` as curves.csv writes them, in column order, each with its
-/// decimals, an unknown one empty.
-fn fields(b: &BlockRow, kept: Group) -> impl Iterator<Item = String> + '_ {
-    measures::kept(kept).map(|m| {
-        let digits = m.digits;
-        (m.get)(b).map_or(String::new(), |v| format!("{v:.digits$}"))
-    })
-}
-
 /// `row` as curves.csv holds it: its measures written (`fields`) and read back, what a
 /// reader of the file gets, so that numbers made from either agree.
 pub fn as_written(row: &BlockRow) -> BlockRow {
     let mut back = BlockRow::default();
-    for (m, f) in MEASURES.iter().zip(fields(row, Group::NEWEST)) {
+    for (m, f) in MEASURES.iter().zip(row_text::measure_fields(row, Group::NEWEST)) {
         (m.set)(&mut back, (!f.is_empty()).then(|| f.parse::<f64>().expect("a written measure parses")));
     }
     back
@@ -764,6 +753,7 @@ mod parquet_tests {
     use super::*;
     use crate::run_dir::measures::Group;
     use crate::run_dir::parquet::{from_csv, from_csv_in_groups, Converted, ParquetCurves};
+    use crate::run_dir::reader::CurvesReader;
     use parquet::basic::Repetition;
     use parquet::file::reader::{FileReader, SerializedFileReader};
 
@@ -794,6 +784,73 @@ mod parquet_tests {
         to_csv(&pq, &again).unwrap();
         assert!(fs::read(&again).unwrap() == fs::read(&csv).unwrap(), "the text written back differs");
         assert_eq!(ParquetCurves::open(&pq).unwrap().groups(), 12);
+    }
+
+    /// Three rows of two worlds as text, and the same as Parquet, in `dir`: `CurvesReader` reads
+    /// both alike (here, above the writer that is built on it).
+    fn three_rows(dir: &Path) -> (PathBuf, PathBuf) {
+        let text = format!(
+            "{HEADER}\n{}{}{}",
+            row(0, "intrinsic", 1, 500, 1.0),
+            row(1, "intrinsic", 2, 500, 2.0),
+            row(0, "intrinsic", 1, 1000, 3.0)
+        );
+        let (csv, pq) = (dir.join("curves.csv"), dir.join("curves.parquet"));
+        fs::write(&csv, text).unwrap();
+        assert!(matches!(from_csv(&csv, &pq).unwrap(), Converted::Written { rows: 3, .. }));
+        (csv, pq)
+    }
+
+    #[test]
+    fn rows_pass_in_the_order_written_and_a_bound_refuses_more_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let (csv, pq) = three_rows(dir.path());
+        for path in [&csv, &pq] {
+            let mut r = CurvesReader::open(path).unwrap();
+            let mut seen = Vec::new();
+            while let Some(row) = r.next_row().unwrap() {
+                seen.push((row.world, row.trial, row.block.perf, r.line()));
+            }
+            assert_eq!(seen, vec![(0, 500, 1.0, 2), (1, 500, 2.0, 3), (0, 1000, 3.0, 4)], "{}", path.display());
+            // Three rows pass a bound of three.
+            CurvesReader::open(path).unwrap().with_bound(3, "allowed".into()).unwrap().for_each(|_| Ok(())).unwrap();
+        }
+        // Text past its bound is refused at the row that passes it, the rest unread.
+        let e = CurvesReader::open(&csv).unwrap().with_bound(2, "its config allows".into()).unwrap();
+        let e = e.for_each(|_| Ok(())).unwrap_err().to_string();
+        assert!(
+            e.contains("curves.csv") && e.contains("line 4") && e.contains("more than the 2 rows its config allows"),
+            "{e}"
+        );
+        // A Parquet footer that claims more is refused when the bound is set, before a row.
+        let e = CurvesReader::open(&pq).unwrap().with_bound(2, "its config allows".into()).err().unwrap().to_string();
+        assert!(
+            e.contains("curves.parquet") && e.contains("its footer claims 3 rows, more than the 2 its config allows"),
+            "{e}"
+        );
+        // A file of a header alone has no test block.
+        fs::write(&csv, format!("{HEADER}\n")).unwrap();
+        let e = CurvesReader::open(&csv).unwrap().for_each(|_| Ok(())).unwrap_err().to_string();
+        assert!(e.contains("no test blocks yet"), "{e}");
+    }
+
+    /// The reader's rows are what converts: a committed run's curves.csv.gz converts as it is,
+    /// to the bytes of the curves.parquet a run writes from the same text when it ends.
+    #[test]
+    fn a_gzipped_runs_curves_convert_to_the_parquet_a_run_writes_from_its_text() {
+        let dir = tempfile::tempdir().unwrap();
+        let gz = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/trap-flicker/curves.csv.gz");
+        let from_gz = dir.path().join("from-gz.parquet");
+        let Converted::Written { rows, .. } = from_csv(&gz, &from_gz).unwrap() else { panic!() };
+        assert_eq!(rows, 80_000);
+        let csv = committed(dir.path());
+        let f = finish(&csv, Some(CurvesFormat::Parquet)).unwrap().unwrap();
+        assert!(f.format == CurvesFormat::Parquet && f.rows == Some(80_000), "{f}");
+        let in_run = fs::read(dir.path().join("curves.parquet")).unwrap();
+        assert!(fs::read(&from_gz).unwrap() == in_run, "the Parquet made from the gzipped text differs");
+        // Parquet is no text to convert.
+        let e = from_csv(&from_gz, &dir.path().join("again.parquet")).unwrap_err().to_string();
+        assert!(e.contains("from-gz.parquet") && e.contains("only curves text converts"), "{e}");
     }
 
     #[test]

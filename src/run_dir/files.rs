@@ -4,6 +4,7 @@
 //! write the path they are given; which path is decided here.
 
 use super::checkpoint::{self, Checkpoint};
+use super::convert::{self, Conversion};
 use super::curves::{self, Curves, CurvesFormat, CurvesWriter, Finished};
 use super::dir::RunDir;
 use super::measures::Group;
@@ -60,6 +61,12 @@ impl RunDir {
     /// there is none.
     pub fn finish_curves(&self, format: Option<CurvesFormat>) -> Result<Option<Finished>> {
         curves::finish(&self.file(CURVES), format)
+    }
+
+    /// A finished run's curves turned into `format` from whichever form it holds them in
+    /// (`convert::curves`).
+    pub fn convert_curves(&self, format: CurvesFormat) -> Result<Conversion> {
+        convert::curves(&self.curves_path(), format)
     }
 
     /// The run's curves row by row, refused past the rows a run of `size` can have written.

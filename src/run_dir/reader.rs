@@ -108,6 +108,22 @@ impl CurvesReader {
         self.line
     }
 
+    /// For curves text, its header and the last row's fields as the text holds them, with the
+    /// byte the row's line starts at; `None` for Parquet. The Parquet conversion holds them
+    /// against the text the writer would write.
+    pub fn text(&self) -> Option<(&csv::StringRecord, &csv::StringRecord, u64)> {
+        match &self.source {
+            Source::Text { header, record, .. } => Some((header, record, record.position().map_or(0, |p| p.byte()))),
+            Source::Parquet { .. } => None,
+        }
+    }
+
+    /// Whether text after the last newline was left out (a row not yet complete), once every
+    /// row is read.
+    pub fn unfinished(&self) -> bool {
+        matches!(&self.source, Source::Text { records, .. } if records.get_ref().unfinished)
+    }
+
     /// A refusal of the file at `line`.
     pub fn error(&self, line: u64, message: String) -> Error {
         RunDirError::Curves { path: self.path.clone(), line, message }.into()
@@ -224,11 +240,13 @@ pub struct CompleteLines<R> {
     inner: R,
     line: Vec<u8>,
     at: usize,
+    /// Whether an unfinished last line was left out.
+    unfinished: bool,
 }
 
 impl<R: BufRead> CompleteLines<R> {
     pub fn new(inner: R) -> CompleteLines<R> {
-        CompleteLines { inner, line: Vec::new(), at: 0 }
+        CompleteLines { inner, line: Vec::new(), at: 0, unfinished: false }
     }
 }
 
@@ -243,6 +261,7 @@ impl<R: BufRead> Read for CompleteLines<R> {
                 return Err(std::io::Error::new(std::io::ErrorKind::InvalidData, message));
             }
             if self.line.last() != Some(&b'\n') {
+                self.unfinished |= !self.line.is_empty();
                 self.line.clear();
                 return Ok(0);
             }
@@ -295,57 +314,6 @@ fn parse_row(rec: &csv::StringRecord, header: &csv::StringRecord, kept: Group) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::run_dir::test_rows::{row, HEADER};
-
-    /// Three rows of two worlds as text, and the same as Parquet, in `dir`.
-    fn three_rows(dir: &Path) -> (PathBuf, PathBuf) {
-        let text = format!(
-            "{HEADER}\n{}{}{}",
-            row(0, "intrinsic", 1, 500, 1.0),
-            row(1, "intrinsic", 2, 500, 2.0),
-            row(0, "intrinsic", 1, 1000, 3.0)
-        );
-        let (csv, pq) = (dir.join("curves.csv"), dir.join("curves.parquet"));
-        fs::write(&csv, text).unwrap();
-        assert!(matches!(
-            super::super::parquet::from_csv(&csv, &pq).unwrap(),
-            super::super::parquet::Converted::Written { rows: 3, .. }
-        ));
-        (csv, pq)
-    }
-
-    #[test]
-    fn rows_pass_in_the_order_written_and_a_bound_refuses_more_by_name() {
-        let dir = tempfile::tempdir().unwrap();
-        let (csv, pq) = three_rows(dir.path());
-        for path in [&csv, &pq] {
-            let mut r = CurvesReader::open(path).unwrap();
-            let mut seen = Vec::new();
-            while let Some(row) = r.next_row().unwrap() {
-                seen.push((row.world, row.trial, row.block.perf, r.line()));
-            }
-            assert_eq!(seen, vec![(0, 500, 1.0, 2), (1, 500, 2.0, 3), (0, 1000, 3.0, 4)], "{}", path.display());
-            // Three rows pass a bound of three.
-            CurvesReader::open(path).unwrap().with_bound(3, "allowed".into()).unwrap().for_each(|_| Ok(())).unwrap();
-        }
-        // Text past its bound is refused at the row that passes it, the rest unread.
-        let e = CurvesReader::open(&csv).unwrap().with_bound(2, "its config allows".into()).unwrap();
-        let e = e.for_each(|_| Ok(())).unwrap_err().to_string();
-        assert!(
-            e.contains("curves.csv") && e.contains("line 4") && e.contains("more than the 2 rows its config allows"),
-            "{e}"
-        );
-        // A Parquet footer that claims more is refused when the bound is set, before a row.
-        let e = CurvesReader::open(&pq).unwrap().with_bound(2, "its config allows".into()).err().unwrap().to_string();
-        assert!(
-            e.contains("curves.parquet") && e.contains("its footer claims 3 rows, more than the 2 its config allows"),
-            "{e}"
-        );
-        // A file of a header alone has no test block.
-        fs::write(&csv, format!("{HEADER}\n")).unwrap();
-        let e = CurvesReader::open(&csv).unwrap().for_each(|_| Ok(())).unwrap_err().to_string();
-        assert!(e.contains("no test blocks yet"), "{e}");
-    }
 
     #[test]
     fn complete_lines_drop_an_unfinished_last_line_and_keep_every_finished_one() {

@@ -33,7 +33,7 @@
 //! exponent, a leading `+` or zero, an axis value not in its shortest form): anything else is
 //! refused, naming the line and the column, so that `to_csv` always gives the bytes back.
 //!
-//! One job a file: `format` (the constants and how a value is stored), `write` (the
+//! One job a file: `format` (the constants and how a value is stored), `write` (the rows
 //! conversion from curves.csv), `read` (`ParquetCurves`) and `pages` (the page headers'
 //! checks); `curves::to_csv` gives the text back.
 

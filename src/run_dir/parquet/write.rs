@@ -1,11 +1,14 @@
-//! curves.parquet's writer: curves.csv's text converted row group by row group, refused
-//! where a field is not in the form this version writes (the module header of
-//! `run_dir::parquet` says why).
+//! curves.parquet's writer: the rows `CurvesReader` reads from curves.csv's text, converted
+//! row group by row group, refused where the text is not what this version writes for those
+//! rows (the module header of `run_dir::parquet` says why). The text is parsed once, by the
+//! reader; here it is only held against `row_text::fields`.
 
 use super::format::{stored, DECIMALS_KEY, PAGE_BYTES, ROW_GROUP, ZSTD_LEVEL};
 use crate::error::{Error, Result, RunDirError};
 use crate::records::Condition;
 use crate::run_dir::measures::{self, Group, Measure, IDS};
+use crate::run_dir::reader::CurvesReader;
+use crate::run_dir::row_text;
 use parquet::basic::{Compression, Encoding, LogicalType, Repetition, Type as Physical, ZstdLevel};
 use parquet::data_type::{ByteArray, ByteArrayType, DataType, DoubleType, Int32Type};
 use parquet::file::properties::WriterProperties;
@@ -151,31 +154,28 @@ impl Columns {
     }
 }
 
-/// Writes the curves.csv at `csv` as Parquet at `out` (replacing it), row group by row group
-/// as it reads (a run's text may be larger than memory); the caller syncs and renames.
-pub fn from_csv(csv: &Path, out: &Path) -> Result<Converted> {
-    from_csv_in_groups(csv, out, ROW_GROUP)
+/// Writes the curves text at `curves` (a curves.csv, plain or gzipped) as Parquet at `out`
+/// (replacing it), row group by row group as `CurvesReader` gives the rows (a run's text may
+/// be larger than memory); the caller syncs and renames.
+pub fn from_csv(curves: &Path, out: &Path) -> Result<Converted> {
+    from_csv_in_groups(curves, out, ROW_GROUP)
 }
 
 /// `from_csv` with row groups of `group` rows.
-pub(crate) fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result<Converted> {
-    let read_err = |e: csv::Error| {
-        let line = e.position().map_or(0, |p| p.line());
-        Error::from(RunDirError::Curves { path: csv.to_path_buf(), line, message: e.to_string() })
+pub(crate) fn from_csv_in_groups(curves: &Path, out: &Path, group: usize) -> Result<Converted> {
+    let mut reader = CurvesReader::open(curves)?;
+    let Some((header, _, _)) = reader.text() else {
+        let message = "it is Parquet already: only curves text converts".to_string();
+        return Err(RunDirError::Curves { path: curves.to_path_buf(), line: 0, message }.into());
     };
-    let file = fs::File::open(csv).map_err(|source| Error::Read { path: csv.to_path_buf(), source })?;
-    let length = file.metadata().map_err(|source| Error::Read { path: csv.to_path_buf(), source })?.len();
-    let mut reader =
-        csv::ReaderBuilder::new().has_headers(true).from_reader(std::io::BufReader::with_capacity(1 << 20, file));
-    let header = reader.byte_headers().map_err(read_err)?.clone();
-    let names: Vec<String> = header.iter().map(|h| String::from_utf8_lossy(h).into_owned()).collect();
-    let Some(kept) = measures::kept_in(&names) else {
-        let message = format!("the header must start with {}", measures::required_columns().join(","));
-        return Err(RunDirError::Curves { path: csv.to_path_buf(), line: 1, message }.into());
-    };
+    let names: Vec<String> = header.iter().map(String::from).collect();
+    // Where each line must start if the text is plain fields, commas and "\n" (what `to_csv`
+    // writes back): a quoted field or a "\r\n" moves the next line's start, so that the bytes
+    // always come back and a checkpoint's byte count still cuts between lines.
+    let bytes_of = |r: &csv::StringRecord| r.iter().map(|f| f.len() as u64 + 1).sum::<u64>();
+    let mut next_line_at = bytes_of(header);
+    let (kept, axes) = (reader.kept, reader.axes.clone());
     let kept_measures: Vec<&Measure> = measures::kept(kept).collect();
-    let first_axis = IDS.len() + kept_measures.len();
-    let axes: Vec<String> = names[first_axis..].to_vec();
     let write_err =
         |e: parquet::errors::ParquetError| Error::Write { path: out.to_path_buf(), source: std::io::Error::other(e) };
     let sink = fs::File::create(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
@@ -191,19 +191,9 @@ pub(crate) fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result
         conditions: Condition::ALL.to_vec(),
         ..Default::default()
     };
-    // Each world's sweep values as last read and checked: a world's axes repeat every block.
-    let mut seen_axes: Vec<Option<(Vec<u8>, Vec<f64>)>> = Vec::new();
-    let mut record = csv::ByteRecord::new();
-    let mut rows = 0u64;
-    let mut line = 1u64;
-    let refuse = |line: u64, i: usize, field: &[u8]| {
-        Ok(Converted::Refused { line, column: names[i].clone(), text: String::from_utf8_lossy(field).into_owned() })
+    let refuse = |line: u64, i: usize, field: &str| {
+        Ok(Converted::Refused { line, column: names[i].clone(), text: field.to_string() })
     };
-    // Where each line must start if the text is plain fields, commas and "\n" (what `to_csv`
-    // writes back): a quoted field, a "\r\n" or a last line without "\n" is refused, so that
-    // the bytes always come back and a checkpoint's byte count still cuts between lines.
-    let bytes_of = |r: &csv::ByteRecord| r.iter().map(|f| f.len() as u64 + 1).sum::<u64>();
-    let mut next_line_at = bytes_of(&header);
     let not_plain = |line: u64| {
         Ok(Converted::Refused {
             line,
@@ -211,40 +201,31 @@ pub(crate) fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result
             text: "not plain fields, commas and a newline".into(),
         })
     };
-    while reader.read_byte_record(&mut record).map_err(read_err)? {
-        line = record.position().map_or(line + 1, |p| p.line());
-        if record.position().map(|p| p.byte()) != Some(next_line_at) {
+    let mut rows = 0u64;
+    while let Some(row) = reader.next_row()? {
+        let line = reader.line();
+        let (_, record, at) = reader.text().expect("a text's rows are text");
+        if at != next_line_at {
             return not_plain(line - 1);
         }
-        next_line_at += bytes_of(&record);
-        if record.len() != names.len() {
-            let message = format!("{} fields where the header has {}", record.len(), names.len());
-            return Err(RunDirError::Curves { path: csv.to_path_buf(), line, message }.into());
-        }
-        let int = |i: usize| -> Option<i32> {
-            let f = &record[i];
-            let canonical = !f.is_empty() && f.iter().all(u8::is_ascii_digit) && (f.len() == 1 || f[0] != b'0');
-            let v: u32 = std::str::from_utf8(f).ok().filter(|_| canonical)?.parse().ok()?;
-            Some(v as i32)
-        };
-        let (Some(world), Some(seed), Some(trial)) = (int(0), int(2), int(3)) else {
-            let i = [0, 2, 3].into_iter().find(|&i| int(i).is_none()).expect("one failed");
+        next_line_at += bytes_of(record);
+        // The text must be what the writer writes for the row it reads as.
+        let written = row_text::fields(&row, kept);
+        if let Some(i) = (0..names.len()).find(|&i| written[i] != record[i]) {
             return refuse(line, i, &record[i]);
-        };
-        let condition = match cols.conditions.iter().position(|c| c.name().as_bytes() == &record[1]) {
+        }
+        let Ok(world) = u32::try_from(row.world) else { return refuse(line, 0, &record[0]) };
+        let condition = match cols.conditions.iter().position(|c| *c == row.condition) {
             Some(i) => i,
-            None => match std::str::from_utf8(&record[1]).ok().and_then(|n| n.parse::<Condition>().ok()) {
-                Some(c) => {
-                    cols.conditions.push(c);
-                    cols.conditions.len() - 1
-                }
-                None => return refuse(line, 1, &record[1]),
-            },
+            None => {
+                cols.conditions.push(row.condition);
+                cols.conditions.len() - 1
+            }
         };
-        cols.world.push(world);
+        cols.world.push(world as i32);
         cols.condition.push(condition as u32);
-        cols.seed.push(seed);
-        cols.trial.push(trial);
+        cols.seed.push(row.seed as i32);
+        cols.trial.push(row.trial as i32);
         for (k, m) in kept_measures.iter().enumerate() {
             let (i, (values, def)) = (IDS.len() + k, &mut cols.measures[k]);
             let f = &record[i];
@@ -252,41 +233,14 @@ pub(crate) fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result
                 def.push(0);
                 continue;
             }
-            let Some(q) = stored(f, m.digits, m.on_grid) else { return refuse(line, i, f) };
+            let Some(q) = stored(f.as_bytes(), m.digits, m.on_grid) else { return refuse(line, i, f) };
             values.push(q);
             if !m.required() {
                 def.push(1);
             }
         }
-        if !axes.is_empty() {
-            let w = world as u32 as usize;
-            if seen_axes.len() <= w {
-                seen_axes.resize(w + 1, None);
-            }
-            let text: Vec<u8> = {
-                let mut t = Vec::new();
-                for f in record.iter().skip(first_axis) {
-                    t.extend_from_slice(f);
-                    t.push(b',');
-                }
-                t
-            };
-            if seen_axes[w].as_ref().is_none_or(|(t, _)| *t != text) {
-                let mut values = Vec::with_capacity(axes.len());
-                for (j, f) in record.iter().enumerate().skip(first_axis) {
-                    // Shortest form only, so that writing the double back gives the text.
-                    let v = std::str::from_utf8(f).ok().and_then(|s| s.parse::<f64>().ok());
-                    match v.filter(|v| v.is_finite() && v.to_string().as_bytes() == f) {
-                        Some(v) => values.push(v),
-                        None => return refuse(line, j, f),
-                    }
-                }
-                seen_axes[w] = Some((text, values));
-            }
-            let (_, values) = seen_axes[w].as_ref().expect("just filled");
-            for (c, v) in cols.axes.iter_mut().zip(values) {
-                c.push(*v);
-            }
+        for (c, v) in cols.axes.iter_mut().zip(&row.axes) {
+            c.push(*v);
         }
         cols.rows += 1;
         rows += 1;
@@ -294,8 +248,9 @@ pub(crate) fn from_csv_in_groups(csv: &Path, out: &Path, group: usize) -> Result
             cols.write(&mut w, kept).map_err(write_err)?;
         }
     }
-    if next_line_at != length {
-        return not_plain(line);
+    // A last line without its newline is no row to the reader, and would not come back.
+    if reader.unfinished() {
+        return not_plain(reader.line() + 1);
     }
     if cols.rows > 0 {
         cols.write(&mut w, kept).map_err(write_err)?;
