@@ -88,7 +88,7 @@ mirror! {
         Csv,
         /// curves.csv.gz: the same bytes gzipped.
         Gz,
-        /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet.rs).
+        /// curves.parquet (zstd), 5 to 12 times smaller than the text (src/run_dir/parquet/).
         Parquet,
     }
 }
@@ -166,6 +166,15 @@ pub enum Command {
         /// 1 GiB of text, else csv].
         #[arg(long, value_enum, value_name = "FORMAT")]
         curves: Option<CurvesArg>,
+    },
+    /// Turn a run's curves into another form (curves.csv, curves.csv.gz or curves.parquet)
+    /// without training: the new file is synced and renamed into place before the old one goes.
+    Convert {
+        /// The run directory (with curves in any form).
+        dir: PathBuf,
+        /// The form the curves are to be in.
+        #[arg(long, value_enum, value_name = "FORMAT")]
+        curves: CurvesArg,
     },
     /// Measure world-steps per second of training.
     Bench(BenchArgs),

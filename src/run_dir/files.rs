@@ -1,14 +1,15 @@
 //! `RunDir`'s files, one method a file for reading as for writing, as cargo's `Layout` is to
 //! `target/`: the commands ask for a reader or a writer and never join a name themselves.
-//! The formats (`curves`, `rows`, `summary`, `checkpoint`, `snapshots`, `shard`) read and
+//! The formats (`curves`, `reader`, `summary`, `checkpoint`, `snapshots`, `shard`) read and
 //! write the path they are given; which path is decided here.
 
 use super::checkpoint::{self, Checkpoint};
+use super::convert::{self, Conversion};
 use super::curves::{self, Curves, CurvesFormat, CurvesWriter, Finished};
 use super::dir::RunDir;
 use super::measures::Group;
 use super::names::*;
-use super::rows::{CurvesReader, RunSize};
+use super::reader::{CurvesReader, RunSize};
 use super::shard::Shard;
 use super::snapshots::Snapshots;
 use super::summary::Summary;
@@ -60,6 +61,12 @@ impl RunDir {
     /// there is none.
     pub fn finish_curves(&self, format: Option<CurvesFormat>) -> Result<Option<Finished>> {
         curves::finish(&self.file(CURVES), format)
+    }
+
+    /// A finished run's curves turned into `format` from whichever form it holds them in
+    /// (`convert::curves`).
+    pub fn convert_curves(&self, format: CurvesFormat) -> Result<Conversion> {
+        convert::curves(&self.curves_path(), format)
     }
 
     /// The run's curves row by row, refused past the rows a run of `size` can have written.
