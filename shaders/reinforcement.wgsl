@@ -61,6 +61,26 @@ fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32
     return r;
 }
 
+// What each term paid at one step (TERMS' order), over the sensors with their gains: the
+// products `signal` adds, times the sensor's gain, a weight of 0 skipped as there.
+fn term_pay(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32, 3>) -> array<f32, TERMS> {
+    var act = sensors;
+    var pred = predicted;
+    var lp = progress;
+    var pay: array<f32, TERMS>;
+    // Bound: the TERMS terms.
+    for (var t = 0u; t < TERMS; t++) {
+        // Bound: the 3 sensors.
+        for (var k = 0u; k < 3u; k++) {
+            let w = weight(t, k);
+            if w != 0.0 {
+                pay[t] += w * term(t, f32(act[k]), pred[k], lp[k], s.fired[k]) * params[world].terms.gain[k];
+            }
+        }
+    }
+    return pay;
+}
+
 // Learning progress (beyond the paper).
 
 // The relative learning progress of one predictor: (slow - fast) / (slow + floor) while the

@@ -273,6 +273,7 @@ fn sense_step(learning: bool) -> Sensed {
             m.r_food += parts.sensors[PRED_FOOD];
             m.r_distr += parts.sensors[PRED_DISTR];
             m.r_touch += parts.sensors[PRED_TOUCH];
+            count_terms(act);
         }
     }
     s.saw_food |= u32(sen.fovea_food);
@@ -365,6 +366,15 @@ fn count_trap(on_fovea: bool, gaze_distr: bool) {
         }
     }
     m.gaze_last = gaze;
+}
+
+// Each term's pay at a test step, added to the block's sums (reinforcement.wgsl's term_pay).
+fn count_terms(act: array<bool, 3>) {
+    let pay = term_pay(act, s.pred, learning_progress());
+    // Bound: the TERMS terms.
+    for (var t = 0u; t < TERMS; t++) {
+        m.term_pay[t] += pay[t];
+    }
 }
 
 // Counts the finished trial, advances the protocol and resets the world.

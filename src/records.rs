@@ -736,6 +736,9 @@ shared! {
         /// 1 while the eye was on the distractor at the last sensed test step of this trial
         /// (scratch for `gaze_arrivals`; 0 at each trial's start).
         gaze_last: u32,
+        /// Sums over test steps of each term's pay (`TERMS`' order), over the sensors with
+        /// their gains (`reinforcement::term_pay`).
+        term_pay: [f32; 5],
     }
 }
 

@@ -186,7 +186,8 @@ fn shared_structs_of(m: &Module, shader: &str) {
                 arrival_predicted,
                 held_steps,
                 held_predicted,
-                gaze_last
+                gaze_last,
+                term_pay
             }),
         ),
         ("BlockSpec", rust_layout!(BlockSpec { train_target, test_trials })),
@@ -306,8 +307,8 @@ fn both_kernels_validate_with_the_same_entry_points() {
 }
 
 /// The frozen baseline runs at the device's workgroup size, with `Params` as long as the
-/// host's (its `terms`, which it ignores), and is otherwise main 1763410's text: its
-/// WORKGROUP_SIZE line alone differs.
+/// host's (its `terms`, which it ignores), `BlockMetrics` too (its `term_pay`, left at 0), and
+/// is otherwise main 1763410's text: its WORKGROUP_SIZE line alone differs.
 #[test]
 fn the_frozen_baseline_is_loaded_as_it_is_at_the_devices_workgroup_size() {
     let (path, text) = gpu::FROZEN_OLD;
@@ -315,7 +316,7 @@ fn the_frozen_baseline_is_loaded_as_it_is_at_the_devices_workgroup_size() {
     assert!(at8.contains("\nconst WORKGROUP_SIZE: u32 = 8u;\n") && !at8.contains("WORKGROUP_SIZE: u32 = 64u"));
     let terms = format!("    terms: Terms,\n}}\n\n{}", Terms::wgsl_struct());
     assert!(at8.contains(&format!("    learning: LearningParams,\n{terms}")), "{path}: Params ends with the terms");
-    let at8 = at8.replacen(&terms, "}\n", 1);
+    let at8 = at8.replacen(&terms, "}\n", 1).replacen(gpu::FROZEN_METRICS_NOW, gpu::FROZEN_METRICS_END, 1);
     let differ: Vec<(&str, &str)> = text.lines().zip(at8.lines()).filter(|(a, b)| a != b).collect();
     assert_eq!(differ, [("const WORKGROUP_SIZE: u32 = 64u;", "const WORKGROUP_SIZE: u32 = 8u;")], "{path}");
     assert!(text.starts_with(&format!("// {path}: generated")), "{path} opens saying what it is");

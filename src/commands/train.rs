@@ -138,7 +138,9 @@ pub fn train(config: &Resolved, opts: &TrainOptions) -> Result<Outcome> {
     if !opts.shard.is_whole() {
         run_dir.write_shard(&opts.shard)?;
     }
-    let curves = run_dir.create_curves(&batch.axes, Group::NEWEST)?;
+    // Decided by the config, not the shard, so that every shard of a batch has its columns.
+    let own = config.run.conditions.iter().any(|c| !c.is_preset());
+    let curves = run_dir.create_curves(&batch.axes, Group::written(own))?;
     let start = Checkpoint {
         config: config.to_toml(),
         backend: backend.name(),
@@ -379,8 +381,11 @@ impl<'a> Session<'a> {
         // read leaves them out, said on stderr, rather than the summary.
         let whole = self.tails.iter().zip(&self.at.perf).all(|(t, p)| t.len() == p.len().min(FINAL_BLOCKS));
         if whole {
+            // The gaze measures whatever the file's groups (as before the terms' pay), and the
+            // terms' pay where the file carries it.
+            let kept = self.curves.kept.max(Group::Gaze);
             for (w, t) in summary.per_world.iter_mut().zip(&mut self.tails) {
-                w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous(), Group::NEWEST);
+                w.trap = crate::run_dir::summary::Trap::of(t.make_contiguous(), kept);
             }
             summary.conditions = crate::run_dir::summary::groups(&summary.per_world);
         } else if let Err(e) = self.run_dir.fill_summary(&mut summary, false) {

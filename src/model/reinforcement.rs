@@ -71,6 +71,23 @@ pub fn signal(
     r
 }
 
+/// What each term paid at one step (`records::TERMS`' order), over the sensors with their
+/// gains: Σ_S (w_{T,S} · term_T(S)) · gain_S, from the same products `signal` adds, a weight of
+/// 0 skipped as there (the `r_<term>` measures of a test block; `signal`'s arguments).
+pub fn term_pay(p: &Params, active: [bool; 3], predicted: [f32; 3], progress: [f32; 3], fired: [u32; 3]) -> [f32; 5] {
+    let weights = p.terms.weights();
+    std::array::from_fn(|t| {
+        let mut pay = 0.0;
+        for s in 0..3 {
+            if weights[t][s] != 0.0 {
+                let a = active[s] as u32 as f32;
+                pay += weights[t][s] * term(t, a, predicted[s], progress[s], fired[s]) * p.terms.gain[s];
+            }
+        }
+        pay
+    })
+}
+
 /// The relative learning progress of one predictor: how far the fast running average of its
 /// error lies below the slow one, `(slow - fast) / (slow + floor)`, in [0, 1). A rising error
 /// pays `rising` times `(fast - slow) / (fast + floor)` (0: only a falling error pays; 1: the
@@ -288,6 +305,42 @@ mod tests {
         on.on = [1.0, 0.0, 0.25];
         let r = super::signal(&with(on), [true, true, true], [1.0; 3], [0.0; 3], [0; 3], false, false);
         assert_eq!(r.sensors, [1.0, 0.0, 0.25]);
+    }
+
+    #[test]
+    fn each_terms_pay_is_its_part_of_the_sensors_summed_over_them() {
+        let mut t = crate::records::Terms::NONE;
+        // Food: half unpredicted, half progress; distractor: the error and a bit of `on`;
+        // touch: novelty. Gains 1, 3, 2.
+        (t.on, t.unpredicted, t.progress, t.error, t.novelty) =
+            ([0.0, 0.5, 0.0], [0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]);
+        t.gain = [1.0, 3.0, 2.0];
+        let (active, pred, lp, fired) = ([true, true, true], [0.25, 0.5, 0.5], [0.5, 0.9, 0.9], [0, 0, 3]);
+        let pay = term_pay(&with(t), active, pred, lp, fired);
+        // on: 0.5 · 1 on the distractor, times 3; unpredicted: 0.5 · 0.75 on the food;
+        // error: |1 - 0.5| on the distractor, times 3; progress: 0.5 · 0.5 on the food;
+        // novelty: 2 / sqrt(4) on the touch, times 2.
+        assert_eq!(pay, [1.5, 0.375, 1.5, 0.25, 2.0]);
+        let r = super::signal(&with(t), active, pred, lp, fired, true, false);
+        assert_eq!(pay.iter().sum::<f32>(), r.sensors.iter().sum::<f32>(), "{pay:?} against {:?}", r.sensors);
+        // A weight of 0 leaves a NaN out here too, and an unpaid term pays +0.
+        // Nothing fires, the distractor was predicted: its error alone pays.
+        let pay = term_pay(&with(t), [false; 3], [0.0, 1.0, 0.0], [0.0, f32::NAN, f32::NAN], fired);
+        assert_eq!(pay.map(f32::to_bits), [0, 0, 3.0f32.to_bits(), 0, 0], "{pay:?}");
+        // A preset's one term pays what its sensors do, to the bit, the others +0.
+        for (c, only) in [(SUB, 0), (IN, 1), (PR, 3)] {
+            for k in 0..200u32 {
+                let [u0, u1, u2, u3] = draw(k, 7, 0, 0).map(unit);
+                let active = [u0 < 0.5, u1 < 0.3, u2 < 0.7];
+                let (pred, lp) = ([u3, u1, u2], [u2, u3, u0]);
+                let mut q = p(c);
+                q.terms = q.terms.with_distractor_gain(0.5 + u0);
+                let r = super::signal(&q, active, pred, lp, [k; 3], false, false);
+                let pay = term_pay(&q, active, pred, lp, [k; 3]);
+                let want: [f32; 5] = std::array::from_fn(|t| if t == only { r.sensors.iter().sum() } else { 0.0 });
+                assert_eq!(pay.map(f32::to_bits), want.map(f32::to_bits), "condition {c}, draw {k}");
+            }
+        }
     }
 
     #[test]

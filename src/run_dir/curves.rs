@@ -61,7 +61,7 @@ pub struct CurvesWriter {
     path: PathBuf,
     out: csv::Writer<fs::File>,
     /// The measures' groups the file carries.
-    kept: Group,
+    pub kept: Group,
 }
 
 impl CurvesWriter {

@@ -27,13 +27,28 @@ pub enum Group {
     /// The gaze measures: the eye's arrivals on the distractor, seen or hidden, the
     /// prediction at arrivals and at held fixations, and what the distractor pays per step.
     Gaze,
+    /// What each term of the reinforcement pays per step (`records::TERMS`), over the sensors:
+    /// written where a condition is a config's own (`Group::written`), so that a run of the
+    /// presets keeps the columns it had.
+    Terms,
 }
 
 impl Group {
     /// Every group, oldest first.
-    pub const ALL: [Group; 3] = [Group::Paper, Group::Trap, Group::Gaze];
-    /// What training writes.
-    pub const NEWEST: Group = Group::Gaze;
+    pub const ALL: [Group; 4] = [Group::Paper, Group::Trap, Group::Gaze, Group::Terms];
+    /// The latest group.
+    pub const NEWEST: Group = Group::Terms;
+
+    /// What training writes for a batch whose conditions are all presets (`own` false) or not:
+    /// a preset pays one term, its by-sensor columns say which, and its files keep the bits
+    /// they had before the terms' columns.
+    pub fn written(own: bool) -> Group {
+        if own {
+            Group::Terms
+        } else {
+            Group::Gaze
+        }
+    }
 }
 
 /// How a measure is shown where the summary keeps it (`report`'s trap table, summary.json's
@@ -109,8 +124,34 @@ const fn shown(heading: &'static str, decimals: usize) -> Option<Shown> {
     Some(Shown { heading, decimals })
 }
 
+/// Term `$t`'s pay (`records::TERMS`' order, `Group::Terms`): its sum over the block's test
+/// steps and the sensors, gains included (`BlockMetrics::term_pay`), per test step.
+macro_rules! term_pay {
+    ($t:literal, $term:literal, $formula:literal) => {
+        Measure {
+            name: concat!("r_", $term),
+            group: Group::Terms,
+            what: concat!(
+                "reinforcement from the `",
+                $term,
+                "` term (",
+                $formula,
+                ") per test step, over the sensors, gains included"
+            ),
+            label: concat!("R-", $term, " per test step"),
+            ceiling: None,
+            digits: 6,
+            on_grid: true,
+            shown: shown(concat!($term, "'s pay per step"), 4),
+            of: |m| per_step(m, m.term_pay[$t] as f64),
+            get: |r| r.term_pay[$t],
+            set: |r, v| r.term_pay[$t] = v,
+        }
+    };
+}
+
 /// Every measure, in column order: a group's measures together, groups in `Group::ALL`'s order.
-pub const MEASURES: [Measure; 15] = [
+pub const MEASURES: [Measure; 20] = [
     Measure {
         name: "perf",
         group: Group::Paper,
@@ -306,6 +347,11 @@ pub const MEASURES: [Measure; 15] = [
         get: |r| r.distr_pay,
         set: |r, v| r.distr_pay = v,
     },
+    term_pay!(0, "on", "A_S"),
+    term_pay!(1, "unpredicted", "max(A_S - O_S, 0)"),
+    term_pay!(2, "error", "abs(A_S - O_S)"),
+    term_pay!(3, "progress", "A_S LP_S"),
+    term_pay!(4, "novelty", "A_S / sqrt(N_S + 1)"),
 ];
 
 /// The measures a file with the groups up to `kept` carries, in column order.
@@ -362,6 +408,9 @@ pub struct BlockRow {
     pub o_arrival: Option<f64>,
     pub o_held: Option<f64>,
     pub distr_pay: Option<f64>,
+    /// Each term's pay per test step (`Group::Terms`, `records::TERMS`' order; `None` in
+    /// curves of the presets alone and those written before they were kept).
+    pub term_pay: [Option<f64>; 5],
 }
 
 impl BlockRow {
@@ -408,7 +457,13 @@ mod tests {
                 assert_eq!((n.get)(&r), want, "{} set, {} read", m.name, n.name);
             }
         }
-        assert_eq!((count(Group::Paper), count(Group::Trap), count(Group::Gaze)), (7, 9, 15));
+        assert_eq!((count(Group::Paper), count(Group::Trap), count(Group::Gaze), count(Group::Terms)), (7, 9, 15, 20));
+        // The terms' group is `records::TERMS`, in its order, each reading its own sum.
+        let terms: Vec<String> = crate::records::TERMS.iter().map(|t| format!("r_{t}")).collect();
+        assert_eq!(super::names(Group::Terms)[count(Group::Gaze)..], terms);
+        let m = BlockMetrics { test_steps: 4, term_pay: [1.0, 2.0, 3.0, 4.0, 5.0], ..Default::default() };
+        let row = BlockRow::from_metrics(&m);
+        assert_eq!(row.term_pay, [0.25, 0.5, 0.75, 1.0, 1.25].map(Some));
     }
 
     #[test]

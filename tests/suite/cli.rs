@@ -210,6 +210,89 @@ fn a_stopped_or_crashed_run_resumes_bit_for_bit() {
     assert!(!o.status.success() && stderr(&o).contains("corrupt"), "{}", stderr(&o));
 }
 
+/// The columns after `distr_pay` that a batch with a condition of its own adds: each term's
+/// pay per test step over the sensors, gains included.
+const TERM_COLUMNS: [&str; 5] = ["r_on", "r_unpredicted", "r_error", "r_progress", "r_novelty"];
+
+#[test]
+fn a_condition_of_its_own_adds_each_terms_pay_to_the_curves() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("mix.toml");
+    std::fs::write(&config, "[conditions.mix]\nunpredicted = 0.5\nprogress = 0.5\n").unwrap();
+    let out = dir.path().join("run");
+    let flags = "--condition intrinsic,mix --trials 1000 --seeds 2 --set run.test_every=500 --set run.test_trials=5";
+    let o = train(&out, &format!("--config {} {flags}", config.display()));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    let mut lines = curves.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        header[header.len() - 6..],
+        ["distr_pay", TERM_COLUMNS[0], TERM_COLUMNS[1], TERM_COLUMNS[2], TERM_COLUMNS[3], TERM_COLUMNS[4]]
+    );
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2 * 2 * 2, "2 blocks × 2 conditions × 2 seeds");
+    let mut paid = 0.0;
+    for r in &rows {
+        let v = |name: &str| r[col(name)].parse::<f64>().unwrap();
+        let by_sensor = v("r_food") + v("r_distr") + v("r_touch");
+        let by_term: f64 = TERM_COLUMNS.iter().map(|t| v(t)).sum();
+        // The same pay split two ways, each rounded to 6 decimals per column.
+        assert!((by_sensor - by_term).abs() < 1e-5, "{r:?}");
+        assert_eq!((v("r_on"), v("r_error"), v("r_novelty")), (0.0, 0.0, 0.0), "terms of weight 0 pay nothing: {r:?}");
+        if r[1] == "intrinsic" {
+            assert_eq!(v("r_progress"), 0.0, "intrinsic pays the unpredicted term alone: {r:?}");
+        }
+        paid += v("r_unpredicted");
+    }
+    assert!(paid > 0.0, "{curves}");
+    // The report's table shows them, from summary.json.
+    let o = cumulearn(&["report", out.to_str().unwrap()]);
+    assert!(
+        o.status.success() && String::from_utf8_lossy(&o.stdout).contains("| unpredicted's pay per step |"),
+        "{}",
+        stderr(&o)
+    );
+    // The presets alone keep the columns they had.
+    let presets = dir.path().join("presets");
+    let o = train(
+        &presets,
+        &format!("--config {} --condition intrinsic,progress --trials 500 --seeds 1", config.display()),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(presets.join("curves.csv")).unwrap();
+    assert!(text.lines().next().unwrap().ends_with(",o_held,distr_pay"), "{text}");
+    let summary = std::fs::read_to_string(presets.join("summary.json")).unwrap();
+    assert!(summary.contains("\"distr_pay\"") && !summary.contains("r_unpredicted"), "{summary}");
+}
+
+/// A committed run resumed keeps its file's columns: results/shoulder-at-mouth's curves carry
+/// the paper's measures alone, and gain a block of them, its old rows unchanged.
+#[test]
+fn a_committed_run_resumes_with_the_columns_it_has() {
+    use std::io::Read;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/shoulder-at-mouth");
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    std::fs::create_dir(&run).unwrap();
+    for f in ["COMMAND", "config.toml", "checkpoint.bin", "curves.csv.gz", "summary.json"] {
+        std::fs::copy(root.join(f), run.join(f)).unwrap();
+    }
+    let mut old = String::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(root.join("curves.csv.gz")).unwrap())
+        .read_to_string(&mut old)
+        .unwrap();
+    let o = cumulearn(&["resume", run.to_str().unwrap(), "--trials", "500500", "--backend", "cpu", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let now = std::fs::read_to_string(run.join("curves.csv")).unwrap();
+    assert_eq!(now.lines().next(), Some("world,condition,seed,trial,perf,l_food,l_distr,touch,r_food,r_distr,r_touch"));
+    assert_eq!(old.lines().next(), now.lines().next());
+    let added: Vec<&str> = now.strip_prefix(old.as_str()).expect("the old rows first, unchanged").lines().collect();
+    assert_eq!(added.len(), 30, "one block of 30 worlds");
+    assert!(added.iter().all(|l| l.contains(",500500,") && l.split(',').count() == 11), "{added:?}");
+}
+
 #[test]
 fn the_paper_conditions_give_the_curves_they_gave_before_the_flicker_and_progress() {
     // tests/data/paper-2000-trials-2-seeds.csv was written by cumulearn before the flickering

@@ -28,5 +28,6 @@ pub use plan::{
 };
 pub use shader::{
     check_variant, constants, frozen_old, kernel_file, prelude, shader_source, source, Constant, Stage,
-    CPU_WORKGROUP_SIZE, FROZEN_OLD, LOOPS_CUT, NOT_MIRRORED, STAGES, WORKGROUP_SIZE, WORLD_LANES,
+    CPU_WORKGROUP_SIZE, FROZEN_METRICS_END, FROZEN_METRICS_NOW, FROZEN_OLD, LOOPS_CUT, NOT_MIRRORED, STAGES,
+    WORKGROUP_SIZE, WORLD_LANES,
 };

@@ -216,18 +216,24 @@ const FROZEN_WORKGROUP_SIZE: &str = "const WORKGROUP_SIZE: u32 = 64u;\n";
 /// that its array of them has the host's stride.
 const FROZEN_PARAMS_END: &str = "    learning: LearningParams,\n}\n";
 
+/// Where the frozen baseline's `BlockMetrics` ends: it has gained `term_pay` since, which the
+/// baseline declares (and leaves at 0) so that its array of them has the host's stride.
+pub const FROZEN_METRICS_END: &str = "    gaze_last: u32,\n}\n";
+/// What `frozen_old` puts in its place.
+pub const FROZEN_METRICS_NOW: &str = "    gaze_last: u32,\n    term_pay: array<f32, 5>,\n}\n";
+
 /// The frozen baseline as the device runs it: the file as it is, its workgroup size (of
-/// `begin_block` and `init_weights`) the device's, and `Params` as long as the host's.
+/// `begin_block` and `init_weights`) the device's, and `Params` and `BlockMetrics` as long as
+/// the host's.
 pub fn frozen_old(workgroup_size: u32) -> String {
     let text = FROZEN_OLD.1;
     assert_eq!(text.matches(FROZEN_WORKGROUP_SIZE).count(), 1, "{} sets WORKGROUP_SIZE once", FROZEN_OLD.0);
     assert_eq!(text.matches(FROZEN_PARAMS_END).count(), 1, "{} declares Params once", FROZEN_OLD.0);
+    assert_eq!(text.matches(FROZEN_METRICS_END).count(), 1, "{} declares BlockMetrics once", FROZEN_OLD.0);
     let params = format!("    learning: LearningParams,\n    terms: Terms,\n}}\n\n{}", records::Terms::wgsl_struct());
-    text.replacen(FROZEN_WORKGROUP_SIZE, &format!("const WORKGROUP_SIZE: u32 = {workgroup_size}u;\n"), 1).replacen(
-        FROZEN_PARAMS_END,
-        &params,
-        1,
-    )
+    text.replacen(FROZEN_WORKGROUP_SIZE, &format!("const WORKGROUP_SIZE: u32 = {workgroup_size}u;\n"), 1)
+        .replacen(FROZEN_PARAMS_END, &params, 1)
+        .replacen(FROZEN_METRICS_END, FROZEN_METRICS_NOW, 1)
 }
 
 /// Whether a kernel has a shader in a variant for these grids: the frozen baseline is the

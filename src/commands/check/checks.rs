@@ -12,7 +12,7 @@ use crate::commands::bench::bench_batch;
 use crate::experiment::batch::Batch;
 use crate::experiment::config::{Condition, Config};
 use crate::model::{geometry, step};
-use crate::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState, TERMS};
 use crate::run_dir::measures::{Measure, MEASURES};
 use crate::Result;
 
@@ -112,7 +112,17 @@ pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Resul
     // The comparison saw progress paid in the tests.
     let progress = |i: usize| batch.worlds[i].condition == Condition::Progress;
     let paid = (0..batch.worlds.len()).any(|i| progress(i) && m[0][i].r_food + m[0][i].r_distr + m[0][i].r_touch > 0.0);
-    let failure = (!paid).then(|| "progress_and_flicker: no progress world was paid in the tests".to_string());
+    // And the mix paid every term in the tests, so that each term's sum was compared.
+    let mix = |i: usize| batch.worlds[i].condition == Condition::named("mix");
+    let unpaid: Vec<&str> = (0..TERMS.len())
+        .filter(|&t| !(0..batch.worlds.len()).any(|i| mix(i) && m[0][i].term_pay[t] != 0.0))
+        .map(|t| TERMS[t])
+        .collect();
+    let failure = if !paid {
+        Some("progress_and_flicker: no progress world was paid in the tests".to_string())
+    } else {
+        (!unpaid.is_empty()).then(|| format!("progress_and_flicker: the mix paid no {unpaid:?} in the tests"))
+    };
     Ok(CheckResult {
         name: "progress_and_flicker",
         what: format!("{} worlds, {train} training and 5 test trials", batch.worlds.len()),

@@ -113,6 +113,9 @@ pub(crate) fn compare_world(
         if !(close(x.r_food, y.r_food) && close(x.r_distr, y.r_distr) && close(x.r_touch, y.r_touch)) {
             bad.push(format!("reinforcement sums {x:?} vs {y:?}"));
         }
+        if x.term_pay.iter().zip(&y.term_pay).any(|(&a, &b)| !close(a, b)) {
+            bad.push(format!("terms' pay {:?} vs {:?}", x.term_pay, y.term_pay));
+        }
         let predicted = |m: &BlockMetrics| [m.distr_predicted, m.arrival_predicted, m.held_predicted];
         if predicted(x).into_iter().zip(predicted(y)).any(|(a, b)| !close(a, b)) {
             bad.push(format!("distractor predictions {:?} vs {:?}", predicted(x), predicted(y)));
