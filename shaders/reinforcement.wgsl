@@ -61,24 +61,25 @@ fn signal(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32
     return r;
 }
 
-// What each term paid at one step (TERMS' order), over the sensors with their gains: the
-// products `signal` adds, times the sensor's gain, a weight of 0 skipped as there.
-fn term_pay(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32, 3>) -> array<f32, TERMS> {
+// What each term paid at one step (TERMS' order), over the sensors with their gains, added
+// to the block's sums: the products `signal` adds, times the sensor's gain, a weight of 0
+// skipped as there. The sums stay in `metrics[world]`, not in the kernel's copy `m`: five more
+// words of `m` took the invocation kernel from 252 VGPRs to 256 and from 6 waves to 4 on
+// RDNA3 (`check --compiler`, navi31); each kernel takes them into `m` before storing it.
+fn add_term_pay(sensors: array<bool, 3>, predicted: array<f32, 3>, progress: array<f32, 3>) {
     var act = sensors;
     var pred = predicted;
     var lp = progress;
-    var pay: array<f32, TERMS>;
     // Bound: the TERMS terms.
     for (var t = 0u; t < TERMS; t++) {
         // Bound: the 3 sensors.
         for (var k = 0u; k < 3u; k++) {
             let w = weight(t, k);
             if w != 0.0 {
-                pay[t] += w * term(t, f32(act[k]), pred[k], lp[k], s.fired[k]) * params[world].terms.gain[k];
+                metrics[world].term_pay[t] += w * term(t, f32(act[k]), pred[k], lp[k], s.fired[k]) * params[world].terms.gain[k];
             }
         }
     }
-    return pay;
 }
 
 // Learning progress (beyond the paper).

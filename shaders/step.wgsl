@@ -265,7 +265,8 @@ fn sense_step(learning: bool) -> Sensed {
     var act = array<bool, 3>(sen.fovea_food, sen.fovea_distr, sen.touch);
     var r = 0.0;
     if s.has_prev == 1u {
-        let parts = signal(act, s.pred, learning_progress(), s.event == EVENT_EATEN, s.grasp == 1u);
+        let lp = learning_progress();
+        let parts = signal(act, s.pred, lp, s.event == EVENT_EATEN, s.grasp == 1u);
         r = total(parts);
         if learning {
             track_errors(act);
@@ -273,7 +274,7 @@ fn sense_step(learning: bool) -> Sensed {
             m.r_food += parts.sensors[PRED_FOOD];
             m.r_distr += parts.sensors[PRED_DISTR];
             m.r_touch += parts.sensors[PRED_TOUCH];
-            count_terms(act);
+            add_term_pay(act, s.pred, lp);
         }
     }
     s.saw_food |= u32(sen.fovea_food);
@@ -366,15 +367,6 @@ fn count_trap(on_fovea: bool, gaze_distr: bool) {
         }
     }
     m.gaze_last = gaze;
-}
-
-// Each term's pay at a test step, added to the block's sums (reinforcement.wgsl's term_pay).
-fn count_terms(act: array<bool, 3>) {
-    let pay = term_pay(act, s.pred, learning_progress());
-    // Bound: the TERMS terms.
-    for (var t = 0u; t < TERMS; t++) {
-        m.term_pay[t] += pay[t];
-    }
 }
 
 // Counts the finished trial, advances the protocol and resets the world.

@@ -737,7 +737,7 @@ shared! {
         /// (scratch for `gaze_arrivals`; 0 at each trial's start).
         gaze_last: u32,
         /// Sums over test steps of each term's pay (`TERMS`' order), over the sensors with
-        /// their gains (`reinforcement::term_pay`).
+        /// their gains (`reinforcement::add_term_pay`).
         term_pay: [f32; 5],
     }
 }

@@ -371,6 +371,7 @@ fn run_steps(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) n: v
     }
     if lane == 0u {
         states[world] = s;
+        m.term_pay = metrics[world].term_pay; // (reinforcement.wgsl, add_term_pay)
         metrics[world] = m;
         if s.block_done == 0u {
             atomicAdd(&running, 1u);

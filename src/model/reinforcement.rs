@@ -72,20 +72,26 @@ pub fn signal(
 }
 
 /// What each term paid at one step (`records::TERMS`' order), over the sensors with their
-/// gains: Σ_S (w_{T,S} · term_T(S)) · gain_S, from the same products `signal` adds, a weight of
-/// 0 skipped as there (the `r_<term>` measures of a test block; `signal`'s arguments).
-pub fn term_pay(p: &Params, active: [bool; 3], predicted: [f32; 3], progress: [f32; 3], fired: [u32; 3]) -> [f32; 5] {
+/// gains, added to `sums`: (w_{T,S} · term_T(S)) · gain_S for each sensor in turn, from the
+/// same products `signal` adds, a weight of 0 skipped as there (the `r_<term>` measures of a
+/// test block, `BlockMetrics::term_pay`; `signal`'s arguments).
+pub fn add_term_pay(
+    p: &Params,
+    active: [bool; 3],
+    predicted: [f32; 3],
+    progress: [f32; 3],
+    fired: [u32; 3],
+    sums: &mut [f32; 5],
+) {
     let weights = p.terms.weights();
-    std::array::from_fn(|t| {
-        let mut pay = 0.0;
+    for (t, sum) in sums.iter_mut().enumerate() {
         for s in 0..3 {
             if weights[t][s] != 0.0 {
                 let a = active[s] as u32 as f32;
-                pay += weights[t][s] * term(t, a, predicted[s], progress[s], fired[s]) * p.terms.gain[s];
+                *sum += weights[t][s] * term(t, a, predicted[s], progress[s], fired[s]) * p.terms.gain[s];
             }
         }
-        pay
-    })
+    }
 }
 
 /// The relative learning progress of one predictor: how far the fast running average of its
@@ -305,6 +311,13 @@ mod tests {
         on.on = [1.0, 0.0, 0.25];
         let r = super::signal(&with(on), [true, true, true], [1.0; 3], [0.0; 3], [0; 3], false, false);
         assert_eq!(r.sensors, [1.0, 0.0, 0.25]);
+    }
+
+    /// One step's pay by term, added to sums of +0.
+    fn term_pay(p: &Params, active: [bool; 3], predicted: [f32; 3], progress: [f32; 3], fired: [u32; 3]) -> [f32; 5] {
+        let mut sums = [0.0; 5];
+        add_term_pay(p, active, predicted, progress, fired, &mut sums);
+        sums
     }
 
     #[test]

@@ -20,7 +20,7 @@ use super::fpu::Flush;
 use super::kernel::{Kernel, Portable};
 use super::profile::{self, stage};
 use super::rbf::{eval_with, learn_with, overlap, Window};
-use super::reinforcement::{learning_progress, signal, term_pay, track_errors};
+use super::reinforcement::{add_term_pay, learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP};
 use super::world::{self, Senses};
 use crate::records::{
@@ -366,14 +366,11 @@ fn count_trap(s: &WorldState, m: &mut BlockMetrics, on: bool, gaze: bool) {
     m.gaze_last = gaze;
 }
 
-/// Each term's pay at a test step, added to the block's sums (`reinforcement::term_pay`). It
-/// reads the state `signal` read: `track_errors` runs only in training.
+/// Each term's pay at a test step, added to the block's sums (`reinforcement::add_term_pay`).
+/// It reads the state `signal` read: `track_errors` runs only in training.
 #[inline(always)]
 fn count_terms(p: &Params, s: &WorldState, m: &mut BlockMetrics, active: [bool; N_PRED]) {
-    let pay = term_pay(p, active, s.pred, learning_progress(&p.learning, s), s.fired);
-    for (sum, x) in m.term_pay.iter_mut().zip(pay) {
-        *sum += x;
-    }
+    add_term_pay(p, active, s.pred, learning_progress(&p.learning, s), s.fired, &mut m.term_pay);
 }
 
 /// Counts the finished trial, advances the protocol and resets the world.
