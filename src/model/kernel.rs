@@ -49,22 +49,23 @@ pub trait Kernel: Copy {
     fn div(self, a: f32, b: f32) -> f32 {
         a / b
     }
-    /// `[sin x, cos x]` of the hand position: libm's on every CPU path; a shader computes
-    /// `transcendental::sin_cos`, which the GPU-like reference stands in for.
+    /// `[sin x, cos x]` of the hand position: glibc's bits (`libm::sincosf`, inlined) on every
+    /// CPU path; a shader computes `transcendental::sin_cos`, which the GPU-like reference
+    /// stands in for.
     #[inline(always)]
     fn sin_cos(self, x: f32) -> [f32; 2] {
-        [x.sin(), x.cos()]
+        crate::model::libm::sincosf(x)
     }
     /// `a * b + c` where a shader's compiler may contract it: two roundings on every CPU path.
     #[inline(always)]
     fn madd(self, a: f32, b: f32, c: f32) -> f32 {
         a * b + c
     }
-    /// The logistic function of the actors and predictors (`agent::sigmoid`), with libm's
-    /// `exp`; a shader computes it with `transcendental::exp`.
+    /// The logistic function of the actors and predictors (`agent::sigmoid`), with glibc's
+    /// `expf` bits (`libm::expf`, inlined); a shader computes it with `transcendental::exp`.
     #[inline(always)]
     fn sigmoid(self, x: f32) -> f32 {
-        1.0 / (1.0 + (-x).exp())
+        1.0 / (1.0 + crate::model::libm::expf(-x))
     }
 }
 

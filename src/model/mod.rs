@@ -10,6 +10,7 @@ pub mod block;
 pub mod fpu;
 pub mod geometry;
 pub mod kernel;
+pub mod libm;
 pub mod profile;
 pub mod rbf;
 pub mod reinforcement;

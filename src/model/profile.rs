@@ -48,11 +48,11 @@ macro_rules! stages {
 stages! {
     /// `world::observe`: the senses of s_t.
     sense = 0;
-    /// The 20 one-dimensional codes and the windows they make (`agent::*_windows_with`).
+    /// The 20 one-dimensional codes and the windows they make (`agent::*_windows_with`),
+    /// and their copies kept for the next step's updates (`PrevWindows`).
     codes = 1;
-    /// The read-outs of the eye, the arm and the predictors (`rbf::eval_with`) and the
-    /// controllers' overlap corrections (the predictors' corrections and sigmoids are
-    /// computed between the marks: bookkeeping).
+    /// The read-outs of the eye, the arm and the predictors (`rbf::eval_with`), their
+    /// overlap corrections and the predictors' sigmoids.
     eval = 2;
     /// The TD updates of the eye, the arm and the predictors (`rbf::learn_with`).
     learn = 3;
@@ -65,8 +65,8 @@ stages! {
     act = 6;
     /// The test blocks' measures (`count_trap`, the sums of R's parts).
     test = 7;
-    /// A whole step; what the other stages leave of it is bookkeeping (the predictors'
-    /// corrections and sigmoids, the trial's end and reset, the phase, the block's counters).
+    /// A whole step; what the other stages leave of it is bookkeeping (the trial's end and
+    /// reset, the phase, the block's counters, the marks' own calls).
     step = 8;
 }
 

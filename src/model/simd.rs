@@ -41,7 +41,7 @@ impl Isa {
         match self {
             Isa::Portable => true,
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => {
                 std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl")
@@ -136,9 +136,10 @@ mod x86 {
     use super::*;
     use crate::model::kernel::{Avx2, Avx512};
 
-    // Rust counts "fma" as part of "avx512f"; that changes no result, since the compiler only
-    // emits a fused multiply-add where the source calls `mul_add`, and the step never does.
-    #[target_feature(enable = "avx2")]
+    // FMA inlines `libm`'s `mul_add`s (without it each is a call to `fma`); Rust counts
+    // "fma" as part of "avx512f". That changes no other result: the compiler emits a fused
+    // multiply-add only where the source calls `mul_add`.
+    #[target_feature(enable = "avx2,fma")]
     pub fn run_block_avx2(world: WorldBlock) {
         step::run_block_with(Avx2::new(), world)
     }

@@ -119,18 +119,17 @@ pub fn step_with<K: Kernel>(
     for (k, pw) in pws.into_iter().enumerate() {
         let [mut z]: [f32; 1] = stage!(eval, eval_with(kernel, nets.pred[k], g.pred_units(), &pw));
         if s.has_prev == 1 && learning {
-            let delta = active[k] as u32 as f32 + lp.gamma_p * kernel.sigmoid(z) - s.pred[k];
+            let delta = active[k] as u32 as f32 + lp.gamma_p * stage!(eval, kernel.sigmoid(z)) - s.pred[k];
             let pk = &prev.pred[k];
             let c = stage!(learn, learn_predictor(kernel, p, nets, pk, k, delta));
             if lp.td_previous == TdPrevious::UPDATED {
-                z += c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0);
+                z += stage!(eval, c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0));
             }
         }
-        s.pred[k] = kernel.sigmoid(z);
-        prev.pred[k] = pw;
+        s.pred[k] = stage!(eval, kernel.sigmoid(z));
+        stage!(codes, prev.pred[k] = pw);
     }
-    prev.eye = ew;
-    prev.arm = aw;
+    stage!(codes, (prev.eye, prev.arm) = (ew, aw));
     let inputs = Inputs { eye: eye_in, arm: arm_in, touch, pred: pin };
     stage!(act, finish(p, s, m, &sen, &a, inputs, learning));
 }

@@ -11,8 +11,8 @@
 //! Cody–Waite range reduction by leading parts short enough that `k * C` is exact, so that
 //! those steps give the same bits fused or not.
 //!
-//! The CPU keeps libm's functions (its bits, and every committed result, are unchanged);
-//! `backend::gpu_like` moves libm's values within `sin_cos_bound` and `EXP_ULPS` inside the
+//! The CPU keeps glibc's functions' bits (`model::libm`, the same bits inlined: every committed
+//! result is unchanged); `backend::gpu_like` moves those values within `sin_cos_bound` and `EXP_ULPS` inside the
 //! step to show that the tolerances hold for a device that computes these.
 
 // The coefficients are written as Cephes publishes them; each rounds to the f32 it names.
