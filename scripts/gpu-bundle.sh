@@ -3,7 +3,7 @@
 #   scripts/gpu-bundle.sh DIR
 # DIR then holds, in at most 8 MB:
 #   cumulearn.gz   the binary of the `dist` profile (release without debug info, stripped),
-#                  gzipped: stripped it is about 9.6 MB, gzipped about 4 MB
+#                  gzipped: stripped it is about 13.7 MB, gzipped about 5.7 MB
 #   *.deb          the Vulkan loader's Debian packages (apt-get download libvulkan1), which
 #                  run.sh unpacks with dpkg -x into /tmp when the machine has no libvulkan.so.1
 #   run.sh         the run: `DIR/run.sh OUTDIR [--quick]` (scripts/bundle/run.sh)

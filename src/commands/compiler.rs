@@ -6,8 +6,12 @@
 //! (docs/gpu.md, "The compiler's statistics").
 
 use crate::backend::gpu::compiler::{Compiler, Executable, Value};
+use crate::backend::gpu::executed::{self, Tally};
 use crate::backend::gpu::spirv::{naga_options, DeviceFacts, Module};
-use crate::backend::gpu::{shader_source, GpuKernel, GpuVariant, CPU_WORKGROUP_SIZE, WORKGROUP_SIZE};
+use crate::backend::gpu::{
+    shader_source, GpuKernel, GpuVariant, CPU_STEPS_PER_DISPATCH, CPU_WORKGROUP_SIZE, STEPS_PER_DISPATCH,
+    WORKGROUP_SIZE,
+};
 use crate::experiment::config::Config;
 use crate::{Error, Result};
 use std::fmt::Write as _;
@@ -39,10 +43,18 @@ pub struct Row {
     pub entry: String,
     /// The SPIR-V's size in bytes.
     pub spirv_bytes: usize,
+    /// `run_steps`' operations per world-step, counted on naga's IR (`executed`): a wave's in
+    /// the workgroup kernel (one world a wave), an invocation's in the invocation kernel.
+    pub executed: Option<Tally>,
     pub executable: Executable,
 }
 
 impl Row {
+    /// The executed operations per world-step, rounded to a whole one (empty where not counted).
+    pub fn executed_ops(&self) -> String {
+        self.executed.as_ref().map(|t| format!("{:.0}", t.ops)).unwrap_or_default()
+    }
+
     /// The value of the statistic the driver calls `name`.
     pub fn get(&self, name: &str) -> Option<Value> {
         self.executable.statistics.iter().find(|s| s.name == name).map(|s| s.value)
@@ -57,7 +69,14 @@ pub struct CompilerReport {
 }
 
 /// The first columns of the CSV, before the statistics.
-pub const KEY_COLUMNS: [&str; 6] = ["device", "kernel", "variant", "entry_point", "executable", "spirv_bytes"];
+pub const KEY_COLUMNS: [&str; 7] =
+    ["device", "kernel", "variant", "entry_point", "executable", "spirv_bytes", EXECUTED];
+
+/// The column of the executed operations per world-step (`run_steps` alone).
+pub const EXECUTED: &str = "IR operations per world-step";
+
+/// Blocks of the CPU run that measures the step's branch frequencies (`executed::measured`).
+const MEASURED_BLOCKS: u32 = 2;
 
 /// Compiles every kernel, variant and entry point on the device wgpu would prefer, with the
 /// paper's grids and the workgroup size the backend takes on that device, and writes the CSV.
@@ -67,6 +86,8 @@ pub fn run(o: &CompilerOptions) -> Result<CompilerReport> {
     let options = naga_options(&facts, DeviceFacts::instance_debug());
     let wg = if facts.cpu { CPU_WORKGROUP_SIZE } else { WORKGROUP_SIZE };
     let grids = Config::paper().grids;
+    let steps = if facts.cpu { CPU_STEPS_PER_DISPATCH } else { STEPS_PER_DISPATCH };
+    let weights = executed::measured(MEASURED_BLOCKS, steps);
     let mut rows = Vec::new();
     for &kernel in &o.kernels {
         for &variant in &o.variants {
@@ -75,13 +96,18 @@ pub fn run(o: &CompilerOptions) -> Result<CompilerReport> {
             let bindings = module.bindings();
             for entry in module.entry_points() {
                 let spirv = module.spirv(&options, &entry, variant.runtime_checks())?;
+                let executed = (entry == "run_steps")
+                    .then(|| module.executed(&entry, &weights))
+                    .transpose()?
+                    .map(|t| Tally { ops: t.ops / f64::from(steps), ..t });
                 let mut executables = compiler.statistics(&spirv, &entry, &bindings)?;
                 if executables.is_empty() {
                     // Compiled, with nothing reported: a row without statistics.
                     executables.push(Executable { name: String::new(), statistics: Vec::new() });
                 }
                 for executable in executables {
-                    rows.push(Row { kernel, variant, entry: entry.clone(), spirv_bytes: spirv.len() * 4, executable });
+                    let (entry, spirv_bytes, executed) = (entry.clone(), spirv.len() * 4, executed.clone());
+                    rows.push(Row { kernel, variant, entry, spirv_bytes, executed, executable });
                 }
             }
         }
@@ -128,6 +154,7 @@ impl CompilerReport {
                 r.entry.clone(),
                 r.executable.name.clone(),
                 r.spirv_bytes.to_string(),
+                r.executed_ops(),
             ];
             let stats = names.iter().map(|n| r.get(n).map(|v| v.to_string()).unwrap_or_default());
             w.write_record(key.into_iter().chain(stats)).map_err(|e| err(std::io::Error::other(e)))?;
@@ -153,6 +180,8 @@ impl CompilerReport {
             })
             .collect();
         let mut lines: Vec<Vec<String>> = vec![std::iter::once("statistic".to_string()).chain(head).collect()];
+        let executed = self.rows.iter().map(|r| Some(r.executed_ops()).filter(|s| !s.is_empty()).unwrap_or("-".into()));
+        lines.push(std::iter::once(EXECUTED.to_string()).chain(executed).collect());
         for name in self.statistics() {
             let cells = self.rows.iter().map(|r| r.get(&name).map(|v| v.to_string()).unwrap_or_else(|| "-".into()));
             lines.push(std::iter::once(name.clone()).chain(cells).collect());

@@ -11,11 +11,13 @@
 //! `shader`: the stages and the generated prelude; `device`: the adapter and device (and the
 //! helpers of the GPU tests); `plan`: options and the split of a batch into chunks;
 //! `backend`: `GpuBackend`; `compiler`: the driver's statistics of the kernels (raw Vulkan), of the SPIR-V
-//! `spirv` writes as wgpu would.
+//! `spirv` writes as wgpu would; `executed`: the operations a kernel executes per world-step,
+//! counted on naga's IR.
 
 mod backend;
 pub mod compiler;
 mod device;
+pub mod executed;
 mod plan;
 mod shader;
 pub mod spirv;
@@ -24,7 +26,7 @@ pub use backend::GpuBackend;
 pub use device::{adapter, compute_pipeline, GpuDevice, REQUIRE_GPU_ENV};
 pub use plan::{
     dispatch_shape, kernel_for_adapter, split, weight_bytes_per_step, DeviceLayout, GpuKernel, GpuOptions, GpuVariant,
-    Split,
+    Split, CPU_STEPS_PER_DISPATCH, STEPS_PER_DISPATCH,
 };
 pub use shader::{
     check_variant, constants, frozen_old, kernel_file, prelude, shader_source, source, Constant, Stage,

@@ -161,13 +161,20 @@ pub struct GpuOptions {
     pub timing: bool,
 }
 
+/// Steps a world runs per dispatch on a GPU, and on a CPU adapter (`GpuOptions::for_adapter`).
+pub const STEPS_PER_DISPATCH: u32 = 256;
+pub const CPU_STEPS_PER_DISPATCH: u32 = 32;
+
 impl GpuOptions {
     /// llvmpipe ends every loop of an invocation once the invocation has taken 65,535 loop
     /// iterations in all (Mesa's LP_MAX_TGSI_LOOP_ITERATIONS), silently. A step takes a few
     /// hundred, so a CPU adapter runs 32 steps per dispatch; the shader checks (`LOOPS_CUT`).
     pub fn for_adapter(info: &wgpu::AdapterInfo) -> Self {
-        let (steps_per_dispatch, dispatches_per_submit) =
-            if info.device_type == wgpu::DeviceType::Cpu { (32, 16) } else { (256, 8) };
+        let (steps_per_dispatch, dispatches_per_submit) = if info.device_type == wgpu::DeviceType::Cpu {
+            (CPU_STEPS_PER_DISPATCH, 16)
+        } else {
+            (STEPS_PER_DISPATCH, 8)
+        };
         GpuOptions {
             kernel: kernel_for_adapter(info),
             variant: GpuVariant::default(),

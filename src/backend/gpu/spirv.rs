@@ -143,6 +143,7 @@ pub fn naga_options(f: &DeviceFacts, debug: bool) -> spv::Options<'static> {
 pub struct Module {
     module: naga::Module,
     info: naga::valid::ModuleInfo,
+    source: String,
 }
 
 impl Module {
@@ -156,7 +157,12 @@ impl Module {
             naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
                 .validate(&module)
                 .map_err(|e| invalid(format!("{what}: {}", e.emit_to_string(wgsl))))?;
-        Ok(Module { module, info })
+        Ok(Module { module, info, source: wgsl.to_string() })
+    }
+
+    /// The operations `entry` executes, weighted (`executed`).
+    pub fn executed(&self, entry: &str, weights: &super::executed::Weights) -> Result<super::executed::Tally> {
+        super::executed::Counter::new(&self.module, &self.source, weights).entry(entry)
     }
 
     /// The compute entry points, in the module's order.
