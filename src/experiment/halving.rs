@@ -71,7 +71,7 @@ mod tests {
         let at = Checkpoint {
             config: config.to_toml(),
             backend: "cpu".into(),
-            backend_ids: vec![crate::backend::BackendId::Cpu { isa: None }],
+            backend_ids: vec![crate::run_dir::backend_id::BackendId::Cpu { isa: None }],
             curves_bytes: 0,
             wall_seconds: 0.0,
             block_trials: vec![500, 1000],
