@@ -1,9 +1,9 @@
 //! The paper's experiments (and `noisy-distractor` and the trap runs, beyond it) as named configs (in `configs/`, embedded so the binary runs
 //! them from anywhere): `cumulearn reproduce <name>`.
 
-use crate::run_dir::backend_id::BackendKind;
 use crate::error::{ConfigError, Result};
 use crate::experiment::config::{parse_override, Config};
+use crate::run_dir::backend_id::BackendKind;
 use std::path::PathBuf;
 
 /// The backend `reproduce` runs on unless `--backend` names another: the CPU backend, which
