@@ -103,3 +103,33 @@ fn track_errors(sensors: array<bool, 3>) {
         }
     }
 }
+
+// The causal tests of the trap (beyond the paper; src/model/reinforcement.rs,
+// `clamp_distractor_pay`, and step.rs's `learn_predictor`).
+
+// At a training step into a state with the eye's `gaze` on the distractor or not: once
+// `arrival_pay_from` training trials are done the distractor sensor pays 0 where the eye has
+// just arrived on it, once `held_pay_from` are where it was held there (0: off). The gaze at
+// the step before is the distractor's place on the retina then (`eye_in`), tested as `sense`
+// tests it.
+fn clamp_distractor_pay(parts: Reinforcement, gaze: bool) -> Reinforcement {
+    let lp = params[world].learning;
+    var r = parts;
+    if (lp.arrival_pay_from == 0u && lp.held_pay_from == 0u) || !gaze {
+        return r;
+    }
+    let w = params[world].world;
+    let before = disc_overlaps_square(vec2<f32>(s.eye_in[2], s.eye_in[3]), w.distractor_diameter, vec2<f32>(0.0, 0.0), w.fovea);
+    let onset = select(lp.arrival_pay_from, lp.held_pay_from, before);
+    if onset != 0u && s.train_trials >= onset {
+        r.sensors[PRED_DISTR] = 0.0;
+    }
+    return r;
+}
+
+// Predictor k's learning rate: 0 for a frozen distractor predictor (its update then adds
+// +0 or -0 to every weight and to the read-out, which changes no value: the CPU skips it).
+fn predictor_rate(k: u32) -> f32 {
+    let lp = params[world].learning;
+    return select(lp.eta_p, 0.0, k == PRED_DISTR && lp.distractor_predictor == DISTRACTOR_FROZEN);
+}

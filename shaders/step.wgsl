@@ -74,7 +74,7 @@ fn step() {
             // Bound: N_PRED predictors.
             for (var k = 0u; k < N_PRED; k++) {
                 if lead() {
-                    kept.c = params[world].learning.eta_p * (act_of(k) - pred_of(k));
+                    kept.c = predictor_rate(k) * (act_of(k) - pred_of(k));
                 }
                 learn_predictor(k);
             }
@@ -129,7 +129,7 @@ fn step() {
         eval_predictor(k);
         if (go & GO_UPDATE) != 0u {
             if lead() {
-                kept.c = params[world].learning.eta_p * (act_of(k) + params[world].learning.gamma_p * sigmoid(kept.z) - pred_of(k));
+                kept.c = predictor_rate(k) * (act_of(k) + params[world].learning.gamma_p * sigmoid(kept.z) - pred_of(k));
             }
             learn_predictor(k);
             if lead() {
@@ -265,7 +265,10 @@ fn sense_step(learning: bool) -> Sensed {
     var act = array<bool, 3>(sen.fovea_food, sen.fovea_distr, sen.touch);
     var r = 0.0;
     if s.has_prev == 1u {
-        let parts = signal(act, s.pred, learning_progress(), s.event == EVENT_EATEN, s.grasp == 1u);
+        var parts = signal(act, s.pred, learning_progress(), s.event == EVENT_EATEN, s.grasp == 1u);
+        if learning {
+            parts = clamp_distractor_pay(parts, sen.gaze_distr);
+        }
         r = total(parts);
         if learning {
             track_errors(act);

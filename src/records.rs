@@ -99,6 +99,71 @@ impl Field for TdPrevious {
     }
 }
 
+/// Where the distractor predictor's weights come from and whether they learn (beyond the
+/// paper; docs/model.md, "Causal tests of the trap"): `learned` (0, the default: from the
+/// world's initial weights, learning as every predictor), `pretrained` (1: at trial 0 they are
+/// those a pretraining run of the same world at flicker 0 reached, `model::pretrain`, then
+/// they learn), `frozen` (2: the pretrained weights, never updated). In TOML a string; as a
+/// sweep value or curves.csv column, 0, 1 or 2.
+#[repr(transparent)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct DistractorPredictor(pub u32);
+
+impl DistractorPredictor {
+    pub const LEARNED: DistractorPredictor = DistractorPredictor(0);
+    pub const PRETRAINED: DistractorPredictor = DistractorPredictor(1);
+    pub const FROZEN: DistractorPredictor = DistractorPredictor(2);
+    const NAMES: [&'static str; 3] = ["learned", "pretrained", "frozen"];
+
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self.0 as usize]
+    }
+
+    /// The default, which config.toml leaves out (its runs' files stay as they were).
+    pub fn is_learned(&self) -> bool {
+        *self == Self::LEARNED
+    }
+}
+
+impl Scalar for DistractorPredictor {
+    const TYPE: &'static str = "\"learned\", \"pretrained\" or \"frozen\" (0, 1 or 2 as a sweep value)";
+    fn to_f64(self) -> f64 {
+        self.0 as f64
+    }
+    fn from_f64(v: f64) -> Option<Self> {
+        [0.0, 1.0, 2.0].iter().position(|&x| x == v).map(|i| DistractorPredictor(i as u32))
+    }
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for DistractorPredictor {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        match Self::NAMES.iter().position(|&n| n == name) {
+            Some(i) => Ok(DistractorPredictor(i as u32)),
+            None => {
+                Err(serde::de::Error::custom(format!("`{name}` is not one of \"learned\", \"pretrained\", \"frozen\"")))
+            }
+        }
+    }
+}
+
+impl Field for DistractorPredictor {
+    fn wgsl() -> String {
+        "u32".into()
+    }
+    fn finite(&self) -> bool {
+        true
+    }
+}
+
+/// 0, the value config.toml leaves out for the keys that are off at 0.
+pub fn is_zero(v: &u32) -> bool {
+    *v == 0
+}
+
 /// A field of a struct shared with the device: how WGSL declares it, and whether its floats
 /// are finite.
 pub trait Field {
@@ -254,13 +319,13 @@ macro_rules! named_fields {
 /// A table of per-world parameters: a config section that is also a struct of the GPU's
 /// `Params`.
 macro_rules! section {
-    ($(#[doc = $sdoc:literal])* $name:ident { $( $(#[doc = $doc:literal])* $field:ident : $ty:ty [$bound:ident] ),* $(,)? }) => {
+    ($(#[doc = $sdoc:literal])* $name:ident { $( $(#[$meta:meta])* $field:ident : $ty:ty [$bound:ident] ),* $(,)? }) => {
         $(#[doc = $sdoc])*
         #[repr(C)]
         #[allow(non_snake_case)]
         #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
         #[serde(deny_unknown_fields)]
-        pub struct $name { $( $(#[doc = $doc])* #[serde(serialize_with = "Scalar::serialize")] pub $field: $ty, )* }
+        pub struct $name { $( $(#[$meta])* #[serde(serialize_with = "Scalar::serialize")] pub $field: $ty, )* }
         wgsl_struct!($name { $($field: $ty),* });
         named_fields!($name { $($field: $ty [$bound]),* });
 
@@ -401,6 +466,23 @@ section! {
         /// Beyond the paper: a gain on the distractor fovea sensor's part of R_t, in every
         /// condition (1: the paper's signal).
         distractor_gain: f32 [nonneg],
+        /// Beyond the paper, the causal tests of the trap (docs/model.md): where the distractor
+        /// predictor's weights come from, and whether they learn (`DistractorPredictor`).
+        /// Left out of config.toml at its default, `learned`.
+        #[serde(default, skip_serializing_if = "DistractorPredictor::is_learned")]
+        distractor_predictor: DistractorPredictor [any],
+        /// The pretraining run's length in training trials, read with `pretrained` and
+        /// `frozen` only (1,000 to 200,000 there; 0, left out of config.toml, otherwise).
+        #[serde(default, skip_serializing_if = "is_zero")]
+        distractor_pretrain_trials: u32 [nonneg],
+        /// From this many training trials on, the distractor sensor's pay is 0 at training
+        /// steps where the eye arrives on the distractor (off it at the step before); 0: off.
+        /// At most `run.trials`.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        arrival_pay_from: u32 [nonneg],
+        /// The control: the same for the steps the eye was held on it; 0: off.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        held_pay_from: u32 [nonneg],
     }
 }
 

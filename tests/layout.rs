@@ -27,7 +27,7 @@ fn wgsl_name(rust: &str) -> String {
     }
     match rust.rsplit("::").next().expect("a type name") {
         // A `#[repr(transparent)]` u32 (a named choice: "updated" or "stored").
-        "TdPrevious" => "u32".to_string(),
+        "TdPrevious" | "DistractorPredictor" => "u32".to_string(),
         name => name.to_string(),
     }
 }
@@ -306,8 +306,8 @@ fn both_kernels_validate_with_the_same_entry_points() {
 }
 
 /// The frozen baseline runs at the device's workgroup size, with `Params` as long as the
-/// host's (its `terms`, which it ignores), and is otherwise main 1763410's text: its
-/// WORKGROUP_SIZE line alone differs.
+/// host's (its `terms` and the causal tests' learning keys, which it ignores), and is
+/// otherwise main 1763410's text: its WORKGROUP_SIZE line alone differs.
 #[test]
 fn the_frozen_baseline_is_loaded_as_it_is_at_the_devices_workgroup_size() {
     let (path, text) = gpu::FROZEN_OLD;
@@ -316,6 +316,11 @@ fn the_frozen_baseline_is_loaded_as_it_is_at_the_devices_workgroup_size() {
     let terms = format!("    terms: Terms,\n}}\n\n{}", Terms::wgsl_struct());
     assert!(at8.contains(&format!("    learning: LearningParams,\n{terms}")), "{path}: Params ends with the terms");
     let at8 = at8.replacen(&terms, "}\n", 1);
+    // And its `LearningParams` as long as the host's (the causal tests' keys, which it ignores).
+    let learning = LearningParams::wgsl_struct();
+    let gained = learning.split_once("    distractor_gain: f32,\n").expect("distractor_gain").1;
+    assert!(at8.contains(&format!("    distractor_gain: f32,\n{gained}")), "{path}: LearningParams as the host's");
+    let at8 = at8.replacen(gained, "}\n", 1);
     let differ: Vec<(&str, &str)> = text.lines().zip(at8.lines()).filter(|(a, b)| a != b).collect();
     assert_eq!(differ, [("const WORKGROUP_SIZE: u32 = 64u;", "const WORKGROUP_SIZE: u32 = 8u;")], "{path}");
     assert!(text.starts_with(&format!("// {path}: generated")), "{path} opens saying what it is");

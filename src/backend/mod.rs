@@ -5,6 +5,7 @@ pub mod cpu;
 mod create;
 pub mod gpu;
 pub mod gpu_like;
+pub mod pretrain;
 
 use crate::error::{LoadError, Result};
 use crate::records::{BlockMetrics, BlockSpec, Params, WorldState};

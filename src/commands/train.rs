@@ -126,8 +126,10 @@ pub fn train(config: &Resolved, opts: &TrainOptions) -> Result<Outcome> {
     let batch = Batch::shard(config, opts.shard)?;
     let run_dir = RunDir::create(&opts.out, opts.force)?;
     // The backend first: a run that cannot start leaves an earlier run's files alone.
-    let backend =
+    let mut backend =
         backend::create_with(opts.backend.unwrap_or(BackendKind::Auto), opts.gpu_kernel, batch.grids, batch.params())?;
+    // Pretrained distractor predictors (`learning.distractor_predictor`), for every backend.
+    backend::pretrain::start(backend.as_mut(), batch.grids, &batch.params())?;
     // Under --force, nothing of an earlier run may be taken for this one's: its checkpoint,
     // summary and figures go (other files in the directory stay).
     run_dir.clear()?;

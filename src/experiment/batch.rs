@@ -2,7 +2,7 @@
 //! A sweep is a batch whose worlds differ in more than condition and seed.
 
 use crate::error::{Error, Result};
-use crate::experiment::config::{validate_params, Condition, Config, RunConfig};
+use crate::experiment::config::{check_onsets, validate_params, Condition, Config, RunConfig};
 use crate::experiment::shard::Shard;
 use crate::records::{Grids, Params};
 use crate::run_dir::metrics::{final_value, mean, peak, trials_to, BlockRow};
@@ -50,6 +50,7 @@ impl Batch {
                 q.set(key, v).expect("crate::experiment::sweep checked the value");
             }
             validate_params(&q)?;
+            check_onsets(&q, c.run.trials)?;
             points.push(q);
         }
         let mut worlds = Vec::new();

@@ -330,8 +330,50 @@ impl Config {
         if let Some((field, v, why)) = self.grids.check() {
             return Err(out_of_range(&format!("grids.{field}"), v, &why));
         }
-        validate_params(&self.params(CONDITION_INTRINSIC, 0))
+        let p = self.params(CONDITION_INTRINSIC, 0);
+        validate_params(&p)?;
+        check_onsets(&p, r.trials)
     }
+}
+
+/// The causal tests' keys (docs/model.md): a pretraining length where a pretrained predictor
+/// reads it, and none where nothing does.
+fn check_causal(l: &LearningParams) -> Result<()> {
+    let (predictor, trials) = (l.distractor_predictor, l.distractor_pretrain_trials);
+    let key = "learning.distractor_pretrain_trials";
+    if predictor.is_learned() && trials != 0 {
+        let why = "only a pretrained or frozen distractor predictor (learning.distractor_predictor) is pretrained: set it to 0, or name one";
+        return Err(out_of_range(key, trials as f64, why));
+    }
+    if !predictor.is_learned() && !(PRETRAIN_TRIALS.0..=PRETRAIN_TRIALS.1).contains(&trials) {
+        let why = format!(
+            "learning.distractor_predictor = \"{}\" needs a pretraining run of {} to {} training trials",
+            predictor.name(),
+            PRETRAIN_TRIALS.0,
+            PRETRAIN_TRIALS.1
+        );
+        return Err(out_of_range(key, trials as f64, &why));
+    }
+    Ok(())
+}
+
+/// The bound of `learning.distractor_pretrain_trials` where it is read.
+pub const PRETRAIN_TRIALS: (u32, u32) = (1_000, 200_000);
+
+/// The keys whose bound is the run's length: `learning.arrival_pay_from` and
+/// `learning.held_pay_from` (0, off, or 1 to `run.trials`).
+pub fn check_onsets(p: &Params, trials: u32) -> Result<()> {
+    for (key, v) in [
+        ("learning.arrival_pay_from", p.learning.arrival_pay_from),
+        ("learning.held_pay_from", p.learning.held_pay_from),
+    ] {
+        if v > trials {
+            let why =
+                format!("an onset in training trials lies within the run (at most run.trials, {trials}; 0 is off)");
+            return Err(out_of_range(key, v as f64, &why));
+        }
+    }
+    Ok(())
 }
 
 fn out_of_range(key: &str, v: f64, why: &str) -> Error {
@@ -367,6 +409,7 @@ pub fn validate_params(p: &Params) -> Result<()> {
             &format!("must exceed learning.progress_fast ({})", l.progress_fast),
         ));
     }
+    check_causal(l)?;
     if w.fovea > w.retina {
         return Err(out_of_range(
             "world.fovea",
@@ -485,6 +528,52 @@ mod tests {
         ] {
             assert_eq!(msg(arg), None, "{arg}");
         }
+    }
+
+    #[test]
+    fn the_causal_keys_are_refused_out_of_their_bounds_and_left_out_of_config_toml_when_off() {
+        let e = |args: &[&str]| set(args).err().map(|e| e.to_string()).unwrap_or_default();
+        let pre = "learning.distractor_predictor=\"pretrained\"";
+        let refused = [
+            (vec![pre], "learning.distractor_pretrain_trials", "1000 to 200000"),
+            (vec![pre, "learning.distractor_pretrain_trials=999"], "learning.distractor_pretrain_trials", "needs"),
+            (vec!["learning.distractor_pretrain_trials=5000"], "learning.distractor_pretrain_trials", "set it to 0"),
+            (vec!["learning.distractor_predictor=\"thawed\""], "learning.distractor_predictor", "\"frozen\""),
+            (
+                vec!["run.trials=1000", "learning.arrival_pay_from=1001"],
+                "learning.arrival_pay_from",
+                "at most run.trials, 1000",
+            ),
+            (vec!["run.trials=1000", "learning.held_pay_from=2000"], "learning.held_pay_from", "0 is off"),
+        ];
+        for (args, key, why) in refused {
+            let m = e(&args);
+            assert!(m.contains(key) && m.contains(why), "{args:?}: {m}");
+        }
+        // A sweep's value is checked against the run's length too.
+        let m = set(&["run.trials=1000", "sweep.axes={ \"learning.arrival_pay_from\" = [0.0, 1001.0] }"])
+            .and_then(|c| crate::experiment::batch::Batch::from_config(&c).map(|_| ()))
+            .unwrap_err()
+            .to_string();
+        assert!(m.contains("learning.arrival_pay_from"), "{m}");
+        let c = set(&[
+            pre,
+            "learning.distractor_pretrain_trials=50000",
+            "learning.arrival_pay_from=20000",
+            "run.trials=200000",
+        ])
+        .unwrap();
+        assert_eq!(c.learning.distractor_predictor, crate::records::DistractorPredictor::PRETRAINED);
+        let text = c.to_toml();
+        for line in
+            ["distractor_predictor = \"pretrained\"", "distractor_pretrain_trials = 50000", "arrival_pay_from = 20000"]
+        {
+            assert!(text.contains(line), "{text}");
+        }
+        assert!(!text.contains("held_pay_from"), "{text}");
+        // Off, config.toml is as before the keys existed.
+        let paper = Config::paper().to_toml();
+        assert!(!paper.contains("distractor_predictor") && !paper.contains("pay_from") && !paper.contains("pretrain"));
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! learning progress the `progress` term pays (beyond the paper; docs/model.md). Mirrored in
 //! `shaders/reinforcement.wgsl`.
 
+use super::geometry::disc_overlaps_square;
 use crate::records::{LearningParams, Params, WorldState};
 
 /// The parts of R_t: the sensor sources are kept apart for the metrics (R-Food, R-Distr,
@@ -108,6 +109,27 @@ pub fn track_errors(lp: &LearningParams, s: &mut WorldState, active: [bool; 3]) 
             s.error_fast[k] += (e - s.error_fast[k]) / n.min(lp.progress_fast);
             s.error_slow[k] += (e - s.error_slow[k]) / n.min(lp.progress_slow);
         }
+    }
+}
+
+/// The causal tests' clamp (beyond the paper; docs/model.md, "Causal tests of the trap"), at
+/// a training step into a state with the eye's `gaze` on the distractor or not: once
+/// `learning.arrival_pay_from` training trials are done, the distractor sensor pays 0 where
+/// the eye has just arrived on it (off it at the step before), and once
+/// `learning.held_pay_from` are, where it was held there. Both 0 (off) test nothing and leave
+/// `r` as it was. The gaze at the step before comes from the distractor's place on the retina
+/// then (`eye_in`): `sense` tests the same difference of positions, which the retina's clamp
+/// cannot move across the fovea's edge (the retina is wider than the fovea).
+pub fn clamp_distractor_pay(p: &Params, s: &WorldState, gaze: bool, r: &mut Reinforcement) {
+    let lp = &p.learning;
+    if (lp.arrival_pay_from == 0 && lp.held_pay_from == 0) || !gaze {
+        return;
+    }
+    let w = &p.world;
+    let before = disc_overlaps_square([s.eye_in[2], s.eye_in[3]], w.distractor_diameter, [0.0, 0.0], w.fovea);
+    let from = if before { lp.held_pay_from } else { lp.arrival_pay_from };
+    if from != 0 && s.train_trials >= from {
+        r.sensors[1] = 0.0;
     }
 }
 

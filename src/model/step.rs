@@ -20,12 +20,12 @@ use super::fpu::Flush;
 use super::kernel::{Kernel, Portable};
 use super::profile::{self, stage};
 use super::rbf::{eval_with, learn_with, overlap, Window};
-use super::reinforcement::{learning_progress, signal, track_errors};
+use super::reinforcement::{clamp_distractor_pay, learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP};
 use super::world::{self, Senses};
 use crate::records::{
-    BlockMetrics, BlockSpec, LearningParams, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE,
-    PHASE_TEST, PHASE_TRAIN,
+    BlockMetrics, BlockSpec, DistractorPredictor, LearningParams, Params, TdPrevious, WorldState, EVENT_EATEN,
+    EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
 };
 
 pub use super::block::{init_weights, init_world, Block, Nets, PrevWindows, WorldBlock};
@@ -152,9 +152,10 @@ fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut Bloc
     let mut r = 0.0;
     if s.has_prev == 1 {
         let parts = stage!(reinforce, {
-            let parts =
+            let mut parts =
                 signal(p, active, s.pred, learning_progress(lp, s), s.fired, s.event == EVENT_EATEN, s.grasp == 1);
             if learning {
+                clamp_distractor_pay(p, s, sen.gaze_distr, &mut parts);
                 track_errors(lp, s, active);
             }
             parts
@@ -322,7 +323,8 @@ fn learn_controllers<K: Kernel>(
     (ce, ca)
 }
 
-/// TD update of predictor k at its windows of t-1; returns the coefficient.
+/// TD update of predictor k at its windows of t-1; returns the coefficient (0, and no update,
+/// for a frozen distractor predictor: `learning.distractor_predictor`).
 #[inline(always)]
 fn learn_predictor<K: Kernel>(
     kernel: K,
@@ -332,6 +334,9 @@ fn learn_predictor<K: Kernel>(
     k: usize,
     delta: f32,
 ) -> f32 {
+    if k == PRED_DISTR && p.learning.distractor_predictor == DistractorPredictor::FROZEN {
+        return 0.0;
+    }
     let c = p.learning.eta_p * delta;
     learn_with(kernel, nets.pred[k], nets.pred_units, prev, [c]);
     c
@@ -630,5 +635,104 @@ mod tests {
         }
         assert_eq!((m.train_trials, m.test_trials), (50, 5));
         assert!(m.train_steps > 50 && m.test_steps > 5);
+    }
+
+    /// `setup`'s intrinsic world (the distractor seen, predicted at 0.3, so it pays 0.7) after
+    /// `done` training trials, the eye arrived on the distractor (off it at the step before:
+    /// the distractor 3 units to the side on the retina) or held there; returns R_t, read from
+    /// the eye critic's update (0.02 R at the unit of the food grid's input, which the two
+    /// cases share), and the weights.
+    fn clamped(arrived: bool, done: u32, arrival_from: u32, held_from: u32) -> (f32, Vec<f32>) {
+        let (mut p, g, mut s, mut w) = setup(CONDITION_INTRINSIC);
+        (p.learning.arrival_pay_from, p.learning.held_pay_from) = (arrival_from, held_from);
+        s.train_trials = done;
+        if arrived {
+            s.eye_in[2] = 3.0;
+        }
+        one_step(&p, &g, &mut s, &mut w);
+        (w[EYE_UNIT * 3 + 2] / 0.02, w)
+    }
+
+    #[test]
+    fn the_arrival_clamp_pays_nothing_at_arrivals_from_its_onset_and_leaves_held_steps() {
+        let r = |arrived, done, a, h| clamped(arrived, done, a, h).0;
+        // Off: both pay 0.7.
+        let paid = r(true, 500, 0, 0);
+        assert!(near(paid, 0.7) && r(false, 500, 0, 0) == paid, "{paid}");
+        // From trial 20: an arrival at 20 done trials or more pays 0, before it 0.7; held
+        // steps pay 0.7 throughout.
+        assert_eq!((r(true, 20, 20, 0), r(true, 500, 20, 0), r(true, 19, 20, 0)), (0.0, 0.0, paid));
+        assert_eq!((r(false, 20, 20, 0), r(false, 500, 20, 0)), (paid, paid));
+        // The control: held steps pay 0 from its onset, arrivals 0.7.
+        assert_eq!((r(false, 20, 0, 20), r(false, 19, 0, 20), r(true, 20, 0, 20)), (0.0, paid, paid));
+        // What is clamped is the pay, not the prediction: the distractor predictor learns as
+        // unclamped (delta_p = 1 + 0.7 * 0.5 - 0.3 at the held step's windows).
+        let (g, pd) = (Config::paper().grids, |w: &[f32], g: &Grids| w[g.pred_offset(PRED_DISTR) + PRED_UNIT]);
+        let (clamped_w, open_w) = (clamped(false, 20, 0, 20).1, clamped(false, 20, 0, 0).1);
+        assert_eq!(pd(&clamped_w, &g), pd(&open_w, &g));
+        assert!(near(pd(&open_w, &g), 0.00008 * (1.0 + 0.7 * 0.5 - 0.3)));
+    }
+
+    /// A world of intrinsic at flicker 0.5 through one block of `trials` training trials and
+    /// 10 test trials, from weights drawn at random (so that the frozen ones are not zero).
+    fn block_of(p: &Params, trials: u32) -> (WorldState, Vec<f32>, Vec<f32>, BlockMetrics) {
+        let g = Config::paper().grids;
+        let spec = BlockSpec { train_target: trials, test_trials: 10 };
+        let mut s = init_world(p);
+        let mut w = vec![0.0f32; g.weights_per_world()];
+        init_weights(p, &mut w);
+        let first = w.clone();
+        let mut m = BlockMetrics::default();
+        run_block(WorldBlock { at: Block { p, g: &g, spec: &spec }, s: &mut s, w: &mut w, m: &mut m });
+        (s, first, w, m)
+    }
+
+    fn causal_world() -> Params {
+        let mut p = Config::paper().params(CONDITION_INTRINSIC, 60001);
+        p.world.distractor_flicker = 0.5;
+        p.learning.Re = 5.0;
+        p.agent.init_weights = 0.01;
+        p
+    }
+
+    #[test]
+    fn a_frozen_distractor_predictor_keeps_its_weights_and_the_others_learn() {
+        let g = Config::paper().grids;
+        let (at, len) = (g.pred_offset(PRED_DISTR), g.pred_len());
+        let mut p = causal_world();
+        p.learning.distractor_predictor = DistractorPredictor::FROZEN;
+        let (_, first, w, m) = block_of(&p, 150);
+        assert!(m.train_steps > 1000 && m.l_distr + m.distr_steps > 0, "{m:?}");
+        assert_eq!(&w[at..at + len], &first[at..at + len], "after {} training steps", m.train_steps);
+        let changed = |a: &[f32], b: &[f32]| a.iter().zip(b).filter(|(x, y)| x != y).count();
+        assert!(changed(&w[..at], &first[..at]) > 100 && changed(&w[at + len..], &first[at + len..]) > 100);
+        // Pretrained learns as learned does: only where its weights come from differs.
+        p.learning.distractor_predictor = DistractorPredictor::PRETRAINED;
+        let (_, first, w, _) = block_of(&p, 150);
+        assert!(changed(&w[at..at + len], &first[at..at + len]) > 100);
+        assert_eq!(block_of(&p, 150).2, block_of(&causal_world(), 150).2);
+    }
+
+    #[test]
+    fn the_causal_options_off_or_not_yet_on_change_no_bit() {
+        // Onsets the block does not reach, and the predictor `learned`, step as the options
+        // off; every field of the state, every weight and every measure the same bits.
+        let base = block_of(&causal_world(), 150);
+        let mut p = causal_world();
+        (p.learning.arrival_pay_from, p.learning.held_pay_from) = (151, 151);
+        let late = block_of(&p, 150);
+        let bits = |(s, _, w, m): &(WorldState, Vec<f32>, Vec<f32>, BlockMetrics)| {
+            (
+                bytemuck::bytes_of(s).to_vec(),
+                w.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                bytemuck::bytes_of(m).to_vec(),
+            )
+        };
+        assert_eq!(bits(&late), bits(&base));
+        // Reached, they change it: the clamps act in this block.
+        for (a, h) in [(1, 0), (0, 1)] {
+            (p.learning.arrival_pay_from, p.learning.held_pay_from) = (a, h);
+            assert_ne!(bits(&block_of(&p, 150)).1, bits(&base).1, "arrival {a}, held {h}");
+        }
     }
 }

@@ -129,6 +129,7 @@ pub fn constants(g: &Grids, workgroup_size: u32) -> Vec<(String, Constant)> {
         ("EXP_CLAMP", Constant::F32(tr::EXP_CLAMP)),
         ("TERMS", u(records::TERMS.len())),
         ("TD_PREVIOUS_UPDATED", U32(records::TdPrevious::UPDATED.0)),
+        ("DISTRACTOR_FROZEN", U32(records::DistractorPredictor::FROZEN.0)),
         ("PHASE_TRAIN", U32(records::PHASE_TRAIN)),
         ("PHASE_TEST", U32(records::PHASE_TEST)),
         ("EVENT_NONE", U32(records::EVENT_NONE)),
@@ -216,18 +217,24 @@ const FROZEN_WORKGROUP_SIZE: &str = "const WORKGROUP_SIZE: u32 = 64u;\n";
 /// that its array of them has the host's stride.
 const FROZEN_PARAMS_END: &str = "    learning: LearningParams,\n}\n";
 
+/// Where the frozen baseline's `LearningParams` ends: it has gained the causal tests' keys
+/// since (`distractor_predictor` and after), which the baseline declares and ignores, so
+/// that its `Params` is laid out as the host's.
+const FROZEN_LEARNING_END: &str = "    distractor_gain: f32,\n}\n";
+
 /// The frozen baseline as the device runs it: the file as it is, its workgroup size (of
 /// `begin_block` and `init_weights`) the device's, and `Params` as long as the host's.
 pub fn frozen_old(workgroup_size: u32) -> String {
     let text = FROZEN_OLD.1;
     assert_eq!(text.matches(FROZEN_WORKGROUP_SIZE).count(), 1, "{} sets WORKGROUP_SIZE once", FROZEN_OLD.0);
     assert_eq!(text.matches(FROZEN_PARAMS_END).count(), 1, "{} declares Params once", FROZEN_OLD.0);
+    assert_eq!(text.matches(FROZEN_LEARNING_END).count(), 1, "{} ends LearningParams once", FROZEN_OLD.0);
     let params = format!("    learning: LearningParams,\n    terms: Terms,\n}}\n\n{}", records::Terms::wgsl_struct());
-    text.replacen(FROZEN_WORKGROUP_SIZE, &format!("const WORKGROUP_SIZE: u32 = {workgroup_size}u;\n"), 1).replacen(
-        FROZEN_PARAMS_END,
-        &params,
-        1,
-    )
+    let learning = records::LearningParams::wgsl_struct();
+    let gained = learning.split_once("    distractor_gain: f32,\n").expect("LearningParams has distractor_gain").1;
+    text.replacen(FROZEN_WORKGROUP_SIZE, &format!("const WORKGROUP_SIZE: u32 = {workgroup_size}u;\n"), 1)
+        .replacen(FROZEN_PARAMS_END, &params, 1)
+        .replacen(FROZEN_LEARNING_END, &format!("    distractor_gain: f32,\n{gained}"), 1)
 }
 
 /// Whether a kernel has a shader in a variant for these grids: the frozen baseline is the

@@ -12,7 +12,7 @@ use crate::commands::bench::bench_batch;
 use crate::experiment::batch::Batch;
 use crate::experiment::config::{Condition, Config};
 use crate::model::{geometry, step};
-use crate::records::{BlockMetrics, BlockSpec, TdPrevious, WorldState};
+use crate::records::{BlockMetrics, BlockSpec, DistractorPredictor, TdPrevious, WorldState};
 use crate::run_dir::measures::{Measure, MEASURES};
 use crate::Result;
 
@@ -78,7 +78,9 @@ pub fn learning_steps(reference: Make, other: Make, scale: Scale) -> Result<Chec
 
 /// The four presets and an own condition that pays every term (with a gain on the
 /// distractor), the distractor unseen half the time, every sensor given a history so that
-/// both kinds of progress are paid from the start; one block. One world may diverge.
+/// both kinds of progress are paid from the start, and under the flicker the causal tests'
+/// options (a frozen distractor predictor, the arrival and the held clamp); one block. One
+/// world may diverge.
 pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Result<CheckResult> {
     let (seeds, train) = match scale {
         Scale::Full => (3, 40),
@@ -94,7 +96,19 @@ pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Resul
     config.learning.progress_fast = 50.0;
     config.learning.progress_slow = 1000.0;
     config.learning.progress_rising = 0.5;
-    let batch = Batch::from_config(&config)?;
+    let mut batch = Batch::from_config(&config)?;
+    // The causal tests' options where the distractor flickers (docs/model.md): intrinsic's
+    // distractor predictor frozen, sub-tasks' arrivals and the mix's held steps paid nothing
+    // after the first training trial.
+    for w in batch.worlds.iter_mut().filter(|w| w.params.world.distractor_flicker > 0.0) {
+        let l = &mut w.params.learning;
+        match w.condition {
+            Condition::Intrinsic => l.distractor_predictor = DistractorPredictor::FROZEN,
+            Condition::SubTasks => l.arrival_pay_from = 1,
+            c if !c.is_preset() => l.held_pay_from = 1,
+            _ => {}
+        }
+    }
     // Fresh worlds given a history: every sensor has fired 1,000 times, the food sensor's
     // error falling (0.8 on the slow average, 0.2 on the fast), the distractor's rising (a
     // rising error pays half its relative size here).
