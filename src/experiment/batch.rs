@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::experiment::conditions::WeightAxis;
-use crate::experiment::config::{validate_params, Condition, Config, RunConfig};
+use crate::experiment::config::{check_onsets, validate_params, Condition, Config, RunConfig};
 use crate::experiment::shard::Shard;
 use crate::records::{Grids, Params};
 use crate::run_dir::metrics::{final_value, mean, peak, trials_to, BlockRow};
@@ -60,6 +60,7 @@ impl Batch {
                 q.set(key, v).expect("crate::experiment::sweep checked the value");
             }
             validate_params(&q)?;
+            check_onsets(&q, c.run.trials)?;
             points.push((q, values));
         }
         // A point's weights are its condition's table, then the point's values of the axes
