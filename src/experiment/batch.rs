@@ -217,6 +217,14 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_sweeps_onset_past_the_run_is_refused_naming_the_key() {
+        let sets = ["run.trials=1000".into(), "sweep.axes={ \"learning.arrival_pay_from\" = [0.0, 1001.0] }".into()];
+        let c = Config::load(None, &sets).unwrap();
+        let m = Batch::from_config(&c).unwrap_err().to_string();
+        assert!(m.contains("learning.arrival_pay_from") && m.contains("at most run.trials, 1000"), "{m}");
+    }
+
+    #[test]
     fn paper_batch_is_conditions_times_seeds() {
         let b = Batch::from_config(&Config::paper()).unwrap();
         assert_eq!(b.worlds.len(), 30);

@@ -551,12 +551,7 @@ mod tests {
             let m = e(&args);
             assert!(m.contains(key) && m.contains(why), "{args:?}: {m}");
         }
-        // A sweep's value is checked against the run's length too.
-        let m = set(&["run.trials=1000", "sweep.axes={ \"learning.arrival_pay_from\" = [0.0, 1001.0] }"])
-            .and_then(|c| crate::experiment::batch::Batch::from_config(&c).map(|_| ()))
-            .unwrap_err()
-            .to_string();
-        assert!(m.contains("learning.arrival_pay_from"), "{m}");
+        // A sweep's value is checked against the run's length too (`batch::tests`).
         let c = set(&[
             pre,
             "learning.distractor_pretrain_trials=50000",
