@@ -221,7 +221,8 @@ fn gpu_is_deterministic(k: Kernel) {
 /// Both kernels give the bits (metrics, states, weights) of the frozen `old` baseline, the
 /// workgroup kernel as main 1763410 had it, over training and test trials, terminal updates
 /// included: the changes since reorder memory traffic and move the step's control flow into
-/// step.wgsl, never arithmetic. (The checks against the CPU run on the default variant:
+/// step.wgsl, never arithmetic; the sums of each term's pay, which the baseline predates, are
+/// left out. (The checks against the CPU run on the default variant:
 /// `name::kernel::lean_lanes`.) The baseline is the workgroup kernel's alone.
 #[test]
 fn gpu_kernels_give_the_frozen_baselines_bits() {
@@ -232,7 +233,10 @@ fn gpu_kernels_give_the_frozen_baselines_bits() {
     assert!(old.2.iter().any(|&w| w != 0.0) && old.0.iter().all(|m| m.train_steps > 0), "the block learned");
     for kernel in [GpuKernel::Invocation, GpuKernel::Workgroup] {
         let k = Kernel { kernel, variant: GpuVariant::default() };
-        assert!(snapshot(gpu(k)(&batch).as_mut(), spec) == old, "{k}: other bits than the frozen baseline");
+        let mut new = snapshot(gpu(k)(&batch).as_mut(), spec);
+        // The baseline predates each term's pay, which it declares and leaves at 0.
+        new.0.iter_mut().for_each(|m| m.term_pay = [0.0; 5]);
+        assert!(new == old, "{k}: other bits than the frozen baseline");
     }
     let device = GpuDevice::new().expect("an adapter exists, so it opens");
     let options =

@@ -88,7 +88,7 @@ pub fn progress_and_flicker(reference: Make, other: Make, scale: Scale) -> Resul
     };
     let mut config = Config::paper();
     config.run.conditions = Condition::ALL.to_vec();
-    let mix = "on = [0, 0, 0.1]\nunpredicted = 0.5\nerror = [0, 0.5, 0]\nprogress = [0.5, 1, 0.25]\nnovelty = 0.25\ngain = [1, 2, 1]";
+    let mix = "on = [0.1, 0, 0.1]\nunpredicted = 0.5\nerror = [0, 0.5, 0]\nprogress = [0.5, 1, 0.25]\nnovelty = 0.25\ngain = [1, 2, 1]";
     config.conditions.insert("mix".into(), mix.parse().expect("a condition's table"));
     config.run.conditions.push(Condition::named("mix"));
     config.run.seeds = seeds;
