@@ -95,6 +95,11 @@ pub enum ConfigError {
     Sweep(String),
 }
 
+/// A config key's value refused: out of its bound, or not what its neighbours allow.
+pub fn out_of_range(key: &str, v: f64, why: &str) -> Error {
+    ConfigError::OutOfRange { key: key.into(), value: v.to_string(), why: why.into() }.into()
+}
+
 /// A command's options that cannot run together, or with the config: nothing has started.
 /// Each message opens with the flag (or the command) to change.
 #[derive(Debug, thiserror::Error)]

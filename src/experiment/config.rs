@@ -4,7 +4,7 @@
 //!
 //! Over 450 lines with its unit tests of layering and refusals.
 
-use crate::error::{ConfigError, Error, Result};
+use crate::error::{out_of_range, ConfigError, Error, Result};
 use crate::experiment::conditions::{self, OwnConditions};
 use crate::model::geometry;
 use crate::records::{AgentParams, Grids, LearningParams, Params, Terms, WorldParams, CONDITION_INTRINSIC};
@@ -375,10 +375,6 @@ pub fn check_onsets(p: &Params, trials: u32) -> Result<()> {
         }
     }
     Ok(())
-}
-
-fn out_of_range(key: &str, v: f64, why: &str) -> Error {
-    ConfigError::OutOfRange { key: key.into(), value: v.to_string(), why: why.into() }.into()
 }
 
 /// Range checks of one world's parameters; a sweep runs them on every point.

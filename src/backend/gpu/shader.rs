@@ -54,6 +54,7 @@ pub const NOT_MIRRORED: &[(&str, &str)] = &[
     ("kernel.rs", "the CPU's row loops of rbf per instruction set, which rbf.wgsl runs as plain loops"),
     ("simd.rs", "the CPU step compiled once per instruction set, which the GPU does not choose"),
     ("profile.rs", "the CPU step's per-stage timers (the profile feature); a shader has none"),
+    ("libm.rs", "the CPU's expf and sincosf with glibc's bits; the shaders compute transcendental.wgsl's"),
 ];
 
 /// Invocations per workgroup on a GPU. On a CPU adapter (llvmpipe) each workgroup runs on one
