@@ -10,8 +10,9 @@ use std::time::{Duration, Instant};
 const RUN: &str =
     "[run]\nconditions = [\"intrinsic\", \"sub-tasks\"]\nseeds = 2\ntrials = 3000\ntest_every = 100\ntest_trials = 5\n";
 
-/// The same worlds in two long blocks: a signal after the first lands early in the second.
-const LONG: &str = "[run]\nconditions = [\"intrinsic\", \"sub-tasks\"]\nseeds = 2\ntrials = 3000\ntest_every = 1500\ntest_trials = 5\n";
+/// The same worlds in two long blocks (about a second each on 2 cores): a signal after the first
+/// lands early in the second, long before it ends.
+const LONG: &str = "[run]\nconditions = [\"intrinsic\", \"sub-tasks\"]\nseeds = 2\ntrials = 40000\ntest_every = 20000\ntest_trials = 5\n";
 
 fn start(config: &Path, out: &Path, extra: &[&str]) -> Child {
     Command::new(env!("CARGO_BIN_EXE_cumulearn"))
@@ -27,13 +28,14 @@ fn signal(child: &Child, name: &str) {
     assert!(ok.success());
 }
 
-/// Waits for the run's first checkpoint (written after its first block).
-fn first_checkpoint(out: &Path) {
-    let t = Instant::now();
+/// Waits for the run's first checkpoint (written after its first block) and says how long that
+/// took from `started`: about one block's cost, which the next block takes again.
+fn first_checkpoint(out: &Path, started: Instant) -> Duration {
     while !out.join("checkpoint.bin").exists() {
-        assert!(t.elapsed() < Duration::from_secs(60), "no checkpoint in {}", out.display());
+        assert!(started.elapsed() < Duration::from_secs(60), "no checkpoint in {}", out.display());
         std::thread::sleep(Duration::from_millis(10));
     }
+    started.elapsed()
 }
 
 fn resume(out: &Path) {
@@ -58,7 +60,7 @@ fn a_stop_signal_checkpoints_the_block_and_resume_finishes_bit_for_bit() {
 
     let stopped = dir.path().join("stopped");
     let child = start(&cfg, &stopped, &[]);
-    first_checkpoint(&stopped);
+    first_checkpoint(&stopped, Instant::now());
     signal(&child, "TERM");
     // Slurm may signal again (TERM after USR1, or every process of the job): that changes nothing.
     signal(&child, "TERM");
@@ -80,10 +82,14 @@ fn a_second_ctrl_c_stops_at_once_and_the_last_checkpoint_stands() {
     let cfg = dir.path().join("run.toml");
     std::fs::write(&cfg, LONG).unwrap();
     let out = dir.path().join("run");
+    let started = Instant::now();
     let child = start(&cfg, &out, &[]);
-    first_checkpoint(&out);
+    let block = first_checkpoint(&out, started);
+    // The two signals apart (not merged into one), both well inside the second block.
+    let apart = Duration::from_millis(20);
+    assert!(block > 10 * apart, "the first block took {block:?}: too short to signal twice inside the next");
     signal(&child, "INT");
-    std::thread::sleep(Duration::from_millis(100));
+    std::thread::sleep(apart);
     signal(&child, "INT");
     let (code, e) = finish(child);
     assert_eq!(code, Some(130), "{e}");
@@ -100,14 +106,15 @@ fn a_block_longer_than_the_grace_is_left_and_the_last_checkpoint_stands() {
     let cfg = dir.path().join("run.toml");
     std::fs::write(&cfg, LONG).unwrap();
     let out = dir.path().join("run");
+    let started = Instant::now();
     let child = start(&cfg, &out, &["--grace", "0.05"]);
-    first_checkpoint(&out);
+    let block = first_checkpoint(&out, started);
     let t = Instant::now();
     signal(&child, "TERM");
     let (code, e) = finish(child);
     assert_eq!(code, Some(75), "{e}");
     assert!(e.contains("past the grace of 0.05 s"), "{e}");
-    assert!(t.elapsed() < Duration::from_secs(1), "at once, not after the block");
+    assert!(t.elapsed() < block / 2, "at once ({:?}), not after the block ({block:?})", t.elapsed());
     resume(&out);
     assert!(out.join("summary.json").exists());
 }
@@ -124,7 +131,7 @@ fn a_halving_sweep_stopped_by_a_signal_resumes_to_the_same_rungs_and_curves() {
     assert_eq!(code, Some(0), "{e}");
     let stopped = dir.path().join("stopped");
     let child = start(&cfg, &stopped, &["--checkpoint-every", "0"]);
-    first_checkpoint(&stopped);
+    first_checkpoint(&stopped, Instant::now());
     signal(&child, "TERM");
     let (code, e) = finish(child);
     assert_eq!(code, Some(75), "{e}");
