@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A one-node Slurm on this machine for tests/suite/slurm.rs: Debian's munge, slurmctld and slurmd,
 # a slurm.conf for this host, the three daemons started. Idempotent: where the node already
-# answers, it returns at once. Run as root (as CI is).
+# answers under this slurm.conf, it returns at once. Run as root (as CI is).
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 
@@ -12,10 +12,6 @@ if ! command -v sbatch >/dev/null || ! command -v slurmctld >/dev/null || ! comm
 fi
 
 up() { sinfo -h -o %T 2>/dev/null | grep -qE '^(idle|mixed|allocated|completing)'; }
-if up; then
-    echo "slurm: up ($(sinfo -h -o '%N %c CPUs %m MB %T'))"
-    exit 0
-fi
 
 host=$(hostname -s)
 cpus=$(nproc)
@@ -28,6 +24,10 @@ ClusterName=cumulearn
 SlurmctldHost=$host
 SlurmUser=root
 AuthType=auth/munge
+# A requeued job waits out its old credential's lifetime before it starts again (Slurm's default
+# 120 s): a start forced earlier fails with "Job credential revoked". 10 s keeps the requeue test
+# short without forcing anything.
+AuthInfo=cred_expire=10
 ProctrackType=proctrack/linuxproc
 TaskPlugin=task/none
 SelectType=select/cons_tres
@@ -50,6 +50,11 @@ KillWait=30
 NodeName=$host CPUs=$cpus RealMemory=$mem State=UNKNOWN
 PartitionName=debug Nodes=ALL Default=YES MaxTime=INFINITE State=UP
 EOF
+if up && cmp -s "$conf.new" "$conf"; then
+    rm "$conf.new"
+    echo "slurm: up ($(sinfo -h -o '%N %c CPUs %m MB %T'))"
+    exit 0
+fi
 mv "$conf.new" "$conf"
 
 # munge: a key, then the daemon (as root; Debian's package makes the key on install).

@@ -91,8 +91,8 @@ fn whole(config: &Path) -> PathBuf {
     whole
 }
 
-fn wait_for_merge(out: &Path, merge: &str) {
-    wait_for("the merge job", Duration::from_secs(150), || {
+fn wait_for_merge(out: &Path, merge: &str, limit: Duration) {
+    wait_for("the merge job", limit, || {
         let s = state(merge);
         assert!(
             !s.starts_with("FAILED") && !s.contains("DependencyNeverSatisfied"),
@@ -121,7 +121,7 @@ fn a_sweep_submitted_as_three_shards_merges_to_the_batch_run_byte_for_byte() {
     let (cfg, out) = submit(dir.path(), sweep);
     let (_, merge) = job_ids(&out);
     let whole = whole(&cfg);
-    wait_for_merge(&out, &merge);
+    wait_for_merge(&out, &merge, Duration::from_secs(150));
     assert!(
         std::fs::read(out.join("curves.csv")).unwrap() == std::fs::read(whole.join("curves.csv")).unwrap(),
         "{}",
@@ -156,14 +156,11 @@ fn a_shard_signalled_mid_run_is_requeued_and_finishes_with_the_same_bytes() {
     wait_for("the requeue", Duration::from_secs(60), || {
         std::fs::read_to_string(&log).unwrap_or_default().contains("requeueing")
     });
-    // Slurm holds a requeued job back about two minutes; let it start now.
-    wait_for("the requeued task pending", Duration::from_secs(60), || {
-        let s = state(&task);
-        s.starts_with("PENDING") || s.starts_with("RUNNING") || s.starts_with("COMPLETED")
-    });
-    let _ = Command::new("scontrol").args(["update", &format!("JobId={task}"), "StartTime=now"]).output();
+    // Slurm holds a requeued job back for its credential's lifetime (`AuthInfo=cred_expire`,
+    // 10 s in .ci/slurm-setup.sh, 120 s by default); a start forced sooner can fail with "Job
+    // credential revoked", so the test waits it out.
     let whole = whole(&cfg);
-    wait_for_merge(&out, &merge);
+    wait_for_merge(&out, &merge, Duration::from_secs(300));
     let shard_log = std::fs::read_to_string(&log).unwrap();
     assert!(shard_log.contains("stopped by SIGTERM with a checkpoint at"), "{}", logs(&out));
     assert!(shard_log.contains("start 2"), "resumed in a second start: {}", logs(&out));
