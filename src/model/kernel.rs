@@ -43,6 +43,20 @@ pub trait Kernel: Copy {
         scale: f32,
         f: &[f32; WIN],
     );
+    /// `sum_i a[i] * b[i - shift]` for i = 0, 1, .. in turn from 0, with 0 for b's factor
+    /// where `i - shift` (wrapping) is not below `WIN`: one dimension's dot product in
+    /// `rbf::overlap`, `shift` the difference of the two windows' starts.
+    #[inline(always)]
+    fn dot_shifted(self, a: &[f32; WIN], b: &[f32; WIN], shift: usize) -> f32 {
+        let mut dot = 0.0f32;
+        for i in 0..WIN {
+            // b's position wraps below 0 to far above WIN, so that one unsigned compare,
+            // `get`'s bound check, both selects and guards the load.
+            let fb = b.get(i.wrapping_sub(shift)).copied().unwrap_or(0.0);
+            dot += a[i] * fb;
+        }
+        dot
+    }
     /// `a / b` as the step divides in `rbf::dims`: correctly rounded on every CPU path; the
     /// GPU-like reference (`backend::gpu_like`) divides within Vulkan's 2.5 ulp instead.
     #[inline(always)]
@@ -191,6 +205,33 @@ mod x86 {
         unsafe { _mm_cmpgt_epi32(_mm_set1_epi32(n as i32), _mm_setr_epi32(0, 1, 2, 3)) }
     }
 
+    /// `Kernel::dot_shifted` in one 8-lane vector: b's factors moved to a's positions by a
+    /// permutation and zeroed where they do not reach, the five products at once, then the
+    /// five sums one after the other in the loop's order (`0 + p0`, `+ p1`, ..), each a
+    /// single-lane add: the same products and sums, so the same bits. The factors are read by
+    /// masked loads of exactly their five floats. The positions are 32-bit lanes: `shift`,
+    /// a difference of two windows' starts (below 2^16: a grid's units fit a u32), wraps in
+    /// 32 bits as in 64.
+    #[inline(always)]
+    unsafe fn dot_shifted_avx2(a: &[f32; WIN], b: &[f32; WIN], shift: usize) -> f32 {
+        const { assert!(WIN == 5) };
+        let five = _mm256_setr_epi32(-1, -1, -1, -1, -1, 0, 0, 0);
+        let va = _mm256_maskload_ps(a.as_ptr(), five);
+        let vb = _mm256_maskload_ps(b.as_ptr(), five);
+        let at = _mm256_sub_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(shift as i32));
+        // Lanes whose wrapped position is at most WIN - 1.
+        let inside = _mm256_cmpeq_epi32(_mm256_min_epu32(at, _mm256_set1_epi32(WIN as i32 - 1)), at);
+        let fb = _mm256_and_ps(_mm256_permutevar8x32_ps(vb, at), _mm256_castsi256_ps(inside));
+        let p = _mm256_mul_ps(va, fb);
+        let lo = _mm256_castps256_ps128(p);
+        let mut dot = _mm_add_ss(_mm_setzero_ps(), lo);
+        dot = _mm_add_ss(dot, _mm_movehdup_ps(lo));
+        dot = _mm_add_ss(dot, _mm_movehl_ps(lo, lo));
+        dot = _mm_add_ss(dot, _mm_shuffle_ps::<3>(lo, lo));
+        dot = _mm_add_ss(dot, _mm256_extractf128_ps::<1>(p));
+        _mm_cvtss_f32(dot)
+    }
+
     /// AVX2 rows: 8-lane vectors (a 20-float row is 8 + 8 + 4).
     #[derive(Clone, Copy, Debug)]
     pub struct Avx2(());
@@ -286,6 +327,11 @@ mod x86 {
 
             impl Kernel for $isa {
                 type Row = Regs<$wide, $k>;
+
+                #[inline(always)]
+                fn dot_shifted(self, a: &[f32; WIN], b: &[f32; WIN], shift: usize) -> f32 {
+                    unsafe { dot_shifted_avx2(a, b, shift) }
+                }
 
                 #[inline(always)]
                 fn load<const N: usize>(self, x: &[[f32; N]; WIN]) -> Self::Row {

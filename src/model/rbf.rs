@@ -241,31 +241,69 @@ trait GroupOp {
 }
 
 /// `acc += a_r * row_r` over the rows, in their order; `acc` holds unit i, read-out j at
-/// `i * N + j`, like the weights.
-struct AddRows<'a, K: Kernel, const N: usize> {
+/// `i * N + j`, like the weights. `INSIDE`: every group lies inside `w` (`Window::inside`),
+/// so no group's span is checked again.
+struct AddRows<'a, K: Kernel, const N: usize, const INSIDE: bool> {
     w: &'a [f32],
     acc: K::Row,
     kernel: K,
 }
 
-impl<K: Kernel, const N: usize> GroupOp for AddRows<'_, K, N> {
+impl<K: Kernel, const N: usize, const INSIDE: bool> GroupOp for AddRows<'_, K, N, INSIDE> {
     #[inline(always)]
     fn group(&mut self, first: usize, stride: usize, scale: f32, f: &[f32; WIN]) {
-        self.kernel.add_rows::<N>(&mut self.acc, self.w, first * N, stride * N, scale, f);
+        let (first, stride) = (first * N, stride * N);
+        let len = (WIN - 1) * stride + WIN * N;
+        let span = if INSIDE {
+            // SAFETY: `INSIDE` only where `Window::inside` found the window's last unit, at
+            // or after this group's last, inside `w`.
+            unsafe { self.w.get_unchecked(first..first + len) }
+        } else {
+            &self.w[first..first + len]
+        };
+        // The kernel's own check of its rows against `span` is then true by construction.
+        self.kernel.add_rows::<N>(&mut self.acc, span, 0, stride, scale, f);
     }
 }
 
-/// `row_r += a_r * cf` over the rows.
-struct ScatterRows<'a, K: Kernel, const N: usize> {
+/// `row_r += a_r * cf` over the rows; `INSIDE` as for `AddRows`.
+struct ScatterRows<'a, K: Kernel, const N: usize, const INSIDE: bool> {
     w: &'a mut [f32],
     cf: K::Row,
     kernel: K,
 }
 
-impl<K: Kernel, const N: usize> GroupOp for ScatterRows<'_, K, N> {
+impl<K: Kernel, const N: usize, const INSIDE: bool> GroupOp for ScatterRows<'_, K, N, INSIDE> {
     #[inline(always)]
     fn group(&mut self, first: usize, stride: usize, scale: f32, f: &[f32; WIN]) {
-        self.kernel.scatter_rows::<N>(&self.cf, self.w, first * N, stride * N, scale, f);
+        let (first, stride) = (first * N, stride * N);
+        let len = (WIN - 1) * stride + WIN * N;
+        let span = if INSIDE {
+            // SAFETY: as in `AddRows::group`.
+            unsafe { self.w.get_unchecked_mut(first..first + len) }
+        } else {
+            &mut self.w[first..first + len]
+        };
+        self.kernel.scatter_rows::<N>(&self.cf, span, 0, stride, scale, f);
+    }
+}
+
+impl<const D: usize> Window<D> {
+    /// Whether every unit of the window lies inside weights of `floats` floats, `n` a unit,
+    /// so that every group of rows `for_each_group` gives does: its last unit (each index at
+    /// its window's end) is the largest of them, and below 2^32, so that no group's unit
+    /// index wrapped in u32 on the way. Checked once for a 4-D window (the arm's 25 groups)
+    /// instead of once a group; a 2-D window has one group, which checks itself.
+    #[inline(always)]
+    fn inside(&self, n: usize, floats: usize) -> bool {
+        if D != 4 {
+            return false;
+        }
+        let mut last = self.base as u64;
+        for (d, &stride) in self.d.iter().zip(&self.stride) {
+            last += (d.start as u64 + WIN as u64 - 1) * stride as u64;
+        }
+        last < u32::MAX as u64 && (last + 1) * (n as u64) <= floats as u64
     }
 }
 
@@ -273,6 +311,13 @@ impl<K: Kernel, const N: usize> GroupOp for ScatterRows<'_, K, N> {
 /// learning step at `a`. The code is a product, so this is a product of 1-D dot products.
 #[inline(always)]
 pub fn overlap<const D: usize>(a: &Window<D>, b: &Window<D>) -> f32 {
+    overlap_with(Portable, a, b)
+}
+
+/// `overlap` with the dot products of `kernel` (`Kernel::dot_shifted`), which give the same
+/// bits.
+#[inline(always)]
+pub fn overlap_with<K: Kernel, const D: usize>(kernel: K, a: &Window<D>, b: &Window<D>) -> f32 {
     if a.base != b.base {
         return 0.0;
     }
@@ -281,19 +326,21 @@ pub fn overlap<const D: usize>(a: &Window<D>, b: &Window<D>) -> f32 {
         // b's factor at each of a's window positions, 0 where b's window does not reach: a
         // fixed loop over a's window. The terms outside the shared units are +0, so the sum
         // is the one over the shared units, in the same order. (Selected in registers, not
-        // copied into a zero-padded array, whose reload the CPU could not forward.) b's
-        // position `j = i - shift` wraps below 0 to far above WIN, so that one unsigned
-        // compare, `get`'s bound check, both selects and guards the load.
-        let shift = (db.start as usize).wrapping_sub(da.start as usize);
-        let mut dot = 0.0f32;
-        for i in 0..WIN {
-            let fb = db.f.get(i.wrapping_sub(shift)).copied().unwrap_or(0.0);
-            dot += da.f[i] * fb;
-        }
-        k *= dot;
+        // copied into a zero-padded array, whose reload the CPU could not forward.)
+        k *= kernel.dot_shifted(&da.f, &db.f, (db.start as usize).wrapping_sub(da.start as usize));
     }
     k
 }
+
+/// `overlap_with` as a method of every kernel, as the step calls it (`kernel.overlap(a, b)`).
+pub trait Overlap: Kernel {
+    #[inline(always)]
+    fn overlap<const D: usize>(self, a: &Window<D>, b: &Window<D>) -> f32 {
+        overlap_with(self, a, b)
+    }
+}
+
+impl<K: Kernel> Overlap for K {}
 
 /// `N` linear read-outs of the windows' units plus a bias (stored as unit `units`):
 /// weights are unit-major, `N` per unit. The rows are summed first and the last dimension's
@@ -313,10 +360,19 @@ pub fn eval_with<K: Kernel, const N: usize, const D: usize>(
     let mut out = [0.0f32; N];
     out.copy_from_slice(&w[units * N..units * N + N]);
     for win in wins {
-        let mut op = AddRows::<K, N> { w, acc: kernel.load(&[[0.0f32; N]; WIN]), kernel };
-        win.for_each_group(&mut op);
+        let zero = kernel.load(&[[0.0f32; N]; WIN]);
+        // Two copies of the window's loop, the one without the groups' checks where it may.
+        let sums = if win.inside(N, w.len()) {
+            let mut op = AddRows::<K, N, true> { w, acc: zero, kernel };
+            win.for_each_group(&mut op);
+            op.acc
+        } else {
+            let mut op = AddRows::<K, N, false> { w, acc: zero, kernel };
+            win.for_each_group(&mut op);
+            op.acc
+        };
         let mut acc = [[0.0f32; N]; WIN];
-        kernel.store(op.acc, &mut acc);
+        kernel.store(sums, &mut acc);
         let last = &win.d[D - 1].f;
         for i in 0..WIN {
             for j in 0..N {
@@ -349,7 +405,12 @@ pub fn learn_with<K: Kernel, const N: usize, const D: usize>(
                 cf[i][j] = c[j] * last[i];
             }
         }
-        win.for_each_group(&mut ScatterRows::<K, N> { w: &mut *w, cf: kernel.load(&cf), kernel });
+        let cf = kernel.load(&cf);
+        if win.inside(N, w.len()) {
+            win.for_each_group(&mut ScatterRows::<K, N, true> { w: &mut *w, cf, kernel });
+        } else {
+            win.for_each_group(&mut ScatterRows::<K, N, false> { w: &mut *w, cf, kernel });
+        }
     }
     let b = &mut w[units * N..units * N + N];
     for j in 0..N {
@@ -541,6 +602,26 @@ mod tests {
         // Different touch halves share no unit.
         let c = Window::<4> { base: 2401, ..a };
         assert_eq!(overlap(&a, &c), 0.0);
+    }
+
+    #[test]
+    fn a_4d_window_is_inside_exactly_the_weights_that_hold_its_last_unit() {
+        // Every start at its grid's end, in the touch-1 half: the window's last unit is the
+        // grid's last, 2 * 7^4 - 1, so 2 * 7^4 units of 4 floats hold it and one float less
+        // does not. A 2-D window is never taken as inside (its one group checks itself).
+        let n = 7;
+        let end = dim(180.0, 0.0, 180.0, n);
+        assert_eq!(end.start, n - WIN as u32);
+        let win = Window::grid4(n * n * n * n, n, [end; 4]);
+        let floats = 2 * 7usize.pow(4) * 4;
+        assert!(win.inside(4, floats));
+        assert!(!win.inside(4, floats - 1));
+        let first = Window::grid4(0, n, [dim(0.0, 0.0, 180.0, n); 4]);
+        assert!(first.inside(4, 1601 * 4) && !first.inside(4, 1601 * 4 - 1)); // last unit 4 * (343 + 49 + 7 + 1)
+        assert!(!Window::grid2(0, n, end, end).inside(1, 1 << 20));
+        // A window past the weights is read through the checked path, which refuses it.
+        let w = vec![0.0f32; floats - 4];
+        assert!(std::panic::catch_unwind(|| eval::<4, 4>(&w, 0, &[win])).is_err());
     }
 
     #[test]

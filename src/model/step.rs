@@ -19,7 +19,7 @@ use super::agent::{self, actor_gradient, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, P
 use super::fpu::Flush;
 use super::kernel::{Kernel, Portable};
 use super::profile::{self, stage};
-use super::rbf::{eval_with, learn_with, overlap, Window};
+use super::rbf::{eval_with, learn_with, Overlap, Window};
 use super::reinforcement::{add_term_pay, clamp_distractor_pay, learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP};
 use super::world::{self, Senses};
@@ -106,7 +106,7 @@ pub fn step_with<K: Kernel>(
     if s.has_prev == 1 && learning {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
         let learned = stage!(learn, learn_controllers(kernel, p, s, nets, prev, delta));
-        stage!(eval, correct(lp, prev, learned, &ew, &aw, &mut eo, &mut ao));
+        stage!(eval, correct(kernel, lp, prev, learned, &ew, &aw, (&mut eo, &mut ao)));
     }
     s.value = [eo[2], ao[3]];
 
@@ -123,7 +123,7 @@ pub fn step_with<K: Kernel>(
             let pk = &prev.pred[k];
             let c = stage!(learn, learn_predictor(kernel, p, nets, pk, k, delta));
             if lp.td_previous == TdPrevious::UPDATED {
-                z += stage!(eval, c * (overlap(&pk[0], &pw[0]) + overlap(&pk[1], &pw[1]) + 1.0));
+                z += stage!(eval, c * (kernel.overlap(&pk[0], &pw[0]) + kernel.overlap(&pk[1], &pw[1]) + 1.0));
             }
         }
         s.pred[k] = stage!(eval, kernel.sigmoid(z));
@@ -179,22 +179,22 @@ fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut Bloc
 /// The read-outs at s_t (windows `ew`, `aw`) corrected by the change the update at s_{t-1}
 /// (its coefficients `learned`, at the windows in `prev`) made there (rbf::overlap).
 #[inline(always)]
-fn correct(
+fn correct<K: Kernel>(
+    kernel: K,
     lp: &LearningParams,
     prev: &PrevWindows,
     learned: ([f32; EYE_OUT], [f32; ARM_OUT]),
     ew: &[Window<2>; 2],
     aw: &[Window<4>; 1],
-    eo: &mut [f32; EYE_OUT],
-    ao: &mut [f32; ARM_OUT],
+    (eo, ao): (&mut [f32; EYE_OUT], &mut [f32; ARM_OUT]),
 ) {
     // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
     if lp.td_previous != TdPrevious::UPDATED {
         return;
     }
     let (ce, ca) = learned;
-    let ke = overlap(&prev.eye[0], &ew[0]) + overlap(&prev.eye[1], &ew[1]) + 1.0;
-    let ka = overlap(&prev.arm[0], &aw[0]) + 1.0;
+    let ke = kernel.overlap(&prev.eye[0], &ew[0]) + kernel.overlap(&prev.eye[1], &ew[1]) + 1.0;
+    let ka = kernel.overlap(&prev.arm[0], &aw[0]) + 1.0;
     for j in 0..EYE_OUT {
         eo[j] += ce[j] * ke;
     }

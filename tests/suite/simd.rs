@@ -147,3 +147,73 @@ fn a_block_leaves_the_callers_environment_as_it_was() {
         assert!(!fpu::flushing(), "the worker still flushes after the block");
     });
 }
+
+/// The overlap corrections' dot products (`Kernel::dot_shifted`, `rbf::overlap`) on each
+/// vector path give the portable loop's bits, at every shift that shares a unit, at shifts
+/// that share none and at wrapped ones, for factors from the codes and for zeros and
+/// subnormals; and the portable loop is the sum over the shared units, in their order.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn every_instruction_sets_overlap_dot_products_are_the_portable_bits() {
+    use cumulearn::model::kernel::{Avx2, Avx512, Kernel, Portable};
+    use cumulearn::model::rbf::dim;
+    type Case = ([f32; 5], [f32; 5], usize);
+    let mut cases: Vec<Case> = Vec::new();
+    for k in 0..400u32 {
+        let x = |j: u32| -7.0 + 14.0 * ((k * 7 + j * 13) % 1000) as f32 / 999.0;
+        let (a, b) = (dim(x(0), -7.0, 7.0, 35).f, dim(x(1), -7.0, 7.0, 35).f);
+        for shift in [-7isize, -5, -4, -3, -2, -1, 0, 1, 2, 3, 4, 5, 6, 1000, -65_535, 65_535] {
+            cases.push((a, b, shift as usize));
+        }
+    }
+    let odd = [0.0, f32::from_bits(1), f32::MIN_POSITIVE, f32::from_bits(0x007f_ffff), 1.0];
+    for shift in 0..9usize {
+        cases.push((odd, [odd[4], odd[3], odd[2], odd[1], odd[0]], shift.wrapping_sub(4)));
+    }
+    let want: Vec<u32> = cases.iter().map(|(a, b, s)| Portable.dot_shifted(a, b, *s).to_bits()).collect();
+    // The portable loop: the shared units' products summed from 0 in a's order.
+    for ((a, b, s), w) in cases.iter().zip(&want) {
+        let shift = *s as isize as i64;
+        let dot = (0..5i64)
+            .filter(|i| (0..5).contains(&(i - shift)))
+            .fold(0.0f32, |d, i| d + a[i as usize] * b[(i - shift) as usize]);
+        assert_eq!(dot.to_bits(), *w, "portable: {a:?} {b:?} shift {shift}");
+    }
+    assert!(
+        cases.iter().zip(&want).filter(|(_, w)| f32::from_bits(**w) > 0.0).count() > 3_000,
+        "too few cases share units"
+    );
+    #[target_feature(enable = "avx2,fma")]
+    fn avx2(cases: &[Case]) -> Vec<u32> {
+        let k = Avx2::new();
+        cases.iter().map(|(a, b, s)| k.dot_shifted(a, b, *s).to_bits()).collect()
+    }
+    #[target_feature(enable = "avx512f,avx512vl")]
+    fn avx512(cases: &[Case]) -> Vec<u32> {
+        let k = Avx512::new();
+        cases.iter().map(|(a, b, s)| k.dot_shifted(a, b, *s).to_bits()).collect()
+    }
+    let mut compared = 0;
+    for isa in available() {
+        let got = match isa {
+            // SAFETY: the machine has the instruction set (`available`).
+            Isa::Avx2 => unsafe { avx2(&cases) },
+            // SAFETY: as above.
+            Isa::Avx512 => unsafe { avx512(&cases) },
+            Isa::Portable => continue,
+        };
+        if let Some(i) = (0..cases.len()).find(|&i| got[i] != want[i]) {
+            panic!(
+                "{}: {:?} gives {:e}, portable {:e}",
+                isa.name(),
+                cases[i],
+                f32::from_bits(got[i]),
+                f32::from_bits(want[i])
+            );
+        }
+        compared += 1;
+    }
+    if compared == 0 {
+        eprintln!("only the portable build runs on this machine: nothing to compare");
+    }
+}
