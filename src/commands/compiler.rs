@@ -6,7 +6,8 @@
 //! (docs/gpu.md, "The compiler's statistics").
 
 use crate::backend::gpu::compiler::{Compiler, Executable, Value};
-use crate::backend::gpu::executed::{self, Tally};
+use crate::backend::gpu::executed::Tally;
+use crate::backend::gpu::frequencies;
 use crate::backend::gpu::spirv::{naga_options, DeviceFacts, Module};
 use crate::backend::gpu::{
     shader_source, GpuKernel, GpuVariant, CPU_STEPS_PER_DISPATCH, CPU_WORKGROUP_SIZE, STEPS_PER_DISPATCH,
@@ -75,7 +76,7 @@ pub const KEY_COLUMNS: [&str; 7] =
 /// The column of the executed operations per world-step (`run_steps` alone).
 pub const EXECUTED: &str = "IR operations per world-step";
 
-/// Blocks of the CPU run that measures the step's branch frequencies (`executed::measured`).
+/// Blocks of the CPU run that measures the step's branch frequencies (`frequencies::measured`).
 const MEASURED_BLOCKS: u32 = 2;
 
 /// Compiles every kernel, variant and entry point on the device wgpu would prefer, with the
@@ -87,7 +88,7 @@ pub fn run(o: &CompilerOptions) -> Result<CompilerReport> {
     let wg = if facts.cpu { CPU_WORKGROUP_SIZE } else { WORKGROUP_SIZE };
     let grids = Config::paper().grids;
     let steps = if facts.cpu { CPU_STEPS_PER_DISPATCH } else { STEPS_PER_DISPATCH };
-    let weights = executed::measured(MEASURED_BLOCKS, steps);
+    let weights = frequencies::measured(MEASURED_BLOCKS, steps);
     let mut rows = Vec::new();
     for &kernel in &o.kernels {
         for &variant in &o.variants {
@@ -99,7 +100,7 @@ pub fn run(o: &CompilerOptions) -> Result<CompilerReport> {
                 let executed = (entry == "run_steps")
                     .then(|| module.executed(&entry, &weights))
                     .transpose()?
-                    .map(|t| Tally { ops: t.ops / f64::from(steps), ..t });
+                    .map(|t| t.per(f64::from(steps)));
                 let mut executables = compiler.statistics(&spirv, &entry, &bindings)?;
                 if executables.is_empty() {
                     // Compiled, with nothing reported: a row without statistics.
@@ -194,6 +195,27 @@ impl CompilerReport {
                 .collect();
             writeln!(s, "{}", cells.join("  ").trim_end()).expect("writing to a String");
         }
+        // One breakdown a pipeline, whatever the executables the driver reports of it.
+        let mut seen = Vec::new();
+        for r in &self.rows {
+            if let (Some(t), false) = (&r.executed, seen.contains(&(r.kernel, r.variant, &r.entry))) {
+                seen.push((r.kernel, r.variant, &r.entry));
+                s.push_str(&breakdown(&format!("{} {}", r.kernel, r.entry), t));
+            }
+        }
         s
     }
 }
+
+/// The functions that execute the most of a world-step's operations (`BREAKDOWN` of them),
+/// each with its calls and on its own.
+pub fn breakdown(what: &str, t: &Tally) -> String {
+    let mut s = format!("{what}: {EXECUTED} {:.0}, by function (with its calls / its own)\n", t.ops);
+    for (name, share) in t.by_total().into_iter().take(BREAKDOWN) {
+        writeln!(s, "  {name:<24} {:>9.0} {:>9.0}", share.total, share.own).expect("writing to a String");
+    }
+    s
+}
+
+/// The functions `check --compiler` lists for each count.
+pub const BREAKDOWN: usize = 20;

@@ -4,7 +4,7 @@
 //! stated count for the others), and a branch runs where a lane takes it: both arms where a
 //! condition has no stated frequency (lanes that differ run both, as a wave does), else
 //! `p` and `1 - p` for the conditions the lead's data decides, measured from a CPU run
-//! (`measured`). docs/gpu.md, "Executed operations per world-step".
+//! (`frequencies::measured`); and where they go, by function (`Tally::functions`). docs/gpu.md, "Executed operations per world-step".
 //!
 //! What it counts is the IR's: an operation is one load, arithmetic, comparison, select,
 //! conversion, built-in function or dynamic index; a store, barrier, atomic or branch is one
@@ -15,7 +15,7 @@
 use crate::error::GpuError;
 use crate::{Error, Result};
 use naga::{Expression as E, Handle, Literal, Statement as S};
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 /// How often what the IR cannot say runs: by the source text of a branch's condition (spaces
 /// ignored), the probability that a wave reaching it takes its first arm; by the source text
@@ -34,6 +34,41 @@ pub struct Tally {
     pub ops: f64,
     /// The conditions with two non-empty arms and no stated frequency: both arms counted.
     pub both_arms: BTreeSet<String>,
+    /// Where the operations go: by function (the entry point's own by its name).
+    pub functions: BTreeMap<String, Share>,
+}
+
+/// A function's part of a count: the operations of its own statements, and those with the
+/// calls it makes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Share {
+    pub own: f64,
+    pub total: f64,
+}
+
+impl Tally {
+    /// The functions by their operations with their calls, most first (the entry point first).
+    pub fn by_total(&self) -> Vec<(&str, Share)> {
+        let mut v: Vec<(&str, Share)> = self.functions.iter().map(|(n, s)| (n.as_str(), *s)).collect();
+        v.sort_by(|a, b| b.1.total.total_cmp(&a.1.total).then(a.0.cmp(b.0)));
+        v
+    }
+
+    /// Every count divided by `n` (a dispatch's count per world-step).
+    pub fn per(mut self, n: f64) -> Tally {
+        self.ops /= n;
+        for s in self.functions.values_mut() {
+            s.own /= n;
+            s.total /= n;
+        }
+        self
+    }
+}
+
+/// What a walk gathers besides its count: the both-armed conditions and the functions' shares.
+struct Acc<'a> {
+    both: &'a mut BTreeSet<String>,
+    functions: &'a mut BTreeMap<String, Share>,
 }
 
 fn squeeze(s: &str) -> String {
@@ -105,7 +140,9 @@ impl<'a> Counter<'a> {
             .ok_or_else(|| failed(format!("no entry point `{entry}`")))?;
         let frame = Frame::new(&e.function, &[], None);
         let mut t = Tally::default();
-        t.ops = self.block(&frame, &e.function.body, &mut t.both_arms)?;
+        let mut acc = Acc { both: &mut t.both_arms, functions: &mut t.functions };
+        t.ops = self.block(&frame, &e.function.body, 1.0, &mut acc)?;
+        t.functions.entry(e.function.name.clone().unwrap_or_default()).or_default().total = t.ops;
         Ok(t)
     }
 
@@ -114,15 +151,22 @@ impl<'a> Counter<'a> {
         span.to_range().and_then(|r| self.source.get(r)).map(squeeze).unwrap_or_default()
     }
 
-    fn block(&self, fr: &Frame, b: &naga::Block, both: &mut BTreeSet<String>) -> Result<f64> {
+    /// The operations of `b` in frame `fr`, which runs `scale` times per run of the entry point
+    /// (the weight its shares in `acc` get).
+    fn block(&self, fr: &Frame, b: &naga::Block, scale: f64, acc: &mut Acc) -> Result<f64> {
         let mut n = 0.0;
+        let mut own = 0.0;
         for (at, st) in b.iter().enumerate() {
             n += match st {
-                S::Emit(range) => range.clone().map(|h| op_cost(&fr.f.expressions[h])).sum(),
-                S::Block(b) => self.block(fr, b, both)?,
+                S::Emit(range) => {
+                    let c: f64 = range.clone().map(|h| op_cost(&fr.f.expressions[h])).sum();
+                    own += c;
+                    c
+                }
+                S::Block(b) => self.block(fr, b, scale, acc)?,
                 S::If { condition, accept, reject } => {
                     if let Some(Known::Bool(c)) = self.eval(fr, *condition) {
-                        self.block(fr, if c { accept } else { reject }, both)?
+                        self.block(fr, if c { accept } else { reject }, scale, acc)?
                     } else {
                         let text = self.text(fr.f, *condition);
                         let stated = self.weights.branches.iter().find(|(c, _)| squeeze(c) == text).map(|w| w.1);
@@ -130,12 +174,14 @@ impl<'a> Counter<'a> {
                             Some(p) => (p, 1.0 - p),
                             None => {
                                 if !accept.is_empty() && !reject.is_empty() && !is_loop_check(accept, reject) {
-                                    both.insert(text);
+                                    acc.both.insert(text);
                                 }
                                 (1.0, 1.0)
                             }
                         };
-                        1.0 + pa * self.block(fr, accept, both)? + pr * self.block(fr, reject, both)?
+                        own += 1.0;
+                        1.0 + pa * self.block(fr, accept, scale * pa, acc)?
+                            + pr * self.block(fr, reject, scale * pr, acc)?
                     }
                 }
                 S::Loop { body, continuing, .. } => {
@@ -145,24 +191,32 @@ impl<'a> Counter<'a> {
                         let text = span.and_then(|r| self.source.get(r)).unwrap_or("").lines().next().unwrap_or("");
                         failed(format!("{e}, at line {line} of the assembled WGSL, `{}`", text.trim()))
                     })?;
-                    trips * (self.block(fr, body, both)? + self.block(fr, continuing, both)?)
+                    let s = scale * trips;
+                    trips * (self.block(fr, body, s, acc)? + self.block(fr, continuing, s, acc)?)
                 }
                 S::Switch { cases, .. } => {
                     let mut c = 1.0;
+                    own += 1.0;
                     for case in cases {
-                        c += self.block(fr, &case.body, both)?;
+                        c += self.block(fr, &case.body, scale, acc)?;
                     }
                     c
                 }
                 S::Call { function, arguments, .. } => {
                     let g = &self.m.functions[*function];
                     let inner = Frame::new(g, arguments, Some(fr));
-                    self.block(&inner, &g.body, both)?
+                    let c = self.block(&inner, &g.body, scale, acc)?;
+                    acc.functions.entry(g.name.clone().unwrap_or_default()).or_default().total += scale * c;
+                    c
                 }
                 S::Break | S::Continue | S::Return { .. } | S::Kill => 0.0,
-                _ => 1.0,
+                _ => {
+                    own += 1.0;
+                    1.0
+                }
             };
         }
+        acc.functions.entry(fr.f.name.clone().unwrap_or_default()).or_default().own += scale * own;
         Ok(n)
     }
 
@@ -300,81 +354,6 @@ fn op_cost(e: &E) -> f64 {
     }
 }
 
-/// How often the step's data-dependent branches run, measured from the CPU's step
-/// (`model::step`, the device's copy) over `blocks` blocks of one world of the paper's
-/// intrinsic condition from its first trial: the frequencies of the flags the lead hands out
-/// and of the branches of the lead's code that decide the most work, conditioned on reaching
-/// them, by the source text of step.wgsl's conditions; `reset`'s draws a trial; the step
-/// loop's trip count is `steps_per_dispatch`, and `dim_dot`'s overlap its bound WIN
-/// (docs/gpu.md).
-pub fn measured(blocks: u32, steps_per_dispatch: u32) -> Weights {
-    use crate::experiment::config::Config;
-    use crate::model::step::{init_weights, init_world, step, Block, Nets, PrevWindows};
-    use crate::records::{BlockMetrics, BlockSpec, CONDITION_INTRINSIC, EVENT_NONE, PHASE_TRAIN};
-    let c = Config::paper();
-    let (p, g) = (c.params(CONDITION_INTRINSIC, 1), c.grids);
-    let mut s = init_world(&p);
-    let mut w = vec![0.0f32; g.weights_per_world()];
-    init_weights(&p, &mut w);
-    let mut m = BlockMetrics::default();
-    let (mut steps, mut trained, mut has_prev, mut ends, mut train_ends, mut updates, mut dones) =
-        (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for b in 0..blocks {
-        let spec = BlockSpec { train_target: (b + 1) * c.run.test_every, test_trials: c.run.test_trials };
-        s.block_done = 0;
-        let mut nets = Nets::split(&g, &mut w);
-        let mut prev = PrevWindows::of(&p, &g, &s);
-        while s.block_done == 0 {
-            steps += 1.0;
-            let learning = s.phase == PHASE_TRAIN;
-            let terminal = s.has_prev == 1 && s.event != EVENT_NONE;
-            trained += f64::from(u8::from(learning));
-            has_prev += f64::from(s.has_prev);
-            if terminal {
-                ends += 1.0;
-                train_ends += f64::from(u8::from(learning));
-            } else if s.has_prev == 1 && learning {
-                updates += 1.0;
-            }
-            step(Block { p: &p, g: &g, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
-            dones += f64::from(s.block_done);
-        }
-    }
-    // The draws of `reset` (its `loop`), over as many trials as the run ended.
-    let draws: u32 = (0..ends as u32)
-        .map(|t| {
-            let mut x = s;
-            x.trial = t;
-            crate::model::world::reset(&p, &mut x)
-        })
-        .sum();
-    let train = trained / steps;
-    let branch = |t: &str, p: f64| (t.to_string(), p);
-    Weights {
-        branches: vec![
-            branch("(go & GO_TERMINAL) != 0u", ends / steps),
-            branch("(go & GO_LEARN) != 0u", train_ends / ends),
-            branch("(everyone(f) & GO_DONE) != 0u", dones / ends),
-            branch("s.block_done == 0u", 1.0 - dones / ends),
-            branch("(go & GO_UPDATE) != 0u", updates / (steps - dones)),
-            branch("(workgroupUniformLoad(&flags) & GO_DONE) != 0u", dones / steps),
-            branch("s.has_prev == 1u", has_prev / steps),
-            branch("learning", train),
-            branch("!learning", 1.0 - train),
-            branch("s.phase == PHASE_TRAIN", train_ends / ends),
-            branch("s.train_trials >= spec.train_target", dones / train_ends),
-            branch("s.phase == PHASE_TEST && s.test_done >= spec.test_trials", dones / ends),
-        ],
-        loops: vec![
-            ("chunk.steps".into(), f64::from(steps_per_dispatch)),
-            // check_loops' turns, which the host sets to 2.
-            ("chunk.check".into(), 2.0),
-            ("dim_dot".into(), crate::records::WIN as f64),
-            ("reset".into(), f64::from(draws) / ends),
-        ],
-    }
-}
-
 fn failed(message: String) -> Error {
     Error::from(GpuError::Failed { adapter: "naga".into(), what: "counting executed operations", message })
 }
@@ -434,6 +413,23 @@ mod tests {
         let t = count(SHADER, &Weights { branches: vec![], loops });
         assert_eq!(t.ops, add + 3.0 + 1.0 + 2.0 + tail);
         assert_eq!(t.both_arms.iter().collect::<Vec<_>>(), ["flag==7u"]);
+    }
+
+    #[test]
+    fn each_function_has_its_own_operations_and_those_with_its_calls() {
+        let loops = vec![("flag".to_string(), 10.0)];
+        let t = count(SHADER, &Weights { branches: vec![("flag == 7u".into(), 0.25)], loops });
+        let share = |n: &str| t.functions[n];
+        // net(): its load of flag; add: its 3 trips of 13 (above), called once.
+        assert_eq!(share("net"), Share { own: 1.0, total: 1.0 });
+        assert_eq!(share("add"), Share { own: 39.0, total: 39.0 });
+        // main: all of it, and its own the rest.
+        assert_eq!(share("main").total, t.ops);
+        assert_eq!(share("main").own, t.ops - 40.0);
+        assert_eq!(t.by_total().iter().map(|f| f.0).collect::<Vec<_>>(), ["main", "add", "net"]);
+        // Per world-step of a dispatch of 4: every share a quarter.
+        let q = t.clone().per(4.0);
+        assert_eq!((q.ops, q.functions["add"].own), (t.ops / 4.0, 39.0 / 4.0));
     }
 
     #[test]

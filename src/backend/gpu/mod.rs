@@ -12,12 +12,13 @@
 //! helpers of the GPU tests); `plan`: options and the split of a batch into chunks;
 //! `backend`: `GpuBackend`; `compiler`: the driver's statistics of the kernels (raw Vulkan), of the SPIR-V
 //! `spirv` writes as wgpu would; `executed`: the operations a kernel executes per world-step,
-//! counted on naga's IR.
+//! counted on naga's IR, with `frequencies`, what it cannot say, measured from a CPU run.
 
 mod backend;
 pub mod compiler;
 mod device;
 pub mod executed;
+pub mod frequencies;
 mod plan;
 mod shader;
 pub mod spirv;
