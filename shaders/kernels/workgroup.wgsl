@@ -64,7 +64,7 @@ fn code_dim(l: u32, g: u32) {
         win4[g].d[i] = dim(kept.arm_in[i], lo, hi, n);
         if i == 0u {
             win4[g].base = kept.touch * n * n * n * n;
-            win4[g].stride = vec4<u32>(n * n * n, n * n, n, 1u);
+            win4[g].stride = STRIDE4;
         }
     } else if l < CODED_DIMS {
         let n = PRED_GRID;
@@ -97,37 +97,71 @@ fn element(start: u32, outs: u32) -> u32 {
     return (lane / outs + WIN - start % WIN) % WIN * outs + lane % outs;
 }
 
-// Rows of a 4-D window per batch: a plane (i0 fixed) of WIN x WIN rows.
-const PLANE4: u32 = WIN * WIN;
+// A window's rows written out: WIN of them a 2-D window, WIN of WIN a 4-D window's plane.
+const_assert WIN == 5u;
 
-// Element e of every row of a window, weighted by the row's activation, summed in row order.
-// A batch of rows is loaded before the first is used, so the loads are in flight together.
+// Where element e of a window's rows lies in `weights`: the first row's, then the step from
+// one row to the next along each dimension but the last (the rows of row2 and row4, whose
+// units are `base + sum_d (d.start + i_d) stride_d`, folded into one sum).
+fn rows2_at(net: Net, w: Window2, e: u32) -> vec2<u32> {
+    return vec2<u32>(net.off + (w.base + w.d[0].start * w.stride[0] + w.d[1].start) * net.outs + e, w.stride[0] * net.outs);
+}
+
+// The only 4-D window is the arm's, on its grid: strides known to the driver, which folds the
+// rows' offsets into its loads.
+const STRIDE4: vec4<u32> = vec4<u32>(ARM_GRID * ARM_GRID * ARM_GRID, ARM_GRID * ARM_GRID, ARM_GRID, 1u);
+
+fn rows4_at(net: Net, w: Window4, e: u32) -> vec4<u32> {
+    let s = STRIDE4;
+    let u = w.base + w.d[0].start * s[0] + w.d[1].start * s[1] + w.d[2].start * s[2] + w.d[3].start;
+    return vec4<u32>(net.off + u * net.outs + e, s[0] * net.outs, s[1] * net.outs, s[2] * net.outs);
+}
+
+// Element e of a 2-D window's WIN rows (rows2_at's), loaded together.
+fn load_rows2(at: vec2<u32>) -> array<f32, ROWS2> {
+    let s = at.y;
+    return array<f32, ROWS2>(weights[at.x], weights[at.x + s], weights[at.x + 2u * s], weights[at.x + 3u * s], weights[at.x + 4u * s]);
+}
+
+// Element e of a 4-D window's plane of rows, from `at` (rows4_at's steps in `s`, the last
+// dimension's multiples in `o`), loaded before the first is used, so the loads are in flight
+// together.
+alias Plane4 = array<array<f32, WIN>, WIN>;
+
+fn load_plane4(x: ptr<function, Plane4>, at: u32, s: u32, o: vec4<u32>) {
+    // Bound: WIN rows of a plane's lines.
+    for (var i = 0u; i < WIN; i++) {
+        let r = at + i * s;
+        (*x)[i] = array<f32, WIN>(weights[r], weights[r + o.x], weights[r + o.y], weights[r + o.z], weights[r + o.w]);
+    }
+}
+
+// Element e of every row of a window, weighted by the row's activation, summed in row order:
+// each row's activation multiplied as row2 and row4 multiply it.
 fn rows2_sum(net: Net, w: Window2, e: u32) -> f32 {
-    var acc = 0.0;
-    var x: array<f32, ROWS2>;
-    // Bound: ROWS2 = WIN rows of a 2-D window.
-    for (var r = 0u; r < ROWS2; r++) {
-        x[r] = weights[net.off + row2(w, r).u * net.outs + e];
-    }
-    // Bound: ROWS2 = WIN rows of a 2-D window.
-    for (var r = 0u; r < ROWS2; r++) {
-        acc += row2(w, r).a * x[r];
-    }
-    return acc;
+    let x = load_rows2(rows2_at(net, w, e));
+    let a = w.d[0].f;
+    return 0.0 + a[0] * x[0] + a[1] * x[1] + a[2] * x[2] + a[3] * x[3] + a[4] * x[4];
 }
 
 fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
+    let at = rows4_at(net, w, e);
+    let o = vec4<u32>(1u, 2u, 3u, 4u) * at.w;
+    let f = w.d[2].f;
     var acc = 0.0;
+    var x: Plane4;
+    // From the first dimension's start, a bound the driver cannot unroll, so each plane's
+    // rows are scheduled on their own (docs/gpu.md).
     // Bound: WIN planes of a 4-D window.
-    for (var b = 0u; b < WIN; b++) {
-        var x: array<f32, PLANE4>;
-        // Bound: PLANE4 = WIN^2 rows of a plane.
-        for (var q = 0u; q < PLANE4; q++) {
-            x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + e];
-        }
-        // Bound: PLANE4 = WIN^2 rows of a plane.
-        for (var q = 0u; q < PLANE4; q++) {
-            acc += row4(w, b * PLANE4 + q).a * x[q];
+    for (var i0 = w.d[0].start; i0 < w.d[0].start + WIN; i0++) {
+        let b = i0 - w.d[0].start;
+        load_plane4(&x, at.x + b * at.y, at.z, o);
+        let a0 = w.d[0].f[b];
+        // Bound: WIN lines of a plane.
+        for (var i = 0u; i < WIN; i++) {
+            let a = a0 * w.d[1].f[i];
+            let y = x[i];
+            acc = acc + a * f[0] * y[0] + a * f[1] * y[1] + a * f[2] * y[2] + a * f[3] * y[3] + a * f[4] * y[4];
         }
     }
     return acc;
@@ -190,26 +224,16 @@ fn co_learn2(net: Net, slot: u32) {
     workgroupBarrier();
     if lane < WIN * net.outs {
         let c = coefficients[lane % net.outs];
-        var x: array<f32, 2 * ROWS2>;
-        // Bound: the 2 windows of a 2-D network.
-        for (var k = 0u; k < 2u; k++) {
-            let e = element(win2[slot + k].d[1].start, net.outs);
-            // Bound: ROWS2 = WIN rows of a 2-D window.
-            for (var r = 0u; r < ROWS2; r++) {
-                x[k * ROWS2 + r] = weights[net.off + row2(win2[slot + k], r).u * net.outs + e];
-            }
-        }
-        // Bound: the 2 windows of a 2-D network.
-        for (var k = 0u; k < 2u; k++) {
-            let w = win2[slot + k];
-            let e = element(w.d[1].start, net.outs);
-            let cf = c * win2[slot + k].d[1].f[e / net.outs];
-            // Bound: ROWS2 = WIN rows of a 2-D window.
-            for (var r = 0u; r < ROWS2; r++) {
-                let row = row2(w, r);
-                weights[net.off + row.u * net.outs + e] = x[k * ROWS2 + r] + row.a * cf;
-            }
-        }
+        let w0 = win2[slot];
+        let w1 = win2[slot + 1u];
+        let e0 = element(w0.d[1].start, net.outs);
+        let e1 = element(w1.d[1].start, net.outs);
+        let at0 = rows2_at(net, w0, e0);
+        let at1 = rows2_at(net, w1, e1);
+        let x0 = load_rows2(at0);
+        let x1 = load_rows2(at1);
+        learn_rows2(at0, x0, w0.d[0].f, c * w0.d[1].f[e0 / net.outs]);
+        learn_rows2(at1, x1, w1.d[0].f, c * w1.d[1].f[e1 / net.outs]);
     }
     if lane == 0u {
         learn_bias(net, coefficients);
@@ -217,23 +241,44 @@ fn co_learn2(net: Net, slot: u32) {
     workgroupBarrier();
 }
 
+// Stores element e of a 2-D window's rows (`x`, loaded from `at`) plus `a_r cf`.
+fn learn_rows2(at: vec2<u32>, x: array<f32, ROWS2>, a: array<f32, WIN>, cf: f32) {
+    let s = at.y;
+    weights[at.x] = x[0] + a[0] * cf;
+    weights[at.x + s] = x[1] + a[1] * cf;
+    weights[at.x + 2u * s] = x[2] + a[2] * cf;
+    weights[at.x + 3u * s] = x[3] + a[3] * cf;
+    weights[at.x + 4u * s] = x[4] + a[4] * cf;
+}
+
 fn co_learn4(net: Net, slot: u32) {
     workgroupBarrier();
     if lane < WIN * net.outs {
         let w = win4[slot];
         let e = element(w.d[3].start, net.outs);
-        let cf = coefficients[lane % net.outs] * win4[slot].d[3].f[e / net.outs];
+        let cf = coefficients[lane % net.outs] * w.d[3].f[e / net.outs];
+        let at = rows4_at(net, w, e);
+        let o = vec4<u32>(1u, 2u, 3u, 4u) * at.w;
+        let f = w.d[2].f;
+        var x: Plane4;
+        // From the first dimension's start, a bound the driver cannot unroll, so each plane's
+        // rows are scheduled on their own (docs/gpu.md).
         // Bound: WIN planes of a 4-D window.
-        for (var b = 0u; b < WIN; b++) {
-            var x: array<f32, PLANE4>;
-            // Bound: PLANE4 = WIN^2 rows of a plane.
-            for (var q = 0u; q < PLANE4; q++) {
-                x[q] = weights[net.off + row4(w, b * PLANE4 + q).u * net.outs + e];
-            }
-            // Bound: PLANE4 = WIN^2 rows of a plane.
-            for (var q = 0u; q < PLANE4; q++) {
-                let row = row4(w, b * PLANE4 + q);
-                weights[net.off + row.u * net.outs + e] = x[q] + row.a * cf;
+        for (var i0 = w.d[0].start; i0 < w.d[0].start + WIN; i0++) {
+            let b = i0 - w.d[0].start;
+            let p = at.x + b * at.y;
+            load_plane4(&x, p, at.z, o);
+            let a0 = w.d[0].f[b];
+            // Bound: WIN lines of a plane.
+            for (var i = 0u; i < WIN; i++) {
+                let a = a0 * w.d[1].f[i];
+                let r = p + i * at.z;
+                let y = x[i];
+                weights[r] = y[0] + a * f[0] * cf;
+                weights[r + o.x] = y[1] + a * f[1] * cf;
+                weights[r + o.y] = y[2] + a * f[2] * cf;
+                weights[r + o.z] = y[3] + a * f[3] * cf;
+                weights[r + o.w] = y[4] + a * f[4] * cf;
             }
         }
     }

@@ -9,8 +9,8 @@ use super::executed::Weights;
 /// intrinsic condition from its first trial: the frequencies of the flags the lead hands out
 /// and of the branches of the lead's code that decide the most work, conditioned on reaching
 /// them, by the source text of step.wgsl's conditions; `reset`'s draws a trial; the step
-/// loop's trip count is `steps_per_dispatch`, and `dim_dot`'s overlap its bound WIN
-/// (docs/gpu.md).
+/// loop's trip count is `steps_per_dispatch`, `dim_dot`'s overlap its bound WIN, and so are
+/// the arm's planes from their first start (docs/gpu.md).
 pub fn measured(blocks: u32, steps_per_dispatch: u32) -> Weights {
     use crate::experiment::config::Config;
     use crate::model::step::{init_weights, init_world, step, Block, Nets, PrevWindows};
@@ -74,6 +74,8 @@ pub fn measured(blocks: u32, steps_per_dispatch: u32) -> Weights {
             // check_loops' turns, which the host sets to 2.
             ("chunk.check".into(), 2.0),
             ("dim_dot".into(), crate::records::WIN as f64),
+            // The arm's planes (workgroup.wgsl's rows4_sum, co_learn4), from the first start.
+            ("w.d[0].start + WIN".into(), crate::records::WIN as f64),
             ("reset".into(), f64::from(draws) / ends),
         ],
     }
