@@ -4,9 +4,10 @@
 // the scalar parts of step.wgsl's step (sensing, reinforcement, random draws, actors, the
 // world's update); all lanes share the rows of each window in the passes: lane e takes one
 // element of every row (`element`), so neighbouring lanes read neighbouring addresses, and
-// sums it over the rows in the order of rbf.wgsl's loop; the lead then adds the lanes' sums
-// in rbf.wgsl's order (`eval_last`). Every weight and every read-out gets the operations of
-// the invocation kernel in the same order, so no result depends on timing.
+// sums it over the rows in the order of rbf.wgsl's loop; lane j then adds the lanes' sums of
+// output j in rbf.wgsl's order (`eval_last`, here `add_last`), for the lead. Every weight and
+// every read-out gets the operations of the invocation kernel in the same order, so no result
+// depends on timing.
 //
 // The windows live in a cache, coded by the lanes (lane l codes `dim` l of the CODED_DIMS a
 // step codes, `code_dim`): generation `gen` holds those of s_t, gen ^ 1 those of s_{t-1},
@@ -36,6 +37,8 @@ var<workgroup> coefficients: vec4<f32>;
 var<workgroup> flags: u32;
 // Each lane's sum over a window's rows (two windows for a 2-D network).
 var<workgroup> sums: array<array<f32, WORLD_LANES>, 2>;
+// A read-out's outputs, output j from lane j, for the lead.
+var<workgroup> outputs: array<f32, 4>;
 
 // Dim l of the CODED_DIMS of a step's windows (the eye's 4, the arm's 4, each predictor's 4)
 // from the inputs in `kept` (eye_in, arm_in, touch, pin), into generation g of the cache,
@@ -167,17 +170,30 @@ fn rows4_sum(net: Net, w: Window4, e: u32) -> f32 {
     return acc;
 }
 
-// The lanes' sums of window k as rbf.wgsl's row sums.
-fn gathered(net: Net, k: u32) -> RowSums {
-    var acc = RowSums();
-    // Bound: WIN units along the last dimension.
-    for (var i = 0u; i < WIN; i++) {
+// Output `lane` of a read-out, from every lane below net.outs: its bias plus window k's
+// lanes' sums times the last dimension's factors `f`, added in eval_last's order.
+fn add_last(net: Net, k: u32, f: array<f32, WIN>, o: f32) -> f32 {
+    let s = net.outs;
+    let j = lane;
+    return o + f[0] * sums[k][j] + f[1] * sums[k][s + j] + f[2] * sums[k][2u * s + j] + f[3] * sums[k][3u * s + j] + f[4] * sums[k][4u * s + j];
+}
+
+fn bias_of(net: Net) -> f32 {
+    return weights[net.off + net.units * net.outs + lane];
+}
+
+// The lanes' outputs as the lead's read-outs (eval_bias and eval_last of rbf.wgsl: the same
+// sums, each output on its own lane).
+fn read_outs(net: Net) -> vec4<f32> {
+    workgroupBarrier();
+    var out = vec4<f32>(0.0);
+    if lane == 0u {
         // Bound: net.outs <= 4 outputs (a constant once inlined).
         for (var j = 0u; j < net.outs; j++) {
-            acc[i][j] = sums[k][i * net.outs + j];
+            out[j] = outputs[j];
         }
     }
-    return acc;
+    return out;
 }
 
 // eval2 of rbf.wgsl over the cache's windows at `slot` and slot + 1; the read-outs are the lead's.
@@ -190,13 +206,10 @@ fn co_eval2(net: Net, slot: u32) -> vec4<f32> {
         sums[1][e1] = rows2_sum(net, win2[slot + 1u], e1);
     }
     workgroupBarrier();
-    var out = vec4<f32>(0.0);
-    if lane == 0u {
-        out = eval_bias(net);
-        eval_last(net, win2[slot].d[1].f, gathered(net, 0u), &out);
-        eval_last(net, win2[slot + 1u].d[1].f, gathered(net, 1u), &out);
+    if lane < net.outs {
+        outputs[lane] = add_last(net, 1u, win2[slot + 1u].d[1].f, add_last(net, 0u, win2[slot].d[1].f, bias_of(net)));
     }
-    return out;
+    return read_outs(net);
 }
 
 // eval4 of rbf.wgsl over the cache's 4-D window at `slot`; the read-outs are the lead's.
@@ -207,12 +220,10 @@ fn co_eval4(net: Net, slot: u32) -> vec4<f32> {
         sums[0][e] = rows4_sum(net, win4[slot], e);
     }
     workgroupBarrier();
-    var out = vec4<f32>(0.0);
-    if lane == 0u {
-        out = eval_bias(net);
-        eval_last(net, win4[slot].d[3].f, gathered(net, 0u), &out);
+    if lane < net.outs {
+        outputs[lane] = add_last(net, 0u, win4[slot].d[3].f, bias_of(net));
     }
-    return out;
+    return read_outs(net);
 }
 
 // learn2 of rbf.wgsl with `coefficients`: a lane loads its element of a batch of rows (both
