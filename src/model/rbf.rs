@@ -207,15 +207,23 @@ impl<const D: usize> Window<D> {
                 op.group((self.base + d0.start * self.stride[0] + last) as usize, self.stride[0] as usize, 1.0, &d0.f);
             }
             4 => {
+                // The groups' first units by increments of the strides from the window's first
+                // unit (in usize: a grid's units fit a u32, so no sum wraps), one add a group
+                // instead of a multiply and two adds.
                 let [d0, d1, d2] = [&self.d[0], &self.d[1], &self.d[2]];
-                let first2 = d2.start * self.stride[2] + last;
-                for i0 in 0..WIN as u32 {
-                    let a0 = d0.f[i0 as usize];
-                    let u0 = self.base + (d0.start + i0) * self.stride[0] + first2;
-                    for i1 in 0..WIN as u32 {
-                        let a1 = a0 * d1.f[i1 as usize];
-                        op.group((u0 + (d1.start + i1) * self.stride[1]) as usize, self.stride[2] as usize, a1, &d2.f);
+                let [s0, s1, s2] = [self.stride[0] as usize, self.stride[1] as usize, self.stride[2] as usize];
+                let mut u0 = self.base as usize
+                    + d0.start as usize * s0
+                    + d1.start as usize * s1
+                    + d2.start as usize * s2
+                    + last as usize;
+                for &a0 in &d0.f {
+                    let mut u1 = u0;
+                    for &f1 in &d1.f {
+                        op.group(u1, s2, a0 * f1, &d2.f);
+                        u1 += s1;
                     }
+                    u0 += s0;
                 }
             }
             _ => unreachable!("grids are 2-D or 4-D"),
