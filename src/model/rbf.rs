@@ -208,8 +208,9 @@ impl<const D: usize> Window<D> {
             }
             4 => {
                 // The groups' first units by increments of the strides from the window's first
-                // unit (in usize: a grid's units fit a u32, so no sum wraps), one add a group
-                // instead of a multiply and two adds.
+                // unit (in usize: a grid's units fit a u32, so no sum wraps), instead of a
+                // multiply and two adds a group; the five groups of each i0 written out (WIN is
+                // 5), with no loop count between them.
                 let [d0, d1, d2] = [&self.d[0], &self.d[1], &self.d[2]];
                 let [s0, s1, s2] = [self.stride[0] as usize, self.stride[1] as usize, self.stride[2] as usize];
                 let mut u0 = self.base as usize
@@ -217,12 +218,13 @@ impl<const D: usize> Window<D> {
                     + d1.start as usize * s1
                     + d2.start as usize * s2
                     + last as usize;
+                let [f10, f11, f12, f13, f14] = d1.f;
                 for &a0 in &d0.f {
-                    let mut u1 = u0;
-                    for &f1 in &d1.f {
-                        op.group(u1, s2, a0 * f1, &d2.f);
-                        u1 += s1;
-                    }
+                    op.group(u0, s2, a0 * f10, &d2.f);
+                    op.group(u0 + s1, s2, a0 * f11, &d2.f);
+                    op.group(u0 + 2 * s1, s2, a0 * f12, &d2.f);
+                    op.group(u0 + 3 * s1, s2, a0 * f13, &d2.f);
+                    op.group(u0 + 4 * s1, s2, a0 * f14, &d2.f);
                     u0 += s0;
                 }
             }
