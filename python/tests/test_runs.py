@@ -197,7 +197,8 @@ def test_training_releases_the_gil(tmp_path):
     import time
 
     config = short_config()
-    config.update({"run.trials": 20_000, "run.seeds": 1, "run.conditions": ["intrinsic"], "run.test_every": 1000})
+    # About 2 s of one world on one thread (a run of 20,000 trials took 0.5 s on a 2-core Zen 5).
+    config.update({"run.trials": 100_000, "run.seeds": 1, "run.conditions": ["intrinsic"], "run.test_every": 5000})
     ticks = []
     stop = threading.Event()
 
