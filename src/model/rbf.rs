@@ -342,16 +342,6 @@ pub fn overlap_with<K: Kernel, const D: usize>(kernel: K, a: &Window<D>, b: &Win
     k
 }
 
-/// `overlap_with` as a method of every kernel, as the step calls it (`kernel.overlap(a, b)`).
-pub trait Overlap: Kernel {
-    #[inline(always)]
-    fn overlap<const D: usize>(self, a: &Window<D>, b: &Window<D>) -> f32 {
-        overlap_with(self, a, b)
-    }
-}
-
-impl<K: Kernel> Overlap for K {}
-
 /// `N` linear read-outs of the windows' units plus a bias (stored as unit `units`):
 /// weights are unit-major, `N` per unit. The rows are summed first and the last dimension's
 /// factors applied once at the end: they are the same for every row.

@@ -19,7 +19,7 @@ use super::agent::{self, actor_gradient, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, P
 use super::fpu::Flush;
 use super::kernel::{Kernel, Portable};
 use super::profile::{self, stage};
-use super::rbf::{eval_with, learn_with, Overlap, Window};
+use super::rbf::{eval_with, learn_with, overlap_with, Window};
 use super::reinforcement::{add_term_pay, clamp_distractor_pay, learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP};
 use super::world::{self, Senses};
@@ -123,7 +123,10 @@ pub fn step_with<K: Kernel>(
             let pk = &prev.pred[k];
             let c = stage!(learn, learn_predictor(kernel, p, nets, pk, k, delta));
             if lp.td_previous == TdPrevious::UPDATED {
-                z += stage!(eval, c * (kernel.overlap(&pk[0], &pw[0]) + kernel.overlap(&pk[1], &pw[1]) + 1.0));
+                z += stage!(
+                    eval,
+                    c * (overlap_with(kernel, &pk[0], &pw[0]) + overlap_with(kernel, &pk[1], &pw[1]) + 1.0)
+                );
             }
         }
         s.pred[k] = stage!(eval, kernel.sigmoid(z));
@@ -193,8 +196,8 @@ fn correct<K: Kernel>(
         return;
     }
     let (ce, ca) = learned;
-    let ke = kernel.overlap(&prev.eye[0], &ew[0]) + kernel.overlap(&prev.eye[1], &ew[1]) + 1.0;
-    let ka = kernel.overlap(&prev.arm[0], &aw[0]) + 1.0;
+    let ke = overlap_with(kernel, &prev.eye[0], &ew[0]) + overlap_with(kernel, &prev.eye[1], &ew[1]) + 1.0;
+    let ka = overlap_with(kernel, &prev.arm[0], &aw[0]) + 1.0;
     for j in 0..EYE_OUT {
         eo[j] += ce[j] * ke;
     }
