@@ -53,12 +53,43 @@ pub fn init_world(p: &Params) -> WorldState {
 
 /// The input windows of s_{t-1}. `WorldState` keeps the inputs they come from (the GPU
 /// recomputes them); the CPU keeps the windows of the last step instead, which gives the same
-/// values without evaluating the codes twice.
+/// values without evaluating the codes twice. With them, the hand's position the last step
+/// planned (`HandAt`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PrevWindows {
     pub eye: [Window<2>; 2],
     pub arm: [Window<4>; 1],
     pub pred: [[Window<2>; 2]; N_PRED],
+    pub hand: HandAt,
+}
+
+/// The hand's position at the joint angles of the last planned motion, which `world::apply`
+/// gives the state: the next step senses the hand at the same angles, and a pure function of
+/// them gives the same bits, so it is looked up instead of computed again (two `sin_cos` a
+/// step, at the head of the step's chain of dependent operations). Keyed by the angles' bits:
+/// any other angles (a reset, a state moved between steps) compute it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HandAt {
+    joints: Option<[u32; 2]>,
+    hand: [f32; 2],
+}
+
+impl HandAt {
+    /// Remembers `hand` as the hand's position at `joints`.
+    #[inline(always)]
+    pub fn keep(&mut self, joints: [f32; 2], hand: [f32; 2]) {
+        *self = HandAt { joints: Some(joints.map(f32::to_bits)), hand };
+    }
+
+    /// The hand's position at `joints`: the one kept for those angles, else `compute`'s.
+    #[inline(always)]
+    pub fn at(&self, joints: [f32; 2], compute: impl FnOnce() -> [f32; 2]) -> [f32; 2] {
+        if self.joints == Some(joints.map(f32::to_bits)) {
+            self.hand
+        } else {
+            compute()
+        }
+    }
 }
 
 impl PrevWindows {
@@ -68,6 +99,7 @@ impl PrevWindows {
             eye: agent::eye_windows(p, g, s.eye_in, s.touch_in),
             arm: [agent::arm_window(p, g, s.arm_in, s.touch_in)],
             pred: agent::all_pred_windows(p, g, std::array::from_fn(|k| pin_of(s, k))),
+            hand: HandAt::default(),
         }
     }
 }

@@ -89,9 +89,20 @@ pub fn dims_with<K: Kernel, const M: usize>(
     hi: [f32; M],
     n: [u32; M],
 ) -> [Dim; M] {
-    let mut start = [0u32; M];
-    let mut z = [0.0f32; M];
+    // The lanes padded to whole 8-lane vectors (at most 16: two), so that no lane is done
+    // by a masked vector whose stores the next load could not be forwarded from; the padding
+    // lanes code 0 on a grid of WIN values.
+    const MAX: usize = 16;
+    const { assert!(M <= MAX) };
+    let lanes = if M <= 8 { 8 } else { MAX };
+    let (mut xs, mut los, mut his, mut ns) = ([0.0f32; MAX], [0.0f32; MAX], [1.0f32; MAX], [WIN as u32; MAX]);
     for k in 0..M {
+        (xs[k], los[k], his[k], ns[k]) = (x[k], lo[k], hi[k], n[k]);
+    }
+    let (x, lo, hi, n) = (xs, los, his, ns);
+    let mut start = [0u32; MAX];
+    let mut z = [0.0f32; MAX];
+    for k in 0..lanes {
         // u32 to f32 through i32 (the same value for every grid size): SSE2 converts only
         // signed integers.
         let top = (n[k] - 1) as i32 as f32;
@@ -118,14 +129,14 @@ pub fn dims_with<K: Kernel, const M: usize>(
     // f_i = 2^(-4 z_i^2) with z_i = z_0 - i: each factor is the last times
     // r_i = 2^(8 z_0 - 8 i + 4), and r_{i+1} = r_i / 256 exactly. Lane by lane, factor by
     // factor, then gathered into the codes.
-    let mut f = [[0.0f32; M]; WIN];
-    let mut r = [0.0f32; M];
-    for k in 0..M {
+    let mut f = [[0.0f32; MAX]; WIN];
+    let mut r = [0.0f32; MAX];
+    for k in 0..lanes {
         f[0][k] = exp2(-4.0 * z[k] * z[k]);
         r[k] = exp2(8.0 * z[k] - 4.0);
     }
     for i in 1..WIN {
-        for k in 0..M {
+        for k in 0..lanes {
             f[i][k] = f[i - 1][k] * r[k];
             r[k] *= 1.0 / 256.0;
         }
@@ -342,6 +353,22 @@ pub fn overlap_with<K: Kernel, const D: usize>(kernel: K, a: &Window<D>, b: &Win
     k
 }
 
+/// The change of a read-out at windows `b` after a learning step at windows `a`, per unit of
+/// the step's coefficient: the windows' `overlap`s summed, plus 1 for the bias unit.
+#[inline(always)]
+pub fn correction_factor<K: Kernel, const D: usize, const W: usize>(
+    kernel: K,
+    a: &[Window<D>; W],
+    b: &[Window<D>; W],
+) -> f32 {
+    const { assert!(W > 0) };
+    let mut sum = overlap_with(kernel, &a[0], &b[0]);
+    for i in 1..W {
+        sum += overlap_with(kernel, &a[i], &b[i]);
+    }
+    sum + 1.0
+}
+
 /// `N` linear read-outs of the windows' units plus a bias (stored as unit `units`):
 /// weights are unit-major, `N` per unit. The rows are summed first and the last dimension's
 /// factors applied once at the end: they are the same for every row.
@@ -371,14 +398,7 @@ pub fn eval_with<K: Kernel, const N: usize, const D: usize>(
             win.for_each_group(&mut op);
             op.acc
         };
-        let mut acc = [[0.0f32; N]; WIN];
-        kernel.store(sums, &mut acc);
-        let last = &win.d[D - 1].f;
-        for i in 0..WIN {
-            for j in 0..N {
-                out[j] += last[i] * acc[i][j];
-            }
-        }
+        kernel.add_last(sums, &win.d[D - 1].f, &mut out);
     }
     out
 }
@@ -398,14 +418,7 @@ pub fn learn_with<K: Kernel, const N: usize, const D: usize>(
     c: [f32; N],
 ) {
     for win in wins {
-        let last = &win.d[D - 1].f;
-        let mut cf = [[0.0f32; N]; WIN];
-        for i in 0..WIN {
-            for j in 0..N {
-                cf[i][j] = c[j] * last[i];
-            }
-        }
-        let cf = kernel.load(&cf);
+        let cf = kernel.outer(c, &win.d[D - 1].f);
         if win.inside(N, w.len()) {
             win.for_each_group(&mut ScatterRows::<K, N, true> { w: &mut *w, cf, kernel });
         } else {

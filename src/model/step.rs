@@ -17,15 +17,16 @@
 
 use super::agent::{self, actor_gradient, ARM_OUT, EYE_OUT, N_PRED, PRED_DISTR, PRED_FOOD, PRED_TOUCH};
 use super::fpu::Flush;
+use super::geometry;
 use super::kernel::{Kernel, Portable};
 use super::profile::{self, stage};
-use super::rbf::{eval_with, learn_with, overlap_with, Window};
+use super::rbf::{correction_factor, eval_with, learn_with};
 use super::reinforcement::{add_term_pay, clamp_distractor_pay, learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP};
 use super::world::{self, Senses};
 use crate::records::{
-    BlockMetrics, BlockSpec, DistractorPredictor, LearningParams, Params, TdPrevious, WorldState, EVENT_EATEN,
-    EVENT_FELL, EVENT_NONE, PHASE_TEST, PHASE_TRAIN,
+    BlockMetrics, BlockSpec, DistractorPredictor, Params, TdPrevious, WorldState, EVENT_EATEN, EVENT_FELL, EVENT_NONE,
+    PHASE_TEST, PHASE_TRAIN,
 };
 
 pub use super::block::{init_weights, init_world, Block, Nets, PrevWindows, WorldBlock};
@@ -75,22 +76,20 @@ pub fn step_with<K: Kernel>(
     let Block { p, g, spec } = at;
     let lp = &p.learning;
     let mut learning = s.phase == PHASE_TRAIN;
-    let Sensed { mut sen, active, r } = sense_step(kernel, p, s, m, learning);
+    let Sensed { mut sen, active, r } = sense_step(kernel, p, s, prev, m, learning);
 
     if s.has_prev == 1 && s.event != EVENT_NONE {
         if learning {
             // Terminal: V and O after the trial's end are 0.
-            stage!(learn, learn_controllers(kernel, p, s, nets, prev, [r - s.value[0], r - s.value[1]]));
-            for k in 0..N_PRED {
-                let delta = active[k] as u32 as f32 - s.pred[k];
-                stage!(learn, learn_predictor(kernel, p, nets, &prev.pred[k], k, delta));
-            }
+            let (ce, ca) = controller_coefficients(p, s, [r - s.value[0], r - s.value[1]]);
+            let c = std::array::from_fn(|k| predictor_coefficient(p, k, active[k] as u32 as f32 - s.pred[k]));
+            stage!(learn, learn(kernel, p, nets, prev, &Updates { ce, ca, c }));
         }
         end_trial(p, spec, s, m);
         if s.block_done == 1 {
             return;
         }
-        sen = stage!(sense, world::observe_with(kernel, p, s));
+        sen = stage!(sense, observe(kernel, p, s, prev));
         // The new trial may be of the other phase (the first test trial of a block).
         learning = s.phase == PHASE_TRAIN;
     }
@@ -101,38 +100,62 @@ pub fn step_with<K: Kernel>(
     let arm_in = [s.joints[0], s.joints[1], sen.hand_rel[0], sen.hand_rel[1]];
     let (ew, aw) = stage!(codes, agent::controller_windows_with(kernel, p, g, eye_in, arm_in, touch));
     let aw = [aw];
+    let learns = s.has_prev == 1 && learning;
+    let corrects = learns && lp.td_previous == TdPrevious::UPDATED;
+    // The corrections' overlaps depend on the windows alone: computed before the read-outs.
+    let k_ctl = match corrects {
+        true => stage!(eval, [correction_factor(kernel, &prev.eye, &ew), correction_factor(kernel, &prev.arm, &aw)]),
+        false => [0.0; 2],
+    };
     let mut eo: [f32; EYE_OUT] = stage!(eval, eval_with(kernel, nets.eye, g.eye_units(), &ew));
     let mut ao: [f32; ARM_OUT] = stage!(eval, eval_with(kernel, nets.arm, g.arm_units(), &aw));
-    if s.has_prev == 1 && learning {
+    // The updates at s_{t-1}: their coefficients here, their rows written at the step's end.
+    let mut updates = None;
+    if learns {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
-        let learned = stage!(learn, learn_controllers(kernel, p, s, nets, prev, delta));
-        stage!(eval, correct(kernel, lp, prev, learned, &ew, &aw, (&mut eo, &mut ao)));
+        let (ce, ca) = stage!(learn, controller_coefficients(p, s, delta));
+        if corrects {
+            stage!(eval, correct((ce, ca), k_ctl, (&mut eo, &mut ao)));
+        }
+        updates = Some(Updates { ce, ca, c: [0.0; N_PRED] });
     }
     s.value = [eo[2], ao[3]];
 
     // Actors choose a_t.
     let a = stage!(act, choose(kernel, p, s, &sen, eo, ao, learning));
+    prev.hand.keep(a.motion.joints, a.motion.hand_at);
 
     // Predictors predict the sensors after a_t.
     let pin = predictor_inputs(p, &sen, s.food, &a.motion);
     let pws = stage!(codes, agent::all_pred_windows_with(kernel, p, g, pin));
-    for (k, pw) in pws.into_iter().enumerate() {
-        let [mut z]: [f32; 1] = stage!(eval, eval_with(kernel, nets.pred[k], g.pred_units(), &pw));
-        if s.has_prev == 1 && learning {
-            let delta = active[k] as u32 as f32 + lp.gamma_p * stage!(eval, kernel.sigmoid(z)) - s.pred[k];
-            let pk = &prev.pred[k];
-            let c = stage!(learn, learn_predictor(kernel, p, nets, pk, k, delta));
-            if lp.td_previous == TdPrevious::UPDATED {
-                z += stage!(
-                    eval,
-                    c * (overlap_with(kernel, &pk[0], &pw[0]) + overlap_with(kernel, &pk[1], &pw[1]) + 1.0)
-                );
+    let k_pred: [f32; N_PRED] = match corrects {
+        true => stage!(eval, std::array::from_fn(|k| correction_factor(kernel, &prev.pred[k], &pws[k]))),
+        false => [0.0; N_PRED],
+    };
+    let mut z = [0.0f32; N_PRED];
+    for k in 0..N_PRED {
+        [z[k]] = stage!(eval, eval_with(kernel, nets.pred[k], g.pred_units(), &pws[k]));
+    }
+    if let Some(u) = &mut updates {
+        for k in 0..N_PRED {
+            let delta = active[k] as u32 as f32 + lp.gamma_p * stage!(eval, kernel.sigmoid(z[k])) - s.pred[k];
+            u.c[k] = stage!(learn, predictor_coefficient(p, k, delta));
+            if corrects {
+                z[k] += stage!(eval, u.c[k] * k_pred[k]);
             }
         }
-        s.pred[k] = stage!(eval, kernel.sigmoid(z));
-        stage!(codes, prev.pred[k] = pw);
+    }
+    for k in 0..N_PRED {
+        s.pred[k] = stage!(eval, kernel.sigmoid(z[k]));
+    }
+    // Every read-out of this step is done: the rows of s_{t-1} are written now, while the
+    // rest of the step's chain of dependent operations runs (the same weights as written
+    // where step.wgsl writes them: nothing between reads them).
+    if let Some(u) = &updates {
+        stage!(learn, learn(kernel, p, nets, prev, u));
     }
     stage!(codes, (prev.eye, prev.arm) = (ew, aw));
+    stage!(codes, prev.pred = pws);
     let inputs = Inputs { eye: eye_in, arm: arm_in, touch, pred: pin };
     stage!(act, finish(p, s, m, &sen, &a, inputs, learning));
 }
@@ -147,9 +170,16 @@ struct Sensed {
 
 /// Senses s_t, computes R_t (adding the test block's sums) and notes what the trial saw.
 #[inline(always)]
-fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut BlockMetrics, learning: bool) -> Sensed {
+fn sense_step<K: Kernel>(
+    kernel: K,
+    p: &Params,
+    s: &mut WorldState,
+    prev: &PrevWindows,
+    m: &mut BlockMetrics,
+    learning: bool,
+) -> Sensed {
     let lp = &p.learning;
-    let sen = stage!(sense, world::observe_with(kernel, p, s));
+    let sen = stage!(sense, observe(kernel, p, s, prev));
     let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     let mut r = 0.0;
     if s.has_prev == 1 {
@@ -179,25 +209,24 @@ fn sense_step<K: Kernel>(kernel: K, p: &Params, s: &mut WorldState, m: &mut Bloc
     Sensed { sen, active, r }
 }
 
-/// The read-outs at s_t (windows `ew`, `aw`) corrected by the change the update at s_{t-1}
-/// (its coefficients `learned`, at the windows in `prev`) made there (rbf::overlap).
+/// `world::observe_with`, the hand's position at the state's joints kept from the motion
+/// that set them where it was (`block::HandAt`).
 #[inline(always)]
-fn correct<K: Kernel>(
-    kernel: K,
-    lp: &LearningParams,
-    prev: &PrevWindows,
+fn observe<K: Kernel>(kernel: K, p: &Params, s: &WorldState, prev: &PrevWindows) -> Senses {
+    let hand = prev.hand.at(s.joints, || geometry::hand_position_with(kernel, &p.world, s.joints));
+    world::observe_at(p, s, hand)
+}
+
+/// The read-outs at s_t corrected by the change the update at s_{t-1} (its coefficients
+/// `learned`) made there (`rbf::correction_factor` of the windows, `[ke, ka]`); only where
+/// `learning.td_previous` is `updated` (`stored`, docs/model.md §3, keeps them as evaluated).
+#[inline(always)]
+fn correct(
     learned: ([f32; EYE_OUT], [f32; ARM_OUT]),
-    ew: &[Window<2>; 2],
-    aw: &[Window<4>; 1],
+    [ke, ka]: [f32; 2],
     (eo, ao): (&mut [f32; EYE_OUT], &mut [f32; ARM_OUT]),
 ) {
-    // `stored` (docs/model.md §3) keeps every read-out at s_t as evaluated before the update.
-    if lp.td_previous != TdPrevious::UPDATED {
-        return;
-    }
     let (ce, ca) = learned;
-    let ke = overlap_with(kernel, &prev.eye[0], &ew[0]) + overlap_with(kernel, &prev.eye[1], &ew[1]) + 1.0;
-    let ka = overlap_with(kernel, &prev.arm[0], &aw[0]) + 1.0;
     for j in 0..EYE_OUT {
         eo[j] += ce[j] * ke;
     }
@@ -296,17 +325,17 @@ pub fn predictor_inputs(p: &Params, sen: &Senses, food: [f32; 2], m: &world::Mot
     ]
 }
 
-/// Actor-critic updates for the action taken at t-1 (paper §2.4) at the windows of s_{t-1};
-/// returns the per-output coefficients `c_j` (weight change = c_j a_i) of the eye and the arm.
+/// The coefficients `c_j` (weight change = c_j a_i) of the updates at s_{t-1}: the eye's,
+/// the arm's and each predictor's.
+struct Updates {
+    ce: [f32; EYE_OUT],
+    ca: [f32; ARM_OUT],
+    c: [f32; N_PRED],
+}
+
+/// Actor-critic coefficients for the action taken at t-1 (paper §2.4), the eye's and the arm's.
 #[inline(always)]
-fn learn_controllers<K: Kernel>(
-    kernel: K,
-    p: &Params,
-    s: &WorldState,
-    nets: &mut Nets,
-    prev: &PrevWindows,
-    delta: [f32; 2],
-) -> ([f32; EYE_OUT], [f32; ARM_OUT]) {
+fn controller_coefficients(p: &Params, s: &WorldState, delta: [f32; 2]) -> ([f32; EYE_OUT], [f32; ARM_OUT]) {
     let lp = &p.learning;
     let ae = lp.eta_a_eye * delta[0];
     let ce = [
@@ -321,28 +350,35 @@ fn learn_controllers<K: Kernel>(
         aa * actor_gradient(s.arm_o[2], s.arm_on[2]),
         lp.eta_c_arm * delta[1],
     ];
-    learn_with(kernel, nets.eye, nets.eye_units, &prev.eye, ce);
-    learn_with(kernel, nets.arm, nets.arm_units, &prev.arm, ca);
     (ce, ca)
 }
 
-/// TD update of predictor k at its windows of t-1; returns the coefficient (0, and no update,
-/// for a frozen distractor predictor: `learning.distractor_predictor`).
+/// Predictor k's TD coefficient (0 for a frozen distractor predictor, which is not updated:
+/// `learning.distractor_predictor`).
 #[inline(always)]
-fn learn_predictor<K: Kernel>(
-    kernel: K,
-    p: &Params,
-    nets: &mut Nets,
-    prev: &[Window<2>; 2],
-    k: usize,
-    delta: f32,
-) -> f32 {
-    if k == PRED_DISTR && p.learning.distractor_predictor == DistractorPredictor::FROZEN {
-        return 0.0;
+fn predictor_coefficient(p: &Params, k: usize, delta: f32) -> f32 {
+    if frozen(p, k) {
+        0.0
+    } else {
+        p.learning.eta_p * delta
     }
-    let c = p.learning.eta_p * delta;
-    learn_with(kernel, nets.pred[k], nets.pred_units, prev, [c]);
-    c
+}
+
+#[inline(always)]
+fn frozen(p: &Params, k: usize) -> bool {
+    k == PRED_DISTR && p.learning.distractor_predictor == DistractorPredictor::FROZEN
+}
+
+/// The updates at the windows of s_{t-1} in `prev`: every network's rows.
+#[inline(always)]
+fn learn<K: Kernel>(kernel: K, p: &Params, nets: &mut Nets, prev: &PrevWindows, u: &Updates) {
+    learn_with(kernel, nets.eye, nets.eye_units, &prev.eye, u.ce);
+    learn_with(kernel, nets.arm, nets.arm_units, &prev.arm, u.ca);
+    for k in 0..N_PRED {
+        if !frozen(p, k) {
+            learn_with(kernel, nets.pred[k], nets.pred_units, &prev.pred[k], [u.c[k]]);
+        }
+    }
 }
 
 /// The trap measures of a test step that senses the distractor `on` the fovea or not, with
@@ -637,11 +673,18 @@ mod tests {
         for _ in 0..3000 {
             step(Block { p: &p, g: &g, spec: &spec }, &mut s, &mut nets, &mut prev, &mut m);
             if s.has_prev == 1 {
-                assert_eq!(prev, PrevWindows::of(&p, &g, &s));
+                let again = PrevWindows::of(&p, &g, &s);
+                assert_eq!((prev.eye, prev.arm, prev.pred), (again.eye, again.arm, again.pred));
             }
             if s.block_done == 1 {
                 break;
             }
+            // The hand kept from the last motion is the one the state's joints give, and the
+            // next step finds it kept (the block's last step ends in a reset, which moves
+            // the joints, and keeps none).
+            let kept = prev.hand.at(s.joints, || [f32::NAN; 2]);
+            let hand = crate::model::geometry::hand_position(&p.world, s.joints);
+            assert_eq!(kept.map(f32::to_bits), hand.map(f32::to_bits), "step {}", s.step);
         }
         assert_eq!((m.train_trials, m.test_trials), (50, 5));
         assert!(m.train_steps > 50 && m.test_steps > 5);

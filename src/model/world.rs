@@ -39,7 +39,12 @@ pub fn sense(w: &WorldParams, s: &WorldState) -> Senses {
 /// `sense` with the hand position of `k` (`Kernel::sin_cos`).
 #[inline(always)]
 pub fn sense_with<K: Kernel>(k: K, w: &WorldParams, s: &WorldState) -> Senses {
-    let hand = hand_position_with(k, w, s.joints);
+    sense_at(w, s, hand_position_with(k, w, s.joints))
+}
+
+/// `sense` with the hand at `hand`, which must be `hand_position` of `s.joints`.
+#[inline(always)]
+fn sense_at(w: &WorldParams, s: &WorldState, hand: [f32; 2]) -> Senses {
     let distr = [w.distractor_x, w.distractor_y];
     let gaze_distr = disc_overlaps_square(distr, w.distractor_diameter, s.eye, w.fovea);
     Senses {
@@ -72,7 +77,14 @@ pub fn observe(p: &Params, s: &WorldState) -> Senses {
 /// `observe` with the hand position of `k`.
 #[inline(always)]
 pub fn observe_with<K: Kernel>(k: K, p: &Params, s: &WorldState) -> Senses {
-    let mut sen = sense_with(k, &p.world, s);
+    observe_at(p, s, hand_position_with(k, &p.world, s.joints))
+}
+
+/// `observe` with the hand at `hand`, which must be the kernel's `hand_position` of
+/// `s.joints` (the step keeps it from the motion that set them: `block::HandAt`).
+#[inline(always)]
+pub fn observe_at(p: &Params, s: &WorldState, hand: [f32; 2]) -> Senses {
+    let mut sen = sense_at(&p.world, s, hand);
     sen.fovea_distr &= !distractor_hidden(p, s);
     sen
 }
@@ -121,6 +133,8 @@ pub struct Motion {
     pub joints: [f32; 2],
     /// Change of the hand's position caused by the clamped joint changes.
     pub hand: [f32; 2],
+    /// The hand's position at `joints`.
+    pub hand_at: [f32; 2],
 }
 
 /// What an eye displacement and joint changes (degrees) will do from the sensed state.
@@ -143,7 +157,7 @@ pub fn plan_with<K: Kernel>(
         (s.joints[1] + joint_move[1]).clamp(w.joint_min, w.joint_max),
     ];
     let hand = hand_position_with(k, w, joints);
-    Motion { eye: eye_move, joints, hand: [hand[0] - sen.hand[0], hand[1] - sen.hand[1]] }
+    Motion { eye: eye_move, joints, hand: [hand[0] - sen.hand[0], hand[1] - sen.hand[1]], hand_at: hand }
 }
 
 /// Applies a planned motion and the grasp command, then checks eating, falling and the

@@ -217,3 +217,81 @@ fn every_instruction_sets_overlap_dot_products_are_the_portable_bits() {
         eprintln!("only the portable build runs on this machine: nothing to compare");
     }
 }
+
+/// One case of a window's row coefficients (`Kernel::outer`) and read-outs (`add_last`): the
+/// step's coefficients `c`, the last dimension's factors, the row sums and the read-outs before.
+type RowCase<const N: usize> = ([f32; N], [f32; 5], [[f32; N]; 5], [f32; N]);
+
+/// Each case's coefficients and read-outs, as bits, by `k`.
+fn rows_by<K: cumulearn::model::kernel::Kernel, const N: usize>(k: K, cases: &[RowCase<N>]) -> Vec<u32> {
+    let mut out = Vec::new();
+    for (c, last, sums, before) in cases {
+        let mut cf = [[0.0f32; N]; 5];
+        k.store(k.outer(*c, last), &mut cf);
+        let mut o = *before;
+        k.add_last(k.load(sums), last, &mut o);
+        out.extend(cf.as_flattened().iter().chain(&o).map(|x| x.to_bits()));
+    }
+    out
+}
+
+fn row_cases<const N: usize>() -> Vec<RowCase<N>> {
+    // Every kind of value the step meets: both zeros, subnormals, the largest, signs.
+    let pool = [0.0f32, -0.0, 1.0, -2.5, 0.3, f32::from_bits(1), -f32::MIN_POSITIVE, 3.0e38, -1.0e-20, 7.0, 0.5];
+    let v = |k: usize| pool[k % pool.len()] * (1.0 + (k % 13) as f32 / 16.0);
+    (0..500)
+        .map(|k| {
+            let c = std::array::from_fn(|j| v(k * 3 + j));
+            let last = std::array::from_fn(|i| v(k * 5 + 2 * i + 1));
+            let sums = std::array::from_fn(|i| std::array::from_fn(|j| v(k * 7 + i * N + j + 2)));
+            (c, last, sums, std::array::from_fn(|j| v(k + j + 4)))
+        })
+        .collect()
+}
+
+#[test]
+fn every_instruction_sets_row_coefficients_and_read_outs_are_the_portable_bits() {
+    use cumulearn::model::kernel::{Avx2, Avx512, Portable};
+    fn each<const N: usize>() -> usize {
+        let cases = row_cases::<N>();
+        let want = rows_by(Portable, &cases);
+        // The portable reference is the loops as written: c_j f_i, and each f_i s_ij added in turn.
+        let mut plain = Vec::new();
+        for (c, last, sums, before) in &cases {
+            let mut o = *before;
+            (0..5).for_each(|i| (0..N).for_each(|j| o[j] += last[i] * sums[i][j]));
+            plain.extend((0..5).flat_map(|i| (0..N).map(move |j| (c[j] * last[i]).to_bits())));
+            plain.extend(o.iter().map(|x| x.to_bits()));
+        }
+        assert_eq!(want, plain, "portable, {N} read-outs");
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2<const N: usize>(cases: &[RowCase<N>]) -> Vec<u32> {
+            rows_by(Avx2::new(), cases)
+        }
+        #[target_feature(enable = "avx512f,avx512vl")]
+        fn avx512<const N: usize>(cases: &[RowCase<N>]) -> Vec<u32> {
+            rows_by(Avx512::new(), cases)
+        }
+        let mut compared = 0;
+        for isa in available() {
+            let got = match isa {
+                // SAFETY: the machine has the instruction set (`available`).
+                Isa::Avx2 => unsafe { avx2(&cases) },
+                // SAFETY: as above.
+                Isa::Avx512 => unsafe { avx512(&cases) },
+                Isa::Portable => continue,
+            };
+            if let Some(i) = (0..got.len()).find(|&i| got[i] != want[i]) {
+                let per = 5 * N + N;
+                panic!("{}, {N} read-outs: case {:?}, float {}", isa.name(), cases[i / per], i % per);
+            }
+            compared += 1;
+        }
+        compared
+    }
+    // The eye's 3 read-outs, the arm's 4 and a predictor's 1: a row of 15, 20 and 5 floats.
+    let compared = each::<1>() + each::<3>() + each::<4>();
+    if compared == 0 {
+        eprintln!("only the portable build runs on this machine: nothing to compare");
+    }
+}
