@@ -57,11 +57,10 @@ impl Isa {
     }
 
     /// The fastest instruction set this machine has, and why, by CPU family as measured
-    /// (docs/cpu.md, "Which instruction set"): AVX2 wherever there is AVX2. AVX-512 measured
-    /// slower on AMD Zen 4 (family 25, which splits a 512-bit operation in two) and on Intel
-    /// Xeon, and no faster on Zen 5 (family 26, 512-bit pipes): a row of 20 floats is 2
-    /// AVX-512 pieces against 3 AVX2 ones, and the step is bound by its loads, stores and
-    /// scalar code more than by the width. A family measured otherwise changes `pick`.
+    /// (docs/cpu.md, "Which instruction set"): AVX-512 on AMD Zen 5 (family 26, 512-bit
+    /// pipes; a row of 20 floats is 2 AVX-512 pieces against 3 AVX2 ones), AVX2 wherever else
+    /// there is AVX2: AVX-512 measured slower on AMD Zen 4 (family 25, which splits a 512-bit
+    /// operation in two) and on Intel Xeon. A family measured otherwise changes `pick`.
     pub fn choice() -> (Isa, &'static str) {
         Isa::pick(Isa::Avx2.available(), Isa::Avx512.available(), cpu_family())
     }
@@ -72,7 +71,7 @@ impl Isa {
             (false, _, _) => (Isa::Portable, "no AVX2 on this CPU"),
             (true, false, _) => (Isa::Avx2, "AVX2, the widest vectors this CPU has"),
             (true, true, Some((true, f))) if f >= 0x1a => {
-                (Isa::Avx2, "AVX2: on AMD family 26 (Zen 5) AVX-512 measured no faster (the same CPU time)")
+                (Isa::Avx512, "AVX-512: on AMD family 26 (Zen 5) measured 1.05x AVX2 (its 512-bit pipes)")
             }
             (true, true, Some((true, _))) => {
                 (Isa::Avx2, "AVX2: on AMD family 25 (Zen 4) AVX-512 measured slower (0.92x)")

@@ -76,12 +76,17 @@ fn names_parse_to_what_the_machine_runs_and_the_fastest_is_what_its_family_measu
     }
     let e = Isa::named("sse9").unwrap_err().to_string();
     assert!(e.contains("CUMULEARN_ISA=sse9") && e.contains("portable"), "{e}");
-    // The policy, case by case, with the measurement it names: AVX2 on AMD family 26 (Zen 5),
-    // 25 (Zen 4) and Intel (family 6) alike, the portable build without AVX2.
+    // The policy, case by case, with the measurement it names: AVX-512 on AMD family 26
+    // (Zen 5), AVX2 on 25 (Zen 4) and Intel (family 6), the portable build without AVX2.
     let zen5 = Some((true, 0x1a));
-    for (family, says) in [(zen5, "Zen 5"), (Some((true, 0x19)), "Zen 4"), (Some((false, 6)), "Intel")] {
+    let policy = [
+        (zen5, Isa::Avx512, "Zen 5"),
+        (Some((true, 0x19)), Isa::Avx2, "Zen 4"),
+        (Some((false, 6)), Isa::Avx2, "Intel"),
+    ];
+    for (family, want, says) in policy {
         let (isa, why) = Isa::pick(true, true, family);
-        assert!(isa == Isa::Avx2 && why.contains(says), "{family:?}: {isa:?}, {why}");
+        assert!(isa == want && why.contains(says), "{family:?}: {isa:?}, {why}");
     }
     assert_eq!(Isa::pick(true, false, zen5), (Isa::Avx2, "AVX2, the widest vectors this CPU has"));
     assert_eq!(Isa::pick(false, false, zen5).0, Isa::Portable);
