@@ -7,7 +7,10 @@
 //!
 //! Read-outs at s_t are computed once, before the update for t-1, and then corrected by the
 //! change that update makes at s_t (`rbf::overlap`): the actors act, and the critics and
-//! predictors remember, with the updated weights, as if evaluated after the update.
+//! predictors remember, with the updated weights, as if evaluated after the update. The
+//! updates' rows are written at the step's end, after every read-out (no read-out between
+//! reads them, so the weights are step.wgsl's): the step is one chain of dependent
+//! operations, and the rows' writes then overlap its next links (docs/cpu.md).
 //!
 //! Each stage is marked `stage!(name, ..)` for the per-stage profile (`model::profile`); without
 //! the `profile` feature a mark is its expression alone. What a block works on (`Nets`,
