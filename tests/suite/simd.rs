@@ -35,6 +35,16 @@ fn available() -> Vec<Isa> {
     Isa::ALL.into_iter().filter(|i| i.available()).collect()
 }
 
+/// What `avx2` and `avx512` give, each called only where the machine has its instruction set.
+fn on_vector_isas<T>(avx2: impl Fn() -> T, avx512: impl Fn() -> T) -> Vec<(Isa, T)> {
+    let run = |isa| match isa {
+        Isa::Avx2 => Some((isa, avx2())),
+        Isa::Avx512 => Some((isa, avx512())),
+        Isa::Portable => None,
+    };
+    available().into_iter().filter_map(run).collect()
+}
+
 fn bits(x: &[f32]) -> Vec<u32> {
     x.iter().map(|v| v.to_bits()).collect()
 }
@@ -198,15 +208,9 @@ fn every_instruction_sets_overlap_dot_products_are_the_portable_bits() {
         let k = Avx512::new();
         cases.iter().map(|(a, b, s)| k.dot_shifted(a, b, *s).to_bits()).collect()
     }
-    let mut compared = 0;
-    for isa in available() {
-        let got = match isa {
-            // SAFETY: the machine has the instruction set (`available`).
-            Isa::Avx2 => unsafe { avx2(&cases) },
-            // SAFETY: as above.
-            Isa::Avx512 => unsafe { avx512(&cases) },
-            Isa::Portable => continue,
-        };
+    // SAFETY (both): `on_vector_isas` calls each only where the machine has it.
+    let results = on_vector_isas(|| unsafe { avx2(&cases) }, || unsafe { avx512(&cases) });
+    for (isa, got) in &results {
         if let Some(i) = (0..cases.len()).find(|&i| got[i] != want[i]) {
             panic!(
                 "{}: {:?} gives {:e}, portable {:e}",
@@ -216,9 +220,8 @@ fn every_instruction_sets_overlap_dot_products_are_the_portable_bits() {
                 f32::from_bits(want[i])
             );
         }
-        compared += 1;
     }
-    if compared == 0 {
+    if results.is_empty() {
         eprintln!("only the portable build runs on this machine: nothing to compare");
     }
 }
@@ -277,22 +280,15 @@ fn every_instruction_sets_row_coefficients_and_read_outs_are_the_portable_bits()
         fn avx512<const N: usize>(cases: &[RowCase<N>]) -> Vec<u32> {
             rows_by(Avx512::new(), cases)
         }
-        let mut compared = 0;
-        for isa in available() {
-            let got = match isa {
-                // SAFETY: the machine has the instruction set (`available`).
-                Isa::Avx2 => unsafe { avx2(&cases) },
-                // SAFETY: as above.
-                Isa::Avx512 => unsafe { avx512(&cases) },
-                Isa::Portable => continue,
-            };
+        // SAFETY (both): `on_vector_isas` calls each only where the machine has it.
+        let results = on_vector_isas(|| unsafe { avx2(&cases) }, || unsafe { avx512(&cases) });
+        for (isa, got) in &results {
             if let Some(i) = (0..got.len()).find(|&i| got[i] != want[i]) {
                 let per = 5 * N + N;
                 panic!("{}, {N} read-outs: case {:?}, float {}", isa.name(), cases[i / per], i % per);
             }
-            compared += 1;
         }
-        compared
+        results.len()
     }
     // The eye's 3 read-outs, the arm's 4 and a predictor's 1: a row of 15, 20 and 5 floats.
     let compared = each::<1>() + each::<3>() + each::<4>();

@@ -49,7 +49,7 @@ pub struct Regs<W: Copy, const K: usize> {
     t: __m128,
 }
 
-/// A row's floats rounded up to whole 4-lane vectors (`store_whole`).
+/// A row's floats rounded up to whole 4-lane vectors (`store_cut::<true>`).
 const PADDED: usize = MAX_ROW + 4;
 
 #[inline(always)]
@@ -176,8 +176,10 @@ macro_rules! kernel {
                 r
             }
 
+            /// Back to memory, piece by piece; the tail by a masked store of its floats, or
+            /// (`WHOLE`) as a whole 4-lane vector, where `p` holds `PADDED` floats.
             #[inline(always)]
-            unsafe fn store_cut(c: Cut, p: *mut f32, r: &Regs<$wide, $k>) {
+            unsafe fn store_cut<const WHOLE: bool>(c: Cut, p: *mut f32, r: &Regs<$wide, $k>) {
                 for i in 0..c.wide {
                     $storeu(p.add($width * i), r.w[i]);
                 }
@@ -187,7 +189,9 @@ macro_rules! kernel {
                 if c.x {
                     _mm_storeu_ps(p.add(c.at_x), r.x);
                 }
-                if c.tail > 0 {
+                if c.tail > 0 && WHOLE {
+                    _mm_storeu_ps(p.add(c.at_tail), r.t);
+                } else if c.tail > 0 {
                     _mm_maskstore_ps(p.add(c.at_tail), mask4(c.tail), r.t);
                 }
             }
@@ -209,24 +213,6 @@ macro_rules! kernel {
                     r.t = lanes4(|k| lane(c.at_tail + k));
                 }
                 r
-            }
-
-            /// `store_cut` with the tail stored as a whole 4-lane vector: `p` must hold
-            /// `PADDED` floats.
-            #[inline(always)]
-            unsafe fn store_whole(c: Cut, p: *mut f32, r: &Regs<$wide, $k>) {
-                for i in 0..c.wide {
-                    $storeu(p.add($width * i), r.w[i]);
-                }
-                if c.y {
-                    _mm256_storeu_ps(p.add(c.at_y), r.y);
-                }
-                if c.x {
-                    _mm_storeu_ps(p.add(c.at_x), r.x);
-                }
-                if c.tail > 0 {
-                    _mm_storeu_ps(p.add(c.at_tail), r.t);
-                }
             }
 
             /// `acc + a * v`, piece by piece (the same multiply and add in every lane).
@@ -267,7 +253,7 @@ macro_rules! kernel {
                 // Each piece stored whole into a padded array (no masked store, which
                 // the scalar loads that follow could not be forwarded from).
                 let mut acc = [0.0f32; PADDED];
-                unsafe { Self::store_whole(cut(WIN * N, $width, $k), acc.as_mut_ptr(), &sums) };
+                unsafe { Self::store_cut::<true>(cut(WIN * N, $width, $k), acc.as_mut_ptr(), &sums) };
                 for i in 0..WIN {
                     for j in 0..N {
                         out[j] += last[i] * acc[i * N + j];
@@ -287,7 +273,7 @@ macro_rules! kernel {
 
             #[inline(always)]
             fn store<const N: usize>(self, v: Self::Row, x: &mut [[f32; N]; WIN]) {
-                unsafe { Self::store_cut(cut(WIN * N, $width, $k), x.as_flattened_mut().as_mut_ptr(), &v) }
+                unsafe { Self::store_cut::<false>(cut(WIN * N, $width, $k), x.as_flattened_mut().as_mut_ptr(), &v) }
             }
 
             #[inline(always)]
@@ -330,7 +316,7 @@ macro_rules! kernel {
                     unsafe {
                         let p = span.as_mut_ptr().add(r * stride);
                         let row = Self::load_cut(c, p);
-                        Self::store_cut(c, p, &Self::axpy(c, &row, ar, v));
+                        Self::store_cut::<false>(c, p, &Self::axpy(c, &row, ar, v));
                     }
                 }
             }
