@@ -1,10 +1,12 @@
 //! What a world's block works on, as shaders/block.wgsl binds it: the world's weights split into its
 //! networks (`Nets::split`, step.wgsl's `eye_net`, `arm_net`, `pred_net`), the windows kept
-//! from its last step, the parameters and protocol every step reads, and a fresh world.
+//! from its last step, the parameters and protocol every step reads, a fresh world, and the
+//! test block's measures a step adds to (`count_trap`, `count_terms`).
 //! `model::step` runs the steps.
 
-use super::agent::{self, N_PRED};
+use super::agent::{self, N_PRED, PRED_DISTR};
 use super::rbf::Window;
+use super::reinforcement::{add_term_pay, learning_progress};
 use super::rng::{draw, uniform, STREAM_INIT};
 use super::world;
 use crate::records::{BlockMetrics, BlockSpec, Grids, Params, WorldState};
@@ -61,6 +63,18 @@ pub struct PrevWindows {
     pub arm: [Window<4>; 1],
     pub pred: [[Window<2>; 2]; N_PRED],
     pub hand: HandAt,
+    /// The last step's predictors, when it left them for the next to run (`step::advance`).
+    pub pending: Option<Pending>,
+}
+
+/// What a step's predictors read of it, kept for the next step to run them: their windows
+/// at its s_t and a_t, what it sensed, whether it learned and corrected.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pending {
+    pub pws: [[Window<2>; 2]; N_PRED],
+    pub active: [bool; N_PRED],
+    pub learns: bool,
+    pub corrects: bool,
 }
 
 /// The hand's position at the joint angles of the last planned motion, which `world::apply`
@@ -100,6 +114,7 @@ impl PrevWindows {
             arm: [agent::arm_window(p, g, s.arm_in, s.touch_in)],
             pred: agent::all_pred_windows(p, g, std::array::from_fn(|k| pin_of(s, k))),
             hand: HandAt::default(),
+            pending: None,
         }
     }
 }
@@ -120,6 +135,41 @@ pub struct WorldBlock<'a> {
     pub s: &'a mut WorldState,
     pub w: &'a mut [f32],
     pub m: &'a mut BlockMetrics,
+}
+
+/// The trap measures of a test step that senses the distractor `on` the fovea or not, with
+/// the eye's `gaze` on it or not (seen or hidden): a fixation where the sensor comes on, an
+/// arrival where the gaze does, and the prediction it had been given where it is seen, as a
+/// whole and split into steps the eye had just arrived at and steps it was held there.
+#[inline(always)]
+pub(super) fn count_trap(s: &WorldState, m: &mut BlockMetrics, on: bool, gaze: bool) {
+    let (on, gaze) = (on as u32, gaze as u32);
+    m.distr_fixations += on & (1 - m.distr_last);
+    m.distr_last = on;
+    m.gaze_arrivals += gaze & (1 - m.gaze_last);
+    if s.has_prev == 1 {
+        m.gaze_steps += gaze;
+        if on == 1 {
+            let o = s.pred[PRED_DISTR];
+            m.distr_steps += 1;
+            m.distr_predicted += o;
+            if m.gaze_last == 0 {
+                m.arrival_steps += 1;
+                m.arrival_predicted += o;
+            } else {
+                m.held_steps += 1;
+                m.held_predicted += o;
+            }
+        }
+    }
+    m.gaze_last = gaze;
+}
+
+/// Each term's pay at a test step, added to the block's sums (`reinforcement::add_term_pay`).
+/// It reads the state `signal` read: `track_errors` runs only in training.
+#[inline(always)]
+pub(super) fn count_terms(p: &Params, s: &WorldState, m: &mut BlockMetrics, active: [bool; N_PRED]) {
+    add_term_pay(p, active, s.pred, learning_progress(&p.learning, s), s.fired, &mut m.term_pay);
 }
 
 pub(super) fn pin_of(s: &WorldState, k: usize) -> [f32; 4] {

@@ -7,10 +7,13 @@
 //!
 //! Read-outs at s_t are computed once, before the update for t-1, and then corrected by the
 //! change that update makes at s_t (`rbf::overlap`): the actors act, and the critics and
-//! predictors remember, with the updated weights, as if evaluated after the update. The
-//! updates' rows are written at the step's end, after every read-out (no read-out between
-//! reads them, so the weights are step.wgsl's): the step is one chain of dependent
-//! operations, and the rows' writes then overlap its next links (docs/cpu.md).
+//! predictors remember, with the updated weights, as if evaluated after the update.
+//!
+//! The step is one chain of dependent operations, and the CPU places what is not on it where
+//! the core can overlap it (docs/cpu.md), with step.wgsl's values: the controllers' rows are
+//! written at the step's end, after every read-out (none between reads them); within a block
+//! a step's predictors, which nothing reads before R_{t+1}, run in the next step after its
+//! arm's read-out (`advance`, `predict`; `step` runs them at once).
 //!
 //! Each stage is marked `stage!(name, ..)` for the per-stage profile (`model::profile`); without
 //! the `profile` feature a mark is its expression alone. What a block works on (`Nets`,
@@ -24,7 +27,7 @@ use super::geometry;
 use super::kernel::{Kernel, Portable};
 use super::profile::{self, stage};
 use super::rbf::{correction_factor, eval_with, learn_with};
-use super::reinforcement::{add_term_pay, clamp_distractor_pay, learning_progress, signal, track_errors};
+use super::reinforcement::{clamp_distractor_pay, learning_progress, signal, track_errors};
 use super::rng::{draw, uniform, STREAM_ACTION, STREAM_GRASP};
 use super::world::{self, Senses};
 use crate::records::{
@@ -32,12 +35,8 @@ use crate::records::{
     PHASE_TEST, PHASE_TRAIN,
 };
 
+use super::block::{count_terms, count_trap, Pending};
 pub use super::block::{init_weights, init_world, Block, Nets, PrevWindows, WorldBlock};
-
-#[inline(always)]
-fn eye_inputs(sen: &Senses) -> [f32; 4] {
-    [sen.food[0], sen.food[1], sen.distr[0], sen.distr[1]]
-}
 
 /// Runs one world until it has done `spec`'s block (training up to `spec.train_target`
 /// trials, then `spec.test_trials` test trials), adding what it measured to `m`.
@@ -55,8 +54,9 @@ pub fn run_block_with<K: Kernel>(kernel: K, world: WorldBlock) {
     let mut nets = Nets::split(at.g, w);
     let mut prev = PrevWindows::of(at.p, at.g, s);
     while s.block_done == 0 {
-        stage!(step, step_with(kernel, at, s, &mut nets, &mut prev, m));
+        stage!(step, advance(kernel, at, s, &mut nets, &mut prev, m));
     }
+    debug_assert!(prev.pending.is_none(), "a block ends at a trial's end, which runs them");
     profile::flush();
 }
 
@@ -76,17 +76,40 @@ pub fn step_with<K: Kernel>(
     prev: &mut PrevWindows,
     m: &mut BlockMetrics,
 ) {
+    advance(kernel, at, s, nets, prev, m);
+    predict(kernel, at, s, nets, prev);
+}
+
+/// A step but for its predictors, whose inputs it keeps in `prev.pending`: the next `advance`
+/// runs them after its arm's read-out (nothing reads their predictions before R_{t+1}).
+#[inline(always)]
+fn advance<K: Kernel>(
+    kernel: K,
+    at: Block,
+    s: &mut WorldState,
+    nets: &mut Nets,
+    prev: &mut PrevWindows,
+    m: &mut BlockMetrics,
+) {
     let Block { p, g, spec } = at;
     let lp = &p.learning;
     let mut learning = s.phase == PHASE_TRAIN;
-    let Sensed { mut sen, active, r } = sense_step(kernel, p, s, prev, m, learning);
-
-    if s.has_prev == 1 && s.event != EVENT_NONE {
+    let mut sen = stage!(sense, observe(kernel, p, s, prev));
+    let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
+    s.saw_food |= sen.fovea_food as u32;
+    s.saw_distr |= sen.fovea_distr as u32;
+    s.touched |= sen.touch as u32;
+    let terminal = s.has_prev == 1 && s.event != EVENT_NONE;
+    let mut r = 0.0;
+    if terminal {
+        predict(kernel, at, s, nets, prev);
+        r = reinforce(p, s, m, &sen, active, learning);
         if learning {
             // Terminal: V and O after the trial's end are 0.
             let (ce, ca) = controller_coefficients(p, s, [r - s.value[0], r - s.value[1]]);
             let c = std::array::from_fn(|k| predictor_coefficient(p, k, active[k] as u32 as f32 - s.pred[k]));
-            stage!(learn, learn(kernel, p, nets, prev, &Updates { ce, ca, c }));
+            stage!(learn, learn_controllers(kernel, nets, prev, ce, ca));
+            stage!(learn, learn_predictors(kernel, p, nets, prev, c));
         }
         end_trial(p, spec, s, m);
         if s.block_done == 1 {
@@ -99,7 +122,7 @@ pub fn step_with<K: Kernel>(
 
     // Controllers at s_t: critics' values, actors' outputs.
     let touch = sen.touch as u32;
-    let eye_in = eye_inputs(&sen);
+    let eye_in = [sen.food[0], sen.food[1], sen.distr[0], sen.distr[1]];
     let arm_in = [s.joints[0], s.joints[1], sen.hand_rel[0], sen.hand_rel[1]];
     let (ew, aw) = stage!(codes, agent::controller_windows_with(kernel, p, g, eye_in, arm_in, touch));
     let aw = [aw];
@@ -112,7 +135,12 @@ pub fn step_with<K: Kernel>(
     };
     let mut eo: [f32; EYE_OUT] = stage!(eval, eval_with(kernel, nets.eye, g.eye_units(), &ew));
     let mut ao: [f32; ARM_OUT] = stage!(eval, eval_with(kernel, nets.arm, g.arm_units(), &aw));
-    // The updates at s_{t-1}: their coefficients here, their rows written at the step's end.
+    if !terminal {
+        // The last step's predictions, then R_t, which reads them.
+        predict(kernel, at, s, nets, prev);
+        r = reinforce(p, s, m, &sen, active, learning);
+    }
+    // The controllers' updates at s_{t-1}: coefficients here, rows at the step's end.
     let mut updates = None;
     if learns {
         let delta = [r + lp.gamma_eye * eo[2] - s.value[0], r + lp.gamma_arm * ao[3] - s.value[1]];
@@ -120,7 +148,7 @@ pub fn step_with<K: Kernel>(
         if corrects {
             stage!(eval, correct((ce, ca), k_ctl, (&mut eo, &mut ao)));
         }
-        updates = Some(Updates { ce, ca, c: [0.0; N_PRED] });
+        updates = Some((ce, ca));
     }
     s.value = [eo[2], ao[3]];
 
@@ -128,62 +156,67 @@ pub fn step_with<K: Kernel>(
     let a = stage!(act, choose(kernel, p, s, &sen, eo, ao, learning));
     prev.hand.keep(a.motion.joints, a.motion.hand_at);
 
-    // Predictors predict the sensors after a_t.
+    // Predictors predict the sensors after a_t: their codes now, the rest in `predict`.
     let pin = predictor_inputs(p, &sen, s.food, &a.motion);
     let pws = stage!(codes, agent::all_pred_windows_with(kernel, p, g, pin));
-    let k_pred: [f32; N_PRED] = match corrects {
-        true => stage!(eval, std::array::from_fn(|k| correction_factor(kernel, &prev.pred[k], &pws[k]))),
-        false => [0.0; N_PRED],
-    };
-    let mut z = [0.0f32; N_PRED];
-    for k in 0..N_PRED {
-        [z[k]] = stage!(eval, eval_with(kernel, nets.pred[k], g.pred_units(), &pws[k]));
-    }
-    if let Some(u) = &mut updates {
-        for k in 0..N_PRED {
-            let delta = active[k] as u32 as f32 + lp.gamma_p * stage!(eval, kernel.sigmoid(z[k])) - s.pred[k];
-            u.c[k] = stage!(learn, predictor_coefficient(p, k, delta));
-            if corrects {
-                z[k] += stage!(eval, u.c[k] * k_pred[k]);
-            }
-        }
-    }
-    for k in 0..N_PRED {
-        s.pred[k] = stage!(eval, kernel.sigmoid(z[k]));
-    }
-    // Every read-out of this step is done: the rows of s_{t-1} are written now, while the
-    // rest of the step's chain of dependent operations runs (the same weights as written
-    // where step.wgsl writes them: nothing between reads them).
-    if let Some(u) = &updates {
-        stage!(learn, learn(kernel, p, nets, prev, u));
+    prev.pending = Some(Pending { pws, active, learns, corrects });
+    // Every read-out of the controllers is done: their rows of s_{t-1} are written now.
+    if let Some((ce, ca)) = updates {
+        stage!(learn, learn_controllers(kernel, nets, prev, ce, ca));
     }
     stage!(codes, (prev.eye, prev.arm) = (ew, aw));
-    stage!(codes, prev.pred = pws);
     let inputs = Inputs { eye: eye_in, arm: arm_in, touch, pred: pin };
     stage!(act, finish(p, s, m, &sen, &a, inputs, learning));
 }
 
-/// What a step senses at s_t, and the reinforcement R_t of the transition into it (0 at a
-/// trial's first step).
-struct Sensed {
-    sen: Senses,
-    active: [bool; N_PRED],
-    r: f32,
+/// The predictors of the step that left `prev.pending`: read-outs, TD updates at its
+/// s_{t-1}'s windows, predictions O_t. Nothing when none is pending.
+#[inline(always)]
+fn predict<K: Kernel>(kernel: K, at: Block, s: &mut WorldState, nets: &mut Nets, prev: &mut PrevWindows) {
+    let Some(Pending { pws, active, learns, corrects }) = prev.pending.take() else {
+        return;
+    };
+    let (p, lp) = (at.p, &at.p.learning);
+    // A loop, not `array::from_fn`: its closure would not inline into the vector copies.
+    let mut k_pred = [0.0f32; N_PRED];
+    if corrects {
+        for k in 0..N_PRED {
+            k_pred[k] = stage!(eval, correction_factor(kernel, &prev.pred[k], &pws[k]));
+        }
+    }
+    let mut z = [0.0f32; N_PRED];
+    for k in 0..N_PRED {
+        [z[k]] = stage!(eval, eval_with(kernel, nets.pred[k], at.g.pred_units(), &pws[k]));
+    }
+    if learns {
+        let mut c = [0.0f32; N_PRED];
+        for k in 0..N_PRED {
+            let delta = active[k] as u32 as f32 + lp.gamma_p * stage!(eval, kernel.sigmoid(z[k])) - s.pred[k];
+            c[k] = stage!(learn, predictor_coefficient(p, k, delta));
+            if corrects {
+                z[k] += stage!(eval, c[k] * k_pred[k]);
+            }
+        }
+        stage!(learn, learn_predictors(kernel, p, nets, prev, c));
+    }
+    for k in 0..N_PRED {
+        s.pred[k] = stage!(eval, kernel.sigmoid(z[k]));
+    }
+    stage!(codes, prev.pred = pws);
 }
 
-/// Senses s_t, computes R_t (adding the test block's sums) and notes what the trial saw.
+/// R_t (adding the test block's sums) of the transition into the sensed state `sen`, 0 at a
+/// trial's first step, and the test block's trap measures.
 #[inline(always)]
-fn sense_step<K: Kernel>(
-    kernel: K,
+fn reinforce(
     p: &Params,
     s: &mut WorldState,
-    prev: &PrevWindows,
     m: &mut BlockMetrics,
+    sen: &Senses,
+    active: [bool; N_PRED],
     learning: bool,
-) -> Sensed {
+) -> f32 {
     let lp = &p.learning;
-    let sen = stage!(sense, observe(kernel, p, s, prev));
-    let active = [sen.fovea_food, sen.fovea_distr, sen.touch];
     let mut r = 0.0;
     if s.has_prev == 1 {
         let parts = stage!(reinforce, {
@@ -203,13 +236,10 @@ fn sense_step<K: Kernel>(
             stage!(test, count_terms(p, s, m, active));
         }
     }
-    s.saw_food |= sen.fovea_food as u32;
-    s.saw_distr |= sen.fovea_distr as u32;
-    s.touched |= sen.touch as u32;
     if !learning {
         stage!(test, count_trap(s, m, sen.fovea_distr, sen.gaze_distr));
     }
-    Sensed { sen, active, r }
+    r
 }
 
 /// `world::observe_with`, the hand's position at the state's joints kept from the motion
@@ -328,14 +358,6 @@ pub fn predictor_inputs(p: &Params, sen: &Senses, food: [f32; 2], m: &world::Mot
     ]
 }
 
-/// The coefficients `c_j` (weight change = c_j a_i) of the updates at s_{t-1}: the eye's,
-/// the arm's and each predictor's.
-struct Updates {
-    ce: [f32; EYE_OUT],
-    ca: [f32; ARM_OUT],
-    c: [f32; N_PRED],
-}
-
 /// Actor-critic coefficients for the action taken at t-1 (paper §2.4), the eye's and the arm's.
 #[inline(always)]
 fn controller_coefficients(p: &Params, s: &WorldState, delta: [f32; 2]) -> ([f32; EYE_OUT], [f32; ARM_OUT]) {
@@ -372,51 +394,27 @@ fn frozen(p: &Params, k: usize) -> bool {
     k == PRED_DISTR && p.learning.distractor_predictor == DistractorPredictor::FROZEN
 }
 
-/// The updates at the windows of s_{t-1} in `prev`: every network's rows.
+/// The eye's and the arm's updates at their windows of s_{t-1} in `prev`.
 #[inline(always)]
-fn learn<K: Kernel>(kernel: K, p: &Params, nets: &mut Nets, prev: &PrevWindows, u: &Updates) {
-    learn_with(kernel, nets.eye, nets.eye_units, &prev.eye, u.ce);
-    learn_with(kernel, nets.arm, nets.arm_units, &prev.arm, u.ca);
+fn learn_controllers<K: Kernel>(
+    kernel: K,
+    nets: &mut Nets,
+    prev: &PrevWindows,
+    ce: [f32; EYE_OUT],
+    ca: [f32; ARM_OUT],
+) {
+    learn_with(kernel, nets.eye, nets.eye_units, &prev.eye, ce);
+    learn_with(kernel, nets.arm, nets.arm_units, &prev.arm, ca);
+}
+
+/// The predictors' updates by `c` at their windows of s_{t-1} in `prev` (none for a frozen one).
+#[inline(always)]
+fn learn_predictors<K: Kernel>(kernel: K, p: &Params, nets: &mut Nets, prev: &PrevWindows, c: [f32; N_PRED]) {
     for k in 0..N_PRED {
         if !frozen(p, k) {
-            learn_with(kernel, nets.pred[k], nets.pred_units, &prev.pred[k], [u.c[k]]);
+            learn_with(kernel, nets.pred[k], nets.pred_units, &prev.pred[k], [c[k]]);
         }
     }
-}
-
-/// The trap measures of a test step that senses the distractor `on` the fovea or not, with
-/// the eye's `gaze` on it or not (seen or hidden): a fixation where the sensor comes on, an
-/// arrival where the gaze does, and the prediction it had been given where it is seen, as a
-/// whole and split into steps the eye had just arrived at and steps it was held there.
-#[inline(always)]
-fn count_trap(s: &WorldState, m: &mut BlockMetrics, on: bool, gaze: bool) {
-    let (on, gaze) = (on as u32, gaze as u32);
-    m.distr_fixations += on & (1 - m.distr_last);
-    m.distr_last = on;
-    m.gaze_arrivals += gaze & (1 - m.gaze_last);
-    if s.has_prev == 1 {
-        m.gaze_steps += gaze;
-        if on == 1 {
-            let o = s.pred[PRED_DISTR];
-            m.distr_steps += 1;
-            m.distr_predicted += o;
-            if m.gaze_last == 0 {
-                m.arrival_steps += 1;
-                m.arrival_predicted += o;
-            } else {
-                m.held_steps += 1;
-                m.held_predicted += o;
-            }
-        }
-    }
-    m.gaze_last = gaze;
-}
-
-/// Each term's pay at a test step, added to the block's sums (`reinforcement::add_term_pay`).
-/// It reads the state `signal` read: `track_errors` runs only in training.
-#[inline(always)]
-fn count_terms(p: &Params, s: &WorldState, m: &mut BlockMetrics, active: [bool; N_PRED]) {
-    add_term_pay(p, active, s.pred, learning_progress(&p.learning, s), s.fired, &mut m.term_pay);
 }
 
 /// Counts the finished trial, advances the protocol and resets the world.
@@ -660,6 +658,42 @@ mod tests {
         assert_eq!(w[EYE_UNIT * 3 + 2], 0.0);
         let pd = w[g.pred_offset(PRED_DISTR) + PRED_UNIT];
         assert!(near(pd, 0.00008 * (0.7 * 0.5 - 0.3)), "{pd}");
+    }
+
+    #[test]
+    fn a_block_that_leaves_each_steps_predictors_to_the_next_gives_the_bits_of_whole_steps() {
+        // `run_block` runs a step's predictors inside the next step (`advance`); `step` runs
+        // them at once. The same world through the same block both ways: every bit the same.
+        let c = Config::paper();
+        let g = c.grids;
+        let bits = |s: &WorldState, w: &[f32], m: &BlockMetrics| {
+            let w: Vec<u32> = w.iter().map(|x| x.to_bits()).collect();
+            (bytemuck::bytes_of(s).to_vec(), w, bytemuck::bytes_of(m).to_vec())
+        };
+        for (condition, seed) in [(CONDITION_INTRINSIC, 3), (CONDITION_SUB_TASKS, 4), (CONDITION_PROGRESS, 5)] {
+            let mut p = c.params(condition, seed);
+            p.agent.init_weights = 0.01;
+            let spec = BlockSpec { train_target: 40, test_trials: 5 };
+            let at = Block { p: &p, g: &g, spec: &spec };
+            let fresh = || {
+                let mut w = vec![0.0f32; g.weights_per_world()];
+                init_weights(&p, &mut w);
+                (init_world(&p), w, BlockMetrics::default())
+            };
+            let (mut s, mut w, mut m) = fresh();
+            run_block(WorldBlock { at, s: &mut s, w: &mut w, m: &mut m });
+            let (mut s2, mut w2, mut m2) = fresh();
+            {
+                let mut nets = Nets::split(&g, &mut w2);
+                let mut prev = PrevWindows::of(&p, &g, &s2);
+                while s2.block_done == 0 {
+                    step(at, &mut s2, &mut nets, &mut prev, &mut m2);
+                    assert_eq!(prev.pending, None);
+                }
+            }
+            assert!(m.train_steps > 200 && m.test_steps > 10, "{m:?}");
+            assert!(bits(&s, &w, &m) == bits(&s2, &w2, &m2), "condition {condition}");
+        }
     }
 
     #[test]
