@@ -68,13 +68,12 @@ pub struct PrevWindows {
 }
 
 /// What a step's predictors read of it, kept for the next step to run them: their windows
-/// at its s_t and a_t, what it sensed, whether it learned and corrected.
+/// at its s_t and a_t, what it sensed, whether it learned.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pending {
-    pub pws: [[Window<2>; 2]; N_PRED],
-    pub active: [bool; N_PRED],
-    pub learns: bool,
-    pub corrects: bool,
+    pub(super) pws: [[Window<2>; 2]; N_PRED],
+    pub(super) active: [bool; N_PRED],
+    pub(super) learns: bool,
 }
 
 /// The hand's position at the joint angles of the last planned motion, which `world::apply`

@@ -159,7 +159,7 @@ fn advance<K: Kernel>(
     // Predictors predict the sensors after a_t: their codes now, the rest in `predict`.
     let pin = predictor_inputs(p, &sen, s.food, &a.motion);
     let pws = stage!(codes, agent::all_pred_windows_with(kernel, p, g, pin));
-    prev.pending = Some(Pending { pws, active, learns, corrects });
+    prev.pending = Some(Pending { pws, active, learns });
     // Every read-out of the controllers is done: their rows of s_{t-1} are written now.
     if let Some((ce, ca)) = updates {
         stage!(learn, learn_controllers(kernel, nets, prev, ce, ca));
@@ -173,10 +173,11 @@ fn advance<K: Kernel>(
 /// s_{t-1}'s windows, predictions O_t. Nothing when none is pending.
 #[inline(always)]
 fn predict<K: Kernel>(kernel: K, at: Block, s: &mut WorldState, nets: &mut Nets, prev: &mut PrevWindows) {
-    let Some(Pending { pws, active, learns, corrects }) = prev.pending.take() else {
+    let Some(Pending { pws, active, learns }) = prev.pending.take() else {
         return;
     };
     let (p, lp) = (at.p, &at.p.learning);
+    let corrects = learns && lp.td_previous == TdPrevious::UPDATED;
     // A loop, not `array::from_fn`: its closure would not inline into the vector copies.
     let mut k_pred = [0.0f32; N_PRED];
     if corrects {
