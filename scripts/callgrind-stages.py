@@ -7,11 +7,12 @@ binutils) which source lines each instruction was inlined from: the outermost `s
 ..)` of src/model/step.rs on that chain names its stage (the profiling build's stages,
 `model::profile::STAGES`); an instruction under no mark is bookkeeping; a call out of line
 counts where it is called from, but for those the step calls out of line from between its
-marks (`reinforcement::signal` and `track_errors` reinforce, `world::apply` act). Within a stage it tells apart the row kernels (`Kernel::add_rows`,
+marks (`reinforcement::signal` and `track_errors` reinforce, `world::apply` act, in builds
+that did not inline them). Within a stage it tells apart the row kernels (`Kernel::add_rows`,
 `scatter_rows` and their loads and stores), the overlap corrections' dot products
 (`Kernel::dot_shifted`), `model::libm` (expf, sincosf, and the portable build's calls to
-`fma`) and the rest. World-steps are counted
-as the calls of `world::apply` (one a step).
+`fma`) and the rest. World-steps are counted as the runs of `finish`'s `s.has_prev = 1` in
+step.rs (once a step; the instructions' counts are their runs).
 
     CUMULEARN_ISA=avx2 valgrind --tool=callgrind --dump-instr=yes --callgrind-out-file=cg.out \\
         target/release/cumulearn bench --backend cpu --worlds 4 --steps 40000 --repeats 1 --threads 1
@@ -35,13 +36,12 @@ PARTS = ["rows", "overlap dots", "libm", "other"]
 
 def counts(path, function):
     """Instructions at each address of `function` (calls' inclusive costs at their call
-    sites), the callee at each call site, and the calls of world::apply."""
+    sites), and the callee at each call site."""
     names = {}
     cost, callee = collections.Counter(), {}
     fn = cfn = None
     addr = line = 0
     call = False
-    applies = 0
 
     def name(text):
         m = re.match(r"\((\d+)\)(?: (.*))?", text)
@@ -71,8 +71,6 @@ def counts(path, function):
             cfn = name(s[4:])
         elif s.startswith("calls="):
             call = True
-            if cfn and cfn.endswith("world::apply") and fn == function:
-                applies += int(s[6:].split()[0])
         elif s[0] in "+-*0123456789":
             t = s.split()
             addr, line = pos(t[0], addr), pos(t[1], line)
@@ -81,7 +79,7 @@ def counts(path, function):
                 if call:
                     callee[addr] = cfn
             call = False
-    return cost, callee, applies
+    return cost, callee
 
 
 def inline_chains(binary, addrs):
@@ -128,16 +126,28 @@ def marks(step_rs):
     return inside
 
 
+def world_steps(cost, chains, step_rs):
+    """The runs of `finish`'s `s.has_prev = 1` (the first in step.rs), once a step: the most
+    runs of an instruction inlined from that line."""
+    code = open(step_rs).read().split("#[cfg(test)]")[0].splitlines()
+    line = next(n for n, t in enumerate(code, 1) if t.strip() == "s.has_prev = 1;")
+    at = [c for a, c in cost.items() if chains.get(a) and re.search(rf"src/model/step\.rs:{line}\b", chains[a][0][1])]
+    return max(at, default=0)
+
+
 def main():
     path, binary = sys.argv[1], sys.argv[2]
     root = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
     step_rs = sys.argv[3] if len(sys.argv) > 3 else os.path.join(root, "src/model/step.rs")
     function = sys.argv[4] if len(sys.argv) > 4 else "cumulearn::model::simd::x86::run_block_avx2"
-    cost, callee, steps = counts(path, function)
-    if not cost or not steps:
-        sys.exit(f"{path}: no instructions of {function} or no calls of world::apply (was it run with --dump-instr=yes?)")
+    cost, callee = counts(path, function)
+    if not cost:
+        sys.exit(f"{path}: no instructions of {function} (was it run with --dump-instr=yes?)")
     chains = inline_chains(binary, sorted(cost))
     inside = marks(step_rs)
+    steps = world_steps(cost, chains, step_rs)
+    if not steps:
+        sys.exit(f"{path}: no runs of step.rs's `s.has_prev = 1` in {function}")
     table = collections.defaultdict(collections.Counter)
     for a, c in cost.items():
         chain = chains.get(a, [])
@@ -166,7 +176,7 @@ def main():
             part = "libm" if cs in ("fma", "fmaf") else "other"
         table[stage][part] += c
     total = sum(cost.values())
-    print(f"{function}: {total:,} instructions, {steps:,} world-steps (calls of world::apply)\n")
+    print(f"{function}: {total:,} instructions, {steps:,} world-steps\n")
     print("| stage | per world-step | share | " + " | ".join(PARTS) + " |")
     print("|---|---:|---:|" + "---:|" * len(PARTS))
     for s in STAGES:

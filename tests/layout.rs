@@ -979,3 +979,77 @@ fn no_run_directory_name_is_joined_outside_run_dir() {
     let sample = "let p = dir.join(\"summary.json\");";
     assert!(names.iter().any(|n| sample.contains(&format!("join(\"{n}\""))));
 }
+
+#[test]
+fn every_model_function_the_step_calls_is_inlined_into_its_copies() {
+    // `model::simd` compiles the step once per instruction set: a function the step calls that
+    // is not `#[inline(always)]` is compiled once, for the baseline, and called out of line
+    // from every copy (the reinforcement and the world's update were, once). Each function of
+    // src/model/ that step.rs calls by name must be `#[inline(always)]`, but for those run
+    // once a trial or a block, named here.
+    const ONCE: [&str; 2] = ["reset", "flush"];
+    let model = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/model");
+    let code = |p: &std::path::Path| {
+        let text = std::fs::read_to_string(p).unwrap();
+        text.split("#[cfg(test)]").next().unwrap().to_string()
+    };
+    let step = code(&model.join("step.rs"));
+    // Names called as `name(` or `path::name(`, not `.name(` (methods: the kernel's).
+    let mut called = std::collections::BTreeSet::new();
+    for line in step.lines().filter(|l| !l.trim_start().starts_with("//")) {
+        let b = line.as_bytes();
+        for (i, _) in line.match_indices('(') {
+            let start = line[..i].rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_')).map_or(0, |j| j + 1);
+            let name = &line[start..i];
+            if !name.is_empty()
+                && name.starts_with(|c: char| c.is_ascii_lowercase())
+                && (start == 0 || b[start - 1] != b'.')
+            {
+                called.insert(name.to_string());
+            }
+        }
+    }
+    // step.rs's own functions (its `observe`, not world.rs's).
+    called.retain(|n| !step.contains(&format!("fn {n}(")) && !step.contains(&format!("fn {n}<")));
+    let mut files = Vec::new();
+    let mut dirs = vec![model.clone()];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") && !p.ends_with("step.rs") {
+                files.push(p);
+            }
+        }
+    }
+    let (mut found, mut outlined) = (Vec::new(), Vec::new());
+    for p in &files {
+        let text = code(p);
+        let lines: Vec<&str> = text.lines().collect();
+        for (i, line) in lines.iter().enumerate() {
+            let t = line.trim_start();
+            // Free functions only (an `impl`'s methods are indented).
+            let Some(rest) =
+                t.strip_prefix("pub fn ").or(t.strip_prefix("pub(super) fn ")).or(t.strip_prefix("pub(crate) fn "))
+            else {
+                continue;
+            };
+            let name: String = rest.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+            if !called.contains(&name) || ONCE.contains(&name.as_str()) || line.starts_with(' ') {
+                continue;
+            }
+            let attrs = lines[..i].iter().rev().take_while(|l| l.starts_with("#[") || l.starts_with("///"));
+            let inlined = attrs.into_iter().any(|l| l.starts_with("#[inline(always)]"));
+            let at = format!("{}::{name}", p.file_stem().unwrap().to_string_lossy());
+            found.push(at.clone());
+            if !inlined {
+                outlined.push(at);
+            }
+        }
+    }
+    for f in ["reinforcement::signal", "world::apply", "rbf::eval_with", "agent::controller_windows_with"] {
+        assert!(found.iter().any(|x| x == f), "{f} not found among the step's calls: {found:?}");
+    }
+    assert!(outlined.is_empty(), "called by the step and not #[inline(always)]: {outlined:?}");
+}

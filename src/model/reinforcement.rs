@@ -44,6 +44,7 @@ pub fn term(t: usize, a: f32, o: f32, lp: f32, n: u32) -> f32 {
 /// conditions as they were once written (one term per condition, the distractor's gain
 /// after it). A weight of 0 is skipped, not multiplied: 0 · NaN would be NaN, and a sensor
 /// with no term pays +0.
+#[inline(always)]
 pub fn signal(
     p: &Params,
     active: [bool; 3],
@@ -114,6 +115,7 @@ pub fn relative_progress(fast: f32, slow: f32, rising: f32, floor: f32) -> f32 {
 }
 
 /// Each sensor's learning progress from the running averages in the state.
+#[inline(always)]
 pub fn learning_progress(lp: &LearningParams, s: &WorldState) -> [f32; 3] {
     std::array::from_fn(|k| relative_progress(s.error_fast[k], s.error_slow[k], lp.progress_rising, lp.progress_floor))
 }
@@ -123,6 +125,7 @@ pub fn learning_progress(lp: &LearningParams, s: &WorldState) -> [f32; 3] {
 /// mean of the first events until their count reaches its time constant, then an
 /// exponential average with that time constant: both start at the first error, with no
 /// initial value to choose, and are equal (no progress) for the first `progress_fast` events.
+#[inline(always)]
 pub fn track_errors(lp: &LearningParams, s: &mut WorldState, active: [bool; 3]) {
     for k in 0..3 {
         if active[k] {
@@ -143,6 +146,7 @@ pub fn track_errors(lp: &LearningParams, s: &mut WorldState, active: [bool; 3]) 
 /// `r` as it was. The gaze at the step before comes from the distractor's place on the retina
 /// then (`eye_in`): `sense` tests the same difference of positions, which the retina's clamp
 /// cannot move across the fovea's edge (the retina is wider than the fovea).
+#[inline(always)]
 pub fn clamp_distractor_pay(p: &Params, s: &WorldState, gaze: bool, r: &mut Reinforcement) {
     let lp = &p.learning;
     if (lp.arrival_pay_from == 0 && lp.held_pay_from == 0) || !gaze {

@@ -37,6 +37,7 @@ pub fn pcg4d(mut v: [u32; 4]) -> [u32; 4] {
 }
 
 /// Four independent 32-bit words for one key.
+#[inline(always)]
 pub fn draw(seed: u32, trial: u32, step: u32, stream: u32) -> [u32; 4] {
     pcg4d(pcg4d([seed, trial, step, stream]))
 }
@@ -47,6 +48,7 @@ pub fn unit(word: u32) -> f32 {
 }
 
 /// A word mapped to [lo, hi).
+#[inline(always)]
 pub fn uniform(word: u32, lo: f32, hi: f32) -> f32 {
     lo + (hi - lo) * unit(word)
 }

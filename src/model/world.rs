@@ -162,6 +162,7 @@ pub fn plan_with<K: Kernel>(
 
 /// Applies a planned motion and the grasp command, then checks eating, falling and the
 /// time-out, in that order of precedence. Sets `s.event`.
+#[inline(always)]
 pub fn apply(w: &WorldParams, s: &mut WorldState, sen: &Senses, m: &Motion, grasp: bool) {
     s.eye = [
         (s.eye[0] + m.eye[0]).clamp(w.table_x_min, w.table_x_max),
